@@ -1,0 +1,37 @@
+# The two commands of the README: `make demo` (the main job, in the twin) and `make test`.
+# Both create .venv and install everything on first use; `make test` also installs the Debian packages
+# the hardware-in-the-loop and report tests need (aseba, dbus, chromium) when it can (root or sudo).
+
+PYTHON ?= python3
+VENV   ?= .venv
+PY     := $(VENV)/bin/python
+OUT    ?= out/demo
+PYTEST_ARGS ?=
+
+.PHONY: demo test install system-deps lint bench clean
+
+$(VENV)/.installed: pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --upgrade pip
+	$(PY) -m pip install -e '.[test]'
+	touch $@
+
+install: $(VENV)/.installed
+
+system-deps:
+	@.ci/system-deps
+
+demo: install
+	$(VENV)/bin/opencsi demo --out $(OUT)
+
+test: install system-deps
+	$(PY) -m pytest $(PYTEST_ARGS)
+
+lint: install
+	$(VENV)/bin/ruff check opencsi twin hardware tests
+
+bench: install
+	$(PY) -m tests.benchmarks
+
+clean:
+	rm -rf $(VENV) out build *.egg-info

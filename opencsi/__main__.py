@@ -1,0 +1,5 @@
+import sys
+
+from opencsi.cli import main
+
+sys.exit(main())

@@ -1,0 +1,1 @@
+"""The channel twin: room geometry, propagation paths, LTE estimation and impairments."""
