@@ -1,0 +1,216 @@
+"""The five experiments: their splits, the paper's hyper-parameters, scales, and one function to run one.
+
+Learning rates and weight decay are the paper's (REFERENCE §1) where it gives them: random TP lr 1e-2;
+holes lr 1e-3, 1e-5, 1e-2 (one per hole); spacing 2, 5, 10, 50, 100, 200 cm lr 1e-2, 1e-2, 1e-4, 1e-4,
+1e-4, 1e-4; weight decay 1e-3 throughout. Line-out and buffer are not in the paper; they take the random-TP
+values (the buffer at 0 m *is* a random-TP-like split). The project's own networks use their own lr
+(:data:`opencsi.localization.methods.METHODS`), the same in every experiment.
+
+Scales:
+
+- ``paper``: the paper's seeds and dispositions (random TP 3 x 10, holes 3 x 10, spacing 3 (2 at 2 cm)
+  x 30), every snapshot, up to 100 epochs with patience 10; line-out every line x 10 seeds; buffer 3
+  dispositions x 10 seeds at 0, 2, 5, 10, 25, 50, 100 cm.
+- ``medium``: what 2 cores do on a paper-size map in 10-20 min per experiment: 10 snapshots per location,
+  2 seeds, 1 disposition (3 holes, 3 lines), up to 30 epochs, patience 5.
+- ``smoke``: CI: 5 snapshots per location, 1 seed, 1 disposition, up to 15 epochs, patience 4, a reduced
+  set of spacings / buffers / lines, fewer methods.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import os
+import time
+from dataclasses import asdict, dataclass, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from opencsi.experiments import splits as S
+
+log = logging.getLogger(__name__)
+
+EXPERIMENTS = ("random-tp", "holes", "spacing", "line-out", "buffer")
+WEIGHT_DECAY = 1e-3
+RANDOM_TP_LR = 1e-2
+HOLE_LRS = (1e-3, 1e-5, 1e-2)
+SPACING_LRS = {0.02: 1e-2, 0.05: 1e-2, 0.10: 1e-4, 0.50: 1e-4, 1.00: 1e-4, 2.00: 1e-4}
+BUFFERS_M = (0.0, 0.02, 0.05, 0.10, 0.25, 0.50, 1.00)
+#: networks whose learning rate is the experiment's paper lr
+ALL_METHODS = ("centroid", "random-input", "paper-cnn", "knn", "inv-cnn", "inv-mlp")
+
+
+@dataclass(frozen=True)
+class Scale:
+    """Sizes of one experiment run (see the module docstring)."""
+
+    name: str
+    seeds: int
+    dispositions: int
+    spacing_dispositions: int
+    snapshots_per_location: int | None
+    max_epochs: int
+    patience: int
+    spacings_m: tuple[float, ...]
+    buffers_m: tuple[float, ...]
+    n_lines_out: int | None
+    methods: tuple[str, ...]
+    spacing_seeds: int | None = None
+
+
+SCALES: dict[str, Scale] = {
+    "paper": Scale("paper", seeds=10, dispositions=3, spacing_dispositions=3, snapshots_per_location=None,
+                   max_epochs=100, patience=10, spacings_m=tuple(SPACING_LRS), buffers_m=BUFFERS_M,
+                   n_lines_out=None, methods=ALL_METHODS, spacing_seeds=30),
+    "medium": Scale("medium", seeds=2, dispositions=1, spacing_dispositions=1, snapshots_per_location=10,
+                    max_epochs=30, patience=5, spacings_m=tuple(SPACING_LRS), buffers_m=(0.0, 0.05, 0.25, 0.5),
+                    n_lines_out=3, methods=ALL_METHODS),
+    "smoke": Scale("smoke", seeds=1, dispositions=1, spacing_dispositions=1, snapshots_per_location=5,
+                   max_epochs=15, patience=4, spacings_m=(0.02, 0.10, 0.50), buffers_m=(0.0, 0.10),
+                   n_lines_out=1, methods=("centroid", "random-input", "paper-cnn", "knn", "inv-mlp")),
+}
+
+
+@dataclass(frozen=True)
+class PlannedSplit:
+    split: S.Split
+    lr: float
+
+
+def plan_splits(experiment: str, locs, scale: Scale, sha: str = "") -> list[PlannedSplit]:
+    """The splits of an experiment at a scale, each with the paper's lr for it."""
+    if experiment == "random-tp":
+        return [PlannedSplit(S.random_tp(locs, d, sha=sha), RANDOM_TP_LR) for d in range(scale.dispositions)]
+    if experiment == "holes":
+        return [PlannedSplit(S.hole(locs, i, sha=sha), HOLE_LRS[i]) for i in range(len(S.HOLE_PLACES))]
+    if experiment == "spacing":
+        step = S.grid_step_m(locs)
+        line_len = min(np.ptp(locs.position_m[locs.line == ln, 0]) for ln in np.unique(locs.line))
+        out = []
+        for sp in scale.spacings_m:
+            if sp > line_len + 1e-9 or sp < 2 * step - 1e-9:
+                log.warning("spacing %.2f m skipped: needs a grid step <= %.3f m and lines >= %.2f m "
+                            "(map: step %.3f m, shortest line %.2f m)", sp, sp / 2, sp, step, line_len)
+                continue
+            n_disp = min(scale.spacing_dispositions, S.spacing_dispositions(sp, step))
+            lr = SPACING_LRS.get(round(sp, 2), 1e-4)
+            out += [PlannedSplit(S.spacing(locs, sp, d, step, sha=sha), lr) for d in range(n_disp)]
+        return out
+    if experiment == "line-out":
+        n_lines = int(locs.line.max()) + 1
+        lines = list(range(n_lines))
+        if scale.n_lines_out is not None and scale.n_lines_out < n_lines:
+            lines = sorted({int(round(v)) for v in np.linspace(1, n_lines - 2, scale.n_lines_out)})
+        return [PlannedSplit(S.line_out(locs, ln, sha=sha), RANDOM_TP_LR) for ln in lines]
+    if experiment == "buffer":
+        out = []
+        n_loc = len(locs)
+        for d in range(scale.dispositions):
+            for b in scale.buffers_m:
+                sp = S.buffer(locs, b, d, sha=sha)
+                if len(sp.train) < 0.2 * n_loc:
+                    log.warning("buffer %.2f m skipped: it leaves %d of %d locations to train on", b,
+                                len(sp.train), n_loc)
+                    continue
+                out.append(PlannedSplit(sp, RANDOM_TP_LR))
+        return out
+    raise ValueError(f"unknown experiment {experiment!r}; known: {', '.join(EXPERIMENTS)}")
+
+
+def seeds_for(experiment: str, scale: Scale, seeds: int | None) -> int:
+    if seeds is not None:
+        return seeds
+    if experiment == "spacing" and scale.spacing_seeds:
+        return scale.spacing_seeds
+    return scale.seeds
+
+
+DETERMINISTIC = ("centroid", "knn")
+
+
+def run_experiment(experiment: str, features: str | os.PathLike, out_dir: str | os.PathLike, *,
+                   scale: str = "smoke", methods: tuple[str, ...] | None = None, seeds: int | None = None,
+                   executor: str = "local", workers: int | None = None, address: str | None = None,
+                   device: str = "cpu", snapshots_per_location: int | None = -1, max_epochs: int | None = None,
+                   lr: float | None = None, weight_decay: float | None = None, checkpoints: bool = True,
+                   plots: bool = True, resume: bool = True) -> dict[str, Any]:
+    """Plan, run and summarise one experiment; writes ``out_dir/{splits,results,checkpoints,plots}`` and
+    ``out_dir/summary.json`` + ``summary.md``. Returns the summary.
+
+    ``snapshots_per_location=-1`` takes the scale's value; ``None`` keeps every snapshot. ``lr`` overrides
+    the paper's lr of every split (for the paper's methods).
+    """
+    from opencsi import code_version
+    from opencsi.experiments.report import summarize_experiment, write_markdown
+    from opencsi.experiments.sweep import run_sweep
+    from opencsi.experiments.tasks import task_id
+    from opencsi.localization.data import load_features
+    from opencsi.localization.methods import method_spec
+    from opencsi.localization.train import TrainConfig
+
+    sc = SCALES[scale]
+    methods = tuple(methods or sc.methods)
+    for m in methods:
+        method_spec(m)
+    n_seeds = seeds_for(experiment, sc, seeds)
+    spl = sc.snapshots_per_location if snapshots_per_location == -1 else snapshots_per_location
+    out = Path(out_dir)
+    for sub in ("splits", "results"):
+        (out / sub).mkdir(parents=True, exist_ok=True)
+    fs = load_features(features)
+    locs = fs.locations()
+    planned = plan_splits(experiment, locs, sc, sha=fs.sha256)
+    if not planned:
+        from opencsi.errors import OpenCSIError
+
+        raise OpenCSIError(f"experiment {experiment}: no split fits this map ({len(locs)} locations, "
+                           f"{int(locs.line.max()) + 1} lines); see the warnings above")
+    base = TrainConfig(weight_decay=WEIGHT_DECAY if weight_decay is None else weight_decay,
+                       max_epochs=max_epochs or sc.max_epochs, patience=sc.patience, device=device)
+    tasks = []
+    for ps in planned:
+        path = ps.split.save(out / "splits")
+        for m in methods:
+            for seed in range(1 if m in DETERMINISTIC else n_seeds):
+                cfg = replace(base, lr=ps.lr if lr is None else lr)
+                t = {"experiment": experiment, "features": str(Path(features).resolve()),
+                     "features_sha256": fs.sha256, "split_path": str(path.resolve()), "split_name": ps.split.name,
+                     "split_hash": ps.split.hash, "method": m, "seed": seed, "train": asdict(cfg),
+                     "snapshots_per_location": spl,
+                     "checkpoint_dir": str((out / "checkpoints").resolve()) if checkpoints else None}
+                t["task_id"] = task_id(t)
+                tasks.append(t)
+    del fs
+    results: list[dict[str, Any]] = []
+    todo = []
+    for t in tasks:
+        p = out / "results" / f"{t['task_id']}.json"
+        if resume and p.exists():
+            results.append(json.loads(p.read_text()))
+        else:
+            todo.append(t)
+    log.info("%s: %d splits, %d tasks (%d already done), executor %s", experiment, len(planned), len(tasks),
+             len(tasks) - len(todo), executor)
+    t0 = time.perf_counter()
+
+    def save(task: dict[str, Any], res: dict[str, Any]) -> None:
+        (out / "results" / f"{task['task_id']}.json").write_text(json.dumps(res))
+        log.info("done %s (%.1f s)", task["task_id"], res["time_s"])
+
+    results += run_sweep(todo, executor=executor, workers=workers, address=address, on_result=save)
+    summary = summarize_experiment(results, experiment)
+    summary["run"] = {"experiment": experiment, "scale": scale, "methods": list(methods), "seeds": n_seeds,
+                      "snapshots_per_location": spl, "executor": executor, "device": device,
+                      "features": str(features), "features_sha256": results[0]["features_sha256"],
+                      "code_version": code_version(), "wall_s": time.perf_counter() - t0,
+                      "tasks": len(tasks), "splits": {p.split.name: p.split.hash for p in planned}}
+    (out / "summary.json").write_text(json.dumps(summary, indent=1))
+    (out / "summary.md").write_text(write_markdown(summary))
+    if plots:
+        from opencsi.plots.localization import plot_experiment
+
+        plot_experiment(results, summary, out / "plots")
+    return summary

@@ -1,0 +1,233 @@
+"""Train / validation / test splits by location (never by snapshot), each with a content hash.
+
+The paper's splits (REFERENCE §1) and the spatially honest ones (§5):
+
+- ``random_tp``: 90 % of locations train, the other 10 % split equally into validation and test;
+  a disposition is a seed of the permutation (paper: 3 dispositions).
+- ``hole``: one 50 x 50 cm square centred on a line (on the paper's grid: the 51 stops of one line
+  within +-25 cm); test = the locations in the square, validation = as many random other locations,
+  train = the rest. Three holes at fixed places (:data:`HOLE_PLACES`).
+- ``spacing``: reference points (RPs) every ``spacing_m`` along each line, the stops in between are test
+  points (TPs), split equally into validation and test; dispositions shift the RP grid by
+  ``d * max(1, s // 3)`` grid steps (s = spacing in steps), ``min(3, s)`` of them (paper: 3, 2 for 2 cm).
+- ``line_out``: test = every location of one line; validation = a neighbouring line (so early stopping
+  sees the same kind of extrapolation the test asks for); train = the other lines.
+- ``buffer``: test = ``n_blocks`` segments of ``block_m`` on distinct lines (placed by the disposition);
+  every location within ``buffer_m`` of a test location is removed; validation = random remaining
+  locations (as many as test), train = the rest. The test set is the same for every buffer distance of a
+  disposition, so errors against the buffer are paired.
+
+A :class:`Split` holds location *ids*; :meth:`Split.rows` maps them to snapshot rows of a feature set.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from opencsi.localization.data import Locations
+
+#: (line as a fraction of the line count, x centre as a fraction of the line length) of the three holes
+HOLE_PLACES: tuple[tuple[float, float], ...] = ((0.15, 0.25), (0.5, 0.5), (0.85, 0.75))
+HOLE_SIZE_M = 0.5
+
+
+@dataclass(frozen=True)
+class Split:
+    """One split of a map's locations.
+
+    Attributes:
+        experiment: random-tp | holes | spacing | line-out | buffer.
+        name: unique within the experiment, e.g. ``spacing-0.05m-d1``.
+        group: the value the experiment varies (``"all"``, ``"hole-0"``, ``"0.05"``, ``"line-3"``, ...).
+        disposition: index of the disposition within the group.
+        params: what built it (JSON-serialisable).
+        train, val, test: int64 location ids, sorted.
+        features_sha256: the features file the ids refer to.
+    """
+
+    experiment: str
+    name: str
+    group: str
+    disposition: int
+    params: dict[str, Any]
+    train: np.ndarray
+    val: np.ndarray
+    test: np.ndarray
+    features_sha256: str = ""
+    hash: str = field(default="", compare=False)
+
+    def __post_init__(self) -> None:
+        for k in ("train", "val", "test"):
+            object.__setattr__(self, k, np.sort(np.asarray(getattr(self, k), dtype=np.int64)))
+        if (np.intersect1d(self.train, self.test).size or np.intersect1d(self.train, self.val).size
+                or np.intersect1d(self.val, self.test).size):
+            raise ValueError(f"split {self.name}: train, validation and test share locations")
+        object.__setattr__(self, "hash", self.content_hash())
+
+    def content_hash(self) -> str:
+        """First 16 hex digits of SHA-256 over the canonical JSON of everything but the hash."""
+        blob = json.dumps({"experiment": self.experiment, "name": self.name, "group": self.group,
+                           "disposition": self.disposition, "params": self.params,
+                           "train": self.train.tolist(), "val": self.val.tolist(), "test": self.test.tolist(),
+                           "features_sha256": self.features_sha256}, sort_keys=True, separators=(",", ":"))
+        return hashlib.sha256(blob.encode()).hexdigest()[:16]
+
+    def to_json(self) -> dict[str, Any]:
+        return {"experiment": self.experiment, "name": self.name, "group": self.group,
+                "disposition": self.disposition, "params": self.params, "train": self.train.tolist(),
+                "val": self.val.tolist(), "test": self.test.tolist(), "features_sha256": self.features_sha256,
+                "hash": self.hash}
+
+    @classmethod
+    def from_json(cls, d: dict[str, Any]) -> Split:
+        s = cls(experiment=d["experiment"], name=d["name"], group=d["group"], disposition=int(d["disposition"]),
+                params=d["params"], train=np.asarray(d["train"]), val=np.asarray(d["val"]),
+                test=np.asarray(d["test"]), features_sha256=d.get("features_sha256", ""))
+        if d.get("hash") and d["hash"] != s.hash:
+            raise ValueError(f"split {s.name}: stored hash {d['hash']} does not match its content ({s.hash})")
+        return s
+
+    def save(self, directory: str | os.PathLike) -> Path:
+        p = Path(directory) / f"{self.name}.json"
+        p.parent.mkdir(parents=True, exist_ok=True)
+        p.write_text(json.dumps(self.to_json()))
+        return p
+
+    @classmethod
+    def load(cls, path: str | os.PathLike) -> Split:
+        return cls.from_json(json.loads(Path(path).read_text()))
+
+    def rows(self, location_id: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Snapshot row indices (int64) of train, validation and test in a feature set's ``location_id``."""
+        loc = np.asarray(location_id)
+        return tuple(np.flatnonzero(np.isin(loc, s)) for s in (self.train, self.val, self.test))
+
+
+def _ids(locs: Locations, mask: np.ndarray) -> np.ndarray:
+    return locs.ids[np.asarray(mask)]
+
+
+def random_tp(locs: Locations, disposition: int, train_fraction: float = 0.9, sha: str = "") -> Split:
+    """The paper's random-TP split (see the module docstring)."""
+    rng = np.random.default_rng([disposition, 1001])
+    perm = rng.permutation(len(locs))
+    n_train = int(round(train_fraction * len(locs)))
+    rest = perm[n_train:]
+    n_val = len(rest) // 2
+    return Split("random-tp", f"random-tp-d{disposition}", "all", disposition,
+                 {"train_fraction": train_fraction}, locs.ids[perm[:n_train]], locs.ids[rest[:n_val]],
+                 locs.ids[rest[n_val:]], sha)
+
+
+def hole(locs: Locations, index: int, size_m: float = HOLE_SIZE_M, sha: str = "") -> Split:
+    """Hole ``index`` (0..2) of :data:`HOLE_PLACES` (see the module docstring)."""
+    line_frac, x_frac = HOLE_PLACES[index]
+    n_lines = int(locs.line.max()) + 1
+    line = int(round(line_frac * (n_lines - 1)))
+    on = locs.line == line
+    x_on = locs.position_m[on, 0]
+    cx = float(x_on.min() + x_frac * (x_on.max() - x_on.min()))
+    cy = float(np.median(locs.position_m[on, 1]))
+    half = size_m / 2 + 1e-9
+    inside = (np.abs(locs.position_m[:, 0] - cx) <= half) & (np.abs(locs.position_m[:, 1] - cy) < half)
+    others = np.flatnonzero(~inside)
+    rng = np.random.default_rng([index, 1002])
+    val = rng.choice(others, size=min(int(inside.sum()), len(others) // 10 or 1), replace=False)
+    train = np.setdiff1d(others, val)
+    return Split("holes", f"hole-{index}", f"hole-{index}", 0,
+                 {"center_m": [cx, cy], "size_m": size_m, "line": line},
+                 locs.ids[train], locs.ids[val], _ids(locs, inside), sha)
+
+
+def grid_step_m(locs: Locations) -> float:
+    """The survey's step along the lines: the median gap between neighbouring stops of a line, metres."""
+    gaps = []
+    for ln in np.unique(locs.line):
+        x = np.sort(locs.position_m[locs.line == ln, 0])
+        if x.size > 1:
+            gaps.append(np.diff(x))
+    if not gaps:
+        raise ValueError("cannot tell the grid step: no line has two locations")
+    return float(np.median(np.concatenate(gaps)))
+
+
+def spacing_dispositions(spacing_m: float, step_m: float) -> int:
+    """How many dispositions the spacing has: ``min(3, s)`` for s = spacing in grid steps."""
+    return min(3, max(1, int(round(spacing_m / step_m))))
+
+
+def spacing(locs: Locations, spacing_m: float, disposition: int, step_m: float | None = None,
+            sha: str = "") -> Split:
+    """RPs every ``spacing_m`` along each line, TPs in between (see the module docstring)."""
+    step = grid_step_m(locs) if step_m is None else step_m
+    s = int(round(spacing_m / step))
+    if s < 2:
+        raise ValueError(f"spacing {spacing_m} m is under two grid steps of {step} m: no TP in between")
+    offset = disposition * max(1, s // 3)
+    rp = np.zeros(len(locs), dtype=bool)
+    for ln in np.unique(locs.line):
+        on = np.flatnonzero(locs.line == ln)
+        x = locs.position_m[on, 0]
+        k = np.round((x - x.min()) / step).astype(np.int64)
+        rp[on] = (k - offset) % s == 0
+    tp = np.flatnonzero(~rp)
+    rng = np.random.default_rng([int(round(spacing_m * 1e4)), disposition, 1003])
+    tp = rng.permutation(tp)
+    n_val = len(tp) // 2
+    return Split("spacing", f"spacing-{spacing_m:g}m-d{disposition}", f"{spacing_m:g}", disposition,
+                 {"spacing_m": spacing_m, "step_m": step, "offset_steps": offset},
+                 _ids(locs, rp), locs.ids[tp[:n_val]], locs.ids[tp[n_val:]], sha)
+
+
+def line_out(locs: Locations, line: int, sha: str = "") -> Split:
+    """Leave line ``line`` out for test, its neighbour for validation (see the module docstring)."""
+    n_lines = int(locs.line.max()) + 1
+    if n_lines < 3:
+        raise ValueError(f"leave-one-line-out needs at least 3 lines, the map has {n_lines}")
+    val_line = line + 1 if line + 1 < n_lines else line - 1
+    test = locs.line == line
+    val = locs.line == val_line
+    return Split("line-out", f"line-out-{line}", f"line-{line}", 0, {"line": line, "val_line": val_line},
+                 _ids(locs, ~test & ~val), _ids(locs, val), _ids(locs, test), sha)
+
+
+def buffer_test_set(locs: Locations, disposition: int, n_blocks: int = 3, block_m: float = 0.2) -> np.ndarray:
+    """Indices (into ``locs``) of the buffer experiment's test set for a disposition."""
+    rng = np.random.default_rng([disposition, 1004])
+    lines = np.unique(locs.line)
+    chosen = rng.choice(lines, size=min(n_blocks, len(lines)), replace=False)
+    test = []
+    for ln in chosen:
+        on = np.flatnonzero(locs.line == ln)
+        x = locs.position_m[on, 0]
+        x0 = rng.uniform(x.min(), max(x.min(), x.max() - block_m))
+        test.append(on[(x >= x0) & (x <= x0 + block_m + 1e-9)])
+    return np.concatenate(test)
+
+
+def buffer(locs: Locations, buffer_m: float, disposition: int, n_blocks: int = 3, block_m: float = 0.2,
+           sha: str = "") -> Split:
+    """Test blocks with every location within ``buffer_m`` of them removed (see the module docstring)."""
+    from scipy.spatial import cKDTree
+
+    test = buffer_test_set(locs, disposition, n_blocks, block_m)
+    tree = cKDTree(locs.position_m[test])
+    d, _ = tree.query(locs.position_m, k=1)
+    is_test = np.zeros(len(locs), dtype=bool)
+    is_test[test] = True
+    keep = np.flatnonzero(~is_test & (d > buffer_m + 1e-9))
+    rng = np.random.default_rng([disposition, int(round(buffer_m * 1e4)), 1005])
+    n_val = min(len(test), len(keep) // 10 or 1)
+    val = rng.choice(keep, size=n_val, replace=False) if len(keep) > 1 else keep[:0]
+    train = np.setdiff1d(keep, val)
+    return Split("buffer", f"buffer-{buffer_m:g}m-d{disposition}", f"{buffer_m:g}", disposition,
+                 {"buffer_m": buffer_m, "n_blocks": n_blocks, "block_m": block_m,
+                  "removed": int(len(locs) - len(test) - len(keep))},
+                 locs.ids[train], locs.ids[val], locs.ids[test], sha)

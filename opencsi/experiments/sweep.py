@@ -1,0 +1,102 @@
+"""Executors for sweeps of many (split, seed, method) tasks: a local process pool (default) or Ray.
+
+Both run :func:`opencsi.experiments.tasks.run_task` on the same JSON task dicts, with one torch thread per
+worker, so they return the same results. Ray is the optional ``distributed`` extra
+(``pip install 'opencsi-twin[distributed]'``).
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+from collections.abc import Callable, Sequence
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from multiprocessing import get_context
+from typing import Any
+
+from opencsi.experiments.tasks import init_worker, run_task
+
+log = logging.getLogger(__name__)
+
+ResultCallback = Callable[[dict[str, Any], dict[str, Any]], None]
+
+
+def default_workers() -> int:
+    return max(1, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1))
+
+
+def run_local(tasks: Sequence[dict[str, Any]], workers: int | None = None,
+              on_result: ResultCallback | None = None) -> list[dict[str, Any]]:
+    """Run tasks in a process pool (``spawn`` start, one torch thread per worker). ``workers=1`` runs them
+    in this process, one after another. Results come back in task order; ``on_result(task, result)`` is
+    called as each finishes."""
+    workers = workers or default_workers()
+    results: list[dict[str, Any] | None] = [None] * len(tasks)
+    if workers == 1 or len(tasks) <= 1:
+        for i, t in enumerate(tasks):
+            results[i] = run_task(t)
+            if on_result:
+                on_result(t, results[i])
+        return results  # type: ignore[return-value]
+    with ProcessPoolExecutor(max_workers=min(workers, len(tasks)), mp_context=get_context("spawn"),
+                             initializer=init_worker) as pool:
+        futs = {pool.submit(run_task, t): i for i, t in enumerate(tasks)}
+        for f in as_completed(futs):
+            i = futs[f]
+            results[i] = f.result()
+            if on_result:
+                on_result(tasks[i], results[i])
+    return results  # type: ignore[return-value]
+
+
+def _ray_task(task: dict[str, Any]) -> dict[str, Any]:
+    init_worker()
+    return run_task(task)
+
+
+def run_ray(tasks: Sequence[dict[str, Any]], address: str | None = None, workers: int | None = None,
+            on_result: ResultCallback | None = None) -> list[dict[str, Any]]:
+    """Run tasks on a Ray cluster (``address``) or a local Ray instance (``address=None``, ``workers``
+    CPUs), one CPU per task. The feature file's path must be readable on every node."""
+    try:
+        import ray
+    except ImportError as exc:
+        from opencsi.errors import DependencyNotInstalled
+
+        raise DependencyNotInstalled("--executor ray needs Ray: pip install 'opencsi-twin[distributed]' "
+                                     "(or pip install ray)") from exc
+    from opencsi._version import REPO_ROOT
+
+    started = not ray.is_initialized()
+    if started:
+        env = {"env_vars": {"PYTHONPATH": str(REPO_ROOT), "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}}
+        kw: dict[str, Any] = {"runtime_env": env, "include_dashboard": False, "log_to_driver": False}
+        if address is None:
+            kw["num_cpus"] = workers or default_workers()
+        ray.init(address=address, **kw)
+    try:
+        remote = ray.remote(num_cpus=1, max_retries=0)(_ray_task)
+        refs = {remote.remote(t): i for i, t in enumerate(tasks)}
+        results: list[dict[str, Any] | None] = [None] * len(tasks)
+        pending = list(refs)
+        while pending:
+            done, pending = ray.wait(pending, num_returns=1)
+            for r in done:
+                i = refs[r]
+                results[i] = ray.get(r)
+                if on_result:
+                    on_result(tasks[i], results[i])
+        return results  # type: ignore[return-value]
+    finally:
+        if started:
+            ray.shutdown()
+
+
+def run_sweep(tasks: Sequence[dict[str, Any]], executor: str = "local", workers: int | None = None,
+              address: str | None = None, on_result: ResultCallback | None = None) -> list[dict[str, Any]]:
+    """Run tasks with the chosen executor (``local`` or ``ray``)."""
+    if executor == "local":
+        return run_local(tasks, workers, on_result)
+    if executor == "ray":
+        return run_ray(tasks, address, workers, on_result)
+    raise ValueError(f"unknown executor {executor!r}; known: local, ray")
