@@ -60,9 +60,14 @@ def summarize_group(results: list[dict[str, Any]], seed: int = 0) -> dict[str, A
             pooled[name] = (keys, pooled_err)
             s = summarize(pooled_err)
             lo, hi = bootstrap_ci(pooled_err, rng, "median", N_BOOT)
-            row = {**s, "median_ci_m": [lo, hi], "runs": len(runs),
-                   "run_median_mean_m": float(medians.mean()), "run_median_std_m": float(medians.std()),
-                   "splits": sorted({r["split"] for r in runs})}
+            row = {
+                **s,
+                "median_ci_m": [lo, hi],
+                "runs": len(runs),
+                "run_median_mean_m": float(medians.mean()),
+                "run_median_std_m": float(medians.std()),
+                "splits": sorted({r["split"] for r in runs}),
+            }
             if key == "error_m":
                 snap = [r["snapshot_errors"]["median_m"] for r in runs]
                 row["snapshot_median_mean_m"] = float(np.mean(snap))
@@ -94,8 +99,11 @@ def summarize_experiment(results: list[dict[str, Any]], experiment: str) -> dict
     if experiment in ("holes", "line-out") and len(groups) > 1:
         out["groups"]["ALL"] = summarize_group(results)
     last = out["groups"].get("ALL") or out["groups"][sorted(groups, key=_group_key)[0]]
-    cands = {k: v["median_m"] for k, v in last["methods"].items()
-             if k.split("+")[0] not in BASELINES and not k.startswith(REFERENCE_METHOD)}
+    cands = {
+        k: v["median_m"]
+        for k, v in last["methods"].items()
+        if k.split("+")[0] not in BASELINES and not k.startswith(REFERENCE_METHOD)
+    }
     if cands:
         out["best_method"] = min(cands, key=cands.get)
     return out
@@ -110,25 +118,33 @@ def write_markdown(summary: dict[str, Any]) -> str:
     lines = [f"# {summary['experiment']}", ""]
     run = summary.get("run", {})
     if run:
-        lines += [f"scale `{run.get('scale')}`, seeds {run.get('seeds')}, snapshots/location "
-                  f"{run.get('snapshots_per_location')}, features `{run.get('features')}` "
-                  f"(sha256 {str(run.get('features_sha256'))[:12]}), code {run.get('code_version')}, "
-                  f"{run.get('tasks')} tasks in {run.get('wall_s', 0):.0f} s", ""]
+        lines += [
+            f"scale `{run.get('scale')}`, seeds {run.get('seeds')}, snapshots/location "
+            f"{run.get('snapshots_per_location')}, features `{run.get('features')}` "
+            f"(sha256 {str(run.get('features_sha256'))[:12]}), code {run.get('code_version')}, "
+            f"{run.get('tasks')} tasks in {run.get('wall_s', 0):.0f} s",
+            "",
+        ]
     if summary.get("best_method"):
         lines += [f"best non-paper method (pooled median, last group): **{summary['best_method']}**", ""]
     for g, gs in summary["groups"].items():
-        lines += [f"## group {g}", "",
-                  "| method | median cm [95% CI] | mean cm | p90 cm | runs | median over runs cm (±std) | "
-                  "Δ median vs paper-cnn cm [95% CI] | p (Wilcoxon) |",
-                  "|---|---|---|---|---|---|---|---|"]
+        lines += [
+            f"## group {g}",
+            "",
+            "| method | median cm [95% CI] | mean cm | p90 cm | runs | median over runs cm (±std) | "
+            "Δ median vs paper-cnn cm [95% CI] | p (Wilcoxon) |",
+            "|---|---|---|---|---|---|---|---|",
+        ]
         ms = gs["methods"]
         for name in sorted(ms, key=lambda k: ms[k]["median_m"]):
             r = ms[name]
             c = gs["comparisons"].get(f"{name} vs {REFERENCE_METHOD}")
             cmp = f"{_cm(c['diff_median_m'])} [{_cm(c['ci_low_m'])}, {_cm(c['ci_high_m'])}]" if c else ""
             p = f"{c['wilcoxon_p']:.2g}" if c else ""
-            lines.append(f"| {name} | {_cm(r['median_m'])} [{_cm(r['median_ci_m'][0])}, "
-                         f"{_cm(r['median_ci_m'][1])}] | {_cm(r['mean_m'])} | {_cm(r['p90_m'])} | {r['runs']} | "
-                         f"{_cm(r['run_median_mean_m'])} ± {_cm(r['run_median_std_m'])} | {cmp} | {p} |")
+            lines.append(
+                f"| {name} | {_cm(r['median_m'])} [{_cm(r['median_ci_m'][0])}, "
+                f"{_cm(r['median_ci_m'][1])}] | {_cm(r['mean_m'])} | {_cm(r['p90_m'])} | {r['runs']} | "
+                f"{_cm(r['run_median_mean_m'])} ± {_cm(r['run_median_std_m'])} | {cmp} | {p} |"
+            )
         lines.append("")
     return "\n".join(lines)

@@ -62,15 +62,46 @@ class Scale:
 
 
 SCALES: dict[str, Scale] = {
-    "paper": Scale("paper", seeds=10, dispositions=3, spacing_dispositions=3, snapshots_per_location=None,
-                   max_epochs=100, patience=10, spacings_m=tuple(SPACING_LRS), buffers_m=BUFFERS_M,
-                   n_lines_out=None, methods=ALL_METHODS, spacing_seeds=30),
-    "medium": Scale("medium", seeds=2, dispositions=1, spacing_dispositions=1, snapshots_per_location=10,
-                    max_epochs=30, patience=5, spacings_m=tuple(SPACING_LRS), buffers_m=(0.0, 0.05, 0.25, 0.5),
-                    n_lines_out=3, methods=ALL_METHODS),
-    "smoke": Scale("smoke", seeds=1, dispositions=1, spacing_dispositions=1, snapshots_per_location=5,
-                   max_epochs=15, patience=4, spacings_m=(0.02, 0.10, 0.50), buffers_m=(0.0, 0.10),
-                   n_lines_out=1, methods=("centroid", "random-input", "paper-cnn", "knn", "inv-mlp")),
+    "paper": Scale(
+        "paper",
+        seeds=10,
+        dispositions=3,
+        spacing_dispositions=3,
+        snapshots_per_location=None,
+        max_epochs=100,
+        patience=10,
+        spacings_m=tuple(SPACING_LRS),
+        buffers_m=BUFFERS_M,
+        n_lines_out=None,
+        methods=ALL_METHODS,
+        spacing_seeds=30,
+    ),
+    "medium": Scale(
+        "medium",
+        seeds=2,
+        dispositions=1,
+        spacing_dispositions=1,
+        snapshots_per_location=10,
+        max_epochs=30,
+        patience=5,
+        spacings_m=tuple(SPACING_LRS),
+        buffers_m=(0.0, 0.05, 0.25, 0.5),
+        n_lines_out=3,
+        methods=ALL_METHODS,
+    ),
+    "smoke": Scale(
+        "smoke",
+        seeds=1,
+        dispositions=1,
+        spacing_dispositions=1,
+        snapshots_per_location=5,
+        max_epochs=15,
+        patience=4,
+        spacings_m=(0.02, 0.10, 0.50),
+        buffers_m=(0.0, 0.10),
+        n_lines_out=1,
+        methods=("centroid", "random-input", "paper-cnn", "knn", "inv-mlp"),
+    ),
 }
 
 
@@ -92,8 +123,15 @@ def plan_splits(experiment: str, locs, scale: Scale, sha: str = "") -> list[Plan
         out = []
         for sp in scale.spacings_m:
             if sp > line_len + 1e-9 or sp < 2 * step - 1e-9:
-                log.warning("spacing %.2f m skipped: needs a grid step <= %.3f m and lines >= %.2f m "
-                            "(map: step %.3f m, shortest line %.2f m)", sp, sp / 2, sp, step, line_len)
+                log.warning(
+                    "spacing %.2f m skipped: needs a grid step <= %.3f m and lines >= %.2f m "
+                    "(map: step %.3f m, shortest line %.2f m)",
+                    sp,
+                    sp / 2,
+                    sp,
+                    step,
+                    line_len,
+                )
                 continue
             n_disp = min(scale.spacing_dispositions, S.spacing_dispositions(sp, step))
             lr = SPACING_LRS.get(round(sp, 2), 1e-4)
@@ -112,8 +150,12 @@ def plan_splits(experiment: str, locs, scale: Scale, sha: str = "") -> list[Plan
             for b in scale.buffers_m:
                 sp = S.buffer(locs, b, d, sha=sha)
                 if len(sp.train) < 0.2 * n_loc:
-                    log.warning("buffer %.2f m skipped: it leaves %d of %d locations to train on", b,
-                                len(sp.train), n_loc)
+                    log.warning(
+                        "buffer %.2f m skipped: it leaves %d of %d locations to train on",
+                        b,
+                        len(sp.train),
+                        n_loc,
+                    )
                     continue
                 out.append(PlannedSplit(sp, RANDOM_TP_LR))
         return out
@@ -131,12 +173,26 @@ def seeds_for(experiment: str, scale: Scale, seeds: int | None) -> int:
 DETERMINISTIC = ("centroid", "knn")
 
 
-def run_experiment(experiment: str, features: str | os.PathLike, out_dir: str | os.PathLike, *,
-                   scale: str = "smoke", methods: tuple[str, ...] | None = None, seeds: int | None = None,
-                   executor: str = "local", workers: int | None = None, address: str | None = None,
-                   device: str = "cpu", snapshots_per_location: int | None = -1, max_epochs: int | None = None,
-                   lr: float | None = None, weight_decay: float | None = None, checkpoints: bool = True,
-                   plots: bool = True, resume: bool = True) -> dict[str, Any]:
+def run_experiment(
+    experiment: str,
+    features: str | os.PathLike,
+    out_dir: str | os.PathLike,
+    *,
+    scale: str = "smoke",
+    methods: tuple[str, ...] | None = None,
+    seeds: int | None = None,
+    executor: str = "local",
+    workers: int | None = None,
+    address: str | None = None,
+    device: str = "cpu",
+    snapshots_per_location: int | None = -1,
+    max_epochs: int | None = None,
+    lr: float | None = None,
+    weight_decay: float | None = None,
+    checkpoints: bool = True,
+    plots: bool = True,
+    resume: bool = True,
+) -> dict[str, Any]:
     """Plan, run and summarise one experiment; writes ``out_dir/{splits,results,checkpoints,plots}`` and
     ``out_dir/summary.json`` + ``summary.md``. Returns the summary.
 
@@ -166,21 +222,35 @@ def run_experiment(experiment: str, features: str | os.PathLike, out_dir: str | 
     if not planned:
         from opencsi.errors import OpenCSIError
 
-        raise OpenCSIError(f"experiment {experiment}: no split fits this map ({len(locs)} locations, "
-                           f"{int(locs.line.max()) + 1} lines); see the warnings above")
-    base = TrainConfig(weight_decay=WEIGHT_DECAY if weight_decay is None else weight_decay,
-                       max_epochs=max_epochs or sc.max_epochs, patience=sc.patience, device=device)
+        raise OpenCSIError(
+            f"experiment {experiment}: no split fits this map ({len(locs)} locations, "
+            f"{int(locs.line.max()) + 1} lines); see the warnings above"
+        )
+    base = TrainConfig(
+        weight_decay=WEIGHT_DECAY if weight_decay is None else weight_decay,
+        max_epochs=max_epochs or sc.max_epochs,
+        patience=sc.patience,
+        device=device,
+    )
     tasks = []
     for ps in planned:
         path = ps.split.save(out / "splits")
         for m in methods:
             for seed in range(1 if m in DETERMINISTIC else n_seeds):
                 cfg = replace(base, lr=ps.lr if lr is None else lr)
-                t = {"experiment": experiment, "features": str(Path(features).resolve()),
-                     "features_sha256": fs.sha256, "split_path": str(path.resolve()), "split_name": ps.split.name,
-                     "split_hash": ps.split.hash, "method": m, "seed": seed, "train": asdict(cfg),
-                     "snapshots_per_location": spl,
-                     "checkpoint_dir": str((out / "checkpoints").resolve()) if checkpoints else None}
+                t = {
+                    "experiment": experiment,
+                    "features": str(Path(features).resolve()),
+                    "features_sha256": fs.sha256,
+                    "split_path": str(path.resolve()),
+                    "split_name": ps.split.name,
+                    "split_hash": ps.split.hash,
+                    "method": m,
+                    "seed": seed,
+                    "train": asdict(cfg),
+                    "snapshots_per_location": spl,
+                    "checkpoint_dir": str((out / "checkpoints").resolve()) if checkpoints else None,
+                }
                 t["task_id"] = task_id(t)
                 tasks.append(t)
     del fs
@@ -192,8 +262,14 @@ def run_experiment(experiment: str, features: str | os.PathLike, out_dir: str | 
             results.append(json.loads(p.read_text()))
         else:
             todo.append(t)
-    log.info("%s: %d splits, %d tasks (%d already done), executor %s", experiment, len(planned), len(tasks),
-             len(tasks) - len(todo), executor)
+    log.info(
+        "%s: %d splits, %d tasks (%d already done), executor %s",
+        experiment,
+        len(planned),
+        len(tasks),
+        len(tasks) - len(todo),
+        executor,
+    )
     t0 = time.perf_counter()
 
     def save(task: dict[str, Any], res: dict[str, Any]) -> None:
@@ -202,11 +278,21 @@ def run_experiment(experiment: str, features: str | os.PathLike, out_dir: str | 
 
     results += run_sweep(todo, executor=executor, workers=workers, address=address, on_result=save)
     summary = summarize_experiment(results, experiment)
-    summary["run"] = {"experiment": experiment, "scale": scale, "methods": list(methods), "seeds": n_seeds,
-                      "snapshots_per_location": spl, "executor": executor, "device": device,
-                      "features": str(features), "features_sha256": results[0]["features_sha256"],
-                      "code_version": code_version(), "wall_s": time.perf_counter() - t0,
-                      "tasks": len(tasks), "splits": {p.split.name: p.split.hash for p in planned}}
+    summary["run"] = {
+        "experiment": experiment,
+        "scale": scale,
+        "methods": list(methods),
+        "seeds": n_seeds,
+        "snapshots_per_location": spl,
+        "executor": executor,
+        "device": device,
+        "features": str(features),
+        "features_sha256": results[0]["features_sha256"],
+        "code_version": code_version(),
+        "wall_s": time.perf_counter() - t0,
+        "tasks": len(tasks),
+        "splits": {p.split.name: p.split.hash for p in planned},
+    }
     (out / "summary.json").write_text(json.dumps(summary, indent=1))
     (out / "summary.md").write_text(write_markdown(summary))
     if plots:

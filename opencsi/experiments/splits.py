@@ -66,30 +66,60 @@ class Split:
     def __post_init__(self) -> None:
         for k in ("train", "val", "test"):
             object.__setattr__(self, k, np.sort(np.asarray(getattr(self, k), dtype=np.int64)))
-        if (np.intersect1d(self.train, self.test).size or np.intersect1d(self.train, self.val).size
-                or np.intersect1d(self.val, self.test).size):
+        if (
+            np.intersect1d(self.train, self.test).size
+            or np.intersect1d(self.train, self.val).size
+            or np.intersect1d(self.val, self.test).size
+        ):
             raise ValueError(f"split {self.name}: train, validation and test share locations")
         object.__setattr__(self, "hash", self.content_hash())
 
     def content_hash(self) -> str:
         """First 16 hex digits of SHA-256 over the canonical JSON of everything but the hash."""
-        blob = json.dumps({"experiment": self.experiment, "name": self.name, "group": self.group,
-                           "disposition": self.disposition, "params": self.params,
-                           "train": self.train.tolist(), "val": self.val.tolist(), "test": self.test.tolist(),
-                           "features_sha256": self.features_sha256}, sort_keys=True, separators=(",", ":"))
+        blob = json.dumps(
+            {
+                "experiment": self.experiment,
+                "name": self.name,
+                "group": self.group,
+                "disposition": self.disposition,
+                "params": self.params,
+                "train": self.train.tolist(),
+                "val": self.val.tolist(),
+                "test": self.test.tolist(),
+                "features_sha256": self.features_sha256,
+            },
+            sort_keys=True,
+            separators=(",", ":"),
+        )
         return hashlib.sha256(blob.encode()).hexdigest()[:16]
 
     def to_json(self) -> dict[str, Any]:
-        return {"experiment": self.experiment, "name": self.name, "group": self.group,
-                "disposition": self.disposition, "params": self.params, "train": self.train.tolist(),
-                "val": self.val.tolist(), "test": self.test.tolist(), "features_sha256": self.features_sha256,
-                "hash": self.hash}
+        return {
+            "experiment": self.experiment,
+            "name": self.name,
+            "group": self.group,
+            "disposition": self.disposition,
+            "params": self.params,
+            "train": self.train.tolist(),
+            "val": self.val.tolist(),
+            "test": self.test.tolist(),
+            "features_sha256": self.features_sha256,
+            "hash": self.hash,
+        }
 
     @classmethod
     def from_json(cls, d: dict[str, Any]) -> Split:
-        s = cls(experiment=d["experiment"], name=d["name"], group=d["group"], disposition=int(d["disposition"]),
-                params=d["params"], train=np.asarray(d["train"]), val=np.asarray(d["val"]),
-                test=np.asarray(d["test"]), features_sha256=d.get("features_sha256", ""))
+        s = cls(
+            experiment=d["experiment"],
+            name=d["name"],
+            group=d["group"],
+            disposition=int(d["disposition"]),
+            params=d["params"],
+            train=np.asarray(d["train"]),
+            val=np.asarray(d["val"]),
+            test=np.asarray(d["test"]),
+            features_sha256=d.get("features_sha256", ""),
+        )
         if d.get("hash") and d["hash"] != s.hash:
             raise ValueError(f"split {s.name}: stored hash {d['hash']} does not match its content ({s.hash})")
         return s
@@ -121,9 +151,17 @@ def random_tp(locs: Locations, disposition: int, train_fraction: float = 0.9, sh
     n_train = int(round(train_fraction * len(locs)))
     rest = perm[n_train:]
     n_val = len(rest) // 2
-    return Split("random-tp", f"random-tp-d{disposition}", "all", disposition,
-                 {"train_fraction": train_fraction}, locs.ids[perm[:n_train]], locs.ids[rest[:n_val]],
-                 locs.ids[rest[n_val:]], sha)
+    return Split(
+        "random-tp",
+        f"random-tp-d{disposition}",
+        "all",
+        disposition,
+        {"train_fraction": train_fraction},
+        locs.ids[perm[:n_train]],
+        locs.ids[rest[:n_val]],
+        locs.ids[rest[n_val:]],
+        sha,
+    )
 
 
 def hole(locs: Locations, index: int, size_m: float = HOLE_SIZE_M, sha: str = "") -> Split:
@@ -141,9 +179,17 @@ def hole(locs: Locations, index: int, size_m: float = HOLE_SIZE_M, sha: str = ""
     rng = np.random.default_rng([index, 1002])
     val = rng.choice(others, size=min(int(inside.sum()), len(others) // 10 or 1), replace=False)
     train = np.setdiff1d(others, val)
-    return Split("holes", f"hole-{index}", f"hole-{index}", 0,
-                 {"center_m": [cx, cy], "size_m": size_m, "line": line},
-                 locs.ids[train], locs.ids[val], _ids(locs, inside), sha)
+    return Split(
+        "holes",
+        f"hole-{index}",
+        f"hole-{index}",
+        0,
+        {"center_m": [cx, cy], "size_m": size_m, "line": line},
+        locs.ids[train],
+        locs.ids[val],
+        _ids(locs, inside),
+        sha,
+    )
 
 
 def grid_step_m(locs: Locations) -> float:
@@ -163,8 +209,9 @@ def spacing_dispositions(spacing_m: float, step_m: float) -> int:
     return min(3, max(1, int(round(spacing_m / step_m))))
 
 
-def spacing(locs: Locations, spacing_m: float, disposition: int, step_m: float | None = None,
-            sha: str = "") -> Split:
+def spacing(
+    locs: Locations, spacing_m: float, disposition: int, step_m: float | None = None, sha: str = ""
+) -> Split:
     """RPs every ``spacing_m`` along each line, TPs in between (see the module docstring)."""
     step = grid_step_m(locs) if step_m is None else step_m
     s = int(round(spacing_m / step))
@@ -181,9 +228,17 @@ def spacing(locs: Locations, spacing_m: float, disposition: int, step_m: float |
     rng = np.random.default_rng([int(round(spacing_m * 1e4)), disposition, 1003])
     tp = rng.permutation(tp)
     n_val = len(tp) // 2
-    return Split("spacing", f"spacing-{spacing_m:g}m-d{disposition}", f"{spacing_m:g}", disposition,
-                 {"spacing_m": spacing_m, "step_m": step, "offset_steps": offset},
-                 _ids(locs, rp), locs.ids[tp[:n_val]], locs.ids[tp[n_val:]], sha)
+    return Split(
+        "spacing",
+        f"spacing-{spacing_m:g}m-d{disposition}",
+        f"{spacing_m:g}",
+        disposition,
+        {"spacing_m": spacing_m, "step_m": step, "offset_steps": offset},
+        _ids(locs, rp),
+        locs.ids[tp[:n_val]],
+        locs.ids[tp[n_val:]],
+        sha,
+    )
 
 
 def line_out(locs: Locations, line: int, sha: str = "") -> Split:
@@ -194,8 +249,17 @@ def line_out(locs: Locations, line: int, sha: str = "") -> Split:
     val_line = line + 1 if line + 1 < n_lines else line - 1
     test = locs.line == line
     val = locs.line == val_line
-    return Split("line-out", f"line-out-{line}", f"line-{line}", 0, {"line": line, "val_line": val_line},
-                 _ids(locs, ~test & ~val), _ids(locs, val), _ids(locs, test), sha)
+    return Split(
+        "line-out",
+        f"line-out-{line}",
+        f"line-{line}",
+        0,
+        {"line": line, "val_line": val_line},
+        _ids(locs, ~test & ~val),
+        _ids(locs, val),
+        _ids(locs, test),
+        sha,
+    )
 
 
 def buffer_test_set(locs: Locations, disposition: int, n_blocks: int = 3, block_m: float = 0.2) -> np.ndarray:
@@ -212,8 +276,9 @@ def buffer_test_set(locs: Locations, disposition: int, n_blocks: int = 3, block_
     return np.concatenate(test)
 
 
-def buffer(locs: Locations, buffer_m: float, disposition: int, n_blocks: int = 3, block_m: float = 0.2,
-           sha: str = "") -> Split:
+def buffer(
+    locs: Locations, buffer_m: float, disposition: int, n_blocks: int = 3, block_m: float = 0.2, sha: str = ""
+) -> Split:
     """Test blocks with every location within ``buffer_m`` of them removed (see the module docstring)."""
     from scipy.spatial import cKDTree
 
@@ -227,7 +292,19 @@ def buffer(locs: Locations, buffer_m: float, disposition: int, n_blocks: int = 3
     n_val = min(len(test), len(keep) // 10 or 1)
     val = rng.choice(keep, size=n_val, replace=False) if len(keep) > 1 else keep[:0]
     train = np.setdiff1d(keep, val)
-    return Split("buffer", f"buffer-{buffer_m:g}m-d{disposition}", f"{buffer_m:g}", disposition,
-                 {"buffer_m": buffer_m, "n_blocks": n_blocks, "block_m": block_m,
-                  "removed": int(len(locs) - len(test) - len(keep))},
-                 locs.ids[train], locs.ids[val], locs.ids[test], sha)
+    return Split(
+        "buffer",
+        f"buffer-{buffer_m:g}m-d{disposition}",
+        f"{buffer_m:g}",
+        disposition,
+        {
+            "buffer_m": buffer_m,
+            "n_blocks": n_blocks,
+            "block_m": block_m,
+            "removed": int(len(locs) - len(test) - len(keep)),
+        },
+        locs.ids[train],
+        locs.ids[val],
+        locs.ids[test],
+        sha,
+    )

@@ -25,8 +25,9 @@ def default_workers() -> int:
     return max(1, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1))
 
 
-def run_local(tasks: Sequence[dict[str, Any]], workers: int | None = None,
-              on_result: ResultCallback | None = None) -> list[dict[str, Any]]:
+def run_local(
+    tasks: Sequence[dict[str, Any]], workers: int | None = None, on_result: ResultCallback | None = None
+) -> list[dict[str, Any]]:
     """Run tasks in a process pool (``spawn`` start, one torch thread per worker). ``workers=1`` runs them
     in this process, one after another. Results come back in task order; ``on_result(task, result)`` is
     called as each finishes."""
@@ -38,8 +39,9 @@ def run_local(tasks: Sequence[dict[str, Any]], workers: int | None = None,
             if on_result:
                 on_result(t, results[i])
         return results  # type: ignore[return-value]
-    with ProcessPoolExecutor(max_workers=min(workers, len(tasks)), mp_context=get_context("spawn"),
-                             initializer=init_worker) as pool:
+    with ProcessPoolExecutor(
+        max_workers=min(workers, len(tasks)), mp_context=get_context("spawn"), initializer=init_worker
+    ) as pool:
         futs = {pool.submit(run_task, t): i for i, t in enumerate(tasks)}
         for f in as_completed(futs):
             i = futs[f]
@@ -54,8 +56,12 @@ def _ray_task(task: dict[str, Any]) -> dict[str, Any]:
     return run_task(task)
 
 
-def run_ray(tasks: Sequence[dict[str, Any]], address: str | None = None, workers: int | None = None,
-            on_result: ResultCallback | None = None) -> list[dict[str, Any]]:
+def run_ray(
+    tasks: Sequence[dict[str, Any]],
+    address: str | None = None,
+    workers: int | None = None,
+    on_result: ResultCallback | None = None,
+) -> list[dict[str, Any]]:
     """Run tasks on a Ray cluster (``address``) or a local Ray instance (``address=None``, ``workers``
     CPUs), one CPU per task. The feature file's path must be readable on every node."""
     try:
@@ -63,8 +69,9 @@ def run_ray(tasks: Sequence[dict[str, Any]], address: str | None = None, workers
     except ImportError as exc:
         from opencsi.errors import DependencyNotInstalled
 
-        raise DependencyNotInstalled("--executor ray needs Ray: pip install 'opencsi-twin[distributed]' "
-                                     "(or pip install ray)") from exc
+        raise DependencyNotInstalled(
+            "--executor ray needs Ray: pip install 'opencsi-twin[distributed]' (or pip install ray)"
+        ) from exc
     from opencsi._version import REPO_ROOT
 
     started = not ray.is_initialized()
@@ -92,8 +99,13 @@ def run_ray(tasks: Sequence[dict[str, Any]], address: str | None = None, workers
             ray.shutdown()
 
 
-def run_sweep(tasks: Sequence[dict[str, Any]], executor: str = "local", workers: int | None = None,
-              address: str | None = None, on_result: ResultCallback | None = None) -> list[dict[str, Any]]:
+def run_sweep(
+    tasks: Sequence[dict[str, Any]],
+    executor: str = "local",
+    workers: int | None = None,
+    address: str | None = None,
+    on_result: ResultCallback | None = None,
+) -> list[dict[str, Any]]:
     """Run tasks with the chosen executor (``local`` or ``ray``)."""
     if executor == "local":
         return run_local(tasks, workers, on_result)

@@ -23,11 +23,20 @@ _CACHE: dict[str, Any] = {}
 
 def task_id(task: dict[str, Any]) -> str:
     """A stable id from what determines the result (not the code version, which is recorded)."""
-    keys = ("experiment", "features_sha256", "split_hash", "method", "seed", "train",
-            "snapshots_per_location")
+    keys = (
+        "experiment",
+        "features_sha256",
+        "split_hash",
+        "method",
+        "seed",
+        "train",
+        "snapshots_per_location",
+    )
     blob = json.dumps({k: task.get(k) for k in keys}, sort_keys=True)
-    return f"{task['split_name']}__{task['method']}__s{task['seed']}__" + \
-        hashlib.sha256(blob.encode()).hexdigest()[:10]
+    return (
+        f"{task['split_name']}__{task['method']}__s{task['seed']}__"
+        + hashlib.sha256(blob.encode()).hexdigest()[:10]
+    )
 
 
 def _feature_set(path: str, sha: str):
@@ -40,8 +49,10 @@ def _feature_set(path: str, sha: str):
         if sha and fs.sha256 != sha:
             from opencsi.errors import FormatError
 
-            raise FormatError(f"{path}: content changed since the sweep began (sha256 {fs.sha256[:12]}, "
-                              f"expected {sha[:12]}); start the sweep again")
+            raise FormatError(
+                f"{path}: content changed since the sweep began (sha256 {fs.sha256[:12]}, "
+                f"expected {sha[:12]}); start the sweep again"
+            )
         _CACHE[key] = fs
     return _CACHE[key]
 
@@ -59,7 +70,7 @@ def subsample_rows(location_id: np.ndarray, snapshot_id: np.ndarray, per_locatio
     keep = []
     for s, c in zip(starts, counts, strict=True):
         if c <= per_location:
-            keep.append(order[s:s + c])
+            keep.append(order[s : s + c])
         else:
             pick = np.round(np.linspace(0, c - 1, per_location)).astype(np.int64)
             keep.append(order[s + pick])
@@ -83,8 +94,9 @@ def run_task(task: dict[str, Any]) -> dict[str, Any]:
     fs = _feature_set(task["features"], task.get("features_sha256", ""))
     split = Split.load(task["split_path"])
     if split.hash != task["split_hash"]:
-        raise ValueError(f"{task['split_path']}: split hash {split.hash} differs from the task's "
-                         f"{task['split_hash']}")
+        raise ValueError(
+            f"{task['split_path']}: split hash {split.hash} differs from the task's {task['split_hash']}"
+        )
     keep = subsample_rows(fs.location_id, fs.snapshot_id, task.get("snapshots_per_location"))
     loc_kept = fs.location_id[keep]
     tr, va, te = (keep[np.isin(loc_kept, ids)] for ids in (split.train, split.val, split.test))
@@ -95,26 +107,52 @@ def run_task(task: dict[str, Any]) -> dict[str, Any]:
     le = location_errors(out.pred_m, fs.position_m[te], row_loc.ravel())
     tid = task.get("task_id") or task_id(task)
     result: dict[str, Any] = {
-        "task_id": tid, "experiment": task["experiment"], "split": split.name, "group": split.group,
-        "disposition": split.disposition, "split_hash": split.hash, "method": task["method"],
-        "seed": int(task["seed"]), "code_version": code_version(), "features": task["features"],
+        "task_id": tid,
+        "experiment": task["experiment"],
+        "split": split.name,
+        "group": split.group,
+        "disposition": split.disposition,
+        "split_hash": split.hash,
+        "method": task["method"],
+        "seed": int(task["seed"]),
+        "code_version": code_version(),
+        "features": task["features"],
         "features_sha256": fs.sha256,
-        "config": {"train": task["train"], "chosen": out.chosen,
-                   "snapshots_per_location": task.get("snapshots_per_location")},
+        "config": {
+            "train": task["train"],
+            "chosen": out.chosen,
+            "snapshots_per_location": task.get("snapshots_per_location"),
+        },
         "n_rows": {"train": int(len(tr)), "val": int(len(va)), "test": int(len(te))},
-        "n_locations": {"train": int(len(split.train)), "val": int(len(split.val)), "test": int(len(split.test))},
+        "n_locations": {
+            "train": int(len(split.train)),
+            "val": int(len(split.val)),
+            "test": int(len(split.test)),
+        },
         "history": out.history,
-        "test": {"location_id": test_ids.tolist(), "true_m": le["true_m"].tolist(),
-                 "pred_mean_m": le["pred_mean_m"].tolist(), "error_m": le["mean_m"].tolist(),
-                 "error_median_m": le["median_m"].tolist(), "error_avg_m": le["avg_pred_m"].tolist()},
+        "test": {
+            "location_id": test_ids.tolist(),
+            "true_m": le["true_m"].tolist(),
+            "pred_mean_m": le["pred_mean_m"].tolist(),
+            "error_m": le["mean_m"].tolist(),
+            "error_median_m": le["median_m"].tolist(),
+            "error_avg_m": le["avg_pred_m"].tolist(),
+        },
         "snapshot_errors": summarize(le["snapshot_m"]),
     }
     if want_ckpt and out.model is not None:
         from opencsi.localization.train import save_checkpoint
 
         ck = dict(out.checkpoint_config or {})
-        ck.update({"split": split.name, "split_hash": split.hash, "code_version": code_version(),
-                   "features_sha256": fs.sha256, "experiment": task["experiment"]})
+        ck.update(
+            {
+                "split": split.name,
+                "split_hash": split.hash,
+                "code_version": code_version(),
+                "features_sha256": fs.sha256,
+                "experiment": task["experiment"],
+            }
+        )
         path = Path(task["checkpoint_dir"]) / f"{tid}.pt"
         save_checkpoint(path, out.model, ck)
         result["checkpoint"] = str(path)

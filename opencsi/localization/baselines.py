@@ -60,12 +60,15 @@ class KNNLocalizer:
         out = np.empty((len(q_all), 2))
         fpt = self.fingerprints_.T
         for i in range(0, len(q_all), chunk):
-            q = q_all[i:i + chunk]
+            q = q_all[i : i + chunk]
             d2 = (q.astype(np.float64) ** 2).sum(1)[:, None] + self.fp_sq_[None, :] - 2.0 * (q @ fpt)
             d2 = np.maximum(d2, 0.0)
-            nn = np.argpartition(d2, k - 1, axis=1)[:, :k] if k < d2.shape[1] else \
-                np.tile(np.arange(d2.shape[1]), (len(q), 1))
+            nn = (
+                np.argpartition(d2, k - 1, axis=1)[:, :k]
+                if k < d2.shape[1]
+                else np.tile(np.arange(d2.shape[1]), (len(q), 1))
+            )
             dn = np.sqrt(np.take_along_axis(d2, nn, axis=1))
             w = 1.0 / np.maximum(dn, 1e-6)
-            out[i:i + chunk] = (w[..., None] * self.positions_[nn]).sum(1) / w.sum(1, keepdims=True)
+            out[i : i + chunk] = (w[..., None] * self.positions_[nn]).sum(1) / w.sum(1, keepdims=True)
         return out

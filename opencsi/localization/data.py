@@ -75,8 +75,12 @@ class Locations:
     def from_rows(cls, location_id: np.ndarray, position_m: np.ndarray) -> Locations:
         ids, first, inverse = np.unique(location_id, return_index=True, return_inverse=True)
         pos = np.asarray(position_m, dtype=np.float64)[first]
-        return cls(ids=ids.astype(np.int64), position_m=pos, line=assign_lines(pos[:, 1]),
-                   row_index=inverse.astype(np.int64).ravel())
+        return cls(
+            ids=ids.astype(np.int64),
+            position_m=pos,
+            line=assign_lines(pos[:, 1]),
+            row_index=inverse.astype(np.int64).ravel(),
+        )
 
     def __len__(self) -> int:
         return int(self.ids.shape[0])
@@ -131,10 +135,15 @@ def load_features(path: str | os.PathLike) -> FeatureSet:
     else:
         feats, pos, loc, snap, prov, true = _read_h5(path)
     return FeatureSet(
-        features=np.ascontiguousarray(feats, dtype=np.float32), position_m=np.asarray(pos, np.float64),
-        location_id=np.asarray(loc, np.int64), snapshot_id=np.asarray(snap, np.int64), provenance=prov,
-        true_position_m=None if true is None else np.asarray(true, np.float64), source=str(path),
-        sha256=file_sha256(path))
+        features=np.ascontiguousarray(feats, dtype=np.float32),
+        position_m=np.asarray(pos, np.float64),
+        location_id=np.asarray(loc, np.int64),
+        snapshot_id=np.asarray(snap, np.int64),
+        provenance=prov,
+        true_position_m=None if true is None else np.asarray(true, np.float64),
+        source=str(path),
+        sha256=file_sha256(path),
+    )
 
 
 def _read_h5(path: Path):
@@ -151,8 +160,11 @@ def _read_h5(path: Path):
             raise FormatError(f"{path}: /features has shape {feats.shape}, expected [N, 2, 39, 4]")
         n = feats.shape[0]
         pos, loc, snap = h["position_m"][:], h["location_id"][:], h["snapshot_id"][:]
-        for name, a, shape in (("position_m", pos, (n, 2)), ("location_id", loc, (n,)),
-                               ("snapshot_id", snap, (n,))):
+        for name, a, shape in (
+            ("position_m", pos, (n, 2)),
+            ("location_id", loc, (n,)),
+            ("snapshot_id", snap, (n,)),
+        ):
             if a.shape != shape:
                 raise FormatError(f"{path}: /{name} has shape {a.shape}, expected {list(shape)}")
         true = h["true_position_m"][:] if "true_position_m" in h else None
@@ -170,8 +182,15 @@ def save_features(path: str | os.PathLike, fs: FeatureSet) -> Path:
     except ImportError:
         write_features = None
     if write_features is not None:
-        return write_features(path, fs.features, fs.position_m, fs.location_id, fs.snapshot_id,
-                              provenance=fs.provenance, true_position_m=fs.true_position_m)
+        return write_features(
+            path,
+            fs.features,
+            fs.position_m,
+            fs.location_id,
+            fs.snapshot_id,
+            provenance=fs.provenance,
+            true_position_m=fs.true_position_m,
+        )
     import h5py
 
     tmp = path.with_name(f".{path.name}.partial")
@@ -277,7 +296,8 @@ class CSIDataset:
         return self.x[i], self.y[i]
 
 
-def features_from_file_dataset(fs: FeatureSet, rows: np.ndarray, standardizer: Standardizer,
-                               scaler: TargetScaler) -> CSIDataset:
+def features_from_file_dataset(
+    fs: FeatureSet, rows: np.ndarray, standardizer: Standardizer, scaler: TargetScaler
+) -> CSIDataset:
     """The Dataset of the paper's CNN over the chosen snapshot rows of a feature set."""
     return CSIDataset(standardizer(fs.features[rows]), scaler.forward(fs.position_m[rows]))

@@ -84,8 +84,16 @@ class MethodOutput:
     checkpoint_config: dict[str, Any] | None = None
 
 
-def run_method(name: str, fs: FeatureSet, train_rows: np.ndarray, val_rows: np.ndarray,
-               test_rows: np.ndarray, seed: int, train_cfg, keep_model: bool = False) -> MethodOutput:
+def run_method(
+    name: str,
+    fs: FeatureSet,
+    train_rows: np.ndarray,
+    val_rows: np.ndarray,
+    test_rows: np.ndarray,
+    seed: int,
+    train_cfg,
+    keep_model: bool = False,
+) -> MethodOutput:
     """Train method ``name`` on ``train_rows`` (early stopping / selection on ``val_rows``) and predict
     ``test_rows`` of ``fs``.
 
@@ -106,11 +114,14 @@ def run_method(name: str, fs: FeatureSet, train_rows: np.ndarray, val_rows: np.n
         best_k, best_err = KNN_CANDIDATES[0], np.inf
         if len(val_rows):
             for k in KNN_CANDIDATES:
-                e = float(np.median(np.linalg.norm(knn.predict(fs.features[val_rows], k) - pos[val_rows], axis=1)))
+                e = float(
+                    np.median(np.linalg.norm(knn.predict(fs.features[val_rows], k) - pos[val_rows], axis=1))
+                )
                 if e < best_err:
                     best_k, best_err = k, e
-        return MethodOutput(knn.predict(fs.features[test_rows], best_k), {},
-                            {"k": best_k, "val_median_m": best_err})
+        return MethodOutput(
+            knn.predict(fs.features[test_rows], best_k), {}, {"k": best_k, "val_median_m": best_err}
+        )
     import torch
 
     from opencsi.localization.models import build_network
@@ -126,20 +137,45 @@ def run_method(name: str, fs: FeatureSet, train_rows: np.ndarray, val_rows: np.n
     scaler = TargetScaler.fit(pos[train_rows])
     torch.manual_seed(seed)
     model = build_network(spec.arch, x_train.shape[1])
-    res = fit(model, std(x_train), scaler.forward(pos[train_rows]),
-              std(_inputs(fs.features[val_rows], spec.inputs)), scaler.forward(pos[val_rows]), cfg, seed)
-    out = predict(res.model, std(_inputs(fs.features[test_rows], spec.inputs)), device=cfg.device,
-                  random_inputs=cfg.random_inputs, seed=seed + 3)
+    res = fit(
+        model,
+        std(x_train),
+        scaler.forward(pos[train_rows]),
+        std(_inputs(fs.features[val_rows], spec.inputs)),
+        scaler.forward(pos[val_rows]),
+        cfg,
+        seed,
+    )
+    out = predict(
+        res.model,
+        std(_inputs(fs.features[test_rows], spec.inputs)),
+        device=cfg.device,
+        random_inputs=cfg.random_inputs,
+        seed=seed + 3,
+    )
     hist = res.history()
     ck = None
     if keep_model:
         from opencsi.localization.train import config_dict
 
-        ck = {"method": name, "arch": spec.arch, "inputs": spec.inputs, "in_channels": int(x_train.shape[1]),
-              "train": config_dict(cfg), "seed": seed, "standardizer": std.to_dict(),
-              "target_center_m": scaler.center_m.tolist(), "target_scale_m": scaler.scale_m}
-    return MethodOutput(scaler.inverse(out), hist, {"lr": cfg.lr, "weight_decay": cfg.weight_decay},
-                        model=res.model if keep_model else None, checkpoint_config=ck)
+        ck = {
+            "method": name,
+            "arch": spec.arch,
+            "inputs": spec.inputs,
+            "in_channels": int(x_train.shape[1]),
+            "train": config_dict(cfg),
+            "seed": seed,
+            "standardizer": std.to_dict(),
+            "target_center_m": scaler.center_m.tolist(),
+            "target_scale_m": scaler.scale_m,
+        }
+    return MethodOutput(
+        scaler.inverse(out),
+        hist,
+        {"lr": cfg.lr, "weight_decay": cfg.weight_decay},
+        model=res.model if keep_model else None,
+        checkpoint_config=ck,
+    )
 
 
 def load_model(path):

@@ -9,7 +9,9 @@ from __future__ import annotations
 import numpy as np
 
 
-def location_errors(pred_m: np.ndarray, true_m: np.ndarray, row_location: np.ndarray) -> dict[str, np.ndarray]:
+def location_errors(
+    pred_m: np.ndarray, true_m: np.ndarray, row_location: np.ndarray
+) -> dict[str, np.ndarray]:
     """Per-location errors from per-snapshot predictions.
 
     Args:
@@ -34,9 +36,15 @@ def location_errors(pred_m: np.ndarray, true_m: np.ndarray, row_location: np.nda
     order = np.argsort(loc, kind="stable")
     bounds = np.concatenate([[0], np.cumsum(counts).astype(np.int64)])
     e_sorted = err[order]
-    med = np.array([np.median(e_sorted[bounds[i]:bounds[i + 1]]) for i in range(n_loc)])
-    return {"mean_m": mean, "median_m": med, "avg_pred_m": np.linalg.norm(pmean - tmean, axis=1),
-            "pred_mean_m": pmean, "true_m": tmean, "snapshot_m": err}
+    med = np.array([np.median(e_sorted[bounds[i] : bounds[i + 1]]) for i in range(n_loc)])
+    return {
+        "mean_m": mean,
+        "median_m": med,
+        "avg_pred_m": np.linalg.norm(pmean - tmean, axis=1),
+        "pred_mean_m": pmean,
+        "true_m": tmean,
+        "snapshot_m": err,
+    }
 
 
 def summarize(errors_m: np.ndarray) -> dict[str, float]:
@@ -44,12 +52,21 @@ def summarize(errors_m: np.ndarray) -> dict[str, float]:
     e = np.asarray(errors_m, dtype=np.float64)
     if e.size == 0:
         return {"median_m": float("nan"), "mean_m": float("nan"), "p90_m": float("nan"), "n": 0}
-    return {"median_m": float(np.median(e)), "mean_m": float(e.mean()), "p90_m": float(np.percentile(e, 90)),
-            "n": int(e.size)}
+    return {
+        "median_m": float(np.median(e)),
+        "mean_m": float(e.mean()),
+        "p90_m": float(np.percentile(e, 90)),
+        "n": int(e.size),
+    }
 
 
-def bootstrap_ci(errors_m: np.ndarray, rng: np.random.Generator, stat: str = "median", n_boot: int = 2000,
-                 level: float = 0.95) -> tuple[float, float]:
+def bootstrap_ci(
+    errors_m: np.ndarray,
+    rng: np.random.Generator,
+    stat: str = "median",
+    n_boot: int = 2000,
+    level: float = 0.95,
+) -> tuple[float, float]:
     """Percentile bootstrap interval of ``stat`` (median, mean, p90) over test locations."""
     e = np.asarray(errors_m, dtype=np.float64)
     if e.size == 0:
@@ -70,8 +87,13 @@ def _stat(x: np.ndarray, stat: str) -> np.ndarray:
     raise ValueError(f"unknown statistic {stat!r}; known: median, mean, p90")
 
 
-def paired_comparison(err_a_m: np.ndarray, err_b_m: np.ndarray, rng: np.random.Generator,
-                      n_boot: int = 2000, level: float = 0.95) -> dict[str, float]:
+def paired_comparison(
+    err_a_m: np.ndarray,
+    err_b_m: np.ndarray,
+    rng: np.random.Generator,
+    n_boot: int = 2000,
+    level: float = 0.95,
+) -> dict[str, float]:
     """Compare method A with method B on the same test locations (arrays aligned location by location).
 
     Returns the difference of medians ``median(A) - median(B)`` with a paired bootstrap interval
@@ -84,8 +106,15 @@ def paired_comparison(err_a_m: np.ndarray, err_b_m: np.ndarray, rng: np.random.G
         raise ValueError(f"paired comparison needs aligned arrays, got {a.shape} and {b.shape}")
     if a.size == 0:
         nan = float("nan")
-        return {"diff_median_m": nan, "ci_low_m": nan, "ci_high_m": nan, "median_of_diff_m": nan,
-                "frac_a_better": nan, "wilcoxon_p": nan, "n": 0}
+        return {
+            "diff_median_m": nan,
+            "ci_low_m": nan,
+            "ci_high_m": nan,
+            "median_of_diff_m": nan,
+            "frac_a_better": nan,
+            "wilcoxon_p": nan,
+            "n": 0,
+        }
     idx = rng.integers(0, a.size, size=(n_boot, a.size))
     d = np.median(a[idx], axis=1) - np.median(b[idx], axis=1)
     q = (1 - level) / 2
@@ -95,6 +124,12 @@ def paired_comparison(err_a_m: np.ndarray, err_b_m: np.ndarray, rng: np.random.G
         p = float(wilcoxon(a, b).pvalue) if np.any(a != b) else 1.0
     except ValueError:
         p = float("nan")
-    return {"diff_median_m": float(np.median(a) - np.median(b)), "ci_low_m": float(np.quantile(d, q)),
-            "ci_high_m": float(np.quantile(d, 1 - q)), "median_of_diff_m": float(np.median(a - b)),
-            "frac_a_better": float(np.mean(a < b)), "wilcoxon_p": p, "n": int(a.size)}
+    return {
+        "diff_median_m": float(np.median(a) - np.median(b)),
+        "ci_low_m": float(np.quantile(d, q)),
+        "ci_high_m": float(np.quantile(d, 1 - q)),
+        "median_of_diff_m": float(np.median(a - b)),
+        "frac_a_better": float(np.mean(a < b)),
+        "wilcoxon_p": p,
+        "n": int(a.size),
+    }

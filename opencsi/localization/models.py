@@ -40,8 +40,14 @@ class PaperCNN(nn.Module):
 class MLPNet(nn.Module):
     """A plain MLP on flattened features: ``[B, C, 39, 4]`` -> hidden layers with ReLU and dropout -> 2."""
 
-    def __init__(self, in_channels: int = 3, n_points: int = 39, n_ports: int = 4,
-                 hidden: tuple[int, ...] = (512, 256), dropout: float = 0.2):
+    def __init__(
+        self,
+        in_channels: int = 3,
+        n_points: int = 39,
+        n_ports: int = 4,
+        hidden: tuple[int, ...] = (512, 256),
+        dropout: float = 0.2,
+    ):
         super().__init__()
         layers: list[nn.Module] = []
         d = in_channels * n_points * n_ports

@@ -30,8 +30,13 @@ POINT_SPACING_HZ = 10 * 3 * 15e3
 POINT_OFFSETS_HZ = (np.arange(39) - 19) * POINT_SPACING_HZ
 
 
-def grid_positions(n_lines: int, n_points: int, step_m: float, line_spacing_m: float = 0.5,
-                   origin_m: tuple[float, float] = (0.5, 0.5)) -> np.ndarray:
+def grid_positions(
+    n_lines: int,
+    n_points: int,
+    step_m: float,
+    line_spacing_m: float = 0.5,
+    origin_m: tuple[float, float] = (0.5, 0.5),
+) -> np.ndarray:
     """Stop positions float64 ``[n_lines * n_points, 2]`` (x, y) metres, line by line, ids in that order."""
     xs = origin_m[0] + step_m * np.arange(n_points)
     ys = origin_m[1] + line_spacing_m * np.arange(n_lines)
@@ -39,9 +44,14 @@ def grid_positions(n_lines: int, n_points: int, step_m: float, line_spacing_m: f
     return np.stack([xx.ravel(), yy.ravel()], axis=1)
 
 
-def channel_response(position_m: np.ndarray, rng: np.random.Generator, n_scatterers: int = 24,
-                     room_m: tuple[float, float, float] = (6.0, 5.5, 3.0), rx_height_m: float = 0.1,
-                     scatter_gain: float = 0.6) -> np.ndarray:
+def channel_response(
+    position_m: np.ndarray,
+    rng: np.random.Generator,
+    n_scatterers: int = 24,
+    room_m: tuple[float, float, float] = (6.0, 5.5, 3.0),
+    rx_height_m: float = 0.1,
+    scatter_gain: float = 0.6,
+) -> np.ndarray:
     """Noise-free CFR complex128 ``[L, 4, 39]`` at each position (the room is drawn from ``rng``).
 
     Args:
@@ -57,7 +67,11 @@ def channel_response(position_m: np.ndarray, rng: np.random.Generator, n_scatter
     dots = np.array([[cx - 0.5, cy, cz], [cx + 0.5, cy, cz]])
     ports = dots[[0, 0, 1, 1]]  # ports 0, 1 on Dot A; 2, 3 on Dot B
     scat = rng.uniform([0, 0, 0], room_m, size=(n_scatterers, 3))
-    gain = scatter_gain * (rng.normal(size=(4, n_scatterers)) + 1j * rng.normal(size=(4, n_scatterers))) / np.sqrt(2)
+    gain = (
+        scatter_gain
+        * (rng.normal(size=(4, n_scatterers)) + 1j * rng.normal(size=(4, n_scatterers)))
+        / np.sqrt(2)
+    )
     freqs = CARRIER_HZ + POINT_OFFSETS_HZ  # [39]
     k = 2j * np.pi * freqs / SPEED_OF_LIGHT_M_S  # [39]
     d_direct = np.linalg.norm(rx[:, None, :] - ports[None, :, :], axis=-1)  # [L, 4]
@@ -88,9 +102,16 @@ def sanitise_phase(h: np.ndarray) -> np.ndarray:
     return ph - (icpt[:, None] + slope[:, None] * t0[None, :])[:, None, :]
 
 
-def synthetic_feature_set(n_lines: int = 4, n_points: int = 100, step_m: float = 0.01,
-                          snapshots: int = 10, line_spacing_m: float = 0.5, snr_db: float = 25.0,
-                          timing_jitter_s: float = 50e-9, seed: int = 0) -> FeatureSet:
+def synthetic_feature_set(
+    n_lines: int = 4,
+    n_points: int = 100,
+    step_m: float = 0.01,
+    snapshots: int = 10,
+    line_spacing_m: float = 0.5,
+    snr_db: float = 25.0,
+    timing_jitter_s: float = 50e-9,
+    seed: int = 0,
+) -> FeatureSet:
     """A synthetic radio map as a :class:`FeatureSet` (see the module docstring for the model).
 
     Args:
@@ -110,7 +131,9 @@ def synthetic_feature_set(n_lines: int = 4, n_points: int = 100, step_m: float =
     h = np.repeat(h0, snapshots, axis=0) * np.exp(1j * port_phase)[None, :, None]
     phi0 = rng.uniform(0, 2 * np.pi, size=rows)
     tau0 = rng.uniform(-timing_jitter_s, timing_jitter_s, size=rows)
-    h = h * np.exp(1j * (phi0[:, None, None] - 2 * np.pi * POINT_OFFSETS_HZ[None, None, :] * tau0[:, None, None]))
+    h = h * np.exp(
+        1j * (phi0[:, None, None] - 2 * np.pi * POINT_OFFSETS_HZ[None, None, :] * tau0[:, None, None])
+    )
     power = (np.abs(h) ** 2).mean(axis=(1, 2), keepdims=True)
     sigma = np.sqrt(power / 10 ** (snr_db / 10) / 2)
     h = h + sigma * (rng.normal(size=h.shape) + 1j * rng.normal(size=h.shape))
@@ -119,14 +142,28 @@ def synthetic_feature_set(n_lines: int = 4, n_points: int = 100, step_m: float =
     loc = np.repeat(np.arange(n_loc, dtype=np.int64), snapshots)
     snap = np.tile(np.arange(snapshots, dtype=np.int64), n_loc)
     position = np.repeat(pos, snapshots, axis=0)
-    prov = {"generator": "opencsi.localization.synthetic", "seed": seed, "n_lines": n_lines,
-            "n_points": n_points, "step_m": step_m, "snapshots": snapshots, "line_spacing_m": line_spacing_m,
-            "snr_db": snr_db, "timing_jitter_s": timing_jitter_s}
+    prov = {
+        "generator": "opencsi.localization.synthetic",
+        "seed": seed,
+        "n_lines": n_lines,
+        "n_points": n_points,
+        "step_m": step_m,
+        "snapshots": snapshots,
+        "line_spacing_m": line_spacing_m,
+        "snr_db": snr_db,
+        "timing_jitter_s": timing_jitter_s,
+    }
     from opencsi import code_version
 
     prov["code_version"] = code_version()
-    return FeatureSet(features=feats, position_m=position, location_id=loc, snapshot_id=snap,
-                      provenance=prov, true_position_m=position.copy())
+    return FeatureSet(
+        features=feats,
+        position_m=position,
+        location_id=loc,
+        snapshot_id=snap,
+        provenance=prov,
+        true_position_m=position.copy(),
+    )
 
 
 def main(argv: list[str] | None = None) -> int:

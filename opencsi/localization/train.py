@@ -59,8 +59,13 @@ class TrainResult:
     samples_seen: int = 0
 
     def history(self) -> dict[str, Any]:
-        return {"train_loss": self.train_loss, "val_loss": self.val_loss, "best_epoch": self.best_epoch,
-                "epochs": len(self.train_loss), "samples_seen": self.samples_seen}
+        return {
+            "train_loss": self.train_loss,
+            "val_loss": self.val_loss,
+            "best_epoch": self.best_epoch,
+            "epochs": len(self.train_loss),
+            "samples_seen": self.samples_seen,
+        }
 
 
 def resolve_device(device: str) -> torch.device:
@@ -68,28 +73,43 @@ def resolve_device(device: str) -> torch.device:
     if device == "cuda" and not torch.cuda.is_available():
         from opencsi.errors import DependencyNotInstalled
 
-        raise DependencyNotInstalled("--device cuda: no CUDA device visible to torch (torch "
-                                     f"{torch.__version__}); use --device cpu or install a CUDA build")
+        raise DependencyNotInstalled(
+            "--device cuda: no CUDA device visible to torch (torch "
+            f"{torch.__version__}); use --device cpu or install a CUDA build"
+        )
     return torch.device(device)
 
 
-def _evaluate_loss(model: nn.Module, x: torch.Tensor, y: torch.Tensor, batch: int, random_inputs: bool,
-                   gen: torch.Generator | None) -> float:
+def _evaluate_loss(
+    model: nn.Module,
+    x: torch.Tensor,
+    y: torch.Tensor,
+    batch: int,
+    random_inputs: bool,
+    gen: torch.Generator | None,
+) -> float:
     model.eval()
     total, n = 0.0, 0
     with torch.no_grad():
         for i in range(0, x.shape[0], batch):
-            xb = x[i:i + batch]
+            xb = x[i : i + batch]
             if random_inputs:
                 xb = torch.randn(xb.shape, generator=gen, device=xb.device)
-            yb = y[i:i + batch]
+            yb = y[i : i + batch]
             total += float(paper_loss(model(xb), yb)) * xb.shape[0]
             n += xb.shape[0]
     return total / max(n, 1)
 
 
-def fit(model: nn.Module, x_train: np.ndarray, y_train: np.ndarray, x_val: np.ndarray, y_val: np.ndarray,
-        cfg: TrainConfig, seed: int) -> TrainResult:
+def fit(
+    model: nn.Module,
+    x_train: np.ndarray,
+    y_train: np.ndarray,
+    x_val: np.ndarray,
+    y_val: np.ndarray,
+    cfg: TrainConfig,
+    seed: int,
+) -> TrainResult:
     """Train ``model`` with Adam on (MSE_x + MSE_y)/2, early stopping on the validation loss.
 
     Args:
@@ -119,7 +139,7 @@ def fit(model: nn.Module, x_train: np.ndarray, y_train: np.ndarray, x_val: np.nd
         perm = torch.randperm(n, generator=gen).to(dev)
         total = 0.0
         for i in range(0, n, cfg.batch_size):
-            idx = perm[i:i + cfg.batch_size]
+            idx = perm[i : i + cfg.batch_size]
             xb = xt[idx]
             if cfg.random_inputs:
                 xb = torch.randn(xb.shape, generator=noise_gen, device=dev)
@@ -134,8 +154,9 @@ def fit(model: nn.Module, x_train: np.ndarray, y_train: np.ndarray, x_val: np.nd
         v = _evaluate_loss(model, xv, yv, 4096, cfg.random_inputs, vgen)
         res.val_loss.append(v)
         if not np.isfinite(res.train_loss[-1]):
-            log.warning("training diverged at epoch %d (loss %s); keeping the best epoch", epoch,
-                        res.train_loss[-1])
+            log.warning(
+                "training diverged at epoch %d (loss %s); keeping the best epoch", epoch, res.train_loss[-1]
+            )
             break
         if v < best:
             best, bad, res.best_epoch = v, 0, epoch
@@ -149,8 +170,14 @@ def fit(model: nn.Module, x_train: np.ndarray, y_train: np.ndarray, x_val: np.nd
     return res
 
 
-def predict(model: nn.Module, x: np.ndarray, device: str = "cpu", batch: int = 4096,
-            random_inputs: bool = False, seed: int = 0) -> np.ndarray:
+def predict(
+    model: nn.Module,
+    x: np.ndarray,
+    device: str = "cpu",
+    batch: int = 4096,
+    random_inputs: bool = False,
+    seed: int = 0,
+) -> np.ndarray:
     """Network outputs float32 ``[N, 2]`` (scaled-target units) for inputs ``[N, C, 39, 4]``."""
     dev = resolve_device(device)
     model = model.to(dev).eval()
@@ -158,7 +185,7 @@ def predict(model: nn.Module, x: np.ndarray, device: str = "cpu", batch: int = 4
     gen = torch.Generator(device=dev).manual_seed(seed) if random_inputs else None
     with torch.no_grad():
         for i in range(0, x.shape[0], batch):
-            xb = torch.from_numpy(np.ascontiguousarray(x[i:i + batch], np.float32)).to(dev)
+            xb = torch.from_numpy(np.ascontiguousarray(x[i : i + batch], np.float32)).to(dev)
             if random_inputs:
                 xb = torch.randn(xb.shape, generator=gen, device=dev)
             out.append(model(xb).cpu().numpy())

@@ -47,8 +47,15 @@ def plot_median_by_group(results: list[dict[str, Any]], path: Path, title: str) 
     for i, (m, d) in enumerate(sorted(per.items())):
         mu = [100 * np.mean(d[g]) if d[g] else np.nan for g in groups]
         sd = [100 * np.std(d[g]) if d[g] else np.nan for g in groups]
-        ax.errorbar(xs + (i - len(per) / 2) * 0.03, mu, yerr=sd, marker="o", capsize=3, label=m,
-                    linestyle="--" if m.endswith("+avg") else "-")
+        ax.errorbar(
+            xs + (i - len(per) / 2) * 0.03,
+            mu,
+            yerr=sd,
+            marker="o",
+            capsize=3,
+            label=m,
+            linestyle="--" if m.endswith("+avg") else "-",
+        )
     ax.set_xticks(xs, groups)
     ax.set_xlabel("split group")
     ax.set_ylabel("median error (cm), mean ± std over runs")
@@ -72,7 +79,7 @@ def plot_losses(results: list[dict[str, Any]], path: Path, title: str, method: s
             n = max(len(h[key]) for h in runs)
             a = np.full((len(runs), n), np.nan)
             for i, h in enumerate(runs):
-                a[i, :len(h[key])] = h[key]
+                a[i, : len(h[key])] = h[key]
             mu, sd = np.nanmean(a, 0), np.nanstd(a, 0)
             ep = np.arange(1, n + 1)
             (line,) = ax.plot(ep, mu, label=g)
@@ -107,11 +114,13 @@ def plot_cdfs(results: list[dict[str, Any]], path: Path, title: str) -> Path:
                 per[r["method"] + "+avg"] += r["test"]["error_avg_m"]
         for m, e in sorted(per.items()):
             e = np.sort(100 * np.asarray(e))
-            ax.plot(e, np.arange(1, e.size + 1) / e.size, label=m, linestyle="--" if m.endswith("+avg") else "-")
+            ax.plot(
+                e, np.arange(1, e.size + 1) / e.size, label=m, linestyle="--" if m.endswith("+avg") else "-"
+            )
         ax.set_title(f"{title} {g}", fontsize=9)
         ax.set_xlabel("error (cm)")
         ax.grid(alpha=0.3)
-    for ax in axes.ravel()[len(groups):]:
+    for ax in axes.ravel()[len(groups) :]:
         ax.axis("off")
     axes[0, 0].set_ylabel("CDF over test locations")
     axes[0, 0].legend(fontsize=6)
@@ -121,8 +130,9 @@ def plot_cdfs(results: list[dict[str, Any]], path: Path, title: str) -> Path:
     return path
 
 
-def plot_error_map(results: list[dict[str, Any]], path: Path, title: str,
-                   methods: tuple[str, ...] = ("paper-cnn", "knn")) -> Path:
+def plot_error_map(
+    results: list[dict[str, Any]], path: Path, title: str, methods: tuple[str, ...] = ("paper-cnn", "knn")
+) -> Path:
     """Test locations coloured by their error (cm, seed-averaged), with the mean predictions as arrows,
     one panel per method."""
     plt = _plt()
@@ -134,7 +144,9 @@ def plot_error_map(results: list[dict[str, Any]], path: Path, title: str,
         for r in results:
             if r["method"] != m:
                 continue
-            for t, p, e in zip(r["test"]["true_m"], r["test"]["pred_mean_m"], r["test"]["error_m"], strict=True):
+            for t, p, e in zip(
+                r["test"]["true_m"], r["test"]["pred_mean_m"], r["test"]["error_m"], strict=True
+            ):
                 acc[(t[0], t[1])].append((p, e))
         if not acc:
             continue
@@ -143,9 +155,20 @@ def plot_error_map(results: list[dict[str, Any]], path: Path, title: str,
         err = 100 * np.array([np.mean([v[1] for v in vs]) for vs in acc.values()])
         vmax = vmax or float(np.percentile(err, 95))
         sc = ax.scatter(true[:, 0], true[:, 1], c=err, s=8, cmap="viridis", vmin=0, vmax=vmax)
-        ax.quiver(true[:, 0], true[:, 1], pred[:, 0] - true[:, 0], pred[:, 1] - true[:, 1], angles="xy",
-                  scale_units="xy", scale=1, width=0.002, alpha=0.3)
-        ax.set_title(f"{title}: {m} (error of each test location, cm; arrows to the mean prediction)", fontsize=9)
+        ax.quiver(
+            true[:, 0],
+            true[:, 1],
+            pred[:, 0] - true[:, 0],
+            pred[:, 1] - true[:, 1],
+            angles="xy",
+            scale_units="xy",
+            scale=1,
+            width=0.002,
+            alpha=0.3,
+        )
+        ax.set_title(
+            f"{title}: {m} (error of each test location, cm; arrows to the mean prediction)", fontsize=9
+        )
         ax.set_aspect("equal")
         ax.set_xlabel("x (m)")
         ax.set_ylabel("y (m)")
@@ -156,16 +179,23 @@ def plot_error_map(results: list[dict[str, Any]], path: Path, title: str,
     return path
 
 
-def plot_experiment(results: list[dict[str, Any]], summary: dict[str, Any], out_dir: str | os.PathLike) -> list[Path]:
+def plot_experiment(
+    results: list[dict[str, Any]], summary: dict[str, Any], out_dir: str | os.PathLike
+) -> list[Path]:
     """All figures of one experiment into ``out_dir`` (created). Returns the paths."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     exp = summary.get("experiment", "experiment")
-    paths = [plot_median_by_group(results, out / "median_error.png", exp),
-             plot_cdfs(results, out / "error_cdf.png", exp)]
+    paths = [
+        plot_median_by_group(results, out / "median_error.png", exp),
+        plot_cdfs(results, out / "error_cdf.png", exp),
+    ]
     best = summary.get("best_method", "").split("+")[0]
-    paths.append(plot_error_map(results, out / "error_map.png", exp,
-                                tuple(dict.fromkeys(("paper-cnn", best or "knn")))))
+    paths.append(
+        plot_error_map(
+            results, out / "error_map.png", exp, tuple(dict.fromkeys(("paper-cnn", best or "knn")))
+        )
+    )
     if any(r["method"] == "paper-cnn" and r["history"] for r in results):
         paths.append(plot_losses(results, out / "loss.png", exp))
     log.info("wrote %d figures to %s", len(paths), out)
