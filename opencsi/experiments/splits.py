@@ -171,7 +171,8 @@ def hole(locs: Locations, index: int, size_m: float = HOLE_SIZE_M, sha: str = ""
     line = int(round(line_frac * (n_lines - 1)))
     on = locs.line == line
     x_on = locs.position_m[on, 0]
-    cx = float(x_on.min() + x_frac * (x_on.max() - x_on.min()))
+    target = x_on.min() + x_frac * (x_on.max() - x_on.min())
+    cx = float(x_on[np.argmin(np.abs(x_on - target))])  # centred on a stop: 51 stops on a 1 cm grid
     cy = float(np.median(locs.position_m[on, 1]))
     half = size_m / 2 + 1e-9
     inside = (np.abs(locs.position_m[:, 0] - cx) <= half) & (np.abs(locs.position_m[:, 1] - cy) < half)
