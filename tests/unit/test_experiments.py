@@ -17,17 +17,35 @@ from opencsi.localization.synthetic import synthetic_feature_set
 @pytest.fixture(scope="module")
 def tiny(tmp_path_factory):
     d = tmp_path_factory.mktemp("sweep")
-    path = save_features(d / "features.h5", synthetic_feature_set(n_lines=3, n_points=40, snapshots=3, seed=2))
+    path = save_features(
+        d / "features.h5", synthetic_feature_set(n_lines=3, n_points=40, snapshots=3, seed=2)
+    )
     fs = load_features(path)
     sp = S.random_tp(fs.locations(), 0, sha=fs.sha256)
     sp_path = sp.save(d / "splits")
     tasks = []
     for method in ("knn", "paper-cnn"):
-        t = {"experiment": "random-tp", "features": str(path), "features_sha256": fs.sha256,
-             "split_path": str(sp_path), "split_name": sp.name, "split_hash": sp.hash, "method": method, "seed": 0,
-             "train": {"lr": 1e-2, "weight_decay": 1e-3, "batch_size": 64, "max_epochs": 2, "patience": 2,
-                       "random_inputs": False, "device": "cpu"},
-             "snapshots_per_location": 2, "checkpoint_dir": None}
+        t = {
+            "experiment": "random-tp",
+            "features": str(path),
+            "features_sha256": fs.sha256,
+            "split_path": str(sp_path),
+            "split_name": sp.name,
+            "split_hash": sp.hash,
+            "method": method,
+            "seed": 0,
+            "train": {
+                "lr": 1e-2,
+                "weight_decay": 1e-3,
+                "batch_size": 64,
+                "max_epochs": 2,
+                "patience": 2,
+                "random_inputs": False,
+                "device": "cpu",
+            },
+            "snapshots_per_location": 2,
+            "checkpoint_dir": None,
+        }
         t["task_id"] = task_id(t)
         tasks.append(t)
     return {"dir": d, "path": path, "fs": fs, "split": sp, "tasks": tasks}
@@ -70,7 +88,8 @@ def test_the_local_pool_runs_a_two_task_sweep_in_task_order(tiny):
     seen = []
     res = run_local(tiny["tasks"], workers=2, on_result=lambda t, r: seen.append(t["task_id"]))
     assert [r["method"] for r in res] == ["knn", "paper-cnn"] and sorted(seen) == sorted(
-        t["task_id"] for t in tiny["tasks"])
+        t["task_id"] for t in tiny["tasks"]
+    )
 
 
 @pytest.mark.slow
@@ -97,19 +116,31 @@ def test_every_experiment_plans_splits_on_a_small_map(tiny):
 
 
 def _fake_result(method, split, errs, avg=None, group="all"):
-    return {"method": method, "split": split, "group": group, "test": {
-        "location_id": list(range(len(errs))), "error_m": list(errs), "error_avg_m": list(avg or errs),
-        "true_m": [[0, 0]] * len(errs), "pred_mean_m": [[0, 0]] * len(errs)},
-        "snapshot_errors": {"median_m": float(np.median(errs))}, "history": {}}
+    return {
+        "method": method,
+        "split": split,
+        "group": group,
+        "test": {
+            "location_id": list(range(len(errs))),
+            "error_m": list(errs),
+            "error_avg_m": list(avg or errs),
+            "true_m": [[0, 0]] * len(errs),
+            "pred_mean_m": [[0, 0]] * len(errs),
+        },
+        "snapshot_errors": {"median_m": float(np.median(errs))},
+        "history": {},
+    }
 
 
 def test_the_summary_pools_seeds_per_location_and_compares_on_the_same_points():
     rng = np.random.default_rng(0)
     base = rng.uniform(0.5, 1.5, 200)
-    res = [_fake_result("centroid", "s", base + 1.0),
-           _fake_result("paper-cnn", "s", base, group="all"),
-           _fake_result("paper-cnn", "s", base + 0.02),
-           _fake_result("knn", "s", base - 0.3)]
+    res = [
+        _fake_result("centroid", "s", base + 1.0),
+        _fake_result("paper-cnn", "s", base, group="all"),
+        _fake_result("paper-cnn", "s", base + 0.02),
+        _fake_result("knn", "s", base - 0.3),
+    ]
     s = summarize_experiment(res, "random-tp")
     g = s["groups"]["all"]
     assert g["methods"]["paper-cnn"]["runs"] == 2

@@ -9,7 +9,14 @@ import pytest
 import torch
 
 from opencsi.localization.baselines import KNNLocalizer, centroid_predict
-from opencsi.localization.data import CSIDataset, FeatureSet, Standardizer, TargetScaler, load_features, save_features
+from opencsi.localization.data import (
+    CSIDataset,
+    FeatureSet,
+    Standardizer,
+    TargetScaler,
+    load_features,
+    save_features,
+)
 from opencsi.localization.metrics import bootstrap_ci, location_errors, paired_comparison, summarize
 from opencsi.localization.models import PaperCNN, count_parameters, paper_cnn_flops, paper_loss
 from opencsi.localization.sanitise import invariant_features, knn_vectors
@@ -79,7 +86,9 @@ def test_target_scaler_round_trips_positions():
 def test_dataset_yields_float32_pairs(small_map):
     ds = CSIDataset(small_map.features, small_map.position_m.astype(np.float32))
     x, y = ds[3]
-    assert len(ds) == len(small_map) and x.shape == (2, 39, 4) and y.shape == (2,) and x.dtype == torch.float32
+    assert (
+        len(ds) == len(small_map) and x.shape == (2, 39, 4) and y.shape == (2,) and x.dtype == torch.float32
+    )
 
 
 def test_features_file_round_trips_through_the_contract_layout(small_map, tmp_path):
@@ -153,7 +162,9 @@ def test_random_input_baseline_learns_only_the_centre(small_map):
 def test_checkpoint_round_trips_with_weights_only_and_refuses_pickled_objects(tmp_path):
     torch.manual_seed(0)
     m = PaperCNN().eval()
-    p = save_checkpoint(tmp_path / "m.pt", m, {"lr": 1e-2, "stats": {"mean": [1.0, 2.0]}, "name": "paper-cnn"})
+    p = save_checkpoint(
+        tmp_path / "m.pt", m, {"lr": 1e-2, "stats": {"mean": [1.0, 2.0]}, "name": "paper-cnn"}
+    )
     state, cfg = load_checkpoint(p)
     m2 = PaperCNN().eval()
     m2.load_state_dict(state)
