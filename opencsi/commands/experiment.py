@@ -5,7 +5,16 @@ from __future__ import annotations
 import argparse
 
 EXPERIMENT_NAMES = ("random-tp", "holes", "spacing", "line-out", "buffer")
-METHOD_NAMES = ("centroid", "random-input", "paper-cnn", "knn", "inv-cnn", "inv-mlp")
+METHOD_NAMES = (
+    "centroid",
+    "random-input",
+    "paper-cnn",
+    "knn",
+    "inv-cnn",
+    "inv-mlp",
+    "large-scale",
+    "gated-knn",
+)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

@@ -40,7 +40,19 @@ HOLE_LRS = (1e-3, 1e-5, 1e-2)
 SPACING_LRS = {0.02: 1e-2, 0.05: 1e-2, 0.10: 1e-4, 0.50: 1e-4, 1.00: 1e-4, 2.00: 1e-4}
 BUFFERS_M = (0.0, 0.02, 0.05, 0.10, 0.25, 0.50, 1.00)
 #: networks whose learning rate is the experiment's paper lr
-ALL_METHODS = ("centroid", "random-input", "paper-cnn", "knn", "inv-cnn", "inv-mlp")
+ALL_METHODS = (
+    "centroid",
+    "random-input",
+    "paper-cnn",
+    "knn",
+    "inv-cnn",
+    "inv-mlp",
+    "large-scale",
+    "gated-knn",
+)
+#: medium leaves out inv-cnn (as slow as the paper CNN, and no better than inv-mlp on the synthetic maps)
+MEDIUM_METHODS = tuple(m for m in ALL_METHODS if m != "inv-cnn")
+SMOKE_METHODS = ("centroid", "random-input", "paper-cnn", "knn", "inv-mlp", "large-scale", "gated-knn")
 
 
 @dataclass(frozen=True)
@@ -87,7 +99,7 @@ SCALES: dict[str, Scale] = {
         spacings_m=tuple(SPACING_LRS),
         buffers_m=(0.0, 0.05, 0.25, 0.5),
         n_lines_out=3,
-        methods=ALL_METHODS,
+        methods=MEDIUM_METHODS,
     ),
     "smoke": Scale(
         "smoke",
@@ -100,7 +112,7 @@ SCALES: dict[str, Scale] = {
         spacings_m=(0.02, 0.10, 0.50),
         buffers_m=(0.0, 0.10),
         n_lines_out=1,
-        methods=("centroid", "random-input", "paper-cnn", "knn", "inv-mlp"),
+        methods=SMOKE_METHODS,
     ),
 }
 

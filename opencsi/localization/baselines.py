@@ -53,22 +53,166 @@ class KNNLocalizer:
         self.fp_sq_ = (self.fingerprints_.astype(np.float64) ** 2).sum(axis=1)
         return self
 
+    def vectors(self, x: np.ndarray) -> np.ndarray:
+        """z-scored kNN vectors float32 ``[N, D]`` of paper features ``[N, 2, 39, 4]``."""
+        return ((knn_vectors(x).astype(np.float64) - self.mean_) / self.std_).astype(np.float32)
+
+    def distances_sq(self, q: np.ndarray, chunk: int = 2048) -> np.ndarray:
+        """Squared Euclidean distances float64 ``[N, L]`` from z-scored vectors to every fingerprint."""
+        out = np.empty((len(q), len(self.positions_)))
+        fpt = self.fingerprints_.T
+        for i in range(0, len(q), chunk):
+            qq = q[i : i + chunk]
+            d2 = (qq.astype(np.float64) ** 2).sum(1)[:, None] + self.fp_sq_[None, :] - 2.0 * (qq @ fpt)
+            out[i : i + chunk] = np.maximum(d2, 0.0)
+        return out
+
+    def predict_from_distances(self, d2: np.ndarray, k: int) -> np.ndarray:
+        """Inverse-distance-weighted mean position of the ``k`` nearest (``inf`` = excluded)."""
+        k = min(k, d2.shape[1])
+        nn = (
+            np.argpartition(d2, k - 1, axis=1)[:, :k]
+            if k < d2.shape[1]
+            else np.tile(np.arange(k), (len(d2), 1))
+        )
+        dn = np.sqrt(np.take_along_axis(d2, nn, axis=1))
+        w = np.where(np.isfinite(dn), 1.0 / np.maximum(dn, 1e-6), 0.0)
+        w_sum = w.sum(1, keepdims=True)
+        w = np.where(w_sum > 0, w, 1.0)
+        return (w[..., None] * self.positions_[nn]).sum(1) / w.sum(1, keepdims=True)
+
     def predict(self, x: np.ndarray, k: int | None = None, chunk: int = 2048) -> np.ndarray:
         """Positions float64 ``[N, 2]`` (metres) for paper features ``[N, 2, 39, 4]``."""
-        k = min(k or self.k, len(self.positions_))
-        q_all = ((knn_vectors(x).astype(np.float64) - self.mean_) / self.std_).astype(np.float32)
-        out = np.empty((len(q_all), 2))
-        fpt = self.fingerprints_.T
-        for i in range(0, len(q_all), chunk):
-            q = q_all[i : i + chunk]
-            d2 = (q.astype(np.float64) ** 2).sum(1)[:, None] + self.fp_sq_[None, :] - 2.0 * (q @ fpt)
-            d2 = np.maximum(d2, 0.0)
-            nn = (
-                np.argpartition(d2, k - 1, axis=1)[:, :k]
-                if k < d2.shape[1]
-                else np.tile(np.arange(d2.shape[1]), (len(q), 1))
-            )
-            dn = np.sqrt(np.take_along_axis(d2, nn, axis=1))
-            w = 1.0 / np.maximum(dn, 1e-6)
-            out[i : i + chunk] = (w[..., None] * self.positions_[nn]).sum(1) / w.sum(1, keepdims=True)
+        q = self.vectors(x)
+        out = np.empty((len(q), 2))
+        for i in range(0, len(q), chunk):
+            out[i : i + chunk] = self.predict_from_distances(self.distances_sq(q[i : i + chunk]), k or self.k)
         return out
+
+
+def _quadratic_design(a: np.ndarray) -> np.ndarray:
+    n, d = a.shape
+    iu = np.triu_indices(d)
+    quad = (a[:, :, None] * a[:, None, :])[:, iu[0], iu[1]]
+    return np.concatenate([np.ones((n, 1)), a, quad], axis=1)
+
+
+class LargeScaleRidge:
+    """Quadratic ridge regression of position on :func:`large_scale_features` (z-scored with training
+    statistics). ``lam`` is picked from ``lams`` by leave-one-line-out over the training lines (random
+    folds when there are fewer than 3 lines), so it is chosen for extrapolation, not interpolation; the
+    largest ``lam`` leaves little more than the intercept, the training centroid."""
+
+    def __init__(self, lams: tuple[float, ...] = (1.0, 10.0, 100.0, 1e3, 1e4, 1e5, 1e7)) -> None:
+        self.lams = lams
+
+    def _fit_once(self, a: np.ndarray, y: np.ndarray, lam: float) -> np.ndarray:
+        d = _quadratic_design(a)
+        reg = lam * np.eye(d.shape[1])
+        reg[0, 0] = 0.0
+        return np.linalg.solve(d.T @ d + reg, d.T @ y)
+
+    def fit(self, x: np.ndarray, position_m: np.ndarray, line: np.ndarray) -> LargeScaleRidge:
+        """Args: x float ``[N, 2, 39, 4]``; position_m ``[N, 2]``; line int ``[N]`` line of each row."""
+        from opencsi.localization.sanitise import large_scale_features
+
+        f = large_scale_features(x)
+        self.mean_, self.std_ = f.mean(0), np.maximum(f.std(0), 1e-9)
+        a = (f - self.mean_) / self.std_
+        y = np.asarray(position_m, dtype=np.float64)
+        folds = np.asarray(line)
+        if np.unique(folds).size < 3:
+            folds = np.random.default_rng(0).integers(0, 4, size=len(y))
+        cv_pred = {lam: np.zeros_like(y) for lam in self.lams}
+        for fold in np.unique(folds):
+            te = folds == fold
+            for lam in self.lams:
+                w = self._fit_once(a[~te], y[~te], lam)
+                cv_pred[lam][te] = _quadratic_design(a[te]) @ w
+        cv_mse = {lam: float(((cv_pred[lam] - y) ** 2).sum(1).mean()) for lam in self.lams}
+        self.lam_ = min(cv_mse, key=cv_mse.get)
+        self.cv_pred_ = cv_pred[self.lam_]
+        self.cv_mse_ = cv_mse[self.lam_]
+        self.w_ = self._fit_once(a, y, self.lam_)
+        return self
+
+    def predict(self, x: np.ndarray) -> np.ndarray:
+        from opencsi.localization.sanitise import large_scale_features
+
+        a = (large_scale_features(x) - self.mean_) / self.std_
+        return _quadratic_design(a) @ self.w_
+
+
+class GatedKNN:
+    """kNN when the query resembles a training fingerprint, a large-scale model when it does not.
+
+    The paper's CNN (and plain kNN) answer every query as if it were between two training points; on a
+    spatially disjoint test set they extrapolate a fingerprint that decorrelates within centimetres
+    (REFERENCE §4) and can end up worse than the centroid. This method measures how far each query is,
+    in feature space, from its nearest training fingerprint, and blends the kNN answer with
+    :class:`LargeScaleRidge` by inverse expected squared error. The expected kNN error as a function of
+    that distance is calibrated on the *training set alone*: training locations are queried against the
+    other training fingerprints with every fingerprint within ``exclusion_m`` (0 to 1 m) of the query
+    removed, which produces both interpolation and extrapolation cases; the large-scale model's expected
+    error is its leave-one-line-out error. No test or validation position is used.
+    """
+
+    def __init__(
+        self,
+        k: int = 5,
+        exclusion_m: tuple[float, ...] = (0.0, 0.02, 0.05, 0.1, 0.25, 0.5, 1.0),
+        n_calibration: int = 300,
+        seed: int = 0,
+        blend: str = "hard",
+    ) -> None:
+        if blend not in ("hard", "soft"):
+            raise ValueError(f"blend must be 'hard' or 'soft', got {blend!r}")
+        self.k, self.exclusion_m, self.n_calibration, self.seed = k, exclusion_m, n_calibration, seed
+        self.blend = blend
+
+    def fit(
+        self, x: np.ndarray, location_index: np.ndarray, position_m: np.ndarray, line: np.ndarray
+    ) -> GatedKNN:
+        self.knn_ = KNNLocalizer(self.k).fit(x, location_index, position_m)
+        self.ridge_ = LargeScaleRidge().fit(x, position_m, line)
+        rng = np.random.default_rng(self.seed)
+        loc = np.asarray(location_index)
+        labels, first = np.unique(loc, return_index=True)
+        pick = rng.choice(len(labels), size=min(self.n_calibration, len(labels)), replace=False)
+        rows = first[pick]
+        q = self.knn_.vectors(x[rows])
+        fp_pos = self.knn_.positions_
+        dist_sq = self.knn_.distances_sq(q)  # [Q, L]
+        space = np.linalg.norm(fp_pos[None, :, :] - np.asarray(position_m)[rows][:, None, :], axis=-1)
+        d_all, e_all = [], []
+        for r in self.exclusion_m:
+            d2 = np.where(space <= r + 1e-9, np.inf, dist_sq)
+            d_all.append(np.sqrt(np.min(d2, axis=1)))
+            pred = self.knn_.predict_from_distances(d2, self.k)
+            e_all.append(((pred - np.asarray(position_m)[rows]) ** 2).sum(1))
+        d = np.concatenate(d_all)
+        e = np.concatenate(e_all)
+        ok = np.isfinite(d) & np.isfinite(e)
+        d, e = d[ok], e[ok]
+        edges = np.unique(np.quantile(d, np.linspace(0, 1, 13)))
+        idx = np.clip(np.searchsorted(edges, d, side="right") - 1, 0, len(edges) - 2)
+        mse = np.array([e[idx == i].mean() if np.any(idx == i) else np.nan for i in range(len(edges) - 1)])
+        mse = np.maximum.accumulate(np.nan_to_num(mse, nan=np.nanmax(mse)))  # non-decreasing in distance
+        self.bin_edges_, self.bin_mse_ = edges, mse
+        self.fallback_mse_ = self.ridge_.cv_mse_
+        return self
+
+    def weights(self, d: np.ndarray) -> np.ndarray:
+        """Weight of the kNN answer for nearest-fingerprint distances ``d``."""
+        idx = np.clip(np.searchsorted(self.bin_edges_, d, side="right") - 1, 0, len(self.bin_mse_) - 1)
+        m = self.bin_mse_[idx]
+        if self.blend == "hard":
+            return (m < self.fallback_mse_).astype(np.float64)
+        return self.fallback_mse_ / (m + self.fallback_mse_)
+
+    def predict(self, x: np.ndarray, k: int | None = None) -> np.ndarray:
+        q = self.knn_.vectors(x)
+        d2 = self.knn_.distances_sq(q)
+        p_knn = self.knn_.predict_from_distances(d2, k or self.k)
+        w = self.weights(np.sqrt(d2.min(axis=1)))[:, None]
+        return w * p_knn + (1 - w) * self.ridge_.predict(x)

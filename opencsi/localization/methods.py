@@ -10,6 +10,10 @@ name              what it is
 ``inv-cnn``       the paper's CNN architecture on sanitised features (dB amplitude, cos/sin of inter-port
                   phase differences: invariant to the common phase and the timing slope)
 ``inv-mlp``       a 2-hidden-layer MLP on the sanitised features
+``large-scale``   quadratic ridge on band-level features (port powers, Dot power difference, inter-port
+                  coherence and phase slopes), regularisation picked by leave-one-line-out
+``gated-knn``     kNN where the query resembles a training fingerprint, ``large-scale`` where it does not,
+                  blended by expected error calibrated on the training set alone (built for honest splits)
 ================  ==========================================================================================
 
 Every method is also evaluated with its predictions averaged over each test location's snapshots (the
@@ -50,6 +54,8 @@ METHODS: dict[str, MethodSpec] = {
     "knn": MethodSpec("knn", "knn"),
     "inv-cnn": MethodSpec("inv-cnn", "network", inputs="invariant", own_lr=1e-3),
     "inv-mlp": MethodSpec("inv-mlp", "network", arch="mlp", inputs="invariant", own_lr=1e-3),
+    "large-scale": MethodSpec("large-scale", "ridge"),
+    "gated-knn": MethodSpec("gated-knn", "gated-knn"),
 }
 
 KNN_CANDIDATES = (1, 3, 5, 10, 20)
@@ -121,6 +127,36 @@ def run_method(
                     best_k, best_err = k, e
         return MethodOutput(
             knn.predict(fs.features[test_rows], best_k), {}, {"k": best_k, "val_median_m": best_err}
+        )
+    if spec.kind in ("ridge", "gated-knn"):
+        from opencsi.localization.baselines import GatedKNN, LargeScaleRidge
+
+        locs = fs.locations()
+        line = locs.line[locs.row_index[train_rows]]
+        if spec.kind == "ridge":
+            r = LargeScaleRidge().fit(fs.features[train_rows], pos[train_rows], line)
+            return MethodOutput(
+                r.predict(fs.features[test_rows]), {}, {"lam": r.lam_, "cv_mse_m2": r.cv_mse_}
+            )
+        g = GatedKNN(seed=seed).fit(
+            fs.features[train_rows], fs.location_id[train_rows], pos[train_rows], line
+        )
+        best_k, best_err = g.k, np.inf
+        if len(val_rows):
+            for k in KNN_CANDIDATES:
+                e = np.linalg.norm(g.predict(fs.features[val_rows], k) - pos[val_rows], axis=1)
+                if float(np.median(e)) < best_err:
+                    best_k, best_err = k, float(np.median(e))
+        return MethodOutput(
+            g.predict(fs.features[test_rows], best_k),
+            {},
+            {
+                "k": best_k,
+                "lam": g.ridge_.lam_,
+                "fallback_mse_m2": g.fallback_mse_,
+                "bin_mse_m2": g.bin_mse_.tolist(),
+                "bin_edges": g.bin_edges_.tolist(),
+            },
         )
     import torch
 

@@ -4,7 +4,8 @@ Not the channel twin (that is issue 4's ``twin/channel``); a small stand-in with
 matter to localization, built from REFERENCE.md §3-4:
 
 - two ceiling "Dots" 1 m apart, two antenna ports each (REFERENCE §1: 4 ports, 2 per Dot);
-- spherical waves from the ports, direct plus ``n_scatterers`` fixed point scatterers with a complex gain
+- spherical waves from the ports, direct plus ``n_scatterers`` fixed point scatterers (Rician K 7 dB, §4)
+  with a complex gain
   per (scatterer, port): ``H_p(f_k; r) = sum_i a_{p,i}(r) exp(-j 2 pi (f_c + f_k) tau_i(r))`` with f_c in
   the exponent (§4), so the field decorrelates over about lambda/2 = 7 cm and has a 1/d large-scale trend;
 - per snapshot a random common phase phi0 and a timing offset tau0 (``exp(j(phi0 - 2 pi f_k tau0))``,
@@ -50,7 +51,7 @@ def channel_response(
     n_scatterers: int = 24,
     room_m: tuple[float, float, float] = (6.0, 5.5, 3.0),
     rx_height_m: float = 0.1,
-    scatter_gain: float = 0.6,
+    k_factor_db: float = 7.0,
 ) -> np.ndarray:
     """Noise-free CFR complex128 ``[L, 4, 39]`` at each position (the room is drawn from ``rng``).
 
@@ -59,7 +60,8 @@ def channel_response(
         rng: draws the scatterers' positions and gains.
         n_scatterers: fixed point scatterers in the room.
         room_m: room size (x, y, z) metres; the Dots hang from the ceiling at its centre, 1 m apart.
-        scatter_gain: rms gain of a scatterer relative to a direct path of the same length.
+        k_factor_db: Rician K factor: the scattered paths' total power over the map is scaled to the direct
+            paths' power divided by K (REFERENCE §4: K = 7 +- 4 dB, InH LOS).
     """
     pos = np.asarray(position_m, dtype=np.float64)
     rx = np.concatenate([pos, np.full((pos.shape[0], 1), rx_height_m)], axis=1)  # [L, 3]
@@ -67,21 +69,21 @@ def channel_response(
     dots = np.array([[cx - 0.5, cy, cz], [cx + 0.5, cy, cz]])
     ports = dots[[0, 0, 1, 1]]  # ports 0, 1 on Dot A; 2, 3 on Dot B
     scat = rng.uniform([0, 0, 0], room_m, size=(n_scatterers, 3))
-    gain = (
-        scatter_gain
-        * (rng.normal(size=(4, n_scatterers)) + 1j * rng.normal(size=(4, n_scatterers)))
-        / np.sqrt(2)
-    )
+    gain = (rng.normal(size=(4, n_scatterers)) + 1j * rng.normal(size=(4, n_scatterers))) / np.sqrt(2)
     freqs = CARRIER_HZ + POINT_OFFSETS_HZ  # [39]
     k = 2j * np.pi * freqs / SPEED_OF_LIGHT_M_S  # [39]
     d_direct = np.linalg.norm(rx[:, None, :] - ports[None, :, :], axis=-1)  # [L, 4]
     h = np.exp(-k[None, None, :] * d_direct[..., None]) / d_direct[..., None]  # [L, 4, 39]
     d_ps = np.linalg.norm(ports[:, None, :] - scat[None, :, :], axis=-1)  # [4, S]
     d_sr = np.linalg.norm(rx[:, None, :] - scat[None, :, :], axis=-1)  # [L, S]
+    hs = np.zeros_like(h)
     for s in range(n_scatterers):
         d = d_ps[None, :, s] + d_sr[:, None, s]  # [L, 4]
         a = gain[None, :, s] / (d_ps[None, :, s] * d_sr[:, None, s])
-        h += a[..., None] * np.exp(-k[None, None, :] * d[..., None])
+        hs += a[..., None] * np.exp(-k[None, None, :] * d[..., None])
+    k_lin = 10 ** (k_factor_db / 10)
+    hs *= np.sqrt((np.abs(h) ** 2).mean() / max((np.abs(hs) ** 2).mean(), 1e-30) / k_lin)
+    h = h + hs
     return h
 
 
@@ -110,6 +112,7 @@ def synthetic_feature_set(
     line_spacing_m: float = 0.5,
     snr_db: float = 25.0,
     timing_jitter_s: float = 50e-9,
+    k_factor_db: float = 7.0,
     seed: int = 0,
 ) -> FeatureSet:
     """A synthetic radio map as a :class:`FeatureSet` (see the module docstring for the model).
@@ -120,11 +123,12 @@ def synthetic_feature_set(
         snr_db: per resource element, relative to a location's mean power over ports (REFERENCE §4:
             20-35 dB in practice).
         timing_jitter_s: the per-snapshot timing offset tau0 is uniform in +- this.
+        k_factor_db: Rician K of the field (see :func:`channel_response`).
         seed: everything random (room, offsets, noise) comes from ``numpy.random.default_rng(seed)``.
     """
     rng = np.random.default_rng(seed)
     pos = grid_positions(n_lines, n_points, step_m, line_spacing_m)
-    h0 = channel_response(pos, rng)  # [L, 4, 39]
+    h0 = channel_response(pos, rng, k_factor_db=k_factor_db)  # [L, 4, 39]
     port_phase = rng.uniform(0, 2 * np.pi, size=4)
     n_loc = pos.shape[0]
     rows = n_loc * snapshots
@@ -152,6 +156,7 @@ def synthetic_feature_set(
         "line_spacing_m": line_spacing_m,
         "snr_db": snr_db,
         "timing_jitter_s": timing_jitter_s,
+        "k_factor_db": k_factor_db,
     }
     from opencsi import code_version
 
