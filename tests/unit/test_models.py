@@ -198,3 +198,44 @@ def test_bootstrap_interval_covers_the_median_and_paired_test_sees_a_shift():
     c = paired_comparison(a, b, np.random.default_rng(2))
     assert c["ci_high_m"] < 0 and c["frac_a_better"] > 0.95 and c["wilcoxon_p"] < 1e-6
     assert summarize(np.array([1.0, 2.0, 3.0]))["median_m"] == 2.0
+
+
+def test_large_scale_features_ignore_common_phase_and_timing_slope():
+    from opencsi.localization.sanitise import large_scale_features
+
+    rng = np.random.default_rng(4)
+    h = rng.normal(size=(2, 4, 39)) + 1j * rng.normal(size=(2, 4, 39))
+    rot = np.exp(1j * (-2.1 - 2 * np.pi * POINT_OFFSETS_HZ * 21e-9))[None, None, :]
+
+    def feats(hh):
+        return large_scale_features(np.stack([np.abs(hh), sanitise_phase(hh)], axis=1).transpose(0, 1, 3, 2))
+
+    assert feats(h).shape == (2, 11)
+    assert np.allclose(feats(h), feats(h * rot), atol=1e-6)
+
+
+def test_large_scale_ridge_falls_back_to_the_centroid_when_features_carry_nothing():
+    from opencsi.localization.baselines import LargeScaleRidge
+
+    rng = np.random.default_rng(0)
+    x = np.abs(rng.normal(size=(600, 2, 39, 4))) + 0.1
+    pos = np.stack([rng.uniform(0, 5, 600), np.repeat(np.arange(6) * 0.5, 100)], 1)
+    r = LargeScaleRidge().fit(x, pos, np.repeat(np.arange(6), 100))
+    assert r.lam_ >= 1e4  # leave-one-line-out picks the strongest regularisation
+    assert np.linalg.norm(r.predict(x[:50]).mean(0) - pos.mean(0)) < 0.1
+
+
+def test_gated_knn_trusts_knn_between_training_points_and_not_on_an_unseen_line(small_map):
+    from opencsi.experiments.splits import line_out, random_tp
+    from opencsi.localization.baselines import GatedKNN
+
+    locs = small_map.locations()
+    ws = {}
+    for sp in (random_tp(locs, 0), line_out(locs, 1)):
+        tr, _, te = sp.rows(small_map.location_id)
+        line = locs.line[locs.row_index[tr]]
+        g = GatedKNN().fit(small_map.features[tr], small_map.location_id[tr], small_map.position_m[tr], line)
+        assert np.all(np.diff(g.bin_mse_) >= 0)  # expected kNN error grows with feature distance
+        q = g.knn_.vectors(small_map.features[te])
+        ws[sp.experiment] = float(g.weights(np.sqrt(g.knn_.distances_sq(q).min(1))).mean())
+    assert ws["random-tp"] > 0.8 and ws["line-out"] < ws["random-tp"]
