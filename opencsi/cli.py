@@ -24,7 +24,10 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "import-release": ("import_release", "import the published OpenCSI data.h5 into an HDF5 store"),
     "export": ("export", "export an HDF5 store, for example in the published release layout"),
     "preprocess": ("preprocess", "run the paper's preprocessing: store -> features [N, 2, 39, 4]"),
-    "experiment": ("experiment", "run a localization experiment (random-tp, holes, spacing, line-out, buffer)"),
+    "experiment": (
+        "experiment",
+        "run a localization experiment (random-tp, holes, spacing, line-out, buffer)",
+    ),
     "generate": ("generate", "generate a synthetic radio map from the channel twin, no robot"),
     "plot": ("plot", "plot CSI, pipeline steps or a survey"),
     "demo": ("demo", "the whole mission in the twin: survey, convert, preprocess, localize, report"),

@@ -1,0 +1,325 @@
+"""Configuration: TOML files -> frozen, validated dataclasses.
+
+Every key is checked: an unknown key, a value of the wrong type, or a missing required value is a
+:class:`~opencsi.errors.ConfigError` naming the file, the dotted key and what was expected (for an unknown
+key, the known ones). The defaults are the dataclass defaults below; ``assets/configs/sim.toml`` spells
+them all out (a test keeps the two equal).
+
+Backend choice, first match wins: the ``--backend`` flag, ``OPENCSI_BACKEND``, the file's ``backend``,
+the default ``"sim"``.
+
+Key names are public interface: add keys, never rename them.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import difflib
+import math
+import os
+import tomllib
+import types
+import typing
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any, Literal
+
+from opencsi.errors import ConfigError
+
+BACKENDS = ("sim", "hardware")
+ENV_BACKEND = "OPENCSI_BACKEND"
+
+
+@dataclasses.dataclass(frozen=True)
+class RobotConfig:
+    """``[robot]``: which robot, as a URL."""
+
+    #: ``sim://`` (PyBullet twin), ``sim://ideal`` (kinematic twin), ``serial:///dev/ttyACM0``,
+    #: ``socket://HOST:PORT`` (Aseba Playground or any Aseba TCP endpoint)
+    url: str = "sim://"
+    #: wheel speed per Thymio unit: 0.31–0.34 measured, 0.332 in Enki (REFERENCE.md §2); odometry uses it
+    speed_mm_s_per_unit: float = 0.332
+    #: axle track, wheel contact to wheel contact: 93.5–94 mm (ros-thymio URDF, Enki; REFERENCE.md §2)
+    wheel_base_m: float = 0.094
+
+
+@dataclasses.dataclass(frozen=True)
+class LineConfig:
+    """``[[floor.lines]]``: one taped polyline, followed from its first point."""
+
+    #: polyline vertices ``[[x_m, y_m], ...]`` in metres, at least two
+    points: tuple[tuple[float, float], ...]
+    name: str = ""
+
+    def __post_init__(self) -> None:
+        if len(self.points) < 2:
+            raise ValueError("a line needs at least two points")
+
+
+@dataclasses.dataclass(frozen=True)
+class FloorConfig:
+    """``[floor]``: the tape layout on a light floor."""
+
+    #: black tape width; the paper's rig used 19 mm tape (REFERENCE.md §1)
+    tape_width_m: float = 0.019
+    #: raster resolution of the reflectance image, ≤ 1 mm per pixel
+    resolution_m: float = 0.001
+    #: floor margin around the tape's bounding box
+    margin_m: float = 0.3
+    lines: tuple[LineConfig, ...] = (
+        LineConfig(points=((1.0, 1.0), (2.0, 1.0)), name="demo-0"),
+        LineConfig(points=((1.0, 1.5), (2.0, 1.5)), name="demo-1"),
+    )
+
+
+@dataclasses.dataclass(frozen=True)
+class SurveyConfig:
+    """``[survey]``: how the robot surveys."""
+
+    #: odometric distance between stops; the paper stopped every 1 cm (REFERENCE.md §1)
+    step_m: float = 0.01
+    #: consecutive 1 ms subframes recorded per stop (the paper kept about 1000, published ~366)
+    subframes_per_stop: int = 20
+    #: base speed of the line follower in Thymio units (the original host loop used 100)
+    speed: int = 100
+
+
+@dataclasses.dataclass(frozen=True)
+class RadioConfig:
+    """``[radio]``: which radio records the CSI."""
+
+    kind: Literal["sim", "srsue"] = "sim"
+
+
+@dataclasses.dataclass(frozen=True)
+class ChannelConfig:
+    """``[channel]``: the channel twin (room, Radio Dots, SNR, seed)."""
+
+    #: a room in ``assets/rooms/<room>.toml`` or a path to one
+    room: str = "default"
+    #: Radio Dot positions ``[[x_m, y_m, z_m], ...]``; two Dots 1 m apart on the ceiling (REFERENCE.md §1)
+    dots: tuple[tuple[float, float, float], ...] = ((1.25, 2.5, 2.7), (2.25, 2.5, 2.7))
+    #: per-resource-element SNR of port 0; practical 20–35 dB (REFERENCE.md §4)
+    snr_db: float = 30.0
+    #: seed of noise and impairments (the geometry's scatterers have their own seed in the room)
+    seed: int = 0
+
+
+@dataclasses.dataclass(frozen=True)
+class Config:
+    """The whole configuration of one run."""
+
+    backend: Literal["sim", "hardware"] = "sim"
+    #: master seed of the run (robot noise, splits); recorded in every result
+    seed: int = 0
+    robot: RobotConfig = RobotConfig()
+    floor: FloorConfig = FloorConfig()
+    survey: SurveyConfig = SurveyConfig()
+    radio: RadioConfig = RadioConfig()
+    channel: ChannelConfig = ChannelConfig()
+    #: the file this config was read from (not a key)
+    source: str | None = dataclasses.field(default=None, compare=False, metadata={"key": False})
+
+
+# ------------------------------------------------------------------------------------------ parsing
+
+
+def _type_name(tp: Any) -> str:
+    origin = typing.get_origin(tp)
+    if origin is Literal:
+        return " or ".join(repr(a) for a in typing.get_args(tp))
+    if origin in (typing.Union, types.UnionType):
+        return " or ".join(_type_name(a) for a in typing.get_args(tp))
+    if origin is tuple:
+        args = typing.get_args(tp)
+        if len(args) == 2 and args[1] is Ellipsis:
+            return f"array of {_type_name(args[0])}"
+        return f"array of {len(args)} [{', '.join(_type_name(a) for a in args)}]"
+    if dataclasses.is_dataclass(tp):
+        return "table"
+    if tp is type(None):
+        return "nothing"
+    return {float: "number", int: "integer", str: "string", bool: "boolean"}.get(tp, str(tp))
+
+
+def _describe(value: Any) -> str:
+    kind = {bool: "boolean", int: "integer", float: "number", str: "string", list: "array", dict: "table"}
+    return f"{kind.get(type(value), type(value).__name__)} {value!r}"
+
+
+class _Parser:
+    def __init__(self, source: str) -> None:
+        self.source = source
+
+    def fail(self, key: str, message: str) -> ConfigError:
+        return ConfigError(f"{self.source}: {key}: {message}")
+
+    def value(self, tp: Any, raw: Any, key: str) -> Any:
+        origin = typing.get_origin(tp)
+        if dataclasses.is_dataclass(tp):
+            if not isinstance(raw, Mapping):
+                raise self.fail(key, f"expected a table, got {_describe(raw)}")
+            return self.table(tp, raw, key)
+        if origin is Literal:
+            if raw not in typing.get_args(tp):
+                raise self.fail(key, f"expected {_type_name(tp)}, got {_describe(raw)}")
+            return raw
+        if origin in (typing.Union, types.UnionType):
+            for arg in typing.get_args(tp):
+                try:
+                    return self.value(arg, raw, key)
+                except ConfigError:
+                    continue
+            raise self.fail(key, f"expected {_type_name(tp)}, got {_describe(raw)}")
+        if origin is tuple:
+            if not isinstance(raw, list):
+                raise self.fail(key, f"expected {_type_name(tp)}, got {_describe(raw)}")
+            args = typing.get_args(tp)
+            if len(args) == 2 and args[1] is Ellipsis:
+                return tuple(self.value(args[0], v, f"{key}[{i}]") for i, v in enumerate(raw))
+            if len(raw) != len(args):
+                raise self.fail(key, f"expected {_type_name(tp)}, got {len(raw)} values")
+            return tuple(self.value(a, v, f"{key}[{i}]") for i, (a, v) in enumerate(zip(args, raw, strict=True)))
+        if tp is float:
+            if isinstance(raw, bool) or not isinstance(raw, int | float) or not math.isfinite(raw):
+                raise self.fail(key, f"expected a finite number, got {_describe(raw)}")
+            return float(raw)
+        if tp is int:
+            if isinstance(raw, bool) or not isinstance(raw, int):
+                raise self.fail(key, f"expected an integer, got {_describe(raw)}")
+            return raw
+        if tp is bool or tp is str:
+            if type(raw) is not tp:
+                raise self.fail(key, f"expected a {_type_name(tp)}, got {_describe(raw)}")
+            return raw
+        if tp is type(None):
+            raise self.fail(key, "no value allowed")
+        raise TypeError(f"config type {tp!r} of {key} is not supported")  # a bug in this module
+
+    def table(self, cls: type, raw: Mapping[str, Any], prefix: str) -> Any:
+        hints = typing.get_type_hints(cls)
+        fields = {f.name: f for f in dataclasses.fields(cls) if f.metadata.get("key", True)}
+        for name in raw:
+            if name not in fields:
+                key = f"{prefix}.{name}" if prefix else name
+                close = difflib.get_close_matches(name, list(fields), n=1)
+                hint = f" (did you mean {close[0]!r}?)" if close else ""
+                raise self.fail(key, f"unknown key{hint}; known keys here: {', '.join(fields)}")
+        kwargs = {}
+        for name, f in fields.items():
+            key = f"{prefix}.{name}" if prefix else name
+            if name in raw:
+                kwargs[name] = self.value(hints[name], raw[name], key)
+            elif f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING:
+                raise self.fail(key, f"missing required value ({_type_name(hints[name])})")
+        try:
+            return cls(**kwargs)
+        except ValueError as exc:
+            raise self.fail(prefix or "(top level)", str(exc)) from None
+
+
+def parse_config(data: Mapping[str, Any], source: str = "<config>") -> Config:
+    """Validate a TOML document (already parsed) into a :class:`Config`."""
+    config = _Parser(source).table(Config, data, "")
+    return dataclasses.replace(config, source=source)
+
+
+def load_config(
+    path: str | Path | None = None,
+    *,
+    backend: str | None = None,
+    environ: Mapping[str, str] | None = None,
+) -> Config:
+    """Read and validate a config file (``None``: the built-in defaults), then resolve the backend.
+
+    Args:
+        path: a TOML file; keys not given take their defaults.
+        backend: the ``--backend`` flag, which beats ``OPENCSI_BACKEND``, which beats the file.
+        environ: the environment to read ``OPENCSI_BACKEND`` from (default ``os.environ``).
+    """
+    if path is None:
+        config = Config()
+    else:
+        p = Path(path)
+        try:
+            text = p.read_text(encoding="utf-8")
+        except FileNotFoundError:
+            raise ConfigError(f"{p}: no such config file") from None
+        except OSError as exc:
+            raise ConfigError(f"{p}: cannot read: {exc.strerror}") from None
+        try:
+            data = tomllib.loads(text)
+        except tomllib.TOMLDecodeError as exc:
+            raise ConfigError(f"{p}: not valid TOML: {exc}") from None
+        config = parse_config(data, str(p))
+    env = os.environ if environ is None else environ
+    for origin, choice in (("--backend", backend), (ENV_BACKEND, env.get(ENV_BACKEND))):
+        if choice:
+            if choice not in BACKENDS:
+                raise ConfigError(f"{origin}: unknown backend {choice!r}; known: {', '.join(BACKENDS)}")
+            return dataclasses.replace(config, backend=choice)
+    return config
+
+
+# ------------------------------------------------------------------------------------------ output
+
+
+def config_to_dict(config: Any) -> dict[str, Any]:
+    """A config as plain TOML/JSON-able data (tuples as lists), without the ``source`` field."""
+
+    def conv(v: Any) -> Any:
+        if dataclasses.is_dataclass(v):
+            return {
+                f.name: conv(getattr(v, f.name)) for f in dataclasses.fields(v) if f.metadata.get("key", True)
+            }
+        if isinstance(v, tuple | list):
+            return [conv(x) for x in v]
+        return v
+
+    return conv(config)
+
+
+def _toml_value(v: Any) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, int | float):
+        return repr(v)
+    if isinstance(v, str):
+        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(v, list):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    raise TypeError(f"cannot write {type(v).__name__} as TOML")
+
+
+def dumps_toml(config: Config) -> str:
+    """The resolved config as a TOML document that :func:`load_config` reads back to an equal config."""
+    data = config_to_dict(config)
+    lines: list[str] = []
+    tables: list[tuple[str, dict]] = []
+    for k, v in data.items():
+        if isinstance(v, dict):
+            tables.append((k, v))
+        else:
+            lines.append(f"{k} = {_toml_value(v)}")
+
+    def emit(name: str, table: dict) -> None:
+        lines.append("")
+        lines.append(f"[{name}]")
+        arrays = []
+        for k, v in table.items():
+            if isinstance(v, list) and v and all(isinstance(x, dict) for x in v):
+                arrays.append((k, v))
+            elif isinstance(v, dict):
+                raise TypeError("nested tables beyond one level are not used by Config")
+            else:
+                lines.append(f"{k} = {_toml_value(v)}")
+        for k, items in arrays:
+            for item in items:
+                lines.append("")
+                lines.append(f"[[{name}.{k}]]")
+                for ik, iv in item.items():
+                    lines.append(f"{ik} = {_toml_value(iv)}")
+
+    for name, table in tables:
+        emit(name, table)
+    return "\n".join(lines) + "\n"

@@ -1,0 +1,326 @@
+"""The seams: :class:`Robot`, :class:`Radio`, :class:`Clock`, their value types, and :class:`Rig`.
+
+Everything that surveys, converts and localizes talks to these and never knows whether the rig is the
+PyBullet twin, the kinematic twin, or a real Thymio with an SDR. The base classes own the bookkeeping
+(time stamps from the injected clock, argument checks, lifecycle); a backend overrides small protected
+hooks (``_read_ground``, ``_write_targets``, ...). Units are in the names.
+"""
+
+from __future__ import annotations
+
+import abc
+import dataclasses
+import logging
+import math
+import time
+from pathlib import Path
+from typing import Protocol
+
+from opencsi.errors import LifecycleError, RadioError
+
+log = logging.getLogger(__name__)
+
+#: Aseba values are signed 16-bit (REFERENCE.md §2, Aseba protocol)
+INT16_MIN, INT16_MAX = -32768, 32767
+#: ``prox.ground.delta`` range (Thymio API: reflected - ambient, 0..1023)
+GROUND_DELTA_MAX = 1023
+#: Thymio motor targets beyond ±500 are clipped by the firmware (Thymio API: motor.*.target -500..500)
+MOTOR_TARGET_LIMIT = 500
+
+
+@dataclasses.dataclass(frozen=True, slots=True)
+class Pose2D:
+    """A planar pose on the floor: position in metres, heading in radians (counter-clockwise from +x)."""
+
+    x_m: float
+    y_m: float
+    yaw_rad: float = 0.0
+
+    def offset(self, forward_m: float, left_m: float = 0.0) -> tuple[float, float]:
+        """The floor point ``forward_m`` ahead and ``left_m`` to the left of this pose, in metres."""
+        c, s = math.cos(self.yaw_rad), math.sin(self.yaw_rad)
+        return (self.x_m + c * forward_m - s * left_m, self.y_m + s * forward_m + c * left_m)
+
+
+@dataclasses.dataclass(frozen=True, slots=True)
+class GroundReading:
+    """The two ground IR sensors' ``prox.ground.delta`` (0..1023, dark = low) stamped by the rig's clock."""
+
+    left: int
+    right: int
+    t_s: float
+
+
+@dataclasses.dataclass(frozen=True, slots=True)
+class WheelSpeeds:
+    """Measured (or commanded) wheel speeds in Thymio units (≈0.33 mm/s each), stamped by the clock."""
+
+    left: int
+    right: int
+    t_s: float
+
+
+@dataclasses.dataclass(frozen=True, slots=True)
+class Recording:
+    """The three files the modified srsLTE UE wrote for one stop, and when."""
+
+    ce_path: Path
+    else_path: Path
+    info_path: Path
+    n_subframes: int
+    t_start_s: float
+    t_end_s: float
+
+
+class _Lifecycle:
+    """Open/closed bookkeeping shared by every seam: ``close()`` is idempotent, use after close raises."""
+
+    _closed: bool = False
+
+    @property
+    def closed(self) -> bool:
+        return self._closed
+
+    def _check_open(self, what: str) -> None:
+        if self._closed:
+            raise LifecycleError(f"{type(self).__name__}.{what}() called after close()")
+
+    def close(self) -> None:
+        """Release the backend. Safe to call twice."""
+        if self._closed:
+            return
+        try:
+            self._close()
+        finally:
+            self._closed = True
+
+    def _close(self) -> None:  # pragma: no cover - default does nothing
+        """Hook: release resources."""
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+# --------------------------------------------------------------------------------------------- clocks
+
+
+class Clock(_Lifecycle, abc.ABC):
+    """Time, injected. The sim clock advances the physics; the wall clock sleeps. Seconds throughout."""
+
+    def now(self) -> float:
+        """Current time in seconds (monotonic; the origin is the backend's)."""
+        self._check_open("now")
+        return float(self._now())
+
+    def sleep(self, dt_s: float) -> None:
+        """Let ``dt_s`` seconds pass (advancing the world in a twin)."""
+        self._check_open("sleep")
+        if not math.isfinite(dt_s) or dt_s < 0:
+            raise ValueError(f"sleep duration must be a finite number of seconds >= 0, got {dt_s!r}")
+        if dt_s > 0:
+            self._sleep(float(dt_s))
+
+    @abc.abstractmethod
+    def _now(self) -> float: ...
+
+    @abc.abstractmethod
+    def _sleep(self, dt_s: float) -> None: ...
+
+
+class WallClock(Clock):
+    """Real time: ``time.monotonic`` and ``time.sleep`` (the only place the project sleeps for real)."""
+
+    def _now(self) -> float:
+        return time.monotonic()
+
+    def _sleep(self, dt_s: float) -> None:
+        time.sleep(dt_s)
+
+
+class World(Protocol):
+    """A simulated world that a :class:`WorldClock` drives: it knows its time and can advance it."""
+
+    @property
+    def now_s(self) -> float: ...
+
+    def advance(self, dt_s: float) -> None: ...
+
+
+class WorldClock(Clock):
+    """A twin's clock: ``sleep(dt)`` advances the shared world by ``dt`` of simulated time."""
+
+    def __init__(self, world: World) -> None:
+        self.world = world
+
+    def _now(self) -> float:
+        return self.world.now_s
+
+    def _sleep(self, dt_s: float) -> None:
+        self.world.advance(dt_s)
+
+
+# --------------------------------------------------------------------------------------------- robot
+
+
+def _check_target(name: str, value: object) -> int:
+    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
+        raise ValueError(f"{name} motor target must be a finite number (Thymio units), got {value!r}")
+    v = int(round(value))
+    if not INT16_MIN <= v <= INT16_MAX:
+        raise ValueError(f"{name} motor target {v} is outside the int16 range of an Aseba variable")
+    return max(-MOTOR_TARGET_LIMIT, min(MOTOR_TARGET_LIMIT, v))
+
+
+class Robot(_Lifecycle, abc.ABC):
+    """A differential-drive robot with two ground IR sensors (a Thymio II, real or simulated).
+
+    Public methods stamp every reading with the injected clock, validate targets, and refuse to work
+    after :meth:`close`. Backends override the ``_``-prefixed hooks only.
+    """
+
+    #: the wheel speed per Thymio unit of this robot where known (a twin knows its truth), else None
+    speed_scale_mm_s_per_unit: float | None = None
+
+    def __init__(self, clock: Clock) -> None:
+        self.clock = clock
+        self._targets = (0, 0)
+
+    @property
+    def targets(self) -> tuple[int, int]:
+        """The last (left, right) wheel targets set, in Thymio units."""
+        return self._targets
+
+    def ground(self) -> GroundReading:
+        """Read both ground sensors' ``prox.ground.delta``."""
+        self._check_open("ground")
+        left, right = self._read_ground()
+        return GroundReading(int(left), int(right), self.clock.now())
+
+    def set_targets(self, left: float, right: float) -> None:
+        """Set both wheel targets at once (Thymio units; clipped to ±500, one message on real hardware)."""
+        self._check_open("set_targets")
+        targets = (_check_target("left", left), _check_target("right", right))
+        self._write_targets(*targets)
+        self._targets = targets
+
+    def speeds(self) -> WheelSpeeds:
+        """Measured wheel speeds (Thymio units)."""
+        self._check_open("speeds")
+        left, right = self._read_speeds()
+        return WheelSpeeds(int(left), int(right), self.clock.now())
+
+    def stop(self) -> None:
+        """Set both targets to zero."""
+        self.set_targets(0, 0)
+
+    def truth(self) -> Pose2D | None:
+        """The true pose where the world knows it (twin, simulator), ``None`` on a real floor."""
+        self._check_open("truth")
+        return self._truth()
+
+    def place(self, pose: Pose2D) -> None:
+        """Put the robot at ``pose`` with the motors stopped (teleport in a twin; an operator for real)."""
+        self._check_open("place")
+        self._write_targets(0, 0)
+        self._targets = (0, 0)
+        self._place(pose)
+
+    def close(self) -> None:
+        """Stop the motors and release the robot. Safe to call twice."""
+        if self._closed:
+            return
+        try:
+            self._write_targets(0, 0)
+        except Exception as exc:  # a dead link must not prevent releasing the rest
+            log.warning("could not stop the motors while closing %s: %s", type(self).__name__, exc)
+        super().close()
+
+    @abc.abstractmethod
+    def _read_ground(self) -> tuple[int, int]: ...
+
+    @abc.abstractmethod
+    def _write_targets(self, left: int, right: int) -> None: ...
+
+    @abc.abstractmethod
+    def _read_speeds(self) -> tuple[int, int]: ...
+
+    def _truth(self) -> Pose2D | None:
+        return None
+
+    @abc.abstractmethod
+    def _place(self, pose: Pose2D) -> None: ...
+
+
+# --------------------------------------------------------------------------------------------- radio
+
+
+class Radio(_Lifecycle, abc.ABC):
+    """Records consecutive 1 ms subframes into a folder as the modified srsLTE's three files."""
+
+    FILES = ("ce.txt", "else.txt", "info.txt")
+
+    def __init__(self, clock: Clock) -> None:
+        self.clock = clock
+
+    def record(self, n_subframes: int, out_dir: Path | str) -> Recording:
+        """Record ``n_subframes`` into ``out_dir/ce.txt``, ``else.txt`` and ``info.txt``.
+
+        Existing files of those names in ``out_dir`` are replaced.
+        """
+        self._check_open("record")
+        if isinstance(n_subframes, bool) or not isinstance(n_subframes, int) or n_subframes <= 0:
+            raise ValueError(f"n_subframes must be a positive integer, got {n_subframes!r}")
+        out = Path(out_dir)
+        out.mkdir(parents=True, exist_ok=True)
+        for name in self.FILES:
+            (out / name).unlink(missing_ok=True)
+        t0 = self.clock.now()
+        self._record(n_subframes, out)
+        t1 = self.clock.now()
+        missing = [name for name in self.FILES if not (out / name).is_file()]
+        if missing:
+            raise RadioError(f"{type(self).__name__} did not write {', '.join(missing)} in {out}")
+        return Recording(out / "ce.txt", out / "else.txt", out / "info.txt", n_subframes, t0, t1)
+
+    @abc.abstractmethod
+    def _record(self, n_subframes: int, out_dir: Path) -> None: ...
+
+
+# --------------------------------------------------------------------------------------------- rig
+
+
+@dataclasses.dataclass
+class Rig:
+    """A robot, a radio and the clock they share. A context manager; ``close()`` stops the motors."""
+
+    robot: Robot
+    radio: Radio | None
+    clock: Clock
+    world: object | None = None
+
+    @property
+    def closed(self) -> bool:
+        return self.robot.closed
+
+    def close(self) -> None:
+        """Stop the motors, then release robot, radio, clock and world. Safe to call twice."""
+        errors: list[BaseException] = []
+        for part in (self.robot, self.radio, self.clock, self.world):
+            close = getattr(part, "close", None)
+            if close is None:
+                continue
+            try:
+                close()
+            except Exception as exc:
+                errors.append(exc)
+        if errors:
+            raise errors[0]
+
+    def __enter__(self) -> Rig:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()

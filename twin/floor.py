@@ -1,0 +1,136 @@
+"""Tape layouts on a light floor: polylines of black tape rendered into a reflectance raster.
+
+Tape edges are exact: each pixel's value is its coverage by the tape (distance from the pixel centre to
+the centreline against half the tape width, antialiased over one pixel).
+
+The raster is what the ground IR sensors see: ``uint8`` reflectance (255 = light floor, 0 = black tape)
+at ``resolution_m`` per pixel (≤ 1 mm). Row ``i`` covers ``y = origin_y_m + i * resolution_m`` (rows
+grow with y, unlike an image file), column ``j`` covers ``x = origin_x_m + j * resolution_m``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Sequence
+
+import numpy as np
+
+from opencsi.config import FloorConfig
+
+FLOOR_LEVEL = 255
+TAPE_LEVEL = 0
+
+
+def _segment_distance_px(dist: np.ndarray, a: np.ndarray, b: np.ndarray, reach_px: float) -> None:
+    """Lower ``dist`` (pixels) to the distance from each pixel centre to segment a-b, near the segment."""
+    rows, cols = dist.shape
+    c0 = max(int(math.floor(min(a[0], b[0]) - reach_px)), 0)
+    c1 = min(int(math.ceil(max(a[0], b[0]) + reach_px)) + 1, cols)
+    r0 = max(int(math.floor(min(a[1], b[1]) - reach_px)), 0)
+    r1 = min(int(math.ceil(max(a[1], b[1]) + reach_px)) + 1, rows)
+    if c0 >= c1 or r0 >= r1:
+        return
+    yy, xx = np.mgrid[r0:r1, c0:c1].astype(np.float32)
+    ab = (b - a).astype(np.float32)
+    denom = max(float(ab @ ab), 1e-12)
+    t = np.clip(((xx - a[0]) * ab[0] + (yy - a[1]) * ab[1]) / denom, 0.0, 1.0)
+    d = np.hypot(xx - (a[0] + t * ab[0]), yy - (a[1] + t * ab[1]))
+    np.minimum(dist[r0:r1, c0:c1], d, out=dist[r0:r1, c0:c1])
+
+
+@dataclasses.dataclass(frozen=True)
+class Floor:
+    """A rendered tape layout.
+
+    Attributes:
+        lines: polylines in metres, each ``[n_points, 2]`` float64 (x, y), followed from the first point.
+        tape_width_m: tape width.
+        resolution_m: raster pixel size.
+        origin_m: floor coordinates of the centre of pixel ``[0, 0]``.
+        raster: ``[rows, cols]`` uint8 reflectance, rows along +y.
+    """
+
+    lines: tuple[np.ndarray, ...]
+    tape_width_m: float
+    resolution_m: float
+    origin_m: tuple[float, float]
+    raster: np.ndarray
+
+    @classmethod
+    def from_config(cls, cfg: FloorConfig) -> Floor:
+        return cls.render(
+            [line.points for line in cfg.lines], cfg.tape_width_m, cfg.resolution_m, cfg.margin_m
+        )
+
+    @classmethod
+    def render(
+        cls,
+        lines: Sequence[Sequence[Sequence[float]]],
+        tape_width_m: float = 0.019,
+        resolution_m: float = 0.001,
+        margin_m: float = 0.3,
+    ) -> Floor:
+        """Render polylines (metres) of tape ``tape_width_m`` wide into a raster with ``margin_m`` around."""
+        if not 0 < resolution_m <= 0.001:
+            raise ValueError(f"resolution_m must be in (0, 0.001] (≤ 1 mm per pixel), got {resolution_m}")
+        polys = tuple(np.asarray(line, dtype=np.float64).reshape(-1, 2) for line in lines)
+        if not polys:
+            raise ValueError("a floor needs at least one tape line")
+        allpts = np.concatenate(polys)
+        lo = allpts.min(axis=0) - margin_m
+        hi = allpts.max(axis=0) + margin_m
+        shape = (
+            int(math.ceil((hi[1] - lo[1]) / resolution_m)) + 1,
+            int(math.ceil((hi[0] - lo[0]) / resolution_m)) + 1,
+        )
+        dist = np.full(shape, np.inf, dtype=np.float32)
+        half_px = 0.5 * tape_width_m / resolution_m
+        for poly in polys:
+            for a, b in zip(poly[:-1], poly[1:], strict=True):
+                _segment_distance_px(dist, (a - lo) / resolution_m, (b - lo) / resolution_m, half_px + 2.0)
+        # exact tape edges, antialiased over one pixel: coverage of the pixel by the tape
+        coverage = np.clip(half_px + 0.5 - dist, 0.0, 1.0)
+        raster = np.round(FLOOR_LEVEL + (TAPE_LEVEL - FLOOR_LEVEL) * coverage).astype(np.uint8)
+        return cls(polys, float(tape_width_m), float(resolution_m), (float(lo[0]), float(lo[1])), raster)
+
+    @property
+    def size_m(self) -> tuple[float, float]:
+        rows, cols = self.raster.shape
+        return (cols * self.resolution_m, rows * self.resolution_m)
+
+    def reflectance(self, x_m: np.ndarray | float, y_m: np.ndarray | float) -> np.ndarray:
+        """Reflectance in [0, 1] at floor points (bilinear); outside the raster: light floor (1.0)."""
+        x = (np.asarray(x_m, dtype=np.float64) - self.origin_m[0]) / self.resolution_m
+        y = (np.asarray(y_m, dtype=np.float64) - self.origin_m[1]) / self.resolution_m
+        rows, cols = self.raster.shape
+        x0 = np.floor(x).astype(np.int64)
+        y0 = np.floor(y).astype(np.int64)
+        fx, fy = x - x0, y - y0
+        out = np.zeros(np.broadcast(x, y).shape, dtype=np.float64)
+        for dy, wy in ((0, 1 - fy), (1, fy)):
+            for dx, wx in ((0, 1 - fx), (1, fx)):
+                r, c = y0 + dy, x0 + dx
+                inside = (r >= 0) & (r < rows) & (c >= 0) & (c < cols)
+                val = np.full(out.shape, float(FLOOR_LEVEL))
+                val[inside] = self.raster[r[inside], c[inside]]
+                out += wx * wy * val
+        return out / FLOOR_LEVEL
+
+    def distance_to_tape_m(self, x_m: float, y_m: float) -> float:
+        """Distance from a point to the nearest tape centreline (metres)."""
+        p = np.array([x_m, y_m], dtype=np.float64)
+        best = math.inf
+        for poly in self.lines:
+            a, b = poly[:-1], poly[1:]
+            ab = b - a
+            t = np.clip(
+                np.einsum("ij,ij->i", p - a, ab) / np.maximum(np.einsum("ij,ij->i", ab, ab), 1e-30), 0, 1
+            )
+            d = np.linalg.norm(a + t[:, None] * ab - p, axis=1)
+            best = min(best, float(d.min()))
+        return best
+
+    def line_length_m(self, index: int) -> float:
+        """Length of tape line ``index`` along its polyline."""
+        return float(np.linalg.norm(np.diff(self.lines[index], axis=0), axis=1).sum())
