@@ -179,7 +179,8 @@ class _Parser:
                 return tuple(self.value(args[0], v, f"{key}[{i}]") for i, v in enumerate(raw))
             if len(raw) != len(args):
                 raise self.fail(key, f"expected {_type_name(tp)}, got {len(raw)} values")
-            return tuple(self.value(a, v, f"{key}[{i}]") for i, (a, v) in enumerate(zip(args, raw, strict=True)))
+            pairs = enumerate(zip(args, raw, strict=True))
+            return tuple(self.value(a, v, f"{key}[{i}]") for i, (a, v) in pairs)
         if tp is float:
             if isinstance(raw, bool) or not isinstance(raw, int | float) or not math.isfinite(raw):
                 raise self.fail(key, f"expected a finite number, got {_describe(raw)}")
