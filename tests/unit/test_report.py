@@ -20,9 +20,12 @@ def report(tmp_path):
     fig.savefig(png, dpi=80)
     plt.close(fig)
     sections = [
-        Section("Errors", "Median error per method.\n\nSecond paragraph <with> markup.",
-                tables=[Table(["method", "median cm"], [["paper CNN", 12.345], ["kNN", 8.0]], "test set")],
-                figures=[Figure(png, "a red curve")]),
+        Section(
+            "Errors",
+            "Median error per method.\n\nSecond paragraph <with> markup.",
+            tables=[Table(["method", "median cm"], [["paper CNN", 12.345], ["kNN", 8.0]], "test set")],
+            figures=[Figure(png, "a red curve")],
+        ),
     ]
     return write_report(tmp_path, "Test report", sections, provenance={"seed": 3})
 
@@ -37,7 +40,7 @@ def test_markdown_links_figures_relatively_and_holds_the_table(report):
 def test_html_is_self_contained_and_escapes_text(report):
     _, page = report
     text = page.read_text()
-    assert "data:image/png;base64," in text and "curve.png\"" not in text
+    assert "data:image/png;base64," in text and 'curve.png"' not in text
     assert "&lt;with&gt;" in text and "<script" not in text
     assert 'src="http' not in text and 'href="http' not in text  # nothing to fetch: opens offline
 
