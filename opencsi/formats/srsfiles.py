@@ -15,12 +15,22 @@ All three are flat streams of little-endian float32 records appended once per 1 
 
 TTI counts subframes and wraps at 10240 (1024 frames x 10 subframes).
 
-This half of the module is the writer (pure encoders of numpy arrays to bytes); the reader lives below it.
+The first half of the module is the writer (pure encoders of numpy arrays to bytes); the reader (``parse_ce``,
+``parse_else``, ``parse_info``, ``assemble_csi``) follows it.
 """
 
 from __future__ import annotations
 
+import dataclasses
+import logging
+import os
+from collections.abc import Callable
+
 import numpy as np
+
+from opencsi.errors import FormatError
+
+log = logging.getLogger(__name__)
 
 #: value in the last float of every ``ce.txt`` record (original cleaning script)
 CE_STOP = np.float32(123.0)
@@ -85,3 +95,690 @@ def encode_info(info: np.ndarray) -> bytes:
     if m.ndim != 2 or m.shape[1] != INFO_RECORD_FLOATS:
         raise ValueError(f"info rows must be [n_subframes, {INFO_RECORD_FLOATS}], got shape {m.shape}")
     return m.tobytes()
+
+
+# =========================================================================================== reader
+#
+# How the reader works (one pass of numpy over the buffer, no Python loop per record):
+#
+# 1. Candidates. Every float equal to STOP (123.0) that has 10 floats before it ends a candidate record.
+# 2. Structure. A candidate is kept when its TTI is an integer in [0, 10240), its SC_ID an integer in
+#    [0, 1200), every amplitude is >= 0 or non-finite and every phase is in [-pi, pi] or non-finite. A
+#    finite amplitude < 0 or phase outside [-pi, pi] cannot come from the UE, so such a window is
+#    misaligned (a torn record, or a real 123.0 inside a record that is not a STOP). A non-finite value
+#    (NaN, inf) in a well-formed record is a corrupted subcarrier: the record is kept and flagged.
+# 3. Overlaps. Real records never share a word, except that in a torn stream one record's STOP can be
+#    the next one's TTI (TTI 123) and no byte tells which of the two is intact, so that overlap is kept.
+#    Candidates that overlap more are resolved per cluster of overlapping candidates by the largest
+#    weight of non-overlapping records (weight 2 for a clean record, 1 for a flagged one); a candidate
+#    that is in at least one best choice is kept, so a tie keeps both (counted as ambiguous). Clusters
+#    only form around tears and real 123.0 values, so the small loop over clusters costs nothing on
+#    clean files. Unlike the original cleaner (keep a record only when the previous STOP is exactly 10
+#    floats earlier), a record holding a real 123.0 in TTI or SC_ID is kept.
+# 4. Report. Every byte span that no kept record covers is reported with its offset and length.
+#
+# The ``else.txt`` and ``info.txt`` readers use the same steps with a structure check per record kind
+# (they have no STOP float): aligned files take a fast path, torn ones resynchronise on the check.
+
+
+CE_STOP_BITS = np.frombuffer(np.float32(123.0).tobytes(), dtype="<u4")[0]
+#: the most subcarriers a 20 MHz LTE carrier has (100 PRB x 12); a larger SC_ID is not a record
+MAX_SUBCARRIERS = 1200
+#: phases come from atan2: [-pi, pi]; the tolerance covers float32 rounding of pi
+_PI_TOL = np.float32(np.pi) * np.float32(1.0 + 1e-6)
+_PI_BITS = np.uint32(np.frombuffer(_PI_TOL.tobytes(), dtype="<u4")[0])
+_INF_BITS = np.uint32(0x7F800000)
+_ABS_MASK = np.uint32(0x7FFFFFFF)
+#: of two records sharing a STOP/TTI word, the one whose TTI is further from its neighbours' is dropped
+#: when it is at least this many subframes away (neighbouring records are of the same or the next subframe)
+TTI_CONTEXT_MIN = 2
+_CONTEXT_SEARCH = 16
+#: words per processing chunk: 1 Mi floats (4 MiB) keep the passes in cache
+_CHUNK_WORDS = 1 << 20
+#: at most this many byte spans are listed in a report's text (all are kept in the arrays)
+_LIST_SPANS = 10
+
+
+@dataclasses.dataclass
+class ParseReport:
+    """What a reader kept, repaired and dropped, with byte offsets into the source.
+
+    Attributes:
+        source: file name or description of the buffer.
+        kind: ``"ce"``, ``"else"`` or ``"info"``.
+        n_bytes: size of the input.
+        n_records: records kept.
+        n_flagged: kept records with at least one non-finite value (corrupted subcarriers).
+        n_ambiguous: kept records that overlap another kept record in one word (a STOP that may be a TTI).
+        n_rejected_candidates: STOP-terminated windows (ce) or aligned slots (else/info) that failed the
+            structure check.
+        n_dropped_overlaps: well-formed candidates dropped because they overlapped better records.
+        trailing_bytes: bytes after the last whole float (a file cut mid-float).
+        gaps: int64 ``[k, 2]`` (byte offset, length) of every span no kept record covers.
+    """
+
+    source: str
+    kind: str
+    n_bytes: int = 0
+    n_records: int = 0
+    n_flagged: int = 0
+    n_ambiguous: int = 0
+    n_rejected_candidates: int = 0
+    n_dropped_overlaps: int = 0
+    trailing_bytes: int = 0
+    gaps: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros((0, 2), dtype=np.int64))
+
+    @property
+    def n_gap_bytes(self) -> int:
+        """Bytes not covered by any kept record (torn fragments, garbage, a cut tail)."""
+        return int(self.gaps[:, 1].sum()) if len(self.gaps) else 0
+
+    @property
+    def clean(self) -> bool:
+        """True when every byte belongs to a kept, unflagged, unambiguous record."""
+        return (self.n_gap_bytes == 0 and self.n_flagged == 0 and self.n_ambiguous == 0
+                and self.trailing_bytes == 0)
+
+    def summary(self) -> dict:
+        """JSON-ready summary (the first few gaps listed with their offsets)."""
+        return {
+            "source": self.source, "kind": self.kind, "n_bytes": self.n_bytes, "n_records": self.n_records,
+            "n_flagged": self.n_flagged, "n_ambiguous": self.n_ambiguous,
+            "n_rejected_candidates": self.n_rejected_candidates,
+            "n_dropped_overlaps": self.n_dropped_overlaps, "trailing_bytes": self.trailing_bytes,
+            "n_gaps": int(len(self.gaps)), "n_gap_bytes": self.n_gap_bytes,
+            "first_gaps": [[int(o), int(n)] for o, n in self.gaps[:_LIST_SPANS]],
+        }
+
+    def __str__(self) -> str:
+        s = (f"{self.source}: {self.n_records} {self.kind} records kept from {self.n_bytes} bytes")
+        parts = []
+        if len(self.gaps):
+            spans = ", ".join(f"{n} B at {o}" for o, n in self.gaps[:_LIST_SPANS])
+            more = f" (+{len(self.gaps) - _LIST_SPANS} more)" if len(self.gaps) > _LIST_SPANS else ""
+            parts.append(f"{self.n_gap_bytes} bytes in {len(self.gaps)} torn or unreadable span(s) skipped: "
+                         f"{spans}{more}")
+        if self.n_flagged:
+            parts.append(f"{self.n_flagged} record(s) with NaN/inf values flagged")
+        if self.n_ambiguous:
+            parts.append(f"{self.n_ambiguous} ambiguous record(s) kept (STOP or TTI 123.0 shared)")
+        if self.n_dropped_overlaps:
+            parts.append(f"{self.n_dropped_overlaps} overlapping candidate(s) dropped")
+        if self.trailing_bytes:
+            parts.append(f"{self.trailing_bytes} trailing byte(s) after the last whole float")
+        return s + ("; " + "; ".join(parts) if parts else "")
+
+
+@dataclasses.dataclass
+class CeRecords:
+    """The records of one ``ce.txt``, in file order.
+
+    Attributes:
+        tti: int32 ``[n]`` TTI as recorded (0..10239).
+        sc: int32 ``[n]`` subcarrier id.
+        amplitude: float32 ``[n, 4]`` linear amplitude per port.
+        phase: float32 ``[n, 4]`` phase per port, rad.
+        flagged: bool ``[n, 4]`` the port's amplitude or phase is NaN/inf (a corrupted subcarrier).
+        offset: int64 ``[n]`` byte offset of each record in the source.
+        report: what was kept, flagged and dropped.
+    """
+
+    tti: np.ndarray
+    sc: np.ndarray
+    amplitude: np.ndarray
+    phase: np.ndarray
+    flagged: np.ndarray
+    offset: np.ndarray
+    report: ParseReport
+
+    def __len__(self) -> int:
+        return int(self.tti.shape[0])
+
+
+Source = bytes | bytearray | memoryview | np.ndarray | str | os.PathLike
+
+
+def _as_words(data: Source) -> tuple[np.ndarray, int, str]:
+    """Little-endian uint32 words of the input, its byte length, and a name for messages."""
+    if isinstance(data, str | os.PathLike):
+        path = os.fspath(data)
+        try:
+            raw = np.fromfile(path, dtype=np.uint8)
+        except OSError as exc:
+            raise FormatError(f"{path}: cannot read ({exc})") from exc
+        name = path
+    elif isinstance(data, np.ndarray):
+        raw = np.ascontiguousarray(data).view(np.uint8).reshape(-1)
+        name = "<array>"
+    else:
+        raw = np.frombuffer(data, dtype=np.uint8)
+        name = "<buffer>"
+    n_bytes = int(raw.shape[0])
+    n_words = n_bytes // 4
+    words = raw[: n_words * 4].view("<u4")
+    return words, n_bytes, name
+
+
+def _record_check_ce(
+    rows: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Structure check of ce windows ``[m, 11]`` float32 (any strides).
+
+    Returns:
+        (well_formed [m] bool, flagged [m, 4] bool (the port holds NaN/inf), any_flagged [m] bool,
+        tti [m] int32, sc [m] int32).
+    """
+    m = rows.shape[0]
+    with np.errstate(invalid="ignore"):
+        tti_f, sc_f = rows[:, 0], rows[:, 1]
+        tti = tti_f.astype(np.int32)
+        sc = sc_f.astype(np.int32)
+        ok = (tti >= 0) & (tti < TTI_MODULO) & (sc >= 0) & (sc < MAX_SUBCARRIERS)
+        ok &= tti == tti_f
+        ok &= sc == sc_f
+    # payload, fast test on the bits: amplitude bits below +inf's are finite and >= +0.0; a phase whose
+    # bits without the sign are at most pi's is finite and in [-pi, pi]
+    ru = rows.view(np.uint32)
+    amp_max = np.maximum(np.maximum(ru[:, 2], ru[:, 4]), np.maximum(ru[:, 6], ru[:, 8]))
+    ph_max = np.maximum(np.maximum(ru[:, 3] & _ABS_MASK, ru[:, 5] & _ABS_MASK),
+                        np.maximum(ru[:, 7] & _ABS_MASK, ru[:, 9] & _ABS_MASK))
+    quick = (amp_max < _INF_BITS) & (ph_max <= _PI_BITS)
+    flagged = np.zeros((m, N_PORTS), dtype=bool)
+    any_flagged = np.zeros(m, dtype=bool)
+    slow = np.flatnonzero(~quick & ok)
+    if slow.shape[0]:
+        amp = rows[slow][:, 2:10:2]
+        ph = rows[slow][:, 3:10:2]
+        amp_ok = (amp >= 0) & (amp < np.inf)
+        ph_ok = np.abs(ph) <= _PI_TOL
+        # a finite value out of range: a misaligned window. NaN/inf: a corrupted subcarrier, flagged.
+        impossible = ((~amp_ok & np.isfinite(amp)) | (~ph_ok & np.isfinite(ph))).any(axis=1)
+        ok[slow[impossible]] = False
+        fl = ~(amp_ok & ph_ok)
+        fl[impossible] = False
+        flagged[slow] = fl
+        any_flagged[slow] = fl.any(axis=1)
+    return ok, flagged, any_flagged, tti, sc
+
+
+def _resolve_overlaps(
+    starts: np.ndarray, weight: np.ndarray, min_gap: int, *, keep_ties: bool = True
+) -> tuple[np.ndarray, np.ndarray]:
+    """Choose among candidate records (sorted ``starts`` in words) those in a best non-overlapping set.
+
+    Two candidates conflict when their starts are less than ``min_gap`` words apart. Within each cluster
+    of conflicting candidates, the choices of pairwise non-conflicting candidates of the largest total
+    ``weight`` (integers) are the best ones. With ``keep_ties`` a candidate is kept when it belongs to at
+    least one best choice (ties keep every contender); without, one best choice is kept, preferring
+    earlier candidates. Returns (keep [m] bool, in_cluster [m] bool).
+    """
+    m = starts.shape[0]
+    keep = np.ones(m, dtype=bool)
+    if m < 2:
+        return keep, np.zeros(m, dtype=bool)
+    close = np.diff(starts) < min_gap  # [m-1] candidate i conflicts with i+1
+    in_cluster = np.zeros(m, dtype=bool)
+    in_cluster[:-1] |= close
+    in_cluster[1:] |= close
+    if not close.any():
+        return keep, in_cluster
+    # cluster boundaries: runs of True in `close`
+    edges = np.flatnonzero(np.diff(np.concatenate(([0], close.astype(np.int8), [0]))))
+    for a, b in zip(edges[0::2], edges[1::2] + 1, strict=True):  # candidates a..b-1 (b exclusive)
+        s = starts[a:b]
+        w = weight[a:b].astype(np.int64)
+        n = b - a
+        # p[i]: number of candidates j < i that do not conflict with i (they are a prefix: 0..p[i]-1)
+        p = np.searchsorted(s, s - min_gap, side="right")
+        # q[i]: first candidate j > i that does not conflict with i
+        q = np.searchsorted(s, s + min_gap, side="left")
+        fwd = np.zeros(n + 1, dtype=np.int64)  # fwd[k]: best weight using candidates 0..k-1
+        for i in range(n):
+            fwd[i + 1] = max(fwd[i], w[i] + fwd[p[i]])
+        bwd = np.zeros(n + 1, dtype=np.int64)  # bwd[k]: best weight using candidates k..n-1
+        for i in range(n - 1, -1, -1):
+            bwd[i] = max(bwd[i + 1], w[i] + bwd[q[i]])
+        best = fwd[n]
+        if keep_ties:
+            keep[a:b] = (w + fwd[p] + bwd[q]) == best
+            continue
+        sel = np.zeros(n, dtype=bool)
+        acc, i = 0, 0
+        while i < n:  # invariant: acc + bwd[i] == best
+            if acc + w[i] + bwd[q[i]] == best:
+                sel[i] = True
+                acc += w[i]
+                i = q[i]
+            else:
+                i += 1
+        keep[a:b] = sel
+    return keep, in_cluster
+
+
+def _gaps(starts_w: np.ndarray, length_w: int, n_words: int) -> np.ndarray:
+    """Byte spans ``[k, 2]`` (offset, length) that no record of ``length_w`` words at ``starts_w`` covers.
+
+    ``starts_w`` is sorted; kept records never start inside an earlier one except by sharing its last
+    word, so their ends are sorted too.
+    """
+    if starts_w.shape[0] == 0:
+        return np.array([[0, n_words * 4]], dtype=np.int64) if n_words else np.zeros((0, 2), np.int64)
+    gap_start = np.concatenate(([0], starts_w + length_w))
+    length = np.concatenate((starts_w, [n_words])) - gap_start
+    sel = np.flatnonzero(length > 0)
+    return np.stack([gap_start[sel] * 4, length[sel] * 4], axis=1).astype(np.int64)
+
+
+def parse_ce(data: Source, *, source: str | None = None) -> CeRecords:
+    """Read a ``ce.txt`` (bytes, buffer or path): every well-formed record, resynchronised after tears.
+
+    Returns:
+        The records in file order and a :class:`ParseReport`. A file with no record at all returns
+        zero records; the report says why (its whole length is one gap). ``amplitude`` and ``phase``
+        may be read-only views into the input buffer.
+    """
+    words, n_bytes, name = _as_words(data)
+    source = source or name
+    n_words = words.shape[0]
+    f32 = words.view("<f4")
+    L = CE_RECORD_FLOATS
+    n_rejected = n_dropped = n_amb = 0
+    grid = None
+    if n_words and n_words % L == 0 and np.all(words[L - 1::L] == CE_STOP_BITS):
+        # fast path: a STOP on every 11th float. Every window off this grid overlaps two grid records
+        # and so can never beat them; the grid is the answer if all its records pass the check.
+        rows = f32.reshape(-1, L)
+        ok, flagged, any_flag, tti, sc = _record_check_ce(rows)
+        if ok.all():
+            grid = np.arange(0, n_words, L, dtype=np.int64)
+    if grid is not None:
+        starts = grid
+    else:
+        ends = np.flatnonzero(words == CE_STOP_BITS)
+        ends = ends[ends >= L - 1]
+        m = ends.shape[0]
+        win = np.lib.stride_tricks.as_strided(f32, shape=(max(n_words - L + 1, 0), L), strides=(4, 4),
+                                              writeable=False)
+        rows = win[ends - (L - 1)]
+        ok, flagged, any_flag, tti, sc = _record_check_ce(rows)
+        n_rejected = int(m - np.count_nonzero(ok))
+        idx = np.flatnonzero(ok)  # rows that pass, in file order
+        starts = ends[idx] - (L - 1)
+        w8 = 2 - any_flag[idx].astype(np.int8)
+        # conflict: starts less than 10 words apart (a shared STOP/TTI word at distance 10 is allowed)
+        keep, _ = _resolve_overlaps(starts, w8, L - 1)
+        # a STOP shared with the next record's TTI: keep both unless one's TTI is out of context
+        shared = np.diff(starts) == L - 1
+        if shared.any():
+            keep &= _tti_in_context(tti[idx], keep, shared)
+        n_dropped = int(keep.shape[0] - np.count_nonzero(keep))
+        if n_dropped:
+            idx, starts = idx[keep], starts[keep]
+            shared = np.diff(starts) == L - 1
+        if idx.shape[0] != m:
+            rows, flagged, any_flag, tti, sc = (
+                np.take(rows, idx, axis=0), flagged[idx], any_flag[idx], tti[idx], sc[idx])
+        if shared.any():
+            n_amb = int(np.count_nonzero(np.concatenate(([False], shared))
+                                         | np.concatenate((shared, [False]))))
+    report = ParseReport(
+        source=source, kind="ce", n_bytes=n_bytes, n_records=int(rows.shape[0]),
+        n_flagged=int(np.count_nonzero(any_flag)), n_ambiguous=n_amb,
+        n_rejected_candidates=n_rejected, n_dropped_overlaps=n_dropped,
+        trailing_bytes=n_bytes - n_words * 4, gaps=_gaps(starts, L, n_words),
+    )
+    if not report.clean:
+        log.info("%s", report)
+    return CeRecords(tti=tti, sc=sc, amplitude=rows[:, 2:10:2], phase=rows[:, 3:10:2], flagged=flagged,
+                     offset=starts * 4, report=report)
+
+
+def _tti_circular_distance(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    d = np.abs(a.astype(np.int64) - b.astype(np.int64)) % TTI_MODULO
+    return np.minimum(d, TTI_MODULO - d)
+
+
+def _tti_in_context(tti: np.ndarray, keep: np.ndarray, shared: np.ndarray) -> np.ndarray:
+    """Settle pairs of records that share a word (``shared[i]``: record i's STOP is record i+1's TTI).
+
+    Each member's TTI is compared with the TTIs of the nearest kept records before and after that share
+    nothing (circular distance, the smaller of the two). The member further from its context is dropped
+    when it is at least :data:`TTI_CONTEXT_MIN` subframes away: a tear that removes one word makes up a
+    record from the STOP before it, and that record's TTI (123) rarely fits. Returns keep [n] bool.
+    """
+    n = tti.shape[0]
+    i = np.flatnonzero(shared)
+    cand = np.unique(np.concatenate((i, i + 1)))  # the suspects, sorted
+    bad = np.zeros(n, dtype=bool)  # suspects and dropped records are no context
+    bad[cand] = True
+    bad[~keep] = True
+    big = TTI_MODULO
+    dp = np.full(cand.shape[0], big, dtype=np.int64)
+    dq = np.full(cand.shape[0], big, dtype=np.int64)
+    found_p = np.zeros(cand.shape[0], dtype=bool)
+    found_q = np.zeros(cand.shape[0], dtype=bool)
+    for k in range(1, _CONTEXT_SEARCH + 1):  # nearest context record up to 16 records away on each side
+        j = cand - k
+        okp = ~found_p & (j >= 0)
+        okp[okp] = ~bad[j[okp]]
+        dp[okp] = _tti_circular_distance(tti[cand[okp]], tti[j[okp]])
+        found_p |= okp
+        j = cand + k
+        okq = ~found_q & (j < n)
+        okq[okq] = ~bad[j[okq]]
+        dq[okq] = _tti_circular_distance(tti[cand[okq]], tti[j[okq]])
+        found_q |= okq
+    dist = np.full(n, big, dtype=np.int64)
+    dist[cand] = np.minimum(dp, dq)
+    i = np.flatnonzero(shared)
+    a, b = dist[i], dist[i + 1]
+    out = np.ones(n, dtype=bool)
+    out[i[(a > b) & (a >= TTI_CONTEXT_MIN) & (a < big)]] = False
+    out[i[(b > a) & (b >= TTI_CONTEXT_MIN) & (b < big)] + 1] = False
+    return out
+
+
+# ------------------------------------------------------------------------------- else.txt / info.txt
+def _is_int_in(x: np.ndarray, lo: float, hi: float) -> np.ndarray:
+    return (x >= lo) & (x < hi) & (x == np.floor(x))
+
+
+def _check_else(rows: np.ndarray) -> np.ndarray:
+    """else.txt record check ``[m, 21]`` -> bool [m]: integer TTI, finite dB/dBm values (SYNC_ERROR and
+    CFO may be NaN), plausible magnitudes."""
+    ok = _is_int_in(rows[:, 0], 0, TTI_MODULO)
+    vals = rows[:, 1:19]
+    ok &= (np.abs(vals) < 1e4).all(axis=1)  # dB and dBm: finite and within +-10^4
+    return ok
+
+
+#: LTE bandwidths in PRB (TS 36.101)
+_NOF_PRB = np.array([6, 15, 25, 50, 75, 100], dtype=np.float32)
+
+
+def _check_info(rows: np.ndarray) -> np.ndarray:
+    """info.txt record check ``[m, 5]`` -> bool [m]: PCI 0..503, NOF_PRB an LTE bandwidth, 1/2/4 ports,
+    1..4 Rx antennas, integer TTI."""
+    ok = _is_int_in(rows[:, 0], 0, 504)
+    ok &= np.isin(rows[:, 1], _NOF_PRB)
+    ok &= np.isin(rows[:, 2], np.array([1, 2, 4], np.float32))
+    ok &= _is_int_in(rows[:, 3], 1, 5)
+    ok &= _is_int_in(rows[:, 4], 0, TTI_MODULO)
+    return ok
+
+
+@dataclasses.dataclass
+class FixedRecords:
+    """The records of one ``else.txt`` or ``info.txt`` in file order.
+
+    Attributes:
+        values: float32 ``[n, 21]`` (else, columns :data:`ELSE_FIELDS`) or ``[n, 5]`` (info,
+            :data:`INFO_FIELDS`).
+        offset: int64 ``[n]`` byte offset of each record.
+        report: what was kept and skipped.
+    """
+
+    values: np.ndarray
+    offset: np.ndarray
+    report: ParseReport
+
+    def __len__(self) -> int:
+        return int(self.values.shape[0])
+
+    @property
+    def tti(self) -> np.ndarray:
+        """int32 ``[n]`` TTI column."""
+        col = 0 if self.report.kind == "else" else INFO_FIELDS.index("TTI")
+        return self.values[:, col].astype(np.int32)
+
+
+def _parse_fixed(data: Source, kind: str, n_floats: int, check: Callable[[np.ndarray], np.ndarray],
+                 source: str | None) -> FixedRecords:
+    words, n_bytes, name = _as_words(data)
+    source = source or name
+    n_words = words.shape[0]
+    f32 = words.view("<f4")
+    n_full = n_words // n_floats
+    aligned = f32[: n_full * n_floats].reshape(n_full, n_floats)
+    ok_aligned = check(aligned)
+    if n_words == n_full * n_floats and ok_aligned.all():  # fast path: an untorn file
+        starts = np.arange(n_full, dtype=np.int64) * n_floats
+        rows = aligned
+        n_rejected = n_dropped = 0
+    else:
+        # every word position as a possible record start: structure check on a strided view
+        m = n_words - n_floats + 1
+        if m <= 0:
+            starts = np.zeros(0, np.int64)
+        else:
+            win = np.lib.stride_tricks.as_strided(f32, shape=(m, n_floats), strides=(4, 4), writeable=False)
+            starts = np.flatnonzero(check(win)).astype(np.int64)
+        keep, _ = _resolve_overlaps(starts, np.ones(starts.shape[0], np.int64), n_floats, keep_ties=False)
+        n_dropped = int(np.count_nonzero(~keep))
+        starts = starts[keep]
+        rows = f32[starts[:, None] + np.arange(n_floats)]
+        n_rejected = int(np.count_nonzero(~ok_aligned))
+    report = ParseReport(
+        source=source, kind=kind, n_bytes=n_bytes, n_records=int(rows.shape[0]),
+        n_rejected_candidates=n_rejected, n_dropped_overlaps=n_dropped,
+        trailing_bytes=n_bytes - n_words * 4, gaps=_gaps(starts, n_floats, n_words),
+    )
+    if not report.clean:
+        log.info("%s", report)
+    return FixedRecords(values=np.array(rows, dtype=np.float32), offset=starts * 4, report=report)
+
+
+def parse_else(data: Source, *, source: str | None = None) -> FixedRecords:
+    """Read an ``else.txt`` (bytes, buffer or path), resynchronising on the record check after tears."""
+    return _parse_fixed(data, "else", ELSE_RECORD_FLOATS, _check_else, source)
+
+
+def parse_info(data: Source, *, source: str | None = None) -> FixedRecords:
+    """Read an ``info.txt`` (bytes, buffer or path), resynchronising on the record check after tears."""
+    return _parse_fixed(data, "info", INFO_RECORD_FLOATS, _check_info, source)
+
+
+# ------------------------------------------------------------------------- records -> measurements
+#: a measurement missing (or holding NaN/inf in) more than this fraction of a port's subcarriers is
+#: dropped instead of repaired; the paper repairs "<1 % of their subcarriers" (REFERENCE.md §1)
+MAX_REPAIR_FRACTION = 0.05
+
+
+@dataclasses.dataclass
+class AssembleReport:
+    """What :func:`assemble_csi` made of a file's records.
+
+    Attributes:
+        n_subcarriers: subcarriers per measurement (inferred or given).
+        n_measurements: measurements (subframes) kept.
+        n_repaired: kept measurements with at least one repaired subcarrier.
+        n_repaired_values: repaired (port, subcarrier) values in all.
+        n_dropped_incomplete: subframes dropped because too many subcarriers were missing or corrupted.
+        dropped_tti: int64 ``[k]`` unwrapped TTI of each dropped subframe.
+        n_duplicates: records whose (TTI, SC_ID) was already seen (the first is kept).
+        n_out_of_range: records whose SC_ID is beyond ``n_subcarriers``.
+        n_tti_wraps: times the TTI wrapped from 10239 to 0.
+    """
+
+    n_subcarriers: int = 0
+    n_measurements: int = 0
+    n_repaired: int = 0
+    n_repaired_values: int = 0
+    n_dropped_incomplete: int = 0
+    dropped_tti: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0, np.int64))
+    n_duplicates: int = 0
+    n_out_of_range: int = 0
+    n_tti_wraps: int = 0
+
+    def summary(self) -> dict:
+        """JSON-ready summary."""
+        d = {k: int(v) for k, v in dataclasses.asdict(self).items() if k != "dropped_tti"}
+        d["first_dropped_tti"] = [int(t) for t in self.dropped_tti[:_LIST_SPANS]]
+        return d
+
+
+@dataclasses.dataclass
+class Measurements:
+    """CSI measurements (one per subframe) of one ``ce.txt``, in time order.
+
+    Attributes:
+        tti: int32 ``[n]`` TTI as recorded (0..10239).
+        tti_unwrapped: int64 ``[n]`` TTI counted on across wraps (first record's wrap count = 0).
+        amplitude: float32 ``[n, 4, n_sc]`` linear amplitude, exactly as recorded where not repaired.
+        phase: float32 ``[n, 4, n_sc]`` phase, rad.
+        repaired: bool ``[n, 4, n_sc]`` True where the value was missing or NaN/inf and was interpolated.
+        report: what was kept, repaired and dropped.
+    """
+
+    tti: np.ndarray
+    tti_unwrapped: np.ndarray
+    amplitude: np.ndarray
+    phase: np.ndarray
+    repaired: np.ndarray
+    report: AssembleReport
+
+    def __len__(self) -> int:
+        return int(self.tti.shape[0])
+
+    def csi(self) -> np.ndarray:
+        """complex64 ``[n, 4, n_sc]`` = amplitude * exp(j phase)."""
+        return (self.amplitude * np.exp(1j * self.phase)).astype(np.complex64)
+
+
+def unwrap_tti(tti: np.ndarray) -> tuple[np.ndarray, int]:
+    """Count TTIs on across the 10240 wrap, in file order. Returns (int64 [n], number of wraps).
+
+    A step back by more than half the period is a wrap; a step forward by more than half is a late
+    record from before the last wrap, so stragglers across a wrap land on the right side.
+    """
+    t = np.asarray(tti, dtype=np.int64)
+    if t.shape[0] == 0:
+        return t, 0
+    d = np.diff(t)
+    step = (d < -TTI_MODULO // 2).astype(np.int64) - (d > TTI_MODULO // 2).astype(np.int64)
+    k = np.concatenate(([0], np.cumsum(step)))
+    return t + TTI_MODULO * k, int(np.count_nonzero(step > 0))
+
+
+def _infer_n_subcarriers(sc: np.ndarray) -> int:
+    """The recording's subcarrier count: one past the highest SC_ID seen at least half as often as the
+    median SC_ID (a few made-up records at a tear must not widen every measurement)."""
+    if sc.shape[0] == 0:
+        return 0
+    counts = np.bincount(sc)
+    med = np.median(counts[counts > 0])
+    return int(np.flatnonzero(counts >= 0.5 * med)[-1] + 1)
+
+
+def interpolate_bad(values: np.ndarray, bad: np.ndarray) -> np.ndarray:
+    """Linear interpolation along the last axis over ``bad`` points (nearest value beyond the ends).
+
+    Args:
+        values: ``[..., n]`` real or complex.
+        bad: bool ``[..., n]``; rows with every point bad are returned unchanged.
+    Returns:
+        a copy of ``values`` with the bad points replaced.
+    """
+    v = np.array(values, copy=True)
+    if not bad.any():
+        return v
+    shp = v.shape
+    n = shp[-1]
+    v2 = v.reshape(-1, n)
+    b2 = bad.reshape(-1, n)
+    rows = np.flatnonzero(b2.any(axis=1) & ~b2.all(axis=1))
+    if rows.shape[0] == 0:
+        return v
+    x = v2[rows]
+    b = b2[rows]
+    ar = np.arange(n)
+    prev = np.maximum.accumulate(np.where(b, -1, ar), axis=1)
+    nxt = np.minimum.accumulate(np.where(b, n, ar)[:, ::-1], axis=1)[:, ::-1]
+    prev_ok, nxt_ok = prev >= 0, nxt < n
+    p = np.where(prev_ok, prev, nxt)
+    q = np.where(nxt_ok, nxt, prev)
+    span = (q - p).astype(np.float64)
+    wq = np.where(span > 0, (ar - p) / np.where(span > 0, span, 1), 0.0)
+    r = np.arange(rows.shape[0])[:, None]
+    filled = x[r, p] * (1 - wq) + x[r, q] * wq
+    x[b] = filled[b].astype(x.dtype)
+    v2[rows] = x
+    return v2.reshape(shp)
+
+
+def assemble_csi(
+    records: CeRecords,
+    n_subcarriers: int | None = None,
+    *,
+    max_repair_fraction: float = MAX_REPAIR_FRACTION,
+) -> Measurements:
+    """Group a file's records into measurements ``[n, 4, n_sc]`` and repair what a tear or NaN broke.
+
+    Records are grouped by unwrapped TTI; within a measurement each SC_ID takes its place (the first
+    record wins over duplicates). Missing subcarriers and NaN/inf values are interpolated along the
+    subcarrier axis (amplitude and the complex value's phase) and flagged in ``repaired``; a measurement
+    with more than ``max_repair_fraction`` of a port's subcarriers to repair is dropped and reported.
+
+    Args:
+        records: from :func:`parse_ce`.
+        n_subcarriers: 400 or 1200 for real recordings; ``None`` infers it from the SC_IDs.
+        max_repair_fraction: in [0, 1].
+    """
+    if not 0.0 <= max_repair_fraction <= 1.0:
+        raise ValueError(f"max_repair_fraction must be in [0, 1], got {max_repair_fraction}")
+    sc = records.sc
+    n_sc = _infer_n_subcarriers(sc) if n_subcarriers is None else int(n_subcarriers)
+    rep = AssembleReport(n_subcarriers=n_sc)
+    ut, rep.n_tti_wraps = unwrap_tti(records.tti)
+    inr = sc < n_sc
+    rep.n_out_of_range = int(inr.shape[0] - np.count_nonzero(inr))
+    amp, ph, flagged = records.amplitude, records.phase, records.flagged
+    if rep.n_out_of_range:
+        ut, sc, amp, ph, flagged = ut[inr], sc[inr], amp[inr], ph[inr], flagged[inr]
+    empty = np.zeros((0, N_PORTS, n_sc), np.float32)
+    if ut.shape[0] == 0 or n_sc == 0:
+        return Measurements(np.zeros(0, np.int32), np.zeros(0, np.int64), empty, empty.copy(),
+                            np.zeros((0, N_PORTS, n_sc), bool), rep)
+    # dense subframe index: TTIs span a small range, so a lookup table beats sorting
+    t0 = int(ut.min())
+    span = int(ut.max()) - t0 + 1
+    present = np.zeros(span, dtype=bool)
+    present[ut - t0] = True
+    sf_of = np.cumsum(present) - 1
+    inv = sf_of[ut - t0]
+    sf_tti = np.flatnonzero(present) + t0
+    n_sf = sf_tti.shape[0]
+    flat = inv * n_sc + sc
+    first = None
+    if flat.shape[0] > 1 and not np.all(np.diff(flat) > 0):
+        _, first = np.unique(flat, return_index=True)
+        rep.n_duplicates = int(flat.shape[0] - first.shape[0])
+        if rep.n_duplicates:
+            first.sort()
+            inv, sc, amp, ph, flagged = inv[first], sc[first], amp[first], ph[first], flagged[first]
+    A = np.full((n_sf, N_PORTS, n_sc), np.nan, dtype=np.float32)
+    P = np.full((n_sf, N_PORTS, n_sc), np.nan, dtype=np.float32)
+    A[inv, :, sc] = amp
+    P[inv, :, sc] = ph
+    bad = np.ones((n_sf, N_PORTS, n_sc), dtype=bool)
+    bad[inv, :, sc] = flagged
+    frac = bad.sum(axis=2).max(axis=1) / n_sc  # [n_sf] worst port
+    keep = frac <= max_repair_fraction
+    rep.n_dropped_incomplete = int(n_sf - np.count_nonzero(keep))
+    rep.dropped_tti = sf_tti[~keep]
+    if rep.n_dropped_incomplete:
+        A, P, bad, sf_tti = A[keep], P[keep], bad[keep], sf_tti[keep]
+    need = np.flatnonzero(bad.any(axis=(1, 2)))
+    if need.shape[0]:
+        b = bad[need]
+        a_fix = interpolate_bad(np.where(b, 0, A[need]), b)
+        # phase through the complex value, so that interpolation across a +-pi wrap is right
+        c = np.where(b, 0, np.exp(1j * P[need].astype(np.float64)))
+        p_fix = np.angle(interpolate_bad(c, b)).astype(np.float32)
+        A[need] = np.where(b, a_fix, A[need])
+        P[need] = np.where(b, p_fix, P[need])
+    rep.n_measurements = int(A.shape[0])
+    rep.n_repaired = int(need.shape[0])
+    rep.n_repaired_values = int(np.count_nonzero(bad))
+    return Measurements(tti=(sf_tti % TTI_MODULO).astype(np.int32), tti_unwrapped=sf_tti.astype(np.int64),
+                        amplitude=A, phase=P, repaired=bad, report=rep)
