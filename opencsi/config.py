@@ -93,16 +93,78 @@ class RadioConfig:
 
 @dataclasses.dataclass(frozen=True)
 class ChannelConfig:
-    """``[channel]``: the channel twin (room, Radio Dots, SNR, seed)."""
+    """``[channel]``: the channel twin (room, Radio Dots, SNR, seed, impairments and faults).
+
+    The geometry (room, Dots, scatterers) never depends on ``seed``; ``seed`` drives only noise,
+    impairments and faults (twin/channel).
+    """
 
     #: a room in ``assets/rooms/<room>.toml`` or a path to one
     room: str = "default"
-    #: Radio Dot positions ``[[x_m, y_m, z_m], ...]``; two Dots 1 m apart on the ceiling (REFERENCE.md §1)
-    dots: tuple[tuple[float, float, float], ...] = ((1.25, 2.5, 2.7), (2.25, 2.5, 2.7))
-    #: per-resource-element SNR of port 0; practical 20–35 dB (REFERENCE.md §4)
+    #: Radio Dot positions ``[[x_m, y_m, z_m], ...]``, one per Dot of the room (polarizations and patterns
+    #: come from the room file); two Dots 1 m apart on the ceiling (REFERENCE.md §1), above the survey area
+    dots: tuple[tuple[float, float, float], ...] = ((2.0, 1.75, 3.15), (3.0, 1.75, 3.15))
+    #: per-resource-element thermal SNR of port 0 at the survey-area centre; practical 20–35 dB
+    #: (REFERENCE.md §4); the EVM floor below caps it
     snr_db: float = 30.0
     #: seed of noise and impairments (the geometry's scatterers have their own seed in the room)
     seed: int = 0
+    #: wall/floor/ceiling reflections per image path; order 3 gives only ~4 ns delay spread, 4–8 needed
+    #: for 20–40 ns (REFERENCE.md §4)
+    max_reflection_order: int = 6
+    #: include the room's fixed single-bounce scatterers
+    scatterers: bool = True
+    #: receive antenna on the robot: forward, left of the axle midpoint and height above the floor
+    antenna_offset_m: tuple[float, float, float] = (0.0, 0.0, 0.15)
+    #: slant of the robot's antenna from vertical (a hand-mounted whip is not plumb; couples both ports)
+    rx_polarization_deg: float = 10.0
+    #: physical cell id: pilots on subcarriers k ≡ PCI mod 3 (TS 36.211 §6.10.1)
+    pci: int = 1
+    #: subcarriers per subframe in ce.txt: 400 (the pilot positions, as the recordings hold) or 1200
+    n_subcarriers: int = 400
+    #: distortion floor of the SNR per resource element (EVM); practical 20–35 dB (REFERENCE.md §4)
+    evm_floor_db: float = 30.0
+    #: ports 2/3 are not averaged over two slots: about 3 dB more noise (REFERENCE.md §3)
+    port23_extra_noise_db: float = 3.0
+    #: sample clock offset; the timing drifts and srsLTE corrects it in whole samples of 43.4 ns
+    #: (B200mini TCXO ±2 ppm; the residual after srsLTE's tracking is smaller)
+    timing_drift_ppm: float = 0.5
+    #: per-subframe jitter of the timing estimate
+    timing_jitter_ns: float = 2.0
+    #: spread of the fixed per-port gain offsets
+    port_gain_sd_db: float = 0.5
+    #: probability per subframe of a receive-gain step; 0 = AGC off, as on the paper's rig (REFERENCE.md §1)
+    gain_step_rate: float = 0.0
+    gain_step_db: float = 1.0
+    #: standard deviation of the reported residual CFO, in subcarrier spacings
+    cfo_sd: float = 0.005
+    #: the reduced-CRS fault: pilots only in the central 6 RBs, "80 of 1200 valid" (REFERENCE.md §1, §3)
+    reduced_crs: bool = True
+    #: share of subframes with the reduced-CRS fault: "about half of them" (paper, data processing)
+    reduced_crs_fraction: float = 0.5
+    #: the torn-record fault: overlapping writer threads through 4 KiB buffers (REFERENCE.md §1, §3)
+    torn_records: bool = True
+    #: share of measurements torn: "< 1 % of measurements" (paper, data processing)
+    torn_fraction: float = 0.006
+    #: the writer threads' stdio buffer
+    write_buffer_bytes: int = 4096
+
+    def __post_init__(self) -> None:
+        if self.seed < 0:
+            raise ValueError(f"seed must be >= 0, got {self.seed}")
+        if not 0 <= self.max_reflection_order <= 12:
+            raise ValueError(f"max_reflection_order must be 0..12, got {self.max_reflection_order}")
+        if self.n_subcarriers not in (400, 1200):
+            raise ValueError(f"n_subcarriers must be 400 or 1200, got {self.n_subcarriers}")
+        if not 0 <= self.pci <= 503:
+            raise ValueError(f"pci must be 0..503, got {self.pci}")
+        for name in ("reduced_crs_fraction", "torn_fraction", "gain_step_rate"):
+            if not 0.0 <= getattr(self, name) <= 1.0:
+                raise ValueError(f"{name} must be in [0, 1], got {getattr(self, name)}")
+        if self.write_buffer_bytes < 4 or self.write_buffer_bytes % 4:
+            raise ValueError(f"write_buffer_bytes must be a positive multiple of 4, got {self.write_buffer_bytes}")
+        if not self.dots:
+            raise ValueError("dots must list at least one Dot position")
 
 
 @dataclasses.dataclass(frozen=True)

@@ -1,0 +1,308 @@
+"""Room and cell geometry of the channel twin.
+
+A room is a box office (walls, floor and ceiling each of one material), furniture as trimesh boxes, a set of
+fixed point scatterers on the furniture and walls, and the cell: Ericsson Radio Dots on the ceiling, two
+cross-polarized ports each (REFERENCE.md §1: two Dots 1 m apart, 4 ports). Rooms are data files under
+``assets/rooms/<name>.toml``; :func:`load_room` reads one.
+
+Coordinates: metres, the world frame of the survey (x along the taped lines, y across them, z up).
+Everything here is deterministic: the scatterers are drawn from the room file's own ``seed``, so the
+geometry never changes with the channel's noise seed.
+
+Material parameters are ITU-R P.2040-1 Table 3 (``eta' = a f^b``, ``sigma = c f^d`` with f in GHz,
+``eta'' = 17.98 sigma / f``).
+"""
+
+from __future__ import annotations
+
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from opencsi.errors import ConfigError
+from opencsi.paths import ASSETS
+
+ROOMS = ASSETS / "rooms"
+
+#: ITU-R P.2040-1 Table 3: name -> (a, b, c, d); valid 1-10 GHz for most entries (metal: perfect conductor).
+ITU_P2040_MATERIALS: dict[str, tuple[float, float, float, float]] = {
+    "vacuum": (1.0, 0.0, 0.0, 0.0),
+    "concrete": (5.24, 0.0, 0.0462, 0.7822),
+    "brick": (3.91, 0.0, 0.0238, 0.16),
+    "plasterboard": (2.73, 0.0, 0.0085, 0.9395),
+    "wood": (1.99, 0.0, 0.0047, 1.0718),
+    "glass": (6.31, 0.0, 0.0036, 1.3394),
+    "ceiling_board": (1.48, 0.0, 0.0011, 1.0750),
+    "chipboard": (2.58, 0.0, 0.0217, 0.7800),
+    "floorboard": (3.66, 0.0, 0.0044, 1.3515),
+    "metal": (1.0, 0.0, 1e7, 0.0),
+}
+
+#: the six faces of the box, in the order used by every array here: axis-major, min side first
+BOX_SIDES: tuple[str, ...] = ("x_min", "x_max", "y_min", "y_max", "z_min", "z_max")
+
+
+def relative_permittivity(material: str, f_hz: float) -> complex:
+    """Complex relative permittivity ``eta' - j eta''`` of an ITU-R P.2040 material at ``f_hz``."""
+    try:
+        a, b, c, d = ITU_P2040_MATERIALS[material]
+    except KeyError:
+        known = ", ".join(sorted(ITU_P2040_MATERIALS))
+        raise ConfigError(f"unknown material {material!r}; known materials: {known}") from None
+    f_ghz = f_hz / 1e9
+    return complex(a * f_ghz**b, -17.98 * c * f_ghz**d / f_ghz)
+
+
+def fresnel(eta: complex | np.ndarray, cos_theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Fresnel reflection coefficients of a dielectric half-space (non-magnetic).
+
+    Args:
+        eta: complex relative permittivity, scalar or broadcastable to ``cos_theta``.
+        cos_theta: cosine of the angle of incidence from the surface normal, any shape, in [0, 1].
+
+    Returns:
+        ``(gamma_te, gamma_tm)``, complex arrays of the shape of ``cos_theta``: E perpendicular and parallel
+        to the plane of incidence (ITU-R P.2040-1 eq. 31a/31b with a thick slab).
+    """
+    cos_theta = np.asarray(cos_theta, dtype=np.float64)
+    sin2 = 1.0 - cos_theta**2
+    root = np.sqrt(eta - sin2 + 0j)
+    gamma_te = (cos_theta - root) / (cos_theta + root)
+    gamma_tm = (eta * cos_theta - root) / (eta * cos_theta + root)
+    return gamma_te, gamma_tm
+
+
+@dataclass(frozen=True)
+class Dot:
+    """One Radio Dot: a ceiling antenna with two cross-polarized ports.
+
+    Attributes:
+        name: label.
+        position_m: ``[3]`` float64, x, y, z in metres.
+        polarization_deg: slant of each port's E field from vertical, degrees (``+45, -45``).
+        front_to_back_db: how much weaker the Dot radiates toward the ceiling than toward the floor.
+    """
+
+    name: str
+    position_m: np.ndarray
+    polarization_deg: tuple[float, ...]
+    front_to_back_db: float = 20.0
+
+
+@dataclass(frozen=True)
+class Box:
+    """A piece of furniture: an axis-aligned box (``center_m``, ``size_m``, ``[3]`` each) of a material."""
+
+    name: str
+    center_m: np.ndarray
+    size_m: np.ndarray
+    material: str
+
+    def mesh(self):
+        """The box as a ``trimesh.Trimesh`` (imported here: trimesh is only needed for geometry work)."""
+        import trimesh
+
+        transform = np.eye(4)
+        transform[:3, 3] = self.center_m
+        return trimesh.creation.box(extents=self.size_m, transform=transform)
+
+
+@dataclass(frozen=True)
+class Scatterers:
+    """Fixed point scatterers (single bounce, Dot -> scatterer -> antenna).
+
+    Attributes:
+        position_m: ``[S, 3]`` float64 positions in metres.
+        amplitude_m: ``[S]`` float64 scattering amplitude ``sqrt(RCS / 4 pi)`` in metres.
+        jones: ``[S, 2, 2]`` complex128 polarization matrix (V, H basis), co-polar terms of unit mean power,
+            cross-polar terms ``xpr_db`` below them, random phases.
+    """
+
+    position_m: np.ndarray
+    amplitude_m: np.ndarray
+    jones: np.ndarray
+
+
+@dataclass(frozen=True)
+class Room:
+    """A box office with its cell, furniture and scatterers.
+
+    Attributes:
+        name: the room's name (the asset file's stem).
+        box_min_m, box_max_m: ``[3]`` float64 corners of the room box.
+        materials: material of each face, in :data:`BOX_SIDES` order.
+        dots: the Radio Dots; ports are numbered dot by dot (dot 0 -> ports 0, 1; dot 1 -> ports 2, 3).
+        furniture: boxes inside the room.
+        scatterers: the fixed scatterers (drawn from ``scatterer_seed``).
+        survey_min_m, survey_max_m: ``[2]`` float64 corners of the survey area on the floor.
+        source: the file it was read from, for provenance.
+    """
+
+    name: str
+    box_min_m: np.ndarray
+    box_max_m: np.ndarray
+    materials: tuple[str, ...]
+    dots: tuple[Dot, ...]
+    furniture: tuple[Box, ...]
+    scatterers: Scatterers
+    survey_min_m: np.ndarray
+    survey_max_m: np.ndarray
+    source: str = ""
+
+    @property
+    def n_ports(self) -> int:
+        return sum(len(d.polarization_deg) for d in self.dots)
+
+    def contains(self, points_m: np.ndarray, margin_m: float = 0.0) -> np.ndarray:
+        """``[N]`` bool: which of ``points_m`` ``[N, 3]`` lie inside the box, ``margin_m`` from every face."""
+        p = np.asarray(points_m, dtype=np.float64)
+        return np.all((p >= self.box_min_m + margin_m) & (p <= self.box_max_m - margin_m), axis=-1)
+
+
+def _vec(table: dict, key: str, n: int, where: str) -> np.ndarray:
+    try:
+        v = np.asarray(table[key], dtype=np.float64)
+    except KeyError:
+        raise ConfigError(f"{where}: missing key {key!r}") from None
+    except (TypeError, ValueError):
+        raise ConfigError(f"{where}: {key!r} must be a list of {n} numbers, got {table[key]!r}") from None
+    if v.shape != (n,):
+        raise ConfigError(f"{where}: {key!r} must be a list of {n} numbers, got {table[key]!r}")
+    return v
+
+
+def _sample_surface(boxes_and_walls: list[tuple[np.ndarray, np.ndarray]], count: int,
+                    rng: np.random.Generator) -> np.ndarray:
+    """``count`` points uniform over the surfaces of the given axis-aligned boxes ``(min_m, max_m)``."""
+    faces = []  # (area, fixed axis, fixed value, lo[3], hi[3])
+    for lo, hi in boxes_and_walls:
+        size = hi - lo
+        for axis in range(3):
+            others = [a for a in range(3) if a != axis]
+            area = size[others[0]] * size[others[1]]
+            for value in (lo[axis], hi[axis]):
+                faces.append((area, axis, value, lo, hi))
+    areas = np.array([f[0] for f in faces])
+    pick = rng.choice(len(faces), size=count, p=areas / areas.sum())
+    u = rng.random((count, 3))
+    pts = np.empty((count, 3))
+    for i, f in enumerate(pick):
+        _, axis, value, lo, hi = faces[f]
+        pts[i] = lo + u[i] * (hi - lo)
+        pts[i, axis] = value
+    return pts
+
+
+def load_room(name_or_path: str | Path) -> Room:
+    """Read a room: a name under ``assets/rooms/`` (``"office"``) or a path to a ``.toml`` file.
+
+    Raises:
+        ConfigError: the file is missing or a key is wrong; the message names the file and key.
+    """
+    path = Path(name_or_path)
+    if path.suffix != ".toml":
+        path = ROOMS / f"{name_or_path}.toml"
+    if not path.is_file():
+        known = ", ".join(sorted(p.stem for p in ROOMS.glob("*.toml")))
+        raise ConfigError(f"room {str(name_or_path)!r}: no file {path}; rooms in {ROOMS}: {known}")
+    with path.open("rb") as fh:
+        try:
+            doc = tomllib.load(fh)
+        except tomllib.TOMLDecodeError as exc:
+            raise ConfigError(f"{path}: not valid TOML: {exc}") from None
+    where = str(path)
+    try:
+        box = doc["box"]
+        box_min = _vec(box, "min_m", 3, f"{where} [box]")
+        box_max = _vec(box, "max_m", 3, f"{where} [box]")
+        materials = tuple(str(doc["materials"][s]) for s in BOX_SIDES)
+        for m in materials:
+            relative_permittivity(m, 2e9)  # validates the name
+        dots = tuple(
+            Dot(
+                name=str(d.get("name", f"dot{i}")),
+                position_m=_vec(d, "position_m", 3, f"{where} [[dots]] #{i}"),
+                polarization_deg=tuple(float(x) for x in d.get("polarization_deg", (45.0, -45.0))),
+                front_to_back_db=float(d.get("front_to_back_db", 20.0)),
+            )
+            for i, d in enumerate(doc["dots"])
+        )
+        furniture = tuple(
+            Box(
+                name=str(f.get("name", f"box{i}")),
+                center_m=_vec(f, "center_m", 3, f"{where} [[furniture]] #{i}"),
+                size_m=_vec(f, "size_m", 3, f"{where} [[furniture]] #{i}"),
+                material=str(f.get("material", "wood")),
+            )
+            for i, f in enumerate(doc.get("furniture", []))
+        )
+        sc = doc["scatterers"]
+        survey = doc["survey_area"]
+        survey_min = _vec(survey, "min_m", 2, f"{where} [survey_area]")
+        survey_max = _vec(survey, "max_m", 2, f"{where} [survey_area]")
+    except KeyError as exc:
+        raise ConfigError(f"{where}: missing key {exc.args[0]!r}") from None
+    if np.any(box_max <= box_min):
+        raise ConfigError(f"{where} [box]: max_m must exceed min_m in every axis")
+    for d in dots:
+        if not np.all((d.position_m > box_min) & (d.position_m < box_max)):
+            raise ConfigError(f"{where}: dot {d.name!r} at {d.position_m.tolist()} is outside the room box")
+
+    rng = np.random.default_rng(int(sc.get("seed", 0)))
+    n_furn = int(sc.get("on_furniture", 0))
+    n_wall = int(sc.get("on_walls", 0))
+    inset = 0.02  # m: keep scatterers just inside the box so image geometry stays valid
+    walls = [(box_min + inset, box_max - inset)]
+    pts = []
+    if n_furn and furniture:
+        pts.append(_sample_surface([(b.center_m - b.size_m / 2, b.center_m + b.size_m / 2) for b in furniture],
+                                   n_furn, rng))
+    if n_wall:
+        pts.append(_sample_surface(walls, n_wall, rng))
+    position = np.concatenate(pts) if pts else np.zeros((0, 3))
+    n_sc = len(position)
+    amp_median_m = float(sc.get("amplitude_median_m", 0.1))
+    # Rayleigh-distributed scattering amplitude with the given median: sigma = median / sqrt(2 ln 2)
+    amplitude = rng.rayleigh(amp_median_m / np.sqrt(2 * np.log(2)), n_sc)
+    xpr_db = float(sc.get("xpr_db", 11.0))  # TR 38.901 InH-Office LOS XPR mean, Table 7.5-6
+    phases = np.exp(2j * np.pi * rng.random((n_sc, 2, 2)))
+    mag = np.ones((n_sc, 2, 2))
+    mag[:, 0, 1] = mag[:, 1, 0] = 10 ** (-xpr_db / 20)
+    jones = mag * phases
+    room = Room(
+        name=path.stem,
+        box_min_m=box_min,
+        box_max_m=box_max,
+        materials=materials,
+        dots=dots,
+        furniture=furniture,
+        scatterers=Scatterers(position_m=position, amplitude_m=amplitude, jones=jones),
+        survey_min_m=survey_min,
+        survey_max_m=survey_max,
+        source=str(path),
+    )
+    return room
+
+
+def survey_grid(room: Room | None = None, *, n_lines: int = 8, line_length_m: float = 5.0,
+                line_spacing_m: float = 0.5, step_m: float = 0.01) -> np.ndarray:
+    """The paper's survey grid: ``n_lines`` lines along x, ``step_m`` apart along each line.
+
+    Returns ``[n_lines * n_points, 2]`` float64 positions in metres, line by line (REFERENCE.md §1: 8 lines
+    of 5 m, 50 cm apart; 1 cm steps; 8 x 500 = 4000 points, the release keeps 3983). The grid starts at the
+    room's survey-area corner (the origin when ``room`` is None).
+    """
+    origin = np.zeros(2) if room is None else room.survey_min_m
+    n_points = int(round(line_length_m / step_m))
+    x = origin[0] + step_m * np.arange(n_points)
+    y = origin[1] + line_spacing_m * np.arange(n_lines)
+    xx, yy = np.meshgrid(x, y)
+    return np.stack([xx.ravel(), yy.ravel()], axis=1)
+
+
+def centroid_errors_m(positions_m: np.ndarray) -> np.ndarray:
+    """``[N]`` distances from each position ``[N, 2]`` to their centroid: the no-information baseline."""
+    p = np.asarray(positions_m, dtype=np.float64)
+    return np.linalg.norm(p - p.mean(axis=0), axis=1)

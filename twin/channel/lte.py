@@ -1,0 +1,356 @@
+"""What srsLTE's downlink channel estimator makes of a channel, one estimate per port per 1 ms subframe.
+
+The chain (REFERENCE.md §3), vectorized over locations and subframes:
+
+1. least-squares estimates at the CRS pilots: every 3rd subcarrier with ``k = PCI mod 3`` (400 per port),
+   ``y = H g_p exp(j(phi0(t) + theta_p - 2 pi f_k tau(t))) + n``; ports 0/1 are averaged over the two
+   slots, ports 2/3 are not (``port23_extra_noise_db`` ~ 3 dB more noise);
+2. noise: a fixed thermal floor set by ``snr_db`` at the survey-area centre plus an EVM floor proportional
+   to the received power (``evm_floor_db``);
+3. impairments that change from subframe to subframe: the timing offset ``tau(t)`` drifts with the sample
+   clock offset and srsLTE corrects it in whole samples of 43.4 ns (a sawtooth: the phase slope jumps by
+   4.9 rad across the band), a random common phase ``phi0(t)``, fixed per-port phase and gain offsets,
+   optional gain steps; the residual CFO is reported;
+4. the reduced-CRS fault: in about half of the subframes the pilots exist only in the central 6 resource
+   blocks; the rest of the estimate is what smoothing and interpolation make of nothing (about 80 of 1200
+   subcarriers valid);
+5. 5-tap Gaussian smoothing ``[0.054, 0.244, 0.403, 0.244, 0.054]`` across the 400 pilots with linear
+   extension at the edges, then (for 1200-subcarrier output) linear interpolation x3 with extrapolation;
+6. the reported metrics, as srsLTE defines them: RSRP = mean pilot power, RSSI = 4 sum|y|^2 / 1200,
+   RSRQ = N_PRB RSRP / RSSI, SNR = RSRP / noise, "dBm" = 10 log10(digital power) + 30, SYNC_ERROR = NaN.
+
+:func:`estimate` is the vectorized path; :func:`estimate_naive` is the same mathematics written one
+subframe and one port at a time, the reference the tests and the benchmark compare against.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from opencsi.formats.srsfiles import ELSE_FIELDS, ELSE_RECORD_FLOATS, INFO_RECORD_FLOATS, N_PORTS, TTI_MODULO
+
+#: EARFCN 203 in band 1: F_DL = 2110 + 0.1 (203 - 0) MHz (TS 36.101 Table 5.7.3-1)
+FC_HZ = 2130.3e6
+SUBCARRIER_SPACING_HZ = 15e3
+N_PRB = 100
+N_SUBCARRIERS = 12 * N_PRB
+N_PILOTS = N_SUBCARRIERS // 3
+#: srsLTE samples 20 MHz at 23.04 Msps (1536-point FFT); one sample is 43.4 ns
+SAMPLE_RATE_HZ = 23.04e6
+SAMPLE_PERIOD_S = 1.0 / SAMPLE_RATE_HZ
+SUBFRAME_S = 1e-3
+#: srsUE's frequency-domain smoothing of the pilot estimates (REFERENCE.md §3)
+SMOOTHING_TAPS = np.array([0.054, 0.244, 0.403, 0.244, 0.054])
+#: E|ls - smoothed|^2 / sigma^2 for white noise in the interior: (1 - w0)^2 + sum of the other w^2
+NOISE_BIAS = float((1 - SMOOTHING_TAPS[2]) ** 2 + (SMOOTHING_TAPS**2).sum() - SMOOTHING_TAPS[2] ** 2)
+#: the reduced-CRS fault keeps pilots in the central 6 resource blocks (72 subcarriers around DC)
+REDUCED_CRS_PRB = 6
+
+_COL = {name: i for i, name in enumerate(ELSE_FIELDS)}
+
+
+def subcarrier_offsets_hz() -> np.ndarray:
+    """``[1200]`` float64 offsets from the carrier of subcarriers ``k = -600..-1, 1..600`` (no DC)."""
+    k = np.concatenate([np.arange(-600, 0), np.arange(1, 601)])
+    return k * SUBCARRIER_SPACING_HZ
+
+
+def pilot_indices(pci: int) -> np.ndarray:
+    """``[400]`` int indices (0..1199) of the CRS pilot subcarriers of every port: ``n = PCI mod 3 + 3m``."""
+    return (pci % 3) + 3 * np.arange(N_PILOTS)
+
+
+def reduced_crs_pilots(pci: int) -> np.ndarray:
+    """``[400]`` bool: pilots inside the central :data:`REDUCED_CRS_PRB` resource blocks."""
+    n = pilot_indices(pci)
+    half = 6 * REDUCED_CRS_PRB
+    return (n >= N_SUBCARRIERS // 2 - half) & (n < N_SUBCARRIERS // 2 + half)
+
+
+@dataclass(frozen=True)
+class LteParams:
+    """Estimator and impairment parameters (from ``[channel]``; see :func:`lte_params_from_config`).
+
+    Attributes:
+        pci: physical cell id (sets the pilot comb).
+        n_subcarriers: 400 (the pilot positions, as the recordings hold) or 1200 (interpolated).
+        evm_floor_db: SNR ceiling from transmitter/receiver distortion, per resource element.
+        port23_extra_noise_db: ports 2/3 are not averaged over two slots.
+        timing_drift_ppm: sample clock offset; tau drifts by ``ppm * 1e-6`` s per second.
+        timing_jitter_s: per-subframe standard deviation of the timing estimate.
+        port_gain_sd_db: spread of the fixed per-port gain offsets.
+        gain_step_rate: probability per subframe of a receive-gain step (0: AGC off, as in the paper).
+        gain_step_db: size of a gain step.
+        cfo_sd: standard deviation of the reported residual CFO, in subcarrier spacings.
+        reduced_crs_fraction: share of subframes with the reduced-CRS fault (0 switches it off).
+    """
+
+    pci: int = 1
+    n_subcarriers: int = 400
+    evm_floor_db: float = 30.0
+    port23_extra_noise_db: float = 3.0
+    timing_drift_ppm: float = 0.5
+    timing_jitter_s: float = 2e-9
+    port_gain_sd_db: float = 0.5
+    gain_step_rate: float = 0.0
+    gain_step_db: float = 1.0
+    cfo_sd: float = 0.005
+    reduced_crs_fraction: float = 0.5
+
+    def __post_init__(self) -> None:
+        if self.n_subcarriers not in (N_PILOTS, N_SUBCARRIERS):
+            raise ValueError(f"n_subcarriers must be {N_PILOTS} or {N_SUBCARRIERS}, got {self.n_subcarriers}")
+        for name in ("gain_step_rate", "reduced_crs_fraction"):
+            v = getattr(self, name)
+            if not 0.0 <= v <= 1.0:
+                raise ValueError(f"{name} must be in [0, 1], got {v}")
+
+
+@dataclass(frozen=True)
+class Hardware:
+    """Fixed per-port offsets and clock of one radio set-up, drawn once per seed.
+
+    Attributes:
+        port_phase_rad: ``[4]`` fixed phase offset of each port.
+        port_gain: ``[4]`` fixed linear amplitude gain of each port.
+        drift_s_per_s: timing drift (sample clock offset, signed).
+    """
+
+    port_phase_rad: np.ndarray
+    port_gain: np.ndarray
+    drift_s_per_s: float
+
+    @classmethod
+    def draw(cls, rng: np.random.Generator, params: LteParams) -> Hardware:
+        phase = rng.uniform(-np.pi, np.pi, N_PORTS)
+        gain = 10 ** (rng.normal(0.0, params.port_gain_sd_db, N_PORTS) / 20)
+        drift = params.timing_drift_ppm * 1e-6 * rng.choice([-1.0, 1.0])
+        return cls(port_phase_rad=phase, port_gain=gain, drift_s_per_s=float(drift))
+
+
+@dataclass(frozen=True)
+class Draws:
+    """The random draws of one recording of ``T`` subframes (everything that is not geometry).
+
+    Attributes:
+        tti: ``[T]`` int64 TTI of each subframe (wrapping at 10240).
+        tau_s: ``[T]`` float64 residual timing offset, in ``[-T_s/2, T_s/2)``.
+        phi0_rad: ``[T]`` float64 common phase.
+        gain_db: ``[T]`` float64 receive-gain offset (steps).
+        cfo: ``[T]`` float64 reported residual CFO (subcarrier spacings).
+        reduced: ``[T]`` bool, True where the subframe has the reduced-CRS fault.
+        noise: ``[T, 4, 400]`` complex64 unit-variance complex Gaussian noise at the pilots.
+    """
+
+    tti: np.ndarray
+    tau_s: np.ndarray
+    phi0_rad: np.ndarray
+    gain_db: np.ndarray
+    cfo: np.ndarray
+    reduced: np.ndarray
+    noise: np.ndarray
+
+    @classmethod
+    def draw(cls, rng_imp: np.random.Generator, rng_noise: np.random.Generator, n_subframes: int,
+             params: LteParams, hardware: Hardware) -> Draws:
+        """Draw one recording: impairments from ``rng_imp``, noise from ``rng_noise`` (separate streams)."""
+        T = n_subframes
+        tti = (int(rng_imp.integers(TTI_MODULO)) + np.arange(T)) % TTI_MODULO
+        tau0 = rng_imp.uniform(-SAMPLE_PERIOD_S / 2, SAMPLE_PERIOD_S / 2)
+        t_s = np.arange(T) * SUBFRAME_S
+        tau = tau0 + hardware.drift_s_per_s * t_s + rng_imp.normal(0.0, params.timing_jitter_s, T)
+        # srsLTE corrects the timing in whole samples: the residual is a sawtooth within one sample
+        tau = (tau + SAMPLE_PERIOD_S / 2) % SAMPLE_PERIOD_S - SAMPLE_PERIOD_S / 2
+        phi0 = rng_imp.uniform(-np.pi, np.pi, T)
+        steps = rng_imp.random(T) < params.gain_step_rate
+        gain_db = np.cumsum(np.where(steps, rng_imp.choice([-1.0, 1.0], T) * params.gain_step_db, 0.0))
+        cfo = rng_imp.normal(0.0, params.cfo_sd) + rng_imp.normal(0.0, params.cfo_sd / 4, T)
+        reduced = rng_imp.random(T) < params.reduced_crs_fraction
+        g = rng_noise.standard_normal((T, N_PORTS, N_PILOTS, 2), dtype=np.float32)
+        noise = g.view(np.complex64)[..., 0] * np.float32(np.sqrt(0.5))
+        return cls(tti=tti, tau_s=tau, phi0_rad=phi0, gain_db=gain_db, cfo=cfo, reduced=reduced, noise=noise)
+
+
+def noise_sigma(h_pilot: np.ndarray, p_ref: float, snr_db: float, params: LteParams) -> np.ndarray:
+    """``[L, 4]`` standard deviation of the estimation noise per location and port.
+
+    Args:
+        h_pilot: ``[L, 4, 400]`` true channel at the pilots.
+        p_ref: the received power per RE that ``snr_db`` refers to (port 0 at the survey-area centre).
+        snr_db: thermal SNR per resource element at ``p_ref``.
+        params: EVM floor and the extra noise of ports 2/3.
+    """
+    p_rx = np.mean(np.abs(h_pilot) ** 2, axis=-1)  # [L, 4]
+    var_re = p_ref * 10 ** (-snr_db / 10) + p_rx * 10 ** (-params.evm_floor_db / 10)
+    var = var_re / 2.0  # ports 0/1: two pilots per subcarrier, one per slot, averaged
+    var[:, 2:] *= 10 ** (params.port23_extra_noise_db / 10)
+    return np.sqrt(var)
+
+
+# ------------------------------------------------------------------------------------------ vectorized
+
+
+def _ramp(tau_s: np.ndarray, phi0: np.ndarray, gain_db: np.ndarray, pci: int) -> np.ndarray:
+    """``[..., 400]`` complex64 ``g exp(j(phi0 - 2 pi f_k tau))`` at the pilots, with few exponentials.
+
+    The pilots form two uniform combs (below and above DC), step 3 subcarriers: ``f = f0_seg + 3 df (20a+b)``,
+    so the ramp is an outer product of 2 x 10 and 20 exponentials instead of 400.
+    """
+    f_pilot = subcarrier_offsets_hz()[pilot_indices(pci)]
+    f0 = np.array([f_pilot[0], f_pilot[200]])  # segment starts
+    step = 3 * SUBCARRIER_SPACING_HZ
+    w = 2 * np.pi * tau_s[..., None]
+    amp = 10 ** (gain_db / 20)
+    a_phase = phi0[..., None, None] - w[..., None] * (f0[:, None] + step * 20 * np.arange(10)[None, :])
+    a = (amp[..., None, None] * np.exp(1j * a_phase)).astype(np.complex64)  # [..., 2, 10]
+    b = np.exp(-1j * w * step * np.arange(20)).astype(np.complex64)  # [..., 20]
+    return (a[..., :, :, None] * b[..., None, None, :]).reshape(*tau_s.shape, N_PILOTS)
+
+
+def smooth(x: np.ndarray) -> np.ndarray:
+    """5-tap Gaussian smoothing along the last axis with linear extension by two samples at each end."""
+    left = np.stack([2 * x[..., 0] - x[..., 2], 2 * x[..., 0] - x[..., 1]], axis=-1)
+    right = np.stack([2 * x[..., -1] - x[..., -2], 2 * x[..., -1] - x[..., -3]], axis=-1)
+    e = np.concatenate([left, x, right], axis=-1)
+    n = x.shape[-1]
+    w = SMOOTHING_TAPS.astype(x.real.dtype)
+    out = w[0] * e[..., 0:n]
+    for j in range(1, 5):
+        out += w[j] * e[..., j:j + n]
+    return out
+
+
+def _interp_weights(pci: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Indices ``i0 [1200]`` and weights ``w0, w1 [1200]`` of the x3 linear interpolation with extrapolation."""
+    p = pilot_indices(pci)
+    n = np.arange(N_SUBCARRIERS)
+    i0 = np.clip((n - p[0]) // 3, 0, N_PILOTS - 2)
+    w1 = (n - p[i0]) / 3.0
+    return i0, (1 - w1).astype(np.float32), w1.astype(np.float32)
+
+
+def interpolate(s: np.ndarray, pci: int) -> np.ndarray:
+    """``[..., 400] -> [..., 1200]``: linear interpolation between pilots, linear extrapolation at the edges."""
+    i0, w0, w1 = _interp_weights(pci)
+    return s[..., i0] * w0 + s[..., i0 + 1] * w1
+
+
+def _db(x: np.ndarray) -> np.ndarray:
+    with np.errstate(divide="ignore"):
+        return 10 * np.log10(x)
+
+
+def metrics_rows(y: np.ndarray, s: np.ndarray, tti: np.ndarray, cfo: np.ndarray) -> np.ndarray:
+    """``[..., 21]`` float32 else.txt rows from LS pilots ``y`` and smoothed pilots ``s`` (``[..., 4, 400]``)."""
+    p = np.abs(y) ** 2
+    rsrp = p.mean(axis=-1)  # [..., 4]
+    noise = (np.abs(y - s) ** 2).mean(axis=-1) / NOISE_BIAS  # [..., 4]
+    rssi = 4 * p.sum(axis=-2).mean(axis=-1)  # 4 sum|y|^2 / 1200 with E|y|^2 = sum over ports, per RE
+    out = np.empty((*y.shape[:-2], ELSE_RECORD_FLOATS), dtype=np.float32)
+    noise_mean = noise.mean(axis=-1)
+    out[..., _COL["TTI"]] = tti
+    out[..., _COL["NOISE_ESTIMATE_DBM"]] = _db(noise_mean) + 30
+    out[..., _COL["SNR_DB"]] = _db(rsrp[..., 0] / noise_mean)
+    out[..., _COL["SNR_DB_0"]:_COL["SNR_DB_3"] + 1] = _db(rsrp / noise)
+    out[..., _COL["RSRP_DBM"]] = _db(rsrp[..., 0]) + 30
+    out[..., _COL["RSRP_NEIGH"]] = 0.0
+    out[..., _COL["RSRP_DBM_0"]:_COL["RSRP_DBM_3"] + 1] = _db(rsrp) + 30
+    rsrq = N_PRB * rsrp / rssi[..., None]
+    out[..., _COL["RSRQ_DB"]] = _db(rsrq[..., 0])
+    out[..., _COL["RSRQ_DB_0"]:_COL["RSRQ_DB_3"] + 1] = _db(rsrq)
+    out[..., _COL["RSSI_DBM"]] = _db(rssi) + 30
+    out[..., _COL["CFO"]] = cfo
+    out[..., _COL["SYNC_ERROR"]] = np.nan
+    return out
+
+
+def info_rows(tti: np.ndarray, pci: int) -> np.ndarray:
+    """``[T, 5]`` float32 info.txt rows: ``PCI, NOF_PRB, NOF_PORTS, NOF_RX_ANTENNAS, TTI``."""
+    out = np.empty((len(tti), INFO_RECORD_FLOATS), dtype=np.float32)
+    out[:, 0], out[:, 1], out[:, 2], out[:, 3] = pci, N_PRB, N_PORTS, 1
+    out[:, 4] = tti
+    return out
+
+
+def estimate(h_pilot: np.ndarray, sigma: np.ndarray, draws: list[Draws], hardware: Hardware,
+             params: LteParams) -> tuple[np.ndarray, np.ndarray]:
+    """srsLTE's estimate of ``L`` channels over ``T`` subframes each, vectorized.
+
+    Args:
+        h_pilot: ``[L, 4, 400]`` complex true channel at the pilots.
+        sigma: ``[L, 4]`` noise standard deviation (:func:`noise_sigma`).
+        draws: ``L`` recordings' random draws, each of ``T`` subframes.
+        hardware: fixed per-port offsets.
+        params: estimator parameters.
+
+    Returns:
+        ``(csi [L, T, 4, n_subcarriers] complex64, metrics [L, T, 21] float32)``.
+    """
+    tau = np.stack([d.tau_s for d in draws])  # [L, T]
+    phi0 = np.stack([d.phi0_rad for d in draws])
+    gain = np.stack([d.gain_db for d in draws])
+    ramp = _ramp(tau, phi0, gain, params.pci)  # [L, T, 400]
+    port = (hardware.port_gain * np.exp(1j * hardware.port_phase_rad)).astype(np.complex64)
+    hp = (h_pilot * port[None, :, None]).astype(np.complex64)  # [L, 4, 400]
+    noise = np.stack([d.noise for d in draws])  # [L, T, 4, 400]
+    y = hp[:, None] * ramp[:, :, None, :]
+    y += sigma.astype(np.float32)[:, None, :, None] * noise
+    reduced = np.stack([d.reduced for d in draws])  # [L, T]
+    if reduced.any():
+        outside = ~reduced_crs_pilots(params.pci)
+        sel = y[reduced]  # [n_red, 4, 400] copy
+        sel[..., outside] = 0
+        y[reduced] = sel
+    s = smooth(y)
+    tti = np.stack([d.tti for d in draws])
+    cfo = np.stack([d.cfo for d in draws])
+    metrics = metrics_rows(y, s, tti, cfo)
+    csi = s if params.n_subcarriers == N_PILOTS else interpolate(s, params.pci)
+    return csi, metrics
+
+
+# ------------------------------------------------------------------------------------------ reference
+
+
+def estimate_naive(h_pilot: np.ndarray, sigma: np.ndarray, d: Draws, hardware: Hardware,
+                   params: LteParams) -> tuple[np.ndarray, np.ndarray]:
+    """The same estimate for one location, written one subframe and one port at a time.
+
+    ``h_pilot [4, 400]``, ``sigma [4]``; returns ``(csi [T, 4, n_subcarriers], metrics [T, 21])``. The
+    reference for :func:`estimate` (tests) and the naive loop of the benchmark.
+    """
+    f = subcarrier_offsets_hz()[pilot_indices(params.pci)]
+    inside = reduced_crs_pilots(params.pci)
+    pil = pilot_indices(params.pci)
+    T = len(d.tti)
+    csi = np.empty((T, N_PORTS, params.n_subcarriers), dtype=np.complex64)
+    metrics = np.empty((T, ELSE_RECORD_FLOATS), dtype=np.float32)
+    for t in range(T):
+        ys, ss = [], []
+        for p in range(N_PORTS):
+            y = (h_pilot[p] * hardware.port_gain[p] * 10 ** (d.gain_db[t] / 20)
+                 * np.exp(1j * (d.phi0_rad[t] + hardware.port_phase_rad[p] - 2 * np.pi * f * d.tau_s[t])))
+            y = y + sigma[p] * d.noise[t, p]
+            if d.reduced[t]:
+                y = np.where(inside, y, 0)
+            ext = np.concatenate([[2 * y[0] - y[2], 2 * y[0] - y[1]], y, [2 * y[-1] - y[-2], 2 * y[-1] - y[-3]]])
+            s = np.convolve(ext, SMOOTHING_TAPS[::-1], mode="valid")
+            if params.n_subcarriers == N_PILOTS:
+                csi[t, p] = s
+            else:
+                n = np.arange(N_SUBCARRIERS)
+                re = np.interp(n, pil, s.real)
+                im = np.interp(n, pil, s.imag)
+                # np.interp holds the end values; srsLTE extrapolates linearly
+                lo, hi = n < pil[0], n > pil[-1]
+                slope_lo, slope_hi = (s[1] - s[0]) / 3, (s[-1] - s[-2]) / 3
+                out = re + 1j * im
+                out[lo] = s[0] + slope_lo * (n[lo] - pil[0])
+                out[hi] = s[-1] + slope_hi * (n[hi] - pil[-1])
+                csi[t, p] = out
+            ys.append(y)
+            ss.append(s)
+        metrics[t] = metrics_rows(np.array(ys), np.array(ss), d.tti[t], d.cfo[t])
+    return csi, metrics

@@ -1,0 +1,247 @@
+"""Deterministic, spatially consistent propagation paths and their frequency response.
+
+Paths from every Radio Dot to every receiver position, vectorized over positions:
+
+* image sources of the box room up to ``max_order`` reflections (every image of a convex empty box is a
+  valid path, REFERENCE.md §4), each bounce with its angle-dependent Fresnel coefficient
+  (:func:`twin.channel.geometry.fresnel`) for the two polarizations;
+* single-bounce paths via the room's fixed point scatterers (bistatic radar equation).
+
+Large scale comes from the geometry (free-space spreading ``lambda / (4 pi d)`` of each path), small scale from
+the path phases ``exp(-j 2 pi (f_c + f_k) tau)``: with the carrier in the exponent the channel changes over a
+wavelength, so fingerprints decorrelate within about lambda/2, as measured (REFERENCE.md §4).
+
+Polarization: a path's gain for a port is ``r^T M t``: ``t`` the port's slant (V, H components), ``r`` the
+receive antenna's, ``M`` the path's 2 x 2 matrix: identity for the direct path; for a bounce on a wall the
+vertical component takes the TE coefficient and the horizontal one TM, on the floor or ceiling the reverse
+(a first-order approximation of the local bases); a scatterer's random Jones matrix (XPR from the room file).
+The Dots radiate into the room below them (:func:`dot_pattern`), the robot's antenna is isotropic; furniture does not block (the survey area is open and the Dots overhead).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from twin.channel.geometry import BOX_SIDES, Room, fresnel, relative_permittivity
+
+C_M_S = 299_792_458.0
+
+
+@dataclass(frozen=True)
+class Paths:
+    """Propagation paths to ``L`` receiver positions.
+
+    Attributes:
+        delay_s: ``[L, n_paths]`` float64 path delays in seconds.
+        gain: ``[L, n_ports, n_paths]`` complex128 complex amplitude of each path for each port, without the
+            ``exp(-j 2 pi f tau)`` term (zero for paths of another Dot).
+        path_dot: ``[n_paths]`` int index of the Dot each path leaves from.
+        port_dot: ``[n_ports]`` int index of the Dot each port belongs to.
+        is_los: ``[n_paths]`` bool, True for the direct path of each Dot.
+        fc_hz: the carrier frequency the gains were computed at.
+    """
+
+    delay_s: np.ndarray
+    gain: np.ndarray
+    path_dot: np.ndarray
+    port_dot: np.ndarray
+    is_los: np.ndarray
+    fc_hz: float
+
+    @property
+    def n_positions(self) -> int:
+        return self.delay_s.shape[0]
+
+
+@dataclass(frozen=True)
+class ImageSet:
+    """The image sources of one Dot in a box room (independent of the receiver).
+
+    Attributes:
+        position_m: ``[n_img, 3]`` image positions.
+        hits: ``[n_img, 6]`` int number of bounces on each face (:data:`BOX_SIDES` order).
+        parity: ``[n_img, 3]`` float +-1: ``(-1)^m`` per axis; the departure direction from the real source is
+            the image-to-receiver direction times this.
+    """
+
+    position_m: np.ndarray
+    hits: np.ndarray
+    parity: np.ndarray
+
+
+def image_sources(source_m: np.ndarray, box_min_m: np.ndarray, box_max_m: np.ndarray, max_order: int) -> ImageSet:
+    """All images of ``source_m`` in the box up to ``max_order`` reflections in total.
+
+    Per axis the image with index ``m`` lies at ``lo + m L + (u if m even else L - u)`` (``u = s - lo``); it
+    has bounced ``ceil(|m|/2)`` times on the face it first meets and ``floor(|m|/2)`` times on the other.
+    """
+    r = np.arange(-max_order, max_order + 1)
+    mx, my, mz = np.meshgrid(r, r, r, indexing="ij")
+    m = np.stack([mx.ravel(), my.ravel(), mz.ravel()], axis=1)
+    m = m[np.abs(m).sum(axis=1) <= max_order]
+    # direct path first
+    m = m[np.argsort(np.abs(m).sum(axis=1), kind="stable")]
+    lo, hi = np.asarray(box_min_m, float), np.asarray(box_max_m, float)
+    size = hi - lo
+    u = np.asarray(source_m, float) - lo
+    even = (m % 2) == 0
+    pos = lo + m * size + np.where(even, u, size - u)
+    am = np.abs(m)
+    first = (am + 1) // 2
+    second = am // 2
+    hits = np.empty((len(m), 6), dtype=np.int64)
+    for axis in range(3):
+        pos_side = m[:, axis] > 0  # first bounce on the max face
+        hits[:, 2 * axis] = np.where(pos_side, second[:, axis], first[:, axis])
+        hits[:, 2 * axis + 1] = np.where(pos_side, first[:, axis], second[:, axis])
+    return ImageSet(position_m=pos, hits=hits, parity=np.where(even, 1.0, -1.0))
+
+
+def dot_pattern(departure_z: np.ndarray, front_to_back_db: float) -> np.ndarray:
+    """Amplitude pattern of a ceiling-mounted Dot for unit departure directions with z component ``departure_z``.
+
+    A cardioid in power facing the floor (1 straight down, 1/2 at the horizon) with a back lobe
+    ``front_to_back_db`` below the peak toward the ceiling: the Dot's housing and the ceiling behind it.
+    """
+    floor = 10 ** (-front_to_back_db / 20)
+    return floor + (1 - floor) * np.sqrt(np.clip((1 - departure_z) / 2, 0.0, 1.0))
+
+
+def _pol_vector(angle_deg: float | np.ndarray) -> np.ndarray:
+    a = np.deg2rad(angle_deg)
+    return np.stack([np.cos(a), np.sin(a)], axis=-1)
+
+
+def compute_paths(room: Room, positions_m: np.ndarray, *, fc_hz: float, max_order: int,
+                  rx_polarization_deg: float = 0.0, scatterers: bool = True) -> Paths:
+    """Paths from every Dot of ``room`` to every position.
+
+    Args:
+        room: the room.
+        positions_m: ``[L, 3]`` float receiver (antenna) positions in metres, inside the room.
+        fc_hz: carrier frequency (reflection coefficients and the spreading ``lambda / 4 pi d`` use it).
+        max_order: maximum number of wall/floor/ceiling reflections of an image path.
+        rx_polarization_deg: slant of the receive antenna from vertical.
+        scatterers: include the single-bounce scatterer paths.
+
+    Returns:
+        :class:`Paths` with ``n_paths = n_dots * (n_images + n_scatterers)``; the first path of each Dot's
+        block is its direct path.
+    """
+    rx = np.asarray(positions_m, dtype=np.float64)
+    if rx.ndim != 2 or rx.shape[1] != 3:
+        raise ValueError(f"positions_m must be [L, 3], got shape {rx.shape}")
+    lam = C_M_S / fc_hz
+    eta = np.array([relative_permittivity(m, fc_hz) for m in room.materials])  # [6]
+    r_vec = _pol_vector(rx_polarization_deg)  # [2]
+    L = len(rx)
+    delays, gains, path_dot, is_los = [], [], [], []
+    port_dot = np.concatenate([np.full(len(d.polarization_deg), i) for i, d in enumerate(room.dots)])
+    n_ports = len(port_dot)
+    sc = room.scatterers
+    for di, dot in enumerate(room.dots):
+        t_vec = _pol_vector(np.asarray(dot.polarization_deg))  # [n_dot_ports, 2]
+        ports = np.flatnonzero(port_dot == di)
+        img = image_sources(dot.position_m, room.box_min_m, room.box_max_m, max_order)
+        d = rx[:, None, :] - img.position_m[None, :, :]  # [L, n_img, 3]
+        dist = np.linalg.norm(d, axis=-1)  # [L, n_img]
+        cos_axis = np.abs(d) / dist[..., None]  # [L, n_img, 3]
+        g_v = np.ones(dist.shape, dtype=np.complex128)
+        g_h = np.ones(dist.shape, dtype=np.complex128)
+        for s in range(6):
+            n_hit = img.hits[:, s]
+            if not np.any(n_hit):
+                continue
+            g_te, g_tm = fresnel(eta[s], cos_axis[..., s // 2])
+            if BOX_SIDES[s].startswith("z"):  # floor / ceiling: vertical E lies in the plane of incidence
+                gv_s, gh_s = g_tm, g_te
+            else:  # walls: vertical E is perpendicular to the (near-horizontal) plane of incidence
+                gv_s, gh_s = g_te, g_tm
+            g_v *= gv_s ** n_hit
+            g_h *= gh_s ** n_hit
+        dep_z = d[..., 2] / dist * img.parity[None, :, 2]
+        spread = lam / (4 * np.pi * dist) * dot_pattern(dep_z, dot.front_to_back_db)
+        # gain per port: r^T diag(gV, gH) t
+        g_img = spread[:, None, :] * (r_vec[0] * t_vec[None, :, 0, None] * g_v[:, None, :]
+                                      + r_vec[1] * t_vec[None, :, 1, None] * g_h[:, None, :])
+        blocks_delay = [dist / C_M_S]
+        blocks_gain = [g_img]
+        n_img = len(img.position_m)
+        if scatterers and len(sc.position_m):
+            d1 = np.linalg.norm(sc.position_m - dot.position_m, axis=-1)  # [S]
+            d2 = np.linalg.norm(rx[:, None, :] - sc.position_m[None], axis=-1)  # [L, S]
+            dep_z = (sc.position_m[:, 2] - dot.position_m[2]) / d1
+            amp = lam / (4 * np.pi) * sc.amplitude_m * dot_pattern(dep_z, dot.front_to_back_db) / (d1 * d2)
+            pol = np.einsum("a,sab,pb->ps", r_vec, sc.jones, t_vec)  # [n_dot_ports, S]
+            blocks_delay.append((d1 + d2) / C_M_S)
+            blocks_gain.append(amp[:, None, :] * pol[None])
+        n_block = n_img + (len(sc.position_m) if scatterers else 0)
+        g_full = np.zeros((L, n_ports, n_block), dtype=np.complex128)
+        g_full[:, ports, :] = np.concatenate(blocks_gain, axis=-1)
+        delays.append(np.concatenate(blocks_delay, axis=-1))
+        gains.append(g_full)
+        path_dot.append(np.full(n_block, di))
+        los = np.zeros(n_block, dtype=bool)
+        los[0] = True
+        is_los.append(los)
+    return Paths(
+        delay_s=np.concatenate(delays, axis=-1),
+        gain=np.concatenate(gains, axis=-1),
+        path_dot=np.concatenate(path_dot),
+        port_dot=port_dot,
+        is_los=np.concatenate(is_los),
+        fc_hz=fc_hz,
+    )
+
+
+def cfr(paths: Paths, f_offset_hz: np.ndarray, *, dtype=np.complex64) -> np.ndarray:
+    """Channel frequency response ``H_p(f_k) = sum_i a_{p,i} exp(-j 2 pi (f_c + f_k) tau_i)``.
+
+    Args:
+        paths: the paths to ``L`` positions.
+        f_offset_hz: ``[K]`` subcarrier offsets from the carrier in Hz.
+        dtype: complex dtype of the result.
+
+    Returns:
+        ``[L, n_ports, K]`` complex response. Only each port's own Dot's paths are summed (the phase matrix
+        is built once per Dot and shared by its ports).
+    """
+    f = paths.fc_hz + np.asarray(f_offset_hz, dtype=np.float64)
+    L = paths.n_positions
+    n_ports = paths.gain.shape[1]
+    out = np.empty((L, n_ports, len(f)), dtype=dtype)
+    for di in np.unique(paths.port_dot):
+        sel = paths.path_dot == di
+        ports = np.flatnonzero(paths.port_dot == di)
+        tau = paths.delay_s[:, sel]  # [L, n]
+        g = paths.gain[:, ports][:, :, sel]  # [L, n_dp, n]
+        for lo in range(0, L, 8):  # bound the [chunk, n, K] phase matrix
+            hi = min(L, lo + 8)
+            # exact phases in float64: f_c tau is hundreds of cycles
+            e = np.exp(-2j * np.pi * tau[lo:hi, :, None] * f[None, None, :])
+            out[lo:hi, ports] = np.matmul(g[lo:hi], e)
+    return out
+
+
+def power_delay(paths: Paths, port: int) -> tuple[np.ndarray, np.ndarray]:
+    """``(delay_s [L, n], power [L, n])`` of the paths of one port (its own Dot's paths only)."""
+    sel = paths.path_dot == paths.port_dot[port]
+    return paths.delay_s[:, sel], np.abs(paths.gain[:, port, sel]) ** 2
+
+
+def delay_spread_s(paths: Paths, port: int = 0) -> np.ndarray:
+    """``[L]`` RMS delay spread (power-weighted second central moment of the delays) for one port."""
+    tau, p = power_delay(paths, port)
+    w = p / p.sum(axis=1, keepdims=True)
+    mean = (w * tau).sum(axis=1)
+    return np.sqrt(np.maximum((w * tau**2).sum(axis=1) - mean**2, 0.0))
+
+
+def k_factor_db(paths: Paths, port: int = 0) -> np.ndarray:
+    """``[L]`` Ricean K-factor: direct-path power over the power of all other paths, in dB, for one port."""
+    sel = paths.path_dot == paths.port_dot[port]
+    p = np.abs(paths.gain[:, port, sel]) ** 2
+    los = paths.is_los[sel]
+    return 10 * np.log10(p[:, los].sum(axis=1) / p[:, ~los].sum(axis=1))

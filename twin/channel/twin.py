@@ -1,0 +1,231 @@
+"""The channel twin end to end: geometry -> paths -> pilots -> srsLTE's estimate, streamed by location.
+
+:class:`ChannelTwin` holds what is fixed for a run (the room with the configured Dots, the per-port
+hardware offsets of the seed, the noise reference); :func:`generate_snapshots` streams CSI for any number
+of positions in chunks, vectorized over the positions of a chunk and over subframes, never holding the
+whole map.
+
+Randomness, all from ``numpy.random.SeedSequence`` (so results do not depend on chunking or order):
+
+* the geometry: none (the room file's own scatterer seed);
+* the hardware (per-port offsets, clock drift): ``SeedSequence([seed, 0])``;
+* recording ``i`` (location ``i`` of a generated map, or the ``i``-th recording of a :class:`SimRadio`):
+  ``SeedSequence([seed, 1, i])`` spawns independent streams for impairments, noise and file faults.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+from collections.abc import Iterator
+from dataclasses import dataclass
+
+import numpy as np
+
+from opencsi.config import ChannelConfig
+from opencsi.errors import ConfigError
+from twin.channel import lte
+from twin.channel.geometry import Room, load_room
+from twin.channel.paths import Paths, cfr, compute_paths
+
+log = logging.getLogger(__name__)
+
+
+def lte_params_from_config(cfg: ChannelConfig) -> lte.LteParams:
+    """The estimator and impairment parameters of a ``[channel]`` section."""
+    return lte.LteParams(
+        pci=cfg.pci,
+        n_subcarriers=cfg.n_subcarriers,
+        evm_floor_db=cfg.evm_floor_db,
+        port23_extra_noise_db=cfg.port23_extra_noise_db,
+        timing_drift_ppm=cfg.timing_drift_ppm,
+        timing_jitter_s=cfg.timing_jitter_ns * 1e-9,
+        port_gain_sd_db=cfg.port_gain_sd_db,
+        gain_step_rate=cfg.gain_step_rate,
+        gain_step_db=cfg.gain_step_db,
+        cfo_sd=cfg.cfo_sd,
+        reduced_crs_fraction=cfg.reduced_crs_fraction if cfg.reduced_crs else 0.0,
+    )
+
+
+def room_for_config(cfg: ChannelConfig) -> Room:
+    """The configured room with the Dots moved to ``cfg.dots``."""
+    room = load_room(cfg.room)
+    if len(cfg.dots) != len(room.dots):
+        raise ConfigError(
+            f"channel.dots: {len(cfg.dots)} positions given but room {room.name!r} ({room.source}) has "
+            f"{len(room.dots)} Dots; give one position per Dot"
+        )
+    dots = tuple(dataclasses.replace(d, position_m=np.asarray(p, dtype=np.float64))
+                 for d, p in zip(room.dots, cfg.dots, strict=True))
+    room = dataclasses.replace(room, dots=dots)
+    for d in dots:
+        if not room.contains(d.position_m[None])[0]:
+            raise ConfigError(f"channel.dots: Dot at {d.position_m.tolist()} is outside room {room.name!r}")
+    return room
+
+
+@dataclass(frozen=True)
+class Chunk:
+    """CSI for ``C`` locations of ``T`` subframes each, as srsLTE would report it.
+
+    Attributes:
+        location_index: ``[C]`` int64 index of each location in the positions given.
+        position_m: ``[C, 3]`` float64 antenna positions.
+        tti: ``[C, T]`` int64 TTIs.
+        csi: ``[C, T, 4, n_subcarriers]`` complex64 channel estimates (linear amplitude, radians).
+        metrics: ``[C, T, 21]`` float32 ``else.txt`` rows (columns as ``ELSE_FIELDS``).
+        info: ``[C, T, 5]`` float32 ``info.txt`` rows.
+        reduced: ``[C, T]`` bool, True where the subframe has the reduced-CRS fault.
+    """
+
+    location_index: np.ndarray
+    position_m: np.ndarray
+    tti: np.ndarray
+    csi: np.ndarray
+    metrics: np.ndarray
+    info: np.ndarray
+    reduced: np.ndarray
+
+
+class ChannelTwin:
+    """The channel of one configuration and seed.
+
+    Args:
+        cfg: the ``[channel]`` section.
+        seed: overrides ``cfg.seed`` (noise, impairments, faults only; never the geometry).
+    """
+
+    def __init__(self, cfg: ChannelConfig, seed: int | None = None) -> None:
+        self.cfg = cfg
+        self.seed = int(cfg.seed if seed is None else seed)
+        if self.seed < 0:
+            raise ValueError(f"seed must be >= 0, got {self.seed}")
+        self.room = room_for_config(cfg)
+        self.params = lte_params_from_config(cfg)
+        self.hardware = lte.Hardware.draw(np.random.default_rng(np.random.SeedSequence([self.seed, 0])),
+                                          self.params)
+        self.f_pilot_hz = lte.subcarrier_offsets_hz()[lte.pilot_indices(cfg.pci)]
+        centre = np.r_[(self.room.survey_min_m + self.room.survey_max_m) / 2, cfg.antenna_offset_m[2]]
+        h0 = self.pilot_channel(centre[None])
+        #: received power per RE of port 0 at the survey-area centre: the reference of ``snr_db``
+        self.p_ref = float(np.mean(np.abs(h0[0, 0]) ** 2))
+
+    # ---------------------------------------------------------------- geometry (deterministic)
+
+    def antenna_positions(self, positions_m: np.ndarray) -> np.ndarray:
+        """``[L, 2]`` floor positions (or ``[L, 3]``) -> ``[L, 3]`` antenna positions at the antenna height."""
+        p = np.asarray(positions_m, dtype=np.float64)
+        if p.ndim != 2 or p.shape[1] not in (2, 3):
+            raise ValueError(f"positions_m must be [L, 2] or [L, 3], got shape {p.shape}")
+        if p.shape[1] == 2:
+            p = np.c_[p, np.full(len(p), self.cfg.antenna_offset_m[2])]
+        inside = self.room.contains(p, margin_m=0.01)
+        if not inside.all():
+            bad = p[~inside][0].tolist()
+            raise ValueError(f"position {bad} is outside room {self.room.name!r} ({self.room.source})")
+        return p
+
+    def paths(self, positions_m: np.ndarray) -> Paths:
+        """Propagation paths to ``[L, 2|3]`` positions."""
+        return compute_paths(self.room, self.antenna_positions(positions_m), fc_hz=lte.FC_HZ,
+                             max_order=self.cfg.max_reflection_order,
+                             rx_polarization_deg=self.cfg.rx_polarization_deg, scatterers=self.cfg.scatterers)
+
+    def pilot_channel(self, positions_m: np.ndarray) -> np.ndarray:
+        """``[L, 4, 400]`` complex64 true channel at the pilot subcarriers (no noise, no impairments)."""
+        return cfr(self.paths(positions_m), self.f_pilot_hz)
+
+    def full_channel(self, positions_m: np.ndarray) -> np.ndarray:
+        """``[L, 4, 1200]`` complex64 true channel at every subcarrier."""
+        return cfr(self.paths(positions_m), lte.subcarrier_offsets_hz())
+
+    # ---------------------------------------------------------------- randomness per recording
+
+    def recording_streams(self, index: int) -> tuple[np.random.Generator, ...]:
+        """Independent generators (impairments, noise, faults) of recording ``index``."""
+        children = np.random.SeedSequence([self.seed, 1, int(index)]).spawn(3)
+        return tuple(np.random.default_rng(c) for c in children)
+
+    def draws(self, index: int, n_subframes: int) -> lte.Draws:
+        rng_imp, rng_noise, _ = self.recording_streams(index)
+        return lte.Draws.draw(rng_imp, rng_noise, n_subframes, self.params, self.hardware)
+
+    # ---------------------------------------------------------------- estimation
+
+    def simulate(self, positions_m: np.ndarray, indices: np.ndarray, n_subframes: int) -> Chunk:
+        """Estimate ``n_subframes`` at each position; recording ``indices[i]`` seeds position ``i``."""
+        pos = self.antenna_positions(positions_m)
+        h = self.pilot_channel(pos)
+        sigma = lte.noise_sigma(h, self.p_ref, self.cfg.snr_db, self.params)
+        draws = [self.draws(int(i), n_subframes) for i in indices]
+        csi, metrics = lte.estimate(h, sigma, draws, self.hardware, self.params)
+        tti = np.stack([d.tti for d in draws])
+        info = np.stack([lte.info_rows(t, self.params.pci) for t in tti])
+        reduced = np.stack([d.reduced for d in draws])
+        return Chunk(location_index=np.asarray(indices, dtype=np.int64), position_m=pos, tti=tti, csi=csi,
+                     metrics=metrics, info=info, reduced=reduced)
+
+    def simulate_naive(self, position_m: np.ndarray, index: int, n_subframes: int) -> Chunk:
+        """The same as :meth:`simulate` for one position, one subframe at a time (reference, benchmark)."""
+        pos = self.antenna_positions(np.asarray(position_m, dtype=np.float64)[None])
+        paths = self.paths(pos)
+        d = self.draws(index, n_subframes)
+        csis, rows = [], []
+        for t in range(n_subframes):
+            # a naive radio recomputes the channel of its position every subframe
+            h = cfr(paths, self.f_pilot_hz)
+            sigma = lte.noise_sigma(h, self.p_ref, self.cfg.snr_db, self.params)
+            d_t = lte.Draws(tti=d.tti[t:t + 1], tau_s=d.tau_s[t:t + 1], phi0_rad=d.phi0_rad[t:t + 1],
+                            gain_db=d.gain_db[t:t + 1], cfo=d.cfo[t:t + 1], reduced=d.reduced[t:t + 1],
+                            noise=d.noise[t:t + 1])
+            c, m = lte.estimate_naive(h[0], sigma[0], d_t, self.hardware, self.params)
+            csis.append(c)
+            rows.append(m)
+        csi = np.concatenate(csis)[None]
+        metrics = np.concatenate(rows)[None]
+        return Chunk(location_index=np.array([index]), position_m=pos, tti=d.tti[None], csi=csi,
+                     metrics=metrics, info=lte.info_rows(d.tti, self.params.pci)[None], reduced=d.reduced[None])
+
+    def write_files(self, chunk: Chunk, i: int, ce_path, else_path, info_path, *, append: bool = False,
+                    rng: np.random.Generator | None = None) -> np.ndarray:
+        """Write location ``i`` of ``chunk`` as the three srsLTE files, with the torn-record fault as configured.
+
+        Returns the indices of the torn subframes.
+        """
+        from twin.channel.faults import write_recording
+
+        if rng is None:
+            rng = self.recording_streams(int(chunk.location_index[i]))[2]
+        torn = self.cfg.torn_fraction if self.cfg.torn_records else 0.0
+        return write_recording(ce_path, else_path, info_path, tti=chunk.tti[i], csi=chunk.csi[i],
+                               metrics=chunk.metrics[i], info=chunk.info[i], torn_fraction=torn, rng=rng,
+                               buffer_bytes=self.cfg.write_buffer_bytes, append=append)
+
+
+def generate_snapshots(channel_cfg: ChannelConfig, positions_m: np.ndarray, n_subframes: int,
+                       seed: int | None = None, *, chunk_locations: int = 8, start_index: int = 0,
+                       twin: ChannelTwin | None = None) -> Iterator[Chunk]:
+    """Stream CSI for many positions, ``chunk_locations`` at a time.
+
+    Args:
+        channel_cfg: the ``[channel]`` section.
+        positions_m: ``[L, 2]`` floor positions (antenna at the configured height) or ``[L, 3]``.
+        n_subframes: subframes per location.
+        seed: overrides ``channel_cfg.seed``.
+        chunk_locations: locations per chunk (memory: about ``chunk * n_subframes * 4 * n_sc * 8`` bytes
+            for the CSI, plus a few times that while estimating).
+        start_index: the recording index of the first position (to resume a map: location ``i`` always gets
+            the same draws whatever the chunking).
+        twin: reuse a :class:`ChannelTwin` built for ``channel_cfg`` and ``seed``.
+
+    Yields:
+        :class:`Chunk` of up to ``chunk_locations`` locations, in order.
+    """
+    if n_subframes <= 0 or chunk_locations <= 0:
+        raise ValueError("n_subframes and chunk_locations must be positive")
+    tw = twin or ChannelTwin(channel_cfg, seed)
+    pos = np.asarray(positions_m, dtype=np.float64)
+    for lo in range(0, len(pos), chunk_locations):
+        hi = min(len(pos), lo + chunk_locations)
+        yield tw.simulate(pos[lo:hi], np.arange(start_index + lo, start_index + hi), n_subframes)
