@@ -162,7 +162,9 @@ class ChannelConfig:
             if not 0.0 <= getattr(self, name) <= 1.0:
                 raise ValueError(f"{name} must be in [0, 1], got {getattr(self, name)}")
         if self.write_buffer_bytes < 4 or self.write_buffer_bytes % 4:
-            raise ValueError(f"write_buffer_bytes must be a positive multiple of 4, got {self.write_buffer_bytes}")
+            raise ValueError(
+                f"write_buffer_bytes must be a positive multiple of 4, got {self.write_buffer_bytes}"
+            )
         if not self.dots:
             raise ValueError("dots must list at least one Dot position")
 

@@ -55,8 +55,9 @@ class SimRadio(Radio):
         seed: overrides ``channel.seed``.
     """
 
-    def __init__(self, clock: Clock, channel: ChannelConfig, *, robot: Robot | None = None,
-                 seed: int | None = None) -> None:
+    def __init__(
+        self, clock: Clock, channel: ChannelConfig, *, robot: Robot | None = None, seed: int | None = None
+    ) -> None:
         super().__init__(clock)
         self.channel_config = channel
         self.robot = robot
@@ -102,8 +103,16 @@ class SimRadio(Radio):
         except ValueError as exc:
             raise RadioError(f"cannot record at {pos.tolist()}: {exc}") from None
         torn = self.twin.write_files(chunk, 0, out_dir / "ce.txt", out_dir / "else.txt", out_dir / "info.txt")
-        self.history.append(RecordingTruth(index=self._count, pose=pose, antenna_m=pos, tti=chunk.tti[0],
-                                           reduced=chunk.reduced[0], torn=torn))
+        self.history.append(
+            RecordingTruth(
+                index=self._count,
+                pose=pose,
+                antenna_m=pos,
+                tti=chunk.tti[0],
+                reduced=chunk.reduced[0],
+                torn=torn,
+            )
+        )
         log.debug("recording %d at %s: %d subframes, %d torn", self._count, pos, n_subframes, len(torn))
         self._count += 1
         self.clock.sleep(n_subframes * SUBFRAME_S)

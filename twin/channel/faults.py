@@ -46,14 +46,19 @@ def _chunks(blob: bytes, fill: int, buffer_bytes: int) -> list[bytes]:
     """Split ``blob`` the way a buffer already holding ``fill`` bytes flushes it: first ``buffer - fill``."""
     out, pos, room = [], 0, buffer_bytes - fill
     while pos < len(blob):
-        out.append(blob[pos:pos + room])
+        out.append(blob[pos : pos + room])
         pos += room
         room = buffer_bytes
     return out
 
 
-def torn_stream(data: bytes, n_subframes: int, events: np.ndarray, rng: np.random.Generator,
-                buffer_bytes: int = BUFFER_BYTES) -> bytes:
+def torn_stream(
+    data: bytes,
+    n_subframes: int,
+    events: np.ndarray,
+    rng: np.random.Generator,
+    buffer_bytes: int = BUFFER_BYTES,
+) -> bytes:
     """One file's bytes with the writes of each event pair interleaved through ``buffer_bytes`` buffers.
 
     Args:
@@ -76,9 +81,9 @@ def torn_stream(data: bytes, n_subframes: int, events: np.ndarray, rng: np.rando
     out = bytearray()
     pos = 0
     for i in events:
-        out += data[pos:i * block]
-        a = data[i * block:(i + 1) * block]
-        b = data[(i + 1) * block:(i + 2) * block]
+        out += data[pos : i * block]
+        a = data[i * block : (i + 1) * block]
+        b = data[(i + 1) * block : (i + 2) * block]
         fill_a, fill_b = (FLOAT_BYTES * rng.integers(1, buffer_bytes // FLOAT_BYTES, size=2)).tolist()
         ca, cb = _chunks(a, fill_a, buffer_bytes), _chunks(b, fill_b, buffer_bytes)
         # random merge of the two flush sequences, each in its own order, with b's first chunk before
@@ -103,9 +108,20 @@ def torn_stream(data: bytes, n_subframes: int, events: np.ndarray, rng: np.rando
     return bytes(out)
 
 
-def write_recording(ce_path: Path, else_path: Path, info_path: Path, *, tti: np.ndarray, csi: np.ndarray,
-                    metrics: np.ndarray, info: np.ndarray, torn_fraction: float, rng: np.random.Generator,
-                    buffer_bytes: int = BUFFER_BYTES, append: bool = False) -> np.ndarray:
+def write_recording(
+    ce_path: Path,
+    else_path: Path,
+    info_path: Path,
+    *,
+    tti: np.ndarray,
+    csi: np.ndarray,
+    metrics: np.ndarray,
+    info: np.ndarray,
+    torn_fraction: float,
+    rng: np.random.Generator,
+    buffer_bytes: int = BUFFER_BYTES,
+    append: bool = False,
+) -> np.ndarray:
     """Encode one recording and write the three files, with the torn-record fault.
 
     Args:
@@ -122,8 +138,11 @@ def write_recording(ce_path: Path, else_path: Path, info_path: Path, *, tti: np.
     T = len(tti)
     events = draw_torn_events(rng, T, torn_fraction)
     mode = "ab" if append else "wb"
-    for path, data in ((ce_path, encode_ce(tti, csi)), (else_path, encode_else(metrics)),
-                       (info_path, encode_info(info))):
+    for path, data in (
+        (ce_path, encode_ce(tti, csi)),
+        (else_path, encode_else(metrics)),
+        (info_path, encode_info(info)),
+    ):
         with open(path, mode) as fh:
             fh.write(torn_stream(data, T, events, rng, buffer_bytes))
     return np.sort(np.concatenate([events, events + 1])) if len(events) else events

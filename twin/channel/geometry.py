@@ -173,8 +173,9 @@ def _vec(table: dict, key: str, n: int, where: str) -> np.ndarray:
     return v
 
 
-def _sample_surface(boxes_and_walls: list[tuple[np.ndarray, np.ndarray]], count: int,
-                    rng: np.random.Generator) -> np.ndarray:
+def _sample_surface(
+    boxes_and_walls: list[tuple[np.ndarray, np.ndarray]], count: int, rng: np.random.Generator
+) -> np.ndarray:
     """``count`` points uniform over the surfaces of the given axis-aligned boxes ``(min_m, max_m)``."""
     faces = []  # (area, fixed axis, fixed value, lo[3], hi[3])
     for lo, hi in boxes_and_walls:
@@ -257,8 +258,11 @@ def load_room(name_or_path: str | Path) -> Room:
     walls = [(box_min + inset, box_max - inset)]
     pts = []
     if n_furn and furniture:
-        pts.append(_sample_surface([(b.center_m - b.size_m / 2, b.center_m + b.size_m / 2) for b in furniture],
-                                   n_furn, rng))
+        pts.append(
+            _sample_surface(
+                [(b.center_m - b.size_m / 2, b.center_m + b.size_m / 2) for b in furniture], n_furn, rng
+            )
+        )
     if n_wall:
         pts.append(_sample_surface(walls, n_wall, rng))
     position = np.concatenate(pts) if pts else np.zeros((0, 3))
@@ -286,8 +290,14 @@ def load_room(name_or_path: str | Path) -> Room:
     return room
 
 
-def survey_grid(room: Room | None = None, *, n_lines: int = 8, line_length_m: float = 5.0,
-                line_spacing_m: float = 0.5, step_m: float = 0.01) -> np.ndarray:
+def survey_grid(
+    room: Room | None = None,
+    *,
+    n_lines: int = 8,
+    line_length_m: float = 5.0,
+    line_spacing_m: float = 0.5,
+    step_m: float = 0.01,
+) -> np.ndarray:
     """The paper's survey grid: ``n_lines`` lines along x, ``step_m`` apart along each line.
 
     Returns ``[n_lines * n_points, 2]`` float64 positions in metres, line by line (REFERENCE.md §1: 8 lines

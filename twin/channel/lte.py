@@ -153,8 +153,14 @@ class Draws:
     noise: np.ndarray
 
     @classmethod
-    def draw(cls, rng_imp: np.random.Generator, rng_noise: np.random.Generator, n_subframes: int,
-             params: LteParams, hardware: Hardware) -> Draws:
+    def draw(
+        cls,
+        rng_imp: np.random.Generator,
+        rng_noise: np.random.Generator,
+        n_subframes: int,
+        params: LteParams,
+        hardware: Hardware,
+    ) -> Draws:
         """Draw one recording: impairments from ``rng_imp``, noise from ``rng_noise`` (separate streams)."""
         T = n_subframes
         tti = (int(rng_imp.integers(TTI_MODULO)) + np.arange(T)) % TTI_MODULO
@@ -218,12 +224,12 @@ def smooth(x: np.ndarray) -> np.ndarray:
     w = SMOOTHING_TAPS.astype(x.real.dtype)
     out = w[0] * e[..., 0:n]
     for j in range(1, 5):
-        out += w[j] * e[..., j:j + n]
+        out += w[j] * e[..., j : j + n]
     return out
 
 
 def _interp_weights(pci: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Indices ``i0 [1200]`` and weights ``w0, w1 [1200]`` of the x3 linear interpolation with extrapolation."""
+    """Indices ``i0 [1200]``, weights ``w0, w1 [1200]`` of the x3 linear interpolation with extrapolation."""
     p = pilot_indices(pci)
     n = np.arange(N_SUBCARRIERS)
     i0 = np.clip((n - p[0]) // 3, 0, N_PILOTS - 2)
@@ -232,7 +238,7 @@ def _interp_weights(pci: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 
 def interpolate(s: np.ndarray, pci: int) -> np.ndarray:
-    """``[..., 400] -> [..., 1200]``: linear interpolation between pilots, linear extrapolation at the edges."""
+    """``[..., 400] -> [..., 1200]``: linear interpolation between pilots, extrapolation at the edges."""
     i0, w0, w1 = _interp_weights(pci)
     return s[..., i0] * w0 + s[..., i0 + 1] * w1
 
@@ -243,7 +249,7 @@ def _db(x: np.ndarray) -> np.ndarray:
 
 
 def metrics_rows(y: np.ndarray, s: np.ndarray, tti: np.ndarray, cfo: np.ndarray) -> np.ndarray:
-    """``[..., 21]`` float32 else.txt rows from LS pilots ``y`` and smoothed pilots ``s`` (``[..., 4, 400]``)."""
+    """``[..., 21]`` float32 else.txt rows from LS pilots ``y``, smoothed pilots ``s`` (``[..., 4, 400]``)."""
     p = np.abs(y) ** 2
     rsrp = p.mean(axis=-1)  # [..., 4]
     noise = (np.abs(y - s) ** 2).mean(axis=-1) / NOISE_BIAS  # [..., 4]
@@ -253,13 +259,13 @@ def metrics_rows(y: np.ndarray, s: np.ndarray, tti: np.ndarray, cfo: np.ndarray)
     out[..., _COL["TTI"]] = tti
     out[..., _COL["NOISE_ESTIMATE_DBM"]] = _db(noise_mean) + 30
     out[..., _COL["SNR_DB"]] = _db(rsrp[..., 0] / noise_mean)
-    out[..., _COL["SNR_DB_0"]:_COL["SNR_DB_3"] + 1] = _db(rsrp / noise)
+    out[..., _COL["SNR_DB_0"] : _COL["SNR_DB_3"] + 1] = _db(rsrp / noise)
     out[..., _COL["RSRP_DBM"]] = _db(rsrp[..., 0]) + 30
     out[..., _COL["RSRP_NEIGH"]] = 0.0
-    out[..., _COL["RSRP_DBM_0"]:_COL["RSRP_DBM_3"] + 1] = _db(rsrp) + 30
+    out[..., _COL["RSRP_DBM_0"] : _COL["RSRP_DBM_3"] + 1] = _db(rsrp) + 30
     rsrq = N_PRB * rsrp / rssi[..., None]
     out[..., _COL["RSRQ_DB"]] = _db(rsrq[..., 0])
-    out[..., _COL["RSRQ_DB_0"]:_COL["RSRQ_DB_3"] + 1] = _db(rsrq)
+    out[..., _COL["RSRQ_DB_0"] : _COL["RSRQ_DB_3"] + 1] = _db(rsrq)
     out[..., _COL["RSSI_DBM"]] = _db(rssi) + 30
     out[..., _COL["CFO"]] = cfo
     out[..., _COL["SYNC_ERROR"]] = np.nan
@@ -274,8 +280,9 @@ def info_rows(tti: np.ndarray, pci: int) -> np.ndarray:
     return out
 
 
-def estimate(h_pilot: np.ndarray, sigma: np.ndarray, draws: list[Draws], hardware: Hardware,
-             params: LteParams) -> tuple[np.ndarray, np.ndarray]:
+def estimate(
+    h_pilot: np.ndarray, sigma: np.ndarray, draws: list[Draws], hardware: Hardware, params: LteParams
+) -> tuple[np.ndarray, np.ndarray]:
     """srsLTE's estimate of ``L`` channels over ``T`` subframes each, vectorized.
 
     Args:
@@ -314,8 +321,9 @@ def estimate(h_pilot: np.ndarray, sigma: np.ndarray, draws: list[Draws], hardwar
 # ------------------------------------------------------------------------------------------ reference
 
 
-def estimate_naive(h_pilot: np.ndarray, sigma: np.ndarray, d: Draws, hardware: Hardware,
-                   params: LteParams) -> tuple[np.ndarray, np.ndarray]:
+def estimate_naive(
+    h_pilot: np.ndarray, sigma: np.ndarray, d: Draws, hardware: Hardware, params: LteParams
+) -> tuple[np.ndarray, np.ndarray]:
     """The same estimate for one location, written one subframe and one port at a time.
 
     ``h_pilot [4, 400]``, ``sigma [4]``; returns ``(csi [T, 4, n_subcarriers], metrics [T, 21])``. The
@@ -330,12 +338,18 @@ def estimate_naive(h_pilot: np.ndarray, sigma: np.ndarray, d: Draws, hardware: H
     for t in range(T):
         ys, ss = [], []
         for p in range(N_PORTS):
-            y = (h_pilot[p] * hardware.port_gain[p] * 10 ** (d.gain_db[t] / 20)
-                 * np.exp(1j * (d.phi0_rad[t] + hardware.port_phase_rad[p] - 2 * np.pi * f * d.tau_s[t])))
+            y = (
+                h_pilot[p]
+                * hardware.port_gain[p]
+                * 10 ** (d.gain_db[t] / 20)
+                * np.exp(1j * (d.phi0_rad[t] + hardware.port_phase_rad[p] - 2 * np.pi * f * d.tau_s[t]))
+            )
             y = y + sigma[p] * d.noise[t, p]
             if d.reduced[t]:
                 y = np.where(inside, y, 0)
-            ext = np.concatenate([[2 * y[0] - y[2], 2 * y[0] - y[1]], y, [2 * y[-1] - y[-2], 2 * y[-1] - y[-3]]])
+            head = [2 * y[0] - y[2], 2 * y[0] - y[1]]
+            tail = [2 * y[-1] - y[-2], 2 * y[-1] - y[-3]]
+            ext = np.concatenate([head, y, tail])
             s = np.convolve(ext, SMOOTHING_TAPS[::-1], mode="valid")
             if params.n_subcarriers == N_PILOTS:
                 csi[t, p] = s

@@ -7,15 +7,17 @@ Paths from every Radio Dot to every receiver position, vectorized over positions
   (:func:`twin.channel.geometry.fresnel`) for the two polarizations;
 * single-bounce paths via the room's fixed point scatterers (bistatic radar equation).
 
-Large scale comes from the geometry (free-space spreading ``lambda / (4 pi d)`` of each path), small scale from
-the path phases ``exp(-j 2 pi (f_c + f_k) tau)``: with the carrier in the exponent the channel changes over a
-wavelength, so fingerprints decorrelate within about lambda/2, as measured (REFERENCE.md §4).
+Large scale comes from the geometry (free-space spreading ``lambda / (4 pi d)`` of each path), small
+scale from the path phases ``exp(-j 2 pi (f_c + f_k) tau)``: with the carrier in the exponent the
+channel changes over a wavelength, so fingerprints decorrelate within about lambda/2, as measured
+(REFERENCE.md §4).
 
 Polarization: a path's gain for a port is ``r^T M t``: ``t`` the port's slant (V, H components), ``r`` the
 receive antenna's, ``M`` the path's 2 x 2 matrix: identity for the direct path; for a bounce on a wall the
 vertical component takes the TE coefficient and the horizontal one TM, on the floor or ceiling the reverse
-(a first-order approximation of the local bases); a scatterer's random Jones matrix (XPR from the room file).
-The Dots radiate into the room below them (:func:`dot_pattern`), the robot's antenna is isotropic; furniture does not block (the survey area is open and the Dots overhead).
+(a first-order approximation of the local bases); a scatterer's random Jones matrix (XPR from the room
+file). The Dots radiate into the room below them (:func:`dot_pattern`), the robot's antenna is
+isotropic; furniture does not block (the survey area is open and the Dots overhead).
 """
 
 from __future__ import annotations
@@ -71,7 +73,9 @@ class ImageSet:
     parity: np.ndarray
 
 
-def image_sources(source_m: np.ndarray, box_min_m: np.ndarray, box_max_m: np.ndarray, max_order: int) -> ImageSet:
+def image_sources(
+    source_m: np.ndarray, box_min_m: np.ndarray, box_max_m: np.ndarray, max_order: int
+) -> ImageSet:
     """All images of ``source_m`` in the box up to ``max_order`` reflections in total.
 
     Per axis the image with index ``m`` lies at ``lo + m L + (u if m even else L - u)`` (``u = s - lo``); it
@@ -100,7 +104,7 @@ def image_sources(source_m: np.ndarray, box_min_m: np.ndarray, box_max_m: np.nda
 
 
 def dot_pattern(departure_z: np.ndarray, front_to_back_db: float) -> np.ndarray:
-    """Amplitude pattern of a ceiling-mounted Dot for unit departure directions with z component ``departure_z``.
+    """Amplitude pattern of a ceiling-mounted Dot toward unit directions with z component ``departure_z``.
 
     A cardioid in power facing the floor (1 straight down, 1/2 at the horizon) with a back lobe
     ``front_to_back_db`` below the peak toward the ceiling: the Dot's housing and the ceiling behind it.
@@ -114,8 +118,15 @@ def _pol_vector(angle_deg: float | np.ndarray) -> np.ndarray:
     return np.stack([np.cos(a), np.sin(a)], axis=-1)
 
 
-def compute_paths(room: Room, positions_m: np.ndarray, *, fc_hz: float, max_order: int,
-                  rx_polarization_deg: float = 0.0, scatterers: bool = True) -> Paths:
+def compute_paths(
+    room: Room,
+    positions_m: np.ndarray,
+    *,
+    fc_hz: float,
+    max_order: int,
+    rx_polarization_deg: float = 0.0,
+    scatterers: bool = True,
+) -> Paths:
     """Paths from every Dot of ``room`` to every position.
 
     Args:
@@ -159,13 +170,15 @@ def compute_paths(room: Room, positions_m: np.ndarray, *, fc_hz: float, max_orde
                 gv_s, gh_s = g_tm, g_te
             else:  # walls: vertical E is perpendicular to the (near-horizontal) plane of incidence
                 gv_s, gh_s = g_te, g_tm
-            g_v *= gv_s ** n_hit
-            g_h *= gh_s ** n_hit
+            g_v *= gv_s**n_hit
+            g_h *= gh_s**n_hit
         dep_z = d[..., 2] / dist * img.parity[None, :, 2]
         spread = lam / (4 * np.pi * dist) * dot_pattern(dep_z, dot.front_to_back_db)
         # gain per port: r^T diag(gV, gH) t
-        g_img = spread[:, None, :] * (r_vec[0] * t_vec[None, :, 0, None] * g_v[:, None, :]
-                                      + r_vec[1] * t_vec[None, :, 1, None] * g_h[:, None, :])
+        g_img = spread[:, None, :] * (
+            r_vec[0] * t_vec[None, :, 0, None] * g_v[:, None, :]
+            + r_vec[1] * t_vec[None, :, 1, None] * g_h[:, None, :]
+        )
         blocks_delay = [dist / C_M_S]
         blocks_gain = [g_img]
         n_img = len(img.position_m)

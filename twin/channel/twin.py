@@ -56,8 +56,10 @@ def room_for_config(cfg: ChannelConfig) -> Room:
             f"channel.dots: {len(cfg.dots)} positions given but room {room.name!r} ({room.source}) has "
             f"{len(room.dots)} Dots; give one position per Dot"
         )
-    dots = tuple(dataclasses.replace(d, position_m=np.asarray(p, dtype=np.float64))
-                 for d, p in zip(room.dots, cfg.dots, strict=True))
+    dots = tuple(
+        dataclasses.replace(d, position_m=np.asarray(p, dtype=np.float64))
+        for d, p in zip(room.dots, cfg.dots, strict=True)
+    )
     room = dataclasses.replace(room, dots=dots)
     for d in dots:
         if not room.contains(d.position_m[None])[0]:
@@ -103,8 +105,9 @@ class ChannelTwin:
             raise ValueError(f"seed must be >= 0, got {self.seed}")
         self.room = room_for_config(cfg)
         self.params = lte_params_from_config(cfg)
-        self.hardware = lte.Hardware.draw(np.random.default_rng(np.random.SeedSequence([self.seed, 0])),
-                                          self.params)
+        self.hardware = lte.Hardware.draw(
+            np.random.default_rng(np.random.SeedSequence([self.seed, 0])), self.params
+        )
         self.f_pilot_hz = lte.subcarrier_offsets_hz()[lte.pilot_indices(cfg.pci)]
         centre = np.r_[(self.room.survey_min_m + self.room.survey_max_m) / 2, cfg.antenna_offset_m[2]]
         h0 = self.pilot_channel(centre[None])
@@ -114,7 +117,7 @@ class ChannelTwin:
     # ---------------------------------------------------------------- geometry (deterministic)
 
     def antenna_positions(self, positions_m: np.ndarray) -> np.ndarray:
-        """``[L, 2]`` floor positions (or ``[L, 3]``) -> ``[L, 3]`` antenna positions at the antenna height."""
+        """``[L, 2]`` floor positions (or ``[L, 3]``) -> ``[L, 3]`` antenna positions (antenna height)."""
         p = np.asarray(positions_m, dtype=np.float64)
         if p.ndim != 2 or p.shape[1] not in (2, 3):
             raise ValueError(f"positions_m must be [L, 2] or [L, 3], got shape {p.shape}")
@@ -128,9 +131,14 @@ class ChannelTwin:
 
     def paths(self, positions_m: np.ndarray) -> Paths:
         """Propagation paths to ``[L, 2|3]`` positions."""
-        return compute_paths(self.room, self.antenna_positions(positions_m), fc_hz=lte.FC_HZ,
-                             max_order=self.cfg.max_reflection_order,
-                             rx_polarization_deg=self.cfg.rx_polarization_deg, scatterers=self.cfg.scatterers)
+        return compute_paths(
+            self.room,
+            self.antenna_positions(positions_m),
+            fc_hz=lte.FC_HZ,
+            max_order=self.cfg.max_reflection_order,
+            rx_polarization_deg=self.cfg.rx_polarization_deg,
+            scatterers=self.cfg.scatterers,
+        )
 
     def pilot_channel(self, positions_m: np.ndarray) -> np.ndarray:
         """``[L, 4, 400]`` complex64 true channel at the pilot subcarriers (no noise, no impairments)."""
@@ -163,8 +171,15 @@ class ChannelTwin:
         tti = np.stack([d.tti for d in draws])
         info = np.stack([lte.info_rows(t, self.params.pci) for t in tti])
         reduced = np.stack([d.reduced for d in draws])
-        return Chunk(location_index=np.asarray(indices, dtype=np.int64), position_m=pos, tti=tti, csi=csi,
-                     metrics=metrics, info=info, reduced=reduced)
+        return Chunk(
+            location_index=np.asarray(indices, dtype=np.int64),
+            position_m=pos,
+            tti=tti,
+            csi=csi,
+            metrics=metrics,
+            info=info,
+            reduced=reduced,
+        )
 
     def simulate_naive(self, position_m: np.ndarray, index: int, n_subframes: int) -> Chunk:
         """The same as :meth:`simulate` for one position, one subframe at a time (reference, benchmark)."""
@@ -176,20 +191,42 @@ class ChannelTwin:
             # a naive radio recomputes the channel of its position every subframe
             h = cfr(paths, self.f_pilot_hz)
             sigma = lte.noise_sigma(h, self.p_ref, self.cfg.snr_db, self.params)
-            d_t = lte.Draws(tti=d.tti[t:t + 1], tau_s=d.tau_s[t:t + 1], phi0_rad=d.phi0_rad[t:t + 1],
-                            gain_db=d.gain_db[t:t + 1], cfo=d.cfo[t:t + 1], reduced=d.reduced[t:t + 1],
-                            noise=d.noise[t:t + 1])
+            d_t = lte.Draws(
+                tti=d.tti[t : t + 1],
+                tau_s=d.tau_s[t : t + 1],
+                phi0_rad=d.phi0_rad[t : t + 1],
+                gain_db=d.gain_db[t : t + 1],
+                cfo=d.cfo[t : t + 1],
+                reduced=d.reduced[t : t + 1],
+                noise=d.noise[t : t + 1],
+            )
             c, m = lte.estimate_naive(h[0], sigma[0], d_t, self.hardware, self.params)
             csis.append(c)
             rows.append(m)
         csi = np.concatenate(csis)[None]
         metrics = np.concatenate(rows)[None]
-        return Chunk(location_index=np.array([index]), position_m=pos, tti=d.tti[None], csi=csi,
-                     metrics=metrics, info=lte.info_rows(d.tti, self.params.pci)[None], reduced=d.reduced[None])
+        return Chunk(
+            location_index=np.array([index]),
+            position_m=pos,
+            tti=d.tti[None],
+            csi=csi,
+            metrics=metrics,
+            info=lte.info_rows(d.tti, self.params.pci)[None],
+            reduced=d.reduced[None],
+        )
 
-    def write_files(self, chunk: Chunk, i: int, ce_path, else_path, info_path, *, append: bool = False,
-                    rng: np.random.Generator | None = None) -> np.ndarray:
-        """Write location ``i`` of ``chunk`` as the three srsLTE files, with the torn-record fault as configured.
+    def write_files(
+        self,
+        chunk: Chunk,
+        i: int,
+        ce_path,
+        else_path,
+        info_path,
+        *,
+        append: bool = False,
+        rng: np.random.Generator | None = None,
+    ) -> np.ndarray:
+        """Write location ``i`` of ``chunk`` as the three srsLTE files, torn-record fault as configured.
 
         Returns the indices of the torn subframes.
         """
@@ -198,14 +235,31 @@ class ChannelTwin:
         if rng is None:
             rng = self.recording_streams(int(chunk.location_index[i]))[2]
         torn = self.cfg.torn_fraction if self.cfg.torn_records else 0.0
-        return write_recording(ce_path, else_path, info_path, tti=chunk.tti[i], csi=chunk.csi[i],
-                               metrics=chunk.metrics[i], info=chunk.info[i], torn_fraction=torn, rng=rng,
-                               buffer_bytes=self.cfg.write_buffer_bytes, append=append)
+        return write_recording(
+            ce_path,
+            else_path,
+            info_path,
+            tti=chunk.tti[i],
+            csi=chunk.csi[i],
+            metrics=chunk.metrics[i],
+            info=chunk.info[i],
+            torn_fraction=torn,
+            rng=rng,
+            buffer_bytes=self.cfg.write_buffer_bytes,
+            append=append,
+        )
 
 
-def generate_snapshots(channel_cfg: ChannelConfig, positions_m: np.ndarray, n_subframes: int,
-                       seed: int | None = None, *, chunk_locations: int = 8, start_index: int = 0,
-                       twin: ChannelTwin | None = None) -> Iterator[Chunk]:
+def generate_snapshots(
+    channel_cfg: ChannelConfig,
+    positions_m: np.ndarray,
+    n_subframes: int,
+    seed: int | None = None,
+    *,
+    chunk_locations: int = 8,
+    start_index: int = 0,
+    twin: ChannelTwin | None = None,
+) -> Iterator[Chunk]:
     """Stream CSI for many positions, ``chunk_locations`` at a time.
 
     Args:
