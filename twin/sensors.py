@@ -1,0 +1,194 @@
+"""The Thymio II ground IR sensor model: pure numpy, shared by the PyBullet twin and the Vicon replay.
+
+A ground sensor sees the floor's reflectance through a Gaussian-weighted patch (2 x 2 cm, spatial sd
+0.4 cm in Enki); its reading is a sigmoid of that grey level with a per-sensor gain and offset, plus
+Gaussian noise (REFERENCE.md §2: Enki's ``cFactor 0.44, sFactor 9, mFactor 884, aFactor 60``, noise sd 10;
+the per-sensor gain/offset and the noise are fitted to the real robot's Vicon recordings by
+:mod:`twin.vicon`, see ``assets/thymio/README.md``)::
+
+    raw_i = gain_i * sigmoid(slope * (grey_i - centre)) + offset_i + noise
+
+The firmware then rescales ``prox.ground.delta`` on the fly from a running maximum (REFERENCE.md §2);
+:class:`RunningMaxRescaler` models that (the exact firmware rule is not documented: the model keeps a
+running maximum ``M_i`` of the raw value and reports ``raw_i * ref / max(M_i, ref)``, so a floor brighter
+than ``ref`` lowers every later reading; that is why the follower calibrates at start-up and never fixes
+thresholds).
+
+The patch is applied once to the whole floor raster (:func:`blur_reflectance`, a convolution with the
+truncated Gaussian kernel), after which a reading is a bilinear lookup: fast enough for a 10 Hz sensor in
+a twin that runs at more than 100x real time, and smooth in the pose (the Vicon fit needs gradients).
+
+Raster convention (the same as :mod:`twin.floor`): ``reflectance[row, col]`` float32 in 0..1 (1 = white),
+row index along +y, column index along +x, pixel ``(row, col)`` covering
+``x in [x0 + col*px, x0 + (col+1)*px)`` and ``y in [y0 + row*px, y0 + (row+1)*px)``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+#: ground sensors 72 mm ahead of the axle midpoint, 11.5 mm left and right (REFERENCE.md §2: Enki,
+#: ros-thymio, Webots)
+SENSOR_X_M = 0.072
+SENSOR_Y_M = 0.0115
+
+
+@dataclass(frozen=True)
+class GroundSensorParams:
+    """Parameters of the two ground sensors (index 0 = left, 1 = right).
+
+    Attributes:
+        x_m, y_m: sensor position in the robot frame (x forward, y left); left at ``+y_m``, right at ``-y_m``.
+        patch_m: side of the square patch each sensor integrates over (Enki: 2 cm).
+        spatial_sd_m: sd of the Gaussian weight over the patch (Enki: 0.4 cm).
+        centre, slope: sigmoid centre (grey level 0..1) and slope (Enki cFactor 0.44, sFactor 9).
+        gain, offset: per-sensor ``(left, right)`` gain and offset in ``prox.ground.delta`` units
+            (Enki mFactor 884, aFactor 60).
+        noise_sd: Gaussian noise sd per reading, in delta units (Enki: 10).
+        rate_hz: update rate of the readings (Thymio API ``prox`` event: 10 Hz).
+        rescale_ref: reference of the running-maximum rescaling (delta units); ``None`` disables it.
+    """
+
+    x_m: float = SENSOR_X_M
+    y_m: float = SENSOR_Y_M
+    patch_m: float = 0.02
+    spatial_sd_m: float = 0.004
+    centre: float = 0.44
+    slope: float = 9.0
+    gain: tuple[float, float] = (884.0, 884.0)
+    offset: tuple[float, float] = (60.0, 60.0)
+    noise_sd: float = 10.0
+    rate_hz: float = 10.0
+    rescale_ref: float | None = 1023.0
+
+    def sensor_points_m(self, pose_xyyaw: np.ndarray) -> np.ndarray:
+        """World positions of both sensors.
+
+        Args:
+            pose_xyyaw: ``[..., 3]`` float (x_m, y_m, yaw_rad) of the axle midpoint.
+
+        Returns:
+            ``[..., 2, 2]`` float64: ``[..., sensor (left, right), (x_m, y_m)]``.
+        """
+        pose = np.asarray(pose_xyyaw, dtype=np.float64)
+        c, s = np.cos(pose[..., 2]), np.sin(pose[..., 2])
+        out = np.empty(pose.shape[:-1] + (2, 2))
+        for i, sy in enumerate((self.y_m, -self.y_m)):
+            out[..., i, 0] = pose[..., 0] + self.x_m * c - sy * s
+            out[..., i, 1] = pose[..., 1] + self.x_m * s + sy * c
+        return out
+
+
+def gaussian_patch_kernel(px_m: float, patch_m: float, spatial_sd_m: float) -> np.ndarray:
+    """The patch weights: ``[k, k]`` float32 summing to 1, ``k`` odd, covering ``patch_m`` at ``px_m``."""
+    half = max(int(round(patch_m / 2 / px_m)), 0)
+    d = np.arange(-half, half + 1) * px_m
+    g = np.exp(-0.5 * (d / max(spatial_sd_m, 1e-9)) ** 2)
+    k = np.outer(g, g)
+    return (k / k.sum()).astype(np.float32)
+
+
+def blur_reflectance(reflectance: np.ndarray, px_m: float, params: GroundSensorParams,
+                     border_value: float = 1.0) -> np.ndarray:
+    """Convolve a reflectance raster with the sensor's patch: ``[H, W]`` float32 -> ``[H, W]`` float32.
+
+    Pixels beyond the raster count as ``border_value`` (a white floor by default).
+    """
+    import cv2
+
+    k = gaussian_patch_kernel(px_m, params.patch_m, params.spatial_sd_m)
+    src = np.asarray(reflectance, dtype=np.float32)
+    return cv2.filter2D(src, -1, k, borderType=cv2.BORDER_CONSTANT) if border_value == 0.0 else (
+        cv2.filter2D(src - np.float32(border_value), -1, k, borderType=cv2.BORDER_CONSTANT)
+        + np.float32(border_value)
+    )
+
+
+def sample_bilinear(raster: np.ndarray, origin_m: tuple[float, float], px_m: float,
+                    points_m: np.ndarray, border_value: float = 1.0) -> np.ndarray:
+    """Bilinear lookup of ``raster`` at world points ``[..., 2]`` (x_m, y_m) -> ``[...]`` float64.
+
+    Pixel centres sit at ``origin + (index + 0.5) * px``; points off the raster read ``border_value``.
+    """
+    pts = np.asarray(points_m, dtype=np.float64)
+    h, w = raster.shape
+    u = (pts[..., 0] - origin_m[0]) / px_m - 0.5
+    v = (pts[..., 1] - origin_m[1]) / px_m - 0.5
+    c0 = np.floor(u).astype(np.int64)
+    r0 = np.floor(v).astype(np.int64)
+    fu, fv = u - c0, v - r0
+    out = np.zeros(pts.shape[:-1])
+    for dr, wv in ((0, 1 - fv), (1, fv)):
+        for dc, wu in ((0, 1 - fu), (1, fu)):
+            r, c = r0 + dr, c0 + dc
+            inside = (r >= 0) & (r < h) & (c >= 0) & (c < w)
+            val = np.where(inside, raster[np.clip(r, 0, h - 1), np.clip(c, 0, w - 1)], border_value)
+            out += wv * wu * val
+    return out
+
+
+def sigmoid(x: np.ndarray) -> np.ndarray:
+    """The logistic function, elementwise."""
+    return 1.0 / (1.0 + np.exp(-x))
+
+
+def response(grey: np.ndarray, params: GroundSensorParams) -> np.ndarray:
+    """Noise-free raw reading of grey levels ``[..., 2]`` (left, right; 0..1) -> ``[..., 2]`` delta units."""
+    g = np.asarray(grey, dtype=np.float64)
+    gain = np.asarray(params.gain, dtype=np.float64)
+    offset = np.asarray(params.offset, dtype=np.float64)
+    return gain * sigmoid(params.slope * (g - params.centre)) + offset
+
+
+@dataclass
+class RunningMaxRescaler:
+    """The firmware's on-the-fly rescaling of ``prox.ground.delta`` from a running maximum (stateful).
+
+    ``reported_i = raw_i * ref / max(M_i, ref)`` with ``M_i`` the running maximum of ``raw_i``; clipped to
+    0..1023 and rounded to int. With ``ref=None`` it only clips and rounds.
+    """
+
+    ref: float | None = 1023.0
+    running_max: np.ndarray = field(default_factory=lambda: np.zeros(2))
+
+    def __call__(self, raw: np.ndarray) -> tuple[int, int]:
+        raw = np.asarray(raw, dtype=np.float64)
+        if self.ref is not None:
+            self.running_max = np.maximum(self.running_max, raw)
+            raw = raw * self.ref / np.maximum(self.running_max, self.ref)
+        out = np.clip(np.rint(raw), 0, 1023).astype(int)
+        return int(out[0]), int(out[1])
+
+
+class GroundSensorModel:
+    """Both ground sensors over one floor: pose -> ``(left, right)`` ``prox.ground.delta`` (stateful).
+
+    Args:
+        reflectance: ``[H, W]`` float32 raster, 0..1 (see the module's raster convention).
+        origin_m: world (x, y) of the raster's corner ``(row 0, col 0)``.
+        px_m: pixel size in metres (the twin uses at most 1 mm).
+        params: sensor parameters.
+        rng: source of the reading noise.
+    """
+
+    def __init__(self, reflectance: np.ndarray, origin_m: tuple[float, float], px_m: float,
+                 params: GroundSensorParams, rng: np.random.Generator) -> None:
+        self.params = params
+        self.origin_m = (float(origin_m[0]), float(origin_m[1]))
+        self.px_m = float(px_m)
+        self.blurred = blur_reflectance(reflectance, px_m, params)
+        self.rescaler = RunningMaxRescaler(params.rescale_ref)
+        self.rng = rng
+
+    def grey(self, pose_xyyaw: np.ndarray) -> np.ndarray:
+        """Patch grey levels ``[..., 2]`` at poses ``[..., 3]``."""
+        pts = self.params.sensor_points_m(pose_xyyaw)
+        return sample_bilinear(self.blurred, self.origin_m, self.px_m, pts)
+
+    def read(self, pose_xyyaw: np.ndarray) -> tuple[int, int]:
+        """One noisy, rescaled reading at one pose ``[3]``."""
+        raw = response(self.grey(pose_xyyaw), self.params)
+        raw = raw + self.rng.normal(0.0, self.params.noise_sd, size=2)
+        return self.rescaler(raw)
