@@ -134,3 +134,27 @@ class Floor:
     def line_length_m(self, index: int) -> float:
         """Length of tape line ``index`` along its polyline."""
         return float(np.linalg.norm(np.diff(self.lines[index], axis=0), axis=1).sum())
+
+    def texture_image(self, max_px: int = 4096) -> np.ndarray:
+        """The raster as an image for a floor texture: ``[h, w, 3]`` uint8 RGB, top row = largest y.
+
+        Downsampled by area averaging (opencv) so that neither side exceeds ``max_px`` pixels.
+        """
+        import cv2
+
+        img = np.ascontiguousarray(self.raster[::-1])
+        rows, cols = img.shape
+        f = min(1.0, max_px / max(rows, cols))
+        if f < 1.0:
+            img = cv2.resize(img, (max(int(cols * f), 1), max(int(rows * f), 1)), interpolation=cv2.INTER_AREA)
+        return np.repeat(img[:, :, None], 3, axis=2)
+
+    def write_texture(self, path, max_px: int = 4096):
+        """Write :meth:`texture_image` as a PNG (PyBullet's ``loadTexture`` reads files); returns the path."""
+        import cv2
+
+        from opencsi.errors import FormatError
+
+        if not cv2.imwrite(str(path), self.texture_image(max_px)):
+            raise FormatError(f"{path}: could not write the floor texture PNG")
+        return path

@@ -261,8 +261,13 @@ def fit_ground_model(data_dir: Path | None = None, runs: tuple[str, ...] = RUNS,
         ge = replay_grey(rb_enki, r, reg)
         rmse_enki[r.name] = float(np.sqrt(np.mean((response(ge, enki) - r.ground) ** 2)))
         level_std[r.name] = float(np.std(r.ground - r.ground.mean(axis=0)))
+    # reading noise: the residual where the patch sees one colour only (grey within 5 % of 0 or 1), so
+    # that registration error at cell edges does not count as sensor noise
+    g_all = np.concatenate(greys)
     resid = np.concatenate([response(g, pooled) - r.ground for g, r in zip(greys, loaded, strict=True)])
-    pooled = replace(pooled, noise_sd=float(np.std(resid)), rescale_ref=GroundSensorParams().rescale_ref)
+    flat = (g_all < 0.05) | (g_all > 0.95)
+    noise_sd = float(np.std(resid[flat])) if flat.sum() > 20 else float(np.std(resid))
+    pooled = replace(pooled, noise_sd=noise_sd, rescale_ref=GroundSensorParams().rescale_ref)
     return GroundFit(pooled, reg, rmse_loo, corr_loo, rmse_enki, level_std)
 
 
@@ -434,7 +439,7 @@ def report(data_dir: Path | None = None, seed: int = 0) -> str:
         f"y +-{gf.registration.sensor_y_m * 1000:.1f} mm (REFERENCE: 72, 11.5)",
         f"  fitted: centre {p.centre:.3f}, slope {p.slope:.2f}, gain L/R {p.gain[0]:.0f}/{p.gain[1]:.0f}, "
         f"offset L/R {p.offset[0]:.0f}/{p.offset[1]:.0f}, spatial sd {p.spatial_sd_m * 1000:.1f} mm, "
-        f"residual sd {p.noise_sd:.1f}",
+        f"noise sd (one-colour patches) {p.noise_sd:.1f}",
         "  run                      lag[s]  RMSE(fit,LOO)  corr   RMSE(Enki params)  sd(trace)",
     ]
     for name in gf.rmse_loo:
