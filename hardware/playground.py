@@ -1,0 +1,421 @@
+"""Aseba Playground as a test peer: world files with taped lines, a headless process, and its D-Bus truth.
+
+Aseba Playground (Debian package ``aseba``) simulates Thymio II robots with Enki and serves each robot's
+Aseba VM on a TCP port, speaking the real protocol (REFERENCE.md §2). This module
+
+* renders a tape layout into the playground's ground texture (PNG; the texture is stretched over the
+  world's ``w x h`` cm and its top row is the largest y),
+* writes the ``.playground`` world XML from ``assets/playground/world.playground.template``,
+* starts the playground headless (``QT_QPA_PLATFORM=offscreen``) on a private D-Bus session bus of its
+  own (a ``dbus-daemon`` this module starts, so the bus address is known), on free TCP ports,
+* reads and sets true robot poses through the playground's D-Bus interface: service
+  ``ch.epfl.mobots.AsebaPlayground``, object ``/world``, interface ``ch.epfl.mobots.EnkiWorld`` with
+  ``PhysicalObjectsByType(s) -> as`` and ``PhysicalObject(s) -> o``; the returned object has properties
+  ``x``, ``y`` (cm) and ``angle`` (rad) on ``ch.epfl.mobots.EnkiPhysicalObject`` (aseba
+  ``targets/playground/PlaygroundDBusAdaptors.cpp``).
+
+D-Bus is spoken with ``jeepney`` (pure Python), imported only here.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import os
+import shutil
+import signal
+import socket
+import subprocess
+import tempfile
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from xml.sax.saxutils import quoteattr
+
+import numpy as np
+
+from opencsi.errors import BackendError, DependencyNotInstalled, RobotError
+from opencsi.paths import ASSETS
+from opencsi.rig import Pose2D
+
+log = logging.getLogger(__name__)
+
+PLAYGROUND_BIN = "asebaplayground"
+DBUS_DAEMON_BIN = "dbus-daemon"
+SERVICE = "ch.epfl.mobots.AsebaPlayground"
+WORLD_PATH = "/world"
+WORLD_IFACE = "ch.epfl.mobots.EnkiWorld"
+OBJECT_IFACE = "ch.epfl.mobots.EnkiPhysicalObject"
+TEMPLATE = ASSETS / "playground" / "world.playground.template"
+#: the playground's class name of a Thymio (Enki object type string contains it)
+THYMIO_TYPE = "Thymio2"
+
+
+def playground_missing_reason() -> str | None:
+    """Why the playground cannot run here (``None`` when it can): the tests print this when skipping."""
+    for tool, pkg in ((PLAYGROUND_BIN, "aseba"), (DBUS_DAEMON_BIN, "dbus")):
+        if shutil.which(tool) is None:
+            return f"{tool} not found: install the Debian package {pkg!r} (.ci/system-deps does)"
+    try:
+        import jeepney  # noqa: F401
+    except ImportError:
+        return "the Python package jeepney is missing: pip install jeepney"
+    return None
+
+
+def free_tcp_port() -> int:
+    """A TCP port on 127.0.0.1 that nothing listens on now (the kernel's pick)."""
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def port_listening(port: int, host: str = "127.0.0.1") -> bool:
+    try:
+        with socket.create_connection((host, port), timeout=0.2):
+            return True
+    except OSError:
+        return False
+
+
+# ------------------------------------------------------------------------------------------ world
+
+
+def tape_texture(
+    lines: Sequence[Sequence[tuple[float, float]]],
+    *,
+    world_w_m: float,
+    world_h_m: float,
+    tape_width_m: float,
+    pixel_m: float = 0.002,
+    floor_level: int = 255,
+    tape_level: int = 0,
+) -> np.ndarray:
+    """The ground texture of a floor with black tape polylines, as an image (top row = largest y).
+
+    Args:
+        lines: polylines ``[(x_m, y_m), ...]`` in world metres (origin at the world's lower-left corner).
+        world_w_m, world_h_m: world size; the texture covers it exactly.
+        tape_width_m: tape width.
+        pixel_m: texture pixel size (2 mm: the ground sensor sees a ~2 cm patch, REFERENCE.md §2).
+
+    Returns:
+        ``uint8 [rows, cols, 3]`` RGB image, light floor ``floor_level``, tape ``tape_level``,
+        antialiased over one pixel at the tape edges.
+    """
+    cols = max(1, int(round(world_w_m / pixel_m)))
+    rows = max(1, int(round(world_h_m / pixel_m)))
+    px_w, px_h = world_w_m / cols, world_h_m / rows
+    xs = (np.arange(cols) + 0.5) * px_w
+    ys = world_h_m - (np.arange(rows) + 0.5) * px_h  # top row is the largest y
+    X, Y = np.meshgrid(xs, ys)
+    dist = np.full((rows, cols), np.inf)
+    for line in lines:
+        pts = np.asarray(line, dtype=float)
+        for a, b in zip(pts[:-1], pts[1:], strict=True):
+            ab = b - a
+            L2 = float(ab @ ab) or 1e-12
+            t = np.clip(((X - a[0]) * ab[0] + (Y - a[1]) * ab[1]) / L2, 0.0, 1.0)
+            d = np.hypot(X - (a[0] + t * ab[0]), Y - (a[1] + t * ab[1]))
+            np.minimum(dist, d, out=dist)
+    half = tape_width_m / 2
+    coverage = np.clip((half - dist) / max(px_w, px_h) + 0.5, 0.0, 1.0)
+    gray = floor_level + (tape_level - floor_level) * coverage
+    img = np.repeat(np.round(gray).astype(np.uint8)[:, :, None], 3, axis=2)
+    return img
+
+
+def write_png(path: Path, rgb: np.ndarray) -> None:
+    """Write an RGB ``uint8`` image as PNG (OpenCV, BGR order on disk)."""
+    import cv2
+
+    if not cv2.imwrite(str(path), rgb[:, :, ::-1]):
+        raise BackendError(f"could not write the ground texture {path}")
+
+
+@dataclass(frozen=True)
+class PlaygroundRobot:
+    """One Thymio in the world: pose (metres, radians), TCP port, name."""
+
+    pose: Pose2D
+    port: int
+    name: str = "thymio"
+
+
+def write_world(
+    path: Path,
+    *,
+    world_w_m: float,
+    world_h_m: float,
+    texture: Path | None,
+    robots: Sequence[PlaygroundRobot],
+    template: Path = TEMPLATE,
+) -> Path:
+    """Write a ``.playground`` world: its size, ground texture and robots (cm and rad in the file)."""
+    robot_lines = "\n".join(
+        f'  <robot type="thymio2" x="{r.pose.x_m * 100:.3f}" y="{r.pose.y_m * 100:.3f}" '
+        f'angle="{r.pose.yaw_rad:.6f}" port="{r.port}" name={quoteattr(r.name)}/>'
+        for r in robots
+    )
+    # the playground resolves groundTexture relative to the world file's folder (aseba playground.cpp)
+    if texture is not None and Path(texture).parent.resolve() != path.parent.resolve():
+        raise ValueError(f"the ground texture {texture} must sit beside the world file {path}")
+    tex = f" groundTexture={quoteattr(Path(texture).name)}" if texture is not None else ""
+    text = template.read_text(encoding="utf-8").format(
+        w_cm=f"{world_w_m * 100:.3f}", h_cm=f"{world_h_m * 100:.3f}", ground_texture=tex, robots=robot_lines
+    )
+    path.write_text(text, encoding="utf-8")
+    return path
+
+
+# ------------------------------------------------------------------------------------------ D-Bus
+
+
+class PlaygroundDBus:
+    """The playground's D-Bus world interface on a given bus address (a jeepney blocking connection)."""
+
+    def __init__(self, bus_address: str, *, timeout_s: float = 2.0) -> None:
+        try:
+            from jeepney.io.blocking import open_dbus_connection
+        except ImportError as exc:  # pragma: no cover - jeepney is a test dependency
+            raise DependencyNotInstalled("the playground's D-Bus needs jeepney: pip install jeepney") from exc
+        self.bus_address = bus_address
+        self.timeout_s = timeout_s
+        self._conn = open_dbus_connection(bus=bus_address)
+        self._paths: dict[str, str] = {}
+
+    def _call(self, path: str, iface: str, method: str, sig: str = "", args: tuple = ()):
+        from jeepney import DBusAddress, new_method_call
+        from jeepney.wrappers import DBusErrorResponse
+
+        addr = DBusAddress(path, bus_name=SERVICE, interface=iface)
+        msg = new_method_call(addr, method, sig, args) if sig else new_method_call(addr, method)
+        try:
+            reply = self._conn.send_and_get_reply(msg, timeout=self.timeout_s)
+        except (TimeoutError, OSError, ConnectionError) as exc:
+            raise RobotError(f"no answer from the playground's D-Bus {iface}.{method}: {exc}") from exc
+        from jeepney.low_level import MessageType
+
+        if reply.header.message_type == MessageType.error:
+            raise RobotError(f"playground D-Bus {iface}.{method} failed: {reply.body}")
+        del DBusErrorResponse
+        return reply.body
+
+    def has_service(self) -> bool:
+        from jeepney import DBusAddress, new_method_call
+
+        addr = DBusAddress("/org/freedesktop/DBus", bus_name="org.freedesktop.DBus",
+                           interface="org.freedesktop.DBus")
+        reply = self._conn.send_and_get_reply(new_method_call(addr, "ListNames"), timeout=self.timeout_s)
+        return SERVICE in reply.body[0]
+
+    def thymios(self) -> list[str]:
+        """Object ids (pointer strings) of the Thymios in the world, in the playground's order."""
+        return list(self._call(WORLD_PATH, WORLD_IFACE, "PhysicalObjectsByType", "s", (THYMIO_TYPE,))[0])
+
+    def _object_path(self, object_id: str) -> str:
+        if object_id not in self._paths:
+            reply = self._call(WORLD_PATH, WORLD_IFACE, "PhysicalObject", "s", (object_id,))
+            self._paths[object_id] = reply[0]
+        return self._paths[object_id]
+
+    def get(self, object_id: str, prop: str) -> float:
+        path = self._object_path(object_id)
+        (sig, value), = self._call(path, "org.freedesktop.DBus.Properties", "Get", "ss", (OBJECT_IFACE, prop))
+        return float(value)
+
+    def set(self, object_id: str, prop: str, value: float) -> None:
+        path = self._object_path(object_id)
+        self._call(path, "org.freedesktop.DBus.Properties", "Set", "ssv", (OBJECT_IFACE, prop, ("d", value)))
+
+    def pose(self, object_id: str) -> Pose2D:
+        """True pose of a robot: metres and radians (the playground works in cm)."""
+        return Pose2D(self.get(object_id, "x") / 100.0, self.get(object_id, "y") / 100.0,
+                      self.get(object_id, "angle"))
+
+    def place(self, object_id: str, pose: Pose2D) -> None:
+        """Teleport a robot to ``pose`` (metres, radians)."""
+        self.set(object_id, "x", pose.x_m * 100.0)
+        self.set(object_id, "y", pose.y_m * 100.0)
+        self.set(object_id, "angle", pose.yaw_rad)
+
+    def close(self) -> None:
+        try:
+            self._conn.close()
+        except Exception:  # noqa: BLE001
+            pass
+
+
+class PlaygroundTruth:
+    """The true pose of one robot in a running playground: what :class:`hardware.thymio.ThymioRobot`
+    reports as ``truth()`` and uses for ``place()`` there."""
+
+    def __init__(self, bus_address: str, index: int = 0) -> None:
+        self.dbus = PlaygroundDBus(bus_address)
+        ids = self.dbus.thymios()
+        if not ids:
+            raise RobotError(f"the playground on D-Bus {bus_address} has no Thymio")
+        if index >= len(ids):
+            raise RobotError(f"the playground has {len(ids)} Thymio(s); robot index {index} does not exist")
+        self.object_id = ids[index]
+
+    def pose(self) -> Pose2D:
+        return self.dbus.pose(self.object_id)
+
+    def place(self, pose: Pose2D) -> None:
+        self.dbus.place(self.object_id, pose)
+
+    def close(self) -> None:
+        self.dbus.close()
+
+
+# ------------------------------------------------------------------------------------------ process
+
+
+class Playground:
+    """A headless Aseba Playground on its own D-Bus session bus, on free ports; a context manager.
+
+    Args:
+        robots: the robots; a ``port`` of 0 is replaced by a free port.
+        world_w_m, world_h_m: world size (metres).
+        lines, tape_width_m: tape polylines for the ground texture (none: a plain white floor).
+        workdir: where the world file and texture go (default: a temporary folder removed on close).
+        start_timeout_s: how long to wait for the TCP ports and the D-Bus service.
+    """
+
+    def __init__(
+        self,
+        robots: Sequence[PlaygroundRobot],
+        *,
+        world_w_m: float = 3.0,
+        world_h_m: float = 2.0,
+        lines: Sequence[Sequence[tuple[float, float]]] = (),
+        tape_width_m: float = 0.019,
+        workdir: Path | None = None,
+        start_timeout_s: float = 15.0,
+    ) -> None:
+        reason = playground_missing_reason()
+        if reason:
+            raise DependencyNotInstalled(reason)
+        self._tmp = None if workdir is not None else tempfile.TemporaryDirectory(prefix="playground-")
+        self.workdir = Path(workdir) if workdir is not None else Path(self._tmp.name)
+        self.workdir.mkdir(parents=True, exist_ok=True)
+        self.robots = [r if r.port else PlaygroundRobot(r.pose, free_tcp_port(), r.name) for r in robots]
+        texture = None
+        if lines:
+            texture = self.workdir / "ground.png"
+            write_png(texture, tape_texture(lines, world_w_m=world_w_m, world_h_m=world_h_m,
+                                            tape_width_m=tape_width_m))
+        self.world_file = write_world(self.workdir / "world.playground", world_w_m=world_w_m,
+                                      world_h_m=world_h_m, texture=texture, robots=self.robots)
+        self._dbus_proc: subprocess.Popen | None = None
+        self.proc: subprocess.Popen | None = None
+        self.bus_address = ""
+        self._dbus: PlaygroundDBus | None = None
+        try:
+            self._start(start_timeout_s)
+        except BaseException:
+            self.close()
+            raise
+
+    def _start(self, timeout_s: float) -> None:
+        busy = [r.port for r in self.robots if port_listening(r.port)]
+        if busy:
+            # the playground does not fail on a taken port (it shares it), so check first
+            raise BackendError(f"TCP port(s) {busy} already in use; pick other robot ports")
+        self._dbus_proc = subprocess.Popen(
+            [DBUS_DAEMON_BIN, "--session", "--nofork", "--print-address=1"],
+            stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True, start_new_session=True,
+        )
+        self.bus_address = self._dbus_proc.stdout.readline().strip()
+        if not self.bus_address:
+            raise BackendError("dbus-daemon printed no bus address")
+        env = dict(os.environ, QT_QPA_PLATFORM="offscreen", DBUS_SESSION_BUS_ADDRESS=self.bus_address)
+        env.setdefault("XDG_RUNTIME_DIR", str(self.workdir))
+        self.log_path = self.workdir / "playground.log"
+        self._log = open(self.log_path, "wb")  # noqa: SIM115 - closed in close()
+        self.proc = subprocess.Popen(
+            [PLAYGROUND_BIN, str(self.world_file)], cwd=self.workdir, env=env,
+            stdout=self._log, stderr=subprocess.STDOUT, start_new_session=True,
+        )
+        deadline = time.monotonic() + timeout_s
+        pending = {r.port for r in self.robots}
+        while pending and time.monotonic() < deadline:
+            if self.proc.poll() is not None:
+                raise BackendError(f"asebaplayground exited with {self.proc.returncode}; see {self.log_path}")
+            pending = {p for p in pending if not port_listening(p)}
+            time.sleep(0.05)
+        if pending:
+            raise BackendError(f"asebaplayground did not listen on {sorted(pending)} within {timeout_s} s")
+        self._dbus = PlaygroundDBus(self.bus_address)
+        while time.monotonic() < deadline:
+            if self._dbus.has_service() and len(self._dbus.thymios()) >= len(self.robots):
+                break
+            time.sleep(0.1)
+        else:
+            raise BackendError(f"the playground's D-Bus service {SERVICE} did not appear in {timeout_s} s")
+        log.info("asebaplayground up: ports %s, D-Bus %s", [r.port for r in self.robots], self.bus_address)
+
+    @property
+    def dbus(self) -> PlaygroundDBus:
+        if self._dbus is None:
+            raise BackendError("the playground is not running")
+        return self._dbus
+
+    def url(self, index: int = 0) -> str:
+        """``socket://`` URL of robot ``index``, with the query that gives the driver its D-Bus truth."""
+        return f"socket://127.0.0.1:{self.robots[index].port}"
+
+    def truth(self, index: int = 0) -> PlaygroundTruth:
+        return PlaygroundTruth(self.bus_address, index)
+
+    def pose(self, index: int = 0) -> Pose2D:
+        return self.dbus.pose(self.dbus.thymios()[index])
+
+    def place(self, pose: Pose2D, index: int = 0) -> None:
+        self.dbus.place(self.dbus.thymios()[index], pose)
+
+    @property
+    def alive(self) -> bool:
+        return self.proc is not None and self.proc.poll() is None
+
+    def kill(self) -> None:
+        """Kill the playground process at once (SIGKILL): the fault of a simulator, or robot, gone."""
+        if self.proc is not None and self.proc.poll() is None:
+            os.killpg(self.proc.pid, signal.SIGKILL)
+            self.proc.wait(timeout=5)
+
+    def close(self) -> None:
+        if self._dbus is not None:
+            self._dbus.close()
+            self._dbus = None
+        for proc in (self.proc, self._dbus_proc):
+            if proc is not None and proc.poll() is None:
+                try:
+                    os.killpg(proc.pid, signal.SIGTERM)
+                    proc.wait(timeout=3)
+                except (ProcessLookupError, subprocess.TimeoutExpired):
+                    try:
+                        os.killpg(proc.pid, signal.SIGKILL)
+                    except ProcessLookupError:
+                        pass
+                    proc.wait(timeout=3)
+        if getattr(self, "_log", None) is not None:
+            self._log.close()
+        if self._dbus_proc is not None and self._dbus_proc.stdout is not None:
+            self._dbus_proc.stdout.close()
+        if self._tmp is not None:
+            self._tmp.cleanup()
+            self._tmp = None
+
+    def __enter__(self) -> Playground:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+def yaw_error_rad(a: float, b: float) -> float:
+    """Signed smallest angle from ``b`` to ``a``."""
+    return math.remainder(a - b, math.tau)
