@@ -169,8 +169,12 @@ def decode_string(payload: bytes, pos: int) -> tuple[str, int]:
     return payload[pos + 1 : end].decode("utf-8", errors="replace"), end
 
 
-def plausible_node_frame(length: int, msg_type: int) -> bool:
-    """Whether a header could start a frame sent by an Aseba node (the re-synchronisation test)."""
+def plausible_node_frame(length: int, msg_type: int, user_events: frozenset[int] = frozenset()) -> bool:
+    """Whether a header could start a frame sent by an Aseba node (the re-synchronisation test).
+
+    User events (ids below 0x8000) are accepted only when listed in ``user_events``: the ids a program
+    on the node is known to emit. Accepting any id would let most garbage pass as an event.
+    """
     if length > MAX_PAYLOAD_BYTES:
         return False
     if msg_type in _FIXED_NODE_PAYLOAD:
@@ -179,7 +183,7 @@ def plausible_node_frame(length: int, msg_type: int) -> bool:
         if msg_type == Msg.VARIABLES and length % 2:
             return False
         return length >= _MIN_NODE_PAYLOAD[msg_type]
-    if msg_type <= USER_EVENT_MAX_TYPE:
+    if msg_type in user_events:
         return length % 2 == 0
     return False
 
@@ -197,7 +201,8 @@ class FrameDecoder:
     """Turns a byte stream into :class:`Frame` objects, re-synchronising after garbage or torn frames.
 
     Args:
-        plausible: ``(payload_length, type) -> bool`` test of a header (default: node-to-host frames).
+        plausible: ``(payload_length, type) -> bool`` test of a header (default: node-to-host frames,
+            with the user events in ``user_events``).
         validate: optional ``Frame -> bool`` test of a complete frame (for example, offsets in range);
             a rejected frame is treated as garbage: one byte is dropped and the scan restarts after it.
         sources: if given, the only source ids accepted (the node ids found by ListNodes).
@@ -208,13 +213,16 @@ class FrameDecoder:
     def __init__(
         self,
         *,
-        plausible: Callable[[int, int], bool] = plausible_node_frame,
+        plausible: Callable[[int, int], bool] | None = None,
         validate: Callable[[Frame], bool] | None = None,
         sources: Iterable[int] | None = None,
+        user_events: Iterable[int] = (),
         stale_s: float = 0.1,
     ) -> None:
         self._buf = bytearray()
-        self._plausible = plausible
+        #: user event ids accepted from nodes (see :func:`plausible_node_frame`)
+        self.user_events: frozenset[int] = frozenset(user_events)
+        self._plausible = plausible or (lambda n, t: plausible_node_frame(n, t, self.user_events))
         self._validate = validate
         self.sources: frozenset[int] | None = frozenset(sources) if sources is not None else None
         self.stale_s = stale_s

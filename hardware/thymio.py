@@ -44,7 +44,7 @@ import os
 import threading
 import time
 from dataclasses import dataclass, fields
-from urllib.parse import parse_qsl, urlsplit, urlunsplit
+from urllib.parse import parse_qsl, urlsplit
 
 from hardware.aseba import AsebaLink, AsebaNode, Frame, Msg, NodeDescription, encode_words
 from opencsi.config import Config
@@ -103,7 +103,7 @@ def parse_robot_url(url: str) -> tuple[str, ThymioOptions]:
         raise ConfigError(f"robot.url: truth={opts.truth!r}: only 'playground' is known")
     if opts.timeout_s <= 0 or opts.watchdog_s <= 0 or opts.reconnect_s < 0 or opts.tries < 1:
         raise ConfigError(f"robot.url: {url!r}: timeout_s, watchdog_s > 0, reconnect_s >= 0, tries >= 1")
-    transport = urlunsplit((parts.scheme, parts.netloc, parts.path, "", ""))
+    transport = f"{parts.scheme}://{parts.netloc}{parts.path}"
     return transport, opts
 
 
@@ -226,6 +226,7 @@ class ThymioRobot(Robot):
                 node.description.variable(name)
             node.description.span(["motor.left.target", "motor.right.target"])
             node.description.span(["motor.left.speed", "motor.right.speed"])
+            link.decoder.user_events = frozenset({GROUND_EVENT_ID})
             link.add_listener(self._on_frame)
             node.set(["motor.left.target", "motor.right.target"], [0, 0])
             self._lease_offset = None
@@ -363,6 +364,7 @@ class ThymioRobot(Robot):
         return values[0], values[1]
 
     def _truth(self) -> Pose2D | None:
+        self._last_call_s = time.monotonic()
         return self._truth_src.pose() if self._truth_src is not None else None
 
     def _place(self, pose: Pose2D) -> None:

@@ -1,0 +1,172 @@
+"""The Aseba link against a real peer over TCP (hardware.aseba_peer), faults injected, and real ptys."""
+
+from __future__ import annotations
+
+import os
+import time
+
+import pytest
+
+from hardware.aseba import AsebaLink, AsebaNode, Msg, open_port
+from hardware.aseba_peer import AsebaPeer
+from opencsi.errors import RobotError, RobotTimeout
+
+
+@pytest.fixture
+def peer():
+    with AsebaPeer() as p:
+        yield p
+
+
+@pytest.fixture
+def node(peer):
+    link = AsebaLink(peer.url, timeout_s=0.3, keepalive_s=0.1)
+    yield AsebaNode(link, tries=2)
+    link.close()
+
+
+def test_list_nodes_finds_the_node_and_its_protocol_version(peer) -> None:
+    link = AsebaLink(peer.url, timeout_s=0.5)
+    try:
+        assert link.list_nodes() == {1: 5}
+    finally:
+        link.close()
+
+
+def test_variable_offsets_come_from_the_description_by_name(node, peer) -> None:
+    desc = node.description
+    assert desc.name == "thymio-II"
+    # the peer lays variables out like the firmware, not like the playground (delta at 55 there)
+    assert desc.variable("prox.ground.delta").offset == peer.layout["prox.ground.delta"][0] != 55
+    assert desc.local_events[:2] == ("button.backward", "prox")
+    assert desc.native_functions == ("math.fill",)
+    with pytest.raises(RobotError, match="no variable 'motor.middle.target'"):
+        desc.variable("motor.middle.target")
+
+
+def test_reading_variables_returns_the_node_memory_as_int16(node, peer) -> None:
+    peer.write("prox.ground.delta", [77, 1023])
+    peer.write("acc", [-3, 0, 21])
+    assert node.get("prox.ground.delta") == [77, 1023]
+    assert node.get("acc") == [-3, 0, 21]
+
+
+def test_both_motor_targets_go_in_one_set_variables_message(node, peer) -> None:
+    node.set(["motor.left.target", "motor.right.target"], [120, -120])
+    deadline = time.monotonic() + 1
+    while peer.read("motor.left.target") != [120] and time.monotonic() < deadline:
+        time.sleep(0.01)
+    frames = peer.set_variable_frames()
+    assert len(frames) == 1
+    assert frames[0].words() == [1, peer.layout["motor.left.target"][0], 120, -120]
+
+
+def test_variables_that_are_not_adjacent_cannot_be_set_in_one_message(node) -> None:
+    with pytest.raises(RobotError, match="not adjacent"):
+        node.set(["motor.left.target", "acc"], [0, 0, 0, 0])
+
+
+def test_garbage_before_a_reply_is_skipped_and_the_reply_still_read(node, peer) -> None:
+    peer.faults.garbage = bytes([0x07, 0xFF, 0x90, 0x05, 0x12, 0x00, 0x00, 0xA0, 0x33])
+    peer.faults.garbage_every_reply = True
+    peer.write("prox.ground.delta", [500, 501])
+    for _ in range(5):
+        assert node.get("prox.ground.delta") == [500, 501]
+    assert node.link.decoder.dropped_bytes >= 5 * 9
+    assert node.link.stats.timeouts == 0
+
+
+def test_a_reply_torn_in_two_with_a_pause_is_reassembled(node, peer) -> None:
+    peer.faults.tear_pause_s = 0.05
+    peer.write("prox.ground.delta", [10, 20])
+    assert node.get("prox.ground.delta") == [10, 20]
+
+
+def test_a_request_without_answer_times_out_naming_the_variable(node, peer) -> None:
+    peer.faults.mute_offsets = {peer.layout["motor.left.speed"][0]}
+    t0 = time.monotonic()
+    with pytest.raises(RobotTimeout, match=r"motor\.left\.speed\+motor\.right\.speed"):
+        node.get("motor.left.speed", "motor.right.speed")
+    waited_s = time.monotonic() - t0
+    assert 0.55 <= waited_s < 1.5, f"2 tries x 0.3 s should take ~0.6 s, took {waited_s:.2f}"
+    assert node.link.stats.retries == 1
+    assert node.get("prox.ground.delta")  # the link is still usable
+
+
+def test_a_dropped_connection_is_detected_and_later_writes_fail(node, peer) -> None:
+    peer.drop_client()
+    deadline = time.monotonic() + 2
+    while node.link.lost is None and time.monotonic() < deadline:
+        time.sleep(0.01)
+    assert node.link.lost is not None and "lost" in str(node.link.lost)
+    with pytest.raises(RobotError):
+        node.set(["motor.left.target", "motor.right.target"], [0, 0])
+
+
+def test_an_idle_link_sends_keepalives_that_the_node_ignores(node, peer) -> None:
+    time.sleep(0.45)
+    keepalives = [f for f in peer.frames if f.type == Msg.INVALID]
+    assert len(keepalives) >= 2 and all(f.payload == b"" for f in keepalives)
+    assert node.get("prox.ground.delta")
+
+
+def test_a_socket_with_no_listener_gives_an_error_naming_the_address() -> None:
+    from hardware.playground import free_tcp_port
+
+    port = free_tcp_port()
+    with pytest.raises(RobotError, match=f"socket://127.0.0.1:{port}.*listening"):
+        AsebaLink(f"socket://127.0.0.1:{port}")
+
+
+# ------------------------------------------------------------------------------------ real ttys
+
+
+def test_a_serial_port_that_does_not_exist_gives_the_plug_in_hint() -> None:
+    with pytest.raises(RobotError, match=r"/dev/ttyACM_opencsi_absent does not exist.*0617:000a"):
+        open_port("serial:///dev/ttyACM_opencsi_absent")
+
+
+def test_a_serial_port_held_by_another_program_gives_a_clear_error_naming_it() -> None:
+    import serial
+
+    master, slave = os.openpty()
+    path = os.ttyname(slave)
+    holder = serial.Serial()
+    holder.port, holder.exclusive = path, True
+    holder.open()  # another program holding the port exclusively, as Thymio Suite would
+    try:
+        with pytest.raises(RobotError) as err:
+            open_port(f"serial://{path}")
+        text = str(err.value)
+        assert path in text and "held by another program" in text
+        assert "ModemManager" in text and "fuser" in text
+    finally:
+        holder.close()
+        os.close(master)
+        os.close(slave)
+
+
+def test_the_link_talks_over_a_real_tty_with_the_serial_scheme() -> None:
+    """A pty is a real tty: frames written on its master side reach the link through serial://."""
+    import threading
+
+    from hardware.aseba import encode_frame, encode_words
+
+    master, slave = os.openpty()
+    path = os.ttyname(slave)
+    link = AsebaLink(f"serial://{path}", timeout_s=1.0, keepalive_s=0)
+    try:
+        def answer() -> None:
+            data = b""
+            while len(data) < 12:
+                data += os.read(master, 64)
+            os.write(master, encode_frame(Msg.VARIABLES, encode_words([55, 321, -321]), source=1))
+
+        t = threading.Thread(target=answer, daemon=True)
+        t.start()
+        assert link.get_variables(1, 55, 2, name="prox.ground.delta") == [321, -321]
+        t.join(1)
+    finally:
+        link.close()
+        os.close(master)
+        os.close(slave)
