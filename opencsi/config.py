@@ -89,6 +89,25 @@ class RadioConfig:
     """``[radio]``: which radio records the CSI."""
 
     kind: Literal["sim", "srsue"] = "sim"
+    # --- kind = "srsue" (hardware/srsue.py); see assets/configs/hardware.toml for a real rig ---
+    #: the modified srsLTE UE and its arguments; the ue.conf path is appended (or replaces "{ue_conf}")
+    srsue_command: tuple[str, ...] = ("srsue",)
+    #: the user's ue.conf (empty: the command needs none, e.g. a stand-in)
+    ue_conf: str = ""
+    #: folder srsue runs in (its three files appear there); empty: a fresh folder beside each stop's
+    work_dir: str = ""
+    #: stop when ce.txt reaches this many bytes, as the original did (20 MB ≈ 1.1 s); 0: count subframes
+    threshold_bytes: int = 0
+    #: subcarrier records per subframe in ce.txt (400 pilot positions; REFERENCE.md §1)
+    subcarriers: int = 400
+    #: give up on one try after this long without enough data (the original: 30 s)
+    timeout_s: float = 30.0
+    #: tries per stop before the recording fails (the original: 10)
+    tries: int = 10
+    #: after SIGINT, wait this long for srsue to flush and exit before SIGKILL
+    stop_grace_s: float = 5.0
+    #: a command run beside srsue to keep the link up, e.g. ["ping", "-i", "0.2", "172.16.0.2"]
+    keepalive_command: tuple[str, ...] = ()
 
 
 @dataclasses.dataclass(frozen=True)

@@ -1,0 +1,116 @@
+"""SrsueRadio against a stand-in srsue process: start, follow ce.txt, SIGINT, retries, timeouts, files."""
+
+from __future__ import annotations
+
+import dataclasses
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from hardware.srsue import CeProgress, SrsueRadio
+from opencsi.config import Config, RadioConfig
+from opencsi.errors import ConfigError, RadioError
+from opencsi.formats.srsfiles import CE_RECORD_BYTES, encode_ce
+from opencsi.rig import WallClock
+
+STANDIN = Path(__file__).with_name("srsue_standin.py")
+pytestmark = pytest.mark.hil
+
+
+def radio_config(tmp_path: Path, standin: str = "", **kw) -> RadioConfig:
+    conf = tmp_path / "ue.conf"
+    conf.write_text("[rf]\ndevice_name = uhd\n[standin]\n" + standin)
+    base = dict(kind="srsue", srsue_command=(sys.executable, str(STANDIN)), ue_conf=str(conf),
+                timeout_s=5.0, tries=3, stop_grace_s=2.0, subcarriers=400)
+    base.update(kw)
+    return RadioConfig(**base)
+
+
+def ce_records(path: Path) -> np.ndarray:
+    data = path.read_bytes()
+    f32 = np.frombuffer(data[: len(data) - len(data) % CE_RECORD_BYTES], dtype="<f4")
+    return f32.reshape(-1, 11)
+
+
+def test_a_recording_stops_once_ce_txt_holds_the_requested_subframes(tmp_path) -> None:
+    radio = SrsueRadio(radio_config(tmp_path, "rate_hz = 1000\n"), clock=WallClock())
+    t0 = time.monotonic()
+    rec = radio.record(200, tmp_path / "stop0")
+    took_s = time.monotonic() - t0
+    rec_ce = ce_records(rec.ce_path)
+    n_subframes = len(np.unique(rec_ce[:, 0]))
+    assert 200 <= n_subframes < 200 + 150, f"{n_subframes} subframes handed over for 200 asked"
+    assert (rec_ce[:, 10] == 123.0).all() and rec.else_path.stat().st_size % (21 * 4) == 0
+    assert rec.info_path.stat().st_size > 0
+    assert took_s < 3.0
+    assert sorted(p.name for p in (tmp_path / "stop0").iterdir()) == ["ce.txt", "else.txt", "info.txt"]
+
+
+def test_a_byte_threshold_stops_it_as_the_original_rig_did(tmp_path) -> None:
+    cfg = radio_config(tmp_path, "rate_hz = 2000\n", threshold_bytes=50 * 400 * CE_RECORD_BYTES)
+    rec = SrsueRadio(cfg, clock=WallClock()).record(1, tmp_path / "stop")
+    assert rec.ce_path.stat().st_size >= cfg.threshold_bytes
+
+
+def test_failed_starts_are_retried_and_each_try_is_logged(tmp_path) -> None:
+    radio = SrsueRadio(radio_config(tmp_path, "fail_first = 2\n"), clock=WallClock())
+    rec = radio.record(20, tmp_path / "stop")
+    assert [t.ok for t in radio.tries_used] == [False, False, True]
+    assert "exited with 1" in radio.tries_used[0].reason
+    assert "no SDR found" in (radio.tries_used[0].work_dir / "srsue.log").read_text()
+    assert rec.ce_path.is_file()
+
+
+def test_a_silent_srsue_times_out_on_every_try_and_the_error_says_so(tmp_path) -> None:
+    cfg = radio_config(tmp_path, "silent = true\n", timeout_s=0.4, tries=2)
+    t0 = time.monotonic()
+    with pytest.raises(RadioError, match=r"in 2 tries.*timeout: 0 of 10 subframes"):
+        SrsueRadio(cfg, clock=WallClock()).record(10, tmp_path / "stop")
+    assert 0.8 <= time.monotonic() - t0 < 5.0
+
+
+def test_an_srsue_that_ignores_sigint_is_killed_and_its_files_handed_over(tmp_path) -> None:
+    cfg = radio_config(tmp_path, "ignore_sigint = true\n", stop_grace_s=0.3)
+    rec = SrsueRadio(cfg, clock=WallClock()).record(30, tmp_path / "stop")
+    assert len(np.unique(ce_records(rec.ce_path)[:, 0])) >= 25  # the tail may be lost with SIGKILL
+
+
+def test_the_ue_conf_path_is_appended_or_substituted(tmp_path) -> None:
+    cfg = radio_config(tmp_path)
+    assert SrsueRadio(cfg, clock=WallClock()).command()[-1] == str(Path(cfg.ue_conf).resolve())
+    cfg2 = dataclasses.replace(cfg, srsue_command=(sys.executable, str(STANDIN), "{ue_conf}", "--x"))
+    assert SrsueRadio(cfg2, clock=WallClock()).command()[-2:] == [str(Path(cfg.ue_conf).resolve()), "--x"]
+
+
+def test_a_missing_binary_or_ue_conf_is_a_config_error_naming_it(tmp_path) -> None:
+    with pytest.raises(ConfigError, match="srsue_nope.*not found"):
+        SrsueRadio(radio_config(tmp_path, srsue_command=("srsue_nope",)), clock=WallClock())
+    with pytest.raises(ConfigError, match="ue_conf.*does not exist"):
+        SrsueRadio(radio_config(tmp_path, ue_conf=str(tmp_path / "nope.conf")), clock=WallClock())
+
+
+def test_the_registry_builds_the_srsue_radio_from_config(tmp_path) -> None:
+    from opencsi.registry import RADIOS, load
+
+    cfg = Config(radio=radio_config(tmp_path))
+    radio = load(RADIOS, "srsue", "radio").from_config(cfg, clock=WallClock())
+    assert isinstance(radio, SrsueRadio)
+
+
+def test_progress_counting_never_runs_ahead_on_torn_records_and_real_123s(tmp_path) -> None:
+    rng = np.random.default_rng(3)
+    ttis = np.array([121, 122, 123, 124, 125])
+    h = rng.normal(size=(5, 4, 400)) + 1j * rng.normal(size=(5, 4, 400))
+    data = bytearray(encode_ce(ttis, h))
+    del data[44 * 401 + 8 : 44 * 401 + 20]  # tear one record of subframe 122 (12 bytes lost)
+    path = tmp_path / "ce.txt"
+    progress = CeProgress(path)
+    with open(path, "wb") as f:
+        for k in range(0, len(data), 4096):  # appended in 4 KiB chunks, counted as it grows
+            f.write(data[k : k + 4096])
+            f.flush()
+            progress.update()
+    assert progress.subframes == 5
