@@ -149,7 +149,8 @@ class ParseReport:
         n_bytes: size of the input.
         n_records: records kept.
         n_flagged: kept records with at least one non-finite value (corrupted subcarriers).
-        n_ambiguous: kept records that overlap another kept record in one word (a STOP that may be a TTI).
+        n_ambiguous: kept records that share words with another kept record (a STOP that may be a TTI, or
+            two readings of a torn stretch that fit equally well); both are kept.
         n_rejected_candidates: STOP-terminated windows (ce) or aligned slots (else/info) that failed the
             structure check.
         n_dropped_overlaps: well-formed candidates dropped because they overlapped better records.
@@ -201,7 +202,7 @@ class ParseReport:
         if self.n_flagged:
             parts.append(f"{self.n_flagged} record(s) with NaN/inf values flagged")
         if self.n_ambiguous:
-            parts.append(f"{self.n_ambiguous} ambiguous record(s) kept (STOP or TTI 123.0 shared)")
+            parts.append(f"{self.n_ambiguous} ambiguous record(s) kept (they share words with another)")
         if self.n_dropped_overlaps:
             parts.append(f"{self.n_dropped_overlaps} overlapping candidate(s) dropped")
         if self.trailing_bytes:
@@ -310,7 +311,8 @@ def _resolve_overlaps(
     of conflicting candidates, the choices of pairwise non-conflicting candidates of the largest total
     ``weight`` (integers) are the best ones. With ``keep_ties`` a candidate is kept when it belongs to at
     least one best choice (ties keep every contender); without, one best choice is kept, preferring
-    earlier candidates. Returns (keep [m] bool, in_cluster [m] bool).
+    later candidates (a torn record leaves its head before the next intact record, so of two equal
+    readings the later one is the intact record). Returns (keep [m] bool, in_cluster [m] bool).
     """
     m = starts.shape[0]
     keep = np.ones(m, dtype=bool)
@@ -343,14 +345,14 @@ def _resolve_overlaps(
             keep[a:b] = (w + fwd[p] + bwd[q]) == best
             continue
         sel = np.zeros(n, dtype=bool)
-        acc, i = 0, 0
-        while i < n:  # invariant: acc + bwd[i] == best
-            if acc + w[i] + bwd[q[i]] == best:
+        acc, i = 0, n - 1
+        while i >= 0:  # invariant: acc + fwd[i + 1] == best
+            if acc + w[i] + fwd[p[i]] == best:
                 sel[i] = True
                 acc += w[i]
-                i = q[i]
+                i = p[i] - 1
             else:
-                i += 1
+                i -= 1
         keep[a:b] = sel
     return keep, in_cluster
 
@@ -358,8 +360,7 @@ def _resolve_overlaps(
 def _gaps(starts_w: np.ndarray, length_w: int, n_words: int) -> np.ndarray:
     """Byte spans ``[k, 2]`` (offset, length) that no record of ``length_w`` words at ``starts_w`` covers.
 
-    ``starts_w`` is sorted; kept records never start inside an earlier one except by sharing its last
-    word, so their ends are sorted too.
+    ``starts_w`` is sorted and every record has the same length, so their ends are sorted too.
     """
     if starts_w.shape[0] == 0:
         return np.array([[0, n_words * 4]], dtype=np.int64) if n_words else np.zeros((0, 2), np.int64)
@@ -414,13 +415,13 @@ def parse_ce(data: Source, *, source: str | None = None) -> CeRecords:
         n_dropped = int(keep.shape[0] - np.count_nonzero(keep))
         if n_dropped:
             idx, starts = idx[keep], starts[keep]
-            shared = np.diff(starts) == L - 1
         if idx.shape[0] != m:
             rows, flagged, any_flag, tti, sc = (
                 np.take(rows, idx, axis=0), flagged[idx], any_flag[idx], tti[idx], sc[idx])
-        if shared.any():
-            n_amb = int(np.count_nonzero(np.concatenate(([False], shared))
-                                         | np.concatenate((shared, [False]))))
+        overlap = np.diff(starts) < L  # kept records that share words: the bytes cannot tell which
+        if overlap.any():
+            n_amb = int(np.count_nonzero(np.concatenate(([False], overlap))
+                                         | np.concatenate((overlap, [False]))))
     report = ParseReport(
         source=source, kind="ce", n_bytes=n_bytes, n_records=int(rows.shape[0]),
         n_flagged=int(np.count_nonzero(any_flag)), n_ambiguous=n_amb,
@@ -533,7 +534,7 @@ class FixedRecords:
 
 
 def _parse_fixed(data: Source, kind: str, n_floats: int, check: Callable[[np.ndarray], np.ndarray],
-                 source: str | None) -> FixedRecords:
+                 tti_col: int, source: str | None) -> FixedRecords:
     words, n_bytes, name = _as_words(data)
     source = source or name
     n_words = words.shape[0]
@@ -553,7 +554,17 @@ def _parse_fixed(data: Source, kind: str, n_floats: int, check: Callable[[np.nda
         else:
             win = np.lib.stride_tricks.as_strided(f32, shape=(m, n_floats), strides=(4, 4), writeable=False)
             starts = np.flatnonzero(check(win)).astype(np.int64)
-        keep, _ = _resolve_overlaps(starts, np.ones(starts.shape[0], np.int64), n_floats, keep_ties=False)
+        # weight: 1, plus 1 for each neighbour record (directly before or after) whose TTI follows on
+        # (1..8 subframes); made-up windows rarely continue the TTI sequence
+        tti = f32[starts + tti_col]
+        j = np.searchsorted(starts, starts + n_floats)
+        jj = np.minimum(j, max(starts.shape[0] - 1, 0))
+        has_next = (j < starts.shape[0]) & (starts[jj] == starts + n_floats)
+        step = (tti[jj] - tti) % TTI_MODULO if starts.shape[0] else tti
+        linked = has_next & (step >= 1) & (step <= 8)
+        weight = 1 + linked.astype(np.int64)
+        weight[jj[linked]] += 1
+        keep, _ = _resolve_overlaps(starts, weight, n_floats, keep_ties=False)
         n_dropped = int(np.count_nonzero(~keep))
         starts = starts[keep]
         rows = f32[starts[:, None] + np.arange(n_floats)]
@@ -570,12 +581,12 @@ def _parse_fixed(data: Source, kind: str, n_floats: int, check: Callable[[np.nda
 
 def parse_else(data: Source, *, source: str | None = None) -> FixedRecords:
     """Read an ``else.txt`` (bytes, buffer or path), resynchronising on the record check after tears."""
-    return _parse_fixed(data, "else", ELSE_RECORD_FLOATS, _check_else, source)
+    return _parse_fixed(data, "else", ELSE_RECORD_FLOATS, _check_else, 0, source)
 
 
 def parse_info(data: Source, *, source: str | None = None) -> FixedRecords:
     """Read an ``info.txt`` (bytes, buffer or path), resynchronising on the record check after tears."""
-    return _parse_fixed(data, "info", INFO_RECORD_FLOATS, _check_info, source)
+    return _parse_fixed(data, "info", INFO_RECORD_FLOATS, _check_info, INFO_FIELDS.index("TTI"), source)
 
 
 # ------------------------------------------------------------------------- records -> measurements
@@ -646,7 +657,7 @@ class Measurements:
 
 
 def unwrap_tti(tti: np.ndarray) -> tuple[np.ndarray, int]:
-    """Count TTIs on across the 10240 wrap, in file order. Returns (int64 [n], number of wraps).
+    """Count TTIs on across the 10240 wrap, in file order. Returns (int64 [n], wraps since the start).
 
     A step back by more than half the period is a wrap; a step forward by more than half is a late
     record from before the last wrap, so stragglers across a wrap land on the right side.
@@ -657,7 +668,7 @@ def unwrap_tti(tti: np.ndarray) -> tuple[np.ndarray, int]:
     d = np.diff(t)
     step = (d < -TTI_MODULO // 2).astype(np.int64) - (d > TTI_MODULO // 2).astype(np.int64)
     k = np.concatenate(([0], np.cumsum(step)))
-    return t + TTI_MODULO * k, int(np.count_nonzero(step > 0))
+    return t + TTI_MODULO * k, int(k.max())
 
 
 def _infer_n_subcarriers(sc: np.ndarray) -> int:
@@ -773,7 +784,7 @@ def assemble_csi(
         b = bad[need]
         a_fix = interpolate_bad(np.where(b, 0, A[need]), b)
         # phase through the complex value, so that interpolation across a +-pi wrap is right
-        c = np.where(b, 0, np.exp(1j * P[need].astype(np.float64)))
+        c = np.exp(1j * np.where(b, 0, P[need]).astype(np.float64))
         p_fix = np.angle(interpolate_bad(c, b)).astype(np.float32)
         A[need] = np.where(b, a_fix, A[need])
         P[need] = np.where(b, p_fix, P[need])

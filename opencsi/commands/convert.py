@@ -1,0 +1,53 @@
+"""``opencsi convert MAPDIR --out map.h5``: a radio map folder (srsLTE files) into one HDF5 store."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("map_dir", help="radio map folder (ce/, else/, info/, locations.json)")
+    parser.add_argument("--out", required=True, help="the HDF5 store to write (e.g. map.h5)")
+    parser.add_argument("--n-subcarriers", type=int, default=None,
+                        help="subcarriers per measurement (default: inferred from the first file)")
+    parser.add_argument("--max-repair-fraction", type=float, default=None,
+                        help="drop a measurement missing more than this fraction of a port's subcarriers "
+                             "(default 0.05); fewer are interpolated and flagged")
+    parser.add_argument("--compression", choices=["gzip", "lzf", "none"], default="gzip",
+                        help="gzip (default, readable by every HDF5 tool), lzf (faster, h5py only), none")
+    parser.add_argument("--no-hash", action="store_true", help="do not record SHA-256 of the source files")
+    parser.add_argument("--strict", action="store_true",
+                        help="exit 1 when any byte was skipped or any measurement dropped")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+def run(args: argparse.Namespace) -> int:
+    from opencsi.formats.convert import convert_folder
+    from opencsi.formats.srsfiles import MAX_REPAIR_FRACTION
+
+    bar = None
+    progress = None
+    if not args.no_progress:
+        from tqdm import tqdm
+
+        bar = tqdm(unit="loc", desc="convert", file=sys.stderr, disable=None)
+
+        def progress(done: int, total: int) -> None:
+            bar.total = total
+            bar.update(done - bar.n)
+
+    try:
+        summary = convert_folder(
+            args.map_dir, args.out, n_subcarriers=args.n_subcarriers,
+            max_repair_fraction=MAX_REPAIR_FRACTION if args.max_repair_fraction is None
+            else args.max_repair_fraction,
+            compression=None if args.compression == "none" else args.compression,
+            hash_sources=not args.no_hash, progress=progress)
+    finally:
+        if bar is not None:
+            bar.close()
+    for line in summary.lines():
+        print(line)
+    lossy = summary.n_gap_bytes or summary.n_dropped_measurements or summary.empty_locations
+    return 1 if (args.strict and lossy) else 0

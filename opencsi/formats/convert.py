@@ -1,0 +1,180 @@
+"""Radio map folder (srsLTE files) -> HDF5 store, one location at a time (memory bounded by one stop)."""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+import os
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+from opencsi._version import code_version
+from opencsi.errors import FormatError
+from opencsi.formats._io import sha256_file
+from opencsi.formats.radiomap import RadioMapFolder
+from opencsi.formats.srsfiles import MAX_REPAIR_FRACTION, assemble_csi, parse_ce, parse_else, parse_info
+from opencsi.formats.store import StoreWriter
+
+log = logging.getLogger(__name__)
+
+#: manifest keys this project's survey may use for the true position of each stop (twin only)
+TRUE_POSITION_KEYS = ("true_position_m", "true_positions_m", "true_poses")
+
+
+@dataclasses.dataclass
+class ConvertSummary:
+    """Totals of a conversion and the locations that lost data."""
+
+    out: Path
+    n_locations: int = 0
+    n_snapshots: int = 0
+    n_bytes: int = 0
+    n_gap_bytes: int = 0
+    n_flagged_records: int = 0
+    n_repaired_measurements: int = 0
+    n_dropped_measurements: int = 0
+    empty_locations: list[int] = dataclasses.field(default_factory=list)
+    lossy_locations: list[int] = dataclasses.field(default_factory=list)
+
+    def lines(self) -> list[str]:
+        s = [f"{self.out}: {self.n_snapshots} snapshots of {self.n_locations} locations "
+             f"from {self.n_bytes / 1e6:.1f} MB of ce.txt"]
+        if self.n_gap_bytes:
+            s.append(f"  torn or unreadable: {self.n_gap_bytes} bytes skipped "
+                     f"(per location: /locations/report)")
+        if self.n_flagged_records:
+            s.append(f"  records with NaN/inf values: {self.n_flagged_records}")
+        if self.n_repaired_measurements:
+            s.append(f"  measurements repaired by interpolation: {self.n_repaired_measurements}")
+        if self.n_dropped_measurements:
+            s.append(f"  measurements dropped (too incomplete to repair): {self.n_dropped_measurements}")
+        if self.lossy_locations:
+            s.append(f"  locations that lost data: {len(self.lossy_locations)} "
+                     f"(ids {_abbrev(self.lossy_locations)})")
+        if self.empty_locations:
+            s.append(f"  locations with no measurement at all: {len(self.empty_locations)} "
+                     f"(ids {_abbrev(self.empty_locations)})")
+        return s
+
+
+def _abbrev(ids: list[int], n: int = 10) -> str:
+    return ", ".join(map(str, ids[:n])) + (", ..." if len(ids) > n else "")
+
+
+def _true_positions(manifest: dict[str, Any]) -> dict[int, tuple[float, float]] | None:
+    for k in TRUE_POSITION_KEYS:
+        v = manifest.get(k)
+        if isinstance(v, dict) and v:
+            try:
+                return {int(i): (float(p[0]), float(p[1])) for i, p in v.items()}
+            except (TypeError, ValueError, IndexError) as exc:
+                raise FormatError(f"manifest.json: {k} must map '<id>' to [x_m, y_m, ...] ({exc})") from exc
+    return None
+
+
+def convert_folder(
+    map_dir: str | os.PathLike,
+    out: str | os.PathLike,
+    *,
+    n_subcarriers: int | None = None,
+    max_repair_fraction: float = MAX_REPAIR_FRACTION,
+    compression: str | None = "gzip",
+    hash_sources: bool = True,
+    progress: Callable[[int, int], None] | None = None,
+) -> ConvertSummary:
+    """Convert a radio map folder into one store (see :mod:`opencsi.formats.store`).
+
+    Args:
+        map_dir: the folder (``ce/``, ``else/``, ``info/``, ``locations.json``).
+        out: target ``.h5``; written under a temporary name and renamed at the end.
+        n_subcarriers: ``None`` infers it from the first location that has records.
+        max_repair_fraction: passed to :func:`~opencsi.formats.srsfiles.assemble_csi`.
+        compression: ``"gzip"``, ``"lzf"`` or ``None``.
+        hash_sources: record the SHA-256 of every source file in the provenance.
+        progress: called with (locations done, locations in all).
+
+    Raises:
+        FormatError: the folder is not a radio map, is empty, or no location holds a measurement.
+    """
+    rm = RadioMapFolder.open(map_dir)
+    locs = rm.locations()
+    if not locs:
+        raise FormatError(f"{map_dir}: empty radio map (no location in locations.json); nothing to convert")
+    manifest = rm.manifest()
+    truth = _true_positions(manifest)
+    if truth is not None:
+        lacking = sorted(set(locs) - set(truth))
+        if lacking:
+            raise FormatError(f"{map_dir}/manifest.json: true positions lack location ids {_abbrev(lacking)}")
+    summary = ConvertSummary(out=Path(out))
+    sources: dict[str, str] = {}
+    provenance: dict[str, Any] = {
+        "tool": "opencsi convert", "code_version": code_version(), "source": str(Path(map_dir).resolve()),
+        "manifest": manifest, "config": manifest.get("config"), "seed": manifest.get("seed"),
+        "max_repair_fraction": max_repair_fraction, "source_sha256": sources,
+    }
+    # first pass over one file only to learn n_subcarriers
+    if n_subcarriers is None:
+        for i in locs:
+            rec = parse_ce(rm.paths(i).ce)
+            if len(rec):
+                m0 = assemble_csi(rec, None, max_repair_fraction=max_repair_fraction)
+                n_subcarriers = m0.report.n_subcarriers
+                break
+        else:
+            raise FormatError(f"{map_dir}: no ce file holds a single valid record (all "
+                              f"{len(locs)} locations); are these ce.txt files of the modified srsLTE?")
+    writer = StoreWriter(out, n_subcarriers=n_subcarriers, provenance=provenance,
+                         with_true_position=truth is not None, stage="raw", compression=compression)
+    try:
+        for k, (i, (x_cm, y_cm)) in enumerate(locs.items()):
+            p = rm.paths(i)
+            rec = parse_ce(p.ce)
+            m = assemble_csi(rec, n_subcarriers, max_repair_fraction=max_repair_fraction)
+            el = parse_else(p.else_)
+            info = parse_info(p.info)
+            report = {"ce": rec.report.summary(), "assemble": m.report.summary(),
+                      "else": el.report.summary(), "info": info.report.summary()}
+            writer.add_location(
+                i, (x_cm / 100.0, y_cm / 100.0), m.amplitude, m.phase, repaired=m.repaired, tti=m.tti,
+                tti_unwrapped=m.tti_unwrapped, else_values=el.values, info_values=info.values,
+                true_position_m=None if truth is None else truth[i], report=report)
+            if hash_sources:
+                for kind, path in p.as_dict().items():
+                    sources[f"{kind}/{path.name}"] = sha256_file(path)
+            summary.n_locations += 1
+            summary.n_snapshots += len(m)
+            summary.n_bytes += rec.report.n_bytes
+            summary.n_gap_bytes += rec.report.n_gap_bytes
+            summary.n_flagged_records += rec.report.n_flagged
+            summary.n_repaired_measurements += m.report.n_repaired
+            summary.n_dropped_measurements += m.report.n_dropped_incomplete
+            if len(m) == 0:
+                summary.empty_locations.append(i)
+                log.warning("location %d: no measurement (%s)", i, rec.report)
+            elif rec.report.n_gap_bytes or m.report.n_dropped_incomplete:
+                summary.lossy_locations.append(i)
+            if progress is not None:
+                progress(k + 1, len(locs))
+        provenance["summary"] = {k: v for k, v in dataclasses.asdict(summary).items() if k != "out"}
+        writer.set_provenance(provenance)
+    except BaseException:
+        writer.abort()
+        raise
+    writer.close()
+    if summary.n_snapshots == 0:
+        Path(out).unlink(missing_ok=True)
+        raise FormatError(f"{map_dir}: no location holds a valid measurement; nothing written")
+    return summary
+
+
+def measurement_count(store_path: str | os.PathLike) -> int:
+    """Snapshots in a store (small helper for scripts)."""
+    from opencsi.formats.store import RadioMapStore
+
+    with RadioMapStore.open(store_path) as s:
+        return len(s)
+
+
+__all__ = ["ConvertSummary", "convert_folder", "measurement_count"]
