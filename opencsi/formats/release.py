@@ -491,7 +491,7 @@ def store_chunks(
 def features_chunks(
     features_path: str | os.PathLike, chunk_snapshots: int = DEFAULT_CHUNK_SNAPSHOTS
 ) -> Iterator[ReleaseChunk]:
-    """A features file's rows as release chunks (channel 0 amplitude, 1 phase; [N, 2, 39, 4] -> [N, 4, 39])."""
+    """A features file's rows as release chunks ([N, 2, 39, 4] -> amplitude, phase [N, 4, 39])."""
     from opencsi.formats.features import iter_features
 
     for f in iter_features(features_path, chunk_snapshots):

@@ -69,7 +69,7 @@ def test_streamed_batches_equal_one_write(tmp_path):
     f, p, loc, snap = _rows(250)
     with FeaturesWriter(tmp_path / "f.h5", provenance={"n": 0}) as w:
         for a in range(0, 250, 64):
-            w.append(f[a:a + 64], p[a:a + 64], loc[a:a + 64], snap[a:a + 64])
+            w.append(f[a : a + 64], p[a : a + 64], loc[a : a + 64], snap[a : a + 64])
         w.set_provenance({"n": len(w)})
     got = read_features(tmp_path / "f.h5")
     np.testing.assert_array_equal(got.features, f)

@@ -113,7 +113,10 @@ def test_manifest_updates_merge_and_survive_reopen(tmp_path):
     m = RadioMapFolder.create(tmp_path / "map", {"seed": 1, "config": {"a": 1}})
     m.update_manifest({"odometry": [[0, 0, 0]]})
     assert RadioMapFolder.open(tmp_path / "map").manifest() == {
-        "seed": 1, "config": {"a": 1}, "odometry": [[0, 0, 0]]}
+        "seed": 1,
+        "config": {"a": 1},
+        "odometry": [[0, 0, 0]],
+    }
     assert not [p for p in (tmp_path / "map").iterdir() if p.name.startswith(".")]
 
 

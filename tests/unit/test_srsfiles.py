@@ -90,7 +90,7 @@ def test_a_torn_record_is_skipped_with_its_byte_offset_and_the_rest_resynchronis
     csi = _csi(3, 20)
     words = np.frombuffer(encode_ce(np.arange(3), csi), "<u4")
     # record 25 loses its last 4 floats (a PHY thread's buffer ended mid-record)
-    torn = np.concatenate([words[: 25 * L + 7], words[26 * L:]]).tobytes()
+    torn = np.concatenate([words[: 25 * L + 7], words[26 * L :]]).tobytes()
     rec = parse_ce(torn)
     assert len(rec) == 59
     assert rec.report.gaps.tolist() == [[25 * L * 4, 7 * 4]]
@@ -118,7 +118,7 @@ def test_nan_and_inf_values_are_flagged_and_repaired_by_interpolation():
 def test_a_measurement_with_too_many_missing_subcarriers_is_dropped_and_reported():
     csi = _csi(3, 100)
     words = np.frombuffer(encode_ce(np.arange(3), csi), "<u4")
-    torn = np.concatenate([words[: 100 * L + 30 * L + 3], words[100 * L + 60 * L:]]).tobytes()
+    torn = np.concatenate([words[: 100 * L + 30 * L + 3], words[100 * L + 60 * L :]]).tobytes()
     m = assemble_csi(parse_ce(torn))
     assert len(m) == 2
     assert m.report.n_dropped_incomplete == 1
@@ -132,8 +132,10 @@ def test_a_measurement_with_too_many_missing_subcarriers_is_dropped_and_reported
         ("zeros", bytes(4096)),
         ("random bytes", np.random.default_rng(3).integers(0, 256, 44_000, dtype=np.uint8).tobytes()),
         ("NaN everywhere", np.full(1100, np.nan, "<f4").tobytes()),
-        ("12-float records", np.tile(np.array([5, 1, .5, .1, .5, .1, .5, .1, .5, .1, 7, 123], "<f4"),
-                                     100).tobytes()),
+        (
+            "12-float records",
+            np.tile(np.array([5, 1, 0.5, 0.1, 0.5, 0.1, 0.5, 0.1, 0.5, 0.1, 7, 123], "<f4"), 100).tobytes(),
+        ),
     ],
 )
 def test_input_that_holds_no_ce_record_gives_zero_records_and_reports_every_byte(name, buf):
@@ -155,7 +157,7 @@ def test_a_file_cut_mid_float_reports_the_trailing_bytes():
 
 
 def test_a_window_with_impossible_phase_is_no_record():
-    row = np.array([1, 2, .5, .1, .5, 9.0, .5, .1, .5, .1, 123], "<f4")  # phase 9 rad
+    row = np.array([1, 2, 0.5, 0.1, 0.5, 9.0, 0.5, 0.1, 0.5, 0.1, 123], "<f4")  # phase 9 rad
     rec = parse_ce(row.tobytes())
     assert len(rec) == 0 and rec.report.n_rejected_candidates == 1
 
@@ -198,7 +200,7 @@ def test_else_and_info_files_round_trip():
 def test_a_torn_else_file_resynchronises_on_the_record_check():
     e = _else_rows(40, seed=2)
     w = np.frombuffer(encode_else(e), "<u4")
-    torn = np.concatenate([w[: 10 * 21 + 5], w[11 * 21:]]).tobytes()
+    torn = np.concatenate([w[: 10 * 21 + 5], w[11 * 21 :]]).tobytes()
     got = parse_else(torn)
     assert len(got) == 39
     np.testing.assert_array_equal(got.values[10:], e[11:])
@@ -223,20 +225,27 @@ def torn_recordings(draw):
     seed = draw(st.integers(0, 2**32 - 1))
     words = np.frombuffer(encode_ce(np.arange(tti0, tti0 + n_sf), _csi(n_sf, n_sc, seed)), "<u4")
     n_words = words.shape[0]
-    tears = draw(st.lists(
-        st.tuples(st.integers(0, n_words), st.sampled_from(["delete", "insert"]), st.integers(1, 10),
-                  st.integers(0, n_words - 1)),
-        max_size=8))
+    tears = draw(
+        st.lists(
+            st.tuples(
+                st.integers(0, n_words),
+                st.sampled_from(["delete", "insert"]),
+                st.integers(1, 10),
+                st.integers(0, n_words - 1),
+            ),
+            max_size=8,
+        )
+    )
     # apply tears back to front on a list of (word, origin) so each output word knows where it came from
     origin = np.arange(n_words)
     out_w, out_o = words.copy(), origin.copy()
     for pos, kind, length, src in sorted(tears, reverse=True):
         pos = min(pos, out_w.shape[0])
         if kind == "delete":
-            out_w = np.concatenate([out_w[:pos], out_w[pos + length:]])
-            out_o = np.concatenate([out_o[:pos], out_o[pos + length:]])
+            out_w = np.concatenate([out_w[:pos], out_w[pos + length :]])
+            out_o = np.concatenate([out_o[:pos], out_o[pos + length :]])
         else:  # a fragment of some record written by another thread
-            frag = words[src: src + length]
+            frag = words[src : src + length]
             out_w = np.concatenate([out_w[:pos], frag, out_w[pos:]])
             out_o = np.concatenate([out_o[:pos], np.full(frag.shape[0], -1), out_o[pos:]])
     return words, out_w, out_o
@@ -250,7 +259,7 @@ def test_any_recording_torn_at_4_byte_aligned_places_parses_back_to_all_its_inta
     starts = np.flatnonzero((out_o % L == 0) & (out_o >= 0))
     intact = {}
     for s in starts:
-        if s + L <= out_o.shape[0] and np.array_equal(out_o[s:s + L], np.arange(out_o[s], out_o[s] + L)):
+        if s + L <= out_o.shape[0] and np.array_equal(out_o[s : s + L], np.arange(out_o[s], out_o[s] + L)):
             intact[int(s) * 4] = int(out_o[s]) // L
     parsed = parse_ce(out_w.tobytes())
     at = {int(o): i for i, o in enumerate(parsed.offset)}
@@ -266,5 +275,6 @@ def test_any_recording_torn_at_4_byte_aligned_places_parses_back_to_all_its_inta
     step = np.diff(parsed.offset) // 4
     covered = (int(np.minimum(step, L).sum()) + L) * 4 if len(parsed) else 0
     assert parsed.report.n_gap_bytes + covered == out_w.shape[0] * 4
-    assert parsed.report.n_ambiguous == int(np.count_nonzero(
-        np.concatenate(([False], step < L)) | np.concatenate((step < L, [False]))))
+    assert parsed.report.n_ambiguous == int(
+        np.count_nonzero(np.concatenate(([False], step < L)) | np.concatenate((step < L, [False])))
+    )
