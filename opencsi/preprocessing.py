@@ -526,9 +526,9 @@ def preprocess_store(
                 report.add(len(c), b, cfg)
                 if len(b) and b.n_points != OUT_POINTS:
                     raise FormatError(
-                        f"{store_path}: the pipeline leaves {b.n_points} points per port, the features file "
-                        f"needs {OUT_POINTS} (store has {s.n_subcarriers} subcarriers; the paper's steps need "
-                        "400, or 1200 with every_third)"
+                        f"{store_path}: the pipeline leaves {b.n_points} points per port, the features "
+                        f"file needs {OUT_POINTS} (store has {s.n_subcarriers} subcarriers; the paper's "
+                        "steps need 400, or 1200 with every_third)"
                     )
                 r = b.rows
                 w.append(

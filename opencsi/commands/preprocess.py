@@ -1,0 +1,67 @@
+"""``opencsi preprocess map.h5 --out features.h5``: the paper's pipeline, store -> features [N, 2, 39, 4]."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    from opencsi.preprocessing import STEP_NAMES, PipelineConfig
+
+    d = PipelineConfig()
+    parser.add_argument("store", help="HDF5 store (opencsi convert or import-release)")
+    parser.add_argument("--out", required=True, help="features file to write (features.h5)")
+    parser.add_argument("--skip", action="append", default=[], choices=list(STEP_NAMES), metavar="STEP",
+                        help=f"turn a step off (repeatable); steps: {', '.join(STEP_NAMES)}")
+    parser.add_argument("--third-offset", type=int, default=d.third_offset, help="every_third: first kept")
+    parser.add_argument("--repair-max-fraction", type=float, default=d.repair_max_fraction)
+    parser.add_argument("--valid-rel", type=float, default=d.valid_rel,
+                        help="drop_reduced: valid when amplitude > this x the largest (default 0.1)")
+    parser.add_argument("--min-valid-fraction", type=float, default=d.min_valid_fraction)
+    parser.add_argument("--max-jump-rad", type=float, default=d.max_jump_rad)
+    parser.add_argument("--ma-window", type=int, default=d.ma_window)
+    parser.add_argument("--keep-every", type=int, default=d.keep_every)
+    parser.add_argument("--chunk-rows", type=int, default=4096, help="snapshots per batch (memory bound)")
+    parser.add_argument("--no-hash", action="store_true", help="skip the SHA-256 of the store")
+    parser.add_argument("--report-json", default=None, help="also write the drop report to this file")
+    parser.add_argument("--no-progress", action="store_true")
+
+
+def run(args: argparse.Namespace) -> int:
+    from opencsi.preprocessing import STEP_NAMES, PipelineConfig, preprocess_store
+
+    try:
+        cfg = PipelineConfig(
+            steps=tuple(s for s in STEP_NAMES if s not in args.skip), third_offset=args.third_offset,
+            repair_max_fraction=args.repair_max_fraction, valid_rel=args.valid_rel,
+            min_valid_fraction=args.min_valid_fraction, max_jump_rad=args.max_jump_rad,
+            ma_window=args.ma_window, keep_every=args.keep_every)
+    except ValueError as exc:
+        print(f"opencsi preprocess: error: {exc}", file=sys.stderr)
+        return 2
+    bar = None
+    progress = None
+    if not args.no_progress:
+        from tqdm import tqdm
+
+        bar = tqdm(unit="snap", desc="preprocess", file=sys.stderr, disable=None)
+
+        def progress(done: int, total: int) -> None:
+            bar.total = total
+            bar.update(done - bar.n)
+
+    try:
+        rep = preprocess_store(args.store, args.out, cfg, chunk_rows=args.chunk_rows,
+                               hash_source=not args.no_hash, progress=progress)
+    finally:
+        if bar is not None:
+            bar.close()
+    print(f"{args.out}:")
+    for line in rep.lines():
+        print(f"  {line}")
+    if args.report_json:
+        with open(args.report_json, "w", encoding="utf-8") as fh:
+            json.dump(rep.as_dict(), fh, indent=1)
+    return 0
