@@ -133,8 +133,6 @@ _ABS_MASK = np.uint32(0x7FFFFFFF)
 #: when it is at least this many subframes away (neighbouring records are of the same or the next subframe)
 TTI_CONTEXT_MIN = 2
 _CONTEXT_SEARCH = 16
-#: words per processing chunk: 1 Mi floats (4 MiB) keep the passes in cache
-_CHUNK_WORDS = 1 << 20
 #: at most this many byte spans are listed in a report's text (all are kept in the arrays)
 _LIST_SPANS = 10
 
@@ -260,30 +258,42 @@ def _as_words(data: Source) -> tuple[np.ndarray, int, str]:
     return words, n_bytes, name
 
 
+#: rows per block of the structure check: small enough for the column passes to stay in cache
+_CHECK_BLOCK = 16384
+
+
 def _record_check_ce(
     rows: np.ndarray,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Structure check of ce windows ``[m, 11]`` float32 (any strides).
+    """Structure check of ce windows ``[m, 11]`` float32 (any strides), block by block.
 
     Returns:
         (well_formed [m] bool, flagged [m, 4] bool (the port holds NaN/inf), any_flagged [m] bool,
         tti [m] int32, sc [m] int32).
     """
     m = rows.shape[0]
+    ok = np.empty(m, dtype=bool)
+    tti = np.empty(m, dtype=np.int32)
+    sc = np.empty(m, dtype=np.int32)
+    quick = np.empty(m, dtype=bool)
+    ru_all = rows.view(np.uint32)
     with np.errstate(invalid="ignore"):
-        tti_f, sc_f = rows[:, 0], rows[:, 1]
-        tti = tti_f.astype(np.int32)
-        sc = sc_f.astype(np.int32)
-        ok = (tti >= 0) & (tti < TTI_MODULO) & (sc >= 0) & (sc < MAX_SUBCARRIERS)
-        ok &= tti == tti_f
-        ok &= sc == sc_f
-    # payload, fast test on the bits: amplitude bits below +inf's are finite and >= +0.0; a phase whose
-    # bits without the sign are at most pi's is finite and in [-pi, pi]
-    ru = rows.view(np.uint32)
-    amp_max = np.maximum(np.maximum(ru[:, 2], ru[:, 4]), np.maximum(ru[:, 6], ru[:, 8]))
-    ph_max = np.maximum(np.maximum(ru[:, 3] & _ABS_MASK, ru[:, 5] & _ABS_MASK),
-                        np.maximum(ru[:, 7] & _ABS_MASK, ru[:, 9] & _ABS_MASK))
-    quick = (amp_max < _INF_BITS) & (ph_max <= _PI_BITS)
+        for a in range(0, m, _CHECK_BLOCK):
+            b = min(a + _CHECK_BLOCK, m)
+            r, ru = rows[a:b], ru_all[a:b]
+            t, c = tti[a:b], sc[a:b]
+            t[:] = r[:, 0]
+            c[:] = r[:, 1]
+            o = (t >= 0) & (t < TTI_MODULO) & (c >= 0) & (c < MAX_SUBCARRIERS)
+            o &= t == r[:, 0]
+            o &= c == r[:, 1]
+            ok[a:b] = o
+            # payload on the bits: amplitude bits below +inf's are finite and >= +0.0; a phase whose bits
+            # without the sign are at most pi's is finite and in [-pi, pi]
+            amp_max = np.maximum(np.maximum(ru[:, 2], ru[:, 4]), np.maximum(ru[:, 6], ru[:, 8]))
+            ph_max = np.maximum(np.maximum(ru[:, 3] & _ABS_MASK, ru[:, 5] & _ABS_MASK),
+                                np.maximum(ru[:, 7] & _ABS_MASK, ru[:, 9] & _ABS_MASK))
+            quick[a:b] = (amp_max < _INF_BITS) & (ph_max <= _PI_BITS)
     flagged = np.zeros((m, N_PORTS), dtype=bool)
     any_flagged = np.zeros(m, dtype=bool)
     slow = np.flatnonzero(~quick & ok)
@@ -400,14 +410,13 @@ def parse_ce(data: Source, *, source: str | None = None) -> CeRecords:
         m = ends.shape[0]
         win = np.lib.stride_tricks.as_strided(f32, shape=(max(n_words - L + 1, 0), L), strides=(4, 4),
                                               writeable=False)
-        rows = win[ends - (L - 1)]
+        rows = win[ends - (L - 1)]  # every candidate window, gathered once
         ok, flagged, any_flag, tti, sc = _record_check_ce(rows)
         n_rejected = int(m - np.count_nonzero(ok))
         idx = np.flatnonzero(ok)  # rows that pass, in file order
         starts = ends[idx] - (L - 1)
-        w8 = 2 - any_flag[idx].astype(np.int8)
         # conflict: starts less than 10 words apart (a shared STOP/TTI word at distance 10 is allowed)
-        keep, _ = _resolve_overlaps(starts, w8, L - 1)
+        keep, _ = _resolve_overlaps(starts, 2 - any_flag[idx].astype(np.int8), L - 1)
         # a STOP shared with the next record's TTI: keep both unless one's TTI is out of context
         shared = np.diff(starts) == L - 1
         if shared.any():
@@ -426,7 +435,8 @@ def parse_ce(data: Source, *, source: str | None = None) -> CeRecords:
         source=source, kind="ce", n_bytes=n_bytes, n_records=int(rows.shape[0]),
         n_flagged=int(np.count_nonzero(any_flag)), n_ambiguous=n_amb,
         n_rejected_candidates=n_rejected, n_dropped_overlaps=n_dropped,
-        trailing_bytes=n_bytes - n_words * 4, gaps=_gaps(starts, L, n_words),
+        trailing_bytes=n_bytes - n_words * 4,
+        gaps=np.zeros((0, 2), np.int64) if grid is not None else _gaps(starts, L, n_words),
     )
     if not report.clean:
         log.info("%s", report)
