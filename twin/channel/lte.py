@@ -216,31 +216,55 @@ def _ramp(tau_s: np.ndarray, phi0: np.ndarray, gain_db: np.ndarray, pci: int) ->
 
 
 def smooth(x: np.ndarray) -> np.ndarray:
-    """5-tap Gaussian smoothing along the last axis with linear extension by two samples at each end."""
-    left = np.stack([2 * x[..., 0] - x[..., 2], 2 * x[..., 0] - x[..., 1]], axis=-1)
-    right = np.stack([2 * x[..., -1] - x[..., -2], 2 * x[..., -1] - x[..., -3]], axis=-1)
-    e = np.concatenate([left, x, right], axis=-1)
+    """5-tap Gaussian smoothing along the last axis with linear extension by two samples at each end.
+
+    ``x [..., n]`` (n >= 5) complex; returns the same shape and dtype. The interior uses the taps' symmetry
+    (3 multiplies), the two samples at each end the linearly extended signal.
+    """
     n = x.shape[-1]
     w = SMOOTHING_TAPS.astype(x.real.dtype)
-    out = w[0] * e[..., 0:n]
-    for j in range(1, 5):
-        out += w[j] * e[..., j : j + n]
+    out = np.empty_like(x)
+    mid = out[..., 2 : n - 2]
+    np.multiply(x[..., 2 : n - 2], w[2], out=mid)
+    tmp = np.add(x[..., 1 : n - 3], x[..., 3 : n - 1])
+    tmp *= w[1]
+    mid += tmp
+    np.add(x[..., 0 : n - 4], x[..., 4:n], out=tmp)
+    tmp *= w[0]
+    mid += tmp
+    x0, x1, x2 = x[..., 0], x[..., 1], x[..., 2]
+    head = np.stack([2 * x0 - x2, 2 * x0 - x1, x0, x1, x2, x[..., 3]], axis=-1)
+    xl, xl1, xl2 = x[..., -1], x[..., -2], x[..., -3]
+    tail = np.stack([x[..., -4], xl2, xl1, xl, 2 * xl - xl1, 2 * xl - xl2], axis=-1)
+    for k in range(2):
+        out[..., k] = (head[..., k : k + 5] * w).sum(axis=-1)
+        out[..., n - 2 + k] = (tail[..., k : k + 5] * w).sum(axis=-1)
     return out
 
 
-def _interp_weights(pci: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Indices ``i0 [1200]``, weights ``w0, w1 [1200]`` of the x3 linear interpolation with extrapolation."""
-    p = pilot_indices(pci)
-    n = np.arange(N_SUBCARRIERS)
-    i0 = np.clip((n - p[0]) // 3, 0, N_PILOTS - 2)
-    w1 = (n - p[i0]) / 3.0
-    return i0, (1 - w1).astype(np.float32), w1.astype(np.float32)
-
-
 def interpolate(s: np.ndarray, pci: int) -> np.ndarray:
-    """``[..., 400] -> [..., 1200]``: linear interpolation between pilots, extrapolation at the edges."""
-    i0, w0, w1 = _interp_weights(pci)
-    return s[..., i0] * w0 + s[..., i0 + 1] * w1
+    """``[..., 400] -> [..., 1200]``: linear interpolation between pilots, extrapolation at the edges.
+
+    Pilot ``m`` sits at subcarrier ``v + 3m`` (``v = PCI mod 3``); between pilots the three subcarriers take
+    ``a + r (b - a) / 3``, ``r = 0, 1, 2``; before the first and after the last pilot the end slopes continue.
+    """
+    v = pci % 3
+    n_p = s.shape[-1]
+    out = np.empty((*s.shape[:-1], 3 * n_p), dtype=s.dtype)
+    a = s[..., :-1]
+    d = s[..., 1:] - a
+    d *= np.float32(1 / 3)
+    core = out[..., v : v + 3 * (n_p - 1)].reshape(*s.shape[:-1], n_p - 1, 3)
+    core[..., 0] = a
+    np.add(a, d, out=core[..., 1])
+    np.add(core[..., 1], d, out=core[..., 2])
+    last = v + 3 * (n_p - 1)
+    out[..., last] = s[..., -1]
+    for n in range(v):  # before the first pilot
+        out[..., n] = s[..., 0] + d[..., 0] * (n - v)
+    for n in range(last + 1, 3 * n_p):  # after the last pilot
+        out[..., n] = s[..., -1] + d[..., -1] * (n - last)
+    return out
 
 
 def _db(x: np.ndarray) -> np.ndarray:

@@ -209,6 +209,47 @@ def compute_paths(
     )
 
 
+def _uniform_runs(f: np.ndarray) -> list[tuple[int, int]]:
+    """``[(start, stop), ...]`` covering ``f`` with maximal runs of constant step (greedy, left to right)."""
+    runs, lo, n = [], 0, len(f)
+    while lo < n:
+        hi = min(lo + 2, n)
+        if hi - lo == 2:
+            step = f[lo + 1] - f[lo]
+            while hi < n and np.isclose(f[hi] - f[hi - 1], step, rtol=1e-9, atol=1e-6):
+                hi += 1
+        runs.append((lo, hi))
+        lo = hi
+    return runs
+
+
+def _cfr_dot(g: np.ndarray, tau: np.ndarray, f: np.ndarray, dtype) -> np.ndarray:
+    """``[L, P, K] = sum_n g[L, P, n] exp(-j 2 pi f[K] tau[L, n])`` with few exponentials.
+
+    On each uniform run ``f = f0 + step (n2 a + b)`` of the frequencies the phase factorizes,
+    ``exp(-j 2 pi (f0 + step n2 a) tau) exp(-j 2 pi step b tau)``, so the sum over paths is one batched
+    matrix product ``(g * A)[L, P n1, n] @ B[L, n, n2]`` and needs ``~2 sqrt(K)`` exponentials per path
+    instead of ``K``. Phases are formed in float64 (``f_c tau`` is hundreds of cycles), products in ``dtype``.
+    """
+    L, P, _ = g.shape
+    out = np.empty((L, P, len(f)), dtype=dtype)
+    w = -2 * np.pi * tau[..., None]  # [L, n, 1]
+    for lo, hi in _uniform_runs(f):
+        n = hi - lo
+        if n < 8:
+            e = np.exp(1j * w * f[lo:hi]).astype(dtype)  # [L, n, K]
+            out[..., lo:hi] = np.matmul(g, e)
+            continue
+        step = (f[hi - 1] - f[lo]) / (n - 1)
+        n2 = int(np.ceil(np.sqrt(n)))
+        n1 = -(-n // n2)
+        a = np.exp(1j * w * (f[lo] + step * n2 * np.arange(n1))).astype(dtype)  # [L, n, n1]
+        b = np.exp(1j * w * (step * np.arange(n2))).astype(dtype)  # [L, n, n2]
+        ga = (g[:, :, None, :] * np.swapaxes(a, 1, 2)[:, None, :, :]).reshape(L, P * n1, -1)
+        out[..., lo:hi] = np.matmul(ga, b).reshape(L, P, n1 * n2)[..., :n]
+    return out
+
+
 def cfr(paths: Paths, f_offset_hz: np.ndarray, *, dtype=np.complex64) -> np.ndarray:
     """Channel frequency response ``H_p(f_k) = sum_i a_{p,i} exp(-j 2 pi (f_c + f_k) tau_i)``.
 
@@ -218,8 +259,7 @@ def cfr(paths: Paths, f_offset_hz: np.ndarray, *, dtype=np.complex64) -> np.ndar
         dtype: complex dtype of the result.
 
     Returns:
-        ``[L, n_ports, K]`` complex response. Only each port's own Dot's paths are summed (the phase matrix
-        is built once per Dot and shared by its ports).
+        ``[L, n_ports, K]`` complex response. Only each port's own Dot's paths are summed.
     """
     f = paths.fc_hz + np.asarray(f_offset_hz, dtype=np.float64)
     L = paths.n_positions
@@ -229,13 +269,18 @@ def cfr(paths: Paths, f_offset_hz: np.ndarray, *, dtype=np.complex64) -> np.ndar
         sel = paths.path_dot == di
         ports = np.flatnonzero(paths.port_dot == di)
         tau = paths.delay_s[:, sel]  # [L, n]
-        g = paths.gain[:, ports][:, :, sel]  # [L, n_dp, n]
-        for lo in range(0, L, 8):  # bound the [chunk, n, K] phase matrix
+        g = paths.gain[:, ports][:, :, sel].astype(dtype)  # [L, n_dp, n]
+        for lo in range(0, L, 8):  # bound the temporaries
             hi = min(L, lo + 8)
-            # exact phases in float64: f_c tau is hundreds of cycles
-            e = np.exp(-2j * np.pi * tau[lo:hi, :, None] * f[None, None, :])
-            out[lo:hi, ports] = np.matmul(g[lo:hi], e)
+            out[lo:hi, ports] = _cfr_dot(g[lo:hi], tau[lo:hi], f, dtype)
     return out
+
+
+def cfr_exact(paths: Paths, f_offset_hz: np.ndarray) -> np.ndarray:
+    """:func:`cfr` the obvious way, one complex128 exponential per path and frequency (the reference)."""
+    f = paths.fc_hz + np.asarray(f_offset_hz, dtype=np.float64)
+    e = np.exp(-2j * np.pi * paths.delay_s[:, :, None] * f[None, None, :])
+    return np.einsum("lpn,lnk->lpk", paths.gain, e)
 
 
 def power_delay(paths: Paths, port: int) -> tuple[np.ndarray, np.ndarray]:

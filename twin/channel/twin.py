@@ -26,7 +26,7 @@ from opencsi.config import ChannelConfig
 from opencsi.errors import ConfigError
 from twin.channel import lte
 from twin.channel.geometry import Room, load_room
-from twin.channel.paths import Paths, cfr, compute_paths
+from twin.channel.paths import Paths, cfr, cfr_exact, compute_paths
 
 log = logging.getLogger(__name__)
 
@@ -181,15 +181,22 @@ class ChannelTwin:
             reduced=reduced,
         )
 
-    def simulate_naive(self, position_m: np.ndarray, index: int, n_subframes: int) -> Chunk:
-        """The same as :meth:`simulate` for one position, one subframe at a time (reference, benchmark)."""
+    def simulate_naive(self, position_m: np.ndarray, index: int, n_subframes: int, *,
+                       recompute_channel: bool = True) -> Chunk:
+        """The same as :meth:`simulate` for one position, one subframe at a time (reference, benchmark).
+
+        With ``recompute_channel`` (the naive radio) the channel of the position is computed the obvious
+        way (:func:`~twin.channel.paths.cfr_exact`) every subframe; without it, once, and only the
+        estimation runs per subframe and per port.
+        """
         pos = self.antenna_positions(np.asarray(position_m, dtype=np.float64)[None])
         paths = self.paths(pos)
         d = self.draws(index, n_subframes)
         csis, rows = [], []
+        h = cfr_exact(paths, self.f_pilot_hz)
         for t in range(n_subframes):
-            # a naive radio recomputes the channel of its position every subframe
-            h = cfr(paths, self.f_pilot_hz)
+            if recompute_channel:
+                h = cfr_exact(paths, self.f_pilot_hz)
             sigma = lte.noise_sigma(h, self.p_ref, self.cfg.snr_db, self.params)
             d_t = lte.Draws(
                 tti=d.tti[t : t + 1],
@@ -256,7 +263,7 @@ def generate_snapshots(
     n_subframes: int,
     seed: int | None = None,
     *,
-    chunk_locations: int = 8,
+    chunk_locations: int = 4,
     start_index: int = 0,
     twin: ChannelTwin | None = None,
 ) -> Iterator[Chunk]:
