@@ -181,8 +181,9 @@ class ChannelTwin:
             reduced=reduced,
         )
 
-    def simulate_naive(self, position_m: np.ndarray, index: int, n_subframes: int, *,
-                       recompute_channel: bool = True) -> Chunk:
+    def simulate_naive(
+        self, position_m: np.ndarray, index: int, n_subframes: int, *, recompute_channel: bool = True
+    ) -> Chunk:
         """The same as :meth:`simulate` for one position, one subframe at a time (reference, benchmark).
 
         With ``recompute_channel`` (the naive radio) the channel of the position is computed the obvious
