@@ -41,6 +41,9 @@ class RobotConfig:
     speed_mm_s_per_unit: float = 0.332
     #: axle track, wheel contact to wheel contact: 93.5–94 mm (ros-thymio URDF, Enki; REFERENCE.md §2)
     wheel_base_m: float = 0.094
+    #: ground sensors ahead of the axle midpoint: 72 mm (Enki, ros-thymio; REFERENCE.md §2); the survey
+    #: records the point between them (the point on the tape)
+    ground_sensor_x_m: float = 0.072
 
 
 @dataclasses.dataclass(frozen=True)
@@ -82,6 +85,23 @@ class SurveyConfig:
     subframes_per_stop: int = 20
     #: base speed of the line follower in Thymio units (the original host loop used 100)
     speed: int = 100
+    #: host loop period: read speeds and sensors, update odometry and follower (the original: 10 ms)
+    loop_period_s: float = 0.01
+    #: wait after stopping, before recording, so the robot is still (odometry keeps integrating)
+    settle_s: float = 0.3
+    #: follower PID on the normalised left-right difference (Thymio units per unit error); tuned in the twin
+    kp: float = 60.0
+    ki: float = 0.0
+    kd: float = 3.0
+    #: steering term clipped to ±max_turn units
+    max_turn: float = 80.0
+    #: start-up calibration: turn ±sweep_deg on the tape at turn_speed units
+    calibration_sweep_deg: float = 25.0
+    calibration_turn_speed: int = 60
+    #: white under both sensors for this odometric distance: the tape is gone (line end or lost)
+    off_tape_m: float = 0.03
+    #: the tape may end this much before the line's nominal length and still count as its end
+    end_tolerance_m: float = 0.05
 
 
 @dataclasses.dataclass(frozen=True)

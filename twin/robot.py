@@ -7,7 +7,7 @@ the real robot by :mod:`twin.vicon`).
 Motors, every 10 ms motor tick (firmware motor.c: 100 Hz):
   target (Thymio units) -> saturation -> times ``1 + U(-0.027, 0.027)`` (Enki's noise) -> the on-robot PI
   loop on a first-order motor -> the wheel's angular velocity in PyBullet. The measured speed is the
-  wheel's true speed averaged over 40 ms (back-EMF), times a per-wheel measurement gain, plus white noise,
+  wheel's true speed times a per-wheel measurement gain plus white noise (back-EMF), averaged over 40 ms,
   in Thymio units: the source of odometry error, fitted to the real robot.
 
 Ground sensors, every 100 ms (``prox`` event: 10 Hz): :class:`twin.sensors.GroundSensorModel` at the
@@ -48,12 +48,16 @@ def ground_params_from_table(t: dict[str, Any]) -> GroundSensorParams:
 class MotorModel:
     """Both wheels' speed loop: targets -> actual wheel surface speeds (m/s), and measured speeds (units).
 
-    Pure numpy and stateful; one :meth:`tick` per 10 ms motor event.
+    Stateful, one :meth:`tick` per 10 ms motor event. Plain Python floats for the two wheels (numpy's
+    per-call overhead on two-element arrays would cost more than the physics step); the noise comes from
+    ``rng`` in blocks, so a given seed gives the same sequence whatever the block size.
 
     Args:
         table: the ``[motor]`` table of ``twin.toml``.
         rng: source of the speed and measurement noise.
     """
+
+    BLOCK = 4096
 
     def __init__(self, table: dict[str, Any], rng: np.random.Generator) -> None:
         self.scale_m_s = float(table["speed_mm_s_per_unit"]) / 1000.0
@@ -63,58 +67,108 @@ class MotorModel:
         self.tau_s = float(table["motor_time_constant_s"])
         self.kp = float(table["pi_kp"])
         self.ki = float(table["pi_ki"])
-        self.measure_gain = np.asarray(table["measure_gain"], dtype=np.float64)
+        self.measure_gain = [float(g) for g in table["measure_gain"]]
         self.measure_noise_units = float(table["measure_noise_units"])
         self.window = max(int(round(float(table["measure_window_s"]) / self.dt_s)), 1)
         self.rng = rng
-        self.targets = np.zeros(2)
-        self.speed_m_s = np.zeros(2)       # the motor's actual wheel surface speed
-        self.integral = np.zeros(2)
-        self.history = np.zeros((self.window, 2))
+        self.targets = [0.0, 0.0]
+        self.speed_m_s = [0.0, 0.0]       # the motor's actual wheel surface speed
+        self.integral = [0.0, 0.0]
+        self.history: list[list[float]] = [[0.0, 0.0] for _ in range(self.window)]
+        self.measured_units = (0, 0)
+        self._noise: list[tuple[float, float, float, float]] = []
+        self._next = 0
+
+    def _draw(self) -> tuple[float, float, float, float]:
+        if self._next >= len(self._noise):
+            u = self.rng.uniform(-self.noise_uniform, self.noise_uniform, size=(self.BLOCK, 2))
+            n = self.rng.normal(0.0, self.measure_noise_units, size=(self.BLOCK, 2))
+            self._noise = np.concatenate([u, n], axis=1).tolist()
+            self._next = 0
+        v = self._noise[self._next]
+        self._next += 1
+        return v
+
+    def set_targets(self, left: float, right: float) -> None:
+        self.targets = [float(left), float(right)]
+
+    def reset(self) -> None:
+        """Wheels still, loop state cleared (a placement)."""
+        self.targets = [0.0, 0.0]
+        self.speed_m_s = [0.0, 0.0]
+        self.integral = [0.0, 0.0]
+        self.history = [[0.0, 0.0] for _ in range(self.window)]
         self.measured_units = (0, 0)
 
-    def tick(self, wheel_speed_m_s: np.ndarray | None = None) -> np.ndarray:
-        """Advance the speed loop one motor tick; returns the commanded wheel surface speeds ``[2]`` m/s.
+    def tick(self, wheel_speed_m_s: tuple[float, float] | None = None) -> tuple[float, float]:
+        """Advance the speed loop one motor tick; returns the commanded wheel surface speeds (m/s).
 
         Args:
             wheel_speed_m_s: the wheels' speeds the physics reports (for the measurement); defaults to the
                 motor's own speed.
         """
-        goal = np.clip(self.targets, -self.saturation_units, self.saturation_units) * self.scale_m_s
-        goal = goal * (1.0 + self.rng.uniform(-self.noise_uniform, self.noise_uniform, size=2))
-        err = goal - self.speed_m_s
-        self.integral += err * self.dt_s
-        drive = goal + self.kp * err + self.ki * self.integral   # PI output as the motor's set speed
-        drive = np.clip(drive, -self.saturation_units * self.scale_m_s, self.saturation_units * self.scale_m_s)
-        self.speed_m_s = self.speed_m_s + (self.dt_s / self.tau_s) * (drive - self.speed_m_s)
-        if not self.targets.any() and np.all(np.abs(self.speed_m_s) < 1e-5):
-            self.speed_m_s[:] = 0.0
-            self.integral[:] = 0.0
-        seen = self.speed_m_s if wheel_speed_m_s is None else np.asarray(wheel_speed_m_s, dtype=np.float64)
-        self.history = np.roll(self.history, -1, axis=0)
-        self.history[-1] = seen
-        mean_units = self.history.mean(axis=0) / self.scale_m_s
-        meas = self.measure_gain * mean_units + self.rng.normal(0.0, self.measure_noise_units, size=2)
-        self.measured_units = (int(round(meas[0])), int(round(meas[1])))
-        return self.speed_m_s.copy()
+        nu0, nu1, nm0, nm1 = self._draw()
+        sat = self.saturation_units
+        scale = self.scale_m_s
+        out = [0.0, 0.0]
+        for i, nu in ((0, nu0), (1, nu1)):
+            goal = min(max(self.targets[i], -sat), sat) * scale * (1.0 + nu)
+            err = goal - self.speed_m_s[i]
+            self.integral[i] += err * self.dt_s
+            drive = goal + self.kp * err + self.ki * self.integral[i]   # PI output: the motor's set speed
+            drive = min(max(drive, -sat * scale), sat * scale)
+            self.speed_m_s[i] += (self.dt_s / self.tau_s) * (drive - self.speed_m_s[i])
+            out[i] = self.speed_m_s[i]
+        if self.targets[0] == 0.0 and self.targets[1] == 0.0 and max(map(abs, self.speed_m_s)) < 1e-5:
+            self.speed_m_s = [0.0, 0.0]
+            self.integral = [0.0, 0.0]
+            out = [0.0, 0.0]
+        seen = self.speed_m_s if wheel_speed_m_s is None else wheel_speed_m_s
+        # back-EMF sample: gain times the true speed plus white noise, then the firmware's 40 ms average
+        # (same low-frequency noise density as white noise of this sd on the readings: odometry sees the
+        # fitted noise, a single reading about half of it)
+        self.history.pop(0)
+        self.history.append([self.measure_gain[0] * seen[0] / scale + nm0,
+                             self.measure_gain[1] * seen[1] / scale + nm1])
+        m0 = sum(h[0] for h in self.history) / self.window
+        m1 = sum(h[1] for h in self.history) / self.window
+        self.measured_units = (int(math.floor(m0 + 0.5)), int(math.floor(m1 + 0.5)))
+        return out[0], out[1]
 
     def at_rest(self) -> bool:
-        return not self.targets.any() and not self.speed_m_s.any()
-
-    def rest_reading(self) -> tuple[int, int]:
-        """A measured-speed reading of still wheels (measurement noise only)."""
-        self.history[:] = 0.0
-        meas = self.rng.normal(0.0, self.measure_noise_units, size=2)
-        self.measured_units = (int(round(meas[0])), int(round(meas[1])))
-        return self.measured_units
+        return (self.targets[0] == 0.0 and self.targets[1] == 0.0
+                and self.speed_m_s[0] == 0.0 and self.speed_m_s[1] == 0.0)
 
 
 class ThymioBody:
-    """The Thymio in a :class:`PyBulletWorld`: URDF body, motor model, ground sensors (an actor)."""
+    """The Thymio in a :class:`PyBulletWorld`: URDF body, motor model, ground sensors (an actor).
+
+    The ground sensors refresh every ``rate_hz`` worth of physics steps, and everything random is drawn
+    once per physics step: the simulation is a function of the commands and the steps run, not of idle
+    time. Placing the robot (:meth:`place`) starts a new episode: the body is loaded afresh (no stale
+    contacts) and the noise generators are re-seeded from the world's seed and the pose, so that driving
+    a line from the same placement gives the same run.
+    """
 
     def __init__(self, world: PyBulletWorld, pose: Pose2D = Pose2D(0.0, 0.0, 0.0)) -> None:
         self.world = world
-        p = world.p
+        self.max_torque_nm = float(world.params["motor"]["max_torque_nm"])
+        self.ground_params = ground_params_from_table(world.params["ground"])
+        refl = world.floor.raster.astype(np.float32) / 255.0
+        corner = (world.floor.origin_m[0] - 0.5 * world.floor.resolution_m,
+                  world.floor.origin_m[1] - 0.5 * world.floor.resolution_m)
+        self.ground_model = GroundSensorModel(refl, corner, world.floor.resolution_m, self.ground_params,
+                                              np.random.default_rng(0))
+        self.ground_every_steps = max(int(round(1.0 / (self.ground_params.rate_hz * world.time_step_s))), 1)
+        self.body_id: int | None = None
+        self.motor = MotorModel(world.params["motor"], np.random.default_rng(0))
+        world.actors.append(self)
+        self.place(pose)
+
+    def _load(self, pose: Pose2D) -> None:
+        p = self.world.p
+        if self.body_id is not None:
+            p.removeBody(self.body_id)
         self.body_id = p.loadURDF(str(URDF), [pose.x_m, pose.y_m, AXLE_HEIGHT_M],
                                   p.getQuaternionFromEuler([0, 0, pose.yaw_rad]))
         names = {p.getJointInfo(self.body_id, j)[1].decode(): j for j in range(p.getNumJoints(self.body_id))}
@@ -122,20 +176,16 @@ class ThymioBody:
         info = p.getDynamicsInfo(self.body_id, -1)
         self._inertial_pos = np.asarray(info[3])
         self._inertial_orn = info[4]
-        rng_motor, rng_ground = (np.random.default_rng(s) for s in world.seed_sequence.spawn(2))
-        self.motor = MotorModel(world.params["motor"], rng_motor)
-        self.max_torque_nm = float(world.params["motor"]["max_torque_nm"])
-        self.ground_params = ground_params_from_table(world.params["ground"])
-        refl = world.floor.raster.astype(np.float32) / 255.0
-        corner = (world.floor.origin_m[0] - 0.5 * world.floor.resolution_m,
-                  world.floor.origin_m[1] - 0.5 * world.floor.resolution_m)
-        self.ground_model = GroundSensorModel(refl, corner, world.floor.resolution_m, self.ground_params,
-                                              rng_ground)
-        self.ground_period_s = 1.0 / self.ground_params.rate_hz
-        self._ground_tick = -1
-        self.ground_value = (0, 0)
-        self._update_ground(world.now_s)
-        world.actors.append(self)
+        for j in self.wheel_joints:
+            p.setJointMotorControl2(self.body_id, j, p.VELOCITY_CONTROL, targetVelocity=0.0,
+                                    force=self.max_torque_nm)
+        # bound once: BulletClient's attribute lookup costs more than a motor tick
+        self._get_joint_states = p.getJointStates
+        self._set_motors = p.setJointMotorControlArray
+        self._get_base_velocity = p.getBaseVelocity
+        self._velocity_control = p.VELOCITY_CONTROL
+        self._forces = (self.max_torque_nm, self.max_torque_nm)
+        self.wheel_joints = list(self.wheel_joints)
 
     # ------------------------------------------------------------------------------------------ pose
 
@@ -149,56 +199,43 @@ class ThymioBody:
         return Pose2D(float(pos[0]), float(pos[1]), float(yaw))
 
     def place(self, pose: Pose2D) -> None:
-        """Teleport with the wheels stopped and the motor loop reset."""
-        p = self.world.p
-        orn = p.getQuaternionFromEuler([0, 0, pose.yaw_rad])
-        com, _ = p.multiplyTransforms([pose.x_m, pose.y_m, AXLE_HEIGHT_M], orn,
-                                      self._inertial_pos.tolist(), self._inertial_orn)
-        p.resetBasePositionAndOrientation(self.body_id, com, orn)
-        p.resetBaseVelocity(self.body_id, [0, 0, 0], [0, 0, 0])
-        for j in self.wheel_joints:
-            p.resetJointState(self.body_id, j, 0.0, 0.0)
-            p.setJointMotorControl2(self.body_id, j, p.VELOCITY_CONTROL, targetVelocity=0.0,
-                                    force=self.max_torque_nm)
-        self.motor.targets[:] = 0.0
-        self.motor.speed_m_s[:] = 0.0
-        self.motor.integral[:] = 0.0
-        self.motor.rest_reading()
-        # a fresh sensor reading at the new place on the next read
-        self._ground_tick = -1
-        self._update_ground(self.world.now_s)
+        """Start a new episode at ``pose``: fresh body, wheels and motor loop at rest, noise re-seeded."""
+        self._load(pose)
+        key = [int(round(v * 1e6)) % (2**32) for v in (pose.x_m, pose.y_m, pose.yaw_rad)]
+        seq = np.random.SeedSequence([int(self.world.seed), *key])
+        rng_motor, rng_ground = (np.random.default_rng(s) for s in seq.spawn(2))
+        self.motor = MotorModel(self.world.params["motor"], rng_motor)
+        self.motor.reset()
+        self.ground_model.rng = rng_ground
+        self.ground_model.rescaler.running_max[:] = 0.0
+        self._steps = 0
+        self._update_ground()
 
     # ----------------------------------------------------------------------------------------- actor
 
-    def before_step(self, t_s: float) -> None:
-        p = self.world.p
-        states = p.getJointStates(self.body_id, list(self.wheel_joints))
-        wheel_m_s = np.array([s[1] for s in states]) * WHEEL_RADIUS_M
-        cmd = self.motor.tick(wheel_m_s)
-        for j, v in zip(self.wheel_joints, cmd, strict=True):
-            p.setJointMotorControl2(self.body_id, j, p.VELOCITY_CONTROL, targetVelocity=float(v) / WHEEL_RADIUS_M,
-                                    force=self.max_torque_nm)
+    def before_step(self) -> None:
+        states = self._get_joint_states(self.body_id, self.wheel_joints)
+        cmd = self.motor.tick((states[0][1] * WHEEL_RADIUS_M, states[1][1] * WHEEL_RADIUS_M))
+        self._set_motors(self.body_id, self.wheel_joints, self._velocity_control,
+                         targetVelocities=(cmd[0] / WHEEL_RADIUS_M, cmd[1] / WHEEL_RADIUS_M),
+                         forces=self._forces)
 
-    def after_step(self, t_s: float) -> None:
-        self._update_ground(t_s)
+    def after_step(self) -> None:
+        self._steps += 1
+        if self._steps % self.ground_every_steps == 0:
+            self._update_ground()
+        if self.at_rest():
+            self.motor.measured_units = (0, 0)   # still wheels give no back-EMF
 
     def at_rest(self) -> bool:
         if not self.motor.at_rest():
             return False
-        lin, ang = self.world.p.getBaseVelocity(self.body_id)
+        lin, ang = self._get_base_velocity(self.body_id)
         return max(abs(v) for v in (*lin, *ang)) < 1e-4
 
-    def skipped(self, t_s: float) -> None:
-        if int(t_s / self.ground_period_s + 1e-9) != self._ground_tick:
-            self.motor.rest_reading()
-        self._update_ground(t_s)
-
-    def _update_ground(self, t_s: float) -> None:
-        tick = int(math.floor(t_s / self.ground_period_s + 1e-9))
-        if tick != self._ground_tick:
-            self._ground_tick = tick
-            pose = self.pose()
-            self.ground_value = self.ground_model.read(np.array([pose.x_m, pose.y_m, pose.yaw_rad]))
+    def _update_ground(self) -> None:
+        pose = self.pose()
+        self.ground_value = self.ground_model.read(np.array([pose.x_m, pose.y_m, pose.yaw_rad]))
 
 
 class PyBulletRobot(Robot):
@@ -229,7 +266,7 @@ class PyBulletRobot(Robot):
         return self.body.ground_value
 
     def _write_targets(self, left: int, right: int) -> None:
-        self.body.motor.targets[:] = (left, right)
+        self.body.motor.set_targets(left, right)
 
     def _read_speeds(self) -> tuple[int, int]:
         return self.body.motor.measured_units
@@ -241,4 +278,4 @@ class PyBulletRobot(Robot):
         self.body.place(pose)
 
     def _close(self) -> None:
-        self.body.motor.targets[:] = 0.0
+        self.body.motor.set_targets(0, 0)

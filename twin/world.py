@@ -33,13 +33,11 @@ def load_twin_params(path: Path = TWIN_PARAMS) -> dict[str, Any]:
 class Actor(Protocol):
     """Something that lives in the world and acts around each physics step."""
 
-    def before_step(self, t_s: float) -> None: ...
+    def before_step(self) -> None: ...
 
-    def after_step(self, t_s: float) -> None: ...
+    def after_step(self) -> None: ...
 
     def at_rest(self) -> bool: ...
-
-    def skipped(self, t_s: float) -> None: ...
 
 
 class PyBulletWorld:
@@ -47,24 +45,24 @@ class PyBulletWorld:
 
     Args:
         floor: the rendered tape layout (its raster is also what the ground sensors see).
-        seed: master seed of everything random in the world (actors draw their generators from it).
+        seed: master seed of everything random in the world (actors seed their generators from it).
         params: the twin's parameter table (default: ``assets/thymio/twin.toml``).
         texture: put the floor's raster on the floor as a texture (for camera images; costs a PNG write).
     """
 
     def __init__(self, floor: Floor, seed: int = 0, params: dict[str, Any] | None = None,
                  texture: bool = False) -> None:
-        import numpy as np
         import pybullet
         from pybullet_utils.bullet_client import BulletClient
 
         self.floor = floor
         self.params = params if params is not None else load_twin_params()
-        self.seed_sequence = np.random.SeedSequence(seed)
+        self.seed = int(seed)
         self.time_step_s = float(self.params["physics"]["time_step_s"])
         self.p = BulletClient(connection_mode=pybullet.DIRECT)
         self.p.setGravity(0, 0, -float(self.params["physics"]["gravity_m_s2"]))
         self.p.setTimeStep(self.time_step_s)
+        self.p.setPhysicsEngineParameter(numSolverIterations=int(self.params["physics"]["solver_iterations"]))
         plane = self.p.createCollisionShape(pybullet.GEOM_PLANE)
         self.plane_id = self.p.createMultiBody(0, plane)
         self.p.changeDynamics(self.plane_id, -1, lateralFriction=float(self.params["physics"]["floor_friction"]))
@@ -72,8 +70,10 @@ class PyBulletWorld:
         if texture:
             self.add_floor_texture()
         self.actors: list[Actor] = []
-        self._now_s = 0.0
-        self._physics_s = 0.0
+        self._step = self.p.stepSimulation
+        self._step_us = int(round(self.time_step_s * 1e6))
+        self._now_us = 0
+        self._physics_us = 0
         self.physics_steps = 0
         self._closed = False
 
@@ -85,30 +85,32 @@ class PyBulletWorld:
 
     @property
     def now_s(self) -> float:
-        """Simulated time in seconds since the world was made."""
-        return self._now_s
+        """Simulated time in seconds since the world was made (kept as integer microseconds)."""
+        return self._now_us / 1e6
 
     def advance(self, dt_s: float) -> None:
-        """Let ``dt_s`` seconds of simulated time pass (physics steps only while something moves)."""
+        """Let ``dt_s`` seconds of simulated time pass (physics steps only while something moves).
+
+        Time is counted in whole microseconds, so that the same sequence of ``advance`` calls gives the
+        same sequence of physics steps in every run (what makes a resumed survey equal an uninterrupted
+        one). While every actor is at rest, whole steps are skipped: the actors keep no clock of their own
+        beyond the steps they ran, so idle time changes nothing in the simulation.
+        """
         if dt_s < 0 or not math.isfinite(dt_s):
             raise ValueError(f"dt_s must be a finite number >= 0, got {dt_s!r}")
-        self._now_s += dt_s
-        while self._physics_s + self.time_step_s <= self._now_s + 1e-9:
-            t = self._physics_s + self.time_step_s
+        self._now_us += int(round(dt_s * 1e6))
+        while self._physics_us + self._step_us <= self._now_us:
             if all(a.at_rest() for a in self.actors):
-                # nothing moves: jump to the last whole step before now, tell the actors what they missed
-                n = math.floor((self._now_s + 1e-9 - self._physics_s) / self.time_step_s)
-                self._physics_s += n * self.time_step_s
-                for a in self.actors:
-                    a.skipped(self._physics_s)
+                n = (self._now_us - self._physics_us) // self._step_us
+                self._physics_us += n * self._step_us
                 break
             for a in self.actors:
-                a.before_step(t)
-            self.p.stepSimulation()
+                a.before_step()
+            self._step()
             self.physics_steps += 1
-            self._physics_s = t
+            self._physics_us += self._step_us
             for a in self.actors:
-                a.after_step(t)
+                a.after_step()
 
     # ---------------------------------------------------------------------------------------- floor
 

@@ -26,9 +26,9 @@
       <material name="black"><color rgba="0.1 0.1 0.1 1"/></material>
     </visual>
     <collision>
-      <origin xyz="0 0 0" rpy="1.5707963267948966 0 0"/>
-      <!-- 21 mm + PyBullet's 1 mm collision margin = the 22 mm rolling radius; 6 mm wide contact band (README) -->
-      <geometry><cylinder radius="0.021" length="0.006"/></geometry>
+      <!-- a sphere of the wheel radius: one contact point on the tyre's midline, so the rolling radius is
+           exactly 22 mm and the track exactly 94 mm, and contacts are cheap (README) -->
+      <geometry><sphere radius="0.022"/></geometry>
     </collision>
     <inertial>
       <mass value="0.024"/>
@@ -49,9 +49,9 @@
       <material name="black"><color rgba="0.1 0.1 0.1 1"/></material>
     </visual>
     <collision>
-      <origin xyz="0 0 0" rpy="1.5707963267948966 0 0"/>
-      <!-- 21 mm + PyBullet's 1 mm collision margin = the 22 mm rolling radius; 6 mm wide contact band (README) -->
-      <geometry><cylinder radius="0.021" length="0.006"/></geometry>
+      <!-- a sphere of the wheel radius: one contact point on the tyre's midline, so the rolling radius is
+           exactly 22 mm and the track exactly 94 mm, and contacts are cheap (README) -->
+      <geometry><sphere radius="0.022"/></geometry>
     </collision>
     <inertial>
       <mass value="0.024"/>

@@ -1,0 +1,49 @@
+"""Start-up calibration of the ground sensors: white and black level per sensor.
+
+The firmware rescales ``prox.ground.delta`` from a running maximum (REFERENCE.md §2), so the levels are
+measured at start-up, never fixed: the robot stands on the tape and turns on the spot by ±``sweep_deg``
+so that each sensor crosses the tape and the bare floor beside it (the sensors sit 72 mm ahead of the axle,
+so ±25° moves them about ±30 mm sideways).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from opencsi.acquisition.follower import Calibration
+from opencsi.acquisition.odometry import Odometry
+from opencsi.rig import Clock, Pose2D, Robot
+
+
+def calibration_from_samples(samples: np.ndarray, low_pct: float = 2.0, high_pct: float = 98.0) -> Calibration:
+    """Levels from readings ``[n, 2]`` (left, right): black = low percentile, white = high percentile."""
+    s = np.asarray(samples, dtype=np.float64)
+    black = np.percentile(s, low_pct, axis=0)
+    white = np.percentile(s, high_pct, axis=0)
+    return Calibration((float(white[0]), float(white[1])), (float(black[0]), float(black[1])))
+
+
+def sweep_calibration(robot: Robot, clock: Clock, *, speed_mm_s_per_unit: float, wheel_base_m: float,
+                      sweep_deg: float = 25.0, turn_speed: int = 60, period_s: float = 0.01,
+                      timeout_s: float = 30.0) -> tuple[Calibration, np.ndarray]:
+    """Turn left, right and back by ``sweep_deg`` (by odometry), reading the sensors all the while.
+
+    Returns the calibration and the readings ``[n, 2]``. Uses only the Robot and Clock seams.
+    """
+    odo = Odometry(Pose2D(0.0, 0.0, 0.0), speed_mm_s_per_unit, wheel_base_m)
+    odo.update(robot.speeds())
+    samples = []
+    limit = np.radians(sweep_deg)
+    t_end = clock.now() + timeout_s
+    for goal in (limit, -limit, 0.0):
+        sign = 1 if goal > odo.pose.yaw_rad else -1
+        robot.set_targets(-sign * turn_speed, sign * turn_speed)
+        while (odo.pose.yaw_rad - goal) * sign < 0 and clock.now() < t_end:
+            clock.sleep(period_s)
+            odo.update(robot.speeds())
+            g = robot.ground()
+            samples.append((g.left, g.right))
+    robot.stop()
+    clock.sleep(0.2)
+    arr = np.asarray(samples, dtype=np.float64).reshape(-1, 2)
+    return calibration_from_samples(arr), arr
