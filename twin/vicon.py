@@ -180,7 +180,8 @@ def _register(raster_b: np.ndarray, runs: list[Run]) -> Registration:
                     tot += v
                 if best is None or tot < best[0]:
                     best = (tot, list(z))
-    res = minimize(neg_corr, np.asarray(best[1], dtype=float), method="Powell",
+    bounds = [(-0.05, 0.05), (-0.05, 0.05), (-0.1, 0.1), (0.06, 0.085), (0.005, 0.02)] + [(-8.0, 8.0)] * len(runs)
+    res = minimize(neg_corr, np.asarray(best[1], dtype=float), method="Powell", bounds=bounds,
                    options={"xtol": 1e-4, "ftol": 1e-6, "maxiter": 20000})
     return make(res.x)
 

@@ -1,7 +1,6 @@
 """Build the Thymio II meshes of ``assets/thymio/meshes/`` with trimesh.
 
-Run ``python -m assets.thymio.make_meshes`` (or ``python assets/thymio/make_meshes.py``) from the
-repository root to rebuild them; ``tests/unit/test_thymio_urdf.py`` checks that the committed meshes match
+Run ``python assets/thymio/make_meshes.py`` to rebuild them; ``tests/unit/test_thymio_urdf.py`` checks that the committed meshes match
 what this script makes. Every dimension is in metres, in the URDF's link frames, and comes from the
 table in ``README.md`` (REFERENCE.md §2).
 

@@ -1,0 +1,89 @@
+"""``opencsi survey --config FILE --out DIR [--resume] [--backend sim|hardware]``: record a radio map.
+
+Drives the rig along every taped line of the config's ``[floor]``, stopping every ``survey.step_m`` to
+record ``survey.subframes_per_stop`` subframes, into a radio map folder in the original tool's layout.
+A killed survey goes on with ``--resume`` from its last complete stop. In the twin the robot is teleported
+between lines; on a real floor the command asks the operator to place it and waits for Enter.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+
+log = logging.getLogger(__name__)
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--config", default=None, metavar="FILE",
+                        help="a TOML config (default: assets/configs/sim.toml's values); floors: assets/floors/")
+    parser.add_argument("--out", required=True, metavar="DIR", help="the radio map folder to write")
+    parser.add_argument("--resume", action="store_true", help="go on with an interrupted survey in DIR")
+    parser.add_argument("--backend", choices=["sim", "hardware"], default=None, help="override the backend")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    parser.add_argument("--no-plot", action="store_true", help="do not write DIR/survey.png at the end")
+    # tests: a Radio class "module:Class" with from_config(config, clock=, world=, robot=) instead of [radio]
+    parser.add_argument("--radio-class", default=None, help=argparse.SUPPRESS)
+
+
+def _make_rig(config, radio_class: str | None):
+    """The config's rig; with ``radio_class``, that Radio class stands in for ``[radio]`` (tests)."""
+    from opencsi import registry
+
+    if radio_class is None:
+        return registry.make_rig(config)
+    saved = registry.RADIOS
+    registry.RADIOS = dict(saved, **{config.radio.kind: radio_class})
+    try:
+        return registry.make_rig(config)
+    finally:
+        registry.RADIOS = saved
+
+
+def operator_prompt(what: str, line: int, pose) -> None:
+    """Ask the operator to put the robot down (a real floor) and wait for Enter."""
+    print(f"\nPlace the robot for the {what} of line {line}: axle midpoint at x = {pose.x_m:.3f} m, "
+          f"y = {pose.y_m:.3f} m, heading {pose.yaw_rad:.3f} rad (along the tape, sensors on its start). "
+          "Press Enter when it stands there.", file=sys.stderr, flush=True)
+    sys.stdin.readline()
+
+
+def run(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from tqdm import tqdm
+
+    from opencsi._version import code_version
+    from opencsi.acquisition.survey import Survey
+    from opencsi.config import load_config
+
+    config = load_config(args.config, backend=args.backend)
+    rig = _make_rig(config, args.radio_class)
+    with rig:
+        truth_known = rig.robot.truth() is not None
+        prompt = None if truth_known and config.backend == "sim" else operator_prompt
+        survey = None
+        bar = None
+        try:
+            survey = Survey(rig.robot, rig.radio, rig.clock, config, Path(args.out), resume=args.resume,
+                            place_prompt=prompt, code_version=code_version())
+            done = len(survey.folder.locations())
+            bar = tqdm(total=survey.n_planned, initial=done, unit="stop", disable=args.no_progress,
+                       desc="survey", file=sys.stderr)
+            survey.on_stop = lambda i, n: bar.update(1)
+            result = survey.run()
+        finally:
+            if bar is not None:
+                bar.close()
+    n = len(survey.folder.locations())
+    print(f"{args.out}: {n} of {survey.n_planned} stops ({len(result.recorded)} recorded in this run)")
+    for line, err in sorted(result.line_end_error_m.items()):
+        if err == err:
+            print(f"  line {line}: position error at its last stop {100 * err:.2f} cm (odometry vs truth)")
+    if not args.no_plot:
+        from opencsi.plots.survey import plot_survey
+
+        png = plot_survey(Path(args.out), Path(args.out) / "survey.png")
+        print(f"  plot: {png}")
+    return 0

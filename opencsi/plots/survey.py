@@ -1,0 +1,56 @@
+"""Plot a survey: the floor, the tape, the true path and the recorded stops (from a radio map folder)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+
+def plot_survey(map_dir: Path | str, out_png: Path | str, *, dpi: int = 120) -> Path:
+    """Draw the survey in ``map_dir`` (its manifest's floor and stop logs) to ``out_png``; returns the path.
+
+    Tape polylines in grey at their width, the true positions of the stops (where the twin knew them) as
+    a line, the recorded (odometric) positions as dots coloured by location id.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from opencsi.formats.radiomap import RadioMapFolder
+
+    folder = RadioMapFolder.open(map_dir)
+    manifest = folder.manifest()
+    floor = (manifest.get("config") or {}).get("floor", {})
+    locs = folder.locations()
+    stops = manifest.get("stops", {})
+    fig, ax = plt.subplots(figsize=(7, 6))
+    width_m = float(floor.get("tape_width_m", 0.019))
+    for i, line in enumerate(floor.get("lines", [])):
+        pts = np.asarray(line["points"], dtype=float) * 100.0
+        ax.plot(pts[:, 0], pts[:, 1], color="0.2", lw=max(width_m * 100 * 2.0, 1.0), alpha=0.35,
+                solid_capstyle="butt", label="tape" if i == 0 else None)
+    per_line: dict[int, list] = {}
+    for _, v in sorted(stops.items(), key=lambda kv: int(kv[0])):
+        if v.get("true_position_cm") is not None:
+            per_line.setdefault(int(v.get("line", 0)), []).append(v["true_position_cm"])
+    for n, (_, pts) in enumerate(sorted(per_line.items())):
+        true = np.asarray(pts, dtype=float).reshape(-1, 2)
+        ax.plot(true[:, 0], true[:, 1], color="tab:green", lw=1.0, label="true path (twin)" if n == 0 else None)
+    if locs:
+        ids = np.array(list(locs.keys()))
+        xy = np.array(list(locs.values()), dtype=float)
+        sc = ax.scatter(xy[:, 0], xy[:, 1], c=ids, s=10, cmap="viridis", label="recorded stops", zorder=3)
+        fig.colorbar(sc, ax=ax, label="location id")
+    ax.set_aspect("equal")
+    ax.set_xlabel("x [cm]")
+    ax.set_ylabel("y [cm]")
+    planned = manifest.get("planned_stops", "?")
+    ax.set_title(f"{Path(map_dir).name}: {len(locs)} of {planned} stops")
+    ax.legend(loc="best", fontsize=8)
+    ax.grid(alpha=0.3)
+    out = Path(out_png)
+    fig.savefig(out, dpi=dpi, bbox_inches="tight")
+    plt.close(fig)
+    return out
