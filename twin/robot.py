@@ -30,8 +30,12 @@ from twin.world import PyBulletWorld
 URDF = ASSETS / "thymio" / "thymio.urdf"
 #: the axle stands one wheel radius above the floor (ros-thymio URDF: 22 mm)
 AXLE_HEIGHT_M = 0.022
-#: PyBullet's rolling radius of the wheel (21 mm cylinder + 1 mm collision margin; README)
+#: the wheel's rolling radius (ros-thymio URDF; the collision sphere has exactly this radius)
 WHEEL_RADIUS_M = 0.022
+#: with zero targets, a motor slower than this has stopped (0.3 Thymio units)
+REST_SPEED_M_S = 1e-4
+#: with the motors stopped, a body slower than this (m/s or rad/s) is put at rest
+SETTLE_SPEED_M_S = 5e-3
 
 
 def ground_params_from_table(t: dict[str, Any]) -> GroundSensorParams:
@@ -114,12 +118,14 @@ class MotorModel:
         for i, nu in ((0, nu0), (1, nu1)):
             goal = min(max(self.targets[i], -sat), sat) * scale * (1.0 + nu)
             err = goal - self.speed_m_s[i]
-            self.integral[i] += err * self.dt_s
+            # a zero target brakes: the loop's integral is dropped (assumed firmware behaviour), so a
+            # stopped wheel comes to rest within about 0.2 s instead of creeping on the integral's tail
+            self.integral[i] = 0.0 if self.targets[i] == 0.0 else self.integral[i] + err * self.dt_s
             drive = goal + self.kp * err + self.ki * self.integral[i]   # PI output: the motor's set speed
             drive = min(max(drive, -sat * scale), sat * scale)
             self.speed_m_s[i] += (self.dt_s / self.tau_s) * (drive - self.speed_m_s[i])
             out[i] = self.speed_m_s[i]
-        if self.targets[0] == 0.0 and self.targets[1] == 0.0 and max(map(abs, self.speed_m_s)) < 1e-5:
+        if self.targets[0] == 0.0 and self.targets[1] == 0.0 and max(map(abs, self.speed_m_s)) < REST_SPEED_M_S:
             self.speed_m_s = [0.0, 0.0]
             self.integral = [0.0, 0.0]
             out = [0.0, 0.0]
@@ -224,8 +230,14 @@ class ThymioBody:
         self._steps += 1
         if self._steps % self.ground_every_steps == 0:
             self._update_ground()
-        if self.at_rest():
-            self.motor.measured_units = (0, 0)   # still wheels give no back-EMF
+        if self.motor.at_rest():
+            lin, ang = self._get_base_velocity(self.body_id)
+            if max(abs(v) for v in (*lin, *ang)) < SETTLE_SPEED_M_S:
+                # stopped motors hold the wheels: the body comes to rest (and the world stops stepping)
+                self.world.p.resetBaseVelocity(self.body_id, [0, 0, 0], [0, 0, 0])
+                for j in self.wheel_joints:
+                    self.world.p.resetJointState(self.body_id, j, self.world.p.getJointState(self.body_id, j)[0], 0.0)
+                self.motor.measured_units = (0, 0)   # still wheels give no back-EMF
 
     def at_rest(self) -> bool:
         if not self.motor.at_rest():
