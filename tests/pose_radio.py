@@ -1,7 +1,7 @@
 """A test-only radio: valid srsLTE files whose values encode the true pose the robot recorded at.
 
-``ce.txt``: every record's amplitudes are ``(x_m, y_m, yaw_rad, recording counter)`` (ports 0..3), phases
-0; ``else.txt`` / ``info.txt``: valid rows with the TTI. Lets the survey tests check that each stop's files
+``ce.txt``: every record's amplitudes are ``(x_m, y_m, yaw_rad, 1) + OFFSET`` (ports 0..3; amplitudes are
+magnitudes, so the offset keeps them positive), phases 0; ``else.txt`` / ``info.txt``: valid rows with the TTI. Lets the survey tests check that each stop's files
 belong to that stop (:func:`decode_pose`). Advances the clock by one millisecond per subframe, like a
 real recording.
 """
@@ -23,6 +23,8 @@ from opencsi.formats.srsfiles import (
 from opencsi.rig import Clock, Radio, Robot
 
 N_SUBCARRIERS = 12
+#: added to (x_m, y_m, yaw_rad, 1) so that every amplitude is positive
+OFFSET = 100.0
 SUBFRAME_S = 0.001
 
 
@@ -39,8 +41,8 @@ class PoseRadio(Radio):
 
     def _record(self, n_subframes: int, out_dir: Path) -> None:
         pose = self.robot.truth()
-        amp = np.array([pose.x_m, pose.y_m, pose.yaw_rad, 1.0])
-        csi = np.broadcast_to(amp[None, :, None], (n_subframes, 4, N_SUBCARRIERS)).astype(np.complex64)
+        amp = np.array([pose.x_m, pose.y_m, pose.yaw_rad, 1.0]) + OFFSET
+        csi = np.broadcast_to(amp[None, :, None], (n_subframes, 4, N_SUBCARRIERS)).astype(np.complex128)
         tti = np.arange(n_subframes) % 10240
         (out_dir / "ce.txt").write_bytes(encode_ce(tti, csi))
         m = np.zeros((n_subframes, ELSE_RECORD_FLOATS), dtype=np.float32)
@@ -57,4 +59,4 @@ class PoseRadio(Radio):
 def decode_pose(ce_path: Path) -> np.ndarray:
     """The pose a :class:`PoseRadio` file encodes: ``[3]`` float64 (x_m, y_m, yaw_rad)."""
     rec = np.frombuffer(Path(ce_path).read_bytes(), dtype="<f4").reshape(-1, CE_RECORD_FLOATS)
-    return rec[0, [2, 4, 6]].astype(np.float64)
+    return rec[0, [2, 4, 6]].astype(np.float64) - OFFSET
