@@ -1,9 +1,9 @@
 """A test-only radio: valid srsLTE files whose values encode the true pose the robot recorded at.
 
 ``ce.txt``: every record's amplitudes are ``(x_m, y_m, yaw_rad, 1) + OFFSET`` (ports 0..3; amplitudes are
-magnitudes, so the offset keeps them positive), phases 0; ``else.txt`` / ``info.txt``: valid rows with the TTI. Lets the survey tests check that each stop's files
-belong to that stop (:func:`decode_pose`). Advances the clock by one millisecond per subframe, like a
-real recording.
+magnitudes, so the offset keeps them positive), phases 0; ``else.txt`` / ``info.txt``: valid rows with the
+TTI. Lets the survey tests check that each stop's files belong to that stop (:func:`decode_pose`).
+Advances the clock by one millisecond per subframe, like a real recording.
 """
 
 from __future__ import annotations

@@ -146,7 +146,8 @@ class Floor:
         rows, cols = img.shape
         f = min(1.0, max_px / max(rows, cols))
         if f < 1.0:
-            img = cv2.resize(img, (max(int(cols * f), 1), max(int(rows * f), 1)), interpolation=cv2.INTER_AREA)
+            size = (max(int(cols * f), 1), max(int(rows * f), 1))
+            img = cv2.resize(img, size, interpolation=cv2.INTER_AREA)
         return np.repeat(img[:, :, None], 3, axis=2)
 
     def write_texture(self, path, max_px: int = 4096):

@@ -30,6 +30,7 @@ from twin.world import PyBulletWorld
 URDF = ASSETS / "thymio" / "thymio.urdf"
 #: the axle stands one wheel radius above the floor (ros-thymio URDF: 22 mm)
 AXLE_HEIGHT_M = 0.022
+ORIGIN = Pose2D(0.0, 0.0, 0.0)
 #: the wheel's rolling radius (ros-thymio URDF; the collision sphere has exactly this radius)
 WHEEL_RADIUS_M = 0.022
 #: with zero targets, a motor slower than this has stopped (0.3 Thymio units)
@@ -41,10 +42,16 @@ SETTLE_SPEED_M_S = 5e-3
 def ground_params_from_table(t: dict[str, Any]) -> GroundSensorParams:
     """:class:`GroundSensorParams` from the ``[ground]`` table of ``twin.toml``."""
     return GroundSensorParams(
-        x_m=float(t["x_m"]), y_m=float(t["y_m"]), patch_m=float(t["patch_m"]),
-        spatial_sd_m=float(t["spatial_sd_m"]), centre=float(t["centre"]), slope=float(t["slope"]),
-        gain=(float(t["gain"][0]), float(t["gain"][1])), offset=(float(t["offset"][0]), float(t["offset"][1])),
-        noise_sd=float(t["noise_sd"]), rate_hz=float(t["rate_hz"]),
+        x_m=float(t["x_m"]),
+        y_m=float(t["y_m"]),
+        patch_m=float(t["patch_m"]),
+        spatial_sd_m=float(t["spatial_sd_m"]),
+        centre=float(t["centre"]),
+        slope=float(t["slope"]),
+        gain=(float(t["gain"][0]), float(t["gain"][1])),
+        offset=(float(t["offset"][0]), float(t["offset"][1])),
+        noise_sd=float(t["noise_sd"]),
+        rate_hz=float(t["rate_hz"]),
         rescale_ref=None if t.get("rescale_ref") is None else float(t["rescale_ref"]),
     )
 
@@ -76,7 +83,7 @@ class MotorModel:
         self.window = max(int(round(float(table["measure_window_s"]) / self.dt_s)), 1)
         self.rng = rng
         self.targets = [0.0, 0.0]
-        self.speed_m_s = [0.0, 0.0]       # the motor's actual wheel surface speed
+        self.speed_m_s = [0.0, 0.0]  # the motor's actual wheel surface speed
         self.integral = [0.0, 0.0]
         self.history: list[list[float]] = [[0.0, 0.0] for _ in range(self.window)]
         self.measured_units = (0, 0)
@@ -121,11 +128,15 @@ class MotorModel:
             # a zero target brakes: the loop's integral is dropped (assumed firmware behaviour), so a
             # stopped wheel comes to rest within about 0.2 s instead of creeping on the integral's tail
             self.integral[i] = 0.0 if self.targets[i] == 0.0 else self.integral[i] + err * self.dt_s
-            drive = goal + self.kp * err + self.ki * self.integral[i]   # PI output: the motor's set speed
+            drive = goal + self.kp * err + self.ki * self.integral[i]  # PI output: the motor's set speed
             drive = min(max(drive, -sat * scale), sat * scale)
             self.speed_m_s[i] += (self.dt_s / self.tau_s) * (drive - self.speed_m_s[i])
             out[i] = self.speed_m_s[i]
-        if self.targets[0] == 0.0 and self.targets[1] == 0.0 and max(map(abs, self.speed_m_s)) < REST_SPEED_M_S:
+        if (
+            self.targets[0] == 0.0
+            and self.targets[1] == 0.0
+            and max(map(abs, self.speed_m_s)) < REST_SPEED_M_S
+        ):
             self.speed_m_s = [0.0, 0.0]
             self.integral = [0.0, 0.0]
             out = [0.0, 0.0]
@@ -134,16 +145,21 @@ class MotorModel:
         # (same low-frequency noise density as white noise of this sd on the readings: odometry sees the
         # fitted noise, a single reading about half of it)
         self.history.pop(0)
-        self.history.append([self.measure_gain[0] * seen[0] / scale + nm0,
-                             self.measure_gain[1] * seen[1] / scale + nm1])
+        self.history.append(
+            [self.measure_gain[0] * seen[0] / scale + nm0, self.measure_gain[1] * seen[1] / scale + nm1]
+        )
         m0 = sum(h[0] for h in self.history) / self.window
         m1 = sum(h[1] for h in self.history) / self.window
         self.measured_units = (int(math.floor(m0 + 0.5)), int(math.floor(m1 + 0.5)))
         return out[0], out[1]
 
     def at_rest(self) -> bool:
-        return (self.targets[0] == 0.0 and self.targets[1] == 0.0
-                and self.speed_m_s[0] == 0.0 and self.speed_m_s[1] == 0.0)
+        return (
+            self.targets[0] == 0.0
+            and self.targets[1] == 0.0
+            and self.speed_m_s[0] == 0.0
+            and self.speed_m_s[1] == 0.0
+        )
 
 
 class ThymioBody:
@@ -156,15 +172,18 @@ class ThymioBody:
     a line from the same placement gives the same run.
     """
 
-    def __init__(self, world: PyBulletWorld, pose: Pose2D = Pose2D(0.0, 0.0, 0.0)) -> None:
+    def __init__(self, world: PyBulletWorld, pose: Pose2D = ORIGIN) -> None:
         self.world = world
         self.max_torque_nm = float(world.params["motor"]["max_torque_nm"])
         self.ground_params = ground_params_from_table(world.params["ground"])
         refl = world.floor.raster.astype(np.float32) / 255.0
-        corner = (world.floor.origin_m[0] - 0.5 * world.floor.resolution_m,
-                  world.floor.origin_m[1] - 0.5 * world.floor.resolution_m)
-        self.ground_model = GroundSensorModel(refl, corner, world.floor.resolution_m, self.ground_params,
-                                              np.random.default_rng(0))
+        corner = (
+            world.floor.origin_m[0] - 0.5 * world.floor.resolution_m,
+            world.floor.origin_m[1] - 0.5 * world.floor.resolution_m,
+        )
+        self.ground_model = GroundSensorModel(
+            refl, corner, world.floor.resolution_m, self.ground_params, np.random.default_rng(0)
+        )
         self.ground_every_steps = max(int(round(1.0 / (self.ground_params.rate_hz * world.time_step_s))), 1)
         self.body_id: int | None = None
         self.motor = MotorModel(world.params["motor"], np.random.default_rng(0))
@@ -175,16 +194,18 @@ class ThymioBody:
         p = self.world.p
         if self.body_id is not None:
             p.removeBody(self.body_id)
-        self.body_id = p.loadURDF(str(URDF), [pose.x_m, pose.y_m, AXLE_HEIGHT_M],
-                                  p.getQuaternionFromEuler([0, 0, pose.yaw_rad]))
+        self.body_id = p.loadURDF(
+            str(URDF), [pose.x_m, pose.y_m, AXLE_HEIGHT_M], p.getQuaternionFromEuler([0, 0, pose.yaw_rad])
+        )
         names = {p.getJointInfo(self.body_id, j)[1].decode(): j for j in range(p.getNumJoints(self.body_id))}
         self.wheel_joints = (names["left_wheel_joint"], names["right_wheel_joint"])
         info = p.getDynamicsInfo(self.body_id, -1)
         self._inertial_pos = np.asarray(info[3])
         self._inertial_orn = info[4]
         for j in self.wheel_joints:
-            p.setJointMotorControl2(self.body_id, j, p.VELOCITY_CONTROL, targetVelocity=0.0,
-                                    force=self.max_torque_nm)
+            p.setJointMotorControl2(
+                self.body_id, j, p.VELOCITY_CONTROL, targetVelocity=0.0, force=self.max_torque_nm
+            )
         # bound once: BulletClient's attribute lookup costs more than a motor tick
         self._get_joint_states = p.getJointStates
         self._set_motors = p.setJointMotorControlArray
@@ -222,9 +243,13 @@ class ThymioBody:
     def before_step(self) -> None:
         states = self._get_joint_states(self.body_id, self.wheel_joints)
         cmd = self.motor.tick((states[0][1] * WHEEL_RADIUS_M, states[1][1] * WHEEL_RADIUS_M))
-        self._set_motors(self.body_id, self.wheel_joints, self._velocity_control,
-                         targetVelocities=(cmd[0] / WHEEL_RADIUS_M, cmd[1] / WHEEL_RADIUS_M),
-                         forces=self._forces)
+        self._set_motors(
+            self.body_id,
+            self.wheel_joints,
+            self._velocity_control,
+            targetVelocities=(cmd[0] / WHEEL_RADIUS_M, cmd[1] / WHEEL_RADIUS_M),
+            forces=self._forces,
+        )
 
     def after_step(self) -> None:
         self._steps += 1
@@ -236,8 +261,10 @@ class ThymioBody:
                 # stopped motors hold the wheels: the body comes to rest (and the world stops stepping)
                 self.world.p.resetBaseVelocity(self.body_id, [0, 0, 0], [0, 0, 0])
                 for j in self.wheel_joints:
-                    self.world.p.resetJointState(self.body_id, j, self.world.p.getJointState(self.body_id, j)[0], 0.0)
-                self.motor.measured_units = (0, 0)   # still wheels give no back-EMF
+                    self.world.p.resetJointState(
+                        self.body_id, j, self.world.p.getJointState(self.body_id, j)[0], 0.0
+                    )
+                self.motor.measured_units = (0, 0)  # still wheels give no back-EMF
 
     def at_rest(self) -> bool:
         if not self.motor.at_rest():
@@ -257,22 +284,26 @@ class PyBulletRobot(Robot):
     against); the host's odometry uses its own configured scale, as on a real robot.
     """
 
-    def __init__(self, clock: Clock, world: PyBulletWorld, pose: Pose2D = Pose2D(0.0, 0.0, 0.0)) -> None:
+    def __init__(self, clock: Clock, world: PyBulletWorld, pose: Pose2D = ORIGIN) -> None:
         super().__init__(clock)
         self.world = world
         self.body = ThymioBody(world, pose)
         self.speed_scale_mm_s_per_unit = self.body.motor.scale_m_s * 1000.0
 
     @classmethod
-    def from_config(cls, config: Config, *, clock: Clock, world: PyBulletWorld | None = None,
-                    robot=None) -> PyBulletRobot:
+    def from_config(
+        cls, config: Config, *, clock: Clock, world: PyBulletWorld | None = None, robot=None
+    ) -> PyBulletRobot:
         if world is None:
             world = PyBulletWorld.from_config(config)
         first = world.floor.lines[0]
         d = first[1] - first[0]
         yaw = math.atan2(d[1], d[0])
-        return cls(clock, world, Pose2D(float(first[0][0]) - 0.2 * math.cos(yaw),
-                                        float(first[0][1]) - 0.2 * math.sin(yaw), yaw))
+        return cls(
+            clock,
+            world,
+            Pose2D(float(first[0][0]) - 0.2 * math.cos(yaw), float(first[0][1]) - 0.2 * math.sin(yaw), yaw),
+        )
 
     def _read_ground(self) -> tuple[int, int]:
         return self.body.ground_value

@@ -90,8 +90,9 @@ def gaussian_patch_kernel(px_m: float, patch_m: float, spatial_sd_m: float) -> n
     return (k / k.sum()).astype(np.float32)
 
 
-def blur_reflectance(reflectance: np.ndarray, px_m: float, params: GroundSensorParams,
-                     border_value: float = 1.0) -> np.ndarray:
+def blur_reflectance(
+    reflectance: np.ndarray, px_m: float, params: GroundSensorParams, border_value: float = 1.0
+) -> np.ndarray:
     """Convolve a reflectance raster with the sensor's patch: ``[H, W]`` float32 -> ``[H, W]`` float32.
 
     Pixels beyond the raster count as ``border_value`` (a white floor by default).
@@ -100,14 +101,23 @@ def blur_reflectance(reflectance: np.ndarray, px_m: float, params: GroundSensorP
 
     k = gaussian_patch_kernel(px_m, params.patch_m, params.spatial_sd_m)
     src = np.asarray(reflectance, dtype=np.float32)
-    return cv2.filter2D(src, -1, k, borderType=cv2.BORDER_CONSTANT) if border_value == 0.0 else (
-        cv2.filter2D(src - np.float32(border_value), -1, k, borderType=cv2.BORDER_CONSTANT)
-        + np.float32(border_value)
+    return (
+        cv2.filter2D(src, -1, k, borderType=cv2.BORDER_CONSTANT)
+        if border_value == 0.0
+        else (
+            cv2.filter2D(src - np.float32(border_value), -1, k, borderType=cv2.BORDER_CONSTANT)
+            + np.float32(border_value)
+        )
     )
 
 
-def sample_bilinear(raster: np.ndarray, origin_m: tuple[float, float], px_m: float,
-                    points_m: np.ndarray, border_value: float = 1.0) -> np.ndarray:
+def sample_bilinear(
+    raster: np.ndarray,
+    origin_m: tuple[float, float],
+    px_m: float,
+    points_m: np.ndarray,
+    border_value: float = 1.0,
+) -> np.ndarray:
     """Bilinear lookup of ``raster`` at world points ``[..., 2]`` (x_m, y_m) -> ``[...]`` float64.
 
     Pixel centres sit at ``origin + (index + 0.5) * px``; points off the raster read ``border_value``.
@@ -173,8 +183,14 @@ class GroundSensorModel:
         rng: source of the reading noise.
     """
 
-    def __init__(self, reflectance: np.ndarray, origin_m: tuple[float, float], px_m: float,
-                 params: GroundSensorParams, rng: np.random.Generator) -> None:
+    def __init__(
+        self,
+        reflectance: np.ndarray,
+        origin_m: tuple[float, float],
+        px_m: float,
+        params: GroundSensorParams,
+        rng: np.random.Generator,
+    ) -> None:
         self.params = params
         self.origin_m = (float(origin_m[0]), float(origin_m[1]))
         self.px_m = float(px_m)

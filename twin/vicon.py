@@ -27,7 +27,14 @@ from pathlib import Path
 
 import numpy as np
 
-from twin.sensors import SENSOR_X_M, SENSOR_Y_M, GroundSensorParams, blur_reflectance, response, sample_bilinear
+from twin.sensors import (
+    SENSOR_X_M,
+    SENSOR_Y_M,
+    GroundSensorParams,
+    blur_reflectance,
+    response,
+    sample_bilinear,
+)
 
 log = logging.getLogger(__name__)
 
@@ -51,9 +58,11 @@ def default_data_dir() -> Path:
         return Path(env)
     from opencsi.paths import REPO_ROOT
 
-    for cand in (REPO_ROOT / "shared" / "data" / "thymio-vicon",
-                 REPO_ROOT.parent / "shared" / "data" / "thymio-vicon",
-                 Path("/work/shared/data/thymio-vicon")):
+    for cand in (
+        REPO_ROOT / "shared" / "data" / "thymio-vicon",
+        REPO_ROOT.parent / "shared" / "data" / "thymio-vicon",
+        Path("/work/shared/data/thymio-vicon"),
+    ):
         if cand.is_dir():
             return cand
     return REPO_ROOT / "shared" / "data" / "thymio-vicon"
@@ -153,8 +162,13 @@ def _register(raster_b: np.ndarray, runs: list[Run]) -> Registration:
     names = [r.name for r in runs]
 
     def make(z):
-        return Registration((float(z[0]), float(z[1])), float(z[2]), float(z[3]), float(z[4]),
-                            {n: float(z[5 + i]) for i, n in enumerate(names)})
+        return Registration(
+            (float(z[0]), float(z[1])),
+            float(z[2]),
+            float(z[3]),
+            float(z[4]),
+            {n: float(z[5 + i]) for i, n in enumerate(names)},
+        )
 
     def neg_corr(z, subset=None):
         reg = make(z)
@@ -180,9 +194,16 @@ def _register(raster_b: np.ndarray, runs: list[Run]) -> Registration:
                     tot += v
                 if best is None or tot < best[0]:
                     best = (tot, list(z))
-    bounds = [(-0.05, 0.05), (-0.05, 0.05), (-0.1, 0.1), (0.06, 0.085), (0.005, 0.02)] + [(-8.0, 8.0)] * len(runs)
-    res = minimize(neg_corr, np.asarray(best[1], dtype=float), method="Powell", bounds=bounds,
-                   options={"xtol": 1e-4, "ftol": 1e-6, "maxiter": 20000})
+    bounds = [(-0.05, 0.05), (-0.05, 0.05), (-0.1, 0.1), (0.06, 0.085), (0.005, 0.02)] + [(-8.0, 8.0)] * len(
+        runs
+    )
+    res = minimize(
+        neg_corr,
+        np.asarray(best[1], dtype=float),
+        method="Powell",
+        bounds=bounds,
+        options={"xtol": 1e-4, "ftol": 1e-6, "maxiter": 20000},
+    )
     return make(res.x)
 
 
@@ -212,11 +233,18 @@ def _pack(p: GroundSensorParams) -> np.ndarray:
 
 
 def _unpack(z: np.ndarray, base: GroundSensorParams) -> GroundSensorParams:
-    return replace(base, centre=float(z[0]), slope=float(z[1]), gain=(float(z[2]), float(z[3])),
-                   offset=(float(z[4]), float(z[5])))
+    return replace(
+        base,
+        centre=float(z[0]),
+        slope=float(z[1]),
+        gain=(float(z[2]), float(z[3])),
+        offset=(float(z[4]), float(z[5])),
+    )
 
 
-def _fit_response(greys: list[np.ndarray], obs: list[np.ndarray], base: GroundSensorParams) -> GroundSensorParams:
+def _fit_response(
+    greys: list[np.ndarray], obs: list[np.ndarray], base: GroundSensorParams
+) -> GroundSensorParams:
     from scipy.optimize import least_squares
 
     g = np.concatenate(greys)
@@ -225,13 +253,20 @@ def _fit_response(greys: list[np.ndarray], obs: list[np.ndarray], base: GroundSe
     def resid(z):
         return (response(g, _unpack(z, base)) - o).ravel()
 
-    res = least_squares(resid, _pack(base), method="trf",
-                        bounds=([0.0, 0.5, 50, 50, -500, -500], [1.0, 40.0, 3000, 3000, 500, 500]))
+    res = least_squares(
+        resid,
+        _pack(base),
+        method="trf",
+        bounds=([0.0, 0.5, 50, 50, -500, -500], [1.0, 40.0, 3000, 3000, 500, 500]),
+    )
     return _unpack(res.x, base)
 
 
-def fit_ground_model(data_dir: Path | None = None, runs: tuple[str, ...] = RUNS,
-                     spatial_sds_m: tuple[float, ...] = (0.002, 0.003, 0.004, 0.005, 0.006)) -> GroundFit:
+def fit_ground_model(
+    data_dir: Path | None = None,
+    runs: tuple[str, ...] = RUNS,
+    spatial_sds_m: tuple[float, ...] = (0.002, 0.003, 0.004, 0.005, 0.006),
+) -> GroundFit:
     """Register the map and fit the ground sensor response (see the module docstring)."""
     data_dir = Path(data_dir) if data_dir is not None else default_data_dir()
     loaded = [load_run(data_dir, n) for n in runs]
@@ -246,7 +281,9 @@ def fit_ground_model(data_dir: Path | None = None, runs: tuple[str, ...] = RUNS,
         rb = blur_reflectance(raster, RASTER_PX_M, base)
         greys = [replay_grey(rb, r, reg) for r in loaded]
         fitted = _fit_response(greys, [r.ground for r in loaded], base)
-        sse = sum(float(np.sum((response(g, fitted) - r.ground) ** 2)) for g, r in zip(greys, loaded, strict=True))
+        sse = sum(
+            float(np.sum((response(g, fitted) - r.ground) ** 2)) for g, r in zip(greys, loaded, strict=True)
+        )
         if best is None or sse < best[0]:
             best = (sse, fitted, greys)
     _, pooled, greys = best
@@ -288,8 +325,10 @@ def wheel_travel_m(pose: np.ndarray, axle_track_m: float = AXLE_TRACK_M) -> np.n
     return np.column_stack([ds - 0.5 * axle_track_m * dth, ds + 0.5 * axle_track_m * dth])
 
 
-def integrate_wheels(start: np.ndarray, travel_m: np.ndarray, axle_track_m: float = AXLE_TRACK_M) -> np.ndarray:
-    """Dead reckoning (midpoint rule) from ``start`` ``[3]`` over wheel travel ``[n, 2]`` -> poses ``[n+1, 3]``."""
+def integrate_wheels(
+    start: np.ndarray, travel_m: np.ndarray, axle_track_m: float = AXLE_TRACK_M
+) -> np.ndarray:
+    """Dead reckoning (midpoint rule) from ``start`` ``[3]`` over wheel travel ``[n, 2]`` -> ``[n+1, 3]``."""
     ds = travel_m.mean(axis=1)
     dth = (travel_m[:, 1] - travel_m[:, 0]) / axle_track_m
     yaw = start[2] + np.concatenate([[0.0], np.cumsum(dth)])
@@ -312,10 +351,10 @@ def align_to_start(track: np.ndarray, start: np.ndarray) -> np.ndarray:
 class EndpointError:
     """Odometry against truth at the end of a run."""
 
-    path_m: float          #: true path length
-    shortfall_pct: float   #: (true path - odometric path) / true path, in percent (positive = short)
-    endpoint_m: float      #: distance between the odometric and the true end position
-    heading_deg: float     #: |odometric - true| end heading
+    path_m: float  #: true path length
+    shortfall_pct: float  #: (true path - odometric path) / true path, in percent (positive = short)
+    endpoint_m: float  #: distance between the odometric and the true end position
+    heading_deg: float  #: |odometric - true| end heading
 
 
 def endpoint_error(gt: np.ndarray, odom: np.ndarray) -> EndpointError:
@@ -323,9 +362,12 @@ def endpoint_error(gt: np.ndarray, odom: np.ndarray) -> EndpointError:
     od = align_to_start(odom, gt[0])
     path_gt = float(np.sum(np.hypot(*np.diff(gt[:, :2], axis=0).T)))
     path_od = float(np.sum(np.hypot(*np.diff(od[:, :2], axis=0).T)))
-    return EndpointError(path_gt, 100.0 * (path_gt - path_od) / path_gt,
-                         float(np.hypot(*(od[-1, :2] - gt[-1, :2]))),
-                         float(np.degrees(abs(od[-1, 2] - gt[-1, 2]))))
+    return EndpointError(
+        path_gt,
+        100.0 * (path_gt - path_od) / path_gt,
+        float(np.hypot(*(od[-1, :2] - gt[-1, :2]))),
+        float(np.degrees(abs(od[-1, 2] - gt[-1, 2]))),
+    )
 
 
 @dataclass(frozen=True)
@@ -361,16 +403,21 @@ def _increments(pose: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return d[:, 0] * np.cos(yaw_mid) + d[:, 1] * np.sin(yaw_mid), np.diff(pose[:, 2])
 
 
-def fit_odometry(data_dir: Path | None = None, runs: tuple[str, ...] = RUNS,
-                 speed_scale_m_s_per_unit: float = 0.332e-3, motor_rate_hz: float = 100.0,
-                 axle_track_m: float = AXLE_TRACK_M,
-                 noise_grid_units: tuple[float, ...] = (0.0, 1.0, 2.0, 4.0, 8.0, 16.0, 32.0),
-                 n_sim: int = 20, seed: int = 0) -> OdometryFit:
+def fit_odometry(
+    data_dir: Path | None = None,
+    runs: tuple[str, ...] = RUNS,
+    speed_scale_m_s_per_unit: float = 0.332e-3,
+    motor_rate_hz: float = 100.0,
+    axle_track_m: float = AXLE_TRACK_M,
+    noise_grid_units: tuple[float, ...] = (0.0, 1.0, 2.0, 4.0, 8.0, 16.0, 32.0),
+    n_sim: int = 20,
+    seed: int = 0,
+) -> OdometryFit:
     """Fit the increment model of :class:`OdometryFit` to the robot's own odometry against Vicon.
 
-    ``k_s`` as the ratio of summed forward travel over the straight runs; the drift per metre from the straight
-    runs (their summed heading error over their travel); ``k_yaw`` by least squares over all increments
-    after the drift. The speed noise is the value on
+    ``k_s`` as the ratio of summed forward travel over the straight runs; the drift per metre from the
+    straight runs (their summed heading error over their travel); ``k_yaw`` by least squares over all
+    increments after the drift. The speed noise is the value on
     ``noise_grid_units`` whose simulated endpoint and heading errors (median of ``n_sim``) best match the
     real ones in log ratio: the per-increment residuals are dominated by the two logs' timing jitter and
     would overstate it many times.
@@ -379,7 +426,6 @@ def fit_odometry(data_dir: Path | None = None, runs: tuple[str, ...] = RUNS,
     loaded = [load_run(data_dir, n) for n in runs]
     inc = [(_increments(r.gt), _increments(r.odom)) for r in loaded]
     ds_t = np.concatenate([g[0] for g, _ in inc])
-    ds_o = np.concatenate([o[0] for _, o in inc])
     # ratios of sums over the straight runs (the survey's motion; spins make ds noise): the logs' timing
     # jitter makes per-increment regressions through the origin biased
     straight = [i for i, r in enumerate(loaded) if r.name.startswith("forward")] or list(range(len(loaded)))
@@ -399,8 +445,13 @@ def fit_odometry(data_dir: Path | None = None, runs: tuple[str, ...] = RUNS,
         rng = np.random.default_rng(seed)
         cost = 0.0
         for r in loaded:
-            sims = [endpoint_error(r.gt, simulate_odometry(r.gt, fit, rng, speed_scale_m_s_per_unit,
-                                                           motor_rate_hz, axle_track_m)) for _ in range(n_sim)]
+            sims = [
+                endpoint_error(
+                    r.gt,
+                    simulate_odometry(r.gt, fit, rng, speed_scale_m_s_per_unit, motor_rate_hz, axle_track_m),
+                )
+                for _ in range(n_sim)
+            ]
             for f in ("endpoint_m", "heading_deg"):
                 sim_med = float(np.median([getattr(x, f) for x in sims]))
                 cost += np.log((sim_med + 1e-3) / (getattr(real[r.name], f) + 1e-3)) ** 2
@@ -411,9 +462,14 @@ def fit_odometry(data_dir: Path | None = None, runs: tuple[str, ...] = RUNS,
     return OdometryFit(k_s, k_yaw, k_drift, imbalance, float(travel_sd), float(sd), real)
 
 
-def simulate_odometry(gt: np.ndarray, fit: OdometryFit, rng: np.random.Generator,
-                      speed_scale_m_s_per_unit: float = 0.332e-3, motor_rate_hz: float = 100.0,
-                      axle_track_m: float = AXLE_TRACK_M) -> np.ndarray:
+def simulate_odometry(
+    gt: np.ndarray,
+    fit: OdometryFit,
+    rng: np.random.Generator,
+    speed_scale_m_s_per_unit: float = 0.332e-3,
+    motor_rate_hz: float = 100.0,
+    axle_track_m: float = AXLE_TRACK_M,
+) -> np.ndarray:
     """The twin's odometry model over a true track -> odometric poses ``[n, 3]`` at the track's samples.
 
     Measured wheel speed = ``k_s * (1 -+ imbalance/2) *`` true + white noise at 100 Hz, integrated with
@@ -435,7 +491,8 @@ def report(data_dir: Path | None = None, seed: int = 0) -> str:
     lines = [
         "Ground sensor model vs the real Thymio (Vicon replay, leave-one-run-out):",
         f"  map in the Vicon frame: offset ({gf.registration.offset_m[0] * 1000:.1f}, "
-        f"{gf.registration.offset_m[1] * 1000:.1f}) mm, rotation {np.degrees(gf.registration.rotation_rad):.2f} deg; "
+        f"{gf.registration.offset_m[1] * 1000:.1f}) mm, "
+        f"rotation {np.degrees(gf.registration.rotation_rad):.2f} deg; "
         f"sensors as the data see them at x {gf.registration.sensor_x_m * 1000:.1f} mm, "
         f"y +-{gf.registration.sensor_y_m * 1000:.1f} mm (REFERENCE: 72, 11.5)",
         f"  fitted: centre {p.centre:.3f}, slope {p.slope:.2f}, gain L/R {p.gain[0]:.0f}/{p.gain[1]:.0f}, "
@@ -444,16 +501,22 @@ def report(data_dir: Path | None = None, seed: int = 0) -> str:
         "  run                      lag[s]  RMSE(fit,LOO)  corr   RMSE(Enki params)  sd(trace)",
     ]
     for name in gf.rmse_loo:
-        lines.append(f"  {name:24s} {gf.registration.lags_samples[name] * SAMPLE_PERIOD_S:+6.2f}  {gf.rmse_loo[name]:13.1f}  "
-                     f"{gf.corr_loo[name]:.3f}  {gf.rmse_enki[name]:17.1f}  {gf.level_std[name]:9.1f}")
+        lines.append(
+            f"  {name:24s} {gf.registration.lags_samples[name] * SAMPLE_PERIOD_S:+6.2f}  "
+            f"{gf.rmse_loo[name]:13.1f}  "
+            f"{gf.corr_loo[name]:.3f}  {gf.rmse_enki[name]:17.1f}  {gf.level_std[name]:9.1f}"
+        )
     rm = np.array(list(gf.rmse_loo.values()))
-    lines.append(f"  median RMSE {np.median(rm):.1f} delta units "
-                 f"({np.median(rm) / np.median(list(gf.level_std.values())):.2f} of the traces' sd)")
+    lines.append(
+        f"  median RMSE {np.median(rm):.1f} delta units "
+        f"({np.median(rm) / np.median(list(gf.level_std.values())):.2f} of the traces' sd)"
+    )
     lines += [
         "",
         "Odometry (wheel-speed measurement model fitted to the robot's own odometry):",
         f"  k_s {of.k_s:.4f} (odometry {100 * (1 - of.k_s):.2f} % short), k_yaw {of.k_yaw:.4f}, "
-        f"drift {np.degrees(of.k_drift_rad_per_m):.2f} deg/m (wheel imbalance {100 * of.wheel_imbalance:+.2f} %); "
+        f"drift {np.degrees(of.k_drift_rad_per_m):.2f} deg/m "
+        f"(wheel imbalance {100 * of.wheel_imbalance:+.2f} %); "
         f"travel noise {of.travel_noise_sd_m * 1000:.3f} mm per wheel per 0.1 s "
         f"= {of.speed_noise_sd_units:.1f} units white noise on 100 Hz speeds",
         "  run                      path[m]  real: short[%] end[cm] head[deg]   twin (median of 20): "
@@ -463,11 +526,15 @@ def report(data_dir: Path | None = None, seed: int = 0) -> str:
     data_dir = Path(data_dir) if data_dir is not None else default_data_dir()
     for name, real in of.real.items():
         gt = load_run(data_dir, name).gt
-        sims = [endpoint_error(gt, simulate_odometry(gt, of, rng))
-                for _ in range(20)]
-        med = [float(np.median([getattr(s, f) for s in sims])) for f in ("shortfall_pct", "endpoint_m", "heading_deg")]
-        lines.append(f"  {name:24s} {real.path_m:7.3f}  {real.shortfall_pct:14.2f} {real.endpoint_m * 100:7.1f} "
-                     f"{real.heading_deg:9.1f}   {med[0]:28.2f} {med[1] * 100:7.1f} {med[2]:9.1f}")
+        sims = [endpoint_error(gt, simulate_odometry(gt, of, rng)) for _ in range(20)]
+        med = [
+            float(np.median([getattr(s, f) for s in sims]))
+            for f in ("shortfall_pct", "endpoint_m", "heading_deg")
+        ]
+        lines.append(
+            f"  {name:24s} {real.path_m:7.3f}  {real.shortfall_pct:14.2f} {real.endpoint_m * 100:7.1f} "
+            f"{real.heading_deg:9.1f}   {med[0]:28.2f} {med[1] * 100:7.1f} {med[2]:9.1f}"
+        )
     return "\n".join(lines)
 
 

@@ -50,8 +50,9 @@ class PyBulletWorld:
         texture: put the floor's raster on the floor as a texture (for camera images; costs a PNG write).
     """
 
-    def __init__(self, floor: Floor, seed: int = 0, params: dict[str, Any] | None = None,
-                 texture: bool = False) -> None:
+    def __init__(
+        self, floor: Floor, seed: int = 0, params: dict[str, Any] | None = None, texture: bool = False
+    ) -> None:
         import pybullet
         from pybullet_utils.bullet_client import BulletClient
 
@@ -65,7 +66,9 @@ class PyBulletWorld:
         self.p.setPhysicsEngineParameter(numSolverIterations=int(self.params["physics"]["solver_iterations"]))
         plane = self.p.createCollisionShape(pybullet.GEOM_PLANE)
         self.plane_id = self.p.createMultiBody(0, plane)
-        self.p.changeDynamics(self.plane_id, -1, lateralFriction=float(self.params["physics"]["floor_friction"]))
+        self.p.changeDynamics(
+            self.plane_id, -1, lateralFriction=float(self.params["physics"]["floor_friction"])
+        )
         self.texture_path: Path | None = None
         if texture:
             self.add_floor_texture()
@@ -132,8 +135,9 @@ class PyBulletWorld:
         verts = [[x0, y0, z], [x0 + w_m, y0, z], [x0 + w_m, y0 + h_m, z], [x0, y0 + h_m, z]]
         # texture rows: the PNG's top row is the raster's last row (largest y)
         uvs = [[0, 0], [1, 0], [1, 1], [0, 1]]
-        vis = self.p.createVisualShape(self.p.GEOM_MESH, vertices=verts, indices=[0, 1, 2, 0, 2, 3],
-                                       uvs=uvs, normals=[[0, 0, 1]] * 4)
+        vis = self.p.createVisualShape(
+            self.p.GEOM_MESH, vertices=verts, indices=[0, 1, 2, 0, 2, 3], uvs=uvs, normals=[[0, 0, 1]] * 4
+        )
         self.floor_visual_id = self.p.createMultiBody(0, -1, vis)
         tex = self.p.loadTexture(str(out))
         self.p.changeVisualShape(self.floor_visual_id, -1, textureUniqueId=tex, rgbaColor=[1, 1, 1, 1])
@@ -147,8 +151,9 @@ class PyBulletWorld:
 
         height_m = 2.0
         fov = math.degrees(2 * math.atan(width_m / 2 / height_m))
-        view = self.p.computeViewMatrix([center_m[0], center_m[1], height_m], [center_m[0], center_m[1], 0],
-                                        [0, 1, 0])
+        view = self.p.computeViewMatrix(
+            [center_m[0], center_m[1], height_m], [center_m[0], center_m[1], 0], [0, 1, 0]
+        )
         proj = self.p.computeProjectionMatrixFOV(fov, 1.0, 0.5, 3.0)
         _, _, rgba, _, _ = self.p.getCameraImage(px, px, view, proj, renderer=self.p.ER_TINY_RENDERER)
         return np.asarray(rgba, dtype=np.uint8).reshape(px, px, 4)[:, :, :3]

@@ -1,8 +1,8 @@
 """Build the Thymio II meshes of ``assets/thymio/meshes/`` with trimesh.
 
-Run ``python assets/thymio/make_meshes.py`` to rebuild them; ``tests/unit/test_thymio_urdf.py`` checks that the committed meshes match
-what this script makes. Every dimension is in metres, in the URDF's link frames, and comes from the
-table in ``README.md`` (REFERENCE.md §2).
+Run ``python assets/thymio/make_meshes.py`` to rebuild them; ``tests/unit/test_thymio_urdf.py`` checks
+that the committed meshes match what this script makes. Every dimension is in metres, in the URDF's
+link frames, and comes from the table in ``README.md`` (REFERENCE.md §2).
 
 The body's outline, seen from above, is the Thymio's: a rectangular front that carries the sensors and a
 rounded back (half an ellipse). The origin of the body mesh is the axle midpoint on the axle's height.

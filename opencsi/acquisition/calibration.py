@@ -15,7 +15,9 @@ from opencsi.acquisition.odometry import Odometry
 from opencsi.rig import Clock, Pose2D, Robot
 
 
-def calibration_from_samples(samples: np.ndarray, low_pct: float = 2.0, high_pct: float = 98.0) -> Calibration:
+def calibration_from_samples(
+    samples: np.ndarray, low_pct: float = 2.0, high_pct: float = 98.0
+) -> Calibration:
     """Levels from readings ``[n, 2]`` (left, right): black = low percentile, white = high percentile."""
     s = np.asarray(samples, dtype=np.float64)
     black = np.percentile(s, low_pct, axis=0)
@@ -23,9 +25,17 @@ def calibration_from_samples(samples: np.ndarray, low_pct: float = 2.0, high_pct
     return Calibration((float(white[0]), float(white[1])), (float(black[0]), float(black[1])))
 
 
-def sweep_calibration(robot: Robot, clock: Clock, *, speed_mm_s_per_unit: float, wheel_base_m: float,
-                      sweep_deg: float = 25.0, turn_speed: int = 60, period_s: float = 0.01,
-                      timeout_s: float = 30.0) -> tuple[Calibration, np.ndarray]:
+def sweep_calibration(
+    robot: Robot,
+    clock: Clock,
+    *,
+    speed_mm_s_per_unit: float,
+    wheel_base_m: float,
+    sweep_deg: float = 25.0,
+    turn_speed: int = 60,
+    period_s: float = 0.01,
+    timeout_s: float = 30.0,
+) -> tuple[Calibration, np.ndarray]:
     """Turn left, right and back by ``sweep_deg`` (by odometry), reading the sensors all the while.
 
     Returns the calibration and the readings ``[n, 2]``. Uses only the Robot and Clock seams.

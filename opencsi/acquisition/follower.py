@@ -25,8 +25,10 @@ class Calibration:
             if not self.white[i] - self.black[i] > 1.0:
                 from opencsi.errors import SurveyError
 
-                raise SurveyError(f"{side} ground sensor calibration has white {self.white[i]} not above black "
-                                  f"{self.black[i]}: the sweep did not cross the tape; place the robot on it")
+                raise SurveyError(
+                    f"{side} ground sensor calibration has white {self.white[i]} not above black "
+                    f"{self.black[i]}: the sweep did not cross the tape; place the robot on it"
+                )
 
     def normalise(self, reading: GroundReading) -> tuple[float, float]:
         """Readings as 0 (black) .. 1 (white) per sensor, clipped."""
@@ -58,8 +60,9 @@ class FollowerState:
     t_s: float | None = None
 
 
-def follow(reading: GroundReading, cal: Calibration, state: FollowerState,
-           params: FollowerParams) -> tuple[tuple[int, int], FollowerState]:
+def follow(
+    reading: GroundReading, cal: Calibration, state: FollowerState, params: FollowerParams
+) -> tuple[tuple[int, int], FollowerState]:
     """One follower update: ``((left, right) targets in Thymio units, new state)``."""
     nl, nr = cal.normalise(reading)
     e = nl - nr
@@ -87,8 +90,9 @@ class LineWatch:
 WHITE_LEVEL = 0.8
 
 
-def watch(reading_norm: tuple[float, float], distance_m: float, state: LineWatch,
-          off_tape_m: float = 0.03) -> tuple[bool, LineWatch]:
+def watch(
+    reading_norm: tuple[float, float], distance_m: float, state: LineWatch, off_tape_m: float = 0.03
+) -> tuple[bool, LineWatch]:
     """Track whether the tape is gone: ``(gone, new state)``; gone after ``off_tape_m`` of white travel.
 
     Whether a gone tape is the line's end or a lost line is the caller's call (the survey knows how long

@@ -123,8 +123,9 @@ def plan(config: Config) -> list[PlannedLine]:
         pts = np.asarray(line.points, dtype=np.float64)
         length = float(np.linalg.norm(np.diff(pts, axis=0), axis=1).sum())
         n = int(math.floor(length / step + 1e-9)) + 1
-        out.append(PlannedLine(i, pts, length, line_start_pose(pts, config.robot.ground_sensor_x_m),
-                               next_id, n))
+        out.append(
+            PlannedLine(i, pts, length, line_start_pose(pts, config.robot.ground_sensor_x_m), next_id, n)
+        )
         next_id += n
     return out
 
@@ -156,9 +157,19 @@ class Survey:
         code_version: written to the manifest.
     """
 
-    def __init__(self, robot: Robot, radio: Radio, clock: Clock, config: Config, out_dir: Path | str, *,
-                 resume: bool = False, place_prompt: PlacePrompt | None = None,
-                 on_stop: OnStop | None = None, code_version: str = "") -> None:
+    def __init__(
+        self,
+        robot: Robot,
+        radio: Radio,
+        clock: Clock,
+        config: Config,
+        out_dir: Path | str,
+        *,
+        resume: bool = False,
+        place_prompt: PlacePrompt | None = None,
+        on_stop: OnStop | None = None,
+        code_version: str = "",
+    ) -> None:
         from opencsi.formats.radiomap import RadioMapFolder
 
         self.robot, self.radio, self.clock, self.config = robot, radio, clock, config
@@ -173,14 +184,24 @@ class Survey:
             self.folder = RadioMapFolder.open(self.out_dir)
             m = self.folder.manifest()
             if m.get("config") is not None and m["config"] != config_to_dict(config):
-                raise SurveyError(f"{self.out_dir}: the manifest's config differs from this run's; resume with "
-                                  "the same config file or survey into a new folder")
+                raise SurveyError(
+                    f"{self.out_dir}: the manifest's config differs from this run's; resume with "
+                    "the same config file or survey into a new folder"
+                )
         else:
-            self.folder = RadioMapFolder.create(self.out_dir, {
-                "kind": "opencsi-survey", "config": config_to_dict(config), "seed": config.seed,
-                "code_version": code_version, "position_point": "between the ground sensors",
-                "planned_stops": self.n_planned, "stops": {}, "complete": False,
-            })
+            self.folder = RadioMapFolder.create(
+                self.out_dir,
+                {
+                    "kind": "opencsi-survey",
+                    "config": config_to_dict(config),
+                    "seed": config.seed,
+                    "code_version": code_version,
+                    "position_point": "between the ground sensors",
+                    "planned_stops": self.n_planned,
+                    "stops": {},
+                    "complete": False,
+                },
+            )
         self.scratch = self.out_dir / ".recording"
 
     # -------------------------------------------------------------------------------------- helpers
@@ -202,11 +223,19 @@ class Survey:
         """Place the robot on line 0's tape, sweep, return the levels (also written to the manifest)."""
         line = self.plan[0]
         along = min(0.1, 0.5 * line.length_m)
-        self._place("calibration", 0, line_start_pose(line.points, self.config.robot.ground_sensor_x_m, along))
+        self._place(
+            "calibration", 0, line_start_pose(line.points, self.config.robot.ground_sensor_x_m, along)
+        )
         r, s = self.config.robot, self.config.survey
-        cal, samples = sweep_calibration(self.robot, self.clock, speed_mm_s_per_unit=r.speed_mm_s_per_unit,
-                                         wheel_base_m=r.wheel_base_m, sweep_deg=s.calibration_sweep_deg,
-                                         turn_speed=s.calibration_turn_speed, period_s=s.loop_period_s)
+        cal, samples = sweep_calibration(
+            self.robot,
+            self.clock,
+            speed_mm_s_per_unit=r.speed_mm_s_per_unit,
+            wheel_base_m=r.wheel_base_m,
+            sweep_deg=s.calibration_sweep_deg,
+            turn_speed=s.calibration_turn_speed,
+            period_s=s.loop_period_s,
+        )
         log.info("calibration: white %s black %s from %d readings", cal.white, cal.black, len(samples))
         return cal
 
@@ -215,8 +244,11 @@ class Survey:
     def run(self) -> SurveyResult:
         """Survey every line with a missing stop; returns what was done. The motors are stopped at the end."""
         done = set(self.folder.locations())
-        todo = [line for line in self.plan if any(i not in done for i in
-                                                   range(line.first_id, line.first_id + line.n_stops))]
+        todo = [
+            line
+            for line in self.plan
+            if any(i not in done for i in range(line.first_id, line.first_id + line.n_stops))
+        ]
         stops: dict[int, dict[str, Any]] = {}
         recorded: list[int] = []
         end_err: dict[int, float] = {}
@@ -224,7 +256,9 @@ class Survey:
         try:
             if todo:
                 cal = self.calibrate()
-                self.folder.update_manifest({"calibration": {"white": list(cal.white), "black": list(cal.black)}})
+                self.folder.update_manifest(
+                    {"calibration": {"white": list(cal.white), "black": list(cal.black)}}
+                )
             for line in todo:
                 err = self._survey_line(line, cal, done, stops, recorded)
                 end_err[line.index] = err
@@ -248,14 +282,22 @@ class Survey:
             self.clock.sleep(self.config.survey.loop_period_s)
             odo.update(self.robot.speeds())
 
-    def _survey_line(self, line: PlannedLine, cal: Calibration, done: set[int],
-                     stops: dict[int, dict[str, Any]], recorded: list[int]) -> float:
+    def _survey_line(
+        self,
+        line: PlannedLine,
+        cal: Calibration,
+        done: set[int],
+        stops: dict[int, dict[str, Any]],
+        recorded: list[int],
+    ) -> float:
         s = self.config.survey
         self._place("line start", line.index, line.start)
         first = line.points[0]
         d = line.points[1] - first
-        odo = TapeOdometry(self._odometry(Pose2D(float(line.start.x_m), float(line.start.y_m),
-                                                 math.atan2(d[1], d[0]))), self.config.robot.ground_sensor_x_m)
+        odo = TapeOdometry(
+            self._odometry(Pose2D(float(line.start.x_m), float(line.start.y_m), math.atan2(d[1], d[0]))),
+            self.config.robot.ground_sensor_x_m,
+        )
         fstate, lwatch = FollowerState(), LineWatch()
         k = 0
         t_start = self.clock.now()
@@ -284,44 +326,69 @@ class Survey:
                     raise SurveyError(
                         f"lost the tape of line {line.index} after {odo.along_m:.3f} m of "
                         f"{line.length_m:.3f} m (stop {k} of {line.n_stops}); put the robot back on the line "
-                        f"and resume with --resume")
+                        f"and resume with --resume"
+                    )
                 break
             targets, fstate = follow(g, cal, fstate, self.follower)
             self.robot.set_targets(*targets)
             if self.clock.now() > t_limit:
                 self.robot.stop()
-                raise SurveyError(f"line {line.index}: no progress within {t_limit - t_start:.0f} s "
-                                  f"({odo.along_m:.3f} m of {line.length_m:.3f} m); check the robot, resume")
+                raise SurveyError(
+                    f"line {line.index}: no progress within {t_limit - t_start:.0f} s "
+                    f"({odo.along_m:.3f} m of {line.length_m:.3f} m); check the robot, resume"
+                )
         self.robot.stop()
         if k < line.n_stops:
-            raise SurveyError(f"line {line.index} ended after {k} of {line.n_stops} stops at "
-                              f"{odo.along_m:.3f} m odometric of {line.length_m:.3f} m: the tape is shorter "
-                              "than the config says; fix [[floor.lines]] and resume")
+            raise SurveyError(
+                f"line {line.index} ended after {k} of {line.n_stops} stops at "
+                f"{odo.along_m:.3f} m odometric of {line.length_m:.3f} m: the tape is shorter "
+                "than the config says; fix [[floor.lines]] and resume"
+            )
         last = stops.get(line.first_id + line.n_stops - 1, {})
-        return float("nan") if last.get("true_position_cm") is None else float(
-            math.hypot(*np.subtract(last["position_cm"], last["true_position_cm"])) / 100.0)
+        return (
+            float("nan")
+            if last.get("true_position_cm") is None
+            else float(math.hypot(*np.subtract(last["position_cm"], last["true_position_cm"])) / 100.0)
+        )
 
-    def _stop(self, line: PlannedLine, k: int, odo: TapeOdometry, done: set[int],
-              stops: dict[int, dict[str, Any]], recorded: list[int]) -> None:
+    def _stop(
+        self,
+        line: PlannedLine,
+        k: int,
+        odo: TapeOdometry,
+        done: set[int],
+        stops: dict[int, dict[str, Any]],
+        recorded: list[int],
+    ) -> None:
         loc_id = line.first_id + k
         x_m, y_m = polyline_point(line.points, odo.along_m)
         truth = self.robot.truth()
         entry: dict[str, Any] = {
-            "line": line.index, "k": k, "along_m": odo.along_m, "odometry_m": odo.odo.distance_m,
-            "odometry_pose": _pose_list(odo.odo.pose), "position_cm": [100.0 * x_m, 100.0 * y_m],
-            "true_pose": _pose_list(truth), "true_position_cm": None, "true_along_m": None,
-            "true_off_tape_m": None, "t_s": self.clock.now(),
+            "line": line.index,
+            "k": k,
+            "along_m": odo.along_m,
+            "odometry_m": odo.odo.distance_m,
+            "odometry_pose": _pose_list(odo.odo.pose),
+            "position_cm": [100.0 * x_m, 100.0 * y_m],
+            "true_pose": _pose_list(truth),
+            "true_position_cm": None,
+            "true_along_m": None,
+            "true_off_tape_m": None,
+            "t_s": self.clock.now(),
         }
         if truth is not None:
             tp = self._sensor_point(truth)
             t_along, t_off = polyline_project(line.points, tp)
-            entry.update(true_position_cm=[100.0 * tp[0], 100.0 * tp[1]], true_along_m=t_along,
-                         true_off_tape_m=t_off)
+            entry.update(
+                true_position_cm=[100.0 * tp[0], 100.0 * tp[1]], true_along_m=t_along, true_off_tape_m=t_off
+            )
         stops[loc_id] = entry
         if loc_id in done:
             return
         rec = self.radio.record(self.config.survey.subframes_per_stop, self.scratch)
-        self.folder.add_location(loc_id, (100.0 * x_m, 100.0 * y_m), rec.ce_path, rec.else_path, rec.info_path)
+        self.folder.add_location(
+            loc_id, (100.0 * x_m, 100.0 * y_m), rec.ce_path, rec.else_path, rec.info_path
+        )
         done.add(loc_id)
         recorded.append(loc_id)
         if len(recorded) % 50 == 0:

@@ -16,8 +16,12 @@ log = logging.getLogger(__name__)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--config", default=None, metavar="FILE",
-                        help="a TOML config (default: assets/configs/sim.toml's values); floors: assets/floors/")
+    parser.add_argument(
+        "--config",
+        default=None,
+        metavar="FILE",
+        help="a TOML config (default: assets/configs/sim.toml's values); floors: assets/floors/",
+    )
     parser.add_argument("--out", required=True, metavar="DIR", help="the radio map folder to write")
     parser.add_argument("--resume", action="store_true", help="go on with an interrupted survey in DIR")
     parser.add_argument("--backend", choices=["sim", "hardware"], default=None, help="override the backend")
@@ -43,9 +47,13 @@ def _make_rig(config, radio_class: str | None):
 
 def operator_prompt(what: str, line: int, pose) -> None:
     """Ask the operator to put the robot down (a real floor) and wait for Enter."""
-    print(f"\nPlace the robot for the {what} of line {line}: axle midpoint at x = {pose.x_m:.3f} m, "
-          f"y = {pose.y_m:.3f} m, heading {pose.yaw_rad:.3f} rad (along the tape, sensors on its start). "
-          "Press Enter when it stands there.", file=sys.stderr, flush=True)
+    print(
+        f"\nPlace the robot for the {what} of line {line}: axle midpoint at x = {pose.x_m:.3f} m, "
+        f"y = {pose.y_m:.3f} m, heading {pose.yaw_rad:.3f} rad (along the tape, sensors on its start). "
+        "Press Enter when it stands there.",
+        file=sys.stderr,
+        flush=True,
+    )
     sys.stdin.readline()
 
 
@@ -66,11 +74,25 @@ def run(args: argparse.Namespace) -> int:
         survey = None
         bar = None
         try:
-            survey = Survey(rig.robot, rig.radio, rig.clock, config, Path(args.out), resume=args.resume,
-                            place_prompt=prompt, code_version=code_version())
+            survey = Survey(
+                rig.robot,
+                rig.radio,
+                rig.clock,
+                config,
+                Path(args.out),
+                resume=args.resume,
+                place_prompt=prompt,
+                code_version=code_version(),
+            )
             done = len(survey.folder.locations())
-            bar = tqdm(total=survey.n_planned, initial=done, unit="stop", disable=args.no_progress,
-                       desc="survey", file=sys.stderr)
+            bar = tqdm(
+                total=survey.n_planned,
+                initial=done,
+                unit="stop",
+                disable=args.no_progress,
+                desc="survey",
+                file=sys.stderr,
+            )
             survey.on_stop = lambda i, n: bar.update(1)
             result = survey.run()
         finally:

@@ -29,15 +29,24 @@ def plot_survey(map_dir: Path | str, out_png: Path | str, *, dpi: int = 120) -> 
     width_m = float(floor.get("tape_width_m", 0.019))
     for i, line in enumerate(floor.get("lines", [])):
         pts = np.asarray(line["points"], dtype=float) * 100.0
-        ax.plot(pts[:, 0], pts[:, 1], color="0.2", lw=max(width_m * 100 * 2.0, 1.0), alpha=0.35,
-                solid_capstyle="butt", label="tape" if i == 0 else None)
+        ax.plot(
+            pts[:, 0],
+            pts[:, 1],
+            color="0.2",
+            lw=max(width_m * 100 * 2.0, 1.0),
+            alpha=0.35,
+            solid_capstyle="butt",
+            label="tape" if i == 0 else None,
+        )
     per_line: dict[int, list] = {}
     for _, v in sorted(stops.items(), key=lambda kv: int(kv[0])):
         if v.get("true_position_cm") is not None:
             per_line.setdefault(int(v.get("line", 0)), []).append(v["true_position_cm"])
     for n, (_, pts) in enumerate(sorted(per_line.items())):
         true = np.asarray(pts, dtype=float).reshape(-1, 2)
-        ax.plot(true[:, 0], true[:, 1], color="tab:green", lw=1.0, label="true path (twin)" if n == 0 else None)
+        ax.plot(
+            true[:, 0], true[:, 1], color="tab:green", lw=1.0, label="true path (twin)" if n == 0 else None
+        )
     if locs:
         ids = np.array(list(locs.keys()))
         xy = np.array(list(locs.values()), dtype=float)

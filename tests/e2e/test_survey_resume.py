@@ -21,8 +21,21 @@ RADIO = "tests.pose_radio:PoseRadio"
 
 
 def _cmd(out: Path, *extra: str) -> list[str]:
-    return [sys.executable, "-m", "opencsi", "survey", "--config", str(CONFIG), "--out", str(out),
-            "--radio-class", RADIO, "--no-progress", "--no-plot", *extra]
+    return [
+        sys.executable,
+        "-m",
+        "opencsi",
+        "survey",
+        "--config",
+        str(CONFIG),
+        "--out",
+        str(out),
+        "--radio-class",
+        RADIO,
+        "--no-progress",
+        "--no-plot",
+        *extra,
+    ]
 
 
 def _env():
@@ -43,12 +56,13 @@ def test_a_survey_killed_mid_way_and_resumed_equals_an_uninterrupted_run(tmp_pat
     full, part = tmp_path / "full", tmp_path / "part"
     subprocess.run(_cmd(full), check=True, cwd=REPO_ROOT, env=_env(), capture_output=True, timeout=300)
 
-    proc = subprocess.Popen(_cmd(part), cwd=REPO_ROOT, env=_env(), stdout=subprocess.DEVNULL,
-                            stderr=subprocess.DEVNULL)
+    proc = subprocess.Popen(
+        _cmd(part), cwd=REPO_ROOT, env=_env(), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL
+    )
     try:
         while _committed(part) < 10:
             try:
-                proc.wait(timeout=0.01)   # a poll that also notices an early exit
+                proc.wait(timeout=0.01)  # a poll that also notices an early exit
                 pytest.fail(f"the survey ended (rc {proc.returncode}) before it could be killed")
             except subprocess.TimeoutExpired:
                 pass
@@ -60,8 +74,9 @@ def test_a_survey_killed_mid_way_and_resumed_equals_an_uninterrupted_run(tmp_pat
     killed_at = _committed(part)
     assert 10 <= killed_at < 27
 
-    r = subprocess.run(_cmd(part, "--resume"), cwd=REPO_ROOT, env=_env(), capture_output=True, text=True,
-                       timeout=300)
+    r = subprocess.run(
+        _cmd(part, "--resume"), cwd=REPO_ROOT, env=_env(), capture_output=True, text=True, timeout=300
+    )
     assert r.returncode == 0, r.stderr
     assert f"({27 - killed_at} recorded in this run)" in r.stdout
 
@@ -80,7 +95,7 @@ def test_a_survey_killed_mid_way_and_resumed_equals_an_uninterrupted_run(tmp_pat
     mf, mp = (json.loads((d / "manifest.json").read_text()) for d in (full, part))
     for i in map(str, range(27)):
         a, b = mf["stops"][i], mp["stops"][i]
-        assert a["true_pose"] == b["true_pose"], i          # the twin's physics: bit for bit
+        assert a["true_pose"] == b["true_pose"], i  # the twin's physics: bit for bit
         assert (a["line"], a["k"]) == (b["line"], b["k"])
         assert b["odometry_pose"] == pytest.approx(a["odometry_pose"], abs=1e-9)
     assert mp["complete"] is True

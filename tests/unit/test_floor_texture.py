@@ -46,7 +46,9 @@ def test_a_large_floor_texture_is_downsampled_to_max_px_keeping_the_aspect():
     floor = Floor.render([[(0.0, 0.0), (1.0, 0.0)]], margin_m=0.1)
     img = floor.texture_image(max_px=300)
     assert max(img.shape[:2]) <= 300
-    assert img.shape[1] / img.shape[0] == pytest.approx(floor.raster.shape[1] / floor.raster.shape[0], rel=0.02)
+    assert img.shape[1] / img.shape[0] == pytest.approx(
+        floor.raster.shape[1] / floor.raster.shape[0], rel=0.02
+    )
 
 
 def test_the_pybullet_floor_shows_the_tape_where_the_layout_has_it(tmp_path):

@@ -43,8 +43,12 @@ def test_the_integral_accumulates_error_over_time_and_the_derivative_reacts_to_c
     (l2, _), st = follow(GroundReading(800, 100, 1.0), CAL, st, params)
     assert st.integral == pytest.approx(1.0)
     assert 100 < l1 < l2
-    (ld, _), _ = follow(GroundReading(800, 100, 1.1), CAL, FollowerState(0.0, 0.0, 1.0),
-                        FollowerParams(kp=0.0, kd=1.0, max_turn=1e9))
+    (ld, _), _ = follow(
+        GroundReading(800, 100, 1.1),
+        CAL,
+        FollowerState(0.0, 0.0, 1.0),
+        FollowerParams(kp=0.0, kd=1.0, max_turn=1e9),
+    )
     assert ld == 100 + 10  # error jumped 0 -> 1 in 0.1 s
 
 

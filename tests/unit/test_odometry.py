@@ -34,10 +34,10 @@ def test_opposite_speeds_turn_on_the_spot_by_the_arc_over_half_the_track():
 def test_unequal_speeds_follow_the_exact_circle_of_a_differential_drive():
     track = 0.094
     odo = Odometry(Pose2D(0.0, 0.0, 0.0), speed_mm_s_per_unit=1.0, wheel_base_m=track)
-    vl, vr = 50, 150   # mm/s: radius = track/2 * (vr+vl)/(vr-vl)
+    vl, vr = 50, 150  # mm/s: radius = track/2 * (vr+vl)/(vr-vl)
     radius = track / 2 * (vr + vl) / (vr - vl)
     w = (vr - vl) / 1000 / track
-    t = math.pi / w    # half a circle, in coarse steps (the arc is exact per step)
+    t = math.pi / w  # half a circle, in coarse steps (the arc is exact per step)
     p = _run(odo, vl, vr, t, dt=t / 7)
     assert p.x_m == pytest.approx(0.0, abs=1e-9)
     assert p.y_m == pytest.approx(2 * radius, rel=1e-9)
@@ -52,7 +52,7 @@ def test_a_reading_with_no_time_since_the_last_changes_nothing():
 
 def test_the_speeds_of_each_reading_hold_until_the_next_one():
     odo = Odometry(Pose2D(0.0, 0.0, 0.0), 1.0, 0.094)
-    odo.update(WheelSpeeds(100, 100, 0.0))   # 0.1 m/s from t = 0
-    odo.update(WheelSpeeds(0, 0, 1.0))       # integrated 0.1 m; stopped from t = 1
+    odo.update(WheelSpeeds(100, 100, 0.0))  # 0.1 m/s from t = 0
+    odo.update(WheelSpeeds(0, 0, 1.0))  # integrated 0.1 m; stopped from t = 1
     odo.update(WheelSpeeds(0, 0, 5.0))
     assert odo.pose.x_m == pytest.approx(0.1)

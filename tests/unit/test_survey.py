@@ -14,9 +14,15 @@ from opencsi.paths import ASSETS
 from opencsi.rig import Rig, WorldClock
 from tests.pose_radio import PoseRadio, decode_pose
 
-STRAIGHT = Config(floor=FloorConfig(lines=(LineConfig(points=((0.5, 1.0), (0.9, 1.0)), name="a"),
-                                           LineConfig(points=((0.5, 1.5), (0.8, 1.5)), name="b"))),
-                  survey=SurveyConfig(step_m=0.05, subframes_per_stop=4))
+STRAIGHT = Config(
+    floor=FloorConfig(
+        lines=(
+            LineConfig(points=((0.5, 1.0), (0.9, 1.0)), name="a"),
+            LineConfig(points=((0.5, 1.5), (0.8, 1.5)), name="b"),
+        )
+    ),
+    survey=SurveyConfig(step_m=0.05, subframes_per_stop=4),
+)
 
 
 def make_rig(config, kind="ideal"):
@@ -67,7 +73,10 @@ def test_a_survey_writes_the_original_layout_with_each_stops_files_recorded_at_t
             assert (out / kind / f"{kind}_{i}_raw.txt").stat().st_size > 0
         true_pose = decode_pose(out / "ce" / f"ce_{i}_raw.txt")
         # the ideal robot's odometry is exact: the recorded position is the true sensor point
-        sensor = (true_pose[0] + 0.072 * math.cos(true_pose[2]), true_pose[1] + 0.072 * math.sin(true_pose[2]))
+        sensor = (
+            true_pose[0] + 0.072 * math.cos(true_pose[2]),
+            true_pose[1] + 0.072 * math.sin(true_pose[2]),
+        )
         assert (x_cm, y_cm) == pytest.approx((100 * sensor[0], 100 * sensor[1]), abs=0.3)
     assert locs[0] == pytest.approx((50.0, 100.0)) and locs[9] == pytest.approx((50.0, 150.0))
     m = folder.manifest()
@@ -79,8 +88,12 @@ def test_a_survey_writes_the_original_layout_with_each_stops_files_recorded_at_t
 
 def test_the_line_lost_half_way_stops_the_survey_with_the_remedy(tmp_path):
     # the config says 1 m, the tape (what the twin renders) is only 0.3 m
-    cfg = dataclasses.replace(STRAIGHT, floor=FloorConfig(lines=(LineConfig(points=((0.5, 1.0), (0.8, 1.0))),)))
-    long_cfg = dataclasses.replace(STRAIGHT, floor=FloorConfig(lines=(LineConfig(points=((0.5, 1.0), (1.5, 1.0))),)))
+    cfg = dataclasses.replace(
+        STRAIGHT, floor=FloorConfig(lines=(LineConfig(points=((0.5, 1.0), (0.8, 1.0))),))
+    )
+    long_cfg = dataclasses.replace(
+        STRAIGHT, floor=FloorConfig(lines=(LineConfig(points=((0.5, 1.0), (1.5, 1.0))),))
+    )
     from twin.floor import Floor
     from twin.ideal import IdealRobot, IdealWorld
 
@@ -108,7 +121,9 @@ def test_resuming_with_another_config_is_refused(tmp_path):
 
 
 @pytest.mark.slow
-def test_a_curved_line_in_the_pybullet_twin_stops_every_step_with_every_stop_within_2_cm_of_the_tape(tmp_path):
+def test_a_curved_line_in_the_pybullet_twin_stops_every_step_with_every_stop_within_2_cm_of_the_tape(
+    tmp_path,
+):
     cfg = load_config(ASSETS / "floors" / "curve.toml")
     s, res = survey(cfg, tmp_path / "map", kind="pybullet")
     stops = [res.stops[i] for i in sorted(res.stops)]
@@ -116,9 +131,11 @@ def test_a_curved_line_in_the_pybullet_twin_stops_every_step_with_every_stop_wit
     spacing = np.linalg.norm(np.diff(true, axis=0), axis=1)
     off = np.array([st["true_off_tape_m"] for st in stops])
     end_err = res.line_end_error_m[0]
-    print(f"curve: {len(stops)} stops, spacing {spacing.min() * 100:.2f}..{spacing.max() * 100:.2f} cm "
-          f"(step {cfg.survey.step_m * 100:.0f} cm), max off tape {off.max() * 100:.2f} cm, odometry error at "
-          f"the end {end_err * 100:.2f} cm of {s.plan[0].length_m:.2f} m")
+    print(
+        f"curve: {len(stops)} stops, spacing {spacing.min() * 100:.2f}..{spacing.max() * 100:.2f} cm "
+        f"(step {cfg.survey.step_m * 100:.0f} cm), max off tape {off.max() * 100:.2f} cm, odometry error at "
+        f"the end {end_err * 100:.2f} cm of {s.plan[0].length_m:.2f} m"
+    )
     assert len(stops) == s.plan[0].n_stops
     assert np.all(np.abs(spacing - cfg.survey.step_m) <= 0.1 * cfg.survey.step_m)
     assert off.max() <= 0.02

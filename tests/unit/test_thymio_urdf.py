@@ -38,7 +38,9 @@ def _link_pose(p, body):
 
 def test_the_urdf_loads_headless_with_two_wheel_joints_a_caster_and_the_readme_masses(sim):
     p, body = sim
-    joints = {p.getJointInfo(body, j)[1].decode(): p.getJointInfo(body, j) for j in range(p.getNumJoints(body))}
+    joints = {
+        p.getJointInfo(body, j)[1].decode(): p.getJointInfo(body, j) for j in range(p.getNumJoints(body))
+    }
     assert set(joints) == {"left_wheel_joint", "right_wheel_joint", "caster_joint"}
     assert joints["left_wheel_joint"][2] == pybullet.JOINT_REVOLUTE
     assert joints["caster_joint"][2] == pybullet.JOINT_FIXED
@@ -106,6 +108,6 @@ def test_the_body_mesh_spans_the_readme_dimensions():
 
     body = trimesh.load(ASSETS / "thymio" / "meshes" / "body.obj", force="mesh")
     size = body.bounds[1] - body.bounds[0]
-    assert size[0] == pytest.approx(0.112, abs=1e-3)   # length
-    assert size[1] == pytest.approx(0.117, abs=1e-3)   # width
+    assert size[0] == pytest.approx(0.112, abs=1e-3)  # length
+    assert size[1] == pytest.approx(0.117, abs=1e-3)  # width
     assert body.bounds[1][2] + 0.022 == pytest.approx(0.053, abs=1e-3)  # top, above the floor

@@ -11,8 +11,9 @@ import pytest
 from twin import vicon
 
 DATA = vicon.default_data_dir()
-pytestmark = pytest.mark.skipif(not (DATA / "map.png").is_file(),
-                                reason=f"the Vicon recordings are not at {DATA} (set OPENCSI_VICON)")
+pytestmark = pytest.mark.skipif(
+    not (DATA / "map.png").is_file(), reason=f"the Vicon recordings are not at {DATA} (set OPENCSI_VICON)"
+)
 
 
 @pytest.fixture(scope="module")
@@ -24,8 +25,10 @@ def ground_fit():
 def test_replaying_true_poses_through_the_sensor_model_reproduces_the_recorded_traces(ground_fit):
     gf = ground_fit
     for name in gf.rmse_loo:
-        print(f"{name}: RMSE {gf.rmse_loo[name]:.1f} (Enki params {gf.rmse_enki[name]:.1f}, trace sd "
-              f"{gf.level_std[name]:.1f}), corr {gf.corr_loo[name]:.3f}")
+        print(
+            f"{name}: RMSE {gf.rmse_loo[name]:.1f} (Enki params {gf.rmse_enki[name]:.1f}, trace sd "
+            f"{gf.level_std[name]:.1f}), corr {gf.corr_loo[name]:.3f}"
+        )
     rmse = np.array(list(gf.rmse_loo.values()))
     sd = np.array(list(gf.level_std.values()))
     corr = np.array(list(gf.corr_loo.values()))
@@ -57,8 +60,10 @@ def test_the_fitted_levels_match_the_real_robots_black_and_white(ground_fit):
 def test_the_fitted_odometry_model_reproduces_the_real_straight_runs_shortfall_and_endpoint_error():
     of = vicon.fit_odometry(DATA)
     rng = np.random.default_rng(1)
-    print(f"k_s {of.k_s:.4f}, drift {np.degrees(of.k_drift_rad_per_m):.2f} deg/m, "
-          f"speed noise {of.speed_noise_sd_units:.1f} units")
+    print(
+        f"k_s {of.k_s:.4f}, drift {np.degrees(of.k_drift_rad_per_m):.2f} deg/m, "
+        f"speed noise {of.speed_noise_sd_units:.1f} units"
+    )
     for name, real in of.real.items():
         if not name.startswith("forward"):
             continue
@@ -66,8 +71,10 @@ def test_the_fitted_odometry_model_reproduces_the_real_straight_runs_shortfall_a
         sims = [vicon.endpoint_error(gt, vicon.simulate_odometry(gt, of, rng)) for _ in range(20)]
         short = float(np.median([s.shortfall_pct for s in sims]))
         end = float(np.median([s.endpoint_m for s in sims]))
-        print(f"{name}: real {real.shortfall_pct:.2f} % short, end {real.endpoint_m * 100:.1f} cm; "
-              f"twin {short:.2f} %, {end * 100:.1f} cm")
-        assert 1.0 <= real.shortfall_pct <= 2.1      # the data: 1.2-2 % short (REFERENCE.md §2)
+        print(
+            f"{name}: real {real.shortfall_pct:.2f} % short, end {real.endpoint_m * 100:.1f} cm; "
+            f"twin {short:.2f} %, {end * 100:.1f} cm"
+        )
+        assert 1.0 <= real.shortfall_pct <= 2.1  # the data: 1.2-2 % short (REFERENCE.md §2)
         assert short == pytest.approx(real.shortfall_pct, abs=0.8)
         assert end < 0.06
