@@ -562,7 +562,11 @@ class AsebaLink:
                     data += port.read(port.in_waiting)
             except Exception as exc:  # noqa: BLE001 - SerialException 'socket disconnected', OSError
                 if not self._closing:
-                    self._lose(RobotError(f"link to {self.url} lost: {exc}"))
+                    hint = ""
+                    if self.url.startswith("socket://"):
+                        hint = (" (closed by the peer: the simulator or bridge exited, or another client "
+                                "took this robot's port; Aseba Playground serves one client per port)")
+                    self._lose(RobotError(f"link to {self.url} lost: {exc}{hint}"))
                 return
             now = time.monotonic()
             for frame in self.decoder.feed(data, now):

@@ -282,3 +282,86 @@ def _close_quietly(sock: socket.socket) -> None:
         sock.close()
     except OSError:
         pass
+
+
+class FaultProxy:
+    """A TCP proxy between a driver and a real Aseba endpoint (Aseba Playground) that breaks the link.
+
+    Connect the driver to ``url``; bytes go through to ``upstream_port`` both ways. Set ``garbage`` to
+    bytes that are slipped into the node-to-host stream every ``garbage_every`` forwarded chunks, or set
+    ``blackhole`` to swallow everything the node sends (requests then get no answer).
+    """
+
+    def __init__(self, upstream_port: int, *, upstream_host: str = "127.0.0.1") -> None:
+        self.upstream = (upstream_host, upstream_port)
+        self.garbage = b""
+        self.garbage_every = 1
+        self.blackhole = False
+        self.injected_bytes = 0
+        self._server = socket.create_server(("127.0.0.1", 0))
+        self._server.settimeout(0.05)
+        self.port = self._server.getsockname()[1]
+        self._closing = False
+        self._socks: list[socket.socket] = []
+        self._thread = threading.Thread(target=self._serve, name=f"aseba-proxy:{self.port}", daemon=True)
+        self._thread.start()
+
+    @property
+    def url(self) -> str:
+        return f"socket://127.0.0.1:{self.port}"
+
+    def _serve(self) -> None:
+        while not self._closing:
+            try:
+                down, _ = self._server.accept()
+            except TimeoutError:
+                continue
+            except OSError:
+                return
+            try:
+                up = socket.create_connection(self.upstream, timeout=2.0)
+            except OSError:
+                _close_quietly(down)
+                continue
+            self._socks += [down, up]
+            threading.Thread(target=self._pump, args=(down, up, False), daemon=True).start()
+            threading.Thread(target=self._pump, args=(up, down, True), daemon=True).start()
+
+    def _pump(self, src: socket.socket, dst: socket.socket, from_node: bool) -> None:
+        src.settimeout(0.05)
+        chunks = 0
+        while not self._closing:
+            try:
+                data = src.recv(4096)
+            except TimeoutError:
+                continue
+            except OSError:
+                break
+            if not data:
+                break
+            try:
+                if from_node:
+                    if self.blackhole:
+                        continue
+                    chunks += 1
+                    if self.garbage and chunks % max(1, self.garbage_every) == 0:
+                        dst.sendall(self.garbage)
+                        self.injected_bytes += len(self.garbage)
+                dst.sendall(data)
+            except OSError:
+                break
+        _close_quietly(src)
+        _close_quietly(dst)
+
+    def close(self) -> None:
+        self._closing = True
+        for s in self._socks:
+            _close_quietly(s)
+        _close_quietly(self._server)
+        self._thread.join(timeout=1.0)
+
+    def __enter__(self) -> FaultProxy:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()

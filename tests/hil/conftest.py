@@ -1,0 +1,45 @@
+"""Hardware-in-the-loop fixtures: a headless Aseba Playground per test, skipped (with the reason printed)
+only where ``asebaplayground``/``dbus-daemon``/``jeepney`` are missing."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from opencsi.rig import Pose2D
+
+#: the contract floor's tape (tests/contract/robot_contract.py), inside a 3 m x 2 m world
+TAPE = ((0.5, 1.0), (2.5, 1.0))
+#: a pose on the tape's start, heading along it (axle on the centreline)
+TAPE_START = Pose2D(0.6, 1.0, 0.0)
+
+
+@pytest.fixture
+def playground_factory(tmp_path):
+    """Start playgrounds on free ports: ``factory(pose=..., port=0)``; all are closed after the test."""
+    from hardware.playground import Playground, PlaygroundRobot, playground_missing_reason
+
+    reason = playground_missing_reason()
+    if reason:
+        print(f"SKIP hardware-in-the-loop: {reason}")
+        pytest.skip(reason)
+    started = []
+
+    def factory(pose: Pose2D = TAPE_START, port: int = 0) -> Playground:
+        pg = Playground([PlaygroundRobot(pose, port)], lines=[TAPE], workdir=tmp_path / f"pg{len(started)}")
+        started.append(pg)
+        return pg
+
+    yield factory
+    for pg in started:
+        pg.close()
+
+
+@pytest.fixture
+def playground(playground_factory):
+    return playground_factory()
+
+
+def yaw_close(a: float, b: float, tol_rad: float) -> bool:
+    return abs(math.remainder(a - b, math.tau)) < tol_rad
