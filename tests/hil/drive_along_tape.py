@@ -66,7 +66,7 @@ def drive(
     n_stops: int,
     step_m: float = 0.02,
     speed: int = 100,
-    gain: float = 120.0,
+    gain: float = 80.0,
     speed_m_s_per_unit: float = 0.332e-3,
     period_s: float = 0.01,
     subframes: int = 0,
@@ -86,20 +86,26 @@ def drive(
         if not state.stops:
             _stop_here(rig, state, state_path, dist, black, white, subframes, record_dir, on_stop)
             next_stop_m += step_m
+        t_last = rig.clock.now()
         while len(state.stops) < n_stops:
             g = rig.robot.ground()
             white = max(white, g.left, g.right)
             # both sensors straddle the tape; the darker side is the side the tape is on
-            err = (g.right - g.left) / max(1.0, white - black)
+            err = (g.right - g.left) / max(1.0, white)
             left, right = speed - gain * err, speed + gain * err
+            # odometry: the wheel speeds commanded since the last step, over the time that really passed
+            v_m_s = (rig.robot.targets[0] + rig.robot.targets[1]) / 2 * speed_m_s_per_unit
             rig.robot.set_targets(left, right)
             rig.clock.sleep(period_s)
-            dist += (rig.robot.targets[0] + rig.robot.targets[1]) / 2 * speed_m_s_per_unit * period_s
+            now = rig.clock.now()
+            dist += v_m_s * (now - t_last)
+            t_last = now
             if dist >= next_stop_m:
                 rig.robot.stop()
                 state.distance_m = dist
                 _stop_here(rig, state, state_path, dist, black, white, subframes, record_dir, on_stop)
                 next_stop_m += step_m
+                t_last = rig.clock.now()
     except OpenCSIError as exc:
         state.failures.append(f"{type(exc).__name__}: {exc}")
         state.save(state_path)
@@ -147,7 +153,8 @@ def main(argv: list[str] | None = None) -> int:
     logging.basicConfig(level=logging.INFO)
     config = load_config(args.config)
     with make_rig(config) as rig:
-        drive(rig, Path(args.state), n_stops=args.stops, step_m=config.survey.step_m, speed=config.survey.speed)
+        drive(rig, Path(args.state), n_stops=args.stops, step_m=config.survey.step_m,
+              speed=config.survey.speed)
     return 0
 
 
