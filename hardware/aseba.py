@@ -429,10 +429,26 @@ def open_port(url: str, *, baudrate: int = THYMIO_BAUDRATE, exclusive: bool = Tr
             port = serial.serial_for_url(target, baudrate=baudrate, timeout=timeout_s, do_not_open=True)
             port.write_timeout = 1.0
             port.open()
+            _tcp_nodelay(port)
             port.reset_input_buffer()
     except (serial.SerialException, OSError, ValueError) as exc:
         raise RobotError(_open_error_message(url, target, is_device, exc)) from exc
     return port
+
+
+def _tcp_nodelay(port) -> None:
+    """Send small frames at once on a TCP link: without TCP_NODELAY, a SetVariables followed by a
+    GetVariables waits for the peer's delayed ACK (Nagle; ~40 ms on Linux), capping a control loop at ~25 Hz
+    (measured with tests/benchmarks/bench_aseba.py). pyserial's socket:// does not set it."""
+    sock = getattr(port, "_socket", None)
+    if sock is None:
+        return
+    import socket
+
+    try:
+        sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+    except OSError as exc:  # pragma: no cover
+        log.debug("TCP_NODELAY not set on %s: %s", port.portstr, exc)
 
 
 def _tiocexcl(port) -> None:

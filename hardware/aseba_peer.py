@@ -172,6 +172,7 @@ class AsebaPeer:
     def _session(self, conn: socket.socket) -> None:
         decoder = FrameDecoder(plausible=plausible_host_frame)
         conn.settimeout(0.05)
+        conn.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
         while not self._closing and self._client is conn:
             try:
                 data = conn.recv(4096)
@@ -181,6 +182,10 @@ class AsebaPeer:
                 break
             if not data:
                 break
+            if hasattr(socket, "TCP_QUICKACK"):
+                # acknowledge at once, like a microcontroller's TCP bridge: a client without TCP_NODELAY
+                # (asebamedulla) would otherwise wait ~40 ms for the delayed ACK before its next frame
+                conn.setsockopt(socket.IPPROTO_TCP, socket.TCP_QUICKACK, 1)
             for frame in decoder.feed(data):
                 self.frames.append(frame)
                 try:
