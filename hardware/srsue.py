@@ -155,7 +155,8 @@ class SrsueRadio(Radio):
             raise ValueError(f"subframes are counted up to {TTI_MODULO}; set radio.threshold_bytes instead")
         reasons = []
         for attempt in range(1, self.cfg.tries + 1):
-            base = self.base_dir if self.base_dir is not None else out_dir
+            # beside the stop's folder, so that a failed try's folder and log outlive a scratch stop folder
+            base = self.base_dir if self.base_dir is not None else out_dir.parent
             work = base / f".srsue-{out_dir.name}-try{attempt}"
             if work.exists():
                 shutil.rmtree(work)

@@ -26,8 +26,9 @@ def playground_factory(tmp_path):
         pytest.skip(reason)
     started = []
 
-    def factory(pose: Pose2D = TAPE_START, port: int = 0) -> Playground:
-        pg = Playground([PlaygroundRobot(pose, port)], lines=[TAPE], workdir=tmp_path / f"pg{len(started)}")
+    def factory(pose: Pose2D = TAPE_START, port: int = 0, tape_width_m: float = 0.019) -> Playground:
+        pg = Playground([PlaygroundRobot(pose, port)], lines=[TAPE], tape_width_m=tape_width_m,
+                        workdir=tmp_path / f"pg{len(started)}")
         started.append(pg)
         return pg
 
