@@ -10,6 +10,7 @@ from __future__ import annotations
 import statistics
 import sys
 import threading
+import time
 from pathlib import Path
 
 import pytest
@@ -92,3 +93,50 @@ def test_the_playground_killed_mid_survey_stops_the_driver_and_the_resumed_surve
         state = drive(rig, state_path, n_stops=8, step_m=STEP_M)
     assert [s["id"] for s in state.stops] == list(range(8))
     check_spacing(state)
+
+
+class FollowingTruth:
+    """The D-Bus truth of whichever playground is running now (the test restarts it)."""
+
+    def __init__(self, pg) -> None:
+        self.pg = pg
+
+    def pose(self) -> Pose2D:
+        return self.pg.pose()
+
+    def place(self, pose: Pose2D) -> None:
+        self.pg.place(pose)
+
+
+def test_an_unplug_within_the_reconnect_window_is_ridden_out_and_no_stop_is_lost(
+    playground_factory, tmp_path
+) -> None:
+    from hardware.thymio import ThymioRobot
+    from opencsi.rig import Rig, WallClock
+
+    pg = playground_factory()
+    port = pg.robots[0].port
+    truth = FollowingTruth(pg)
+    outage: dict[str, float] = {}
+
+    def unplug_and_replug() -> None:
+        outage["pose"] = pg.pose()
+        pg.kill()  # the cable out: the link drops, the robot (stopped by its lease) stays where it is
+        t0 = time.monotonic()
+        time.sleep(1.0)
+        truth.pg = playground_factory(pose=outage["pose"], port=port)  # plugged back in
+        outage["down_s"] = time.monotonic() - t0
+
+    def on_stop(stop_id: int) -> None:
+        if stop_id == 2:
+            threading.Timer(0.25, unplug_and_replug).start()
+
+    clock = WallClock()
+    robot = ThymioRobot(pg.url() + "?reconnect_s=8&watchdog_s=0.5", clock=clock, truth=truth)
+    with Rig(robot=robot, radio=None, clock=clock) as rig:
+        state = drive(rig, tmp_path / "state.json", n_stops=6, step_m=STEP_M, on_stop=on_stop)
+        reconnects = robot.reconnects
+    assert reconnects == 1 and outage["down_s"] >= 1.0
+    assert [s["id"] for s in state.stops] == list(range(6)) and not state.failures
+    for stop in state.stops:
+        assert abs(stop["true_pose"][1] - TAPE[0][1]) < 0.01, f"stop {stop['id']} is off the tape"
