@@ -3,8 +3,8 @@
 The features file is written by the preprocessing (issue 5, :mod:`opencsi.formats.features`); its contract:
 ``/features`` float32 ``[N, 2, 39, 4]`` (channel 0 amplitude, linear; channel 1 phase, rad, sanitised),
 ``/position_m`` float64 ``[N, 2]``, ``/location_id`` int64 ``[N]``, ``/snapshot_id`` int64 ``[N]``, optional
-``/true_position_m`` float64 ``[N, 2]``, root attribute ``provenance`` (JSON). While that module is not on
-this branch, :func:`load_features` and :func:`save_features` read and write the same layout with h5py.
+``/true_position_m`` float64 ``[N, 2]``, root attribute ``provenance`` (JSON). :func:`load_features` and
+:func:`save_features` go through that module.
 
 torch and h5py are imported inside functions: importing this module stays light.
 """
@@ -12,7 +12,6 @@ torch and h5py are imported inside functions: importing this module stays light.
 from __future__ import annotations
 
 import hashlib
-import json
 import logging
 import os
 from dataclasses import dataclass, field
@@ -20,8 +19,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-
-from opencsi.errors import FormatError
 
 log = logging.getLogger(__name__)
 
@@ -116,96 +113,41 @@ def file_sha256(path: str | os.PathLike, chunk_bytes: int = 1 << 20) -> str:
 
 
 def load_features(path: str | os.PathLike) -> FeatureSet:
-    """Read a features file (see the module docstring for the layout).
-
-    Uses :func:`opencsi.formats.features.read_features` when that module is present, else h5py directly.
+    """Read a features file with :func:`opencsi.formats.features.read_features` (issue 5's reader: it
+    checks the datasets, shapes and the ``complete`` flag) and record its path and SHA-256.
 
     Raises:
-        FormatError: missing file, missing dataset or wrong shape.
+        FormatError: missing file, missing dataset, wrong shape or an unfinished file.
     """
+    from opencsi.formats.features import read_features
+
     path = Path(path)
-    try:
-        from opencsi.formats.features import read_features  # issue 5's reader, once merged
-    except ImportError:
-        read_features = None
-    if read_features is not None:
-        f = read_features(path)
-        feats, pos, loc, snap = f.features, f.position_m, f.location_id, f.snapshot_id
-        prov, true = dict(f.provenance), f.true_position_m
-    else:
-        feats, pos, loc, snap, prov, true = _read_h5(path)
+    f = read_features(path)
     return FeatureSet(
-        features=np.ascontiguousarray(feats, dtype=np.float32),
-        position_m=np.asarray(pos, np.float64),
-        location_id=np.asarray(loc, np.int64),
-        snapshot_id=np.asarray(snap, np.int64),
-        provenance=prov,
-        true_position_m=None if true is None else np.asarray(true, np.float64),
+        features=np.ascontiguousarray(f.features, dtype=np.float32),
+        position_m=np.asarray(f.position_m, np.float64),
+        location_id=np.asarray(f.location_id, np.int64),
+        snapshot_id=np.asarray(f.snapshot_id, np.int64),
+        provenance=dict(f.provenance),
+        true_position_m=None if f.true_position_m is None else np.asarray(f.true_position_m, np.float64),
         source=str(path),
         sha256=file_sha256(path),
     )
 
 
-def _read_h5(path: Path):
-    import h5py
-
-    if not path.exists():
-        raise FormatError(f"{path}: no such features file; make one with `opencsi preprocess`")
-    with h5py.File(path, "r") as h:
-        missing = [k for k in ("features", "position_m", "location_id", "snapshot_id") if k not in h]
-        if missing:
-            raise FormatError(f"{path}: not a features file, missing datasets {missing}")
-        feats = h["features"][:]
-        if feats.shape[1:] != FEATURE_SHAPE:
-            raise FormatError(f"{path}: /features has shape {feats.shape}, expected [N, 2, 39, 4]")
-        n = feats.shape[0]
-        pos, loc, snap = h["position_m"][:], h["location_id"][:], h["snapshot_id"][:]
-        for name, a, shape in (
-            ("position_m", pos, (n, 2)),
-            ("location_id", loc, (n,)),
-            ("snapshot_id", snap, (n,)),
-        ):
-            if a.shape != shape:
-                raise FormatError(f"{path}: /{name} has shape {a.shape}, expected {list(shape)}")
-        true = h["true_position_m"][:] if "true_position_m" in h else None
-        raw = h.attrs.get("provenance", "{}")
-        prov = json.loads(raw.decode() if isinstance(raw, bytes) else raw)
-    return feats, pos, loc, snap, prov, true
-
-
 def save_features(path: str | os.PathLike, fs: FeatureSet) -> Path:
-    """Write a :class:`FeatureSet` in the features-file layout (issue 5's writer when present)."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    try:
-        from opencsi.formats.features import write_features
-    except ImportError:
-        write_features = None
-    if write_features is not None:
-        return write_features(
-            path,
-            fs.features,
-            fs.position_m,
-            fs.location_id,
-            fs.snapshot_id,
-            provenance=fs.provenance,
-            true_position_m=fs.true_position_m,
-        )
-    import h5py
+    """Write a :class:`FeatureSet` with :func:`opencsi.formats.features.write_features`."""
+    from opencsi.formats.features import write_features
 
-    tmp = path.with_name(f".{path.name}.partial")
-    with h5py.File(tmp, "w") as h:
-        h.create_dataset("features", data=fs.features.astype("<f4"))
-        h.create_dataset("position_m", data=fs.position_m.astype("<f8"))
-        h.create_dataset("location_id", data=fs.location_id.astype("<i8"))
-        h.create_dataset("snapshot_id", data=fs.snapshot_id.astype("<i8"))
-        if fs.true_position_m is not None:
-            h.create_dataset("true_position_m", data=fs.true_position_m.astype("<f8"))
-        h.attrs["provenance"] = json.dumps(fs.provenance, sort_keys=True)
-        h.attrs["schema"] = "opencsi.features/1"
-        h.attrs["complete"] = 1
-    os.replace(tmp, path)
-    return path
+    return write_features(
+        path,
+        fs.features,
+        fs.position_m,
+        fs.location_id,
+        fs.snapshot_id,
+        provenance=fs.provenance,
+        true_position_m=fs.true_position_m,
+    )
 
 
 @dataclass(frozen=True)

@@ -239,3 +239,10 @@ def test_gated_knn_trusts_knn_between_training_points_and_not_on_an_unseen_line(
         q = g.knn_.vectors(small_map.features[te])
         ws[sp.experiment] = float(g.weights(np.sqrt(g.knn_.distances_sq(q).min(1))).mean())
     assert ws["random-tp"] > 0.8 and ws["line-out"] < ws["random-tp"]
+
+
+def test_a_missing_features_file_is_a_format_error_that_names_it(tmp_path):
+    from opencsi.errors import FormatError
+
+    with pytest.raises(FormatError, match="nope.h5"):
+        load_features(tmp_path / "nope.h5")
