@@ -144,54 +144,59 @@ class LargeScaleRidge:
 
 
 class GatedKNN:
-    """kNN when the query resembles a training fingerprint, a large-scale model when it does not.
+    """kNN where the query matches a training fingerprint closely, a large-scale model elsewhere.
 
-    The paper's CNN (and plain kNN) answer every query as if it were between two training points; on a
+    The paper's CNN (and plain kNN) answer every query as if it lay between two training points; on a
     spatially disjoint test set they extrapolate a fingerprint that decorrelates within centimetres
-    (REFERENCE §4) and can end up worse than the centroid. This method measures how far each query is,
-    in feature space, from its nearest training fingerprint, and blends the kNN answer with
-    :class:`LargeScaleRidge` by inverse expected squared error. The expected kNN error as a function of
-    that distance is calibrated on the *training set alone*: training locations are queried against the
-    other training fingerprints with every fingerprint within ``exclusion_m`` (0 to 1 m) of the query
-    removed, which produces both interpolation and extrapolation cases; the large-scale model's expected
-    error is its leave-one-line-out error. No test or validation position is used.
+    (REFERENCE §4) and can end up worse than the centroid. This method asks, per query, how close (in
+    feature space) its nearest training fingerprint is, and what kNN's squared error is expected to be at
+    that distance. The expectation is calibrated on the *training set alone*: training locations are
+    queried against the other training fingerprints with every fingerprint within ``exclusion_m`` of the
+    query removed (0 m: an interpolation case like random TP; 5 cm and 50 cm: extrapolation cases like a
+    hole or an unseen line). Where the expected kNN error is below the leave-one-line-out error of
+    :class:`LargeScaleRidge` the kNN answer is used, elsewhere the ridge's (``blend="soft"``: weights by
+    inverse expected squared error instead). ``k`` is picked among ``k_candidates`` on the 0 m cases.
+    No validation or test position enters the gate.
     """
 
     def __init__(
         self,
-        k: int = 5,
-        exclusion_m: tuple[float, ...] = (0.0, 0.02, 0.05, 0.1, 0.25, 0.5, 1.0),
-        n_calibration: int = 300,
+        k_candidates: tuple[int, ...] = (1, 3, 5, 10),
+        exclusion_m: tuple[float, ...] = (0.0, 0.05, 0.5),
+        n_calibration: int = 400,
         seed: int = 0,
         blend: str = "hard",
     ) -> None:
         if blend not in ("hard", "soft"):
             raise ValueError(f"blend must be 'hard' or 'soft', got {blend!r}")
-        self.k, self.exclusion_m, self.n_calibration, self.seed = k, exclusion_m, n_calibration, seed
-        self.blend = blend
+        self.k_candidates, self.exclusion_m, self.n_calibration = k_candidates, exclusion_m, n_calibration
+        self.seed, self.blend = seed, blend
 
     def fit(
         self, x: np.ndarray, location_index: np.ndarray, position_m: np.ndarray, line: np.ndarray
     ) -> GatedKNN:
-        self.knn_ = KNNLocalizer(self.k).fit(x, location_index, position_m)
+        """Args as :meth:`KNNLocalizer.fit`, plus ``line`` int ``[N]`` (for the ridge's folds)."""
+        self.knn_ = KNNLocalizer(1).fit(x, location_index, position_m)
         self.ridge_ = LargeScaleRidge().fit(x, position_m, line)
         rng = np.random.default_rng(self.seed)
-        loc = np.asarray(location_index)
-        labels, first = np.unique(loc, return_index=True)
+        pos = np.asarray(position_m, dtype=np.float64)
+        labels, first = np.unique(np.asarray(location_index), return_index=True)
         pick = rng.choice(len(labels), size=min(self.n_calibration, len(labels)), replace=False)
         rows = first[pick]
-        q = self.knn_.vectors(x[rows])
-        fp_pos = self.knn_.positions_
-        dist_sq = self.knn_.distances_sq(q)  # [Q, L]
-        space = np.linalg.norm(fp_pos[None, :, :] - np.asarray(position_m)[rows][:, None, :], axis=-1)
-        d_all, e_all = [], []
-        for r in self.exclusion_m:
-            d2 = np.where(space <= r + 1e-9, np.inf, dist_sq)
-            d_all.append(np.sqrt(np.min(d2, axis=1)))
-            pred = self.knn_.predict_from_distances(d2, self.k)
-            e_all.append(((pred - np.asarray(position_m)[rows]) ** 2).sum(1))
-        d = np.concatenate(d_all)
-        e = np.concatenate(e_all)
+        dist_sq = self.knn_.distances_sq(self.knn_.vectors(x[rows]))  # [Q, L]
+        space = np.linalg.norm(self.knn_.positions_[None, :, :] - pos[rows][:, None, :], axis=-1)
+        masked = [np.where(space <= r + 1e-9, np.inf, dist_sq) for r in self.exclusion_m]
+        med = {
+            k: float(
+                np.median(np.linalg.norm(self.knn_.predict_from_distances(masked[0], k) - pos[rows], axis=1))
+            )
+            for k in self.k_candidates
+        }
+        self.k = min(med, key=med.get)
+        d = np.concatenate([np.sqrt(m.min(axis=1)) for m in masked])
+        e = np.concatenate(
+            [((self.knn_.predict_from_distances(m, self.k) - pos[rows]) ** 2).sum(1) for m in masked]
+        )
         ok = np.isfinite(d) & np.isfinite(e)
         d, e = d[ok], e[ok]
         edges = np.unique(np.quantile(d, np.linspace(0, 1, 13)))
@@ -203,16 +208,20 @@ class GatedKNN:
         return self
 
     def weights(self, d: np.ndarray) -> np.ndarray:
-        """Weight of the kNN answer for nearest-fingerprint distances ``d``."""
+        """Weight of the kNN answer for nearest-fingerprint feature distances ``d``."""
         idx = np.clip(np.searchsorted(self.bin_edges_, d, side="right") - 1, 0, len(self.bin_mse_) - 1)
         m = self.bin_mse_[idx]
         if self.blend == "hard":
             return (m < self.fallback_mse_).astype(np.float64)
         return self.fallback_mse_ / (m + self.fallback_mse_)
 
-    def predict(self, x: np.ndarray, k: int | None = None) -> np.ndarray:
+    def predict(self, x: np.ndarray, chunk: int = 2048) -> np.ndarray:
+        """Positions float64 ``[N, 2]`` (metres) for paper features ``[N, 2, 39, 4]``."""
         q = self.knn_.vectors(x)
-        d2 = self.knn_.distances_sq(q)
-        p_knn = self.knn_.predict_from_distances(d2, k or self.k)
-        w = self.weights(np.sqrt(d2.min(axis=1)))[:, None]
-        return w * p_knn + (1 - w) * self.ridge_.predict(x)
+        out = np.empty((len(q), 2))
+        for i in range(0, len(q), chunk):
+            d2 = self.knn_.distances_sq(q[i : i + chunk])
+            w = self.weights(np.sqrt(d2.min(axis=1)))[:, None]
+            out[i : i + chunk] = w * self.knn_.predict_from_distances(d2, self.k)
+            out[i : i + chunk] += (1 - w) * self.ridge_.predict(x[i : i + chunk])
+        return out

@@ -12,7 +12,7 @@ name              what it is
 ``inv-mlp``       a 2-hidden-layer MLP on the sanitised features
 ``large-scale``   quadratic ridge on band-level features (port powers, Dot power difference, inter-port
                   coherence and phase slopes), regularisation picked by leave-one-line-out
-``gated-knn``     kNN where the query resembles a training fingerprint, ``large-scale`` where it does not,
+``gated-knn``     kNN where the query is close to a training fingerprint, ``large-scale`` elsewhere,
                   blended by expected error calibrated on the training set alone (built for honest splits)
 ================  ==========================================================================================
 
@@ -141,23 +141,14 @@ def run_method(
         g = GatedKNN(seed=seed).fit(
             fs.features[train_rows], fs.location_id[train_rows], pos[train_rows], line
         )
-        best_k, best_err = g.k, np.inf
-        if len(val_rows):
-            for k in KNN_CANDIDATES:
-                e = np.linalg.norm(g.predict(fs.features[val_rows], k) - pos[val_rows], axis=1)
-                if float(np.median(e)) < best_err:
-                    best_k, best_err = k, float(np.median(e))
-        return MethodOutput(
-            g.predict(fs.features[test_rows], best_k),
-            {},
-            {
-                "k": best_k,
-                "lam": g.ridge_.lam_,
-                "fallback_mse_m2": g.fallback_mse_,
-                "bin_mse_m2": g.bin_mse_.tolist(),
-                "bin_edges": g.bin_edges_.tolist(),
-            },
-        )
+        chosen = {
+            "k": g.k,
+            "lam": g.ridge_.lam_,
+            "fallback_mse_m2": g.fallback_mse_,
+            "bin_mse_m2": g.bin_mse_.tolist(),
+            "bin_edges": g.bin_edges_.tolist(),
+        }
+        return MethodOutput(g.predict(fs.features[test_rows]), {}, chosen)
     import torch
 
     from opencsi.localization.models import build_network
