@@ -182,7 +182,7 @@ def seeds_for(experiment: str, scale: Scale, seeds: int | None) -> int:
     return scale.seeds
 
 
-DETERMINISTIC = ("centroid", "knn")
+DETERMINISTIC = ("centroid", "knn", "large-scale")
 
 
 def run_experiment(
