@@ -9,16 +9,29 @@ import sys
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("map_dir", help="radio map folder (ce/, else/, info/, locations.json)")
     parser.add_argument("--out", required=True, help="the HDF5 store to write (e.g. map.h5)")
-    parser.add_argument("--n-subcarriers", type=int, default=None,
-                        help="subcarriers per measurement (default: inferred from the first file)")
-    parser.add_argument("--max-repair-fraction", type=float, default=None,
-                        help="drop a measurement missing more than this fraction of a port's subcarriers "
-                             "(default 0.05); fewer are interpolated and flagged")
-    parser.add_argument("--compression", choices=["gzip", "lzf", "none"], default="gzip",
-                        help="gzip (default, readable by every HDF5 tool), lzf (faster, h5py only), none")
+    parser.add_argument(
+        "--n-subcarriers",
+        type=int,
+        default=None,
+        help="subcarriers per measurement (default: inferred from the first file)",
+    )
+    parser.add_argument(
+        "--max-repair-fraction",
+        type=float,
+        default=None,
+        help="drop a measurement missing more than this fraction of a port's subcarriers "
+        "(default 0.05); fewer are interpolated and flagged",
+    )
+    parser.add_argument(
+        "--compression",
+        choices=["gzip", "lzf", "none"],
+        default="gzip",
+        help="gzip (default, readable by every HDF5 tool), lzf (faster, h5py only), none",
+    )
     parser.add_argument("--no-hash", action="store_true", help="do not record SHA-256 of the source files")
-    parser.add_argument("--strict", action="store_true",
-                        help="exit 1 when any byte was skipped or any measurement dropped")
+    parser.add_argument(
+        "--strict", action="store_true", help="exit 1 when any byte was skipped or any measurement dropped"
+    )
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
@@ -39,11 +52,16 @@ def run(args: argparse.Namespace) -> int:
 
     try:
         summary = convert_folder(
-            args.map_dir, args.out, n_subcarriers=args.n_subcarriers,
-            max_repair_fraction=MAX_REPAIR_FRACTION if args.max_repair_fraction is None
+            args.map_dir,
+            args.out,
+            n_subcarriers=args.n_subcarriers,
+            max_repair_fraction=MAX_REPAIR_FRACTION
+            if args.max_repair_fraction is None
             else args.max_repair_fraction,
             compression=None if args.compression == "none" else args.compression,
-            hash_sources=not args.no_hash, progress=progress)
+            hash_sources=not args.no_hash,
+            progress=progress,
+        )
     finally:
         if bar is not None:
             bar.close()

@@ -14,6 +14,7 @@ METHOD_NAMES = (
     "inv-mlp",
     "large-scale",
     "gated-knn",
+    "knn-cnn",
 )
 
 

@@ -7,11 +7,19 @@ import argparse
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("source", help="an HDF5 store (opencsi convert/import-release) or a features.h5")
-    parser.add_argument("--format", choices=["release"], required=True,
-                        help="release: the published OpenCSI data.h5 layout (pandas table, keys X and y)")
+    parser.add_argument(
+        "--format",
+        choices=["release"],
+        required=True,
+        help="release: the published OpenCSI data.h5 layout (pandas table, keys X and y)",
+    )
     parser.add_argument("--out", required=True, help="file to write")
-    parser.add_argument("--layout", choices=["interleaved", "blocked"], default="interleaved",
-                        help="order of the 8 floats per row (default A0 P0 A1 P1 ...)")
+    parser.add_argument(
+        "--layout",
+        choices=["interleaved", "blocked"],
+        default="interleaved",
+        help="order of the 8 floats per row (default A0 P0 A1 P1 ...)",
+    )
     parser.add_argument("--chunk-snapshots", type=int, default=20_000)
 
 
@@ -36,8 +44,13 @@ def run(args: argparse.Namespace) -> int:
     else:
         raise FormatError(f"{args.source}: neither an OpenCSI store nor a features file (schema {schema!r})")
     n = release.write_release(args.out, chunks, layout=args.layout)
-    note = "" if points == release.N_POINTS else (
-        f" (the published file has {release.N_POINTS}; run `opencsi preprocess` first and export the "
-        "features file for code that expects 39)")
+    note = (
+        ""
+        if points == release.N_POINTS
+        else (
+            f" (the published file has {release.N_POINTS}; run `opencsi preprocess` first and export the "
+            "features file for code that expects 39)"
+        )
+    )
     print(f"{args.out}: {n} snapshots x {points} points per port in the release layout{note}")
     return 0

@@ -9,11 +9,19 @@ import sys
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("data_h5", help="the published data.h5 (pandas HDFStore, keys X and y)")
     parser.add_argument("--out", required=True, help="the HDF5 store to write")
-    parser.add_argument("--layout", choices=["auto", "interleaved", "blocked"], default="auto",
-                        help="order of the 8 floats: A0 P0 A1 P1 ... (interleaved) or A0..A3 P0..P3 "
-                             "(blocked); auto decides from the signs of the data")
-    parser.add_argument("--chunk-snapshots", type=int, default=20_000,
-                        help="snapshots read at a time (memory ~ 2.2 kB each; default 20000)")
+    parser.add_argument(
+        "--layout",
+        choices=["auto", "interleaved", "blocked"],
+        default="auto",
+        help="order of the 8 floats: A0 P0 A1 P1 ... (interleaved) or A0..A3 P0..P3 "
+        "(blocked); auto decides from the signs of the data",
+    )
+    parser.add_argument(
+        "--chunk-snapshots",
+        type=int,
+        default=20_000,
+        help="snapshots read at a time (memory ~ 2.2 kB each; default 20000)",
+    )
     parser.add_argument("--compression", choices=["gzip", "lzf", "none"], default="gzip")
     parser.add_argument("--no-hash", action="store_true", help="skip the SHA-256 of the source")
     parser.add_argument("--no-progress", action="store_true")
@@ -34,14 +42,22 @@ def run(args: argparse.Namespace) -> int:
             bar.update(done - bar.n)
 
     try:
-        rep = import_release(args.data_h5, args.out, layout=args.layout, chunk_snapshots=args.chunk_snapshots,
-                             compression=None if args.compression == "none" else args.compression,
-                             hash_source=not args.no_hash, progress=progress)
+        rep = import_release(
+            args.data_h5,
+            args.out,
+            layout=args.layout,
+            chunk_snapshots=args.chunk_snapshots,
+            compression=None if args.compression == "none" else args.compression,
+            hash_source=not args.no_hash,
+            progress=progress,
+        )
     finally:
         if bar is not None:
             bar.close()
-    print(f"{args.out}: {rep.n_snapshots} snapshots of {rep.n_fingerprints} fingerprints, {rep.n_points} "
-          f"points per port ({rep.layout} amplitude/phase)")
+    print(
+        f"{args.out}: {rep.n_snapshots} snapshots of {rep.n_fingerprints} fingerprints, {rep.n_points} "
+        f"points per port ({rep.layout} amplitude/phase)"
+    )
     for d in rep.differences:
         print(f"  differs from the published data.h5: {d}")
     for p in rep.problems:

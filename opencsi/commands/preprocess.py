@@ -13,12 +13,22 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     d = PipelineConfig()
     parser.add_argument("store", help="HDF5 store (opencsi convert or import-release)")
     parser.add_argument("--out", required=True, help="features file to write (features.h5)")
-    parser.add_argument("--skip", action="append", default=[], choices=list(STEP_NAMES), metavar="STEP",
-                        help=f"turn a step off (repeatable); steps: {', '.join(STEP_NAMES)}")
+    parser.add_argument(
+        "--skip",
+        action="append",
+        default=[],
+        choices=list(STEP_NAMES),
+        metavar="STEP",
+        help=f"turn a step off (repeatable); steps: {', '.join(STEP_NAMES)}",
+    )
     parser.add_argument("--third-offset", type=int, default=d.third_offset, help="every_third: first kept")
     parser.add_argument("--repair-max-fraction", type=float, default=d.repair_max_fraction)
-    parser.add_argument("--valid-rel", type=float, default=d.valid_rel,
-                        help="drop_reduced: valid when amplitude > this x the largest (default 0.1)")
+    parser.add_argument(
+        "--valid-rel",
+        type=float,
+        default=d.valid_rel,
+        help="drop_reduced: valid when amplitude > this x the largest (default 0.1)",
+    )
     parser.add_argument("--min-valid-fraction", type=float, default=d.min_valid_fraction)
     parser.add_argument("--max-jump-rad", type=float, default=d.max_jump_rad)
     parser.add_argument("--ma-window", type=int, default=d.ma_window)
@@ -34,10 +44,15 @@ def run(args: argparse.Namespace) -> int:
 
     try:
         cfg = PipelineConfig(
-            steps=tuple(s for s in STEP_NAMES if s not in args.skip), third_offset=args.third_offset,
-            repair_max_fraction=args.repair_max_fraction, valid_rel=args.valid_rel,
-            min_valid_fraction=args.min_valid_fraction, max_jump_rad=args.max_jump_rad,
-            ma_window=args.ma_window, keep_every=args.keep_every)
+            steps=tuple(s for s in STEP_NAMES if s not in args.skip),
+            third_offset=args.third_offset,
+            repair_max_fraction=args.repair_max_fraction,
+            valid_rel=args.valid_rel,
+            min_valid_fraction=args.min_valid_fraction,
+            max_jump_rad=args.max_jump_rad,
+            ma_window=args.ma_window,
+            keep_every=args.keep_every,
+        )
     except ValueError as exc:
         print(f"opencsi preprocess: error: {exc}", file=sys.stderr)
         return 2
@@ -53,8 +68,14 @@ def run(args: argparse.Namespace) -> int:
             bar.update(done - bar.n)
 
     try:
-        rep = preprocess_store(args.store, args.out, cfg, chunk_rows=args.chunk_rows,
-                               hash_source=not args.no_hash, progress=progress)
+        rep = preprocess_store(
+            args.store,
+            args.out,
+            cfg,
+            chunk_rows=args.chunk_rows,
+            hash_source=not args.no_hash,
+            progress=progress,
+        )
     finally:
         if bar is not None:
             bar.close()

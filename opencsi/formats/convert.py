@@ -38,11 +38,14 @@ class ConvertSummary:
     lossy_locations: list[int] = dataclasses.field(default_factory=list)
 
     def lines(self) -> list[str]:
-        s = [f"{self.out}: {self.n_snapshots} snapshots of {self.n_locations} locations "
-             f"from {self.n_bytes / 1e6:.1f} MB of ce.txt"]
+        s = [
+            f"{self.out}: {self.n_snapshots} snapshots of {self.n_locations} locations "
+            f"from {self.n_bytes / 1e6:.1f} MB of ce.txt"
+        ]
         if self.n_gap_bytes:
-            s.append(f"  torn or unreadable: {self.n_gap_bytes} bytes skipped "
-                     f"(per location: /locations/report)")
+            s.append(
+                f"  torn or unreadable: {self.n_gap_bytes} bytes skipped (per location: /locations/report)"
+            )
         if self.n_flagged_records:
             s.append(f"  records with NaN/inf values: {self.n_flagged_records}")
         if self.n_repaired_measurements:
@@ -50,11 +53,15 @@ class ConvertSummary:
         if self.n_dropped_measurements:
             s.append(f"  measurements dropped (too incomplete to repair): {self.n_dropped_measurements}")
         if self.lossy_locations:
-            s.append(f"  locations that lost data: {len(self.lossy_locations)} "
-                     f"(ids {_abbrev(self.lossy_locations)})")
+            s.append(
+                f"  locations that lost data: {len(self.lossy_locations)} "
+                f"(ids {_abbrev(self.lossy_locations)})"
+            )
         if self.empty_locations:
-            s.append(f"  locations with no measurement at all: {len(self.empty_locations)} "
-                     f"(ids {_abbrev(self.empty_locations)})")
+            s.append(
+                f"  locations with no measurement at all: {len(self.empty_locations)} "
+                f"(ids {_abbrev(self.empty_locations)})"
+            )
         return s
 
 
@@ -110,9 +117,14 @@ def convert_folder(
     summary = ConvertSummary(out=Path(out))
     sources: dict[str, str] = {}
     provenance: dict[str, Any] = {
-        "tool": "opencsi convert", "code_version": code_version(), "source": str(Path(map_dir).resolve()),
-        "manifest": manifest, "config": manifest.get("config"), "seed": manifest.get("seed"),
-        "max_repair_fraction": max_repair_fraction, "source_sha256": sources,
+        "tool": "opencsi convert",
+        "code_version": code_version(),
+        "source": str(Path(map_dir).resolve()),
+        "manifest": manifest,
+        "config": manifest.get("config"),
+        "seed": manifest.get("seed"),
+        "max_repair_fraction": max_repair_fraction,
+        "source_sha256": sources,
     }
     # first pass over one file only to learn n_subcarriers
     if n_subcarriers is None:
@@ -123,10 +135,18 @@ def convert_folder(
                 n_subcarriers = m0.report.n_subcarriers
                 break
         else:
-            raise FormatError(f"{map_dir}: no ce file holds a single valid record (all "
-                              f"{len(locs)} locations); are these ce.txt files of the modified srsLTE?")
-    writer = StoreWriter(out, n_subcarriers=n_subcarriers, provenance=provenance,
-                         with_true_position=truth is not None, stage="raw", compression=compression)
+            raise FormatError(
+                f"{map_dir}: no ce file holds a single valid record (all "
+                f"{len(locs)} locations); are these ce.txt files of the modified srsLTE?"
+            )
+    writer = StoreWriter(
+        out,
+        n_subcarriers=n_subcarriers,
+        provenance=provenance,
+        with_true_position=truth is not None,
+        stage="raw",
+        compression=compression,
+    )
     try:
         for k, (i, (x_cm, y_cm)) in enumerate(locs.items()):
             p = rm.paths(i)
@@ -134,12 +154,25 @@ def convert_folder(
             m = assemble_csi(rec, n_subcarriers, max_repair_fraction=max_repair_fraction)
             el = parse_else(p.else_)
             info = parse_info(p.info)
-            report = {"ce": rec.report.summary(), "assemble": m.report.summary(),
-                      "else": el.report.summary(), "info": info.report.summary()}
+            report = {
+                "ce": rec.report.summary(),
+                "assemble": m.report.summary(),
+                "else": el.report.summary(),
+                "info": info.report.summary(),
+            }
             writer.add_location(
-                i, (x_cm / 100.0, y_cm / 100.0), m.amplitude, m.phase, repaired=m.repaired, tti=m.tti,
-                tti_unwrapped=m.tti_unwrapped, else_values=el.values, info_values=info.values,
-                true_position_m=None if truth is None else truth[i], report=report)
+                i,
+                (x_cm / 100.0, y_cm / 100.0),
+                m.amplitude,
+                m.phase,
+                repaired=m.repaired,
+                tti=m.tti,
+                tti_unwrapped=m.tti_unwrapped,
+                else_values=el.values,
+                info_values=info.values,
+                true_position_m=None if truth is None else truth[i],
+                report=report,
+            )
             if hash_sources:
                 for kind, path in p.as_dict().items():
                     sources[f"{kind}/{path.name}"] = sha256_file(path)

@@ -193,28 +193,40 @@ class ParseReport:
     @property
     def clean(self) -> bool:
         """True when every byte belongs to a kept, unflagged, unambiguous record."""
-        return (self.n_gap_bytes == 0 and self.n_flagged == 0 and self.n_ambiguous == 0
-                and self.trailing_bytes == 0)
+        return (
+            self.n_gap_bytes == 0
+            and self.n_flagged == 0
+            and self.n_ambiguous == 0
+            and self.trailing_bytes == 0
+        )
 
     def summary(self) -> dict:
         """JSON-ready summary (the first few gaps listed with their offsets)."""
         return {
-            "source": self.source, "kind": self.kind, "n_bytes": self.n_bytes, "n_records": self.n_records,
-            "n_flagged": self.n_flagged, "n_ambiguous": self.n_ambiguous,
+            "source": self.source,
+            "kind": self.kind,
+            "n_bytes": self.n_bytes,
+            "n_records": self.n_records,
+            "n_flagged": self.n_flagged,
+            "n_ambiguous": self.n_ambiguous,
             "n_rejected_candidates": self.n_rejected_candidates,
-            "n_dropped_overlaps": self.n_dropped_overlaps, "trailing_bytes": self.trailing_bytes,
-            "n_gaps": int(len(self.gaps)), "n_gap_bytes": self.n_gap_bytes,
+            "n_dropped_overlaps": self.n_dropped_overlaps,
+            "trailing_bytes": self.trailing_bytes,
+            "n_gaps": int(len(self.gaps)),
+            "n_gap_bytes": self.n_gap_bytes,
             "first_gaps": [[int(o), int(n)] for o, n in self.gaps[:_LIST_SPANS]],
         }
 
     def __str__(self) -> str:
-        s = (f"{self.source}: {self.n_records} {self.kind} records kept from {self.n_bytes} bytes")
+        s = f"{self.source}: {self.n_records} {self.kind} records kept from {self.n_bytes} bytes"
         parts = []
         if len(self.gaps):
             spans = ", ".join(f"{n} B at {o}" for o, n in self.gaps[:_LIST_SPANS])
             more = f" (+{len(self.gaps) - _LIST_SPANS} more)" if len(self.gaps) > _LIST_SPANS else ""
-            parts.append(f"{self.n_gap_bytes} bytes in {len(self.gaps)} torn or unreadable span(s) skipped: "
-                         f"{spans}{more}")
+            parts.append(
+                f"{self.n_gap_bytes} bytes in {len(self.gaps)} torn or unreadable span(s) skipped: "
+                f"{spans}{more}"
+            )
         if self.n_flagged:
             parts.append(f"{self.n_flagged} record(s) with NaN/inf values flagged")
         if self.n_ambiguous:
@@ -309,8 +321,10 @@ def _record_check_ce(
             # payload on the bits: amplitude bits below +inf's are finite and >= +0.0; a phase whose bits
             # without the sign are at most pi's is finite and in [-pi, pi]
             amp_max = np.maximum(np.maximum(ru[:, 2], ru[:, 4]), np.maximum(ru[:, 6], ru[:, 8]))
-            ph_max = np.maximum(np.maximum(ru[:, 3] & _ABS_MASK, ru[:, 5] & _ABS_MASK),
-                                np.maximum(ru[:, 7] & _ABS_MASK, ru[:, 9] & _ABS_MASK))
+            ph_max = np.maximum(
+                np.maximum(ru[:, 3] & _ABS_MASK, ru[:, 5] & _ABS_MASK),
+                np.maximum(ru[:, 7] & _ABS_MASK, ru[:, 9] & _ABS_MASK),
+            )
             quick[a:b] = (amp_max < _INF_BITS) & (ph_max <= _PI_BITS)
     flagged = np.zeros((m, N_PORTS), dtype=bool)
     any_flagged = np.zeros(m, dtype=bool)
@@ -413,7 +427,7 @@ def parse_ce(data: Source, *, source: str | None = None) -> CeRecords:
     L = CE_RECORD_FLOATS
     n_rejected = n_dropped = n_amb = 0
     grid = None
-    if n_words and n_words % L == 0 and np.all(words[L - 1::L] == CE_STOP_BITS):
+    if n_words and n_words % L == 0 and np.all(words[L - 1 :: L] == CE_STOP_BITS):
         # fast path: a STOP on every 11th float. Every window off this grid overlaps two grid records
         # and so can never beat them; the grid is the answer if all its records pass the check.
         rows = f32.reshape(-1, L)
@@ -426,8 +440,9 @@ def parse_ce(data: Source, *, source: str | None = None) -> CeRecords:
         ends = np.flatnonzero(words == CE_STOP_BITS)
         ends = ends[ends >= L - 1]
         m = ends.shape[0]
-        win = np.lib.stride_tricks.as_strided(f32, shape=(max(n_words - L + 1, 0), L), strides=(4, 4),
-                                              writeable=False)
+        win = np.lib.stride_tricks.as_strided(
+            f32, shape=(max(n_words - L + 1, 0), L), strides=(4, 4), writeable=False
+        )
         rows = win[ends - (L - 1)]  # every candidate window, gathered once
         ok, flagged, any_flag, tti, sc = _record_check_ce(rows)
         n_rejected = int(m - np.count_nonzero(ok))
@@ -444,22 +459,40 @@ def parse_ce(data: Source, *, source: str | None = None) -> CeRecords:
             idx, starts = idx[keep], starts[keep]
         if idx.shape[0] != m:
             rows, flagged, any_flag, tti, sc = (
-                np.take(rows, idx, axis=0), flagged[idx], any_flag[idx], tti[idx], sc[idx])
+                np.take(rows, idx, axis=0),
+                flagged[idx],
+                any_flag[idx],
+                tti[idx],
+                sc[idx],
+            )
         overlap = np.diff(starts) < L  # kept records that share words: the bytes cannot tell which
         if overlap.any():
-            n_amb = int(np.count_nonzero(np.concatenate(([False], overlap))
-                                         | np.concatenate((overlap, [False]))))
+            n_amb = int(
+                np.count_nonzero(np.concatenate(([False], overlap)) | np.concatenate((overlap, [False])))
+            )
     report = ParseReport(
-        source=source, kind="ce", n_bytes=n_bytes, n_records=int(rows.shape[0]),
-        n_flagged=int(np.count_nonzero(any_flag)), n_ambiguous=n_amb,
-        n_rejected_candidates=n_rejected, n_dropped_overlaps=n_dropped,
+        source=source,
+        kind="ce",
+        n_bytes=n_bytes,
+        n_records=int(rows.shape[0]),
+        n_flagged=int(np.count_nonzero(any_flag)),
+        n_ambiguous=n_amb,
+        n_rejected_candidates=n_rejected,
+        n_dropped_overlaps=n_dropped,
         trailing_bytes=n_bytes - n_words * 4,
         gaps=np.zeros((0, 2), np.int64) if grid is not None else _gaps(starts, L, n_words),
     )
     if not report.clean:
         log.info("%s", report)
-    return CeRecords(tti=tti, sc=sc, amplitude=rows[:, 2:10:2], phase=rows[:, 3:10:2], flagged=flagged,
-                     offset=starts * 4, report=report)
+    return CeRecords(
+        tti=tti,
+        sc=sc,
+        amplitude=rows[:, 2:10:2],
+        phase=rows[:, 3:10:2],
+        flagged=flagged,
+        offset=starts * 4,
+        report=report,
+    )
 
 
 def _tti_circular_distance(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -561,8 +594,14 @@ class FixedRecords:
         return self.values[:, col].astype(np.int32)
 
 
-def _parse_fixed(data: Source, kind: str, n_floats: int, check: Callable[[np.ndarray], np.ndarray],
-                 tti_col: int, source: str | None) -> FixedRecords:
+def _parse_fixed(
+    data: Source,
+    kind: str,
+    n_floats: int,
+    check: Callable[[np.ndarray], np.ndarray],
+    tti_col: int,
+    source: str | None,
+) -> FixedRecords:
     words, n_bytes, name = _as_words(data)
     source = source or name
     n_words = words.shape[0]
@@ -598,9 +637,14 @@ def _parse_fixed(data: Source, kind: str, n_floats: int, check: Callable[[np.nda
         rows = f32[starts[:, None] + np.arange(n_floats)]
         n_rejected = int(np.count_nonzero(~ok_aligned))
     report = ParseReport(
-        source=source, kind=kind, n_bytes=n_bytes, n_records=int(rows.shape[0]),
-        n_rejected_candidates=n_rejected, n_dropped_overlaps=n_dropped,
-        trailing_bytes=n_bytes - n_words * 4, gaps=_gaps(starts, n_floats, n_words),
+        source=source,
+        kind=kind,
+        n_bytes=n_bytes,
+        n_records=int(rows.shape[0]),
+        n_rejected_candidates=n_rejected,
+        n_dropped_overlaps=n_dropped,
+        trailing_bytes=n_bytes - n_words * 4,
+        gaps=_gaps(starts, n_floats, n_words),
     )
     if not report.clean:
         log.info("%s", report)
@@ -776,8 +820,14 @@ def assemble_csi(
         ut, sc, amp, ph, flagged = ut[inr], sc[inr], amp[inr], ph[inr], flagged[inr]
     empty = np.zeros((0, N_PORTS, n_sc), np.float32)
     if ut.shape[0] == 0 or n_sc == 0:
-        return Measurements(np.zeros(0, np.int32), np.zeros(0, np.int64), empty, empty.copy(),
-                            np.zeros((0, N_PORTS, n_sc), bool), rep)
+        return Measurements(
+            np.zeros(0, np.int32),
+            np.zeros(0, np.int64),
+            empty,
+            empty.copy(),
+            np.zeros((0, N_PORTS, n_sc), bool),
+            rep,
+        )
     # dense subframe index: TTIs span a small range, so a lookup table beats sorting
     t0 = int(ut.min())
     span = int(ut.max()) - t0 + 1
@@ -819,5 +869,11 @@ def assemble_csi(
     rep.n_measurements = int(A.shape[0])
     rep.n_repaired = int(need.shape[0])
     rep.n_repaired_values = int(np.count_nonzero(bad))
-    return Measurements(tti=(sf_tti % TTI_MODULO).astype(np.int32), tti_unwrapped=sf_tti.astype(np.int64),
-                        amplitude=A, phase=P, repaired=bad, report=rep)
+    return Measurements(
+        tti=(sf_tti % TTI_MODULO).astype(np.int32),
+        tti_unwrapped=sf_tti.astype(np.int64),
+        amplitude=A,
+        phase=P,
+        repaired=bad,
+        report=rep,
+    )

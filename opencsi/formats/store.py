@@ -134,26 +134,41 @@ class StoreWriter:
         big = (CHUNK_SNAPSHOTS, N_PORTS, max(self.n_sc, 1))
         self._ds = {}
         for name, dt in (("amplitude", "<f4"), ("phase", "<f4"), ("repaired", "u1")):
-            self._ds[name] = f.create_dataset(name, shape=(0, N_PORTS, self.n_sc),
-                                              maxshape=(None, N_PORTS, self.n_sc), dtype=dt, chunks=big, **kw)
+            self._ds[name] = f.create_dataset(
+                name,
+                shape=(0, N_PORTS, self.n_sc),
+                maxshape=(None, N_PORTS, self.n_sc),
+                dtype=dt,
+                chunks=big,
+                **kw,
+            )
         small = (CHUNK_SNAPSHOTS * 64,)
-        for name, dt in (("tti", "<i4"), ("tti_unwrapped", "<i8"), ("location_id", "<i8"),
-                         ("snapshot_id", "<i8")):
-            self._ds[name] = f.create_dataset(name, shape=(0,), maxshape=(None,), dtype=dt, chunks=small,
-                                              **kw)
+        for name, dt in (
+            ("tti", "<i4"),
+            ("tti_unwrapped", "<i8"),
+            ("location_id", "<i8"),
+            ("snapshot_id", "<i8"),
+        ):
+            self._ds[name] = f.create_dataset(
+                name, shape=(0,), maxshape=(None,), dtype=dt, chunks=small, **kw
+            )
         pos_names = ["position_m"] + (["true_position_m"] if with_true_position else [])
         for name in pos_names:
-            self._ds[name] = f.create_dataset(name, shape=(0, 2), maxshape=(None, 2), dtype="<f8",
-                                              chunks=(CHUNK_SNAPSHOTS * 64, 2), **kw)
+            self._ds[name] = f.create_dataset(
+                name, shape=(0, 2), maxshape=(None, 2), dtype="<f8", chunks=(CHUNK_SNAPSHOTS * 64, 2), **kw
+            )
             self._ds[name].attrs["units"] = "m"
         self._ds["amplitude"].attrs["axes"] = "snapshot, port, subcarrier"
         self._ds["amplitude"].attrs["units"] = "linear"
         self._ds["phase"].attrs["units"] = "rad"
-        for grp, nf, fields in (("else", ELSE_RECORD_FLOATS, ELSE_FIELDS), ("info", INFO_RECORD_FLOATS,
-                                                                             INFO_FIELDS)):
+        for grp, nf, fields in (
+            ("else", ELSE_RECORD_FLOATS, ELSE_FIELDS),
+            ("info", INFO_RECORD_FLOATS, INFO_FIELDS),
+        ):
             g = f.create_group(grp)
-            v = g.create_dataset("values", shape=(0, nf), maxshape=(None, nf), dtype="<f4",
-                                 chunks=(4096, nf), **kw)
+            v = g.create_dataset(
+                "values", shape=(0, nf), maxshape=(None, nf), dtype="<f4", chunks=(4096, nf), **kw
+            )
             v.attrs["fields"] = ",".join(fields)
             g.create_dataset("location_id", shape=(0,), maxshape=(None,), dtype="<i8", chunks=(4096,), **kw)
 
@@ -196,11 +211,13 @@ class StoreWriter:
         amp = np.asarray(amplitude, dtype=np.float32)
         ph = np.asarray(phase, dtype=np.float32)
         if amp.ndim != 3 or amp.shape[1:] != (N_PORTS, self.n_sc) or ph.shape != amp.shape:
-            raise ValueError(f"amplitude and phase must be [n, {N_PORTS}, {self.n_sc}], got {amp.shape} "
-                             f"and {ph.shape}")
+            raise ValueError(
+                f"amplitude and phase must be [n, {N_PORTS}, {self.n_sc}], got {amp.shape} and {ph.shape}"
+            )
         if (true_position_m is None) == self._with_true:
-            raise ValueError("true_position_m must be given for every location iff the writer has "
-                             "with_true_position")
+            raise ValueError(
+                "true_position_m must be given for every location iff the writer has with_true_position"
+            )
         n = amp.shape[0]
         rep = np.zeros(amp.shape, np.uint8) if repaired is None else np.asarray(repaired).astype(np.uint8)
         t = np.full(n, -1, np.int32) if tti is None else np.asarray(tti, np.int32)
@@ -219,10 +236,13 @@ class StoreWriter:
             self._append(self._ds["location_id"], np.full(n, loc_id, np.int64))
             self._append(self._ds["position_m"], np.tile(np.asarray(position_m, np.float64), (n, 1)))
             if self._with_true:
-                self._append(self._ds["true_position_m"],
-                             np.tile(np.asarray(true_position_m, np.float64), (n, 1)))
-        for grp, vals, nf in (("else", else_values, ELSE_RECORD_FLOATS), ("info", info_values,
-                                                                         INFO_RECORD_FLOATS)):
+                self._append(
+                    self._ds["true_position_m"], np.tile(np.asarray(true_position_m, np.float64), (n, 1))
+                )
+        for grp, vals, nf in (
+            ("else", else_values, ELSE_RECORD_FLOATS),
+            ("info", info_values, INFO_RECORD_FLOATS),
+        ):
             if vals is None:
                 continue
             v = np.asarray(vals, np.float32).reshape(-1, nf)
@@ -308,8 +328,14 @@ class RadioMapStore:
 
         path = Path(path)
         if not path.exists():
-            hint = (f" (an unfinished {_partial(path).name} is there: the conversion was interrupted; run it "
-                    "again)") if _partial(path).exists() else ""
+            hint = (
+                (
+                    f" (an unfinished {_partial(path).name} is there: the conversion was interrupted; run it "
+                    "again)"
+                )
+                if _partial(path).exists()
+                else ""
+            )
             raise FormatError(f"{path}: no such radio map store{hint}")
         try:
             f = h5py.File(path, "r")
@@ -327,13 +353,19 @@ class RadioMapStore:
         schema = f.attrs.get("schema")
         if schema != SCHEMA:
             keys = sorted(f.keys())
-            hint = " (this looks like the published OpenCSI data.h5: use `opencsi import-release`)" \
-                if {"X", "y"} <= set(keys) else ""
-            raise FormatError(f"{path}: not an OpenCSI radio map store (schema {schema!r}, expected "
-                              f"{SCHEMA!r}; top-level keys {keys}){hint}")
+            hint = (
+                " (this looks like the published OpenCSI data.h5: use `opencsi import-release`)"
+                if {"X", "y"} <= set(keys)
+                else ""
+            )
+            raise FormatError(
+                f"{path}: not an OpenCSI radio map store (schema {schema!r}, expected "
+                f"{SCHEMA!r}; top-level keys {keys}){hint}"
+            )
         if int(f.attrs.get("complete", 0)) != 1:
-            raise FormatError(f"{path}: incomplete store (complete=0): the conversion did not finish; "
-                              "run it again")
+            raise FormatError(
+                f"{path}: incomplete store (complete=0): the conversion did not finish; run it again"
+            )
         need = ["amplitude", "phase", "repaired", *_SNAPSHOT_1D, "position_m", "locations"]
         missing = [k for k in need if k not in f]
         if missing:
@@ -350,8 +382,9 @@ class RadioMapStore:
                 raise FormatError(f"{path}: /{k} has shape {f[k].shape}, expected [{n}, 2]")
         cnt = f["locations/count"][:]
         if int(cnt.sum()) != n:
-            raise FormatError(f"{path}: /locations/count sums to {int(cnt.sum())}, but there are {n} "
-                              "snapshots")
+            raise FormatError(
+                f"{path}: /locations/count sums to {int(cnt.sum())}, but there are {n} snapshots"
+            )
 
     # ---------------------------------------------------------------------------------------------- info
     def __len__(self) -> int:
@@ -376,8 +409,13 @@ class RadioMapStore:
     def locations(self) -> LocationTable:
         g = self._f["locations"]
         reports = [json.loads(r.decode() if isinstance(r, bytes) else r) for r in g["report"][:]]
-        return LocationTable(id=g["id"][:], position_m=g["position_m"][:], first=g["first"][:],
-                             count=g["count"][:], report=reports)
+        return LocationTable(
+            id=g["id"][:],
+            position_m=g["position_m"][:],
+            first=g["first"][:],
+            count=g["count"][:],
+            report=reports,
+        )
 
     def column(self, name: str) -> np.ndarray:
         """A whole per-snapshot 1-D or 2-D column (``location_id``, ``position_m``, ``tti``, ...)."""
@@ -399,9 +437,14 @@ class RadioMapStore:
         stop = len(self) if stop is None else min(stop, len(self))
         sl = slice(start, stop)
         return Snapshots(
-            amplitude=f["amplitude"][sl], phase=f["phase"][sl], repaired=f["repaired"][sl].astype(bool),
-            tti=f["tti"][sl], tti_unwrapped=f["tti_unwrapped"][sl], location_id=f["location_id"][sl],
-            snapshot_id=f["snapshot_id"][sl], position_m=f["position_m"][sl],
+            amplitude=f["amplitude"][sl],
+            phase=f["phase"][sl],
+            repaired=f["repaired"][sl].astype(bool),
+            tti=f["tti"][sl],
+            tti_unwrapped=f["tti_unwrapped"][sl],
+            location_id=f["location_id"][sl],
+            snapshot_id=f["snapshot_id"][sl],
+            position_m=f["position_m"][sl],
             true_position_m=f["true_position_m"][sl] if self.has_true_position else None,
         )
 

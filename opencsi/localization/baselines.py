@@ -173,11 +173,20 @@ class GatedKNN:
         self.seed, self.blend = seed, blend
 
     def fit(
-        self, x: np.ndarray, location_index: np.ndarray, position_m: np.ndarray, line: np.ndarray
+        self,
+        x: np.ndarray,
+        location_index: np.ndarray,
+        position_m: np.ndarray,
+        line: np.ndarray,
+        fallback_mse_m2: float | None = None,
     ) -> GatedKNN:
-        """Args as :meth:`KNNLocalizer.fit`, plus ``line`` int ``[N]`` (for the ridge's folds)."""
+        """Args as :meth:`KNNLocalizer.fit`, plus ``line`` int ``[N]`` (for the ridge's folds).
+
+        ``fallback_mse_m2``: the expected squared error of another fallback model (for example a
+        network's validation MSE); then no ridge is fitted and :meth:`predict_with` blends with that
+        model's predictions."""
         self.knn_ = KNNLocalizer(1).fit(x, location_index, position_m)
-        self.ridge_ = LargeScaleRidge().fit(x, position_m, line)
+        self.ridge_ = None if fallback_mse_m2 is not None else LargeScaleRidge().fit(x, position_m, line)
         rng = np.random.default_rng(self.seed)
         pos = np.asarray(position_m, dtype=np.float64)
         labels, first = np.unique(np.asarray(location_index), return_index=True)
@@ -204,7 +213,7 @@ class GatedKNN:
         mse = np.array([e[idx == i].mean() if np.any(idx == i) else np.nan for i in range(len(edges) - 1)])
         mse = np.maximum.accumulate(np.nan_to_num(mse, nan=np.nanmax(mse)))  # non-decreasing in distance
         self.bin_edges_, self.bin_mse_ = edges, mse
-        self.fallback_mse_ = self.ridge_.cv_mse_
+        self.fallback_mse_ = self.ridge_.cv_mse_ if self.ridge_ is not None else float(fallback_mse_m2)
         return self
 
     def weights(self, d: np.ndarray) -> np.ndarray:
@@ -224,4 +233,15 @@ class GatedKNN:
             w = self.weights(np.sqrt(d2.min(axis=1)))[:, None]
             out[i : i + chunk] = w * self.knn_.predict_from_distances(d2, self.k)
             out[i : i + chunk] += (1 - w) * self.ridge_.predict(x[i : i + chunk])
+        return out
+
+    def predict_with(self, x: np.ndarray, fallback_pred_m: np.ndarray, chunk: int = 2048) -> np.ndarray:
+        """Like :meth:`predict` with another model's predictions ``[N, 2]`` as the fallback."""
+        q = self.knn_.vectors(x)
+        out = np.empty((len(q), 2))
+        for i in range(0, len(q), chunk):
+            d2 = self.knn_.distances_sq(q[i : i + chunk])
+            w = self.weights(np.sqrt(d2.min(axis=1)))[:, None]
+            out[i : i + chunk] = w * self.knn_.predict_from_distances(d2, self.k)
+            out[i : i + chunk] += (1 - w) * fallback_pred_m[i : i + chunk]
         return out

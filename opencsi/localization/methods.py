@@ -14,6 +14,9 @@ name              what it is
                   coherence and phase slopes), regularisation picked by leave-one-line-out
 ``gated-knn``     kNN where the query is close to a training fingerprint, ``large-scale`` elsewhere,
                   blended by expected error calibrated on the training set alone (built for honest splits)
+``knn-cnn``       the same gate with the paper's CNN (same seed and lr as ``paper-cnn``) as the fallback,
+                  its expected error taken from its validation MSE: kNN where it has a close match, the
+                  CNN elsewhere
 ================  ==========================================================================================
 
 Every method is also evaluated with its predictions averaged over each test location's snapshots (the
@@ -56,6 +59,7 @@ METHODS: dict[str, MethodSpec] = {
     "inv-mlp": MethodSpec("inv-mlp", "network", arch="mlp", inputs="invariant", own_lr=1e-3),
     "large-scale": MethodSpec("large-scale", "ridge"),
     "gated-knn": MethodSpec("gated-knn", "gated-knn"),
+    "knn-cnn": MethodSpec("knn-cnn", "network"),
 }
 
 KNN_CANDIDATES = (1, 3, 5, 10, 20)
@@ -181,6 +185,24 @@ def run_method(
         seed=seed + 3,
     )
     hist = res.history()
+    chosen: dict[str, Any] = {"lr": cfg.lr, "weight_decay": cfg.weight_decay}
+    pred_m = scaler.inverse(out)
+    if name == "knn-cnn":
+        from opencsi.localization.baselines import GatedKNN
+
+        val_pred = scaler.inverse(
+            predict(res.model, std(_inputs(fs.features[val_rows], spec.inputs)), device=cfg.device)
+        )
+        val_mse = float(((val_pred - pos[val_rows]) ** 2).sum(1).mean())
+        g = GatedKNN(seed=seed).fit(
+            fs.features[train_rows],
+            fs.location_id[train_rows],
+            pos[train_rows],
+            None,
+            fallback_mse_m2=val_mse,
+        )
+        pred_m = g.predict_with(fs.features[test_rows], pred_m)
+        chosen.update({"k": g.k, "cnn_val_mse_m2": val_mse, "bin_mse_m2": g.bin_mse_.tolist()})
     ck = None
     if keep_model:
         from opencsi.localization.train import config_dict
@@ -197,9 +219,9 @@ def run_method(
             "target_scale_m": scaler.scale_m,
         }
     return MethodOutput(
-        scaler.inverse(out),
+        pred_m,
         hist,
-        {"lr": cfg.lr, "weight_decay": cfg.weight_decay},
+        chosen,
         model=res.model if keep_model else None,
         checkpoint_config=ck,
     )
