@@ -172,10 +172,13 @@ def repair(b: Batch, cfg: PipelineConfig) -> Batch:
     b.dropped.setdefault("repair", 0)
     if len(b) == 0:
         return b
-    # quick test: sums are finite and minima non-negative unless something is corrupted
+    # quick test on the whole batch: the sums are finite and the least amplitude is >= 0 unless some
+    # value is corrupted; only then look row by row
     with np.errstate(invalid="ignore", over="ignore"):
+        if np.isfinite(b.amplitude.sum()) and np.isfinite(b.phase.sum()) and b.amplitude.min() >= 0:
+            return b
         suspect = ~np.isfinite(b.amplitude.sum(axis=2) + b.phase.sum(axis=2)).all(axis=1)
-        suspect |= (b.amplitude.min(axis=2) < 0).any(axis=1)
+        suspect |= ~(b.amplitude.min(axis=2) >= 0).all(axis=1)
     idx = np.flatnonzero(suspect)
     if idx.shape[0] == 0:
         return b

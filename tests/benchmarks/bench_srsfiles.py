@@ -95,25 +95,19 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--loop-bytes", type=int, default=400_000, help="slice timed with the Python loop")
     a = ap.parse_args(argv)
     r = run(a.subframes, a.repeats, a.loop_bytes)
-    print(
-        f"ce.txt of {r['bytes_clean'] / 1e6:.1f} MB ({r['records_clean']} records), medians of {a.repeats} runs"
-        " (shared CPU: compare ratios)"
-    )
-    print(f"  in-memory copy (anchor)     {r['copy_GBps']:8.2f} GB/s")
-    print(
-        f"  parse, clean                {r['clean_GBps']:8.2f} GB/s   = {r['clean_GBps'] / r['copy_GBps']:.3f} x copy"
-        f", {r['clean_GBps'] * 1e3 / r['loop_MBps']:.0f} x loop"
-    )
-    print(
-        f"  parse, 1 % torn records     {r['torn_GBps']:8.2f} GB/s   = {r['torn_GBps'] / r['copy_GBps']:.3f} x copy"
-        f", {r['torn_GBps'] * 1e3 / r['loop_MBps']:.0f} x loop; kept {r['records_torn']} of "
-        f"{r['records_clean'] - r['torn_records']} intact"
-    )
-    print(
-        f"  original cleaner, per-float Python loop (anchor, {a.loop_bytes / 1e3:.0f} kB slice) "
-        f"{r['loop_MBps']:8.1f} MB/s; it kept {r['loop_records_kept_of_slice']} of {r['slice_records']} "
-        "records of its slice"
-    )
+    copy, clean, torn, loop = r["copy_GBps"], r["clean_GBps"], r["torn_GBps"], r["loop_MBps"] / 1e3
+    intact = r["records_clean"] - r["torn_records"]
+    print(f"ce.txt of {r['bytes_clean'] / 1e6:.1f} MB ({r['records_clean']} records), "
+          f"medians of {a.repeats} runs (shared CPU: compare the ratios)")
+    print(f"  in-memory copy (anchor)      {copy:8.2f} GB/s")
+    print(f"  parse, clean                 {clean:8.2f} GB/s = {clean / copy:.3f} x copy, "
+          f"{clean / loop:.0f} x loop")
+    print(f"  parse, 1 % torn records      {torn:8.2f} GB/s = {torn / copy:.3f} x copy, "
+          f"{torn / loop:.0f} x loop;"
+          f" kept {r['records_torn']} records, {intact} intact")
+    print(f"  original cleaner as a per-float Python loop (anchor, {a.loop_bytes / 1e3:.0f} kB slice) "
+          f"{loop * 1e3:.1f} MB/s; it kept {r['loop_records_kept_of_slice']} of the slice's "
+          f"{r['slice_records']} records")
     return 0
 
 
