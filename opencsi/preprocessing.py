@@ -68,6 +68,10 @@ class PipelineConfig:
         max_jump_rad: paper: 2 rad.
         ma_window: paper: 11.
         keep_every: paper: 10.
+        align_ports: not in the paper. Unwrapping starts each port at its own first subcarrier's raw
+            phase, so after the port-0 line is removed a port's offset from port 0 is known only modulo
+            2 pi and jumps by 2 pi between snapshots; this shifts each port by the multiple of 2 pi that
+            brings its mean phase nearest to 0. Off by default (the paper's pipeline).
     """
 
     steps: tuple[str, ...] = STEP_NAMES
@@ -78,6 +82,7 @@ class PipelineConfig:
     max_jump_rad: float = 2.0
     ma_window: int = 11
     keep_every: int = 10
+    align_ports: bool = False
 
     def __post_init__(self) -> None:
         unknown = [s for s in self.steps if s not in STEP_NAMES]
@@ -96,6 +101,10 @@ class PipelineConfig:
         d = dataclasses.asdict(self)
         d["steps"] = list(self.steps)
         return d
+
+
+#: the paper's configuration
+PAPER = PipelineConfig()
 
 
 @dataclasses.dataclass
@@ -241,6 +250,9 @@ def linear_fit(b: Batch, cfg: PipelineConfig) -> Batch:
     b.line = np.stack([intercept, slope], axis=1)
     line = (intercept[:, None] + slope[:, None] * k[None, :]).astype(np.float32)  # [n, S]
     b.phase -= line[:, None, :]
+    if cfg.align_ports:
+        m = b.phase.mean(axis=2, dtype=np.float64)
+        b.phase -= (2 * np.pi * np.rint(m / (2 * np.pi))).astype(np.float32)[:, :, None]
     return b
 
 
@@ -341,7 +353,10 @@ def _fused(b: Batch, cfg: PipelineConfig) -> Batch:
     # the unwrapped phase is p + C with C[k] = -2 pi * (turns before k); it is never materialised
     n_win = starts.shape[0]
     kk = np.arange(S, dtype=np.float32)
-    tk0 = t[:, 0, :] @ np.stack([S - 1 - kk[:-1], (S * (S - 1) // 2 - kk[:-1] * (kk[:-1] + 1) / 2)], axis=1)
+    after = S - 1 - kk[:-1]  # points after each step
+    tk0 = t[:, 0, :] @ np.stack([after, (S * (S - 1) // 2 - kk[:-1] * (kk[:-1] + 1) / 2)], axis=1)
+    if cfg.align_ports:  # sum over k of U for every port
+        port_sums = p.sum(axis=2, dtype=np.float64) - 2 * np.pi * (t @ after).astype(np.float64)
     # port-0 least-squares line over the point index
     sums = (p[:, 0, :] @ np.stack([np.ones(S, np.float32), kk], axis=1)).astype(np.float64)
     sums -= 2 * np.pi * tk0.astype(np.float64)  # sums over k of U0 and of k * U0
@@ -382,6 +397,9 @@ def _fused(b: Batch, cfg: PipelineConfig) -> Batch:
     centres = starts + (w - 1) / 2.0
     line_c = (intercept[:, None] + slope[:, None] * centres[None, :]).astype(np.float32)
     ph_out = ph_sum * np.float32(1 / w) - line_c[:, None, :]
+    if cfg.align_ports:
+        m = (port_sums - (S * intercept + slope * sk)[:, None]) / S
+        ph_out -= (2 * np.pi * np.rint(m / (2 * np.pi))).astype(np.float32)[:, :, None]
     b.amplitude, b.phase = amp_out, ph_out
     b.line = np.stack([intercept, slope], axis=1)
     b.k = np.array([b.k[i : i + w].mean() for i in starts])
@@ -393,7 +411,7 @@ def _fused(b: Batch, cfg: PipelineConfig) -> Batch:
 def run_batch(
     amplitude: np.ndarray,
     phase: np.ndarray,
-    cfg: PipelineConfig = PipelineConfig(),
+    cfg: PipelineConfig = PAPER,
     *,
     copy: bool = True,
     fast: bool = True,
@@ -491,7 +509,7 @@ class DropReport:
 def preprocess_store(
     store_path: str | os.PathLike,
     out: str | os.PathLike,
-    cfg: PipelineConfig = PipelineConfig(),
+    cfg: PipelineConfig = PAPER,
     *,
     chunk_rows: int = 4096,
     hash_source: bool = True,
@@ -550,7 +568,7 @@ def preprocess_store(
 
 
 def iter_pipeline(
-    chunks: Iterator[tuple[np.ndarray, np.ndarray]], cfg: PipelineConfig = PipelineConfig()
+    chunks: Iterator[tuple[np.ndarray, np.ndarray]], cfg: PipelineConfig = PAPER
 ) -> Iterator[Batch]:
     """Run the pipeline over an iterator of (amplitude, phase) batches."""
     for a, p in chunks:

@@ -23,6 +23,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--max-jump-rad", type=float, default=d.max_jump_rad)
     parser.add_argument("--ma-window", type=int, default=d.ma_window)
     parser.add_argument("--keep-every", type=int, default=d.keep_every)
+    parser.add_argument("--align-ports", action="store_true",
+                        help="shift each port by 2 pi multiples so its mean phase is nearest 0 (not in the "
+                             "paper: removes the 2 pi ambiguity between ports that unwrapping leaves)")
     parser.add_argument("--chunk-rows", type=int, default=4096, help="snapshots per batch (memory bound)")
     parser.add_argument("--no-hash", action="store_true", help="skip the SHA-256 of the store")
     parser.add_argument("--report-json", default=None, help="also write the drop report to this file")
@@ -37,7 +40,8 @@ def run(args: argparse.Namespace) -> int:
             steps=tuple(s for s in STEP_NAMES if s not in args.skip), third_offset=args.third_offset,
             repair_max_fraction=args.repair_max_fraction, valid_rel=args.valid_rel,
             min_valid_fraction=args.min_valid_fraction, max_jump_rad=args.max_jump_rad,
-            ma_window=args.ma_window, keep_every=args.keep_every)
+            ma_window=args.ma_window, keep_every=args.keep_every,
+            align_ports=args.align_ports)
     except ValueError as exc:
         print(f"opencsi preprocess: error: {exc}", file=sys.stderr)
         return 2

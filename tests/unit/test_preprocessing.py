@@ -235,3 +235,14 @@ def test_the_preprocess_command_prints_the_per_step_report(tmp_path, capsys):
     assert (tmp_path / "r.json").exists()
     with RadioMapStore.open(tmp_path / "map.h5") as s:
         assert len(s) == 120
+
+
+def test_aligning_ports_removes_the_2_pi_ambiguity_and_the_fused_path_agrees():
+    a, p = raw_csi(200, seed=5)
+    cfg = PipelineConfig(align_ports=True)
+    fast, slow = run_batch(a, p, cfg, fast=True), run_batch(a, p, cfg, fast=False)
+    np.testing.assert_allclose(fast.phase, slow.phase, atol=1e-4)
+    plain = run_batch(a, p)
+    spread = lambda b: np.ptp(b.phase.mean(axis=2), axis=0).max()  # noqa: E731
+    assert spread(plain) > np.pi  # some snapshots land a port 2 pi away from the others
+    assert spread(fast) < np.pi
