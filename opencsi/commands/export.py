@@ -26,7 +26,8 @@ def run(args: argparse.Namespace) -> int:
             schema = f.attrs.get("schema")
             n_sc = int(f.attrs.get("n_subcarriers", 0))
     except OSError as exc:
-        raise FormatError(f"{args.source}: not an HDF5 file ({exc})") from exc
+        raise FormatError(f"{args.source}: not a readable HDF5 file,"
+                          f" truncated or of another kind ({exc})") from exc
     if schema == store.SCHEMA:
         chunks = release.store_chunks(args.source, args.chunk_snapshots)
         points = n_sc

@@ -264,7 +264,8 @@ class FeaturesFile:
         try:
             self._f = h5py.File(self.path, "r")
         except OSError as exc:
-            raise FormatError(f"{self.path}: not an HDF5 file ({exc}); expected a features.h5") from exc
+            raise FormatError(f"{self.path}: not a readable HDF5 file,"
+                              f" truncated or of another kind ({exc}); expected a features.h5") from exc
         try:
             self._check()
         except Exception:
@@ -304,6 +305,13 @@ class FeaturesFile:
     def read(self, start: int = 0, stop: int | None = None) -> Features:
         """Rows ``start:stop`` as a :class:`Features`."""
         stop = self.n if stop is None else min(stop, self.n)
+        try:
+            return self._read(start, stop)
+        except OSError as exc:
+            raise FormatError(f"{self.path}: cannot read rows {start}..{stop - 1} ({exc}); the file is "
+                              "damaged: run the preprocessing again") from exc
+
+    def _read(self, start: int, stop: int) -> Features:
         f = self._f
         return Features(
             features=f["features"][start:stop],

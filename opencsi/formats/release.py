@@ -110,7 +110,8 @@ def _open_tables(path: Path):
     try:
         return tables.open_file(str(path), "r")
     except (OSError, tables.HDF5ExtError, ValueError) as exc:
-        raise FormatError(f"{path}: not an HDF5 file ({exc}); expected the OpenCSI data.h5") from exc
+        raise FormatError(f"{path}: not a readable HDF5 file,"
+                          f" truncated or of another kind ({exc}); expected the OpenCSI data.h5") from exc
 
 
 def _find_layout(path: Path, h5) -> tuple[Any, Any, ReleaseColumns]:
@@ -267,7 +268,12 @@ class ReleaseReader:
         expect_index = np.arange(P)
         for a in range(0, n, chunk_snapshots):
             b = min(a + chunk_snapshots, n)
-            rows = self._X.read(a * P, b * P)
+            try:
+                rows = self._X.read(a * P, b * P)
+                yv = self._y.read(a, b)
+            except Exception as exc:  # PyTables raises HDF5ExtError and others on damaged chunks
+                raise FormatError(f"{self.path}: cannot read snapshots {a}..{b - 1} (/X rows {a * P}.."
+                                  f"{b * P - 1}): {exc}; the file is damaged") from exc
             k = b - a
             idx = rows[self.cols.index_field].reshape(k, P)
             bad = np.flatnonzero((idx != expect_index).any(axis=1))
@@ -287,7 +293,6 @@ class ReleaseReader:
                     f"(rows {s * P}..{s * P + P - 1})"
                 )
             amp, ph = _split_values(v.reshape(k * P, 2 * N_PORTS), self.cols.layout)
-            yv = self._y.read(a, b)
             pos = _take(yv, self.cols.y_cols, np.float64)
             yield ReleaseChunk(
                 amplitude=np.ascontiguousarray(amp.reshape(k, P, N_PORTS).transpose(0, 2, 1)),

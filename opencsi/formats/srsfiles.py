@@ -495,11 +495,12 @@ def _is_int_in(x: np.ndarray, lo: float, hi: float) -> np.ndarray:
 
 
 def _check_else(rows: np.ndarray) -> np.ndarray:
-    """else.txt record check ``[m, 21]`` -> bool [m]: integer TTI, finite dB/dBm values (SYNC_ERROR and
-    CFO may be NaN), plausible magnitudes."""
+    """else.txt record check ``[m, 21]`` -> bool [m]: integer TTI, finite dB/dBm values within 10^4 (CFO
+    and SYNC_ERROR may be NaN), not all zero."""
     ok = _is_int_in(rows[:, 0], 0, TTI_MODULO)
     vals = rows[:, 1:19]
     ok &= (np.abs(vals) < 1e4).all(axis=1)  # dB and dBm: finite and within +-10^4
+    ok &= (vals != 0).any(axis=1)  # a run of zeros (a zero-filled file) is no measurement
     return ok
 
 

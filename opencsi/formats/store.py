@@ -314,7 +314,8 @@ class RadioMapStore:
         try:
             f = h5py.File(path, "r")
         except OSError as exc:
-            raise FormatError(f"{path}: not an HDF5 file ({exc})") from exc
+            raise FormatError(f"{path}: not a readable HDF5 file,"
+                              f" truncated or of another kind ({exc})") from exc
         try:
             cls._check(path, f)
         except Exception:
@@ -398,6 +399,13 @@ class RadioMapStore:
         f = self._f
         stop = len(self) if stop is None else min(stop, len(self))
         sl = slice(start, stop)
+        try:
+            return self._read(f, sl)
+        except OSError as exc:  # a damaged chunk (bit rot, a file cut and patched): say where
+            raise FormatError(f"{self.path}: cannot read snapshots {start}..{stop - 1} ({exc}); the file is "
+                              "damaged: convert or import it again") from exc
+
+    def _read(self, f, sl: slice) -> Snapshots:
         return Snapshots(
             amplitude=f["amplitude"][sl], phase=f["phase"][sl], repaired=f["repaired"][sl].astype(bool),
             tti=f["tti"][sl], tti_unwrapped=f["tti_unwrapped"][sl], location_id=f["location_id"][sl],

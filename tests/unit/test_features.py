@@ -122,7 +122,7 @@ def test_wrong_shapes_are_refused_on_write_and_read(tmp_path):
 
 def test_files_that_are_not_features_files_get_a_clear_error(tmp_path):
     (tmp_path / "zeros.h5").write_bytes(b"\0" * 4096)
-    with pytest.raises(FormatError, match="not an HDF5 file"):
+    with pytest.raises(FormatError, match="not a readable HDF5 file"):
         read_features(tmp_path / "zeros.h5")
     with h5py.File(tmp_path / "other.h5", "w") as h:
         h["X"] = np.zeros(3)

@@ -122,7 +122,7 @@ def test_a_data_h5_with_other_keys_or_not_in_table_format_is_refused(tmp_path):
     with pytest.raises(FormatError, match="not a pandas table"):
         ReleaseReader(tmp_path / "b.h5")
     (tmp_path / "c.h5").write_bytes(b"\0" * 1000)
-    with pytest.raises(FormatError, match="not an HDF5 file"):
+    with pytest.raises(FormatError, match="not a readable HDF5 file"):
         ReleaseReader(tmp_path / "c.h5")
 
 
