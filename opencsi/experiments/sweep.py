@@ -19,6 +19,8 @@ from opencsi.experiments.tasks import init_worker, run_task
 log = logging.getLogger(__name__)
 
 ResultCallback = Callable[[dict[str, Any], dict[str, Any]], None]
+#: a task runner: JSON-able task dict -> JSON-able result dict (a module-level function, so it pickles)
+TaskFn = Callable[[dict[str, Any]], dict[str, Any]]
 
 
 def default_workers() -> int:
@@ -26,7 +28,10 @@ def default_workers() -> int:
 
 
 def run_local(
-    tasks: Sequence[dict[str, Any]], workers: int | None = None, on_result: ResultCallback | None = None
+    tasks: Sequence[dict[str, Any]],
+    workers: int | None = None,
+    on_result: ResultCallback | None = None,
+    fn: TaskFn = run_task,
 ) -> list[dict[str, Any]]:
     """Run tasks in a process pool (``spawn`` start, one torch thread per worker). ``workers=1`` runs them
     in this process, one after another. Results come back in task order; ``on_result(task, result)`` is
@@ -35,14 +40,14 @@ def run_local(
     results: list[dict[str, Any] | None] = [None] * len(tasks)
     if workers == 1 or len(tasks) <= 1:
         for i, t in enumerate(tasks):
-            results[i] = run_task(t)
+            results[i] = fn(t)
             if on_result:
                 on_result(t, results[i])
         return results  # type: ignore[return-value]
     with ProcessPoolExecutor(
         max_workers=min(workers, len(tasks)), mp_context=get_context("spawn"), initializer=init_worker
     ) as pool:
-        futs = {pool.submit(run_task, t): i for i, t in enumerate(tasks)}
+        futs = {pool.submit(fn, t): i for i, t in enumerate(tasks)}
         for f in as_completed(futs):
             i = futs[f]
             results[i] = f.result()
@@ -51,9 +56,9 @@ def run_local(
     return results  # type: ignore[return-value]
 
 
-def _ray_task(task: dict[str, Any]) -> dict[str, Any]:
+def _ray_task(fn: TaskFn, task: dict[str, Any]) -> dict[str, Any]:
     init_worker()
-    return run_task(task)
+    return fn(task)
 
 
 def run_ray(
@@ -61,6 +66,7 @@ def run_ray(
     address: str | None = None,
     workers: int | None = None,
     on_result: ResultCallback | None = None,
+    fn: TaskFn = run_task,
 ) -> list[dict[str, Any]]:
     """Run tasks on a Ray cluster (``address``) or a local Ray instance (``address=None``, ``workers``
     CPUs), one CPU per task. The feature file's path must be readable on every node."""
@@ -83,7 +89,7 @@ def run_ray(
         ray.init(address=address, **kw)
     try:
         remote = ray.remote(num_cpus=1, max_retries=0)(_ray_task)
-        refs = {remote.remote(t): i for i, t in enumerate(tasks)}
+        refs = {remote.remote(fn, t): i for i, t in enumerate(tasks)}
         results: list[dict[str, Any] | None] = [None] * len(tasks)
         pending = list(refs)
         while pending:
@@ -105,10 +111,11 @@ def run_sweep(
     workers: int | None = None,
     address: str | None = None,
     on_result: ResultCallback | None = None,
+    fn: TaskFn = run_task,
 ) -> list[dict[str, Any]]:
-    """Run tasks with the chosen executor (``local`` or ``ray``)."""
+    """Run ``fn`` over tasks with the chosen executor (``local`` or ``ray``); default: experiment tasks."""
     if executor == "local":
-        return run_local(tasks, workers, on_result)
+        return run_local(tasks, workers, on_result, fn)
     if executor == "ray":
-        return run_ray(tasks, address, workers, on_result)
+        return run_ray(tasks, address, workers, on_result, fn)
     raise ValueError(f"unknown executor {executor!r}; known: local, ray")

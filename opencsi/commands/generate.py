@@ -1,0 +1,86 @@
+"""``opencsi generate --config FILE --out map.h5``: a synthetic radio map from the channel twin, no robot.
+
+Several configs (rooms) or seeds make several maps, one task each, run by the local process pool or, with
+``--executor ray [--address ...]``, on a Ray cluster; ``--out`` is then a folder.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--config",
+        type=Path,
+        action="append",
+        default=None,
+        help="config file (repeat for several rooms; default: the built-in sim config)",
+    )
+    parser.add_argument("--out", type=Path, required=True, help="map.h5, or a folder for several maps")
+    parser.add_argument(
+        "--seeds",
+        type=int,
+        default=1,
+        help="maps per config with channel seeds 0..N-1 "
+        "offset by [channel] seed (default 1: the config's seed)",
+    )
+    parser.add_argument(
+        "--subframes",
+        type=int,
+        default=None,
+        help="subframes per location (default [survey] subframes_per_stop)",
+    )
+    parser.add_argument("--chunk-locations", type=int, default=8, help="locations generated at a time")
+    parser.add_argument("--executor", choices=["local", "ray"], default="local")
+    parser.add_argument("--address", default=None, help="Ray cluster address (with --executor ray)")
+    parser.add_argument("--workers", type=int, default=None, help="parallel maps (default: the CPUs)")
+
+
+def run(args: argparse.Namespace) -> int:
+    from opencsi.config import load_config
+    from opencsi.generate import generate_map, run_generate_task
+
+    configs = args.config or [None]
+    tasks = []
+    for cfg_path in configs:
+        base_seed = load_config(cfg_path, backend="sim").channel.seed  # validates every file up front
+        for k in range(args.seeds):
+            stem = Path(cfg_path).stem if cfg_path else "sim"
+            tasks.append(
+                {
+                    "config": str(cfg_path) if cfg_path else None,
+                    "seed": base_seed + k,
+                    "n_subframes": args.subframes,
+                    "chunk_locations": args.chunk_locations,
+                    "name": f"{stem}-seed{base_seed + k}",
+                }
+            )
+    if len(tasks) == 1 and args.out.suffix == ".h5":
+        t = tasks[0]
+        summary = generate_map(
+            load_config(t["config"], backend="sim"),
+            args.out,
+            seed=t["seed"],
+            n_subframes=t["n_subframes"],
+            chunk_locations=t["chunk_locations"],
+        )
+        print(json.dumps(summary, indent=2))
+        return 0
+    from opencsi.experiments.sweep import run_sweep
+
+    args.out.mkdir(parents=True, exist_ok=True)
+    for t in tasks:
+        t["out"] = str(args.out / f"{t.pop('name')}.h5")
+    results = run_sweep(
+        tasks,
+        executor=args.executor,
+        workers=args.workers,
+        address=args.address,
+        fn=run_generate_task,
+        on_result=lambda task, res: print(f"wrote {res['path']} ({res['locations']} locations)"),
+    )
+    print(json.dumps(results, indent=2))
+    return 0
