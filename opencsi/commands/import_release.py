@@ -44,6 +44,8 @@ def run(args: argparse.Namespace) -> int:
           f"points per port ({rep.layout} amplitude/phase)")
     for d in rep.differences:
         print(f"  differs from the published data.h5: {d}")
-    for p in rep.problems:
+    for p in rep.problems[:10]:
         print(f"  problem: {p}")
+    if len(rep.problems) > 10:
+        print(f"  ... {len(rep.problems) - 10} more problem(s): the provenance of {args.out} lists all")
     return 0

@@ -422,8 +422,9 @@ def import_release(
             writer.abort()
             raise
         writer.close()
-    for p in rep.problems:
-        log.warning("%s: %s", path, p)
+    if rep.problems:
+        log.warning("%s: %d problem(s) with the layout's promises, first: %s", path, len(rep.problems),
+                    rep.problems[0])
     return rep
 
 
@@ -432,11 +433,14 @@ def write_release(
     chunks: Iterator[ReleaseChunk],
     *,
     layout: str = "interleaved",
+    renumber: bool = True,
 ) -> int:
     """Write snapshots in the release layout (pandas HDFStore, table format, keys X and y), streamed.
 
     Written under ``.<name>.partial`` and renamed at the end. Values float32, ids int64, index int64
-    0..P-1, y (x, y) cm float64. Returns the number of snapshots written.
+    0..P-1, y (x, y) cm float64. With ``renumber`` (default), SNAPSHOT_ID counts 0, 1, ... within each
+    fingerprint in the order written, as the layout promises (the preprocessing drops snapshots, which
+    leaves gaps in the original ids). Returns the number of snapshots written.
     """
     import warnings
 
@@ -451,6 +455,7 @@ def write_release(
         else [f"amplitude_{p}" for p in range(N_PORTS)] + [f"phase_{p}" for p in range(N_PORTS)]
     )
     n = 0
+    counter: dict[int, int] = {}
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", category=pd.errors.PerformanceWarning)
@@ -466,7 +471,10 @@ def write_release(
                         vals[:, :N_PORTS], vals[:, N_PORTS:] = a, p
                     X = pd.DataFrame(vals, columns=names, index=np.tile(np.arange(P, dtype=np.int64), k))
                     X["FINGERPRINT_ID"] = np.repeat(ch.fingerprint_id.astype(np.int64), P)
-                    X["SNAPSHOT_ID"] = np.repeat(ch.snapshot_id.astype(np.int64), P)
+                    sid = ch.snapshot_id.astype(np.int64)
+                    if renumber:
+                        sid = _renumber(ch.fingerprint_id.astype(np.int64), counter)
+                    X["SNAPSHOT_ID"] = np.repeat(sid, P)
                     y = pd.DataFrame(
                         np.asarray(ch.position_cm, np.float64),
                         columns=["x", "y"],
@@ -480,6 +488,17 @@ def write_release(
         tmp.unlink(missing_ok=True)
         raise
     return n
+
+
+def _renumber(fid: np.ndarray, counter: dict[int, int]) -> np.ndarray:
+    """Running 0, 1, ... per fingerprint id across chunks (``counter`` holds the next id of each)."""
+    out = np.empty(fid.shape[0], np.int64)
+    for f in np.unique(fid):
+        sel = np.flatnonzero(fid == f)
+        start = counter.get(int(f), 0)
+        out[sel] = start + np.arange(sel.shape[0])
+        counter[int(f)] = start + sel.shape[0]
+    return out
 
 
 def store_chunks(
