@@ -18,7 +18,7 @@ from opencsi.formats.store import StoreWriter
 
 log = logging.getLogger(__name__)
 
-#: manifest keys this project's survey may use for the true position of each stop (twin only)
+#: manifest keys that may map '<id>' to a true position [x_m, y_m, ...] (twin only)
 TRUE_POSITION_KEYS = ("true_position_m", "true_positions_m", "true_poses")
 
 
@@ -38,11 +38,14 @@ class ConvertSummary:
     lossy_locations: list[int] = dataclasses.field(default_factory=list)
 
     def lines(self) -> list[str]:
-        s = [f"{self.out}: {self.n_snapshots} snapshots of {self.n_locations} locations "
-             f"from {self.n_bytes / 1e6:.1f} MB of ce.txt"]
+        s = [
+            f"{self.out}: {self.n_snapshots} snapshots of {self.n_locations} locations "
+            f"from {self.n_bytes / 1e6:.1f} MB of ce.txt"
+        ]
         if self.n_gap_bytes:
-            s.append(f"  torn or unreadable: {self.n_gap_bytes} bytes skipped "
-                     f"(per location: /locations/report)")
+            s.append(
+                f"  torn or unreadable: {self.n_gap_bytes} bytes skipped (per location: /locations/report)"
+            )
         if self.n_flagged_records:
             s.append(f"  records with NaN/inf values: {self.n_flagged_records}")
         if self.n_repaired_measurements:
@@ -50,11 +53,15 @@ class ConvertSummary:
         if self.n_dropped_measurements:
             s.append(f"  measurements dropped (too incomplete to repair): {self.n_dropped_measurements}")
         if self.lossy_locations:
-            s.append(f"  locations that lost data: {len(self.lossy_locations)} "
-                     f"(ids {_abbrev(self.lossy_locations)})")
+            s.append(
+                f"  locations that lost data: {len(self.lossy_locations)} "
+                f"(ids {_abbrev(self.lossy_locations)})"
+            )
         if self.empty_locations:
-            s.append(f"  locations with no measurement at all: {len(self.empty_locations)} "
-                     f"(ids {_abbrev(self.empty_locations)})")
+            s.append(
+                f"  locations with no measurement at all: {len(self.empty_locations)} "
+                f"(ids {_abbrev(self.empty_locations)})"
+            )
         return s
 
 
@@ -63,13 +70,26 @@ def _abbrev(ids: list[int], n: int = 10) -> str:
 
 
 def _true_positions(manifest: dict[str, Any]) -> dict[int, tuple[float, float]] | None:
-    for k in TRUE_POSITION_KEYS:
-        v = manifest.get(k)
-        if isinstance(v, dict) and v:
-            try:
+    """True stop positions (m) from the manifest, or None where the map has none (a real floor).
+
+    The survey (opencsi.acquisition.survey) logs each stop under ``stops`` -> ``"<id>"`` with
+    ``true_position_cm`` where the world knows it; ``true_position_m`` / ``true_positions_m`` /
+    ``true_poses`` = ``{"<id>": [x_m, y_m, ...]}`` are accepted too.
+    """
+    try:
+        stops = manifest.get("stops")
+        if isinstance(stops, dict) and stops:
+            got = {int(i): v.get("true_position_cm") for i, v in stops.items() if isinstance(v, dict)}
+            if got and all(p is not None for p in got.values()):
+                return {i: (float(p[0]) / 100.0, float(p[1]) / 100.0) for i, p in got.items()}
+        for k in TRUE_POSITION_KEYS:
+            v = manifest.get(k)
+            if isinstance(v, dict) and v:
                 return {int(i): (float(p[0]), float(p[1])) for i, p in v.items()}
-            except (TypeError, ValueError, IndexError) as exc:
-                raise FormatError(f"manifest.json: {k} must map '<id>' to [x_m, y_m, ...] ({exc})") from exc
+    except (TypeError, ValueError, IndexError, AttributeError) as exc:
+        raise FormatError(
+            f"manifest.json: true positions are not of the form '<id>' -> [x, y] ({exc})"
+        ) from exc
     return None
 
 
@@ -110,9 +130,14 @@ def convert_folder(
     summary = ConvertSummary(out=Path(out))
     sources: dict[str, str] = {}
     provenance: dict[str, Any] = {
-        "tool": "opencsi convert", "code_version": code_version(), "source": str(Path(map_dir).resolve()),
-        "manifest": manifest, "config": manifest.get("config"), "seed": manifest.get("seed"),
-        "max_repair_fraction": max_repair_fraction, "source_sha256": sources,
+        "tool": "opencsi convert",
+        "code_version": code_version(),
+        "source": str(Path(map_dir).resolve()),
+        "manifest": manifest,
+        "config": manifest.get("config"),
+        "seed": manifest.get("seed"),
+        "max_repair_fraction": max_repair_fraction,
+        "source_sha256": sources,
     }
     # first pass over one file only to learn n_subcarriers
     if n_subcarriers is None:
@@ -123,10 +148,18 @@ def convert_folder(
                 n_subcarriers = m0.report.n_subcarriers
                 break
         else:
-            raise FormatError(f"{map_dir}: no ce file holds a single valid record (all "
-                              f"{len(locs)} locations); are these ce.txt files of the modified srsLTE?")
-    writer = StoreWriter(out, n_subcarriers=n_subcarriers, provenance=provenance,
-                         with_true_position=truth is not None, stage="raw", compression=compression)
+            raise FormatError(
+                f"{map_dir}: no ce file holds a single valid record (all "
+                f"{len(locs)} locations); are these ce.txt files of the modified srsLTE?"
+            )
+    writer = StoreWriter(
+        out,
+        n_subcarriers=n_subcarriers,
+        provenance=provenance,
+        with_true_position=truth is not None,
+        stage="raw",
+        compression=compression,
+    )
     try:
         for k, (i, (x_cm, y_cm)) in enumerate(locs.items()):
             p = rm.paths(i)
@@ -134,12 +167,25 @@ def convert_folder(
             m = assemble_csi(rec, n_subcarriers, max_repair_fraction=max_repair_fraction)
             el = parse_else(p.else_)
             info = parse_info(p.info)
-            report = {"ce": rec.report.summary(), "assemble": m.report.summary(),
-                      "else": el.report.summary(), "info": info.report.summary()}
+            report = {
+                "ce": rec.report.summary(),
+                "assemble": m.report.summary(),
+                "else": el.report.summary(),
+                "info": info.report.summary(),
+            }
             writer.add_location(
-                i, (x_cm / 100.0, y_cm / 100.0), m.amplitude, m.phase, repaired=m.repaired, tti=m.tti,
-                tti_unwrapped=m.tti_unwrapped, else_values=el.values, info_values=info.values,
-                true_position_m=None if truth is None else truth[i], report=report)
+                i,
+                (x_cm / 100.0, y_cm / 100.0),
+                m.amplitude,
+                m.phase,
+                repaired=m.repaired,
+                tti=m.tti,
+                tti_unwrapped=m.tti_unwrapped,
+                else_values=el.values,
+                info_values=info.values,
+                true_position_m=None if truth is None else truth[i],
+                report=report,
+            )
             if hash_sources:
                 for kind, path in p.as_dict().items():
                     sources[f"{kind}/{path.name}"] = sha256_file(path)

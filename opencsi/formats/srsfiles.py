@@ -638,6 +638,8 @@ class AssembleReport:
         n_duplicates: records whose (TTI, SC_ID) was already seen (the first is kept).
         n_out_of_range: records whose SC_ID is beyond ``n_subcarriers``.
         n_tti_wraps: times the TTI wrapped from 10239 to 0.
+        n_suspect: records re-estimated because they sit just before an unexpected TTI change (where the
+            interleaved buffers of two writer threads can splice two records into one).
     """
 
     n_subcarriers: int = 0
@@ -649,6 +651,7 @@ class AssembleReport:
     n_duplicates: int = 0
     n_out_of_range: int = 0
     n_tti_wraps: int = 0
+    n_suspect: int = 0
 
     def summary(self) -> dict:
         """JSON-ready summary."""
@@ -773,6 +776,18 @@ def assemble_csi(
     inr = sc < n_sc
     rep.n_out_of_range = int(inr.shape[0] - np.count_nonzero(inr))
     amp, ph, flagged = records.amplitude, records.phase, records.flagged
+    # a record directly followed (no gap) by a record of another TTI, other than the normal step from
+    # the last subcarrier to subcarrier 0, may be half of one record and half of another: two writer
+    # threads' buffers interleaved and their cuts lined up. It is re-estimated from its neighbours.
+    if sc.shape[0] > 1:
+        contiguous = np.diff(records.offset) == CE_RECORD_BYTES
+        switch = records.tti[1:] != records.tti[:-1]
+        normal = (sc[:-1] == n_sc - 1) & (sc[1:] == 0)
+        suspect = np.zeros(sc.shape[0], dtype=bool)
+        suspect[:-1] = contiguous & switch & ~normal
+        rep.n_suspect = int(np.count_nonzero(suspect))
+        if rep.n_suspect:
+            flagged = flagged | suspect[:, None]
     if rep.n_out_of_range:
         ut, sc, amp, ph, flagged = ut[inr], sc[inr], amp[inr], ph[inr], flagged[inr]
     empty = np.zeros((0, N_PORTS, n_sc), np.float32)

@@ -66,6 +66,15 @@ def test_a_converted_map_holds_the_recorded_csi_bit_exact_with_positions_and_pro
         assert s.locations().report[0]["ce"]["n_records"] == 72
 
 
+def test_true_positions_come_from_the_survey_stop_log_in_the_manifest(tmp_path):
+    folder, _ = _make_map(tmp_path, truth=False)
+    m = RadioMapFolder.open(folder)
+    m.update_manifest({"stops": {str(i): {"true_position_cm": [i + 0.5, 49.0], "line": 0} for i in range(3)}})
+    convert_folder(folder, tmp_path / "map.h5")
+    with RadioMapStore.open(tmp_path / "map.h5") as s:
+        np.testing.assert_allclose(s.location(2).true_position_m, [[0.025, 0.49]] * 6)
+
+
 def test_the_store_reads_with_plain_h5py_as_documented(tmp_path):
     folder, _ = _make_map(tmp_path, truth=False)
     convert_folder(folder, tmp_path / "map.h5", hash_sources=False)
