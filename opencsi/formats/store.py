@@ -96,6 +96,8 @@ class StoreWriter:
         stage: ``"raw"`` (recorded CSI) or ``"preprocessed"`` (e.g. the 39-point release).
         compression: ``"gzip"`` (default, level 1, readable everywhere), ``"lzf"`` (faster, h5py only) or
             ``None``.
+        buffer_bytes: rows are queued and written in slabs of about this size (memory bound of the
+            writer; 64 MiB by default).
     """
 
     def __init__(
@@ -107,6 +109,7 @@ class StoreWriter:
         with_true_position: bool = False,
         stage: str = "raw",
         compression: str | None = "gzip",
+        buffer_bytes: int = 64 << 20,
     ) -> None:
         import h5py
 
@@ -120,6 +123,9 @@ class StoreWriter:
         self.n_sc = int(n_subcarriers)
         self._with_true = with_true_position
         self._n = 0
+        self._pending: dict[str, tuple[Any, list[np.ndarray]]] = {}
+        self._pending_bytes = 0
+        self._buffer_bytes = int(buffer_bytes)
         self._loc_rows: list[tuple[int, float, float, int, int, str]] = []
         self._seen: set[int] = set()
         self._f = h5py.File(self._tmp, "w")
@@ -164,11 +170,24 @@ class StoreWriter:
         """Replace the provenance attribute."""
         self._f.attrs["provenance"] = dumps(provenance)
 
-    @staticmethod
-    def _append(ds, a: np.ndarray) -> None:
-        n0 = ds.shape[0]
-        ds.resize(n0 + a.shape[0], axis=0)
-        ds[n0:] = a
+    def _append(self, ds, a: np.ndarray) -> None:
+        """Queue rows for ``ds``; they are written in large slabs (few partial-chunk rewrites)."""
+        q = self._pending.setdefault(ds.name, (ds, []))[1]
+        q.append(a)
+        self._pending_bytes += a.nbytes
+        if self._pending_bytes >= self._buffer_bytes:
+            self._flush()
+
+    def _flush(self) -> None:
+        for ds, q in self._pending.values():
+            if not q:
+                continue
+            a = np.concatenate(q) if len(q) > 1 else q[0]
+            n0 = ds.shape[0]
+            ds.resize(n0 + a.shape[0], axis=0)
+            ds[n0:] = a
+            q.clear()
+        self._pending_bytes = 0
 
     def add_location(
         self,
@@ -240,6 +259,7 @@ class StoreWriter:
 
         if self._f is None:
             return self.path
+        self._flush()
         f = self._f
         g = f.create_group("locations")
         rows = self._loc_rows
