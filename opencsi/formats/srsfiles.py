@@ -443,8 +443,8 @@ def parse_ce(data: Source, *, source: str | None = None) -> CeRecords:
         if n_dropped:
             idx, starts = idx[keep], starts[keep]
         if idx.shape[0] != m:
-            rows, flagged, any_flag, tti, sc = (
-                np.take(rows, idx, axis=0), flagged[idx], any_flag[idx], tti[idx], sc[idx])
+            rows = _compact(rows, idx)
+            flagged, any_flag, tti, sc = flagged[idx], any_flag[idx], tti[idx], sc[idx]
         overlap = np.diff(starts) < L  # kept records that share words: the bytes cannot tell which
         if overlap.any():
             n_amb = int(np.count_nonzero(np.concatenate(([False], overlap))
@@ -460,6 +460,18 @@ def parse_ce(data: Source, *, source: str | None = None) -> CeRecords:
         log.info("%s", report)
     return CeRecords(tti=tti, sc=sc, amplitude=rows[:, 2:10:2], phase=rows[:, 3:10:2], flagged=flagged,
                      offset=starts * 4, report=report)
+
+
+def _compact(rows: np.ndarray, idx: np.ndarray) -> np.ndarray:
+    """``rows[idx]`` for sorted unique ``idx``, moved in place block by block (no second big array).
+
+    Safe because ``idx[j] >= j``: a block reads only rows at or after the ones it overwrites.
+    """
+    n = idx.shape[0]
+    for a in range(0, n, _CHECK_BLOCK):
+        b = min(a + _CHECK_BLOCK, n)
+        rows[a:b] = rows[idx[a:b]]
+    return rows[:n]
 
 
 def _tti_circular_distance(a: np.ndarray, b: np.ndarray) -> np.ndarray:

@@ -1,6 +1,7 @@
 """Benchmark: ce.txt parsing speed, clean and with 1 % torn records, beside its two anchors.
 
-Anchors measured in the same run on the same buffer: an in-memory copy (the physical limit) and the
+Anchors measured in the same run on the same buffer: an in-memory copy (the physical limit; into a
+reused buffer, and into a fresh one, which adds the page faults that any new output pays) and the
 original cleaner's documented algorithm (keep a record when the previous 123.0 is exactly 10 floats
 back) as a per-float Python loop, timed on a small slice. Figures are medians of ``--repeats`` runs;
 on a shared machine compare the ratios, not the absolute rates.
@@ -73,7 +74,11 @@ def run(subframes: int = 5000, repeats: int = 7, loop_bytes: int = 400_000) -> d
     loop_slice = clean[:loop_bytes]
     r = {}
     r["bytes_clean"] = len(clean)
-    r["copy_GBps"] = len(clean) / _median_time(lambda: bytearray(clean), repeats) / 1e9
+    src = np.frombuffer(clean, np.uint8)
+    dst = np.empty_like(src)
+    np.copyto(dst, src)  # touch the pages once: the anchor is memory bandwidth, not page faults
+    r["copy_GBps"] = len(clean) / _median_time(lambda: np.copyto(dst, src), repeats) / 1e9
+    r["copy_fresh_GBps"] = len(clean) / _median_time(lambda: bytearray(clean), repeats) / 1e9
     r["clean_GBps"] = len(clean) / _median_time(lambda: parse_ce(clean), repeats) / 1e9
     r["torn_GBps"] = len(torn) / _median_time(lambda: parse_ce(torn), repeats) / 1e9
     r["loop_MBps"] = (
@@ -99,7 +104,8 @@ def main(argv: list[str] | None = None) -> int:
     intact = r["records_clean"] - r["torn_records"]
     print(f"ce.txt of {r['bytes_clean'] / 1e6:.1f} MB ({r['records_clean']} records), "
           f"medians of {a.repeats} runs (shared CPU: compare the ratios)")
-    print(f"  in-memory copy (anchor)      {copy:8.2f} GB/s")
+    print(f"  in-memory copy (anchor)      {copy:8.2f} GB/s into a reused buffer, "
+          f"{r['copy_fresh_GBps']:.2f} GB/s into a fresh one (page faults)")
     print(f"  parse, clean                 {clean:8.2f} GB/s = {clean / copy:.3f} x copy, "
           f"{clean / loop:.0f} x loop")
     print(f"  parse, 1 % torn records      {torn:8.2f} GB/s = {torn / copy:.3f} x copy, "
