@@ -1,9 +1,10 @@
 """Benchmark: preprocessing throughput (snapshots/s, 4 ports x 400 subcarriers in, 2 x 39 x 4 out).
 
 Beside its anchor measured in the same run: a per-snapshot loop of the same steps (the step functions
-called on one snapshot at a time), timed on a subset. Also the step functions over batches (no fusion)
-and, with ``--store``, the whole ``preprocess_store`` including HDF5 reads and writes. Medians of
-``--repeats``; on a shared machine compare the ratios.
+called on one snapshot at a time), timed on a subset. The three are timed in turn within each repeat
+(interleaved), so that on a shared machine they see the same load: the per-snapshot loop, the step
+functions over batches (no fusion) and the fused path; with ``--store`` also the whole
+``preprocess_store`` including HDF5 reads and writes. Medians of ``--repeats``; compare the ratios.
 
     python -m tests.benchmarks.bench_preprocessing [--snapshots 20000] [--batch 1024] [--repeats 5]
 """
@@ -45,6 +46,17 @@ def _median(fn, repeats: int) -> float:
     return statistics.median(ts)
 
 
+def _interleaved(fns: dict, repeats: int) -> dict[str, float]:
+    """Median seconds of each function, the functions run in turn within every repeat."""
+    ts: dict[str, list[float]] = {k: [] for k in fns}
+    for _ in range(repeats):
+        for k, fn in fns.items():
+            t0 = time.perf_counter()
+            fn()
+            ts[k].append(time.perf_counter() - t0)
+    return {k: statistics.median(v) for k, v in ts.items()}
+
+
 def run(snapshots: int = 20000, batch: int = 1024, repeats: int = 5, loop_snapshots: int = 300,
         store: bool = False) -> dict[str, float]:
     a, p = make_raw(snapshots)
@@ -59,9 +71,12 @@ def run(snapshots: int = 20000, batch: int = 1024, repeats: int = 5, loop_snapsh
             run_batch(a[i:i + 1], p[i:i + 1], cfg, fast=False)
 
     r: dict[str, float] = {"snapshots": snapshots, "batch": batch}
-    r["fused_per_s"] = snapshots / _median(lambda: batched(True), repeats)
-    r["steps_per_s"] = snapshots / _median(lambda: batched(False), repeats)
-    r["loop_per_s"] = loop_snapshots / _median(per_snapshot, max(3, repeats // 2))
+    # interleaved: each repeat times all three in turn, so they see the same load on a shared machine
+    t = _interleaved({"fused": lambda: batched(True), "steps": lambda: batched(False), "loop": per_snapshot},
+                     repeats)
+    r["fused_per_s"] = snapshots / t["fused"]
+    r["steps_per_s"] = snapshots / t["steps"]
+    r["loop_per_s"] = loop_snapshots / t["loop"]
     if store:
         from opencsi.formats.store import StoreWriter
 

@@ -3,8 +3,8 @@
 Anchors measured in the same run on the same buffer: an in-memory copy (the physical limit; into a
 reused buffer, and into a fresh one, which adds the page faults that any new output pays) and the
 original cleaner's documented algorithm (keep a record when the previous 123.0 is exactly 10 floats
-back) as a per-float Python loop, timed on a small slice. Figures are medians of ``--repeats`` runs;
-on a shared machine compare the ratios, not the absolute rates.
+back) as a per-float Python loop, timed on a small slice. Figures are medians of ``--repeats`` runs,
+all timed in turn within each repeat; on a shared machine compare the ratios, not the absolute rates.
 
     python -m tests.benchmarks.bench_srsfiles [--subframes 5000] [--repeats 7]
 """
@@ -59,15 +59,6 @@ def original_cleaner_loop(buf: bytes) -> list[tuple[float, ...]]:
     return out
 
 
-def _median_time(fn, repeats: int) -> float:
-    ts = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        ts.append(time.perf_counter() - t0)
-    return statistics.median(ts)
-
-
 def run(subframes: int = 5000, repeats: int = 7, loop_bytes: int = 400_000) -> dict[str, float]:
     clean = make_clean(subframes)
     torn = tear(clean)
@@ -77,13 +68,22 @@ def run(subframes: int = 5000, repeats: int = 7, loop_bytes: int = 400_000) -> d
     src = np.frombuffer(clean, np.uint8)
     dst = np.empty_like(src)
     np.copyto(dst, src)  # touch the pages once: the anchor is memory bandwidth, not page faults
-    r["copy_GBps"] = len(clean) / _median_time(lambda: np.copyto(dst, src), repeats) / 1e9
-    r["copy_fresh_GBps"] = len(clean) / _median_time(lambda: bytearray(clean), repeats) / 1e9
-    r["clean_GBps"] = len(clean) / _median_time(lambda: parse_ce(clean), repeats) / 1e9
-    r["torn_GBps"] = len(torn) / _median_time(lambda: parse_ce(torn), repeats) / 1e9
-    r["loop_MBps"] = (
-        len(loop_slice) / _median_time(lambda: original_cleaner_loop(loop_slice), max(3, repeats // 2)) / 1e6
-    )
+    # interleaved: each repeat times all of them in turn, so they see the same load on a shared machine
+    ts: dict[str, list[float]] = {}
+    fns = {"copy": lambda: np.copyto(dst, src), "copy_fresh": lambda: bytearray(clean),
+           "clean": lambda: parse_ce(clean), "torn": lambda: parse_ce(torn),
+           "loop": lambda: original_cleaner_loop(loop_slice)}
+    for _ in range(repeats):
+        for k, fn in fns.items():
+            t0 = time.perf_counter()
+            fn()
+            ts.setdefault(k, []).append(time.perf_counter() - t0)
+    med = {k: statistics.median(v) for k, v in ts.items()}
+    r["copy_GBps"] = len(clean) / med["copy"] / 1e9
+    r["copy_fresh_GBps"] = len(clean) / med["copy_fresh"] / 1e9
+    r["clean_GBps"] = len(clean) / med["clean"] / 1e9
+    r["torn_GBps"] = len(torn) / med["torn"] / 1e9
+    r["loop_MBps"] = len(loop_slice) / med["loop"] / 1e6
     rec_c, rec_t = parse_ce(clean), parse_ce(torn)
     r["records_clean"] = len(rec_c)
     r["records_torn"] = len(rec_t)
