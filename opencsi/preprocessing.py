@@ -105,6 +105,8 @@ class PipelineConfig:
 
 #: the paper's configuration
 PAPER = PipelineConfig()
+#: measurements per batch inside a chunk read from disk: small enough for the passes to stay in cache
+BATCH_ROWS = 1024
 
 
 @dataclasses.dataclass
@@ -543,22 +545,24 @@ def preprocess_store(
         with FeaturesWriter(out, provenance=prov, with_true_position=s.has_true_position) as w:
             done = 0
             for c in s.iter_chunks(chunk_rows):
-                b = run_batch(c.amplitude, c.phase, cfg, copy=False)
-                report.add(len(c), b, cfg)
-                if len(b) and b.n_points != OUT_POINTS:
-                    raise FormatError(
-                        f"{store_path}: the pipeline leaves {b.n_points} points per port, the features "
-                        f"file needs {OUT_POINTS} (store has {s.n_subcarriers} subcarriers; the paper's "
-                        "steps need 400, or 1200 with every_third)"
+                for a in range(0, len(c), BATCH_ROWS):  # cache-sized batches of the chunk read
+                    sl = slice(a, a + BATCH_ROWS)
+                    b = run_batch(c.amplitude[sl], c.phase[sl], cfg, copy=False)
+                    report.add(min(BATCH_ROWS, len(c) - a), b, cfg)
+                    if len(b) and b.n_points != OUT_POINTS:
+                        raise FormatError(
+                            f"{store_path}: the pipeline leaves {b.n_points} points per port, the features "
+                            f"file needs {OUT_POINTS} (store has {s.n_subcarriers} subcarriers; the paper's "
+                            "steps need 400, or 1200 with every_third)"
+                        )
+                    r = b.rows + a
+                    w.append(
+                        to_features(b),
+                        c.position_m[r],
+                        c.location_id[r],
+                        c.snapshot_id[r],
+                        None if c.true_position_m is None else c.true_position_m[r],
                     )
-                r = b.rows
-                w.append(
-                    to_features(b),
-                    c.position_m[r],
-                    c.location_id[r],
-                    c.snapshot_id[r],
-                    None if c.true_position_m is None else c.true_position_m[r],
-                )
                 done += len(c)
                 if progress is not None:
                     progress(done, len(s))
