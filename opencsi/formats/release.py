@@ -321,11 +321,13 @@ def import_release(
     compression: str | None = "gzip",
     hash_source: bool = True,
     progress: Callable[[int, int], None] | None = None,
+    buffer_bytes: int = 64 << 20,
 ) -> ReleaseReport:
     """Import a release ``data.h5`` into a store (stage ``preprocessed``, S = 39), fingerprint by fingerprint.
 
-    Fingerprints must come as contiguous runs of rows (as in the published file); snapshot ids must run
-    0, 1, ... within each and the position stay constant. Returns the report (``differences`` lists
+    Memory: one chunk, PyTables' read buffer (about 17 MB for this row size) and the store writer's
+    ``buffer_bytes``. Fingerprints must come as contiguous runs of rows (as in the published file);
+    snapshot ids must run 0, 1, ... within each and the position stay constant. Returns the report (``differences`` lists
     where the file's totals differ from the published ones).
 
     Raises:
@@ -345,7 +347,8 @@ def import_release(
             "source_sha256": sha256_file(path) if hash_source else None,
         }
         writer = StoreWriter(
-            out, n_subcarriers=rd.n_points, provenance=prov, stage="preprocessed", compression=compression
+            out, n_subcarriers=rd.n_points, provenance=prov, stage="preprocessed", compression=compression,
+            buffer_bytes=buffer_bytes,
         )
         try:
             seen: set[int] = set()
