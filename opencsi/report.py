@@ -43,6 +43,8 @@ class Figure:
 class Section:
     title: str
     text: str = ""
+    #: preformatted text (logs, summaries), shown verbatim
+    code: str = ""
     tables: list[Table] = dataclasses.field(default_factory=list)
     figures: list[Figure] = dataclasses.field(default_factory=list)
 
@@ -109,6 +111,9 @@ def write_report(
         if s.text:
             md += [s.text.strip(), ""]
             body.append(_paragraphs_html(s.text))
+        if s.code:
+            md += ["```", s.code.rstrip(), "```", ""]
+            body.append(f"<pre>{html.escape(s.code.rstrip())}</pre>")
         for t in s.tables:
             md += [_md_table(t), ""]
             body.append(_html_table(t))

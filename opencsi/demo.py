@@ -1,0 +1,198 @@
+"""The whole mission in the twin: survey -> convert -> preprocess -> localize -> report.
+
+Every stage is the same library code the CLI subcommands run; the demo only chains them, times them and
+collects their figures into ``DIR/report.html`` and ``DIR/report.md``. Outputs::
+
+    DIR/map/            the radio map folder (original layout + manifest), DIR/map/survey.png
+    DIR/map.h5          the HDF5 store           DIR/features.h5   features [N, 2, 39, 4]
+    DIR/localize/       experiment results (JSON per task, summary, plots)
+    DIR/figures/        CSI and pipeline figures
+    DIR/report.html     DIR/report.md            DIR/demo.json (stage times, config, seed, code version)
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import importlib
+import json
+import logging
+import sys
+import time
+from collections.abc import Callable
+from importlib.util import find_spec
+from pathlib import Path
+from typing import Any
+
+from opencsi._version import code_version
+from opencsi.config import Config, config_to_dict
+
+log = logging.getLogger(__name__)
+
+#: sizes: "demo" is what `make demo` runs (under 10 min on 2 cores); "ci" the end-to-end test's (< 3 min)
+SIZES: dict[str, dict[str, Any]] = {
+    "demo": {
+        "line_m": None,
+        "step_m": None,
+        "subframes": None,
+        "methods": None,
+        "epochs": None,
+        "snapshots_per_location": None,
+    },
+    "ci": {
+        "line_m": 0.4,
+        "step_m": 0.01,
+        "subframes": 8,
+        "methods": ("centroid", "knn", "paper-cnn"),
+        "epochs": 8,
+        "snapshots_per_location": 8,
+    },
+}
+#: methods of the demo: the paper's CNN, our best method, and the baselines
+DEMO_METHODS = ("centroid", "random-input", "knn", "paper-cnn", "gated-knn")
+
+
+@dataclasses.dataclass
+class StageTimes:
+    times_s: dict[str, float] = dataclasses.field(default_factory=dict)
+
+    def run(self, name: str, fn: Callable[[], Any]) -> Any:
+        print(f"[demo] {name} ...", file=sys.stderr, flush=True)
+        t0 = time.perf_counter()
+        out = fn()
+        self.times_s[name] = time.perf_counter() - t0
+        print(f"[demo] {name} done in {self.times_s[name]:.1f} s", file=sys.stderr, flush=True)
+        return out
+
+
+def demo_config(config: Config, size: str) -> Config:
+    """The config shrunk to ``size`` (``ci`` shortens the lines; ``demo`` keeps the config as given)."""
+    s = SIZES[size]
+    if s["line_m"] is not None:
+        lines = []
+        for line in config.floor.lines:
+            (x0, y0), (x1, y1) = line.points[0], line.points[1]
+            length = ((x1 - x0) ** 2 + (y1 - y0) ** 2) ** 0.5
+            f = min(1.0, s["line_m"] / length)
+            lines.append(
+                dataclasses.replace(line, points=((x0, y0), (x0 + f * (x1 - x0), y0 + f * (y1 - y0))))
+            )
+        config = dataclasses.replace(config, floor=dataclasses.replace(config.floor, lines=tuple(lines)))
+    survey = config.survey
+    if s["step_m"] is not None:
+        survey = dataclasses.replace(survey, step_m=s["step_m"])
+    if s["subframes"] is not None:
+        survey = dataclasses.replace(survey, subframes_per_stop=s["subframes"])
+    return dataclasses.replace(config, survey=survey)
+
+
+def run_demo(
+    config: Config,
+    out_dir: Path | str,
+    *,
+    size: str = "demo",
+    progress: bool = True,
+    workers: int | None = None,
+) -> dict[str, Any]:
+    """Run the whole mission into ``out_dir``; return the summary written to ``out_dir/demo.json``."""
+    from tqdm import tqdm
+
+    from opencsi.acquisition.survey import Survey
+    from opencsi.experiments.runner import run_experiment
+    from opencsi.formats.convert import convert_folder
+    from opencsi.preprocessing import preprocess_store
+    from opencsi.registry import make_rig
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    cfg = demo_config(config, size)
+    sz = SIZES[size]
+    stages = StageTimes()
+    t_start = time.perf_counter()
+
+    def survey() -> dict[str, Any]:
+        map_dir = out / "map"
+        with make_rig(cfg) as rig:
+            resume = (map_dir / "locations.json").exists()
+            s = Survey(
+                rig.robot, rig.radio, rig.clock, cfg, map_dir, resume=resume, code_version=code_version()
+            )
+            bar = tqdm(
+                total=s.n_planned,
+                initial=len(s.folder.locations()),
+                unit="stop",
+                desc="survey",
+                disable=not progress,
+                file=sys.stderr,
+            )
+            s.on_stop = lambda i, n: bar.update(1)
+            sim_t0 = rig.clock.now()
+            result = s.run()
+            bar.close()
+            sim_s = rig.clock.now() - sim_t0
+        from opencsi.plots.survey import plot_survey
+
+        plot_survey(map_dir, map_dir / "survey.png")
+        return {
+            "stops": len(s.folder.locations()),
+            "simulated_s": sim_s,
+            "line_end_error_cm": {k: 100 * v for k, v in result.line_end_error_m.items()},
+        }
+
+    survey_info = stages.run("survey", survey)
+    convert = stages.run("convert", lambda: convert_folder(out / "map", out / "map.h5"))
+    prep = stages.run("preprocess", lambda: preprocess_store(out / "map.h5", out / "features.h5"))
+    methods = sz["methods"] or DEMO_METHODS
+    summary = stages.run(
+        "localize",
+        lambda: run_experiment(
+            "random-tp",
+            out / "features.h5",
+            out / "localize",
+            scale="smoke",
+            methods=tuple(methods),
+            workers=workers,
+            snapshots_per_location=sz["snapshots_per_location"] or -1,
+            max_epochs=sz["epochs"],
+            checkpoints=False,
+            plots=True,
+            resume=False,
+        ),
+    )
+    figures = stages.run("figures", lambda: _figures(out, cfg))
+    from opencsi.demo_report import build_report
+
+    total_s = time.perf_counter() - t_start
+    info = {
+        "size": size,
+        "config": config_to_dict(cfg),
+        "config_source": config.source,
+        "seed": cfg.seed,
+        "code_version": code_version(),
+        "stage_times_s": stages.times_s,
+        "total_s": total_s,
+        "survey": survey_info,
+        "convert": convert.lines(),
+        "preprocess": prep.lines(),
+    }
+    md, html = stages.run("report", lambda: build_report(out, info, summary, figures))
+    info["stage_times_s"] = stages.times_s
+    info["total_s"] = time.perf_counter() - t_start
+    info["report"] = {"html": str(html), "md": str(md)}
+    (out / "demo.json").write_text(json.dumps(info, indent=2, default=str))
+    return info
+
+
+def _figures(out: Path, cfg: Config) -> dict[str, list[tuple[Path, str]]]:
+    """CSI and pipeline figures of the surveyed map (those whose plotting code this version has)."""
+    figs: dict[str, list[tuple[Path, str]]] = {"csi": [], "pipeline": []}
+    fdir = out / "figures"
+    fdir.mkdir(exist_ok=True)
+    csi_plots = importlib.import_module("opencsi.plots.csi") if find_spec("opencsi.plots.csi") else None
+    pipeline_plots = (
+        importlib.import_module("opencsi.plots.pipeline") if find_spec("opencsi.plots.pipeline") else None
+    )
+    if csi_plots is not None:
+        figs["csi"] = csi_plots.demo_figures(out / "map.h5", fdir, cfg)
+    if pipeline_plots is not None:
+        figs["pipeline"] = pipeline_plots.demo_figures(out / "map.h5", fdir)
+    return figs

@@ -1,0 +1,138 @@
+"""The demo's report: survey, CSI, pipeline, the error table, CDFs and the error map, in one page."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any
+
+from opencsi.report import Figure, Section, Table, write_report
+
+METHOD_NOTES = {
+    "centroid": "baseline: predicts the centre of the training locations",
+    "random-input": "baseline: the paper's CNN trained on random inputs (the paper's baseline)",
+    "paper-cnn": "the paper's CNN (conv 39x1 -> 100, 1x1 -> 1000, FC 4000 -> 400 -> 2)",
+    "knn": "k nearest neighbours on sanitised features (amplitude, inter-port phase differences)",
+}
+
+
+def _cm(x: float | None) -> float | str:
+    return "–" if x is None or not math.isfinite(x) else 100.0 * x
+
+
+def error_table(summary: dict[str, Any]) -> Table:
+    """One row per method of the experiment's first group: median [CI], mean, p90 in cm, Δ vs paper CNN."""
+    group = summary["groups"].get("ALL") or next(iter(summary["groups"].values()))
+    ms, cmp = group["methods"], group["comparisons"]
+    rows = []
+    for name in sorted(ms, key=lambda k: ms[k]["median_m"]):
+        r = ms[name]
+        c = cmp.get(f"{name} vs paper-cnn")
+        delta = (
+            f"{100 * c['diff_median_m']:.1f} [{100 * c['ci_low_m']:.1f}, {100 * c['ci_high_m']:.1f}]"
+            if c
+            else ""
+        )
+        rows.append(
+            [
+                name,
+                _cm(r["median_m"]),
+                f"[{100 * r['median_ci_m'][0]:.1f}, {100 * r['median_ci_m'][1]:.1f}]",
+                _cm(r["mean_m"]),
+                _cm(r["p90_m"]),
+                r["runs"],
+                delta,
+            ]
+        )
+    return Table(
+        [
+            "method",
+            "median cm",
+            "95% CI (bootstrap over test locations)",
+            "mean cm",
+            "p90 cm",
+            "runs",
+            "Δ median vs paper-cnn cm [95% CI]",
+        ],
+        rows,
+        caption="Errors per test location (snapshots of a location averaged), test set of a "
+        "location-disjoint random-TP split.",
+    )
+
+
+def build_report(
+    out: Path, info: dict[str, Any], summary: dict[str, Any], figures: dict[str, list[tuple[Path, str]]]
+) -> tuple[Path, Path]:
+    cfg = info["config"]
+    times = info["stage_times_s"]
+    survey = info["survey"]
+    n_lines = len(cfg["floor"]["lines"])
+    overview = Section(
+        "What this is",
+        f"The OpenCSI mission run end to end in the twin: a PyBullet Thymio followed {n_lines} taped lines "
+        f"and stopped every {100 * cfg['survey']['step_m']:.0f} cm by dead reckoning "
+        f"({survey['stops']} stops, {survey['simulated_s']:.0f} s of simulated time); at each stop the "
+        f"channel twin recorded {cfg['survey']['subframes_per_stop']} subframes of 4-port LTE CSI as the "
+        "modified srsLTE writes them. "
+        "The files were converted into one HDF5 store, run through the paper's preprocessing into 39 x 4 x 2 "
+        "images, and localized by the paper's CNN, our methods and the baselines on a split by location "
+        "(test locations are never seen in training).",
+        tables=[
+            Table(
+                ["stage", "wall time s"],
+                [[k, v] for k, v in times.items()] + [["total", sum(times.values())]],
+                caption="Wall time per stage on this machine.",
+            )
+        ],
+    )
+    sections = [overview]
+    errs = survey.get("line_end_error_cm", {})
+    sections.append(
+        Section(
+            "Survey",
+            "The floor, the tape, the true path of the point between the ground sensors, the recorded stops.",
+            tables=[
+                Table(
+                    ["line", "odometry error at its last stop cm"],
+                    [[k, v] for k, v in sorted(errs.items()) if v == v],
+                )
+            ]
+            if errs
+            else [],
+            figures=[Figure(out / "map" / "survey.png", "survey: tape, true path, stops")]
+            if (out / "map" / "survey.png").exists()
+            else [],
+        )
+    )
+    sections.append(
+        Section(
+            "CSI as recorded",
+            "Raw amplitude and phase across subcarriers, as the paper's figures show them.",
+            figures=[Figure(p, c) for p, c in figures.get("csi", [])],
+        )
+    )
+    sections.append(
+        Section(
+            "Preprocessing",
+            "What the file reader repaired or dropped, then what each step of the paper's pipeline dropped.",
+        code="\n".join(info["convert"]) + "\n\n" + "\n".join(info["preprocess"]),
+            figures=[Figure(p, c) for p, c in figures.get("pipeline", [])],
+        )
+    )
+    plots = out / "localize" / "plots"
+    loc_figs = (
+        [Figure(p, p.stem.replace("_", " ")) for p in sorted(plots.glob("*.png"))] if plots.exists() else []
+    )
+    best = summary.get("best_method", "")
+    notes = "; ".join(f"{k}: {v}" for k, v in METHOD_NOTES.items())
+    sections.append(
+        Section(
+            "Localization",
+            f"Best of our methods on this split: {best or 'n/a'}. {notes}.",
+            tables=[error_table(summary)],
+            figures=loc_figs,
+        )
+    )
+    prov = {k: info[k] for k in ("code_version", "seed", "config_source", "size")}
+    prov["config"] = cfg
+    return write_report(out, "OpenCSI Twin — demo report", sections, provenance=prov)
