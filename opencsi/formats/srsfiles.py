@@ -443,8 +443,8 @@ def parse_ce(data: Source, *, source: str | None = None) -> CeRecords:
         if n_dropped:
             idx, starts = idx[keep], starts[keep]
         if idx.shape[0] != m:
-            rows, flagged, any_flag, tti, sc = (
-                np.take(rows, idx, axis=0), flagged[idx], any_flag[idx], tti[idx], sc[idx])
+            rows = _compact(rows, idx)
+            flagged, any_flag, tti, sc = flagged[idx], any_flag[idx], tti[idx], sc[idx]
         overlap = np.diff(starts) < L  # kept records that share words: the bytes cannot tell which
         if overlap.any():
             n_amb = int(np.count_nonzero(np.concatenate(([False], overlap))
@@ -460,6 +460,18 @@ def parse_ce(data: Source, *, source: str | None = None) -> CeRecords:
         log.info("%s", report)
     return CeRecords(tti=tti, sc=sc, amplitude=rows[:, 2:10:2], phase=rows[:, 3:10:2], flagged=flagged,
                      offset=starts * 4, report=report)
+
+
+def _compact(rows: np.ndarray, idx: np.ndarray) -> np.ndarray:
+    """``rows[idx]`` for sorted unique ``idx``, moved in place block by block (no second big array).
+
+    Safe because ``idx[j] >= j``: a block reads only rows at or after the ones it overwrites.
+    """
+    n = idx.shape[0]
+    for a in range(0, n, _CHECK_BLOCK):
+        b = min(a + _CHECK_BLOCK, n)
+        rows[a:b] = rows[idx[a:b]]
+    return rows[:n]
 
 
 def _tti_circular_distance(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -513,11 +525,12 @@ def _is_int_in(x: np.ndarray, lo: float, hi: float) -> np.ndarray:
 
 
 def _check_else(rows: np.ndarray) -> np.ndarray:
-    """else.txt record check ``[m, 21]`` -> bool [m]: integer TTI, finite dB/dBm values (SYNC_ERROR and
-    CFO may be NaN), plausible magnitudes."""
+    """else.txt record check ``[m, 21]`` -> bool [m]: integer TTI, finite dB/dBm values within 10^4 (CFO
+    and SYNC_ERROR may be NaN), not all zero."""
     ok = _is_int_in(rows[:, 0], 0, TTI_MODULO)
     vals = rows[:, 1:19]
     ok &= (np.abs(vals) < 1e4).all(axis=1)  # dB and dBm: finite and within +-10^4
+    ok &= (vals != 0).any(axis=1)  # a run of zeros (a zero-filled file) is no measurement
     return ok
 
 
@@ -637,6 +650,8 @@ class AssembleReport:
         n_duplicates: records whose (TTI, SC_ID) was already seen (the first is kept).
         n_out_of_range: records whose SC_ID is beyond ``n_subcarriers``.
         n_tti_wraps: times the TTI wrapped from 10239 to 0.
+        n_suspect: records re-estimated because they sit just before an unexpected TTI change (where the
+            interleaved buffers of two writer threads can splice two records into one).
     """
 
     n_subcarriers: int = 0
@@ -648,6 +663,7 @@ class AssembleReport:
     n_duplicates: int = 0
     n_out_of_range: int = 0
     n_tti_wraps: int = 0
+    n_suspect: int = 0
 
     def summary(self) -> dict:
         """JSON-ready summary."""
@@ -772,6 +788,18 @@ def assemble_csi(
     inr = sc < n_sc
     rep.n_out_of_range = int(inr.shape[0] - np.count_nonzero(inr))
     amp, ph, flagged = records.amplitude, records.phase, records.flagged
+    # a record directly followed (no gap) by a record of another TTI, other than the normal step from
+    # the last subcarrier to subcarrier 0, may be half of one record and half of another: two writer
+    # threads' buffers interleaved and their cuts lined up. It is re-estimated from its neighbours.
+    if sc.shape[0] > 1:
+        contiguous = np.diff(records.offset) == CE_RECORD_BYTES
+        switch = records.tti[1:] != records.tti[:-1]
+        normal = (sc[:-1] == n_sc - 1) & (sc[1:] == 0)
+        suspect = np.zeros(sc.shape[0], dtype=bool)
+        suspect[:-1] = contiguous & switch & ~normal
+        rep.n_suspect = int(np.count_nonzero(suspect))
+        if rep.n_suspect:
+            flagged = flagged | suspect[:, None]
     if rep.n_out_of_range:
         ut, sc, amp, ph, flagged = ut[inr], sc[inr], amp[inr], ph[inr], flagged[inr]
     empty = np.zeros((0, N_PORTS, n_sc), np.float32)

@@ -1,9 +1,10 @@
 """Benchmark: ce.txt parsing speed, clean and with 1 % torn records, beside its two anchors.
 
-Anchors measured in the same run on the same buffer: an in-memory copy (the physical limit) and the
+Anchors measured in the same run on the same buffer: an in-memory copy (the physical limit; into a
+reused buffer, and into a fresh one, which adds the page faults that any new output pays) and the
 original cleaner's documented algorithm (keep a record when the previous 123.0 is exactly 10 floats
-back) as a per-float Python loop, timed on a small slice. Figures are medians of ``--repeats`` runs;
-on a shared machine compare the ratios, not the absolute rates.
+back) as a per-float Python loop, timed on a small slice. Figures are medians of ``--repeats`` runs,
+all timed in turn within each repeat; on a shared machine compare the ratios, not the absolute rates.
 
     python -m tests.benchmarks.bench_srsfiles [--subframes 5000] [--repeats 7]
 """
@@ -58,27 +59,31 @@ def original_cleaner_loop(buf: bytes) -> list[tuple[float, ...]]:
     return out
 
 
-def _median_time(fn, repeats: int) -> float:
-    ts = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        ts.append(time.perf_counter() - t0)
-    return statistics.median(ts)
-
-
 def run(subframes: int = 5000, repeats: int = 7, loop_bytes: int = 400_000) -> dict[str, float]:
     clean = make_clean(subframes)
     torn = tear(clean)
     loop_slice = clean[:loop_bytes]
     r = {}
     r["bytes_clean"] = len(clean)
-    r["copy_GBps"] = len(clean) / _median_time(lambda: bytearray(clean), repeats) / 1e9
-    r["clean_GBps"] = len(clean) / _median_time(lambda: parse_ce(clean), repeats) / 1e9
-    r["torn_GBps"] = len(torn) / _median_time(lambda: parse_ce(torn), repeats) / 1e9
-    r["loop_MBps"] = (
-        len(loop_slice) / _median_time(lambda: original_cleaner_loop(loop_slice), max(3, repeats // 2)) / 1e6
-    )
+    src = np.frombuffer(clean, np.uint8)
+    dst = np.empty_like(src)
+    np.copyto(dst, src)  # touch the pages once: the anchor is memory bandwidth, not page faults
+    # interleaved: each repeat times all of them in turn, so they see the same load on a shared machine
+    ts: dict[str, list[float]] = {}
+    fns = {"copy": lambda: np.copyto(dst, src), "copy_fresh": lambda: bytearray(clean),
+           "clean": lambda: parse_ce(clean), "torn": lambda: parse_ce(torn),
+           "loop": lambda: original_cleaner_loop(loop_slice)}
+    for _ in range(repeats):
+        for k, fn in fns.items():
+            t0 = time.perf_counter()
+            fn()
+            ts.setdefault(k, []).append(time.perf_counter() - t0)
+    med = {k: statistics.median(v) for k, v in ts.items()}
+    r["copy_GBps"] = len(clean) / med["copy"] / 1e9
+    r["copy_fresh_GBps"] = len(clean) / med["copy_fresh"] / 1e9
+    r["clean_GBps"] = len(clean) / med["clean"] / 1e9
+    r["torn_GBps"] = len(torn) / med["torn"] / 1e9
+    r["loop_MBps"] = len(loop_slice) / med["loop"] / 1e6
     rec_c, rec_t = parse_ce(clean), parse_ce(torn)
     r["records_clean"] = len(rec_c)
     r["records_torn"] = len(rec_t)
@@ -95,25 +100,20 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--loop-bytes", type=int, default=400_000, help="slice timed with the Python loop")
     a = ap.parse_args(argv)
     r = run(a.subframes, a.repeats, a.loop_bytes)
-    print(
-        f"ce.txt of {r['bytes_clean'] / 1e6:.1f} MB ({r['records_clean']} records), medians of {a.repeats} runs"
-        " (shared CPU: compare ratios)"
-    )
-    print(f"  in-memory copy (anchor)     {r['copy_GBps']:8.2f} GB/s")
-    print(
-        f"  parse, clean                {r['clean_GBps']:8.2f} GB/s   = {r['clean_GBps'] / r['copy_GBps']:.3f} x copy"
-        f", {r['clean_GBps'] * 1e3 / r['loop_MBps']:.0f} x loop"
-    )
-    print(
-        f"  parse, 1 % torn records     {r['torn_GBps']:8.2f} GB/s   = {r['torn_GBps'] / r['copy_GBps']:.3f} x copy"
-        f", {r['torn_GBps'] * 1e3 / r['loop_MBps']:.0f} x loop; kept {r['records_torn']} of "
-        f"{r['records_clean'] - r['torn_records']} intact"
-    )
-    print(
-        f"  original cleaner, per-float Python loop (anchor, {a.loop_bytes / 1e3:.0f} kB slice) "
-        f"{r['loop_MBps']:8.1f} MB/s; it kept {r['loop_records_kept_of_slice']} of {r['slice_records']} "
-        "records of its slice"
-    )
+    copy, clean, torn, loop = r["copy_GBps"], r["clean_GBps"], r["torn_GBps"], r["loop_MBps"] / 1e3
+    intact = r["records_clean"] - r["torn_records"]
+    print(f"ce.txt of {r['bytes_clean'] / 1e6:.1f} MB ({r['records_clean']} records), "
+          f"medians of {a.repeats} runs (shared CPU: compare the ratios)")
+    print(f"  in-memory copy (anchor)      {copy:8.2f} GB/s into a reused buffer, "
+          f"{r['copy_fresh_GBps']:.2f} GB/s into a fresh one (page faults)")
+    print(f"  parse, clean                 {clean:8.2f} GB/s = {clean / copy:.3f} x copy, "
+          f"{clean / loop:.0f} x loop")
+    print(f"  parse, 1 % torn records      {torn:8.2f} GB/s = {torn / copy:.3f} x copy, "
+          f"{torn / loop:.0f} x loop;"
+          f" kept {r['records_torn']} records, {intact} intact")
+    print(f"  original cleaner as a per-float Python loop (anchor, {a.loop_bytes / 1e3:.0f} kB slice) "
+          f"{loop * 1e3:.1f} MB/s; it kept {r['loop_records_kept_of_slice']} of the slice's "
+          f"{r['slice_records']} records")
     return 0
 
 
