@@ -1,0 +1,161 @@
+"""Figures of raw CSI: amplitude and phase across subcarriers for a few subframes, and amplitude maps.
+
+The subframe figure shows the estimates raw, as the paper's figures do: amplitude as ``20 log10 |h|``,
+phase wrapped to ``(-pi, pi]`` without any sanitising (the timing slope and the random common phase are
+visible). Works for CSI read from any recording (the twin's or the real srsLTE's) and needs only numpy and
+matplotlib (imported inside the functions, Agg backend).
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+
+log = logging.getLogger(__name__)
+
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _amplitude_db(csi: np.ndarray) -> np.ndarray:
+    with np.errstate(divide="ignore"):
+        return 20 * np.log10(np.abs(csi))
+
+
+def plot_csi_subframes(
+    csi: np.ndarray,
+    path: Path | str,
+    *,
+    subframes: Sequence[int] | None = None,
+    tti: np.ndarray | None = None,
+    title: str = "",
+) -> Path:
+    """Amplitude (dB) and raw phase (rad) across subcarriers, one line per subframe, one column per port.
+
+    Args:
+        csi: ``[T, 4, n_sc]`` complex estimates of one stop.
+        path: the image to write (``.png``, ``.pdf``, ``.svg``).
+        subframes: which subframes to draw (default: the first four).
+        tti: ``[T]`` TTIs for the legend (default: the subframe index).
+        title: the figure title.
+    """
+    csi = np.asarray(csi)
+    if csi.ndim != 3:
+        raise ValueError(f"csi must be [n_subframes, n_ports, n_subcarriers], got shape {csi.shape}")
+    T, n_ports, n_sc = csi.shape
+    chosen = list(range(min(4, T))) if subframes is None else [int(t) for t in subframes]
+    plt = _plt()
+    fig, axes = plt.subplots(2, n_ports, figsize=(3.2 * n_ports, 5.2), sharex=True, squeeze=False)
+    sc = np.arange(n_sc)
+    for t in chosen:
+        label = f"TTI {int(tti[t])}" if tti is not None else f"subframe {t}"
+        for p in range(n_ports):
+            axes[0, p].plot(sc, _amplitude_db(csi[t, p]), lw=0.8, label=label)
+            axes[1, p].plot(sc, np.angle(csi[t, p]), lw=0.6, label=label)
+    for p in range(n_ports):
+        axes[0, p].set_title(f"port {p}")
+        axes[1, p].set_xlabel("subcarrier")
+        axes[1, p].set_ylim(-np.pi, np.pi)
+    axes[0, 0].set_ylabel("amplitude (dB)")
+    axes[1, 0].set_ylabel("phase (rad)")
+    axes[0, -1].legend(fontsize=7, loc="lower right")
+    if title:
+        fig.suptitle(title)
+    fig.tight_layout()
+    out = Path(path)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=120)
+    plt.close(fig)
+    log.info("wrote %s", out)
+    return out
+
+
+def plot_amplitude_map(
+    positions_m: np.ndarray,
+    amplitude_db: np.ndarray,
+    path: Path | str,
+    *,
+    title: str = "",
+    dots_m: np.ndarray | None = None,
+) -> Path:
+    """A map of one amplitude figure per position (for example the mean over subcarriers of one port).
+
+    Args:
+        positions_m: ``[L, 2]`` positions in metres.
+        amplitude_db: ``[L]`` value to colour each position by, in dB.
+        path: the image to write.
+        title: the figure title.
+        dots_m: ``[n, 2|3]`` Radio Dot positions to mark, or None.
+    """
+    pos = np.asarray(positions_m, dtype=np.float64)
+    val = np.asarray(amplitude_db, dtype=np.float64)
+    if pos.ndim != 2 or pos.shape[1] < 2 or val.shape != (len(pos),):
+        raise ValueError(f"positions_m must be [L, 2] and amplitude_db [L], got {pos.shape} and {val.shape}")
+    plt = _plt()
+    span = np.ptp(pos[:, :2], axis=0) + 0.5
+    fig, ax = plt.subplots(figsize=(min(12, 1.5 + 1.6 * span[0]), min(9, 1.2 + 1.6 * span[1])))
+    ux, uy = np.unique(pos[:, 0]), np.unique(pos[:, 1])
+    if len(ux) * len(uy) == len(pos) and len(ux) > 1 and len(uy) > 1:  # a full grid: draw it as cells
+        grid = np.full((len(uy), len(ux)), np.nan)
+        grid[np.searchsorted(uy, pos[:, 1]), np.searchsorted(ux, pos[:, 0])] = val
+        m = ax.pcolormesh(ux, uy, grid, cmap="viridis", shading="nearest")
+    else:
+        m = ax.scatter(pos[:, 0], pos[:, 1], c=val, s=6, cmap="viridis", marker="s", linewidths=0)
+    fig.colorbar(m, ax=ax, label="amplitude (dB)")
+    if dots_m is not None:
+        d = np.asarray(dots_m)
+        ax.plot(d[:, 0], d[:, 1], "r^", ms=9, label="Radio Dot")
+        ax.legend(loc="upper right", fontsize=8)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    if title:
+        ax.set_title(title)
+    fig.tight_layout()
+    out = Path(path)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=120)
+    plt.close(fig)
+    log.info("wrote %s", out)
+    return out
+
+
+def plot_twin_amplitude_map(
+    channel, path: Path | str, *, step_m: float = 0.02, port: int = 0, subcarrier: int | None = None
+) -> Path:
+    """The channel twin's noise-free amplitude over its room's survey area.
+
+    Args:
+        channel: a ``[channel]`` config section (:class:`opencsi.config.ChannelConfig`).
+        path: the image to write.
+        step_m: grid spacing (fading has structure at ~lambda/2 = 7 cm: <= 2 cm shows it, slowly).
+        port: which antenna port.
+        subcarrier: one pilot subcarrier index (0..399), or None for the mean power over all pilots.
+    """
+    from twin.channel.twin import ChannelTwin
+
+    tw = ChannelTwin(channel)
+    lo, hi = tw.room.survey_min_m, tw.room.survey_max_m
+    xs = np.arange(lo[0], hi[0] + 1e-9, step_m)
+    ys = np.arange(lo[1], hi[1] + 1e-9, step_m)
+    xx, yy = np.meshgrid(xs, ys)
+    pos = np.c_[xx.ravel(), yy.ravel()]
+    vals = np.empty(len(pos))
+    for i in range(0, len(pos), 256):
+        h = tw.pilot_channel(pos[i : i + 256])[:, port]
+        power = np.abs(h) ** 2
+        vals[i : i + 256] = 10 * np.log10(power.mean(axis=-1) if subcarrier is None else power[:, subcarrier])
+    dots = np.array([d.position_m for d in tw.room.dots])
+    what = "mean over pilots" if subcarrier is None else f"pilot {subcarrier}"
+    return plot_amplitude_map(
+        pos, vals, path, dots_m=dots, title=f"channel twin, port {port}, {what}, room {tw.room.name!r}"
+    )
