@@ -22,6 +22,7 @@ isotropic; furniture does not block (the survey area is open and the Dots overhe
 
 from __future__ import annotations
 
+import contextlib
 from dataclasses import dataclass
 
 import numpy as np
@@ -250,6 +251,20 @@ def _cfr_dot(g: np.ndarray, tau: np.ndarray, f: np.ndarray, dtype) -> np.ndarray
     return out
 
 
+def single_thread_blas():
+    """A context in which BLAS runs on one thread.
+
+    The products here are small and batched; on a shared machine OpenBLAS's threads cost 10-20x more CPU
+    than they save (measured: a [8, 30, 497] x [8, 497, 15] complex64 matmul took 12 ms of CPU with the
+    default threads, 0.7 ms with one). Without threadpoolctl this does nothing.
+    """
+    try:
+        from threadpoolctl import threadpool_limits
+    except ImportError:  # pragma: no cover - threadpoolctl is a declared dependency
+        return contextlib.nullcontext()
+    return threadpool_limits(1, user_api="blas")
+
+
 def cfr(paths: Paths, f_offset_hz: np.ndarray, *, dtype=np.complex64) -> np.ndarray:
     """Channel frequency response ``H_p(f_k) = sum_i a_{p,i} exp(-j 2 pi (f_c + f_k) tau_i)``.
 
@@ -265,14 +280,15 @@ def cfr(paths: Paths, f_offset_hz: np.ndarray, *, dtype=np.complex64) -> np.ndar
     L = paths.n_positions
     n_ports = paths.gain.shape[1]
     out = np.empty((L, n_ports, len(f)), dtype=dtype)
-    for di in np.unique(paths.port_dot):
-        sel = paths.path_dot == di
-        ports = np.flatnonzero(paths.port_dot == di)
-        tau = paths.delay_s[:, sel]  # [L, n]
-        g = paths.gain[:, ports][:, :, sel].astype(dtype)  # [L, n_dp, n]
-        for lo in range(0, L, 8):  # bound the temporaries
-            hi = min(L, lo + 8)
-            out[lo:hi, ports] = _cfr_dot(g[lo:hi], tau[lo:hi], f, dtype)
+    with single_thread_blas():
+        for di in np.unique(paths.port_dot):
+            sel = paths.path_dot == di
+            ports = np.flatnonzero(paths.port_dot == di)
+            tau = paths.delay_s[:, sel]  # [L, n]
+            g = paths.gain[:, ports][:, :, sel].astype(dtype)  # [L, n_dp, n]
+            for lo in range(0, L, 8):  # bound the temporaries
+                hi = min(L, lo + 8)
+                out[lo:hi, ports] = _cfr_dot(g[lo:hi], tau[lo:hi], f, dtype)
     return out
 
 
@@ -280,7 +296,8 @@ def cfr_exact(paths: Paths, f_offset_hz: np.ndarray) -> np.ndarray:
     """:func:`cfr` the obvious way, one complex128 exponential per path and frequency (the reference)."""
     f = paths.fc_hz + np.asarray(f_offset_hz, dtype=np.float64)
     e = np.exp(-2j * np.pi * paths.delay_s[:, :, None] * f[None, None, :])
-    return np.einsum("lpn,lnk->lpk", paths.gain, e)
+    with single_thread_blas():
+        return np.einsum("lpn,lnk->lpk", paths.gain, e)
 
 
 def power_delay(paths: Paths, port: int) -> tuple[np.ndarray, np.ndarray]:
