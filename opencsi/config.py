@@ -136,7 +136,7 @@ class ChannelConfig:
     #: receive antenna on the robot: forward, left of the axle midpoint and height above the floor
     antenna_offset_m: tuple[float, float, float] = (0.0, 0.0, 0.15)
     #: slant of the robot's antenna from vertical (a hand-mounted whip is not plumb; couples both ports)
-    rx_polarization_deg: float = 10.0
+    rx_polarization_deg: float = 5.0
     #: physical cell id: pilots on subcarriers k ≡ PCI mod 3 (TS 36.211 §6.10.1)
     pci: int = 1
     #: subcarriers per subframe in ce.txt: 400 (the pilot positions, as the recordings hold) or 1200

@@ -1,8 +1,10 @@
 """Physics checks of the channel twin's default room, with stated tolerances (issue 4).
 
-Measured values at the time of writing (200 random survey positions, antenna 15 cm above the floor):
-delay spread median 24 ns (5-95 %: 22-28 ns), K-factor median 5.6 dB; amplitude-fingerprint correlation
-0.93 at 1 cm, 0.75 at 2 cm, 0.08 at 5 cm, -0.17 at 10 cm, |mean| < 0.1 beyond one wavelength (14 cm).
+Measured with ``python -m twin.channel`` (200 random survey positions, antenna 15 cm above the floor):
+delay spread median 22-25 ns per port (5-95 %: 20-28 ns), K-factor median 7.1 / 4.7 / 7.3 / 4.9 dB
+(ports 0-3: the -45 degree ports couple less of the direct path into the 5 degree slanted antenna);
+amplitude-fingerprint correlation 0.93 at 1 cm, 0.75 at 2 cm, 0.08 at 5 cm, -0.17 at 10 cm and within
++-0.09 from 20 cm on (one wavelength is 14.07 cm).
 """
 
 from __future__ import annotations
