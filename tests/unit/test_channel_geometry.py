@@ -94,3 +94,14 @@ def test_the_centroid_of_the_papers_grid_misses_by_a_median_of_1_78_m():
     assert np.median(err) == pytest.approx(1.78, abs=0.01)
     assert np.mean(err) == pytest.approx(1.72, abs=0.01)
     assert np.percentile(err, 90) == pytest.approx(2.54, abs=0.01)
+
+
+def test_furniture_boxes_are_trimesh_boxes_with_the_scatterers_on_their_surfaces():
+    room = load_room("default")
+    box = room.furniture[0]
+    mesh = box.mesh()
+    np.testing.assert_allclose(mesh.bounds, [box.center_m - box.size_m / 2, box.center_m + box.size_m / 2])
+    assert mesh.is_watertight
+    on_furniture = room.scatterers.position_m[:60]
+    d = np.min([np.abs(b.mesh().nearest.signed_distance(on_furniture)) for b in room.furniture], axis=0)
+    assert np.all(d < 1e-6)
