@@ -103,5 +103,10 @@ def test_furniture_boxes_are_trimesh_boxes_with_the_scatterers_on_their_surfaces
     np.testing.assert_allclose(mesh.bounds, [box.center_m - box.size_m / 2, box.center_m + box.size_m / 2])
     assert mesh.is_watertight
     on_furniture = room.scatterers.position_m[:60]
-    d = np.min([np.abs(b.mesh().nearest.signed_distance(on_furniture)) for b in room.furniture], axis=0)
-    assert np.all(d < 1e-6)
+    on_some_face = np.zeros(len(on_furniture), dtype=bool)
+    for b in room.furniture:
+        lo, hi = b.mesh().bounds
+        inside = np.all((on_furniture >= lo - 1e-9) & (on_furniture <= hi + 1e-9), axis=1)
+        on_face = np.any(np.isclose(on_furniture, lo) | np.isclose(on_furniture, hi), axis=1)
+        on_some_face |= inside & on_face
+    assert on_some_face.all()
