@@ -159,3 +159,70 @@ def plot_twin_amplitude_map(
     return plot_amplitude_map(
         pos, vals, path, dots_m=dots, title=f"channel twin, port {port}, {what}, room {tw.room.name!r}"
     )
+
+
+def demo_figures(store_path: Path | str, out_dir: Path | str, config=None) -> list[tuple[Path, str]]:
+    """The CSI figures of a surveyed map for the demo report: ``[(png, caption), ...]``.
+
+    Raw amplitude and phase of the first subframes of the map's middle stop, and the map of each stop's
+    mean port-0 amplitude (over its full-band subframes) at its recorded position.
+
+    Args:
+        store_path: a radio-map store (``opencsi.formats.store``), raw stage.
+        out_dir: where the images go.
+        config: the run's :class:`opencsi.config.Config` (Dot positions for the map), or None.
+    """
+    from opencsi.formats.store import RadioMapStore
+
+    out = Path(out_dir)
+    figs: list[tuple[Path, str]] = []
+    with RadioMapStore.open(store_path) as store:
+        locs = store.locations()
+        if len(locs) == 0:
+            return figs
+        mid = int(locs.id[len(locs) // 2])
+        snaps = store.location(mid)
+        csi = snaps.csi()
+        full = np.count_nonzero(snaps.amplitude[:, 0] > 0, axis=-1) > 0.5 * csi.shape[-1]
+        pick = list(np.flatnonzero(full)[:3]) + list(np.flatnonzero(~full)[:1])
+        p = plot_csi_subframes(
+            csi,
+            out / "csi_subframes.png",
+            subframes=sorted(pick),
+            tti=snaps.tti,
+            title=f"stop {mid}: raw estimates",
+        )
+        figs.append(
+            (
+                p,
+                f"Raw CSI of stop {mid} as recorded: amplitude (dB) and phase (rad, unsanitised) "
+                f"across the {csi.shape[-1]} subcarriers for a few subframes, one with the "
+                "reduced-CRS fault (only the central subcarriers valid) where there is one.",
+            )
+        )
+        level = np.full(len(locs), np.nan)
+        for i, loc in enumerate(locs.id):
+            a = store.location(int(loc)).amplitude[:, 0]  # [n, S]
+            ok = np.count_nonzero(a > 0, axis=-1) > 0.5 * a.shape[-1]
+            if ok.any():
+                level[i] = 20 * np.log10(np.mean(a[ok]))
+        keep = np.isfinite(level)
+        if keep.any():
+            dots = None
+            if config is not None and getattr(config, "channel", None) is not None:
+                dots = np.asarray(config.channel.dots, dtype=np.float64)
+            p = plot_amplitude_map(
+                locs.position_m[keep],
+                level[keep],
+                out / "csi_amplitude_map.png",
+                title="mean port-0 amplitude per stop",
+                dots_m=dots,
+            )
+            figs.append(
+                (
+                    p,
+                    "Mean port-0 amplitude (dB) of each stop's full-band subframes at its recorded "
+                    "position: the large-scale trend of the map.",
+                )
+            )
+    return figs
