@@ -101,8 +101,7 @@ def plot_amplitude_map(
     if pos.ndim != 2 or pos.shape[1] < 2 or val.shape != (len(pos),):
         raise ValueError(f"positions_m must be [L, 2] and amplitude_db [L], got {pos.shape} and {val.shape}")
     plt = _plt()
-    span = np.ptp(pos[:, :2], axis=0) + 0.5
-    fig, ax = plt.subplots(figsize=(min(12, 1.5 + 1.6 * span[0]), min(9, 1.2 + 1.6 * span[1])))
+    fig, ax = plt.subplots(figsize=(8, 5.5))
     ux, uy = np.unique(pos[:, 0]), np.unique(pos[:, 1])
     if len(ux) * len(uy) == len(pos) and len(ux) > 1 and len(uy) > 1:  # a full grid: draw it as cells
         grid = np.full((len(uy), len(ux)), np.nan)
@@ -115,7 +114,7 @@ def plot_amplitude_map(
         d = np.asarray(dots_m)
         ax.plot(d[:, 0], d[:, 1], "r^", ms=9, label="Radio Dot")
         ax.legend(loc="upper right", fontsize=8)
-    ax.set_aspect("equal")
+    ax.set_aspect("equal", adjustable="datalim")
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
     if title:
