@@ -151,3 +151,21 @@ def test_the_stream_does_not_depend_on_the_chunk_size():
 def test_a_position_outside_the_room_is_refused():
     with pytest.raises(ValueError, match="outside room"):
         ChannelTwin(ChannelConfig()).simulate(np.array([[50.0, 0.0]]), np.arange(1), 2)
+
+
+def test_streaming_a_map_holds_one_chunk_at_a_time_not_the_map():
+    import tracemalloc
+
+    cfg = dataclasses.replace(ChannelConfig(), n_subcarriers=1200)
+    rng = np.random.default_rng(5)
+    pos = np.c_[rng.uniform(0, 5, 24), rng.uniform(0, 3.5, 24)]
+    whole_map_bytes = 24 * 40 * 4 * 1200 * 8  # complex64 CSI of every location: 37 MB
+    tracemalloc.start()
+    n = 0
+    for chunk in generate_snapshots(cfg, pos, 40, chunk_locations=2):
+        n += len(chunk.location_index)
+        del chunk
+    peak = tracemalloc.get_traced_memory()[1]
+    tracemalloc.stop()
+    assert n == 24
+    assert peak < whole_map_bytes / 3, f"peak {peak / 1e6:.1f} MB"
