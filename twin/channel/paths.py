@@ -251,7 +251,7 @@ def _cfr_dot(g: np.ndarray, tau: np.ndarray, f: np.ndarray, dtype) -> np.ndarray
     return out
 
 
-def single_thread_blas():
+def single_thread_blas() -> contextlib.AbstractContextManager:
     """A context in which BLAS runs on one thread.
 
     The products here are small and batched; on a shared machine OpenBLAS's threads cost 10-20x more CPU

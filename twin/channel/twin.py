@@ -156,6 +156,7 @@ class ChannelTwin:
         return tuple(np.random.default_rng(c) for c in children)
 
     def draws(self, index: int, n_subframes: int) -> lte.Draws:
+        """The noise and impairment draws of recording ``index`` (``n_subframes`` subframes)."""
         rng_imp, rng_noise, _ = self.recording_streams(index)
         return lte.Draws.draw(rng_imp, rng_noise, n_subframes, self.params, self.hardware)
 
