@@ -8,7 +8,9 @@ asks the operator and waits; in the twin ``Robot.place`` teleports), the odometr
 first point and heading, and stop ``k`` comes when the odometric distance reaches ``k * step_m``. A stop's
 position is the odometric position of the point between the ground sensors (the point on the tape), in
 cm. The line ends when the tape is gone near the line's nominal length or the odometry has covered it;
-the tape gone earlier is a lost line (:class:`~opencsi.errors.SurveyError`).
+the tape gone earlier is a lost line (:class:`~opencsi.errors.SurveyError`). Each stop's log in the
+manifest says whether the sensors still saw the tape there (``on_tape``): odometry that runs short puts
+the last stops of a long line past the tape's end (on the paper's 5 m lines in the twin: the last ~5).
 
 Resume: the stops of a survey are a fixed plan (line by line, ``k`` = 0, 1, ...) with ids from 0.
 ``locations.json`` is the commit point; on resume every line with a missing stop is driven again from its
@@ -29,7 +31,15 @@ from typing import Any
 import numpy as np
 
 from opencsi.acquisition.calibration import sweep_calibration
-from opencsi.acquisition.follower import Calibration, FollowerParams, FollowerState, LineWatch, follow, watch
+from opencsi.acquisition.follower import (
+    WHITE_LEVEL,
+    Calibration,
+    FollowerParams,
+    FollowerState,
+    LineWatch,
+    follow,
+    watch,
+)
 from opencsi.acquisition.odometry import Odometry
 from opencsi.config import Config, config_to_dict
 from opencsi.errors import SurveyError
@@ -308,7 +318,7 @@ class Survey:
             if k < line.n_stops and odo.along_m >= k * s.step_m - 1e-9:
                 self.robot.stop()
                 self._settle(odo)
-                self._stop(line, k, odo, done, stops, recorded)
+                self._stop(line, k, odo, done, stops, recorded, cal)
                 k += 1
                 fstate = FollowerState(fstate.integral, None, None)
                 if k >= line.n_stops and line.length_m - odo.along_m < s.step_m:
@@ -359,10 +369,14 @@ class Survey:
         done: set[int],
         stops: dict[int, dict[str, Any]],
         recorded: list[int],
+        cal: Calibration,
     ) -> None:
         loc_id = line.first_id + k
         x_m, y_m = polyline_point(line.points, odo.along_m)
         truth = self.robot.truth()
+        ground = self.robot.ground()
+        # both sensors white at a stop: the robot stands past the tape's end (the odometry runs short)
+        on_tape = not all(v > WHITE_LEVEL for v in cal.normalise(ground))
         entry: dict[str, Any] = {
             "line": line.index,
             "k": k,
@@ -375,6 +389,8 @@ class Survey:
             "true_along_m": None,
             "true_off_tape_m": None,
             "t_s": self.clock.now(),
+            "ground": [ground.left, ground.right],
+            "on_tape": on_tape,
         }
         if truth is not None:
             tp = self._sensor_point(truth)

@@ -57,7 +57,7 @@ def plot_survey(map_dir: Path | str, out_png: Path | str, *, dpi: int = 120) -> 
     ax.set_ylabel("y [cm]")
     planned = manifest.get("planned_stops", "?")
     ax.set_title(f"{Path(map_dir).name}: {len(locs)} of {planned} stops")
-    ax.legend(loc="best", fontsize=8)
+    ax.legend(loc="upper left", bbox_to_anchor=(0.0, -0.12), ncol=3, fontsize=8, frameon=False)
     ax.grid(alpha=0.3)
     out = Path(out_png)
     fig.savefig(out, dpi=dpi, bbox_inches="tight")

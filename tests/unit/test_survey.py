@@ -139,6 +139,9 @@ def test_a_curved_line_in_the_pybullet_twin_stops_every_step_with_every_stop_wit
     assert len(stops) == s.plan[0].n_stops
     assert np.all(np.abs(spacing - cfg.survey.step_m) <= 0.1 * cfg.survey.step_m)
     assert off.max() <= 0.02
+    # the last stops may stand past the tape's end (odometry runs short); the survey notes which
+    past_end = [st["true_along_m"] >= s.plan[0].length_m - 1e-6 for st in stops]
+    assert [not st["on_tape"] for st in stops][:-3] == past_end[:-3] == [False] * (len(stops) - 3)
     for i, st in enumerate(stops):
         pose = decode_pose(tmp_path / "map" / "ce" / f"ce_{i}_raw.txt")
         assert pose == pytest.approx(st["true_pose"], abs=1e-5)  # float32 of 100 + value
