@@ -102,6 +102,9 @@ class SurveyConfig:
     off_tape_m: float = 0.03
     #: the tape may end this much before the line's nominal length and still count as its end
     end_tolerance_m: float = 0.05
+    #: the point whose position a stop records: "antenna" (``[channel] antenna_offset_m`` on the robot, where
+    #: the radio measures) or "sensors" (the point between the ground sensors, on the tape)
+    record_point: Literal["antenna", "sensors"] = "antenna"
 
 
 @dataclasses.dataclass(frozen=True)

@@ -5,9 +5,10 @@ seams, and the clock for all timing, so it runs unchanged in the twin and on a r
 
 Per line: the robot is placed at the line's start (``place_prompt`` is called first: on a real floor it
 asks the operator and waits; in the twin ``Robot.place`` teleports), the odometry starts from the line's
-first point and heading, and stop ``k`` comes when the odometric distance reaches ``k * step_m``. A stop's
-position is the odometric position of the point between the ground sensors (the point on the tape), in
-cm. The line ends when the tape is gone near the line's nominal length or the odometry has covered it;
+first point and heading, and stop ``k`` comes when the point between the ground sensors has come
+``k * step_m`` along the tape by odometry. A stop's position is the line's first point plus odometry along
+it: the robot's pose on the tape's tractrix at that arc length (:class:`LineTrack`), and from it the
+recorded point (``[survey] record_point``: the antenna by default, where the radio measures), in cm. The line ends when the tape is gone near the line's nominal length or the odometry has covered it;
 the tape gone earlier is a lost line (:class:`~opencsi.errors.SurveyError`). Each stop's log in the
 manifest says whether the sensors still saw the tape there (``on_tape``): odometry that runs short puts
 the last stops of a long line past the tape's end (on the paper's 5 m lines in the twin: the last ~5).
@@ -63,6 +64,7 @@ class PlannedLine:
     start: Pose2D
     first_id: int
     n_stops: int
+    track: LineTrack
 
 
 def line_start_pose(points: np.ndarray, sensor_x_m: float, along_m: float = 0.0) -> Pose2D:
@@ -100,6 +102,56 @@ def polyline_project(points: np.ndarray, xy: tuple[float, float]) -> tuple[float
     return float(np.concatenate([[0.0], np.cumsum(lens)])[i] + t[i] * lens[i]), float(d[i])
 
 
+@dataclasses.dataclass(frozen=True)
+class LineTrack:
+    """Where the robot stands when the point between its sensors is at arc length ``s`` of a line.
+
+    A robot that follows the tape keeps that point on it; its axle midpoint trails ``sensor_x_m`` behind
+    along the tractrix of the tape (the axle moves only along the heading, which points from the axle to
+    the sensor point). Integrated once per line at ``ds_m`` steps, the tape extended straight past both
+    ends.
+
+    Attributes:
+        s_m: ``[n]`` arc lengths of the sensor point.
+        axle_m: ``[n, 2]`` the axle midpoint there.
+        yaw_rad: ``[n]`` the heading there (unwrapped).
+    """
+
+    s_m: np.ndarray
+    axle_m: np.ndarray
+    yaw_rad: np.ndarray
+
+    @classmethod
+    def build(
+        cls, points: np.ndarray, sensor_x_m: float, ds_m: float = 0.001, extend_m: float = 0.5
+    ) -> LineTrack:
+        pts = np.asarray(points, dtype=np.float64)
+        length = float(np.linalg.norm(np.diff(pts, axis=0), axis=1).sum())
+        s = np.arange(0.0, length + extend_m + ds_m / 2, ds_m)
+        p = np.array([polyline_point(pts, float(v)) for v in s])
+        axle = np.empty_like(p)
+        d0 = (pts[1] - pts[0]) / np.linalg.norm(pts[1] - pts[0])
+        axle[0] = p[0] - sensor_x_m * d0
+        for i in range(1, len(s)):
+            u = p[i - 1] - axle[i - 1]
+            u /= np.linalg.norm(u)
+            axle[i] = axle[i - 1] + u * float(np.dot(u, p[i] - p[i - 1]))
+            # keep the axle exactly sensor_x_m behind (the discrete step drifts by O(ds^2))
+            v = p[i] - axle[i]
+            axle[i] = p[i] - sensor_x_m * v / np.linalg.norm(v)
+        d = p - axle
+        return cls(s, axle, np.unwrap(np.arctan2(d[:, 1], d[:, 0])))
+
+    def pose(self, s_m: float) -> Pose2D:
+        """The robot's pose (axle midpoint, heading) with its sensor point at arc length ``s_m``."""
+        s = min(max(s_m, float(self.s_m[0])), float(self.s_m[-1]))
+        return Pose2D(
+            float(np.interp(s, self.s_m, self.axle_m[:, 0])),
+            float(np.interp(s, self.s_m, self.axle_m[:, 1])),
+            float(np.interp(s, self.s_m, self.yaw_rad)),
+        )
+
+
 class TapeOdometry:
     """Odometry plus the distance the point between the ground sensors has come along the tape.
 
@@ -134,7 +186,15 @@ def plan(config: Config) -> list[PlannedLine]:
         length = float(np.linalg.norm(np.diff(pts, axis=0), axis=1).sum())
         n = int(math.floor(length / step + 1e-9)) + 1
         out.append(
-            PlannedLine(i, pts, length, line_start_pose(pts, config.robot.ground_sensor_x_m), next_id, n)
+            PlannedLine(
+                i,
+                pts,
+                length,
+                line_start_pose(pts, config.robot.ground_sensor_x_m),
+                next_id,
+                n,
+                LineTrack.build(pts, config.robot.ground_sensor_x_m),
+            )
         )
         next_id += n
     return out
@@ -206,7 +266,7 @@ class Survey:
                     "config": config_to_dict(config),
                     "seed": config.seed,
                     "code_version": code_version,
-                    "position_point": "between the ground sensors",
+                    "position_point": self._point_name(),
                     "planned_stops": self.n_planned,
                     "stops": {},
                     "complete": False,
@@ -222,6 +282,18 @@ class Survey:
 
     def _sensor_point(self, p: Pose2D) -> tuple[float, float]:
         return p.offset(self.config.robot.ground_sensor_x_m)
+
+    def _recorded_offset_m(self) -> tuple[float, float]:
+        """(forward, left) of the recorded point on the robot, from the axle midpoint."""
+        if self.config.survey.record_point == "sensors":
+            return (self.config.robot.ground_sensor_x_m, 0.0)
+        fwd, left, _ = self.config.channel.antenna_offset_m
+        return (float(fwd), float(left))
+
+    def _point_name(self) -> str:
+        fwd, left = self._recorded_offset_m()
+        what = "the antenna" if self.config.survey.record_point == "antenna" else "between the ground sensors"
+        return f"{what}: {fwd:.4f} m ahead of and {left:.4f} m left of the axle midpoint"
 
     def _odometry(self, start: Pose2D) -> Odometry:
         r = self.config.robot
@@ -372,7 +444,10 @@ class Survey:
         cal: Calibration,
     ) -> None:
         loc_id = line.first_id + k
-        x_m, y_m = polyline_point(line.points, odo.along_m)
+        fwd, left = self._recorded_offset_m()
+        # the line's first point plus odometry along it: the robot's pose when its sensor point has come
+        # that far along the tape, and the recorded point on the robot from there
+        x_m, y_m = line.track.pose(odo.along_m).offset(fwd, left)
         truth = self.robot.truth()
         ground = self.robot.ground()
         # both sensors white at a stop: the robot stands past the tape's end (the odometry runs short)
@@ -393,8 +468,8 @@ class Survey:
             "on_tape": on_tape,
         }
         if truth is not None:
-            tp = self._sensor_point(truth)
-            t_along, t_off = polyline_project(line.points, tp)
+            t_along, t_off = polyline_project(line.points, self._sensor_point(truth))
+            tp = truth.offset(fwd, left)
             entry.update(
                 true_position_cm=[100.0 * tp[0], 100.0 * tp[1]], true_along_m=t_along, true_off_tape_m=t_off
             )

@@ -50,6 +50,29 @@ def test_the_plan_has_a_stop_every_step_from_each_lines_first_point_with_ids_fro
     assert lines[0].start.offset(0.072) == pytest.approx((0.5, 1.0))
 
 
+def test_the_line_track_puts_the_axle_on_the_tractrix_of_a_circle_inside_the_tape():
+    from opencsi.acquisition.survey import LineTrack
+
+    r, lead = 0.3, 0.072
+    a = np.linspace(0, np.pi, 200)
+    pts = np.column_stack([r * np.sin(a), r - r * np.cos(a)])  # half circle from (0, 0), heading +x
+    track = LineTrack.build(pts, lead)
+    s = 0.5 * np.pi * r  # a quarter round: the tractrix has long settled
+    pose = track.pose(s)
+    assert math.hypot(pose.x_m, pose.y_m - r) == pytest.approx(math.sqrt(r**2 - lead**2), abs=5e-4)
+    assert pose.offset(lead) == pytest.approx(polyline_point(pts, s), abs=1e-4)
+    straight = LineTrack.build(np.array([[0.0, 0.0], [1.0, 0.0]]), lead)
+    p = straight.pose(0.4)
+    assert (p.x_m, p.y_m, p.yaw_rad) == pytest.approx((0.4 - lead, 0.0, 0.0), abs=1e-9)
+
+
+def test_record_point_sensors_records_the_point_on_the_tape(tmp_path):
+    cfg = dataclasses.replace(STRAIGHT, survey=dataclasses.replace(STRAIGHT.survey, record_point="sensors"))
+    s, _ = survey(cfg, tmp_path / "map")
+    assert s.folder.locations()[0] == pytest.approx((50.0, 100.0))
+    assert "between the ground sensors" in s.folder.manifest()["position_point"]
+
+
 def test_polyline_helpers_walk_and_project_along_the_line():
     pts = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0]])
     assert polyline_point(pts, 1.5) == pytest.approx((1.0, 0.5))
@@ -72,13 +95,10 @@ def test_a_survey_writes_the_original_layout_with_each_stops_files_recorded_at_t
         for kind in ("ce", "else", "info"):
             assert (out / kind / f"{kind}_{i}_raw.txt").stat().st_size > 0
         true_pose = decode_pose(out / "ce" / f"ce_{i}_raw.txt")
-        # the ideal robot's odometry is exact: the recorded position is the true sensor point
-        sensor = (
-            true_pose[0] + 0.072 * math.cos(true_pose[2]),
-            true_pose[1] + 0.072 * math.sin(true_pose[2]),
-        )
-        assert (x_cm, y_cm) == pytest.approx((100 * sensor[0], 100 * sensor[1]), abs=0.3)
-    assert locs[0] == pytest.approx((50.0, 100.0)) and locs[9] == pytest.approx((50.0, 150.0))
+        # the ideal robot's odometry is exact: the recorded position is the true antenna position (by
+        # default at the axle midpoint, 72 mm behind the point on the tape)
+        assert (x_cm, y_cm) == pytest.approx((100 * true_pose[0], 100 * true_pose[1]), abs=0.3)
+    assert locs[0] == pytest.approx((42.8, 100.0)) and locs[9] == pytest.approx((42.8, 150.0))
     m = folder.manifest()
     assert m["complete"] is True and m["planned_stops"] == 16
     assert set(m["stops"]) == {str(i) for i in range(16)}
