@@ -8,7 +8,8 @@ asks the operator and waits; in the twin ``Robot.place`` teleports), the odometr
 first point and heading, and stop ``k`` comes when the point between the ground sensors has come
 ``k * step_m`` along the tape by odometry. A stop's position is the line's first point plus odometry along
 it: the robot's pose on the tape's tractrix at that arc length (:class:`LineTrack`), and from it the
-recorded point (``[survey] record_point``: the antenna by default, where the radio measures), in cm. The line ends when the tape is gone near the line's nominal length or the odometry has covered it;
+recorded point (``[survey] record_point``: the antenna by default, where the radio measures), in cm.
+The line ends when the tape is gone near the line's nominal length or the odometry has covered it;
 the tape gone earlier is a lost line (:class:`~opencsi.errors.SurveyError`). Each stop's log in the
 manifest says whether the sensors still saw the tape there (``on_tape``): odometry that runs short puts
 the last stops of a long line past the tape's end (on the paper's 5 m lines in the twin: the last ~5).
