@@ -16,13 +16,25 @@ from opencsi.rig import Clock, Pose2D, Robot
 
 
 def calibration_from_samples(
-    samples: np.ndarray, low_pct: float = 2.0, high_pct: float = 98.0
+    samples: np.ndarray,
+    low_pct: float = 2.0,
+    high_pct: float = 98.0,
+    centred_samples: np.ndarray | None = None,
 ) -> Calibration:
-    """Levels from readings ``[n, 2]`` (left, right): black = low percentile, white = high percentile."""
+    """Levels from readings ``[n, 2]`` (left, right): black = low percentile, white = high percentile.
+
+    ``centred_samples`` ``[m, 2]``: readings with the robot centred on the tape; their mean, normalised,
+    is the calibration's ``centred`` level (default 0.5 each).
+    """
     s = np.asarray(samples, dtype=np.float64)
     black = np.percentile(s, low_pct, axis=0)
     white = np.percentile(s, high_pct, axis=0)
-    return Calibration((float(white[0]), float(white[1])), (float(black[0]), float(black[1])))
+    centred = (0.5, 0.5)
+    if centred_samples is not None and len(centred_samples):
+        m = np.asarray(centred_samples, dtype=np.float64).reshape(-1, 2).mean(axis=0)
+        c = np.clip((m - black) / np.maximum(white - black, 1e-9), 0.0, 1.0)
+        centred = (float(c[0]), float(c[1]))
+    return Calibration((float(white[0]), float(white[1])), (float(black[0]), float(black[1])), centred)
 
 
 def sweep_calibration(
@@ -35,13 +47,21 @@ def sweep_calibration(
     turn_speed: int = 60,
     period_s: float = 0.01,
     timeout_s: float = 30.0,
+    centred_s: float = 0.5,
 ) -> tuple[Calibration, np.ndarray]:
-    """Turn left, right and back by ``sweep_deg`` (by odometry), reading the sensors all the while.
+    """Read the sensors centred on the tape for ``centred_s``, then turn left, right and back by
+    ``sweep_deg`` (by odometry), reading the sensors all the while.
 
-    Returns the calibration and the readings ``[n, 2]``. Uses only the Robot and Clock seams.
+    Returns the calibration and the sweep's readings ``[n, 2]``. Uses only the Robot and Clock seams.
     """
     odo = Odometry(Pose2D(0.0, 0.0, 0.0), speed_mm_s_per_unit, wheel_base_m)
     odo.update(robot.speeds())
+    centred = []
+    t_centred = clock.now() + centred_s
+    while clock.now() < t_centred - 1e-9:
+        clock.sleep(period_s)
+        g = robot.ground()
+        centred.append((g.left, g.right))
     samples = []
     limit = np.radians(sweep_deg)
     t_end = clock.now() + timeout_s
@@ -56,4 +76,4 @@ def sweep_calibration(
     robot.stop()
     clock.sleep(0.2)
     arr = np.asarray(samples, dtype=np.float64).reshape(-1, 2)
-    return calibration_from_samples(arr), arr
+    return calibration_from_samples(arr, centred_samples=np.asarray(centred, dtype=np.float64)), arr

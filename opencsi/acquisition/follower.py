@@ -12,13 +12,25 @@ import dataclasses
 
 from opencsi.rig import GroundReading
 
+#: bounds of the "no tape" level: never below 0.6 (a centred reading that dark is a calibration off the
+#: tape's centre) nor above 0.97 (the noise of white readings)
+GONE_LEVEL_MIN = 0.6
+GONE_LEVEL_MAX = 0.97
+
 
 @dataclasses.dataclass(frozen=True)
 class Calibration:
-    """White and black ``prox.ground.delta`` per sensor, ``(left, right)``, from the start-up calibration."""
+    """White and black ``prox.ground.delta`` per sensor, ``(left, right)``, from the start-up calibration.
+
+    ``centred`` is each sensor's normalised reading with the robot centred on the tape: how much of the tape
+    a sensor sees there depends on the tape's width and the sensor's patch (0.6 in the twin with 19 mm
+    tape, 0.9 in Aseba Playground's narrower patch), so the level at which "both white" means the tape is
+    gone sits half way between it and white (:meth:`gone_level`), never at a fixed value.
+    """
 
     white: tuple[float, float]
     black: tuple[float, float]
+    centred: tuple[float, float] = (0.5, 0.5)
 
     def __post_init__(self) -> None:
         for i, side in enumerate(("left", "right")):
@@ -29,6 +41,17 @@ class Calibration:
                     f"{side} ground sensor calibration has white {self.white[i]} not above black "
                     f"{self.black[i]}: the sweep did not cross the tape; place the robot on it"
                 )
+
+    def gone_level(self) -> tuple[float, float]:
+        """Per sensor, the normalised level above which it sees no tape (half way from centred to white)."""
+        lv = [min(max(c + 0.5 * (1.0 - c), GONE_LEVEL_MIN), GONE_LEVEL_MAX) for c in self.centred]
+        return lv[0], lv[1]
+
+    def sees_no_tape(self, reading: GroundReading) -> bool:
+        """Both sensors above their :meth:`gone_level`."""
+        n = self.normalise(reading)
+        g = self.gone_level()
+        return n[0] > g[0] and n[1] > g[1]
 
     def normalise(self, reading: GroundReading) -> tuple[float, float]:
         """Readings as 0 (black) .. 1 (white) per sensor, clipped."""
@@ -86,20 +109,16 @@ class LineWatch:
     off_since_m: float | None = None
 
 
-#: both sensors above this normalised level count as "no tape under the robot"
-WHITE_LEVEL = 0.8
-
-
 def watch(
-    reading_norm: tuple[float, float], distance_m: float, state: LineWatch, off_tape_m: float = 0.03
+    no_tape: bool, distance_m: float, state: LineWatch, off_tape_m: float = 0.03
 ) -> tuple[bool, LineWatch]:
-    """Track whether the tape is gone: ``(gone, new state)``; gone after ``off_tape_m`` of white travel.
+    """Track whether the tape is gone: ``(gone, new state)``; gone after ``off_tape_m`` of travel with
+    ``no_tape`` (:meth:`Calibration.sees_no_tape`) true all along.
 
     Whether a gone tape is the line's end or a lost line is the caller's call (the survey knows how long
     the line is).
     """
-    white = reading_norm[0] > WHITE_LEVEL and reading_norm[1] > WHITE_LEVEL
-    if not white:
+    if not no_tape:
         return False, LineWatch(None)
     since = distance_m if state.off_since_m is None else state.off_since_m
     return distance_m - since >= off_tape_m, LineWatch(since)

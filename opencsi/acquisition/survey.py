@@ -34,7 +34,6 @@ import numpy as np
 
 from opencsi.acquisition.calibration import sweep_calibration
 from opencsi.acquisition.follower import (
-    WHITE_LEVEL,
     Calibration,
     FollowerParams,
     FollowerState,
@@ -340,7 +339,13 @@ class Survey:
             if todo:
                 cal = self.calibrate()
                 self.folder.update_manifest(
-                    {"calibration": {"white": list(cal.white), "black": list(cal.black)}}
+                    {
+                        "calibration": {
+                            "white": list(cal.white),
+                            "black": list(cal.black),
+                            "centred": list(cal.centred),
+                        }
+                    }
                 )
             for line in todo:
                 err = self._survey_line(line, cal, done, stops, recorded)
@@ -402,7 +407,7 @@ class Survey:
             self.clock.sleep(s.loop_period_s)
             odo.update(self.robot.speeds())
             g = self.robot.ground()
-            gone, lwatch = watch(cal.normalise(g), odo.along_m, lwatch, s.off_tape_m)
+            gone, lwatch = watch(cal.sees_no_tape(g), odo.along_m, lwatch, s.off_tape_m)
             if gone:
                 if odo.along_m < line.length_m - s.end_tolerance_m:
                     self.robot.stop()
@@ -452,7 +457,7 @@ class Survey:
         truth = self.robot.truth()
         ground = self.robot.ground()
         # both sensors white at a stop: the robot stands past the tape's end (the odometry runs short)
-        on_tape = not all(v > WHITE_LEVEL for v in cal.normalise(ground))
+        on_tape = not cal.sees_no_tape(ground)
         entry: dict[str, Any] = {
             "line": line.index,
             "k": k,

@@ -25,13 +25,9 @@ TAPE = ((0.5, 1.0), (0.8, 1.0))
 STEP_M = 0.05
 
 
-@pytest.mark.parametrize("tape_width_m", [
-    pytest.param(0.019, marks=pytest.mark.xfail(strict=True, reason=(
-        "measured on the issue-3 branch: with the paper's 19 mm tape, Enki's narrow ground-sensor patch "
-        "reads ~850/1023 on both sensors when centred (0.88 normalised), which the survey's line watch "
-        "takes for bare floor: 'lost the tape after 0.030 m'. Remove this mark once the watch copes."))),
-    0.030,
-])
+# 19 mm: Enki's narrow ground-sensor patch reads ~0.88 of white on both sensors when centred; the survey's
+# line watch takes its "no tape" level from the start-up calibration's centred reading (issue 3)
+@pytest.mark.parametrize("tape_width_m", [0.019, 0.030])
 def test_the_survey_loop_runs_unchanged_on_the_playground_and_stops_every_step(
     playground_factory, tmp_path, monkeypatch, tape_width_m
 ) -> None:

@@ -4,7 +4,14 @@ import numpy as np
 import pytest
 
 from opencsi.acquisition.calibration import calibration_from_samples
-from opencsi.acquisition.follower import Calibration, FollowerParams, FollowerState, LineWatch, follow, watch
+from opencsi.acquisition.follower import (
+    Calibration,
+    FollowerParams,
+    FollowerState,
+    LineWatch,
+    follow,
+    watch,
+)
 from opencsi.errors import SurveyError
 from opencsi.rig import GroundReading
 
@@ -73,18 +80,44 @@ def test_calibration_from_a_sweep_takes_robust_extremes_per_sensor():
 
 def test_the_tape_counts_as_gone_only_after_off_tape_m_of_white_travel():
     st = LineWatch()
-    gone, st = watch((0.9, 0.95), 1.00, st, off_tape_m=0.03)
+    gone, st = watch(True, 1.00, st, off_tape_m=0.03)
     assert not gone
-    gone, st = watch((0.9, 0.95), 1.02, st, off_tape_m=0.03)
+    gone, st = watch(True, 1.02, st, off_tape_m=0.03)
     assert not gone
-    gone, st = watch((0.9, 0.95), 1.031, st, off_tape_m=0.03)
+    gone, st = watch(True, 1.031, st, off_tape_m=0.03)
     assert gone
 
 
 def test_seeing_the_tape_again_resets_the_lost_line_watch():
     st = LineWatch()
-    _, st = watch((0.9, 0.9), 1.0, st)
-    _, st = watch((0.2, 0.9), 1.02, st)
+    _, st = watch(True, 1.0, st)
+    _, st = watch(False, 1.02, st)
     assert st.off_since_m is None
-    gone, st = watch((0.9, 0.9), 1.04, st)
+    gone, st = watch(True, 1.04, st)
     assert not gone
+
+
+def test_no_tape_means_both_sensors_above_half_way_from_their_centred_level_to_white():
+    # the twin: centred on 19 mm tape a sensor reads ~0.6 of white; Aseba Playground: ~0.9
+    twin = Calibration(white=(800.0, 900.0), black=(80.0, 100.0), centred=(0.6, 0.6))
+    assert twin.gone_level() == pytest.approx((0.8, 0.8))
+    enki = Calibration(white=(938.0, 938.0), black=(77.0, 77.0), centred=(0.88, 0.9))
+    assert enki.gone_level() == pytest.approx((0.94, 0.95))
+    centred_enki = GroundReading(835, 852, 0.0)  # 0.88 / 0.9 normalised: still on the tape
+    assert not enki.sees_no_tape(centred_enki)
+    assert enki.sees_no_tape(GroundReading(930, 935, 0.0))
+    assert twin.sees_no_tape(GroundReading(790, 880, 0.0))
+    assert not twin.sees_no_tape(GroundReading(790, 600, 0.0))  # one sensor on the tape is enough
+
+
+def test_the_no_tape_level_stays_within_its_bounds():
+    dark = Calibration(white=(800.0, 800.0), black=(0.0, 0.0), centred=(0.0, 0.05))
+    bright = Calibration(white=(800.0, 800.0), black=(0.0, 0.0), centred=(1.0, 0.99))
+    assert dark.gone_level() == (0.6, 0.6)
+    assert bright.gone_level() == (0.97, 0.97)
+
+
+def test_the_centred_level_is_the_mean_of_the_centred_readings_normalised():
+    sweep = np.array([[80.0, 100.0], [800.0, 900.0]] * 50)
+    cal = calibration_from_samples(sweep, 0.0, 100.0, centred_samples=np.array([[512.0, 580.0]] * 5))
+    assert cal.centred == pytest.approx((0.6, 0.6))
