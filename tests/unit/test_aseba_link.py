@@ -170,3 +170,26 @@ def test_the_link_talks_over_a_real_tty_with_the_serial_scheme() -> None:
         link.close()
         os.close(master)
         os.close(slave)
+
+
+def test_bytes_left_in_a_tty_before_opening_are_flushed_not_decoded() -> None:
+    """What a previous program or a replug left half-read must not be taken for an answer (pyserial's open
+    flushes the input queue and open_port flushes again after taking the lock)."""
+    import tty
+
+    from hardware.aseba import encode_frame, encode_words
+
+    master, slave = os.openpty()
+    tty.setraw(slave)  # a raw line, as a CDC-ACM port is: bytes wait in the input queue, unechoed
+    path = os.ttyname(slave)
+    os.write(master, encode_frame(Msg.VARIABLES, encode_words([55, 1, 2]), source=1))  # stale
+    time.sleep(0.05)
+    link = AsebaLink(f"serial://{path}", timeout_s=0.2, keepalive_s=0)
+    try:
+        time.sleep(0.1)
+        assert link.stats.frames_in == 0
+        assert link.decoder.pending_bytes == 0
+    finally:
+        link.close()
+        os.close(master)
+        os.close(slave)
