@@ -11,10 +11,14 @@ the same run and against the same Aseba node:
   SetVariables) vs through medulla (one GetVariable, two SetVariable, as the original did); plus the
   ThymioRobot loop (ground pushed by the robot at 10 Hz, one SetVariables per iteration).
 
-Two nodes: the in-process :class:`hardware.aseba_peer.AsebaPeer` (answers at once: the transport's own
-cost) and a Thymio in a headless Aseba Playground (answers on its 30 ms tick: what a simulated robot
-allows). Figures are medians; ratios are socket over medulla (higher is better for rates, lower for
-times).
+Two nodes: the in-process :class:`hardware.aseba_peer.AsebaPeer` (Python threads in this process, so its
+figures move with the machine's load) and a Thymio in a headless Aseba Playground (a separate process; it
+answers GetVariables at once, its physics steps every 30 ms). The two paths take turns, three rounds each;
+figures are medians; ratios are socket over medulla (higher is better for rates, lower for times).
+
+What the figures show here: over TCP, medulla's Set, Set, Get sequence stalls on Nagle's algorithm
+against the peer's delayed ACK (~60 ms per loop against the playground); this driver sets TCP_NODELAY.
+On USB serial, as the original rig ran, there is no Nagle; that path needs a robot to measure.
 
 Run: ``python -m tests.benchmarks.bench_aseba [--n 200] [--loop-s 3] [--quick]``.
 """
@@ -125,20 +129,17 @@ class Medulla:
             self.dbus.stdout.close()
 
 
-def measure(name: str, port: int, n: int, loop_s: float, with_medulla: bool) -> dict[str, float]:
-    """All figures for one node reachable on ``127.0.0.1:port``."""
+def _socket_round(url: str, n: int, loop_s: float) -> dict[str, float]:
     from hardware.aseba import AsebaLink, AsebaNode
     from hardware.thymio import ThymioRobot
     from opencsi.rig import WallClock
 
     res: dict[str, float] = {}
-    url = f"socket://127.0.0.1:{port}"
     link = AsebaLink(url, timeout_s=1.0)
     try:
         node = AsebaNode(link)
         targets = ["motor.left.target", "motor.right.target"]
-        rtt = timed(lambda: node.get("prox.ground.delta"), n)
-        res["socket_rtt_ms"] = statistics.median(rtt) * 1e3
+        res["socket_rtt_ms"] = statistics.median(timed(lambda: node.get("prox.ground.delta"), n)) * 1e3
 
         def direct_step() -> None:
             node.get("prox.ground.delta")
@@ -147,7 +148,6 @@ def measure(name: str, port: int, n: int, loop_s: float, with_medulla: bool) -> 
         res["socket_loop_hz"] = loop_rate_hz(direct_step, loop_s)
     finally:
         link.close()
-
     robot = ThymioRobot(url + "?watchdog_s=5", clock=WallClock())
     try:
         def robot_step() -> None:
@@ -158,23 +158,43 @@ def measure(name: str, port: int, n: int, loop_s: float, with_medulla: bool) -> 
         res["robot_loop_hz"] = loop_rate_hz(robot_step, loop_s)
     finally:
         robot.close()
-
-    if with_medulla:
-        med = Medulla(port)
-        try:
-            med.get("prox.ground.delta")
-            rtt = timed(lambda: med.get("prox.ground.delta"), n)
-            res["medulla_rtt_ms"] = statistics.median(rtt) * 1e3
-
-            def medulla_step() -> None:
-                med.get("prox.ground.delta")
-                med.set("motor.left.target", [0])
-                med.set("motor.right.target", [0])
-
-            res["medulla_loop_hz"] = loop_rate_hz(medulla_step, loop_s)
-        finally:
-            med.close()
     return res
+
+
+def _medulla_round(port: int, n: int, loop_s: float) -> dict[str, float]:
+    res: dict[str, float] = {}
+    med = Medulla(port)
+    try:
+        med.get("prox.ground.delta")
+        res["medulla_rtt_ms"] = statistics.median(timed(lambda: med.get("prox.ground.delta"), n)) * 1e3
+
+        def medulla_step() -> None:
+            med.get("prox.ground.delta")
+            med.set("motor.left.target", [0])
+            med.set("motor.right.target", [0])
+
+        res["medulla_loop_hz"] = loop_rate_hz(medulla_step, loop_s)
+    finally:
+        med.close()
+    # the playground notices a closed client lazily; a client connecting at once can be dropped with it
+    time.sleep(0.5)
+    return res
+
+
+def measure(name: str, port: int, n: int, loop_s: float, with_medulla: bool, rounds: int = 3
+            ) -> dict[str, float]:
+    """All figures for one node on ``127.0.0.1:port``: medians over ``rounds`` alternating rounds.
+
+    The two paths take turns (the node serves one TCP client at a time, like the playground), so that a
+    change of machine load during the run hits both alike.
+    """
+    per_round: list[dict[str, float]] = []
+    for _ in range(rounds):
+        r = _socket_round(f"socket://127.0.0.1:{port}", n, loop_s)
+        if with_medulla:
+            r.update(_medulla_round(port, n, loop_s))
+        per_round.append(r)
+    return {k: statistics.median(r[k] for r in per_round) for k in per_round[0]}
 
 
 def report(name: str, res: dict[str, float]) -> list[str]:
@@ -183,23 +203,27 @@ def report(name: str, res: dict[str, float]) -> list[str]:
     if "medulla_rtt_ms" in res:
         lines[-1] += (f"  |  asebamedulla D-Bus {res['medulla_rtt_ms']:.3f} ms"
                       f"  |  socket/medulla = {res['socket_rtt_ms'] / res['medulla_rtt_ms']:.2f}")
-    lines.append(f"  control loop (read ground + set both targets): socket {res['socket_loop_hz']:.0f} Hz, "
-                 f"ThymioRobot (pushed ground) {res['robot_loop_hz']:.0f} Hz")
+    lines.append(f"  control loop, back to back (read ground + set both targets): socket "
+                 f"{res['socket_loop_hz']:.0f} Hz")
     if "medulla_loop_hz" in res:
         lines[-1] += (f"  |  asebamedulla D-Bus {res['medulla_loop_hz']:.0f} Hz"
-                      f"  |  socket/medulla = {res['socket_loop_hz'] / res['medulla_loop_hz']:.2f}, "
-                      f"ThymioRobot/medulla = {res['robot_loop_hz'] / res['medulla_loop_hz']:.2f}")
+                      f"  |  socket/medulla = {res['socket_loop_hz'] / res['medulla_loop_hz']:.2f}")
+    lines.append(f"  ThymioRobot loop (ground pushed by the robot, no round trip; host-bound): "
+                 f"{res['robot_loop_hz']:.0f} Hz")
+    if "medulla_loop_hz" in res:
+        lines[-1] += f"  |  ThymioRobot/medulla = {res['robot_loop_hz'] / res['medulla_loop_hz']:.1f}"
     return lines
 
 
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--n", type=int, default=200, help="round trips per figure")
-    p.add_argument("--loop-s", type=float, default=3.0, help="seconds per loop-rate figure")
+    p.add_argument("--loop-s", type=float, default=2.0, help="seconds per loop-rate figure")
     p.add_argument("--quick", action="store_true", help="tiny sizes, the in-process peer only (smoke test)")
     args = p.parse_args(argv)
     logging.basicConfig(level=logging.WARNING)
     n, loop_s = (5, 0.2) if args.quick else (args.n, args.loop_s)
+    rounds = 1 if args.quick else 3
     with_medulla = shutil.which("asebamedulla") is not None and shutil.which("dbus-daemon") is not None
     if not with_medulla:
         print("asebamedulla or dbus-daemon missing (Debian aseba, dbus): socket figures only")
@@ -207,11 +231,12 @@ def main(argv: list[str] | None = None) -> int:
     from hardware.playground import Playground, PlaygroundRobot, playground_missing_reason
     from opencsi.rig import Pose2D
 
-    out: list[str] = [f"bench_aseba: n={n} round trips, {loop_s:g} s per loop rate, medians"]
+    out: list[str] = [f"bench_aseba: n={n} round trips, {loop_s:g} s per loop rate, medians of {rounds} "
+                      f"alternating rounds; load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs"]
     with ExitStack() as stack:
         peer = stack.enter_context(AsebaPeer())
         out += report("in-process Aseba peer (transport cost)", measure("peer", peer.port, n, loop_s,
-                                                                          with_medulla))
+                                                                          with_medulla, rounds))
         reason = playground_missing_reason()
         if args.quick:
             pass
@@ -219,8 +244,8 @@ def main(argv: list[str] | None = None) -> int:
             out.append(f"[Aseba Playground] skipped: {reason}")
         else:
             pg = stack.enter_context(Playground([PlaygroundRobot(Pose2D(1.0, 1.0, 0.0), 0)]))
-            out += report("Thymio in Aseba Playground (30 ms tick)",
-                          measure("playground", pg.robots[0].port, n, loop_s, with_medulla))
+            out += report("Thymio in Aseba Playground",
+                          measure("playground", pg.robots[0].port, n, loop_s, with_medulla, rounds))
     print("\n".join(out))
     sys.stdout.flush()
     return 0
