@@ -328,6 +328,8 @@ class FaultProxy:
             except OSError:
                 _close_quietly(down)
                 continue
+            for sock in (down, up):  # forward small frames at once, as the endpoints would see them
+                sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
             self._socks += [down, up]
             threading.Thread(target=self._pump, args=(down, up, False), daemon=True).start()
             threading.Thread(target=self._pump, args=(up, down, True), daemon=True).start()

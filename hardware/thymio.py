@@ -25,9 +25,10 @@ What the driver does on the robot (REFERENCE.md §2):
 * both motor targets go in **one** ``SetVariables`` (two messages start the wheels ~100 ms apart);
 * offsets come from the node's description, by name (the firmware and the playground differ);
 * a small **lease program** is loaded into the Aseba VM (bytecode assembled here, see
-  :func:`lease_program`): on every ``motor`` event (100 Hz) it counts a lease down and sets both targets to
-  0 when it runs out; on every ``prox`` event (10 Hz) it emits ``prox.ground.delta`` to the host, so ground
-  readings arrive at the robot's own rate without polling. The driver renews the lease from a guard
+  :func:`lease_program`): on every ``motor`` event (100 Hz) it counts a lease down, sets both targets to
+  0 when it runs out, and emits the measured speeds; on every ``prox`` event (10 Hz) it emits
+  ``prox.ground.delta``. Readings thus arrive at the robot's own rates and a control loop needs no round
+  trip (the driver polls with GetVariables when the pushed values go stale). The driver renews the lease from a guard
   thread only while the host keeps calling the robot: if the host process hangs, dies, or the cable is
   pulled, the **robot** stops itself within ``watchdog_s``. The guard also stops the motors from the host
   side when the control loop goes silent;
@@ -57,10 +58,13 @@ log = logging.getLogger(__name__)
 MOTOR_EVENT_HZ = 100.0
 #: the ``prox`` event (and so ``prox.ground.delta``) refreshes at 10 Hz (Thymio API, REFERENCE.md §2)
 PROX_EVENT_HZ = 10.0
-#: user event id the lease program emits ``prox.ground.delta`` with
+#: user event ids the lease program emits ``prox.ground.delta`` and ``motor.*.speed`` with
 GROUND_EVENT_ID = 0
+SPEEDS_EVENT_ID = 1
 #: a pushed ground reading older than this is stale; then the driver polls (3 missed prox events)
 GROUND_STALE_S = 3.0 / PROX_EVENT_HZ
+#: pushed speeds older than this are stale: 3 playground ticks of 30 ms (the real robot pushes every 10 ms)
+SPEEDS_STALE_S = 0.1
 
 # Aseba bytecode (aseba common/consts.h: AsebaBytecodeId, AsebaBinaryOperator)
 _BC_STOP, _BC_SMALL_IMM, _BC_LOAD, _BC_STORE = 0x0, 0x1, 0x3, 0x4
@@ -120,6 +124,7 @@ def lease_program(desc: NodeDescription) -> tuple[list[int], int]:
                     motor.right.target = 0
                 end
             end
+            emit speeds motor.left.speed       # user event 1, 2 words (left, right)
         onevent prox                       # 10 Hz
             emit ground prox.ground.delta  # user event 0, 2 words
 
@@ -138,6 +143,7 @@ def lease_program(desc: NodeDescription) -> tuple[list[int], int]:
     left = desc.variable("motor.left.target").offset
     right = desc.variable("motor.right.target").offset
     ground = desc.variable("prox.ground.delta")
+    speeds_at, _ = desc.span(["motor.left.speed", "motor.right.speed"])
     if max(lease, left, right, ground.offset) >= 0x1000 or lease >= desc.variables_size:
         raise RobotError(f"node {desc.node_id}: variables beyond the 12-bit address range of LOAD/STORE")
 
@@ -149,6 +155,8 @@ def lease_program(desc: NodeDescription) -> tuple[list[int], int]:
         op(_BC_LOAD, lease), op(_BC_SMALL_IMM, 1), op(_BC_BINARY, _OP_SUB), op(_BC_STORE, lease),
         op(_BC_LOAD, lease), op(_BC_SMALL_IMM, 0), op(_BC_COND_BRANCH, _OP_EQUAL), 6,
         op(_BC_SMALL_IMM, 0), op(_BC_STORE, left), op(_BC_SMALL_IMM, 0), op(_BC_STORE, right),
+        # both branches above land here: the measured speeds go out on every motor event
+        op(_BC_EMIT, SPEEDS_EVENT_ID), speeds_at, 2,
         op(_BC_STOP),
     ]
     prox = [op(_BC_EMIT, GROUND_EVENT_ID), ground.offset, ground.size, op(_BC_STOP)]
@@ -182,6 +190,10 @@ class ThymioRobot(Robot):
         self._lease_ticks = max(1, int(round(self.options.watchdog_s * MOTOR_EVENT_HZ)))
         self._ground: tuple[int, int] | None = None
         self._ground_at_s = -1e9
+        self._speeds: tuple[int, int] | None = None
+        self._speeds_at_s = -1e9
+        #: readings the lease program pushed, by kind (for tests and logs)
+        self.pushed = {"ground": 0, "speeds": 0}
         self._last_call_s = time.monotonic()
         self._host_stopped = False
         self._moving = False
@@ -226,7 +238,7 @@ class ThymioRobot(Robot):
                 node.description.variable(name)
             node.description.span(["motor.left.target", "motor.right.target"])
             node.description.span(["motor.left.speed", "motor.right.speed"])
-            link.decoder.user_events = frozenset({GROUND_EVENT_ID})
+            link.decoder.user_events = frozenset({GROUND_EVENT_ID, SPEEDS_EVENT_ID})
             link.add_listener(self._on_frame)
             node.set(["motor.left.target", "motor.right.target"], [0, 0])
             self._lease_offset = None
@@ -245,11 +257,19 @@ class ThymioRobot(Robot):
                  "loaded" if self._lease_offset is not None else "off")
 
     def _on_frame(self, frame: Frame) -> None:
-        if frame.type == GROUND_EVENT_ID and self._node is not None and frame.source == self._node.node_id:
-            words = frame.words()
-            if len(words) >= 2:
-                self._ground = (words[0], words[1])
-                self._ground_at_s = time.monotonic()
+        if self._node is None or frame.source != self._node.node_id:
+            return
+        words = frame.words()
+        if len(words) < 2:
+            return
+        if frame.type == GROUND_EVENT_ID:
+            self._ground = (words[0], words[1])
+            self._ground_at_s = time.monotonic()
+            self.pushed["ground"] += 1
+        elif frame.type == SPEEDS_EVENT_ID:
+            self._speeds = (words[0], words[1])
+            self._speeds_at_s = time.monotonic()
+            self.pushed["speeds"] += 1
 
     def _reconnect(self, cause: BaseException | None) -> None:
         """Re-open a lost link for up to ``reconnect_s``; raise :class:`RobotError` if it stays down."""
@@ -359,6 +379,12 @@ class ThymioRobot(Robot):
         self._io("setting motor.left/right.target", write)
 
     def _read_speeds(self) -> tuple[int, int]:
+        pushed, age_s = self._speeds, time.monotonic() - self._speeds_at_s
+        with self._lock:
+            self._last_call_s = time.monotonic()
+        if pushed is not None and age_s < SPEEDS_STALE_S and self._link is not None \
+                and self._link.lost is None:
+            return pushed
         values = self._io("reading motor.left/right.speed",
                           lambda: self._node.get("motor.left.speed", "motor.right.speed"))
         return values[0], values[1]

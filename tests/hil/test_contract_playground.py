@@ -44,12 +44,15 @@ def test_a_target_of_200_for_3_s_moves_about_20_cm_in_the_playground(rig) -> Non
     assert speed_mm_s / 200 == pytest.approx(0.332, rel=0.08)
 
 
-def test_ground_readings_arrive_from_the_robot_at_its_10_hz(rig) -> None:
+def test_ground_and_speeds_arrive_from_the_robot_at_its_own_rates(rig) -> None:
     robot = rig.robot
-    n0 = robot._link.stats.frames_in
+    g0, s0 = robot.pushed["ground"], robot.pushed["speeds"]
     time.sleep(1.0)
-    pushed = robot._link.stats.frames_in - n0
-    assert 8 <= pushed <= 14, f"{pushed} frames in 1 s, expected ~10 prox events"
+    ground, speeds = robot.pushed["ground"] - g0, robot.pushed["speeds"] - s0
+    assert 8 <= ground <= 14, f"{ground} ground events in 1 s, expected ~10 (prox event)"
+    # the firmware's motor event runs at 100 Hz; the playground's at its 30 ms physics tick
+    assert speeds >= 25, f"{speeds} speed events in 1 s"
+    print(f"pushed per second: ground {ground}, speeds {speeds}")
 
 
 def test_the_robot_stops_itself_when_the_host_dies(playground) -> None:

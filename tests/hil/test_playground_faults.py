@@ -24,29 +24,42 @@ GARBAGE = (
 )
 
 
-def test_garbage_injected_on_the_link_is_skipped_and_every_read_still_succeeds(playground) -> None:
+@pytest.mark.parametrize("program", [0, 1], ids=["polled", "pushed"])
+def test_garbage_injected_on_the_link_is_skipped_and_every_read_still_succeeds(playground, program) -> None:
+    """Polled: every read is a GetVariables answered through the garbage. Pushed: the lease program's
+    events come through it."""
     with FaultProxy(playground.robots[0].port) as proxy:
-        robot = ThymioRobot(proxy.url + "?tries=3", clock=WallClock(), truth=playground.truth())
+        robot = ThymioRobot(proxy.url + f"?tries=3&program={program}", clock=WallClock(),
+                            truth=playground.truth())
         try:
             robot.place(Pose2D(1.5, 1.5, 0.0))
             robot.set_targets(120, -120)
             time.sleep(0.3)
             proxy.garbage, proxy.garbage_every = GARBAGE, 1
-            readings = [robot.speeds() for _ in range(20)] + [robot.ground() for _ in range(5)]
+            speeds, grounds = [], []
+            t0 = time.monotonic()
+            while time.monotonic() - t0 < 1.5:  # a 100 Hz control loop
+                speeds.append(robot.speeds())
+                grounds.append(robot.ground())
+                robot.set_targets(120, -120)
+                time.sleep(0.01)
             proxy.garbage = b""
             robot.stop()
             stats = robot._link.stats
         finally:
             robot.close()
-    assert proxy.injected_bytes >= 20 * len(GARBAGE)
-    assert all(abs(s.left - 120) <= 25 and abs(s.right + 120) <= 25 for s in readings[:20])
-    assert all(0 <= g.left <= 1023 for g in readings[20:])
-    assert stats.dropped_bytes >= 0.9 * proxy.injected_bytes and stats.resyncs >= 20
+    assert proxy.injected_bytes >= 10 * len(GARBAGE)
+    assert len(speeds) >= 10  # the playground answers slowly (~30 ms) in its first seconds
+    assert all(abs(s.left - 120) <= 25 and abs(s.right + 120) <= 25 for s in speeds)
+    assert all(0 <= g.left <= 1023 and 0 <= g.right <= 1023 for g in grounds)
+    assert stats.dropped_bytes >= 0.9 * proxy.injected_bytes and stats.resyncs >= 10
 
 
 def test_a_request_with_no_answer_times_out_naming_the_variable_and_stops_the_motors(playground) -> None:
     with FaultProxy(playground.robots[0].port) as proxy:
-        robot = ThymioRobot(proxy.url + "?timeout_s=0.3&tries=2", clock=WallClock(), truth=playground.truth())
+        # program=0: no pushed speeds, so speeds() is a GetVariables that the blackhole leaves unanswered
+        robot = ThymioRobot(proxy.url + "?timeout_s=0.3&tries=2&program=0", clock=WallClock(),
+                            truth=playground.truth())
         try:
             robot.place(Pose2D(1.5, 1.5, 0.0))
             robot.set_targets(150, 150)

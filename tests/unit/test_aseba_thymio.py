@@ -89,17 +89,22 @@ def test_the_lease_program_is_loaded_and_renewed_while_the_host_talks(rig, peer)
 def test_the_lease_program_follows_the_node_description() -> None:
     from hardware.aseba import NodeDescription, Variable
 
-    names = [("a", 3), ("prox.ground.delta", 2), ("motor.left.target", 1), ("motor.right.target", 1)]
+    names = [("a", 3), ("prox.ground.delta", 2), ("motor.left.target", 1), ("motor.right.target", 1),
+             ("motor.left.speed", 1), ("motor.right.speed", 1)]
     offset, variables = 0, {}
     for name, size in names:
         variables[name] = Variable(name, offset, size)
         offset += size
     desc = NodeDescription(1, "thymio-II", 5, 1534, 32, 600, variables, ("x", "motor", "prox"), ())
     code, lease = lease_program(desc)
-    assert lease == 7  # the first word after the named variables
+    assert lease == 9  # the first word after the named variables
     assert code[0] == 5 and code[1] == 0xFFFE - 1 and code[3] == 0xFFFE - 2  # events by description index
     assert code[2] == 5 and code[code[2]] == 0x3000 | lease  # motor handler starts by loading the lease
     assert code[code[4]] == 0xB000 and code[code[4] + 1 : code[4] + 3] == [3, 2]  # emit delta, 2 words
+    motor = code[code[2] : code[4]]
+    assert motor[-4:] == [0xB001, 7, 2, 0x0000]  # ... then emit both speeds and stop
+    for at in (2, 10):  # both conditional branches land on that emit
+        assert motor[at] >> 12 == 0xA and at + motor[at + 1] == len(motor) - 4
     stores = {w & 0xFFF for w in code[5:] if w >> 12 == 0x4}
     assert stores == {lease, 5, 6}  # it writes only the lease and the two motor targets
 
