@@ -1,9 +1,9 @@
 """The project's survey loop (``opencsi.acquisition.survey.Survey``, issue 3) on Aseba Playground, unchanged:
 ``backend = "hardware"``, the robot at ``socket://...``, the stand-in srsue as the radio.
 
-Written against the Survey API documented on the issue-3 branch (``Survey(robot, radio, clock, config,
-out_dir, resume=...)``, ``.run()``, the original folder layout with ``locations.json``); skipped while that
-module is not on this branch.
+Uses the Survey API (``Survey(robot, radio, clock, config, out_dir, resume=..., on_stop=...)``, ``.run()``,
+the original folder layout with ``locations.json`` and the manifest's per-stop true positions); skipped
+where that module is absent.
 """
 
 from __future__ import annotations
@@ -16,7 +16,7 @@ from pathlib import Path
 import pytest
 
 from opencsi.config import Config, FloorConfig, LineConfig, RadioConfig, RobotConfig, SurveyConfig
-from opencsi.registry import make_rig
+from opencsi.registry import RADIOS, load, make_rig
 from opencsi.rig import Pose2D
 
 pytestmark = [pytest.mark.hil, pytest.mark.slow]
@@ -64,3 +64,106 @@ def test_the_survey_loop_runs_unchanged_on_the_playground_and_stops_every_step(
         assert abs(y_cm / 100 - TAPE[0][1]) < 0.02, "a stop's true position is off the tape"
     for i in ids:
         assert (out / "ce" / f"ce_{i}_raw.txt").stat().st_size >= 20 * 400 * 44
+
+
+def survey_config(url: str, tmp_path: Path, tape_width_m: float = 0.03) -> Config:
+    conf = tmp_path / "ue.conf"
+    conf.write_text("[standin]\nrate_hz = 1000\n")
+    return Config(
+        backend="hardware",
+        robot=RobotConfig(url=url),
+        floor=FloorConfig(tape_width_m=tape_width_m, lines=(LineConfig(points=TAPE, name="tape"),)),
+        survey=SurveyConfig(step_m=STEP_M, subframes_per_stop=20, speed=100),
+        radio=RadioConfig(kind="srsue", srsue_command=(sys.executable, str(STANDIN)), ue_conf=str(conf),
+                          timeout_s=5.0, tries=2),
+    )
+
+
+def test_the_playground_killed_mid_survey_stops_it_and_the_resumed_survey_loses_nothing(
+    playground_factory, tmp_path, monkeypatch
+) -> None:
+    import threading
+
+    from opencsi.errors import RobotError
+
+    survey_mod = pytest.importorskip("opencsi.acquisition.survey", reason="issue 3's survey loop not merged")
+    pg = playground_factory(pose=Pose2D(0.4, 1.0, 0.0), tape_width_m=0.03)
+    port = pg.robots[0].port
+    monkeypatch.setenv("DBUS_SESSION_BUS_ADDRESS", pg.bus_address)
+    url = pg.url() + "?truth=playground&reconnect_s=1&watchdog_s=0.5"
+    config = survey_config(url, tmp_path)
+    out = tmp_path / "map"
+
+    def on_stop(loc_id: int, n_planned: int) -> None:
+        if loc_id == 2:
+            threading.Timer(0.3, pg.kill).start()  # dies while the robot drives to stop 3
+
+    with make_rig(config) as rig:
+        with pytest.raises(RobotError, match=r"unreachable.*resume the survey"):
+            survey_mod.Survey(rig.robot, rig.radio, rig.clock, config, out, on_stop=on_stop).run()
+    committed = sorted(int(k) for k in json.loads((out / "locations.json").read_text()))
+    assert committed == [0, 1, 2]
+
+    pg2 = playground_factory(pose=Pose2D(0.4, 1.0, 0.0), port=port, tape_width_m=0.03)  # restarted
+    monkeypatch.setenv("DBUS_SESSION_BUS_ADDRESS", pg2.bus_address)
+    with make_rig(config) as rig:
+        result = survey_mod.Survey(rig.robot, rig.radio, rig.clock, config, out, resume=True).run()
+    locations = json.loads((out / "locations.json").read_text())
+    ids = sorted(int(k) for k in locations)
+    assert ids == list(range(len(ids))) and len(ids) >= 6
+    assert sorted(result.recorded) == ids[3:], "only the stops not committed before were recorded again"
+    for i in ids:
+        assert (out / "ce" / f"ce_{i}_raw.txt").stat().st_size >= 20 * 400 * 44
+
+
+def test_an_unplug_within_reconnect_s_is_ridden_out_by_the_survey_loop(
+    playground_factory, tmp_path, monkeypatch
+) -> None:
+    import threading
+    import time
+
+    survey_mod = pytest.importorskip("opencsi.acquisition.survey", reason="issue 3's survey loop not merged")
+    from hardware.thymio import ThymioRobot
+    from opencsi.rig import Rig, WallClock
+
+    pg = playground_factory(pose=Pose2D(0.4, 1.0, 0.0), tape_width_m=0.03)
+    port = pg.robots[0].port
+
+    class FollowingTruth:
+        current = pg
+
+        def pose(self):
+            return self.current.pose()
+
+        def place(self, pose):
+            self.current.place(pose)
+
+    truth = FollowingTruth()
+
+    def unplug_and_replug() -> None:
+        pose = pg.pose()
+        pg.kill()
+        time.sleep(1.0)
+        truth.current = playground_factory(pose=pose, port=port, tape_width_m=0.03)
+
+    def on_stop(loc_id: int, n_planned: int) -> None:
+        if loc_id == 2:
+            threading.Timer(0.3, unplug_and_replug).start()
+
+    config = survey_config(pg.url() + "?reconnect_s=8&watchdog_s=0.5", tmp_path)
+    clock = WallClock()
+    robot = ThymioRobot(config.robot.url, clock=clock, truth=truth)
+    radio = load(RADIOS, "srsue", "radio").from_config(config, clock=clock)
+    out = tmp_path / "map"
+    with Rig(robot=robot, radio=radio, clock=clock):
+        survey_mod.Survey(robot, radio, clock, config, out, on_stop=on_stop).run()
+        reconnects = robot.reconnects
+    ids = sorted(int(k) for k in json.loads((out / "locations.json").read_text()))
+    assert reconnects == 1
+    assert ids == list(range(len(ids))) and len(ids) >= 6
+    manifest = json.loads((out / "manifest.json").read_text())
+    true_cm = [manifest["stops"][str(i)]["true_position_cm"] for i in ids]
+    for _x_cm, y_cm in true_cm:
+        assert abs(y_cm / 100 - TAPE[0][1]) < 0.02
+    gaps = [round(math.dist(a, b), 1) for a, b in zip(true_cm, true_cm[1:], strict=False)]
+    print(f"true gaps (cm) with a 1 s outage after stop 2: {gaps}")

@@ -1,8 +1,9 @@
 """A short survey on Aseba Playground with ``backend = "hardware"``: stop spacing, true positions through
 the playground's D-Bus, srsue recordings per stop, and a survey that survives the playground being killed.
 
-The survey is ``tests/hil/drive_along_tape.py`` (the original host loop) until the issue-3 survey loop
-(``opencsi.acquisition``) lands; both only see the Rig seams.
+The survey here is ``tests/hil/drive_along_tape.py`` (the original host loop, 19 mm tape): it tests the
+driver independently of the project's follower. The same faults through the project's survey loop
+(``opencsi.acquisition.survey``) are in ``test_survey_acquisition_playground.py``.
 """
 
 from __future__ import annotations
