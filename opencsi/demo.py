@@ -182,6 +182,13 @@ def run_demo(
     return info
 
 
+def survey_grid_ids(out: Path) -> list[int]:
+    """Location ids of the surveyed map in ``out/map``."""
+    from opencsi.formats.radiomap import RadioMapFolder
+
+    return sorted(RadioMapFolder.open(out / "map").locations())
+
+
 def _figures(out: Path, cfg: Config) -> dict[str, list[tuple[Path, str]]]:
     """CSI and pipeline figures of the surveyed map (those whose plotting code this version has)."""
     figs: dict[str, list[tuple[Path, str]]] = {"csi": [], "pipeline": []}
@@ -194,5 +201,7 @@ def _figures(out: Path, cfg: Config) -> dict[str, list[tuple[Path, str]]]:
     if csi_plots is not None:
         figs["csi"] = csi_plots.demo_figures(out / "map.h5", fdir, cfg)
     if pipeline_plots is not None:
-        figs["pipeline"] = pipeline_plots.demo_figures(out / "map.h5", fdir)
+        mid = len(survey_grid_ids(out)) // 2
+        paths = pipeline_plots.plot_store_location(out / "map.h5", mid, fdir)
+        figs["pipeline"] = [(p, f"pipeline, {p.stem.split('_')[-1]}: location {mid}") for p in paths]
     return figs
