@@ -102,6 +102,9 @@ class SurveyConfig:
     off_tape_m: float = 0.03
     #: the tape may end this much before the line's nominal length and still count as its end
     end_tolerance_m: float = 0.05
+    #: the point whose position a stop records: "antenna" (``[channel] antenna_offset_m`` on the robot, where
+    #: the radio measures) or "sensors" (the point between the ground sensors, on the tape)
+    record_point: Literal["antenna", "sensors"] = "antenna"
 
 
 @dataclasses.dataclass(frozen=True)
@@ -156,7 +159,7 @@ class ChannelConfig:
     #: receive antenna on the robot: forward, left of the axle midpoint and height above the floor
     antenna_offset_m: tuple[float, float, float] = (0.0, 0.0, 0.15)
     #: slant of the robot's antenna from vertical (a hand-mounted whip is not plumb; couples both ports)
-    rx_polarization_deg: float = 10.0
+    rx_polarization_deg: float = 5.0
     #: physical cell id: pilots on subcarriers k ≡ PCI mod 3 (TS 36.211 §6.10.1)
     pci: int = 1
     #: subcarriers per subframe in ce.txt: 400 (the pilot positions, as the recordings hold) or 1200
