@@ -327,8 +327,8 @@ def import_release(
 
     Memory: one chunk, PyTables' read buffer (about 17 MB for this row size) and the store writer's
     ``buffer_bytes``. Fingerprints must come as contiguous runs of rows (as in the published file);
-    snapshot ids must run 0, 1, ... within each and the position stay constant. Returns the report (``differences`` lists
-    where the file's totals differ from the published ones).
+    snapshot ids must run 0, 1, ... within each and the position stay constant. Returns the report
+    (``differences`` lists where the file's totals differ from the published ones).
 
     Raises:
         FormatError: another layout, counts that disagree, or a promise of the layout broken.
