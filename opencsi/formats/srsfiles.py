@@ -331,7 +331,8 @@ def _record_check_ce(
 
 
 def _resolve_overlaps(
-    starts: np.ndarray, weight: np.ndarray, min_gap: int, *, keep_ties: bool = True
+    starts: np.ndarray, weight: np.ndarray, min_gap: int, *, keep_ties: bool = True,
+    step: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Choose among candidate records (sorted ``starts`` in words) those in a best non-overlapping set.
 
@@ -346,7 +347,7 @@ def _resolve_overlaps(
     keep = np.ones(m, dtype=bool)
     if m < 2:
         return keep, np.zeros(m, dtype=bool)
-    close = np.diff(starts) < min_gap  # [m-1] candidate i conflicts with i+1
+    close = (np.diff(starts) if step is None else step) < min_gap  # [m-1] i conflicts with i+1
     in_cluster = np.zeros(m, dtype=bool)
     in_cluster[:-1] |= close
     in_cluster[1:] |= close
@@ -385,17 +386,22 @@ def _resolve_overlaps(
     return keep, in_cluster
 
 
-def _gaps(starts_w: np.ndarray, length_w: int, n_words: int) -> np.ndarray:
+def _gaps(starts_w: np.ndarray, length_w: int, n_words: int, step: np.ndarray | None = None) -> np.ndarray:
     """Byte spans ``[k, 2]`` (offset, length) that no record of ``length_w`` words at ``starts_w`` covers.
 
     ``starts_w`` is sorted and every record has the same length, so their ends are sorted too.
+    ``step`` may pass ``np.diff(starts_w)`` when it is at hand.
     """
     if starts_w.shape[0] == 0:
         return np.array([[0, n_words * 4]], dtype=np.int64) if n_words else np.zeros((0, 2), np.int64)
-    gap_start = np.concatenate(([0], starts_w + length_w))
-    length = np.concatenate((starts_w, [n_words])) - gap_start
-    sel = np.flatnonzero(length > 0)
-    return np.stack([gap_start[sel] * 4, length[sel] * 4], axis=1).astype(np.int64)
+    if step is None:
+        step = np.diff(starts_w)
+    inner = np.flatnonzero(step > length_w)  # a gap after record i
+    g_start = [np.array([0]), starts_w[inner] + length_w, np.array([starts_w[-1] + length_w])]
+    g_len = [np.array([starts_w[0]]), step[inner] - length_w, np.array([n_words - starts_w[-1] - length_w])]
+    g_start, g_len = np.concatenate(g_start), np.concatenate(g_len)
+    sel = g_len > 0
+    return np.stack([g_start[sel] * 4, g_len[sel] * 4], axis=1).astype(np.int64)
 
 
 def parse_ce(data: Source, *, source: str | None = None) -> CeRecords:
@@ -424,7 +430,7 @@ def parse_ce(data: Source, *, source: str | None = None) -> CeRecords:
         starts = grid
     else:
         ends = np.flatnonzero(words == CE_STOP_BITS)
-        ends = ends[ends >= L - 1]
+        ends = ends[np.searchsorted(ends, L - 1):]  # a STOP needs 10 floats before it (a view)
         m = ends.shape[0]
         win = np.lib.stride_tricks.as_strided(f32, shape=(max(n_words - L + 1, 0), L), strides=(4, 4),
                                               writeable=False)
@@ -433,19 +439,21 @@ def parse_ce(data: Source, *, source: str | None = None) -> CeRecords:
         n_rejected = int(m - np.count_nonzero(ok))
         idx = np.flatnonzero(ok)  # rows that pass, in file order
         starts = ends[idx] - (L - 1)
+        step = np.diff(starts)
         # conflict: starts less than 10 words apart (a shared STOP/TTI word at distance 10 is allowed)
-        keep, _ = _resolve_overlaps(starts, 2 - any_flag[idx].astype(np.int8), L - 1)
+        keep, _ = _resolve_overlaps(starts, 2 - any_flag[idx].astype(np.int8), L - 1, step=step)
         # a STOP shared with the next record's TTI: keep both unless one's TTI is out of context
-        shared = np.diff(starts) == L - 1
+        shared = step == L - 1
         if shared.any():
             keep &= _tti_in_context(tti[idx], keep, shared)
         n_dropped = int(keep.shape[0] - np.count_nonzero(keep))
         if n_dropped:
             idx, starts = idx[keep], starts[keep]
+            step = np.diff(starts)
         if idx.shape[0] != m:
             rows = _compact(rows, idx)
             flagged, any_flag, tti, sc = flagged[idx], any_flag[idx], tti[idx], sc[idx]
-        overlap = np.diff(starts) < L  # kept records that share words: the bytes cannot tell which
+        overlap = step < L  # kept records that share words: the bytes cannot tell which
         if overlap.any():
             n_amb = int(np.count_nonzero(np.concatenate(([False], overlap))
                                          | np.concatenate((overlap, [False]))))
@@ -454,7 +462,7 @@ def parse_ce(data: Source, *, source: str | None = None) -> CeRecords:
         n_flagged=int(np.count_nonzero(any_flag)), n_ambiguous=n_amb,
         n_rejected_candidates=n_rejected, n_dropped_overlaps=n_dropped,
         trailing_bytes=n_bytes - n_words * 4,
-        gaps=np.zeros((0, 2), np.int64) if grid is not None else _gaps(starts, L, n_words),
+        gaps=np.zeros((0, 2), np.int64) if grid is not None else _gaps(starts, L, n_words, step),
     )
     if not report.clean:
         log.info("%s", report)

@@ -6,7 +6,7 @@ original cleaner's documented algorithm (keep a record when the previous 123.0 i
 back) as a per-float Python loop, timed on a small slice. Figures are medians of ``--repeats`` runs,
 all timed in turn within each repeat; on a shared machine compare the ratios, not the absolute rates.
 
-    python -m tests.benchmarks.bench_srsfiles [--subframes 5000] [--repeats 7]
+    python -m tests.benchmarks.bench_srsfiles [--subframes 1100] [--repeats 7]
 """
 
 from __future__ import annotations
@@ -59,7 +59,7 @@ def original_cleaner_loop(buf: bytes) -> list[tuple[float, ...]]:
     return out
 
 
-def run(subframes: int = 5000, repeats: int = 7, loop_bytes: int = 400_000) -> dict[str, float]:
+def run(subframes: int = 1100, repeats: int = 7, loop_bytes: int = 400_000) -> dict[str, float]:
     clean = make_clean(subframes)
     torn = tear(clean)
     loop_slice = clean[:loop_bytes]
@@ -95,7 +95,8 @@ def run(subframes: int = 5000, repeats: int = 7, loop_bytes: int = 400_000) -> d
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--subframes", type=int, default=5000, help="subframes of 400 records (5000 = 88 MB)")
+    ap.add_argument("--subframes", type=int, default=1100,
+                    help="subframes of 400 records (1100 = 19.4 MB, one stop's ce.txt: the recorder stops at 20 MB)")
     ap.add_argument("--repeats", type=int, default=7)
     ap.add_argument("--loop-bytes", type=int, default=400_000, help="slice timed with the Python loop")
     a = ap.parse_args(argv)
