@@ -96,7 +96,7 @@ def run(subframes: int = 1100, repeats: int = 7, loop_bytes: int = 400_000) -> d
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--subframes", type=int, default=1100,
-                    help="subframes of 400 records (1100 = 19.4 MB, one stop's ce.txt: the recorder stops at 20 MB)")
+                    help="subframes of 400 records (1100 = 19.4 MB: one stop's ce.txt, cut at 20 MB)")
     ap.add_argument("--repeats", type=int, default=7)
     ap.add_argument("--loop-bytes", type=int, default=400_000, help="slice timed with the Python loop")
     a = ap.parse_args(argv)
