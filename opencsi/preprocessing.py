@@ -106,7 +106,7 @@ class PipelineConfig:
 #: the paper's configuration
 PAPER = PipelineConfig()
 #: measurements per batch inside a chunk read from disk: small enough for the passes to stay in cache
-BATCH_ROWS = 1024
+BATCH_ROWS = 512
 
 
 @dataclasses.dataclass
@@ -422,7 +422,8 @@ def run_batch(
 
     Args:
         amplitude, phase: float32 ``[n, 4, S]``.
-        copy: work on copies (the inputs are left untouched).
+        copy: work on copies (the inputs are left untouched); with False the steps may write into
+            the inputs (repair, and the unfused unwrap and line subtraction).
         fast: with the paper's steps 4-8 all on, run them fused (:func:`_fused`, same numbers to float32
             rounding, several times faster); ``False`` runs each step function in turn.
     Returns:

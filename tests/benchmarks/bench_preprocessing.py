@@ -6,7 +6,7 @@ called on one snapshot at a time), timed on a subset. The three are timed in tur
 functions over batches (no fusion) and the fused path; with ``--store`` also the whole
 ``preprocess_store`` including HDF5 reads and writes. Medians of ``--repeats``; compare the ratios.
 
-    python -m tests.benchmarks.bench_preprocessing [--snapshots 20000] [--batch 1024] [--repeats 5]
+    python -m tests.benchmarks.bench_preprocessing [--snapshots 20000] [--batch 512] [--repeats 5]
 """
 
 from __future__ import annotations
@@ -57,7 +57,7 @@ def _interleaved(fns: dict, repeats: int) -> dict[str, float]:
     return {k: statistics.median(v) for k, v in ts.items()}
 
 
-def run(snapshots: int = 20000, batch: int = 1024, repeats: int = 5, loop_snapshots: int = 300,
+def run(snapshots: int = 20000, batch: int = 512, repeats: int = 5, loop_snapshots: int = 300,
         store: bool = False) -> dict[str, float]:
     a, p = make_raw(snapshots)
     cfg = PipelineConfig()
@@ -94,7 +94,7 @@ def run(snapshots: int = 20000, batch: int = 1024, repeats: int = 5, loop_snapsh
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--snapshots", type=int, default=20000)
-    ap.add_argument("--batch", type=int, default=1024)
+    ap.add_argument("--batch", type=int, default=512)
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--loop-snapshots", type=int, default=300)
     ap.add_argument("--store", action="store_true", help="also time preprocess_store with HDF5 I/O")
