@@ -264,11 +264,15 @@ class Radio(_Lifecycle, abc.ABC):
 
     def __init__(self, clock: Clock) -> None:
         self.clock = clock
+        #: the stable label of the recording in progress (see :meth:`record`), else None
+        self.recording_id: int | None = None
 
-    def record(self, n_subframes: int, out_dir: Path | str) -> Recording:
+    def record(self, n_subframes: int, out_dir: Path | str, *, recording_id: int | None = None) -> Recording:
         """Record ``n_subframes`` into ``out_dir/ce.txt``, ``else.txt`` and ``info.txt``.
 
-        Existing files of those names in ``out_dir`` are replaced.
+        Existing files of those names in ``out_dir`` are replaced. ``recording_id`` is a stable label of
+        this recording (the survey passes the location id); a twin seeds the recording's noise and faults
+        from it, so that a resumed survey records exactly what an uninterrupted one would have.
         """
         self._check_open("record")
         if isinstance(n_subframes, bool) or not isinstance(n_subframes, int) or n_subframes <= 0:
@@ -278,7 +282,11 @@ class Radio(_Lifecycle, abc.ABC):
         for name in self.FILES:
             (out / name).unlink(missing_ok=True)
         t0 = self.clock.now()
-        self._record(n_subframes, out)
+        self.recording_id = recording_id
+        try:
+            self._record(n_subframes, out)
+        finally:
+            self.recording_id = None
         t1 = self.clock.now()
         missing = [name for name in self.FILES if not (out / name).is_file()]
         if missing:

@@ -98,14 +98,15 @@ class SimRadio(Radio):
 
     def _record(self, n_subframes: int, out_dir: Path) -> None:
         pos, pose = self.antenna_position()
+        index = self._count if self.recording_id is None else self.recording_id
         try:
-            chunk = self.twin.simulate(pos[None], np.array([self._count]), n_subframes)
+            chunk = self.twin.simulate(pos[None], np.array([index]), n_subframes)
         except ValueError as exc:
             raise RadioError(f"cannot record at {pos.tolist()}: {exc}") from None
         torn = self.twin.write_files(chunk, 0, out_dir / "ce.txt", out_dir / "else.txt", out_dir / "info.txt")
         self.history.append(
             RecordingTruth(
-                index=self._count,
+                index=index,
                 pose=pose,
                 antenna_m=pos,
                 tti=chunk.tti[0],
@@ -113,6 +114,6 @@ class SimRadio(Radio):
                 torn=torn,
             )
         )
-        log.debug("recording %d at %s: %d subframes, %d torn", self._count, pos, n_subframes, len(torn))
+        log.debug("recording %d at %s: %d subframes, %d torn", index, pos, n_subframes, len(torn))
         self._count += 1
         self.clock.sleep(n_subframes * SUBFRAME_S)

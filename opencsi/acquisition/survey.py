@@ -482,7 +482,7 @@ class Survey:
         stops[loc_id] = entry
         if loc_id in done:
             return
-        rec = self.radio.record(self.config.survey.subframes_per_stop, self.scratch)
+        rec = self.radio.record(self.config.survey.subframes_per_stop, self.scratch, recording_id=loc_id)
         self.folder.add_location(
             loc_id, (100.0 * x_m, 100.0 * y_m), rec.ce_path, rec.else_path, rec.info_path
         )

@@ -90,3 +90,19 @@ def test_a_closed_radio_refuses_to_record(tmp_path):
     radio.close()
     with pytest.raises(LifecycleError):
         radio.record(2, tmp_path)
+
+
+def test_a_recording_labelled_with_its_location_id_is_the_same_whatever_was_recorded_before(tmp_path):
+    """What a resumed survey relies on: stop 7 recorded fresh equals stop 7 recorded after stops 0..6."""
+    first = SimRadio(WorldClock(IdealWorld.from_config(_config())), ChannelConfig())
+    first.set_position(2.0, 1.0)
+    for i in range(7):
+        first.record(20, tmp_path / f"a{i}", recording_id=i)
+    a = first.record(20, tmp_path / "a7", recording_id=7)
+    resumed = SimRadio(WorldClock(IdealWorld.from_config(_config())), ChannelConfig())
+    resumed.set_position(2.0, 1.0)
+    b = resumed.record(20, tmp_path / "b7", recording_id=7)
+    assert a.ce_path.read_bytes() == b.ce_path.read_bytes()
+    assert a.else_path.read_bytes() == b.else_path.read_bytes()
+    c = resumed.record(20, tmp_path / "c", recording_id=8)
+    assert c.ce_path.read_bytes() != b.ce_path.read_bytes()
