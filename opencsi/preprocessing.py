@@ -68,6 +68,10 @@ class PipelineConfig:
         max_jump_rad: paper: 2 rad.
         ma_window: paper: 11.
         keep_every: paper: 10.
+        align_ports: not in the paper. Unwrapping starts each port at its own first subcarrier's raw
+            phase, so after the port-0 line is removed a port's offset from port 0 is known only modulo
+            2 pi and jumps by 2 pi between snapshots; this shifts each port by the multiple of 2 pi that
+            brings its mean phase nearest to 0. Off by default (the paper's pipeline).
     """
 
     steps: tuple[str, ...] = STEP_NAMES
@@ -78,6 +82,7 @@ class PipelineConfig:
     max_jump_rad: float = 2.0
     ma_window: int = 11
     keep_every: int = 10
+    align_ports: bool = False
 
     def __post_init__(self) -> None:
         unknown = [s for s in self.steps if s not in STEP_NAMES]
@@ -96,6 +101,12 @@ class PipelineConfig:
         d = dataclasses.asdict(self)
         d["steps"] = list(self.steps)
         return d
+
+
+#: the paper's configuration
+PAPER = PipelineConfig()
+#: measurements per batch inside a chunk read from disk: small enough for the passes to stay in cache
+BATCH_ROWS = 512
 
 
 @dataclasses.dataclass
@@ -172,10 +183,13 @@ def repair(b: Batch, cfg: PipelineConfig) -> Batch:
     b.dropped.setdefault("repair", 0)
     if len(b) == 0:
         return b
-    # quick test: sums are finite and minima non-negative unless something is corrupted
+    # quick test on the whole batch: the sums are finite and the least amplitude is >= 0 unless some
+    # value is corrupted; only then look row by row
     with np.errstate(invalid="ignore", over="ignore"):
+        if np.isfinite(b.amplitude.sum()) and np.isfinite(b.phase.sum()) and b.amplitude.min() >= 0:
+            return b
         suspect = ~np.isfinite(b.amplitude.sum(axis=2) + b.phase.sum(axis=2)).all(axis=1)
-        suspect |= (b.amplitude.min(axis=2) < 0).any(axis=1)
+        suspect |= ~(b.amplitude.min(axis=2) >= 0).all(axis=1)
     idx = np.flatnonzero(suspect)
     if idx.shape[0] == 0:
         return b
@@ -238,6 +252,9 @@ def linear_fit(b: Batch, cfg: PipelineConfig) -> Batch:
     b.line = np.stack([intercept, slope], axis=1)
     line = (intercept[:, None] + slope[:, None] * k[None, :]).astype(np.float32)  # [n, S]
     b.phase -= line[:, None, :]
+    if cfg.align_ports:
+        m = b.phase.mean(axis=2, dtype=np.float64)
+        b.phase -= (2 * np.pi * np.rint(m / (2 * np.pi))).astype(np.float32)[:, :, None]
     return b
 
 
@@ -338,7 +355,10 @@ def _fused(b: Batch, cfg: PipelineConfig) -> Batch:
     # the unwrapped phase is p + C with C[k] = -2 pi * (turns before k); it is never materialised
     n_win = starts.shape[0]
     kk = np.arange(S, dtype=np.float32)
-    tk0 = t[:, 0, :] @ np.stack([S - 1 - kk[:-1], (S * (S - 1) // 2 - kk[:-1] * (kk[:-1] + 1) / 2)], axis=1)
+    after = S - 1 - kk[:-1]  # points after each step
+    tk0 = t[:, 0, :] @ np.stack([after, (S * (S - 1) // 2 - kk[:-1] * (kk[:-1] + 1) / 2)], axis=1)
+    if cfg.align_ports:  # sum over k of U for every port
+        port_sums = p.sum(axis=2, dtype=np.float64) - 2 * np.pi * (t @ after).astype(np.float64)
     # port-0 least-squares line over the point index
     sums = (p[:, 0, :] @ np.stack([np.ones(S, np.float32), kk], axis=1)).astype(np.float64)
     sums -= 2 * np.pi * tk0.astype(np.float64)  # sums over k of U0 and of k * U0
@@ -379,6 +399,9 @@ def _fused(b: Batch, cfg: PipelineConfig) -> Batch:
     centres = starts + (w - 1) / 2.0
     line_c = (intercept[:, None] + slope[:, None] * centres[None, :]).astype(np.float32)
     ph_out = ph_sum * np.float32(1 / w) - line_c[:, None, :]
+    if cfg.align_ports:
+        m = (port_sums - (S * intercept + slope * sk)[:, None]) / S
+        ph_out -= (2 * np.pi * np.rint(m / (2 * np.pi))).astype(np.float32)[:, :, None]
     b.amplitude, b.phase = amp_out, ph_out
     b.line = np.stack([intercept, slope], axis=1)
     b.k = np.array([b.k[i : i + w].mean() for i in starts])
@@ -390,7 +413,7 @@ def _fused(b: Batch, cfg: PipelineConfig) -> Batch:
 def run_batch(
     amplitude: np.ndarray,
     phase: np.ndarray,
-    cfg: PipelineConfig = PipelineConfig(),
+    cfg: PipelineConfig = PAPER,
     *,
     copy: bool = True,
     fast: bool = True,
@@ -399,7 +422,8 @@ def run_batch(
 
     Args:
         amplitude, phase: float32 ``[n, 4, S]``.
-        copy: work on copies (the inputs are left untouched).
+        copy: work on copies (the inputs are left untouched); with False the steps may write into
+            the inputs (repair, and the unfused unwrap and line subtraction).
         fast: with the paper's steps 4-8 all on, run them fused (:func:`_fused`, same numbers to float32
             rounding, several times faster); ``False`` runs each step function in turn.
     Returns:
@@ -488,7 +512,7 @@ class DropReport:
 def preprocess_store(
     store_path: str | os.PathLike,
     out: str | os.PathLike,
-    cfg: PipelineConfig = PipelineConfig(),
+    cfg: PipelineConfig = PAPER,
     *,
     chunk_rows: int = 4096,
     hash_source: bool = True,
@@ -522,22 +546,24 @@ def preprocess_store(
         with FeaturesWriter(out, provenance=prov, with_true_position=s.has_true_position) as w:
             done = 0
             for c in s.iter_chunks(chunk_rows):
-                b = run_batch(c.amplitude, c.phase, cfg, copy=False)
-                report.add(len(c), b, cfg)
-                if len(b) and b.n_points != OUT_POINTS:
-                    raise FormatError(
-                        f"{store_path}: the pipeline leaves {b.n_points} points per port, the features "
-                        f"file needs {OUT_POINTS} (store has {s.n_subcarriers} subcarriers; the paper's "
-                        "steps need 400, or 1200 with every_third)"
+                for a in range(0, len(c), BATCH_ROWS):  # cache-sized batches of the chunk read
+                    sl = slice(a, a + BATCH_ROWS)
+                    b = run_batch(c.amplitude[sl], c.phase[sl], cfg, copy=False)
+                    report.add(min(BATCH_ROWS, len(c) - a), b, cfg)
+                    if len(b) and b.n_points != OUT_POINTS:
+                        raise FormatError(
+                            f"{store_path}: the pipeline leaves {b.n_points} points per port, the features "
+                            f"file needs {OUT_POINTS} (store has {s.n_subcarriers} subcarriers; the paper's "
+                            "steps need 400, or 1200 with every_third)"
+                        )
+                    r = b.rows + a
+                    w.append(
+                        to_features(b),
+                        c.position_m[r],
+                        c.location_id[r],
+                        c.snapshot_id[r],
+                        None if c.true_position_m is None else c.true_position_m[r],
                     )
-                r = b.rows
-                w.append(
-                    to_features(b),
-                    c.position_m[r],
-                    c.location_id[r],
-                    c.snapshot_id[r],
-                    None if c.true_position_m is None else c.true_position_m[r],
-                )
                 done += len(c)
                 if progress is not None:
                     progress(done, len(s))
@@ -547,7 +573,7 @@ def preprocess_store(
 
 
 def iter_pipeline(
-    chunks: Iterator[tuple[np.ndarray, np.ndarray]], cfg: PipelineConfig = PipelineConfig()
+    chunks: Iterator[tuple[np.ndarray, np.ndarray]], cfg: PipelineConfig = PAPER
 ) -> Iterator[Batch]:
     """Run the pipeline over an iterator of (amplitude, phase) batches."""
     for a, p in chunks:

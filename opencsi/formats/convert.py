@@ -18,7 +18,7 @@ from opencsi.formats.store import StoreWriter
 
 log = logging.getLogger(__name__)
 
-#: manifest keys this project's survey may use for the true position of each stop (twin only)
+#: manifest keys that may map '<id>' to a true position [x_m, y_m, ...] (twin only)
 TRUE_POSITION_KEYS = ("true_position_m", "true_positions_m", "true_poses")
 
 
@@ -70,13 +70,26 @@ def _abbrev(ids: list[int], n: int = 10) -> str:
 
 
 def _true_positions(manifest: dict[str, Any]) -> dict[int, tuple[float, float]] | None:
-    for k in TRUE_POSITION_KEYS:
-        v = manifest.get(k)
-        if isinstance(v, dict) and v:
-            try:
+    """True stop positions (m) from the manifest, or None where the map has none (a real floor).
+
+    The survey (opencsi.acquisition.survey) logs each stop under ``stops`` -> ``"<id>"`` with
+    ``true_position_cm`` where the world knows it; ``true_position_m`` / ``true_positions_m`` /
+    ``true_poses`` = ``{"<id>": [x_m, y_m, ...]}`` are accepted too.
+    """
+    try:
+        stops = manifest.get("stops")
+        if isinstance(stops, dict) and stops:
+            got = {int(i): v.get("true_position_cm") for i, v in stops.items() if isinstance(v, dict)}
+            if got and all(p is not None for p in got.values()):
+                return {i: (float(p[0]) / 100.0, float(p[1]) / 100.0) for i, p in got.items()}
+        for k in TRUE_POSITION_KEYS:
+            v = manifest.get(k)
+            if isinstance(v, dict) and v:
                 return {int(i): (float(p[0]), float(p[1])) for i, p in v.items()}
-            except (TypeError, ValueError, IndexError) as exc:
-                raise FormatError(f"manifest.json: {k} must map '<id>' to [x_m, y_m, ...] ({exc})") from exc
+    except (TypeError, ValueError, IndexError, AttributeError) as exc:
+        raise FormatError(
+            f"manifest.json: true positions are not of the form '<id>' -> [x, y] ({exc})"
+        ) from exc
     return None
 
 

@@ -193,40 +193,28 @@ class ParseReport:
     @property
     def clean(self) -> bool:
         """True when every byte belongs to a kept, unflagged, unambiguous record."""
-        return (
-            self.n_gap_bytes == 0
-            and self.n_flagged == 0
-            and self.n_ambiguous == 0
-            and self.trailing_bytes == 0
-        )
+        return (self.n_gap_bytes == 0 and self.n_flagged == 0 and self.n_ambiguous == 0
+                and self.trailing_bytes == 0)
 
     def summary(self) -> dict:
         """JSON-ready summary (the first few gaps listed with their offsets)."""
         return {
-            "source": self.source,
-            "kind": self.kind,
-            "n_bytes": self.n_bytes,
-            "n_records": self.n_records,
-            "n_flagged": self.n_flagged,
-            "n_ambiguous": self.n_ambiguous,
+            "source": self.source, "kind": self.kind, "n_bytes": self.n_bytes, "n_records": self.n_records,
+            "n_flagged": self.n_flagged, "n_ambiguous": self.n_ambiguous,
             "n_rejected_candidates": self.n_rejected_candidates,
-            "n_dropped_overlaps": self.n_dropped_overlaps,
-            "trailing_bytes": self.trailing_bytes,
-            "n_gaps": int(len(self.gaps)),
-            "n_gap_bytes": self.n_gap_bytes,
+            "n_dropped_overlaps": self.n_dropped_overlaps, "trailing_bytes": self.trailing_bytes,
+            "n_gaps": int(len(self.gaps)), "n_gap_bytes": self.n_gap_bytes,
             "first_gaps": [[int(o), int(n)] for o, n in self.gaps[:_LIST_SPANS]],
         }
 
     def __str__(self) -> str:
-        s = f"{self.source}: {self.n_records} {self.kind} records kept from {self.n_bytes} bytes"
+        s = (f"{self.source}: {self.n_records} {self.kind} records kept from {self.n_bytes} bytes")
         parts = []
         if len(self.gaps):
             spans = ", ".join(f"{n} B at {o}" for o, n in self.gaps[:_LIST_SPANS])
             more = f" (+{len(self.gaps) - _LIST_SPANS} more)" if len(self.gaps) > _LIST_SPANS else ""
-            parts.append(
-                f"{self.n_gap_bytes} bytes in {len(self.gaps)} torn or unreadable span(s) skipped: "
-                f"{spans}{more}"
-            )
+            parts.append(f"{self.n_gap_bytes} bytes in {len(self.gaps)} torn or unreadable span(s) skipped: "
+                         f"{spans}{more}")
         if self.n_flagged:
             parts.append(f"{self.n_flagged} record(s) with NaN/inf values flagged")
         if self.n_ambiguous:
@@ -321,10 +309,8 @@ def _record_check_ce(
             # payload on the bits: amplitude bits below +inf's are finite and >= +0.0; a phase whose bits
             # without the sign are at most pi's is finite and in [-pi, pi]
             amp_max = np.maximum(np.maximum(ru[:, 2], ru[:, 4]), np.maximum(ru[:, 6], ru[:, 8]))
-            ph_max = np.maximum(
-                np.maximum(ru[:, 3] & _ABS_MASK, ru[:, 5] & _ABS_MASK),
-                np.maximum(ru[:, 7] & _ABS_MASK, ru[:, 9] & _ABS_MASK),
-            )
+            ph_max = np.maximum(np.maximum(ru[:, 3] & _ABS_MASK, ru[:, 5] & _ABS_MASK),
+                                np.maximum(ru[:, 7] & _ABS_MASK, ru[:, 9] & _ABS_MASK))
             quick[a:b] = (amp_max < _INF_BITS) & (ph_max <= _PI_BITS)
     flagged = np.zeros((m, N_PORTS), dtype=bool)
     any_flagged = np.zeros(m, dtype=bool)
@@ -345,7 +331,8 @@ def _record_check_ce(
 
 
 def _resolve_overlaps(
-    starts: np.ndarray, weight: np.ndarray, min_gap: int, *, keep_ties: bool = True
+    starts: np.ndarray, weight: np.ndarray, min_gap: int, *, keep_ties: bool = True,
+    step: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Choose among candidate records (sorted ``starts`` in words) those in a best non-overlapping set.
 
@@ -360,7 +347,7 @@ def _resolve_overlaps(
     keep = np.ones(m, dtype=bool)
     if m < 2:
         return keep, np.zeros(m, dtype=bool)
-    close = np.diff(starts) < min_gap  # [m-1] candidate i conflicts with i+1
+    close = (np.diff(starts) if step is None else step) < min_gap  # [m-1] i conflicts with i+1
     in_cluster = np.zeros(m, dtype=bool)
     in_cluster[:-1] |= close
     in_cluster[1:] |= close
@@ -399,17 +386,22 @@ def _resolve_overlaps(
     return keep, in_cluster
 
 
-def _gaps(starts_w: np.ndarray, length_w: int, n_words: int) -> np.ndarray:
+def _gaps(starts_w: np.ndarray, length_w: int, n_words: int, step: np.ndarray | None = None) -> np.ndarray:
     """Byte spans ``[k, 2]`` (offset, length) that no record of ``length_w`` words at ``starts_w`` covers.
 
     ``starts_w`` is sorted and every record has the same length, so their ends are sorted too.
+    ``step`` may pass ``np.diff(starts_w)`` when it is at hand.
     """
     if starts_w.shape[0] == 0:
         return np.array([[0, n_words * 4]], dtype=np.int64) if n_words else np.zeros((0, 2), np.int64)
-    gap_start = np.concatenate(([0], starts_w + length_w))
-    length = np.concatenate((starts_w, [n_words])) - gap_start
-    sel = np.flatnonzero(length > 0)
-    return np.stack([gap_start[sel] * 4, length[sel] * 4], axis=1).astype(np.int64)
+    if step is None:
+        step = np.diff(starts_w)
+    inner = np.flatnonzero(step > length_w)  # a gap after record i
+    g_start = [np.array([0]), starts_w[inner] + length_w, np.array([starts_w[-1] + length_w])]
+    g_len = [np.array([starts_w[0]]), step[inner] - length_w, np.array([n_words - starts_w[-1] - length_w])]
+    g_start, g_len = np.concatenate(g_start), np.concatenate(g_len)
+    sel = g_len > 0
+    return np.stack([g_start[sel] * 4, g_len[sel] * 4], axis=1).astype(np.int64)
 
 
 def parse_ce(data: Source, *, source: str | None = None) -> CeRecords:
@@ -427,7 +419,7 @@ def parse_ce(data: Source, *, source: str | None = None) -> CeRecords:
     L = CE_RECORD_FLOATS
     n_rejected = n_dropped = n_amb = 0
     grid = None
-    if n_words and n_words % L == 0 and np.all(words[L - 1 :: L] == CE_STOP_BITS):
+    if n_words and n_words % L == 0 and np.all(words[L - 1::L] == CE_STOP_BITS):
         # fast path: a STOP on every 11th float. Every window off this grid overlaps two grid records
         # and so can never beat them; the grid is the answer if all its records pass the check.
         rows = f32.reshape(-1, L)
@@ -438,61 +430,56 @@ def parse_ce(data: Source, *, source: str | None = None) -> CeRecords:
         starts = grid
     else:
         ends = np.flatnonzero(words == CE_STOP_BITS)
-        ends = ends[ends >= L - 1]
+        ends = ends[np.searchsorted(ends, L - 1):]  # a STOP needs 10 floats before it (a view)
         m = ends.shape[0]
-        win = np.lib.stride_tricks.as_strided(
-            f32, shape=(max(n_words - L + 1, 0), L), strides=(4, 4), writeable=False
-        )
+        win = np.lib.stride_tricks.as_strided(f32, shape=(max(n_words - L + 1, 0), L), strides=(4, 4),
+                                              writeable=False)
         rows = win[ends - (L - 1)]  # every candidate window, gathered once
         ok, flagged, any_flag, tti, sc = _record_check_ce(rows)
         n_rejected = int(m - np.count_nonzero(ok))
         idx = np.flatnonzero(ok)  # rows that pass, in file order
         starts = ends[idx] - (L - 1)
+        step = np.diff(starts)
         # conflict: starts less than 10 words apart (a shared STOP/TTI word at distance 10 is allowed)
-        keep, _ = _resolve_overlaps(starts, 2 - any_flag[idx].astype(np.int8), L - 1)
+        keep, _ = _resolve_overlaps(starts, 2 - any_flag[idx].astype(np.int8), L - 1, step=step)
         # a STOP shared with the next record's TTI: keep both unless one's TTI is out of context
-        shared = np.diff(starts) == L - 1
+        shared = step == L - 1
         if shared.any():
             keep &= _tti_in_context(tti[idx], keep, shared)
         n_dropped = int(keep.shape[0] - np.count_nonzero(keep))
         if n_dropped:
             idx, starts = idx[keep], starts[keep]
+            step = np.diff(starts)
         if idx.shape[0] != m:
-            rows, flagged, any_flag, tti, sc = (
-                np.take(rows, idx, axis=0),
-                flagged[idx],
-                any_flag[idx],
-                tti[idx],
-                sc[idx],
-            )
-        overlap = np.diff(starts) < L  # kept records that share words: the bytes cannot tell which
+            rows = _compact(rows, idx)
+            flagged, any_flag, tti, sc = flagged[idx], any_flag[idx], tti[idx], sc[idx]
+        overlap = step < L  # kept records that share words: the bytes cannot tell which
         if overlap.any():
-            n_amb = int(
-                np.count_nonzero(np.concatenate(([False], overlap)) | np.concatenate((overlap, [False])))
-            )
+            n_amb = int(np.count_nonzero(np.concatenate(([False], overlap))
+                                         | np.concatenate((overlap, [False]))))
     report = ParseReport(
-        source=source,
-        kind="ce",
-        n_bytes=n_bytes,
-        n_records=int(rows.shape[0]),
-        n_flagged=int(np.count_nonzero(any_flag)),
-        n_ambiguous=n_amb,
-        n_rejected_candidates=n_rejected,
-        n_dropped_overlaps=n_dropped,
+        source=source, kind="ce", n_bytes=n_bytes, n_records=int(rows.shape[0]),
+        n_flagged=int(np.count_nonzero(any_flag)), n_ambiguous=n_amb,
+        n_rejected_candidates=n_rejected, n_dropped_overlaps=n_dropped,
         trailing_bytes=n_bytes - n_words * 4,
-        gaps=np.zeros((0, 2), np.int64) if grid is not None else _gaps(starts, L, n_words),
+        gaps=np.zeros((0, 2), np.int64) if grid is not None else _gaps(starts, L, n_words, step),
     )
     if not report.clean:
         log.info("%s", report)
-    return CeRecords(
-        tti=tti,
-        sc=sc,
-        amplitude=rows[:, 2:10:2],
-        phase=rows[:, 3:10:2],
-        flagged=flagged,
-        offset=starts * 4,
-        report=report,
-    )
+    return CeRecords(tti=tti, sc=sc, amplitude=rows[:, 2:10:2], phase=rows[:, 3:10:2], flagged=flagged,
+                     offset=starts * 4, report=report)
+
+
+def _compact(rows: np.ndarray, idx: np.ndarray) -> np.ndarray:
+    """``rows[idx]`` for sorted unique ``idx``, moved in place block by block (no second big array).
+
+    Safe because ``idx[j] >= j``: a block reads only rows at or after the ones it overwrites.
+    """
+    n = idx.shape[0]
+    for a in range(0, n, _CHECK_BLOCK):
+        b = min(a + _CHECK_BLOCK, n)
+        rows[a:b] = rows[idx[a:b]]
+    return rows[:n]
 
 
 def _tti_circular_distance(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -546,11 +533,12 @@ def _is_int_in(x: np.ndarray, lo: float, hi: float) -> np.ndarray:
 
 
 def _check_else(rows: np.ndarray) -> np.ndarray:
-    """else.txt record check ``[m, 21]`` -> bool [m]: integer TTI, finite dB/dBm values (SYNC_ERROR and
-    CFO may be NaN), plausible magnitudes."""
+    """else.txt record check ``[m, 21]`` -> bool [m]: integer TTI, finite dB/dBm values within 10^4 (CFO
+    and SYNC_ERROR may be NaN), not all zero."""
     ok = _is_int_in(rows[:, 0], 0, TTI_MODULO)
     vals = rows[:, 1:19]
     ok &= (np.abs(vals) < 1e4).all(axis=1)  # dB and dBm: finite and within +-10^4
+    ok &= (vals != 0).any(axis=1)  # a run of zeros (a zero-filled file) is no measurement
     return ok
 
 
@@ -594,14 +582,8 @@ class FixedRecords:
         return self.values[:, col].astype(np.int32)
 
 
-def _parse_fixed(
-    data: Source,
-    kind: str,
-    n_floats: int,
-    check: Callable[[np.ndarray], np.ndarray],
-    tti_col: int,
-    source: str | None,
-) -> FixedRecords:
+def _parse_fixed(data: Source, kind: str, n_floats: int, check: Callable[[np.ndarray], np.ndarray],
+                 tti_col: int, source: str | None) -> FixedRecords:
     words, n_bytes, name = _as_words(data)
     source = source or name
     n_words = words.shape[0]
@@ -637,14 +619,9 @@ def _parse_fixed(
         rows = f32[starts[:, None] + np.arange(n_floats)]
         n_rejected = int(np.count_nonzero(~ok_aligned))
     report = ParseReport(
-        source=source,
-        kind=kind,
-        n_bytes=n_bytes,
-        n_records=int(rows.shape[0]),
-        n_rejected_candidates=n_rejected,
-        n_dropped_overlaps=n_dropped,
-        trailing_bytes=n_bytes - n_words * 4,
-        gaps=_gaps(starts, n_floats, n_words),
+        source=source, kind=kind, n_bytes=n_bytes, n_records=int(rows.shape[0]),
+        n_rejected_candidates=n_rejected, n_dropped_overlaps=n_dropped,
+        trailing_bytes=n_bytes - n_words * 4, gaps=_gaps(starts, n_floats, n_words),
     )
     if not report.clean:
         log.info("%s", report)
@@ -681,6 +658,8 @@ class AssembleReport:
         n_duplicates: records whose (TTI, SC_ID) was already seen (the first is kept).
         n_out_of_range: records whose SC_ID is beyond ``n_subcarriers``.
         n_tti_wraps: times the TTI wrapped from 10239 to 0.
+        n_suspect: records re-estimated because they sit just before an unexpected TTI change (where the
+            interleaved buffers of two writer threads can splice two records into one).
     """
 
     n_subcarriers: int = 0
@@ -692,6 +671,7 @@ class AssembleReport:
     n_duplicates: int = 0
     n_out_of_range: int = 0
     n_tti_wraps: int = 0
+    n_suspect: int = 0
 
     def summary(self) -> dict:
         """JSON-ready summary."""
@@ -816,18 +796,24 @@ def assemble_csi(
     inr = sc < n_sc
     rep.n_out_of_range = int(inr.shape[0] - np.count_nonzero(inr))
     amp, ph, flagged = records.amplitude, records.phase, records.flagged
+    # a record directly followed (no gap) by a record of another TTI, other than the normal step from
+    # the last subcarrier to subcarrier 0, may be half of one record and half of another: two writer
+    # threads' buffers interleaved and their cuts lined up. It is re-estimated from its neighbours.
+    if sc.shape[0] > 1:
+        contiguous = np.diff(records.offset) == CE_RECORD_BYTES
+        switch = records.tti[1:] != records.tti[:-1]
+        normal = (sc[:-1] == n_sc - 1) & (sc[1:] == 0)
+        suspect = np.zeros(sc.shape[0], dtype=bool)
+        suspect[:-1] = contiguous & switch & ~normal
+        rep.n_suspect = int(np.count_nonzero(suspect))
+        if rep.n_suspect:
+            flagged = flagged | suspect[:, None]
     if rep.n_out_of_range:
         ut, sc, amp, ph, flagged = ut[inr], sc[inr], amp[inr], ph[inr], flagged[inr]
     empty = np.zeros((0, N_PORTS, n_sc), np.float32)
     if ut.shape[0] == 0 or n_sc == 0:
-        return Measurements(
-            np.zeros(0, np.int32),
-            np.zeros(0, np.int64),
-            empty,
-            empty.copy(),
-            np.zeros((0, N_PORTS, n_sc), bool),
-            rep,
-        )
+        return Measurements(np.zeros(0, np.int32), np.zeros(0, np.int64), empty, empty.copy(),
+                            np.zeros((0, N_PORTS, n_sc), bool), rep)
     # dense subframe index: TTIs span a small range, so a lookup table beats sorting
     t0 = int(ut.min())
     span = int(ut.max()) - t0 + 1
@@ -869,11 +855,5 @@ def assemble_csi(
     rep.n_measurements = int(A.shape[0])
     rep.n_repaired = int(need.shape[0])
     rep.n_repaired_values = int(np.count_nonzero(bad))
-    return Measurements(
-        tti=(sf_tti % TTI_MODULO).astype(np.int32),
-        tti_unwrapped=sf_tti.astype(np.int64),
-        amplitude=A,
-        phase=P,
-        repaired=bad,
-        report=rep,
-    )
+    return Measurements(tti=(sf_tti % TTI_MODULO).astype(np.int32), tti_unwrapped=sf_tti.astype(np.int64),
+                        amplitude=A, phase=P, repaired=bad, report=rep)
