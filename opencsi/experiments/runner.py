@@ -12,7 +12,7 @@ Scales:
   x 30), every snapshot, up to 100 epochs with patience 10; line-out every line x 10 seeds; buffer 3
   dispositions x 10 seeds at 0, 2, 5, 10, 25, 50, 100 cm.
 - ``medium``: what 2 cores do on a paper-size map in 10-20 min per experiment: 10 snapshots per location,
-  2 seeds, 1 disposition (3 holes, 3 lines), up to 30 epochs, patience 5, every method but ``inv-cnn``.
+  2 seeds, 1 disposition (3 holes, 3 lines), up to 30 epochs, patience 5, every method.
   On a shared machine add ``--seeds 1 --epochs 15`` (about 9 min for holes on the twin map here).
 - ``smoke``: CI: 5 snapshots per location, 1 seed, 1 disposition, up to 15 epochs, patience 4, a reduced
   set of spacings / buffers / lines, fewer methods.
@@ -52,8 +52,9 @@ ALL_METHODS = (
     "gated-knn",
     "knn-cnn",
 )
-#: medium leaves out inv-cnn (as slow as the paper CNN, and no better than inv-mlp on the synthetic maps)
-MEDIUM_METHODS = tuple(m for m in ALL_METHODS if m != "inv-cnn")
+#: medium runs every method: inv-cnn (the paper's network on phase/timing-invariant features) is the one that
+#: beat the paper's CNN on random TP and line-out of the twin map with paired intervals
+MEDIUM_METHODS = ALL_METHODS
 SMOKE_METHODS = ("centroid", "random-input", "paper-cnn", "knn", "inv-mlp", "large-scale", "gated-knn")
 
 
