@@ -4,6 +4,7 @@ only where ``asebaplayground``/``dbus-daemon``/``jeepney`` are missing."""
 from __future__ import annotations
 
 import math
+import statistics
 
 import pytest
 
@@ -44,3 +45,12 @@ def playground(playground_factory):
 
 def yaw_close(a: float, b: float, tol_rad: float) -> bool:
     return abs(math.remainder(a - b, math.tau)) < tol_rad
+
+
+def check_true_gaps(gaps: list[float], step_m: float) -> None:
+    """True stop spacing. The playground falls behind real time when the CPU is busy (its speed per unit
+    measured 0.309-0.328 mm/s against Enki's 0.332 at load 3, less at load 7), while the odometry runs on the
+    wall clock, so true gaps run short by a load-dependent factor: the median is held to 25 %, and every gap
+    to half..1.5 steps, which a skipped (2 steps) or repeated (0) stop fails."""
+    assert statistics.median(gaps) == pytest.approx(step_m, rel=0.25), gaps
+    assert all(0.5 * step_m < g < 1.5 * step_m for g in gaps), gaps

@@ -18,6 +18,7 @@ import pytest
 from opencsi.config import Config, FloorConfig, LineConfig, RadioConfig, RobotConfig, SurveyConfig
 from opencsi.registry import RADIOS, load, make_rig
 from opencsi.rig import Pose2D
+from tests.hil.conftest import check_true_gaps
 
 pytestmark = [pytest.mark.hil, pytest.mark.slow]
 STANDIN = Path(__file__).with_name("srsue_standin.py")
@@ -57,9 +58,9 @@ def test_the_survey_loop_runs_unchanged_on_the_playground_and_stops_every_step(
     manifest = json.loads((out / "manifest.json").read_text())
     true_cm = [manifest["stops"][str(i)]["true_position_cm"] for i in ids]
     gaps = [math.dist(a, b) / 100 for a, b in zip(true_cm, true_cm[1:], strict=False)]
-    # true spacing: the playground lags real time under CPU load (measured 0.309-0.328 mm/s per unit
-    # against the odometry's 0.332), so the true gaps run a few percent short of the odometric step
-    assert all(abs(g - STEP_M) <= 0.15 * STEP_M for g in gaps), gaps
+    check_true_gaps(gaps, STEP_M)
+    odometric = [locations[str(i)][0] / 100 for i in ids]
+    assert all(abs((b - a) - STEP_M) <= 0.1 * STEP_M for a, b in zip(odometric, odometric[1:], strict=False))
     for _x_cm, y_cm in true_cm:
         assert abs(y_cm / 100 - TAPE[0][1]) < 0.02, "a stop's true position is off the tape"
     for i in ids:

@@ -8,7 +8,6 @@ driver independently of the project's follower. The same faults through the proj
 
 from __future__ import annotations
 
-import statistics
 import sys
 import threading
 import time
@@ -20,7 +19,7 @@ from opencsi.config import Config, FloorConfig, LineConfig, RadioConfig, RobotCo
 from opencsi.errors import RobotError
 from opencsi.registry import make_rig
 from opencsi.rig import Pose2D
-from tests.hil.conftest import TAPE
+from tests.hil.conftest import TAPE, check_true_gaps
 from tests.hil.drive_along_tape import DriveState, drive, spacing_m
 
 pytestmark = [pytest.mark.hil, pytest.mark.slow]
@@ -43,10 +42,9 @@ def hardware_config(url: str, tmp_path: Path) -> Config:
 
 
 def check_spacing(state: DriveState) -> None:
-    gaps = spacing_m(state)
-    # the playground falls behind real time under CPU load, so single gaps vary by a few mm
-    assert statistics.median(gaps) == pytest.approx(STEP_M, abs=0.002), gaps
-    assert all(abs(g - STEP_M) < 0.006 for g in gaps), gaps
+    """True stop spacing; see test_survey_acquisition_playground.check_true_gaps for the tolerances (the
+    playground falls behind real time under CPU load while the odometry runs on the wall clock)."""
+    check_true_gaps(spacing_m(state), STEP_M)
     for stop in state.stops:
         assert abs(stop["true_pose"][1] - TAPE[0][1]) < 0.01, f"stop {stop['id']} is off the tape"
 
