@@ -110,7 +110,8 @@ def _open_tables(path: Path):
     try:
         return tables.open_file(str(path), "r")
     except (OSError, tables.HDF5ExtError, ValueError) as exc:
-        raise FormatError(f"{path}: not an HDF5 file ({exc}); expected the OpenCSI data.h5") from exc
+        raise FormatError(f"{path}: not a readable HDF5 file,"
+                          f" truncated or of another kind ({exc}); expected the OpenCSI data.h5") from exc
 
 
 def _find_layout(path: Path, h5) -> tuple[Any, Any, ReleaseColumns]:
@@ -267,7 +268,12 @@ class ReleaseReader:
         expect_index = np.arange(P)
         for a in range(0, n, chunk_snapshots):
             b = min(a + chunk_snapshots, n)
-            rows = self._X.read(a * P, b * P)
+            try:
+                rows = self._X.read(a * P, b * P)
+                yv = self._y.read(a, b)
+            except Exception as exc:  # PyTables raises HDF5ExtError and others on damaged chunks
+                raise FormatError(f"{self.path}: cannot read snapshots {a}..{b - 1} (/X rows {a * P}.."
+                                  f"{b * P - 1}): {exc}; the file is damaged") from exc
             k = b - a
             idx = rows[self.cols.index_field].reshape(k, P)
             bad = np.flatnonzero((idx != expect_index).any(axis=1))
@@ -287,7 +293,6 @@ class ReleaseReader:
                     f"(rows {s * P}..{s * P + P - 1})"
                 )
             amp, ph = _split_values(v.reshape(k * P, 2 * N_PORTS), self.cols.layout)
-            yv = self._y.read(a, b)
             pos = _take(yv, self.cols.y_cols, np.float64)
             yield ReleaseChunk(
                 amplitude=np.ascontiguousarray(amp.reshape(k, P, N_PORTS).transpose(0, 2, 1)),
@@ -417,8 +422,9 @@ def import_release(
             writer.abort()
             raise
         writer.close()
-    for p in rep.problems:
-        log.warning("%s: %s", path, p)
+    if rep.problems:
+        log.warning("%s: %d problem(s) with the layout's promises, first: %s", path, len(rep.problems),
+                    rep.problems[0])
     return rep
 
 
@@ -427,11 +433,14 @@ def write_release(
     chunks: Iterator[ReleaseChunk],
     *,
     layout: str = "interleaved",
+    renumber: bool = True,
 ) -> int:
     """Write snapshots in the release layout (pandas HDFStore, table format, keys X and y), streamed.
 
     Written under ``.<name>.partial`` and renamed at the end. Values float32, ids int64, index int64
-    0..P-1, y (x, y) cm float64. Returns the number of snapshots written.
+    0..P-1, y (x, y) cm float64. With ``renumber`` (default), SNAPSHOT_ID counts 0, 1, ... within each
+    fingerprint in the order written, as the layout promises (the preprocessing drops snapshots, which
+    leaves gaps in the original ids). Returns the number of snapshots written.
     """
     import warnings
 
@@ -446,6 +455,7 @@ def write_release(
         else [f"amplitude_{p}" for p in range(N_PORTS)] + [f"phase_{p}" for p in range(N_PORTS)]
     )
     n = 0
+    counter: dict[int, int] = {}
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", category=pd.errors.PerformanceWarning)
@@ -461,7 +471,10 @@ def write_release(
                         vals[:, :N_PORTS], vals[:, N_PORTS:] = a, p
                     X = pd.DataFrame(vals, columns=names, index=np.tile(np.arange(P, dtype=np.int64), k))
                     X["FINGERPRINT_ID"] = np.repeat(ch.fingerprint_id.astype(np.int64), P)
-                    X["SNAPSHOT_ID"] = np.repeat(ch.snapshot_id.astype(np.int64), P)
+                    sid = ch.snapshot_id.astype(np.int64)
+                    if renumber:
+                        sid = _renumber(ch.fingerprint_id.astype(np.int64), counter)
+                    X["SNAPSHOT_ID"] = np.repeat(sid, P)
                     y = pd.DataFrame(
                         np.asarray(ch.position_cm, np.float64),
                         columns=["x", "y"],
@@ -475,6 +488,17 @@ def write_release(
         tmp.unlink(missing_ok=True)
         raise
     return n
+
+
+def _renumber(fid: np.ndarray, counter: dict[int, int]) -> np.ndarray:
+    """Running 0, 1, ... per fingerprint id across chunks (``counter`` holds the next id of each)."""
+    out = np.empty(fid.shape[0], np.int64)
+    for f in np.unique(fid):
+        sel = np.flatnonzero(fid == f)
+        start = counter.get(int(f), 0)
+        out[sel] = start + np.arange(sel.shape[0])
+        counter[int(f)] = start + sel.shape[0]
+    return out
 
 
 def store_chunks(

@@ -94,3 +94,19 @@ def test_the_centroid_of_the_papers_grid_misses_by_a_median_of_1_78_m():
     assert np.median(err) == pytest.approx(1.78, abs=0.01)
     assert np.mean(err) == pytest.approx(1.72, abs=0.01)
     assert np.percentile(err, 90) == pytest.approx(2.54, abs=0.01)
+
+
+def test_furniture_boxes_are_trimesh_boxes_with_the_scatterers_on_their_surfaces():
+    room = load_room("default")
+    box = room.furniture[0]
+    mesh = box.mesh()
+    np.testing.assert_allclose(mesh.bounds, [box.center_m - box.size_m / 2, box.center_m + box.size_m / 2])
+    assert mesh.is_watertight
+    on_furniture = room.scatterers.position_m[:60]
+    on_some_face = np.zeros(len(on_furniture), dtype=bool)
+    for b in room.furniture:
+        lo, hi = b.mesh().bounds
+        inside = np.all((on_furniture >= lo - 1e-9) & (on_furniture <= hi + 1e-9), axis=1)
+        on_face = np.any(np.isclose(on_furniture, lo) | np.isclose(on_furniture, hi), axis=1)
+        on_some_face |= inside & on_face
+    assert on_some_face.all()
