@@ -28,10 +28,10 @@ What the driver does on the robot (REFERENCE.md §2):
   :func:`lease_program`): on every ``motor`` event (100 Hz) it counts a lease down, sets both targets to
   0 when it runs out, and emits the measured speeds; on every ``prox`` event (10 Hz) it emits
   ``prox.ground.delta``. Readings thus arrive at the robot's own rates and a control loop needs no round
-  trip (the driver polls with GetVariables when the pushed values go stale). The driver renews the lease from a guard
-  thread only while the host keeps calling the robot: if the host process hangs, dies, or the cable is
-  pulled, the **robot** stops itself within ``watchdog_s``. The guard also stops the motors from the host
-  side when the control loop goes silent;
+  trip (the driver polls with GetVariables when the pushed values go stale). The driver renews the lease
+  from a guard thread only while the host keeps calling the robot: if the host process hangs, dies, or
+  the cable is pulled, the **robot** stops itself within ``watchdog_s``. The guard also stops the motors
+  from the host side when the control loop goes silent;
 * motors are stopped on ``close()``, on any request error, and before a reconnect resumes;
 * a lost link (read/write error, end of stream) is re-opened on the next call for up to ``reconnect_s``
   (re-discovering the node, reloading the program); if it cannot be, the call raises

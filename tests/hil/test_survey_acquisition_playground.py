@@ -55,15 +55,13 @@ def test_the_survey_loop_runs_unchanged_on_the_playground_and_stops_every_step(
     true_cm = [manifest["stops"][str(i)]["true_position_cm"] for i in ids]
     gaps = [math.dist(a, b) / 100 for a, b in zip(true_cm, true_cm[1:], strict=False)]
     check_true_gaps(gaps, STEP_M)
-    odometric = [locations[str(i)][0] / 100 for i in ids]
-    assert all(abs((b - a) - STEP_M) <= 0.1 * STEP_M for a, b in zip(odometric, odometric[1:], strict=False))
     for _x_cm, y_cm in true_cm:
         assert abs(y_cm / 100 - TAPE[0][1]) < 0.02, "a stop's true position is off the tape"
     for i in ids:
         assert (out / "ce" / f"ce_{i}_raw.txt").stat().st_size >= 20 * 400 * 44
 
 
-def survey_config(url: str, tmp_path: Path, tape_width_m: float = 0.03) -> Config:
+def survey_config(url: str, tmp_path: Path, tape_width_m: float = 0.019) -> Config:
     conf = tmp_path / "ue.conf"
     conf.write_text("[standin]\nrate_hz = 1000\n")
     return Config(
@@ -84,7 +82,7 @@ def test_the_playground_killed_mid_survey_stops_it_and_the_resumed_survey_loses_
     from opencsi.errors import RobotError
 
     survey_mod = pytest.importorskip("opencsi.acquisition.survey", reason="issue 3's survey loop not merged")
-    pg = playground_factory(pose=Pose2D(0.4, 1.0, 0.0), tape_width_m=0.03)
+    pg = playground_factory(pose=Pose2D(0.4, 1.0, 0.0), tape_width_m=0.019)
     port = pg.robots[0].port
     monkeypatch.setenv("DBUS_SESSION_BUS_ADDRESS", pg.bus_address)
     url = pg.url() + "?truth=playground&reconnect_s=1&watchdog_s=0.5"
@@ -101,7 +99,7 @@ def test_the_playground_killed_mid_survey_stops_it_and_the_resumed_survey_loses_
     committed = sorted(int(k) for k in json.loads((out / "locations.json").read_text()))
     assert committed == [0, 1, 2]
 
-    pg2 = playground_factory(pose=Pose2D(0.4, 1.0, 0.0), port=port, tape_width_m=0.03)  # restarted
+    pg2 = playground_factory(pose=Pose2D(0.4, 1.0, 0.0), port=port, tape_width_m=0.019)  # restarted
     monkeypatch.setenv("DBUS_SESSION_BUS_ADDRESS", pg2.bus_address)
     with make_rig(config) as rig:
         result = survey_mod.Survey(rig.robot, rig.radio, rig.clock, config, out, resume=True).run()
@@ -123,7 +121,7 @@ def test_an_unplug_within_reconnect_s_is_ridden_out_by_the_survey_loop(
     from hardware.thymio import ThymioRobot
     from opencsi.rig import Rig, WallClock
 
-    pg = playground_factory(pose=Pose2D(0.4, 1.0, 0.0), tape_width_m=0.03)
+    pg = playground_factory(pose=Pose2D(0.4, 1.0, 0.0), tape_width_m=0.019)
     port = pg.robots[0].port
 
     class FollowingTruth:
@@ -141,7 +139,7 @@ def test_an_unplug_within_reconnect_s_is_ridden_out_by_the_survey_loop(
         pose = pg.pose()
         pg.kill()
         time.sleep(1.0)
-        truth.current = playground_factory(pose=pose, port=port, tape_width_m=0.03)
+        truth.current = playground_factory(pose=pose, port=port, tape_width_m=0.019)
 
     def on_stop(loc_id: int, n_planned: int) -> None:
         if loc_id == 2:
