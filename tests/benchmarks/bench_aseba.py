@@ -202,12 +202,12 @@ def report(name: str, res: dict[str, float]) -> list[str]:
     lines.append(f"  GetVariables round trip, median: socket {res['socket_rtt_ms']:.3f} ms")
     if "medulla_rtt_ms" in res:
         lines[-1] += (f"  |  asebamedulla D-Bus {res['medulla_rtt_ms']:.3f} ms"
-                      f"  |  socket/medulla = {res['socket_rtt_ms'] / res['medulla_rtt_ms']:.2f}")
+                      f"  |  socket/medulla = {res['socket_rtt_ms'] / res['medulla_rtt_ms']:.3g}")
     lines.append(f"  control loop, back to back (read ground + set both targets): socket "
                  f"{res['socket_loop_hz']:.0f} Hz")
     if "medulla_loop_hz" in res:
         lines[-1] += (f"  |  asebamedulla D-Bus {res['medulla_loop_hz']:.0f} Hz"
-                      f"  |  socket/medulla = {res['socket_loop_hz'] / res['medulla_loop_hz']:.2f}")
+                      f"  |  socket/medulla = {res['socket_loop_hz'] / res['medulla_loop_hz']:.3g}")
     lines.append(f"  ThymioRobot loop (ground pushed by the robot, no round trip; host-bound): "
                  f"{res['robot_loop_hz']:.0f} Hz")
     if "medulla_loop_hz" in res:
