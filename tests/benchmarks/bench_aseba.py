@@ -17,7 +17,9 @@ answers GetVariables at once, its physics steps every 30 ms). The two paths take
 figures are medians; ratios are socket over medulla (higher is better for rates, lower for times).
 
 What the figures show here: over TCP, medulla's Set, Set, Get sequence stalls on Nagle's algorithm
-against the peer's delayed ACK (~60 ms per loop against the playground); this driver sets TCP_NODELAY.
+against the peer's delayed ACK (~60 ms per loop against the playground), and a single GetVariable waits
+behind it whenever medulla has unacknowledged bytes out (its round trip is then ~26 ms instead of 0.15 ms:
+the per-round figures show which); this driver sets TCP_NODELAY.
 On USB serial, as the original rig ran, there is no Nagle; that path needs a robot to measure.
 
 Run: ``python -m tests.benchmarks.bench_aseba [--n 200] [--loop-s 3] [--quick]``.
@@ -182,7 +184,7 @@ def _medulla_round(port: int, n: int, loop_s: float) -> dict[str, float]:
 
 
 def measure(name: str, port: int, n: int, loop_s: float, with_medulla: bool, rounds: int = 3
-            ) -> dict[str, float]:
+            ) -> dict:
     """All figures for one node on ``127.0.0.1:port``: medians over ``rounds`` alternating rounds.
 
     The two paths take turns (the node serves one TCP client at a time, like the playground), so that a
@@ -194,15 +196,23 @@ def measure(name: str, port: int, n: int, loop_s: float, with_medulla: bool, rou
         if with_medulla:
             r.update(_medulla_round(port, n, loop_s))
         per_round.append(r)
-    return {k: statistics.median(r[k] for r in per_round) for k in per_round[0]}
+    out = {k: statistics.median(r[k] for r in per_round) for k in per_round[0]}
+    for k in ("socket_rtt_ms", "medulla_rtt_ms"):
+        if k in per_round[0]:
+            out[k + "_rounds"] = [r[k] for r in per_round]  # type: ignore[assignment]
+    return out
 
 
-def report(name: str, res: dict[str, float]) -> list[str]:
+def report(name: str, res: dict) -> list[str]:
     lines = [f"[{name}]"]
+    rounds = ", ".join(f"{k.split('_')[0]} " + "/".join(f"{v:.3g}" for v in res[k + "_rounds"])
+                       for k in ("socket_rtt_ms", "medulla_rtt_ms") if k + "_rounds" in res)
     lines.append(f"  GetVariables round trip, median: socket {res['socket_rtt_ms']:.3f} ms")
     if "medulla_rtt_ms" in res:
         lines[-1] += (f"  |  asebamedulla D-Bus {res['medulla_rtt_ms']:.3f} ms"
                       f"  |  socket/medulla = {res['socket_rtt_ms'] / res['medulla_rtt_ms']:.3g}")
+    if rounds:
+        lines.append(f"  round trips per round (ms): {rounds}")
     lines.append(f"  control loop, back to back (read ground + set both targets): socket "
                  f"{res['socket_loop_hz']:.0f} Hz")
     if "medulla_loop_hz" in res:
