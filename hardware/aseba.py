@@ -451,6 +451,28 @@ def _tcp_nodelay(port) -> None:
         log.debug("TCP_NODELAY not set on %s: %s", port.portstr, exc)
 
 
+def _quickack_setter(port) -> Callable[[], None] | None:
+    """On a Linux TCP link, a function that makes the next ACKs immediate (``TCP_QUICKACK``, which the
+    kernel clears again by itself, so it is re-armed after every read). A peer that does not set
+    TCP_NODELAY (Aseba Playground) otherwise holds its next reply until our delayed ACK: round trips of
+    0.08 ms turned into 60 ms in some rounds of tests/benchmarks/bench_aseba.py."""
+    import socket
+
+    sock = getattr(port, "_socket", None)
+    flag = getattr(socket, "TCP_QUICKACK", None)
+    if sock is None or flag is None:
+        return None
+
+    def arm() -> None:
+        try:
+            sock.setsockopt(socket.IPPROTO_TCP, flag, 1)
+        except OSError:
+            pass
+
+    arm()
+    return arm
+
+
 def _tiocexcl(port) -> None:
     """Ask the kernel to refuse further opens of the tty (best effort; a pty or socket may refuse)."""
     try:
@@ -571,11 +593,14 @@ class AsebaLink:
 
     def _run(self) -> None:
         port = self._port
+        quickack = _quickack_setter(port)
         while not self._closing:
             try:
                 data = port.read(max(1, port.in_waiting or 1))
                 if data and port.in_waiting:
                     data += port.read(port.in_waiting)
+                if data and quickack is not None:
+                    quickack()
             except Exception as exc:  # noqa: BLE001 - SerialException 'socket disconnected', OSError
                 if not self._closing:
                     hint = ""
