@@ -89,3 +89,60 @@ def sha256_file(path: str | os.PathLike, block_bytes: int = 1 << 22) -> str:
                 break
             h.update(b)
     return h.hexdigest()
+
+
+def partial_path(path: Path) -> Path:
+    """The hidden name a crash-safe writer builds ``path`` under (``.<name>.partial`` beside it)."""
+    return path.with_name(f".{path.name}.partial")
+
+
+class PartialH5Writer:
+    """Lifecycle shared by the crash-safe HDF5 writers: build under :func:`partial_path`, mark
+    ``complete=1``, flush, fsync and rename onto the target on :meth:`_commit`; :meth:`abort` (and an
+    exception inside a ``with`` block) deletes the partial file, so nothing that looks complete is left.
+    Subclasses call :meth:`_open_partial` first and end their ``close()`` with :meth:`_commit`.
+    """
+
+    path: Path
+    _tmp: Path
+    _f: Any = None
+
+    def _open_partial(self, path: str | os.PathLike):
+        import h5py
+
+        self.path = Path(path)
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self._tmp = partial_path(self.path)
+        self._f = h5py.File(self._tmp, "w")
+        self._f.attrs["complete"] = 0
+        return self._f
+
+    def _commit(self) -> Path:
+        f, self._f = self._f, None
+        f.attrs["complete"] = 1
+        f.flush()
+        f.close()
+        fsync_path(self._tmp)
+        os.replace(self._tmp, self.path)
+        return self.path
+
+    def close(self) -> Path:  # pragma: no cover - subclasses write their tables, then _commit()
+        return self._commit() if self._f is not None else self.path
+
+    def abort(self) -> None:
+        """Close and delete the partial file; nothing appears at ``path``."""
+        if self._f is not None:
+            try:
+                self._f.close()
+            finally:
+                self._f = None
+        self._tmp.unlink(missing_ok=True)
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        if exc_type is None:
+            self.close()
+        else:
+            self.abort()

@@ -30,7 +30,7 @@ from typing import Any
 import numpy as np
 
 from opencsi.errors import FormatError
-from opencsi.formats._io import dumps, fsync_path
+from opencsi.formats._io import PartialH5Writer, dumps, partial_path
 
 log = logging.getLogger(__name__)
 
@@ -100,11 +100,7 @@ def _check_arrays(
     return f, p, loc.astype(np.int64), snap.astype(np.int64), t
 
 
-def _partial_path(path: Path) -> Path:
-    return path.with_name(f".{path.name}.partial")
-
-
-class FeaturesWriter:
+class FeaturesWriter(PartialH5Writer):
     """Stream rows into a features file; the file appears at ``path`` only on a successful :meth:`close`.
 
     Use as a context manager; an exception inside the ``with`` block removes the partial file::
@@ -123,17 +119,11 @@ class FeaturesWriter:
         compression: str | None = "gzip",
         compression_opts: int | None = 1,
     ) -> None:
-        import h5py
-
-        self.path = Path(path)
-        self._tmp = _partial_path(self.path)
         self._with_true = with_true_position
         self._n = 0
         self._provenance = dict(provenance)
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        self._f = h5py.File(self._tmp, "w")
+        self._open_partial(path)
         self._f.attrs["schema"] = SCHEMA
-        self._f.attrs["complete"] = 0
         self._f.attrs["provenance"] = dumps(self._provenance)
         kw = dict(compression=compression, compression_opts=compression_opts if compression else None,
                   shuffle=compression is not None)
@@ -195,32 +185,9 @@ class FeaturesWriter:
         """Mark the file complete, flush, and rename it onto ``path``. Returns ``path``."""
         if self._f is None:
             return self.path
-        self._f.attrs["complete"] = 1
-        self._f.flush()
-        self._f.close()
-        self._f = None
-        fsync_path(self._tmp)
-        os.replace(self._tmp, self.path)
+        self._commit()
         log.info("wrote %d feature rows to %s", self._n, self.path)
         return self.path
-
-    def abort(self) -> None:
-        """Close and delete the partial file; nothing appears at ``path``."""
-        if self._f is not None:
-            try:
-                self._f.close()
-            finally:
-                self._f = None
-        self._tmp.unlink(missing_ok=True)
-
-    def __enter__(self) -> FeaturesWriter:
-        return self
-
-    def __exit__(self, exc_type, exc, tb) -> None:
-        if exc_type is None:
-            self.close()
-        else:
-            self.abort()
 
 
 def write_features(
@@ -257,7 +224,7 @@ class FeaturesFile:
 
         self.path = Path(path)
         if not self.path.exists():
-            partial = _partial_path(self.path)
+            partial = partial_path(self.path)
             hint = f" (an unfinished {partial.name} is there: the run that wrote it was interrupted)" \
                 if partial.exists() else ""
             raise FormatError(f"{self.path}: no such features file{hint}")

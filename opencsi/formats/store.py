@@ -42,7 +42,7 @@ from typing import Any
 import numpy as np
 
 from opencsi.errors import FormatError
-from opencsi.formats._io import dumps, fsync_path
+from opencsi.formats._io import PartialH5Writer, dumps, partial_path
 from opencsi.formats.srsfiles import ELSE_FIELDS, ELSE_RECORD_FLOATS, INFO_FIELDS, INFO_RECORD_FLOATS, N_PORTS
 
 log = logging.getLogger(__name__)
@@ -80,11 +80,7 @@ class Snapshots:
         return (self.amplitude * np.exp(1j * self.phase)).astype(np.complex64)
 
 
-def _partial(path: Path) -> Path:
-    return path.with_name(f".{path.name}.partial")
-
-
-class StoreWriter:
+class StoreWriter(PartialH5Writer):
     """Stream locations into a new store; the file appears at ``path`` only on a successful :meth:`close`.
 
     Args:
@@ -111,15 +107,10 @@ class StoreWriter:
         compression: str | None = "gzip",
         buffer_bytes: int = 64 << 20,
     ) -> None:
-        import h5py
-
         if stage not in ("raw", "preprocessed"):
             raise ValueError(f"stage must be 'raw' or 'preprocessed', got {stage!r}")
         if compression not in ("gzip", "lzf", None):
             raise ValueError(f"compression must be 'gzip', 'lzf' or None, got {compression!r}")
-        self.path = Path(path)
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        self._tmp = _partial(self.path)
         self.n_sc = int(n_subcarriers)
         self._with_true = with_true_position
         self._n = 0
@@ -128,9 +119,8 @@ class StoreWriter:
         self._buffer_bytes = int(buffer_bytes)
         self._loc_rows: list[tuple[int, float, float, int, int, str]] = []
         self._seen: set[int] = set()
-        self._f = h5py.File(self._tmp, "w")
-        f = self._f
-        f.attrs.update(schema=SCHEMA, complete=0, n_subcarriers=self.n_sc, n_ports=N_PORTS, stage=stage)
+        f = self._open_partial(path)
+        f.attrs.update(schema=SCHEMA, n_subcarriers=self.n_sc, n_ports=N_PORTS, stage=stage)
         f.attrs["provenance"] = dumps(provenance)
         kw: dict[str, Any] = {}
         if compression == "gzip":
@@ -268,32 +258,9 @@ class StoreWriter:
         g["first"] = np.array([r[3] for r in rows], np.int64)
         g["count"] = np.array([r[4] for r in rows], np.int64)
         g.create_dataset("report", data=[r[5] for r in rows], dtype=h5py.string_dtype("utf-8"))
-        f.attrs["complete"] = 1
-        f.flush()
-        f.close()
-        self._f = None
-        fsync_path(self._tmp)
-        os.replace(self._tmp, self.path)
+        self._commit()
         log.info("wrote %d snapshots of %d locations to %s", self._n, len(rows), self.path)
         return self.path
-
-    def abort(self) -> None:
-        """Close and delete the partial file."""
-        if self._f is not None:
-            try:
-                self._f.close()
-            finally:
-                self._f = None
-        self._tmp.unlink(missing_ok=True)
-
-    def __enter__(self) -> StoreWriter:
-        return self
-
-    def __exit__(self, exc_type, exc, tb) -> None:
-        if exc_type is None:
-            self.close()
-        else:
-            self.abort()
 
 
 @dataclasses.dataclass(frozen=True)
@@ -328,8 +295,9 @@ class RadioMapStore:
 
         path = Path(path)
         if not path.exists():
-            hint = (f" (an unfinished {_partial(path).name} is there: the conversion was interrupted; run it "
-                    "again)") if _partial(path).exists() else ""
+            partial = partial_path(path)
+            hint = (f" (an unfinished {partial.name} is there: the conversion was interrupted; run it "
+                    "again)") if partial.exists() else ""
             raise FormatError(f"{path}: no such radio map store{hint}")
         try:
             f = h5py.File(path, "r")
