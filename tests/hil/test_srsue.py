@@ -23,8 +23,15 @@ pytestmark = pytest.mark.hil
 def radio_config(tmp_path: Path, standin: str = "", **kw) -> RadioConfig:
     conf = tmp_path / "ue.conf"
     conf.write_text("[rf]\ndevice_name = uhd\n[standin]\n" + standin)
-    base = dict(kind="srsue", srsue_command=(sys.executable, str(STANDIN)), ue_conf=str(conf),
-                timeout_s=5.0, tries=3, stop_grace_s=2.0, subcarriers=400)
+    base = dict(
+        kind="srsue",
+        srsue_command=(sys.executable, str(STANDIN)),
+        ue_conf=str(conf),
+        timeout_s=5.0,
+        tries=3,
+        stop_grace_s=2.0,
+        subcarriers=400,
+    )
     base.update(kw)
     return RadioConfig(**base)
 
@@ -114,3 +121,35 @@ def test_progress_counting_never_runs_ahead_on_torn_records_and_real_123s(tmp_pa
             f.flush()
             progress.update()
     assert progress.subframes == 5
+
+
+def test_the_radio_runs_the_channel_twins_stand_in_srsue_and_the_parser_reads_what_it_handed_over(
+    tmp_path, monkeypatch
+) -> None:
+    """The real driver against ``python -m twin.srsue`` (the channel twin's CSI, faults included)."""
+    import os
+
+    from opencsi.formats.srsfiles import parse_ce
+    from opencsi.paths import REPO_ROOT
+
+    # srsue runs in a fresh folder: make the checkout importable there even without `pip install -e`
+    monkeypatch.setenv(
+        "PYTHONPATH", os.pathsep.join(filter(None, [str(REPO_ROOT), os.environ.get("PYTHONPATH")]))
+    )
+
+    conf = tmp_path / "ue.conf"
+    conf.write_text("[rf]\ndevice_name = uhd\n[twin]\nx_m = 2.0\ny_m = 1.0\nattach_s = 0.1\n")
+    cfg = RadioConfig(
+        kind="srsue",
+        srsue_command=(sys.executable, "-m", "twin.srsue"),
+        ue_conf=str(conf),
+        timeout_s=20.0,
+        tries=2,
+        stop_grace_s=2.0,
+        subcarriers=400,
+    )
+    rec = SrsueRadio(cfg, clock=WallClock()).record(100, tmp_path / "stop")
+    parsed = parse_ce(rec.ce_path)
+    assert len(np.unique(parsed.tti)) >= 100
+    assert set(np.unique(parsed.sc)) == set(range(400))
+    assert rec.else_path.stat().st_size > 0 and rec.info_path.stat().st_size > 0
