@@ -5,7 +5,7 @@ collects their figures into ``DIR/report.html`` and ``DIR/report.md``. Outputs::
 
     DIR/map/            the radio map folder (original layout + manifest), DIR/map/survey.png
     DIR/map.h5          the HDF5 store           DIR/features.h5   features [N, 2, 39, 4]
-    DIR/localize/       experiment results (JSON per task, summary, plots)
+    DIR/localize/random-tp/, DIR/localize/buffer/   experiment results (JSON per task, summary, plots)
     DIR/figures/        CSI and pipeline figures
     DIR/report.html     DIR/report.md            DIR/demo.json (stage times, config, seed, code version)
 """
@@ -35,20 +35,24 @@ SIZES: dict[str, dict[str, Any]] = {
         "step_m": None,
         "subframes": None,
         "methods": None,
+        "buffer_methods": None,
         "epochs": None,
         "snapshots_per_location": None,
     },
     "ci": {
-        "line_m": 0.4,
-        "step_m": 0.01,
+        "line_m": None,
+        "step_m": 0.02,
         "subframes": 8,
         "methods": ("centroid", "knn", "paper-cnn"),
+        "buffer_methods": ("centroid", "knn"),
         "epochs": 8,
         "snapshots_per_location": 8,
     },
 }
-#: methods of the demo: the paper's CNN, our best method, and the baselines
-DEMO_METHODS = ("centroid", "random-input", "knn", "paper-cnn", "gated-knn")
+#: methods of the demo: the paper's CNN, our best method on honest splits (inv-cnn), kNN, the baselines
+DEMO_METHODS = ("centroid", "random-input", "knn", "paper-cnn", "inv-cnn")
+#: the honest split (training locations within b of a test location removed) and who runs on it
+BUFFER_METHODS = ("centroid", "knn", "paper-cnn", "inv-cnn")
 
 
 @dataclasses.dataclass
@@ -141,23 +145,27 @@ def run_demo(
     survey_info = stages.run("survey", survey)
     convert = stages.run("convert", lambda: convert_folder(out / "map", out / "map.h5"))
     prep = stages.run("preprocess", lambda: preprocess_store(out / "map.h5", out / "features.h5"))
-    methods = sz["methods"] or DEMO_METHODS
-    summary = stages.run(
-        "localize",
-        lambda: run_experiment(
-            "random-tp",
-            out / "features.h5",
-            out / "localize",
-            scale="smoke",
-            methods=tuple(methods),
-            workers=workers,
-            snapshots_per_location=sz["snapshots_per_location"] or -1,
-            max_epochs=sz["epochs"],
-            checkpoints=False,
-            plots=True,
-            resume=False,
-        ),
-    )
+
+    def localize() -> dict[str, dict[str, Any]]:
+        runs = {"random-tp": sz["methods"] or DEMO_METHODS, "buffer": sz["buffer_methods"] or BUFFER_METHODS}
+        return {
+            experiment: run_experiment(
+                experiment,
+                out / "features.h5",
+                out / "localize" / experiment,
+                scale="smoke",
+                methods=tuple(methods),
+                workers=workers,
+                snapshots_per_location=sz["snapshots_per_location"] or -1,
+                max_epochs=sz["epochs"],
+                checkpoints=False,
+                plots=True,
+                resume=False,
+            )
+            for experiment, methods in runs.items()
+        }
+
+    summary = stages.run("localize", localize)
     figures = stages.run("figures", lambda: _figures(out, cfg))
     from opencsi.demo_report import build_report
 

@@ -60,6 +60,29 @@ def error_table(summary: dict[str, Any]) -> Table:
     )
 
 
+def _buffer_cm(group: str) -> str:
+    """A buffer group's name (its distance in metres) in cm."""
+    try:
+        return f"{100 * float(group):g}"
+    except ValueError:
+        return group
+
+
+def buffer_table(summary: dict[str, Any]) -> Table:
+    """Median error (cm) per method (rows) and buffer distance (columns)."""
+    groups = list(summary["groups"])
+    methods = sorted({m for g in groups for m in summary["groups"][g]["methods"] if not m.endswith("+avg")})
+    rows = [
+        [m] + [_cm(summary["groups"][g]["methods"].get(m, {}).get("median_m")) for g in groups]
+        for m in methods
+    ]
+    return Table(
+        ["method"] + [f"median cm, b = {_buffer_cm(g)} cm" for g in groups],
+        rows,
+        caption="Median error per test location against the buffer distance b.",
+    )
+
+
 def build_report(
     out: Path, info: dict[str, Any], summary: dict[str, Any], figures: dict[str, list[tuple[Path, str]]]
 ) -> tuple[Path, Path]:
@@ -115,24 +138,38 @@ def build_report(
         Section(
             "Preprocessing",
             "What the file reader repaired or dropped, then what each step of the paper's pipeline dropped.",
-        code="\n".join(info["convert"]) + "\n\n" + "\n".join(info["preprocess"]),
+            code="\n".join(info["convert"]) + "\n\n" + "\n".join(info["preprocess"]),
             figures=[Figure(p, c) for p, c in figures.get("pipeline", [])],
         )
     )
-    plots = out / "localize" / "plots"
-    loc_figs = (
-        [Figure(p, p.stem.replace("_", " ")) for p in sorted(plots.glob("*.png"))] if plots.exists() else []
-    )
-    best = summary.get("best_method", "")
+
+    def figs(experiment: str) -> list[Figure]:
+        plots = out / "localize" / experiment / "plots"
+        return [Figure(p, f"{experiment}: {p.stem.replace('_', ' ')}") for p in sorted(plots.glob("*.png"))]
+
+    rtp = summary["random-tp"]
     notes = "; ".join(f"{k}: {v}" for k, v in METHOD_NOTES.items())
     sections.append(
         Section(
-            "Localization",
-            f"Best of our methods on this split: {best or 'n/a'}. {notes}.",
-            tables=[error_table(summary)],
-            figures=loc_figs,
+            "Localization: random test points",
+            "The paper's split: 10 % of the locations are test and validation points, the rest train. On a "
+            "1 cm grid this is interpolation between neighbours, which is why kNN is nearly exact here. "
+            f"Best of our methods: {rtp.get('best_method') or 'n/a'}. {notes}.",
+            tables=[error_table(rtp)],
+            figures=figs("random-tp"),
         )
     )
+    buf = summary.get("buffer")
+    if buf:
+        sections.append(
+            Section(
+                "Localization: distance buffer (honest)",
+                "The same test blocks, with every training location closer than b to a test location "
+                "removed: what is left is extrapolation, the error a new place would see.",
+                tables=[buffer_table(buf)],
+                figures=figs("buffer"),
+            )
+        )
     prov = {k: info[k] for k in ("code_version", "seed", "config_source", "size")}
     prov["config"] = cfg
     return write_report(out, "OpenCSI Twin — demo report", sections, provenance=prov)

@@ -22,21 +22,32 @@ def test_the_demo_runs_every_stage_and_writes_both_reports(demo):
     out, info = demo
     assert list(info["stage_times_s"]) == ["survey", "convert", "preprocess", "localize", "figures", "report"]
     for name in ("map/locations.json", "map/survey.png", "map.h5", "features.h5", "report.md", "report.html",
-                 "demo.json", "localize/summary.json"):
+                 "demo.json", "localize/random-tp/summary.json"):
         assert (out / name).is_file(), name
     stored = json.loads((out / "demo.json").read_text())
-    assert stored["code_version"] and stored["seed"] == 0 and stored["config"]["survey"]["step_m"] == 0.01
+    assert stored["code_version"] and stored["seed"] == 0 and stored["config"]["survey"]["step_m"] == 0.02
     assert info["survey"]["stops"] == len(json.loads((out / "map/locations.json").read_text()))
 
 
 @pytest.mark.slow
 def test_on_the_dense_twin_map_knn_halves_the_centroid_error_and_the_paper_cnn_beats_it(demo):
     out, _ = demo
-    summary = json.loads((out / "localize/summary.json").read_text())
+    summary = json.loads((out / "localize/random-tp/summary.json").read_text())
     methods = next(iter(summary["groups"].values()))["methods"]
     assert methods["knn"]["median_m"] < 0.5 * methods["centroid"]["median_m"]
     assert methods["paper-cnn"]["median_m"] < methods["centroid"]["median_m"]
     assert "| paper-cnn |" in (out / "report.md").read_text()
+
+
+@pytest.mark.slow
+def test_the_honest_buffer_split_is_in_the_report_and_costs_the_methods_accuracy(demo):
+    out, _ = demo
+    summary = json.loads((out / "localize/buffer/summary.json").read_text())
+    groups = list(summary["groups"])
+    assert len(groups) >= 2
+    knn = [summary["groups"][g]["methods"]["knn"]["median_m"] for g in groups]
+    assert knn[-1] > knn[0]  # with neighbours removed, kNN no longer interpolates
+    assert "distance buffer" in (out / "report.md").read_text()
 
 
 @pytest.mark.slow
