@@ -9,6 +9,7 @@ matplotlib is used through its object API (no pyplot state, no display needed).
 
 from __future__ import annotations
 
+import dataclasses
 import os
 from pathlib import Path
 
@@ -18,6 +19,7 @@ from opencsi.preprocessing import (
     PAPER,
     Batch,
     PipelineConfig,
+    drop_reduced,
     every_third,
     linear_fit,
     moving_average,
@@ -48,6 +50,10 @@ def pipeline_stages(
         np.arange(np.shape(amplitude)[2], dtype=np.float64),
     )
     b = repair(every_third(b, cfg), cfg)
+    if "drop_reduced" in cfg.steps:  # show the measurements the pipeline goes on with (all, if none is full)
+        full = drop_reduced(dataclasses.replace(b, dropped={}), cfg)
+        if len(full):
+            b = full
     out: dict[str, tuple[np.ndarray, np.ndarray]] = {
         "phase_raw": (b.k.copy(), b.phase.copy()),
         "amplitude_raw": (b.k.copy(), b.amplitude.copy()),
@@ -151,5 +157,5 @@ def plot_store_location(
         out_dir,
         cfg=cfg,
         title=f"{Path(store_path).name}, location {loc_id} at ({pos[0]:.2f}, {pos[1]:.2f}) m, "
-        f"{len(a)} snapshots",
+        f"{len(a)} snapshots read (the full-band ones drawn)",
     )
