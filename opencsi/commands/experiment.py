@@ -4,18 +4,8 @@ from __future__ import annotations
 
 import argparse
 
-EXPERIMENT_NAMES = ("random-tp", "holes", "spacing", "line-out", "buffer")
-METHOD_NAMES = (
-    "centroid",
-    "random-input",
-    "paper-cnn",
-    "knn",
-    "inv-cnn",
-    "inv-mlp",
-    "large-scale",
-    "gated-knn",
-    "knn-cnn",
-)
+from opencsi.experiments import ALL_METHODS as METHOD_NAMES
+from opencsi.experiments import EXPERIMENTS as EXPERIMENT_NAMES
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

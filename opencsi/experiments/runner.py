@@ -30,28 +30,16 @@ from typing import Any
 
 import numpy as np
 
+from opencsi.experiments import ALL_METHODS, EXPERIMENTS
 from opencsi.experiments import splits as S
 
 log = logging.getLogger(__name__)
 
-EXPERIMENTS = ("random-tp", "holes", "spacing", "line-out", "buffer")
 WEIGHT_DECAY = 1e-3
 RANDOM_TP_LR = 1e-2
 HOLE_LRS = (1e-3, 1e-5, 1e-2)
 SPACING_LRS = {0.02: 1e-2, 0.05: 1e-2, 0.10: 1e-4, 0.50: 1e-4, 1.00: 1e-4, 2.00: 1e-4}
 BUFFERS_M = (0.0, 0.02, 0.05, 0.10, 0.25, 0.50, 1.00)
-#: networks whose learning rate is the experiment's paper lr
-ALL_METHODS = (
-    "centroid",
-    "random-input",
-    "paper-cnn",
-    "knn",
-    "inv-cnn",
-    "inv-mlp",
-    "large-scale",
-    "gated-knn",
-    "knn-cnn",
-)
 #: medium runs every method: inv-cnn (the paper's network on phase/timing-invariant features) is the one that
 #: beat the paper's CNN on random TP and line-out of the twin map with paired intervals
 MEDIUM_METHODS = ALL_METHODS

@@ -26,6 +26,17 @@ def _plt():
     return plt
 
 
+def _save(plt, fig, path: Path | str, dpi: int = 120) -> Path:
+    """Lay out, write (creating the folder) and close a figure; returns the path."""
+    fig.tight_layout()
+    out = Path(path)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=dpi)
+    plt.close(fig)
+    log.info("wrote %s", out)
+    return out
+
+
 def _amplitude_db(csi: np.ndarray) -> np.ndarray:
     with np.errstate(divide="ignore"):
         return 20 * np.log10(np.abs(csi))
@@ -70,13 +81,7 @@ def plot_csi_subframes(
     axes[0, -1].legend(fontsize=7, loc="lower right")
     if title:
         fig.suptitle(title)
-    fig.tight_layout()
-    out = Path(path)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=120)
-    plt.close(fig)
-    log.info("wrote %s", out)
-    return out
+    return _save(plt, fig, path)
 
 
 def plot_amplitude_map(
@@ -119,13 +124,7 @@ def plot_amplitude_map(
     ax.set_ylabel("y (m)")
     if title:
         ax.set_title(title)
-    fig.tight_layout()
-    out = Path(path)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=120)
-    plt.close(fig)
-    log.info("wrote %s", out)
-    return out
+    return _save(plt, fig, path)
 
 
 def plot_twin_amplitude_map(
