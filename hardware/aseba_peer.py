@@ -185,7 +185,10 @@ class AsebaPeer:
             if hasattr(socket, "TCP_QUICKACK"):
                 # acknowledge at once, like a microcontroller's TCP bridge: a client without TCP_NODELAY
                 # (asebamedulla) would otherwise wait ~40 ms for the delayed ACK before its next frame
-                conn.setsockopt(socket.IPPROTO_TCP, socket.TCP_QUICKACK, 1)
+                try:
+                    conn.setsockopt(socket.IPPROTO_TCP, socket.TCP_QUICKACK, 1)
+                except OSError:  # the test dropped the link under us: the session is over
+                    break
             for frame in decoder.feed(data):
                 self.frames.append(frame)
                 try:
