@@ -74,26 +74,8 @@ class Split:
             raise ValueError(f"split {self.name}: train, validation and test share locations")
         object.__setattr__(self, "hash", self.content_hash())
 
-    def content_hash(self) -> str:
-        """First 16 hex digits of SHA-256 over the canonical JSON of everything but the hash."""
-        blob = json.dumps(
-            {
-                "experiment": self.experiment,
-                "name": self.name,
-                "group": self.group,
-                "disposition": self.disposition,
-                "params": self.params,
-                "train": self.train.tolist(),
-                "val": self.val.tolist(),
-                "test": self.test.tolist(),
-                "features_sha256": self.features_sha256,
-            },
-            sort_keys=True,
-            separators=(",", ":"),
-        )
-        return hashlib.sha256(blob.encode()).hexdigest()[:16]
-
-    def to_json(self) -> dict[str, Any]:
+    def _content(self) -> dict[str, Any]:
+        """Everything the hash covers: the split's identity and its location ids."""
         return {
             "experiment": self.experiment,
             "name": self.name,
@@ -104,8 +86,15 @@ class Split:
             "val": self.val.tolist(),
             "test": self.test.tolist(),
             "features_sha256": self.features_sha256,
-            "hash": self.hash,
         }
+
+    def content_hash(self) -> str:
+        """First 16 hex digits of SHA-256 over the canonical JSON of everything but the hash."""
+        blob = json.dumps(self._content(), sort_keys=True, separators=(",", ":"))
+        return hashlib.sha256(blob.encode()).hexdigest()[:16]
+
+    def to_json(self) -> dict[str, Any]:
+        return {**self._content(), "hash": self.hash}
 
     @classmethod
     def from_json(cls, d: dict[str, Any]) -> Split:
