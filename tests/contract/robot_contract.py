@@ -28,6 +28,19 @@ def contract_config(url: str, backend: str = "sim") -> Config:
     return Config(backend=backend, floor=CONTRACT_FLOOR, robot=RobotConfig(url=url))
 
 
+def twin_rig(url: str) -> Rig:
+    """A rig of the twin robot at ``url`` (``sim://``, ``sim://ideal``) on the contract floor, no radio."""
+    from opencsi.registry import ROBOTS, WORLDS, load, robot_backend
+    from opencsi.rig import WorldClock
+
+    config = contract_config(url)
+    name = robot_backend(config)
+    world = load(WORLDS, name, "world").from_config(config)
+    clock = WorldClock(world)
+    robot = load(ROBOTS, name, "robot").from_config(config, clock=clock, world=world)
+    return Rig(robot=robot, radio=None, clock=clock, world=world)  # the robot contract needs no radio
+
+
 def settle_ground(rig: Rig, seconds: float = 0.3) -> GroundReading:
     """Wait long enough for a 10 Hz sensor to refresh, then read it."""
     rig.clock.sleep(seconds)

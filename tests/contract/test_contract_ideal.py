@@ -3,19 +3,12 @@
 import pytest
 
 from opencsi.rig import Rig
-from tests.contract.robot_contract import RobotContract, contract_config
+from tests.contract.robot_contract import RobotContract, twin_rig
 
 
 @pytest.fixture
 def rig() -> Rig:
-    from opencsi.rig import WorldClock
-    from twin.ideal import IdealRobot, IdealWorld
-
-    config = contract_config("sim://ideal")
-    world = IdealWorld.from_config(config)
-    clock = WorldClock(world)
-    robot = IdealRobot.from_config(config, clock=clock, world=world)
-    r = Rig(robot=robot, radio=None, clock=clock, world=world)  # the robot contract needs no radio
+    r = twin_rig("sim://ideal")
     yield r
     r.close()
 
