@@ -28,20 +28,36 @@ class TestThymioInPlaygroundContract(RobotContract):
     pass
 
 
+def _drive_until_prox_events(robot, n: int, *, timeout_s: float) -> None:
+    """Keep both targets at 200 (a host that keeps talking, as a control loop does) until ``n`` more prox
+    events have arrived. The simulated Thymio fires prox every 10th tick of its 100 Hz timer in simulated
+    time (aseba targets/playground/robots/thymio2/Thymio2.cpp, timer100HzTimeout), so the events are the
+    playground's own clock: it falls behind the wall clock when the CPU is busy."""
+    start, t0, renewed = robot.pushed["ground"], time.monotonic(), 0.0
+    while robot.pushed["ground"] < start + n:
+        now = time.monotonic()
+        assert now - t0 < timeout_s, f"{robot.pushed['ground'] - start} of {n} prox events in {timeout_s} s"
+        if now - renewed > 0.05:
+            robot.set_targets(200, 200)
+            renewed = now
+        time.sleep(0.002)
+
+
 def test_a_target_of_200_for_3_s_moves_about_20_cm_in_the_playground(rig) -> None:
-    """Enki's 0.332 mm/s per unit (REFERENCE.md §2). The playground steps in 30 ms ticks and falls behind
-    real time when the CPU is busy (0.309-0.328 measured here at load 3 on 2 cores), hence 8 %."""
+    """Enki's 0.332 mm/s per unit (REFERENCE.md §2), timed by the playground's simulated clock (prox
+    events at 10 Hz of simulated time), so a playground that lags behind real time on a busy CPU (0.301 of
+    the wall-clock speed measured in one CI run) does not fail it. Both ends are sampled the same way just
+    after a prox event arrives; the truth moves in 30 ms physics ticks (2 mm of the 200), hence 5 %."""
+    prox_hz = 10.0  # Thymio2.cpp: EVENT_PROX every 10 ticks of timer100Hz
     rig.robot.place(OFF_TAPE)
-    rig.robot.set_targets(200, 200)
-    time.sleep(0.3)
-    p0, t0 = rig.robot.truth(), time.monotonic()
-    while time.monotonic() - t0 < 3.0:
-        rig.robot.set_targets(200, 200)  # a host that keeps talking, as a control loop does
-        time.sleep(0.05)
-    p1, t1 = rig.robot.truth(), time.monotonic()
+    _drive_until_prox_events(rig.robot, 3, timeout_s=5.0)  # up to speed, and in step with the events
+    p0 = rig.robot.truth()
+    n_events = 30
+    _drive_until_prox_events(rig.robot, n_events, timeout_s=15.0)
+    p1 = rig.robot.truth()
     rig.robot.stop()
-    speed_mm_s = math.hypot(p1.x_m - p0.x_m, p1.y_m - p0.y_m) * 1000 / (t1 - t0)
-    assert speed_mm_s / 200 == pytest.approx(0.332, rel=0.08)
+    speed_mm_s = math.hypot(p1.x_m - p0.x_m, p1.y_m - p0.y_m) * 1000 / (n_events / prox_hz)
+    assert speed_mm_s / 200 == pytest.approx(0.332, rel=0.05)
 
 
 def test_ground_and_speeds_arrive_from_the_robot_at_its_own_rates(rig) -> None:
@@ -49,7 +65,8 @@ def test_ground_and_speeds_arrive_from_the_robot_at_its_own_rates(rig) -> None:
     g0, s0 = robot.pushed["ground"], robot.pushed["speeds"]
     time.sleep(1.0)
     ground, speeds = robot.pushed["ground"] - g0, robot.pushed["speeds"] - s0
-    assert 8 <= ground <= 14, f"{ground} ground events in 1 s, expected ~10 (prox event)"
+    # 10 Hz of simulated time (the prox event); the playground lags real time on a busy CPU
+    assert 6 <= ground <= 14, f"{ground} ground events in 1 s, expected ~10 (prox event)"
     # the firmware's motor event runs at 100 Hz; the playground's at its 30 ms physics tick
     assert speeds >= 25, f"{speeds} speed events in 1 s"
     print(f"pushed per second: ground {ground}, speeds {speeds}")
