@@ -122,6 +122,8 @@ class Batch:
         line: float64 ``[n, 2]`` (intercept, slope per unit of ``k``) of port 0's phase once fitted.
         dropped: step name -> number of measurements that step dropped from this batch.
         skipped: step name -> why it did not apply to this batch.
+        owned: whether the arrays are the batch's own; a step that writes in place calls :meth:`own`
+            first, so a caller's arrays are copied only when something would write into them.
     """
 
     amplitude: np.ndarray
@@ -131,6 +133,13 @@ class Batch:
     line: np.ndarray | None = None
     dropped: dict[str, int] = dataclasses.field(default_factory=dict)
     skipped: dict[str, str] = dataclasses.field(default_factory=dict)
+    owned: bool = True
+
+    def own(self) -> Batch:
+        """Copy the arrays unless they are already the batch's own (before writing in place)."""
+        if not self.owned:
+            self.amplitude, self.phase, self.owned = self.amplitude.copy(), self.phase.copy(), True
+        return self
 
     def __len__(self) -> int:
         return int(self.amplitude.shape[0])
@@ -146,6 +155,7 @@ class Batch:
         if n_drop:
             self.amplitude = self.amplitude[mask]
             self.phase = self.phase[mask]
+            self.owned = True  # boolean indexing copies
             self.rows = self.rows[mask]
             if self.line is not None:
                 self.line = self.line[mask]
@@ -203,6 +213,7 @@ def repair(b: Batch, cfg: PipelineConfig) -> Batch:
         a_f = _interp_rows(np.where(bb, 0, a[ok]), bb)
         c = np.exp(1j * np.where(bb, 0, p[ok]).astype(np.float64))
         p_f = np.angle(_interp_rows(c, bb)).astype(np.float32)
+        b.own()
         b.amplitude[fix] = np.where(bb, a_f, a[ok])
         b.phase[fix] = np.where(bb, p_f, p[ok])
     keep = np.ones(len(b), dtype=bool)
@@ -227,7 +238,7 @@ def unwrap(b: Batch, cfg: PipelineConfig) -> Batch:
         b.skipped["unwrap"] = f"already {b.n_points} points (preprocessed)"
         return b
     b.dropped.setdefault("unwrap", 0)
-    p = b.phase
+    p = b.own().phase
     d = np.diff(p, axis=2)
     turns = np.rint(d * np.float32(1 / (2 * np.pi)))
     if turns.any():
@@ -251,7 +262,7 @@ def linear_fit(b: Batch, cfg: PipelineConfig) -> Batch:
     intercept = mean - slope * float(k.mean())
     b.line = np.stack([intercept, slope], axis=1)
     line = (intercept[:, None] + slope[:, None] * k[None, :]).astype(np.float32)  # [n, S]
-    b.phase -= line[:, None, :]
+    b.own().phase -= line[:, None, :]
     if cfg.align_ports:
         m = b.phase.mean(axis=2, dtype=np.float64)
         b.phase -= (2 * np.pi * np.rint(m / (2 * np.pi))).astype(np.float32)[:, :, None]
@@ -321,14 +332,31 @@ def _window_starts(S: int, w: int, st: int) -> np.ndarray:
     return np.arange(0, S - w + 1, st)
 
 
-_WEIGHTS: dict[tuple[int, int], np.ndarray] = {}
+_MATRICES: dict[tuple[int, int, int], tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
 
 
-def _block_weights(n: int, st: int) -> np.ndarray:
-    """float32 ``[n]``: st, st-1, ..., 1 repeated (how many window points follow each step in a block)."""
-    if (n, st) not in _WEIGHTS:
-        _WEIGHTS[(n, st)] = (st - np.arange(n) % st).astype(np.float32)
-    return _WEIGHTS[(n, st)]
+def _fused_matrices(S: int, w: int, st: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """float32 matrices of the fused path for ``S`` points, window ``w``, every ``st``-th window kept.
+
+    ``avg [S, W]``: the mean over each kept window. ``turns [S-1, W + 2]``: for the whole turns ``t[j]``
+    between points j and j+1, the first W columns give each kept window's mean of ``C / 2 pi`` (a turn at
+    j shifts the points after it: all w of a later window, ``start + w - 1 - j`` of the window it lies
+    in), the last two the sums over k of ``C / 2 pi`` and of ``k C / 2 pi`` for the line fit.
+    """
+    key = (S, w, st)
+    if key not in _MATRICES:
+        starts = _window_starts(S, w, st)
+        k = np.arange(S)
+        inside = (k[:, None] >= starts[None, :]) & (k[:, None] < starts[None, :] + w)
+        avg = inside.astype(np.float32) / np.float32(w)
+        j = np.arange(S - 1)[:, None]
+        after_in_window = np.clip(starts[None, :] + w - 1 - j, 0, w)
+        kj = np.arange(S - 1, dtype=np.float64)
+        turns = np.concatenate(
+            [after_in_window / w, (S - 1 - kj)[:, None], ((S * (S - 1) - kj * (kj + 1)) / 2)[:, None]], axis=1
+        ).astype(np.float32)
+        _MATRICES[key] = (avg, turns, np.stack([np.ones(S), k], axis=1).astype(np.float32))
+    return _MATRICES[key]
 
 
 def _fused(b: Batch, cfg: PipelineConfig) -> Batch:
@@ -336,75 +364,48 @@ def _fused(b: Batch, cfg: PipelineConfig) -> Batch:
 
     The same numbers as the step functions (to float32 rounding) with far fewer passes. With t[j] the
     whole turns removed between points j and j+1, the unwrapped phase is p + C, C[k] = -2 pi sum_{j<k} t[j].
-    It is never built: the jump test uses the unwrapped steps, the line fit needs two sums of C (a small
-    matrix product of t), the line is subtracted only at the window centres (averaging is linear), and
-    the window sums of C come from block sums of t. Only the kept windows are averaged.
+    It is never built: the jump test uses the unwrapped steps, and everything else is linear in p and t,
+    so the kept windows' means of the amplitude, of p and of C, and the line fit's sums of C, are matrix
+    products with small fixed matrices (:func:`_fused_matrices`); the line is subtracted only at the
+    window centres (averaging is linear).
     """
     a, p = b.amplitude, b.phase
     n, _, S = a.shape
     w, st = cfg.ma_window, cfg.keep_every
     starts = _window_starts(S, w, st)
+    n_win = starts.shape[0]
+    avg, turn_m, ones_k = _fused_matrices(S, w, st)
     d = np.diff(p, axis=2)  # [n, 4, S-1]
     t = d * np.float32(1 / (2 * np.pi))
-    np.rint(t, out=t)  # whole turns between adjacent points
-    t *= TWO_PI
-    d -= t  # unwrapped adjacent steps
-    t *= np.float32(1 / (2 * np.pi))  # back to whole turns (exact small integers)
+    np.rint(t, out=t)  # whole turns between adjacent points (exact small integers)
+    d -= t * TWO_PI  # unwrapped adjacent steps
     dmax, dmin = d.max(axis=2), d.min(axis=2)  # [n, 4], for the jump test once the slope is known
     del d
-    # the unwrapped phase is p + C with C[k] = -2 pi * (turns before k); it is never materialised
-    n_win = starts.shape[0]
-    kk = np.arange(S, dtype=np.float32)
-    after = S - 1 - kk[:-1]  # points after each step
-    tk0 = t[:, 0, :] @ np.stack([after, (S * (S - 1) // 2 - kk[:-1] * (kk[:-1] + 1) / 2)], axis=1)
-    if cfg.align_ports:  # sum over k of U for every port
-        port_sums = p.sum(axis=2, dtype=np.float64) - 2 * np.pi * (t @ after).astype(np.float64)
-    # port-0 least-squares line over the point index
-    sums = (p[:, 0, :] @ np.stack([np.ones(S, np.float32), kk], axis=1)).astype(np.float64)
-    sums -= 2 * np.pi * tk0.astype(np.float64)  # sums over k of U0 and of k * U0
-    sk, skk = float(kk.sum()), float((kk.astype(np.float64) ** 2).sum())
+    ct = (t.reshape(n * N_PORTS, S - 1) @ turn_m).reshape(n, N_PORTS, n_win + 2)  # means and sums of C/2pi
+    amp_out = (a.reshape(n * N_PORTS, S) @ avg).reshape(n, N_PORTS, n_win)
+    ph_mean = (p.reshape(n * N_PORTS, S) @ avg).reshape(n, N_PORTS, n_win)
+    ph_mean -= TWO_PI * ct[:, :, :n_win]
+    kk = np.arange(S, dtype=np.float64)
+    # port-0 least-squares line over the point index: sums over k of U0 and of k * U0 (U = p + C)
+    sums = (p[:, 0, :] @ ones_k).astype(np.float64) - 2 * np.pi * ct[:, 0, n_win:].astype(np.float64)
+    sk, skk = float(kk.sum()), float((kk**2).sum())
     slope = (S * sums[:, 1] - sk * sums[:, 0]) / (S * skk - sk * sk)
     intercept = (sums[:, 0] - slope * sk) / S
     # jumps: unwrapped steps minus the line's slope
     sl = slope.astype(np.float32)[:, None]
     jmax = cfg.max_jump_rad
     jump = ((dmax > sl + jmax) | (dmin < sl - jmax)).any(axis=1)
-    if w == st + 1 and starts[-1] + w <= S:
-        # the paper's 11 / 10: a window is a block of 10 points plus the first point of the next block
-        seg = np.append(starts, starts[-1] + st)
-
-        def wsum(x: np.ndarray) -> np.ndarray:
-            out = np.add.reduceat(x, seg, axis=2)[:, :, :n_win]
-            out += x[:, :, starts + st]
-            return out
-
-        # window sums of C: turns before a window shift all its w points; a turn at j in the window's
-        # first block shifts the (start + st - j) points after it
-        blocks = np.add.reduceat(t, seg, axis=2)[:, :, :n_win]
-        t *= _block_weights(S - 1, st)
-        inside = np.add.reduceat(t, seg, axis=2)[:, :, :n_win]
-        c_sum = (np.cumsum(blocks, axis=2) - blocks) * np.float32(w) + inside
-    else:
-
-        def wsum(x: np.ndarray) -> np.ndarray:
-            c = np.concatenate(
-                [np.zeros((n, N_PORTS, 1), np.float64), np.cumsum(x, axis=2, dtype=np.float64)], axis=2
-            )
-            return (c[:, :, starts + w] - c[:, :, starts]).astype(np.float32)
-
-        cum_t = np.concatenate([np.zeros((n, N_PORTS, 1), np.float32), np.cumsum(t, axis=2)], axis=2)
-        c_sum = wsum(cum_t)
-    amp_out = wsum(a) * np.float32(1 / w)
-    ph_sum = wsum(p) - TWO_PI * c_sum
     centres = starts + (w - 1) / 2.0
     line_c = (intercept[:, None] + slope[:, None] * centres[None, :]).astype(np.float32)
-    ph_out = ph_sum * np.float32(1 / w) - line_c[:, None, :]
-    if cfg.align_ports:
+    ph_mean -= line_c[:, None, :]
+    if cfg.align_ports:  # each port's mean over k of U minus the line, to whole turns
+        port_sums = p.sum(axis=2, dtype=np.float64) - 2 * np.pi * ct[:, :, n_win].astype(np.float64)
         m = (port_sums - (S * intercept + slope * sk)[:, None]) / S
-        ph_out -= (2 * np.pi * np.rint(m / (2 * np.pi))).astype(np.float32)[:, :, None]
-    b.amplitude, b.phase = amp_out, ph_out
+        ph_mean -= (2 * np.pi * np.rint(m / (2 * np.pi))).astype(np.float32)[:, :, None]
+    b.amplitude, b.phase = amp_out, ph_mean
     b.line = np.stack([intercept, slope], axis=1)
-    b.k = np.array([b.k[i : i + w].mean() for i in starts])
+    b.k = b.k @ avg.astype(np.float64)
+    b.owned = True
     for name in ("unwrap", "linear_fit", "moving_average", "subsample"):
         b.dropped.setdefault(name, 0)
     return b.keep(~jump, "drop_jumps")
@@ -422,21 +423,24 @@ def run_batch(
 
     Args:
         amplitude, phase: float32 ``[n, 4, S]``.
-        copy: work on copies (the inputs are left untouched); with False the steps may write into
-            the inputs (repair, and the unfused unwrap and line subtraction).
+        copy: leave the inputs untouched (a step that writes in place copies them first, which the
+            fused path on clean data never does); with False the steps may write into the inputs
+            (repair, and the unfused unwrap and line subtraction).
         fast: with the paper's steps 4-8 all on, run them fused (:func:`_fused`, same numbers to float32
             rounding, several times faster); ``False`` runs each step function in turn.
     Returns:
         the :class:`Batch` after the last step; ``rows`` says which inputs survived.
     """
-    conv = np.array if copy else np.asarray
-    a = conv(amplitude, dtype=np.float32)
-    p = conv(phase, dtype=np.float32)
+    a = np.asarray(amplitude, dtype=np.float32)
+    p = np.asarray(phase, dtype=np.float32)
     if a.ndim != 3 or a.shape[1] != N_PORTS or p.shape != a.shape:
         raise ValueError(
             f"amplitude and phase must be [n, {N_PORTS}, S] of one shape, got {a.shape}, {p.shape}"
         )
-    b = Batch(a, p, np.arange(a.shape[0], dtype=np.int64), np.arange(a.shape[2], dtype=np.float64))
+    # copied only if a step is about to write into the caller's arrays (Batch.own)
+    owned = not copy or (a is not amplitude and p is not phase)
+    rows, k = np.arange(a.shape[0], dtype=np.int64), np.arange(a.shape[2], dtype=np.float64)
+    b = Batch(a, p, rows, k, owned=owned)
     steps = [s for s in STEP_NAMES if s in cfg.steps]
     i = 0
     while i < len(steps):
