@@ -528,6 +528,10 @@ def preprocess_store(
         FormatError: the store is unreadable, or the result does not have 39 points per port (the
             configuration and the store's subcarrier count do not fit).
     """
+    from concurrent.futures import ThreadPoolExecutor
+
+    from threadpoolctl import threadpool_limits
+
     from opencsi._version import code_version
     from opencsi.errors import FormatError
     from opencsi.formats._io import sha256_file
@@ -536,12 +540,18 @@ def preprocess_store(
 
     store_path = Path(store_path)
     report = DropReport()
-    with RadioMapStore.open(store_path) as s:
+    with (
+        RadioMapStore.open(store_path) as s,
+        ThreadPoolExecutor(1, thread_name_prefix="sha256") as bg,
+        threadpool_limits(1, user_api="blas"),  # the fused path's small products; the cores inflate chunks
+    ):
+        # the source's hash (seconds for a paper-size map) is computed while the pipeline runs
+        source_sha = bg.submit(sha256_file, store_path) if hash_source else None
         prov: dict[str, Any] = {
             "tool": "opencsi preprocess",
             "code_version": code_version(),
             "source": str(store_path.resolve()),
-            "source_sha256": sha256_file(store_path) if hash_source else None,
+            "source_sha256": None,
             "pipeline": cfg.as_dict(),
             "store_provenance": s.provenance,
             "seed": s.provenance.get("seed"),
@@ -572,6 +582,7 @@ def preprocess_store(
                 if progress is not None:
                     progress(done, len(s))
             prov["drop_report"] = report.as_dict()
+            prov["source_sha256"] = source_sha.result() if source_sha is not None else None
             w.set_provenance(prov)
     return report
 

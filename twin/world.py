@@ -30,6 +30,19 @@ def load_twin_params(path: Path = TWIN_PARAMS) -> dict[str, Any]:
         return tomllib.load(f)
 
 
+def _direct_client(BulletClient):
+    """A headless BulletClient. ``BulletClient(DIRECT)`` passes ``options=''``, which makes pybullet
+    print "argv[0]=" on stdout for every world; connecting without options prints nothing."""
+    import os
+
+    import pybullet
+
+    client = BulletClient.__new__(BulletClient)
+    client._shapes, client._pid = {}, os.getpid()  # what BulletClient.__init__ sets (pybullet_utils)
+    client._client = pybullet.connect(pybullet.DIRECT)
+    return client
+
+
 class Actor(Protocol):
     """Something that lives in the world and acts around each physics step."""
 
@@ -60,7 +73,7 @@ class PyBulletWorld:
         self.params = params if params is not None else load_twin_params()
         self.seed = int(seed)
         self.time_step_s = float(self.params["physics"]["time_step_s"])
-        self.p = BulletClient(connection_mode=pybullet.DIRECT)
+        self.p = _direct_client(BulletClient)
         self.p.setGravity(0, 0, -float(self.params["physics"]["gravity_m_s2"]))
         self.p.setTimeStep(self.time_step_s)
         self.p.setPhysicsEngineParameter(numSolverIterations=int(self.params["physics"]["solver_iterations"]))

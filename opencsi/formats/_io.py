@@ -106,6 +106,43 @@ class PartialH5Writer:
     path: Path
     _tmp: Path
     _f: Any = None
+    #: rows queued by :meth:`_append` are written once this many bytes are pending (few, large writes:
+    #: a write that covers part of a compressed chunk makes HDF5 read, inflate and deflate it again)
+    _buffer_bytes: int = 64 << 20
+    _pending: dict[str, tuple[Any, list[np.ndarray]]] | None = None
+    _pending_bytes: int = 0
+
+    def _append(self, ds, a: np.ndarray) -> None:
+        """Queue rows for dataset ``ds``; they are written in large slabs by :meth:`_flush`."""
+        if self._pending is None:
+            self._pending = {}
+        self._pending.setdefault(ds.name, (ds, []))[1].append(a)
+        self._pending_bytes += a.nbytes
+        if self._pending_bytes >= self._buffer_bytes:
+            self._flush(final=False)
+
+    def _flush(self, final: bool = True) -> None:
+        """Write the queued rows: all of them when ``final`` (subclasses call it before writing their
+        tables and committing), else the whole chunks only, the rest staying queued, so that every write
+        starts on a chunk boundary and its chunks are compressed in parallel
+        (:func:`opencsi.formats.h5chunks.append_rows`)."""
+        from opencsi.formats.h5chunks import append_rows
+
+        self._pending_bytes = 0
+        for ds, q in (self._pending or {}).values():
+            if not q:
+                continue
+            a = np.concatenate(q) if len(q) > 1 else q[0]
+            q.clear()
+            n = a.shape[0]
+            if not final and ds.chunks is not None:
+                ch = int(ds.chunks[0])
+                n = max(0, (ds.shape[0] + n) // ch * ch - ds.shape[0])
+                if n < a.shape[0]:
+                    q.append(a[n:])
+                    self._pending_bytes += a[n:].nbytes
+            if n:
+                append_rows(ds, a[:n])
 
     def _open_partial(self, path: str | os.PathLike):
         import h5py

@@ -118,7 +118,11 @@ class FeaturesWriter(PartialH5Writer):
         with_true_position: bool = False,
         compression: str | None = "gzip",
         compression_opts: int | None = 1,
+        buffer_chunks: int = 2,
     ) -> None:
+        # rows are queued and written a whole chunk at a time (compressed in parallel); memory stays
+        # bounded by ``buffer_chunks`` feature chunks, whatever the size of the map
+        self._buffer_bytes = int(buffer_chunks) * CHUNK_ROWS * int(np.prod(FEATURE_SHAPE)) * 4
         self._with_true = with_true_position
         self._n = 0
         self._provenance = dict(provenance)
@@ -171,20 +175,18 @@ class FeaturesWriter(PartialH5Writer):
         n = f.shape[0]
         if n == 0:
             return
-        lo, hi = self._n, self._n + n
         for name, a in (("features", f), ("position_m", p), ("location_id", loc), ("snapshot_id", snap),
                         ("true_position_m", t)):
             if a is None:
                 continue
-            ds = self._ds[name]
-            ds.resize(hi, axis=0)
-            ds[lo:hi] = a
-        self._n = hi
+            self._append(self._ds[name], a)
+        self._n += n
 
     def close(self) -> Path:
         """Mark the file complete, flush, and rename it onto ``path``. Returns ``path``."""
         if self._f is None:
             return self.path
+        self._flush()
         self._commit()
         log.info("wrote %d feature rows to %s", self._n, self.path)
         return self.path
@@ -279,21 +281,29 @@ class FeaturesFile:
                               "damaged: run the preprocessing again") from exc
 
     def _read(self, start: int, stop: int) -> Features:
+        from opencsi.formats.h5chunks import read_rows
+
         f = self._f
+
+        def rows(name: str) -> np.ndarray:
+            return read_rows(f[name], start, stop)
+
         return Features(
-            features=f["features"][start:stop],
-            position_m=f["position_m"][start:stop],
-            location_id=f["location_id"][start:stop],
-            snapshot_id=f["snapshot_id"][start:stop],
+            features=rows("features"),
+            position_m=rows("position_m"),
+            location_id=rows("location_id"),
+            snapshot_id=rows("snapshot_id"),
             provenance=self.provenance,
-            true_position_m=f["true_position_m"][start:stop] if self.has_true_position else None,
+            true_position_m=rows("true_position_m") if self.has_true_position else None,
         )
 
     def read_column(self, name: str) -> np.ndarray:
         """One whole small dataset (``position_m``, ``location_id``, ``snapshot_id``, ``true_position_m``)."""
         if name == "features":
             raise ValueError("read /features in row chunks with read() or iter_features()")
-        return self._f[name][:]
+        from opencsi.formats.h5chunks import read_rows
+
+        return read_rows(self._f[name], 0, self.n)
 
     def close(self) -> None:
         self._f.close()

@@ -114,8 +114,6 @@ class StoreWriter(PartialH5Writer):
         self.n_sc = int(n_subcarriers)
         self._with_true = with_true_position
         self._n = 0
-        self._pending: dict[str, tuple[Any, list[np.ndarray]]] = {}
-        self._pending_bytes = 0
         self._buffer_bytes = int(buffer_bytes)
         self._loc_rows: list[tuple[int, float, float, int, int, str]] = []
         self._seen: set[int] = set()
@@ -159,25 +157,6 @@ class StoreWriter(PartialH5Writer):
     def set_provenance(self, provenance: dict[str, Any]) -> None:
         """Replace the provenance attribute."""
         self._f.attrs["provenance"] = dumps(provenance)
-
-    def _append(self, ds, a: np.ndarray) -> None:
-        """Queue rows for ``ds``; they are written in large slabs (few partial-chunk rewrites)."""
-        q = self._pending.setdefault(ds.name, (ds, []))[1]
-        q.append(a)
-        self._pending_bytes += a.nbytes
-        if self._pending_bytes >= self._buffer_bytes:
-            self._flush()
-
-    def _flush(self) -> None:
-        for ds, q in self._pending.values():
-            if not q:
-                continue
-            a = np.concatenate(q) if len(q) > 1 else q[0]
-            n0 = ds.shape[0]
-            ds.resize(n0 + a.shape[0], axis=0)
-            ds[n0:] = a
-            q.clear()
-        self._pending_bytes = 0
 
     def add_location(
         self,
@@ -394,11 +373,16 @@ class RadioMapStore:
                               "damaged: convert or import it again") from exc
 
     def _read(self, f, sl: slice) -> Snapshots:
+        from opencsi.formats.h5chunks import read_rows
+
+        def rows(name: str) -> np.ndarray:
+            return read_rows(f[name], sl.start, sl.stop)
+
         return Snapshots(
-            amplitude=f["amplitude"][sl], phase=f["phase"][sl], repaired=f["repaired"][sl].astype(bool),
-            tti=f["tti"][sl], tti_unwrapped=f["tti_unwrapped"][sl], location_id=f["location_id"][sl],
-            snapshot_id=f["snapshot_id"][sl], position_m=f["position_m"][sl],
-            true_position_m=f["true_position_m"][sl] if self.has_true_position else None,
+            amplitude=rows("amplitude"), phase=rows("phase"), repaired=rows("repaired").astype(bool),
+            tti=rows("tti"), tti_unwrapped=rows("tti_unwrapped"), location_id=rows("location_id"),
+            snapshot_id=rows("snapshot_id"), position_m=rows("position_m"),
+            true_position_m=rows("true_position_m") if self.has_true_position else None,
         )
 
     def location(self, loc_id: int) -> Snapshots:
@@ -411,12 +395,23 @@ class RadioMapStore:
         return self.read(a, a + int(t.count[i[0]]))
 
     def iter_chunks(self, chunk_rows: int = 65536) -> Iterator[Snapshots]:
-        """All rows in order, ``chunk_rows`` at a time (memory bounded by the chunk)."""
+        """All rows in order, ``chunk_rows`` at a time (memory bounded by two chunks).
+
+        The next chunk is read in a background thread while the caller works on this one (reading is
+        decompression, which releases the GIL: see :mod:`opencsi.formats.h5chunks`).
+        """
+        from concurrent.futures import ThreadPoolExecutor
+
         if chunk_rows <= 0:
             raise ValueError(f"chunk_rows must be positive, got {chunk_rows}")
         n = len(self)
-        for a in range(0, n, chunk_rows):
-            yield self.read(a, a + chunk_rows)
+        with ThreadPoolExecutor(max_workers=1, thread_name_prefix="store-prefetch") as ahead:
+            nxt = ahead.submit(self.read, 0, chunk_rows) if n else None
+            for a in range(0, n, chunk_rows):
+                cur = nxt.result()
+                b = a + chunk_rows
+                nxt = ahead.submit(self.read, b, b + chunk_rows) if b < n else None
+                yield cur
 
     def close(self) -> None:
         self._f.close()

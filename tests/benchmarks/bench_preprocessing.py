@@ -85,9 +85,19 @@ def run(snapshots: int = 20000, batch: int = 512, repeats: int = 5, loop_snapsho
             with StoreWriter(sp, n_subcarriers=400, provenance={}) as w:
                 for i in range(0, snapshots, 1000):
                     w.add_location(i // 1000, (0.01 * i, 0.5), a[i:i + 1000], p[i:i + 1000])
-            r["store_per_s"] = snapshots / _median(
-                lambda: preprocess_store(sp, Path(d) / "f.h5", cfg, chunk_rows=4096, hash_source=False),
-                max(1, repeats // 2))
+            import h5py
+
+            def h5py_read() -> None:  # the anchor: h5py alone reading the two big datasets, in one thread
+                with h5py.File(sp, "r") as f:
+                    for i in range(0, snapshots, 4096):
+                        f["amplitude"][i:i + 4096], f["phase"][i:i + 4096]
+
+            def store_run() -> None:
+                preprocess_store(sp, Path(d) / "f.h5", cfg, chunk_rows=4096, hash_source=False)
+
+            t = _interleaved({"store": store_run, "h5py": h5py_read}, max(1, repeats // 2))
+            r["store_per_s"] = snapshots / t["store"]
+            r["h5py_read_per_s"] = snapshots / t["h5py"]
     return r
 
 
@@ -105,9 +115,12 @@ def main(argv: list[str] | None = None) -> int:
           f"{a.repeats} (shared CPU: compare the ratios)")
     print(f"  per-snapshot loop of the steps (anchor, {a.loop_snapshots} snapshots) {loop:10.0f} /s")
     print(f"  step functions over batches   {steps:10.0f} /s = {steps / loop:6.1f} x loop")
-    print(f"  fused path over batches       {fused:10.0f} /s = {fused / loop:6.1f} x loop")
+    print(f"  fused path over batches       {fused:10.0f} /s = {fused / loop:6.1f} x loop "
+          f"(target 50000 /s: {fused / 50000:.2f} x)")
     if "store_per_s" in r:
-        print(f"  preprocess_store (HDF5 in and out, gzip) {r['store_per_s']:10.0f} /s")
+        print(f"  h5py reading amplitude and phase of the store (anchor) {r['h5py_read_per_s']:10.0f} /s")
+        print(f"  preprocess_store (HDF5 in and out, gzip) {r['store_per_s']:10.0f} /s = "
+              f"{r['store_per_s'] / r['h5py_read_per_s']:5.2f} x h5py's read alone")
     return 0
 
 

@@ -35,16 +35,18 @@ def _raw_store(path, n_loc: int) -> int:
 
 
 def test_preprocessing_twice_the_map_needs_no_more_memory(tmp_path):
+    # fixed costs beside the chunk: the chunk read ahead while this one is processed, and the features
+    # writer's queue of at most two feature chunks (2.6 MB) written whole
     peaks = {}
-    for n_loc in (10, 20):  # 1000 and 2000 snapshots: 12.8 and 25.6 MB of CSI
+    for n_loc in (20, 40):  # 2000 and 4000 snapshots: 25.6 and 51.2 MB of CSI
         _raw_store(tmp_path / f"m{n_loc}.h5", n_loc)
         peaks[n_loc] = _peak(
             lambda n=n_loc: preprocess_store(
                 tmp_path / f"m{n}.h5", tmp_path / f"f{n}.h5", chunk_rows=128, hash_source=False
             )
         )
-    assert peaks[20] < 1.2 * peaks[10] + 1e6, peaks
-    assert peaks[20] < 0.25 * 25.6e6, peaks
+    assert peaks[40] < 1.2 * peaks[20] + 1e6, peaks
+    assert peaks[40] < 0.25 * 51.2e6, peaks
 
 
 def test_importing_twice_the_release_file_needs_no_more_memory(tmp_path):
