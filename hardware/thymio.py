@@ -389,6 +389,12 @@ class ThymioRobot(Robot):
                           lambda: self._node.get("motor.left.speed", "motor.right.speed"))
         return values[0], values[1]
 
+    @property
+    def coast_s(self) -> float | None:
+        """With the lease program the robot stops itself ``watchdog_s`` after the host's last word; without
+        it, a robot whose cable is pulled drives on until the link is back (no bound)."""
+        return self.options.watchdog_s if self.options.program else None
+
     def _truth(self) -> Pose2D | None:
         self._last_call_s = time.monotonic()
         return self._truth_src.pose() if self._truth_src is not None else None

@@ -183,6 +183,9 @@ class Robot(_Lifecycle, abc.ABC):
 
     #: the wheel speed per Thymio unit of this robot where known (a twin knows its truth), else None
     speed_scale_mm_s_per_unit: float | None = None
+    #: the longest the robot drives on with its last targets when it hears nothing from the host (a lease
+    #: on the robot), else None: odometry holds a last measured speed over a reading gap no longer than it
+    coast_s: float | None = None
 
     def __init__(self, clock: Clock) -> None:
         self.clock = clock

@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+import logging
 import math
 
 from opencsi.rig import Pose2D, WheelSpeeds
+
+log = logging.getLogger(__name__)
 
 
 class Odometry:
@@ -15,15 +18,26 @@ class Odometry:
         speed_mm_s_per_unit: wheel speed per Thymio unit the host believes (``[robot]`` config).
         wheel_base_m: axle track the host believes.
 
+        max_hold_s: the longest a reading's speeds are held (``Robot.coast_s``: a robot whose lease ran
+            out has stopped itself). A gap longer than that (a link outage the driver rode out) is
+            integrated over ``max_hold_s`` only, and counted in :attr:`gaps`. None: no limit.
+
     Each :meth:`update` integrates the previous reading's speeds over the time since it (a zero-order
     hold: the robot reports speeds, the host only knows them at its reads), exact arc of a differential drive.
     """
 
-    def __init__(self, start: Pose2D, speed_mm_s_per_unit: float, wheel_base_m: float) -> None:
+    def __init__(
+        self, start: Pose2D, speed_mm_s_per_unit: float, wheel_base_m: float, max_hold_s: float | None = None
+    ) -> None:
+        if max_hold_s is not None and max_hold_s <= 0:
+            raise ValueError(f"max_hold_s must be > 0 or None, got {max_hold_s}")
         self.pose = start
         self.distance_m = 0.0
         self.scale_m_s = speed_mm_s_per_unit / 1000.0
         self.wheel_base_m = wheel_base_m
+        self.max_hold_s = max_hold_s
+        #: (start time s, length s) of every reading gap longer than ``max_hold_s``
+        self.gaps: list[tuple[float, float]] = []
         self._last: WheelSpeeds | None = None
 
     def update(self, speeds: WheelSpeeds) -> Pose2D:
@@ -34,6 +48,11 @@ class Odometry:
         dt = speeds.t_s - last.t_s
         if dt <= 0:
             return self.pose
+        if self.max_hold_s is not None and dt > self.max_hold_s:
+            log.warning("no wheel speeds for %.2f s: the last ones held for %.2f s only (the robot stops "
+                        "itself then)", dt, self.max_hold_s)
+            self.gaps.append((last.t_s, dt))
+            dt = self.max_hold_s
         vl, vr = last.left * self.scale_m_s, last.right * self.scale_m_s
         v, w = 0.5 * (vl + vr), (vr - vl) / self.wheel_base_m
         p = self.pose

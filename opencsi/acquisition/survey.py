@@ -297,7 +297,7 @@ class Survey:
 
     def _odometry(self, start: Pose2D) -> Odometry:
         r = self.config.robot
-        odo = Odometry(start, r.speed_mm_s_per_unit, r.wheel_base_m)
+        odo = Odometry(start, r.speed_mm_s_per_unit, r.wheel_base_m, max_hold_s=self.robot.coast_s)
         odo.update(self.robot.speeds())
         return odo
 
@@ -464,6 +464,9 @@ class Survey:
             "along_m": odo.along_m,
             "odometry_m": odo.odo.distance_m,
             "odometry_pose": _pose_list(odo.odo.pose),
+            # reading gaps on this line so far (link outages), each held only Robot.coast_s: a stop after
+            # one rests on that estimate
+            "odometry_gaps_s": [round(g, 3) for _, g in odo.odo.gaps],
             "position_cm": [100.0 * x_m, 100.0 * y_m],
             "true_pose": _pose_list(truth),
             "true_position_cm": None,

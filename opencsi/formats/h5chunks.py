@@ -124,7 +124,7 @@ def read_rows(ds, start: int, stop: int) -> np.ndarray:
 
 
 # --------------------------------------------------------------------------------------------- write
-def _encode(rows: np.ndarray, ch: int, deflate_on: bool, shuffle_on: bool, level: int) -> bytes:
+def _encode(rows: np.ndarray, ch: int, deflate_on: bool, shuffle_on: bool, level: int) -> bytes | bytearray:
     """One chunk's stored bytes from up to ``ch`` rows (a short last chunk is padded with zeros, as HDF5
     stores every chunk whole)."""
     import deflate
@@ -137,7 +137,7 @@ def _encode(rows: np.ndarray, ch: int, deflate_on: bool, shuffle_on: bool, level
     itemsize = rows.dtype.itemsize
     if shuffle_on and itemsize > 1:
         b = np.ascontiguousarray(b.reshape(-1, itemsize).T).reshape(-1)
-    return deflate.zlib_compress(b.tobytes(), max(1, level)) if deflate_on else b.tobytes()
+    return deflate.zlib_compress(b, max(1, level)) if deflate_on else b.tobytes()
 
 
 def append_rows(ds, a: np.ndarray) -> None:

@@ -98,7 +98,9 @@ def drive(
             rig.robot.set_targets(left, right)
             rig.clock.sleep(period_s)
             now = rig.clock.now()
-            dist += v_m_s * (now - t_last)
+            # a link outage the driver rode out: the robot stopped itself after its lease (coast_s)
+            coast_s = rig.robot.coast_s if rig.robot.coast_s is not None else float("inf")
+            dist += v_m_s * min(now - t_last, coast_s)
             t_last = now
             if dist >= next_stop_m:
                 rig.robot.stop()

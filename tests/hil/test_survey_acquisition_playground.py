@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import math
+import statistics
 import sys
 from pathlib import Path
 
@@ -162,3 +163,12 @@ def test_an_unplug_within_reconnect_s_is_ridden_out_by_the_survey_loop(
         assert abs(y_cm / 100 - TAPE[0][1]) < 0.02
     gaps = [round(math.dist(a, b), 1) for a, b in zip(true_cm, true_cm[1:], strict=False)]
     print(f"true gaps (cm) with a 1 s outage after stop 2: {gaps}")
+    # the odometry held the last speed over the outage for the robot's coast (its 0.5 s lease) only. A
+    # killed playground does not coast, so that is an overcount here of up to speed x coast (100 units x
+    # 0.332 mm/s x 0.5 s = 1.7 cm; a real unplugged robot drives on until its lease runs out). Holding the
+    # speed over the whole gap (~1.9 s) left this step 0.9 cm long instead of 5.
+    # Scaled by how far this run's playground fell behind real time (the other gaps' median, as in
+    # check_true_gaps).
+    coast_cm = config.survey.speed * 0.0332 * robot.coast_s
+    lag = statistics.median(gaps[:2] + gaps[3:]) / (100 * STEP_M)
+    assert gaps[2] >= lag * (100 * STEP_M - coast_cm) - 0.5, gaps

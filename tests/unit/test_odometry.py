@@ -56,3 +56,18 @@ def test_the_speeds_of_each_reading_hold_until_the_next_one():
     odo.update(WheelSpeeds(0, 0, 1.0))  # integrated 0.1 m; stopped from t = 1
     odo.update(WheelSpeeds(0, 0, 5.0))
     assert odo.pose.x_m == pytest.approx(0.1)
+
+
+def test_a_reading_gap_longer_than_the_robots_coast_is_held_only_that_long():
+    """A link outage the driver rode out: the robot stopped itself when its lease ran out (coast_s)."""
+    odo = Odometry(Pose2D(0.0, 0.0, 0.0), 1.0, 0.094, max_hold_s=0.5)
+    odo.update(WheelSpeeds(100, 100, 0.0))  # 0.1 m/s
+    odo.update(WheelSpeeds(100, 100, 0.1))
+    assert odo.distance_m == pytest.approx(0.01)
+    odo.update(WheelSpeeds(0, 0, 3.1))  # 3 s without readings
+    assert odo.distance_m == pytest.approx(0.01 + 0.05)
+    assert odo.gaps == [(0.1, pytest.approx(3.0))]
+    unbounded = Odometry(Pose2D(0.0, 0.0, 0.0), 1.0, 0.094)
+    for t in (0.0, 0.1, 3.1):
+        unbounded.update(WheelSpeeds(100, 100, t))
+    assert unbounded.distance_m == pytest.approx(0.31) and unbounded.gaps == []

@@ -36,17 +36,18 @@ def _raw_store(path, n_loc: int) -> int:
 
 def test_preprocessing_twice_the_map_needs_no_more_memory(tmp_path):
     # fixed costs beside the chunk: the chunk read ahead while this one is processed, and the features
-    # writer's queue of at most two feature chunks (2.6 MB) written whole
+    # writer's queue of at most two feature chunks (2.6 MB) written whole; both maps are past the point
+    # where that queue first fills (about 2000 snapshots), so what is left to grow is the map's share
     peaks = {}
-    for n_loc in (20, 40):  # 2000 and 4000 snapshots: 25.6 and 51.2 MB of CSI
+    for n_loc in (40, 80):  # 4000 and 8000 snapshots: 51.2 and 102.4 MB of CSI
         _raw_store(tmp_path / f"m{n_loc}.h5", n_loc)
         peaks[n_loc] = _peak(
             lambda n=n_loc: preprocess_store(
                 tmp_path / f"m{n}.h5", tmp_path / f"f{n}.h5", chunk_rows=128, hash_source=False
             )
         )
-    assert peaks[40] < 1.2 * peaks[20] + 1e6, peaks
-    assert peaks[40] < 0.25 * 51.2e6, peaks
+    assert peaks[80] < 1.2 * peaks[40] + 1e6, peaks
+    assert peaks[80] < 0.25 * 102.4e6, peaks
 
 
 def test_importing_twice_the_release_file_needs_no_more_memory(tmp_path):
