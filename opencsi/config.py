@@ -178,6 +178,15 @@ class ChannelConfig:
     #: probability per subframe of a receive-gain step; 0 = AGC off, as on the paper's rig (REFERENCE.md §1)
     gain_step_rate: float = 0.0
     gain_step_db: float = 1.0
+    #: slow transmit-gain drift of each antenna port over the survey (its own Tx branch in the Dot:
+    #: temperature), dB standard deviation of a stationary process; 0 = off. Not in REFERENCE.md: an
+    #: assumption for studies of maps recorded over hours or days (twin/channel/drift.py)
+    port_gain_drift_db: float = 0.0
+    #: correlation time of that drift (squared-exponential covariance: a smooth, thermal drift)
+    port_gain_drift_tau_s: float = 3600.0
+    #: survey time between consecutive recordings of a generated map (the drift's clock): the paper's
+    #: 3983 stops took two working days (REFERENCE.md / issue 3), about 14.5 s a stop
+    recording_interval_s: float = 14.5
     #: standard deviation of the reported residual CFO, in subcarrier spacings
     cfo_sd: float = 0.005
     #: the reduced-CRS fault: pilots only in the central 6 RBs, "80 of 1200 valid" (REFERENCE.md §1, §3)
@@ -209,6 +218,11 @@ class ChannelConfig:
             )
         if not self.dots:
             raise ValueError("dots must list at least one Dot position")
+        if self.port_gain_drift_db < 0 or self.port_gain_drift_tau_s <= 0 or self.recording_interval_s <= 0:
+            raise ValueError(
+                "port_gain_drift_db must be >= 0, port_gain_drift_tau_s and recording_interval_s > 0, got "
+                f"{self.port_gain_drift_db}, {self.port_gain_drift_tau_s}, {self.recording_interval_s}"
+            )
 
 
 @dataclasses.dataclass(frozen=True)

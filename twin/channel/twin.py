@@ -25,6 +25,7 @@ import numpy as np
 from opencsi.config import ChannelConfig
 from opencsi.errors import ConfigError
 from twin.channel import lte
+from twin.channel.drift import GainDrift
 from twin.channel.geometry import Room, load_room
 from twin.channel.paths import Paths, cfr, cfr_exact, compute_paths
 
@@ -108,6 +109,12 @@ class ChannelTwin:
         self.hardware = lte.Hardware.draw(
             np.random.default_rng(np.random.SeedSequence([self.seed, 0])), self.params
         )
+        #: slow transmit-gain drift of each port over the survey (None when ``port_gain_drift_db`` is 0)
+        self.drift = (
+            GainDrift.draw(np.random.default_rng(np.random.SeedSequence([self.seed, 2])), lte.N_PORTS,
+                           cfg.port_gain_drift_db, cfg.port_gain_drift_tau_s)
+            if cfg.port_gain_drift_db > 0 else None
+        )
         self.f_pilot_hz = lte.subcarrier_offsets_hz()[lte.pilot_indices(cfg.pci)]
         centre = np.r_[(self.room.survey_min_m + self.room.survey_max_m) / 2, cfg.antenna_offset_m[2]]
         h0 = self.pilot_channel(centre[None])
@@ -163,9 +170,13 @@ class ChannelTwin:
     # ---------------------------------------------------------------- estimation
 
     def simulate(self, positions_m: np.ndarray, indices: np.ndarray, n_subframes: int) -> Chunk:
-        """Estimate ``n_subframes`` at each position; recording ``indices[i]`` seeds position ``i``."""
+        """Estimate ``n_subframes`` at each position; recording ``indices[i]`` seeds position ``i`` (and,
+        with a port gain drift, is recorded ``indices[i] * recording_interval_s`` into the survey)."""
         pos = self.antenna_positions(positions_m)
         h = self.pilot_channel(pos)
+        if self.drift is not None:
+            g_db = self.drift.db(np.asarray(indices, dtype=np.float64) * self.cfg.recording_interval_s)
+            h = (h * (10 ** (g_db / 20))[:, :, None]).astype(np.complex64)  # [L, 4] gains of the ports
         sigma = lte.noise_sigma(h, self.p_ref, self.cfg.snr_db, self.params)
         draws = [self.draws(int(i), n_subframes) for i in indices]
         csi, metrics = lte.estimate(h, sigma, draws, self.hardware, self.params)
