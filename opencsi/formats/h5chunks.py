@@ -37,6 +37,15 @@ def _executor() -> ThreadPoolExecutor:
         return _pool
 
 
+def _forget_pool_in_child() -> None:
+    """A forked child has the pool object but none of its threads: it must make its own."""
+    global _pool, _pool_lock
+    _pool, _pool_lock = None, threading.Lock()
+
+
+os.register_at_fork(after_in_child=_forget_pool_in_child)
+
+
 def _plan(ds) -> tuple[bool, bool, int] | None:
     """(deflate, shuffle, deflate level) when the fast path can move ``ds``'s chunks, else None."""
     chunks = ds.chunks

@@ -107,3 +107,25 @@ def test_a_writer_flushes_whole_chunks_and_keeps_the_rest_queued(tmp_path):
     f = read_features(tmp_path / "f.h5")
     assert f.features.tobytes() == feats.tobytes()
     np.testing.assert_array_equal(f.location_id, np.arange(5000) // 50)
+
+
+def test_a_forked_child_reads_with_a_pool_of_its_own(tmp_path):
+    import multiprocessing as mp
+
+    path = _file(tmp_path, compression="gzip", shuffle=True)
+    with h5py.File(path, "r") as f:
+        want = read_rows(f["f4"], 0, 300).tobytes()  # the parent's pool now exists
+    ctx = mp.get_context("fork")
+    q = ctx.Queue()
+    p = ctx.Process(target=_read_in_child, args=(str(path), q))
+    p.start()
+    p.join(timeout=30)
+    if p.is_alive():
+        p.kill()
+    assert p.exitcode == 0, "the child hung or failed (a pool without threads after fork)"
+    assert q.get(timeout=5) == want
+
+
+def _read_in_child(path: str, q) -> None:
+    with h5py.File(path, "r") as f:
+        q.put(read_rows(f["f4"], 0, 300).tobytes())
