@@ -17,7 +17,6 @@ class Odometry:
         start: the pose it starts from (the line's first point in a survey).
         speed_mm_s_per_unit: wheel speed per Thymio unit the host believes (``[robot]`` config).
         wheel_base_m: axle track the host believes.
-
         max_hold_s: the longest a reading's speeds are held (``Robot.coast_s``: a robot whose lease ran
             out has stopped itself). A gap longer than that (a link outage the driver rode out) is
             integrated over ``max_hold_s`` only, and counted in :attr:`gaps`. None: no limit.

@@ -9,6 +9,7 @@ Randomness, all from ``numpy.random.SeedSequence`` (so results do not depend on 
 
 * the geometry: none (the room file's own scatterer seed);
 * the hardware (per-port offsets, clock drift): ``SeedSequence([seed, 0])``;
+* the ports' slow gain drift over the survey, when configured: ``SeedSequence([seed, 2])``;
 * recording ``i`` (location ``i`` of a generated map, or the ``i``-th recording of a :class:`SimRadio`):
   ``SeedSequence([seed, 1, i])`` spawns independent streams for impairments, noise and file faults.
 """
