@@ -209,7 +209,8 @@ def run_benchmark(
 ) -> dict[str, Any]:
     """Plan, run (skipping saved results when ``resume``) and rank; writes ``DIR/leaderboard.{json,md,html}``
     and returns the leaderboard (``report_only``: from the saved results alone, running nothing). Tasks are
-    run split by split, map by map, so an interrupted benchmark has whole cells done. Tasks that fail (a
+    run split by split, map by map, so an interrupted benchmark has whole cells done, and in each cell the
+    seeded methods first (the trained networks: the longest tasks start first). Tasks that fail (a
     method over its budget, a wrong shape, NaN) leave no result file; the leaderboard is written from the
     others and a :class:`~opencsi.localization.seam.LocalizerError` names the failures afterwards."""
     from tqdm import tqdm
@@ -218,7 +219,7 @@ def run_benchmark(
     from opencsi.experiments.leaderboard import build_leaderboard, write_outputs
     from opencsi.experiments.sweep import run_sweep
     from opencsi.experiments.tasks import run_task_safe
-    from opencsi.localization.seam import LocalizerError
+    from opencsi.localization.seam import LocalizerError, is_deterministic
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -246,7 +247,13 @@ def run_benchmark(
 
     split_rank = {s.label: i for i, s in enumerate(split_choices)}
     map_rank = {n: i for i, n in enumerate(paths)}
-    tasks.sort(key=lambda t: (split_rank[t["benchmark_split"]], map_rank[t["map"]]))
+    # cell by cell (split, then map), and in a cell the seeded methods (the trained networks) before the
+    # deterministic ones (the classical methods, seconds each): the longest tasks start first, so the
+    # short ones fill the other workers' gaps instead of leaving a long one to finish alone at the end
+    seeded = {c.name: not is_deterministic(c.spec) for c in choices}
+    tasks.sort(
+        key=lambda t: (split_rank[t["benchmark_split"]], map_rank[t["map"]], not seeded[t["method"]])
+    )
     results, todo = [], []
     for t in tasks:
         p = result_path(t)

@@ -173,3 +173,32 @@ def test_the_demo_methods_are_registry_names():
     from opencsi.experiments import ALL_METHODS
 
     assert set(demo.DEMO_METHODS) | set(demo.BUFFER_METHODS) <= set(ALL_METHODS)
+
+
+def test_in_each_cell_the_seeded_methods_start_before_the_deterministic_ones(setup, tmp_path, monkeypatch):
+    from opencsi.experiments import benchmark, sweep
+    from opencsi.localization.seam import choose_methods
+
+    seen: list[tuple[str, str, str]] = []
+    real = sweep.run_sweep
+
+    def recording(tasks, **kw):
+        seen.extend((t["benchmark_split"], t["map"], t["method"]) for t in tasks)
+        return real(tasks, **kw)
+
+    monkeypatch.setattr(sweep, "run_sweep", recording)
+    benchmark.run_benchmark(
+        {"room1": setup["maps"][0]},
+        ["random-tp", "line-out"],
+        choose_methods(["centroid", "knn", "inv-mlp"]),
+        tmp_path,
+        seeds=2,
+        workers=1,
+        max_epochs=1,
+        plots=False,
+    )
+    cells = [c for i, c in enumerate(s[:2] for s in seen) if i == 0 or c != seen[i - 1][:2]]
+    assert cells == [("random-tp", "room1"), ("line-out", "room1")]  # cell by cell, in the order given
+    for cell in cells:
+        methods = [m for s, r, m in seen if (s, r) == cell]
+        assert methods[:2] == ["inv-mlp", "inv-mlp"] and sorted(methods[2:]) == ["centroid", "knn"]
