@@ -180,3 +180,30 @@ def test_sionna_rt_options_are_its_table_keys_and_a_typo_names_the_option(tmp_pa
         PluginError, match=r"channel\.max_dept: not a parameter of SionnaRtModel.*'max_depth'"
     ):
         check_config(_config(tmp_path, 'model = "sionna-rt"\nmax_dept = 3'))
+
+
+def test_dwelling_people_stay_at_a_spot_for_minutes_and_do_not_depend_on_the_query_order():
+    from opencsi.twin.channel.people import DwellingPeople
+
+    lo, hi = np.zeros(2), np.array([10.0, 8.0])
+    people = DwellingPeople(lo, hi, 10.0, 3, seed=4, speed_m_s=1.0, dwell_s=120.0)
+    t = np.arange(0.0, 8 * 3600.0, 14.5)  # a working day of stops
+    p = people.positions(t)
+    assert (p >= lo - 1e-9).all() and (p <= hi + 1e-9).all()
+    moved = np.linalg.norm(np.diff(p, axis=0), axis=-1) > 1e-9  # [stops - 1, people]
+    assert 0.8 < 1 - moved.mean() < 0.97  # mostly standing still: a ~5 s walk every ~2 min
+    again = DwellingPeople(lo, hi, 10.0, 3, seed=4, speed_m_s=1.0, dwell_s=120.0)
+    late_first = np.concatenate([again.positions(t[1000:]), again.positions(t[:1000])])
+    np.testing.assert_array_equal(np.concatenate([late_first[-1000:], late_first[:-1000]]), p)
+    fine = people.positions(np.arange(0.0, 3600.0, 0.05))
+    speed = np.linalg.norm(np.diff(fine, axis=0), axis=-1) / 0.05
+    assert speed.max() == pytest.approx(1.0, rel=1e-6)  # walks at 1 m/s between spots
+    model = make_channel_model(
+        dataclasses.replace(
+            ChannelConfig(),
+            model="opencsi.twin.channel.model:ImageSourceModel",
+            params={"people": 4, "dwell_s": 120.0},
+        )
+    )
+    assert isinstance(model.people, DwellingPeople)
+    check_channel(model)

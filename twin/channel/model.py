@@ -78,6 +78,9 @@ class ImageSourceModel(ChannelModel):
         people: people walking through the room during the survey (:mod:`opencsi.twin.channel.people`); the
             response then depends on the time of each recording.
         person_loss_db, walking_speed_m_s, people_seed: their body loss, speed and seed.
+        dwell_s: 0: the people keep walking (:class:`~opencsi.twin.channel.people.People`); above 0 they
+            walk from spot to spot and stay at each for an exponential time of this mean
+            (:class:`~opencsi.twin.channel.people.DwellingPeople`: an office in use).
     """
 
     def __init__(
@@ -90,18 +93,21 @@ class ImageSourceModel(ChannelModel):
         person_loss_db: float = 10.0,
         walking_speed_m_s: float = 1.0,
         people_seed: int = 0,
+        dwell_s: float = 0.0,
     ) -> None:
         super().__init__(room, channel)
         self.blocking = bool(blocking)
-        if people < 0 or person_loss_db < 0 or walking_speed_m_s < 0:
-            raise ValueError("people, person_loss_db and walking_speed_m_s must be >= 0")
+        if people < 0 or person_loss_db < 0 or walking_speed_m_s < 0 or dwell_s < 0:
+            raise ValueError("people, person_loss_db, walking_speed_m_s and dwell_s must be >= 0")
         self.people = None
         if people:
-            from opencsi.twin.channel.people import People
+            from opencsi.twin.channel.people import DwellingPeople, People
 
-            self.people = People.draw(
-                room, int(people), seed=people_seed, speed_m_s=walking_speed_m_s, loss_db=person_loss_db
-            )
+            kw = {"seed": people_seed, "speed_m_s": walking_speed_m_s, "loss_db": person_loss_db}
+            if dwell_s > 0:
+                self.people = DwellingPeople.draw(room, int(people), dwell_s=dwell_s, **kw)
+            else:
+                self.people = People.draw(room, int(people), **kw)
 
     def paths(
         self,
