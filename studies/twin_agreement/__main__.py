@@ -61,6 +61,11 @@ VARIANTS: dict[str, tuple[str, str, dict]] = {
         "an assumption (no public figure): Dot Tx branches over temperature",
         {"port_gain_drift_db": 2.0, "port_gain_drift_tau_s": 150.0},
     ),
+    "drift-4dB-150s": (
+        "4 dB transmit-gain drift per port, 150 s correlation",
+        "as above, twice the amplitude",
+        {"port_gain_drift_db": 4.0, "port_gain_drift_tau_s": 150.0},
+    ),
     "drift-2dB-1h": (
         "2 dB transmit-gain drift per port, 1 h correlation",
         "as above, a slow thermal drift",
