@@ -298,17 +298,27 @@ class ChannelConfig(Table):
     torn_fraction: float = key(0.006, unit="1", ge=0.0, le=1.0)
     #: the writer threads' stdio buffer (whole 32-bit words)
     write_buffer_bytes: int = key(4096, unit="B", ge=4, multiple_of=4)
-    #: the keys of this table that are not fields: a plugin channel model's keyword parameters
+    #: the keys of this table that are not fields: the channel model's keyword parameters (a built-in
+    #: model's, e.g. ``people = 3``, or a plugin's)
     params: Mapping[str, Any] = _params_field()
 
     @classmethod
     def accepts_params(cls, raw: Mapping[str, Any]) -> bool:
+        # every model, built-in or plugin, takes the table's other keys as its keyword parameters
+        return True
+
+    @classmethod
+    def params_schema(cls, raw: Mapping[str, Any]) -> type | None:
+        """The declared parameters (a :class:`~opencsi.config_schema.Table` dataclass, the model class's
+        ``Params``) of the built-in model ``raw`` names, which the parser checks the extra keys against
+        (type, range, a typo named with the keys accepted); None for a plugin, whose keys are checked
+        against its signature when it is resolved."""
         from opencsi import registry
 
-        model = str(raw.get("model", cls.model))
-        # the default engine takes none (a typo of a [channel] key stays an unknown key); Sionna RT's
-        # options and a plugin's parameters are the table's extra keys
-        return model == "sionna-rt" or not registry.is_builtin("channel", model)
+        model = raw.get("model", cls.model)
+        if not isinstance(model, str) or not registry.is_builtin("channel", model):
+            return None
+        return getattr(registry.load("channel", model), "Params", None)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -432,7 +442,10 @@ class _Parser:
         }
         collects = any(f.metadata.get("params") for f in dataclasses.fields(cls))
         extras: dict[str, Any] = {}
+        schema = None
         if collects and cls.accepts_params(raw):
+            schema_of = getattr(cls, "params_schema", None)
+            schema = schema_of(raw) if schema_of is not None else None
             extras = {k: _frozen(v) for k, v in raw.items() if k not in fields}
             raw = {k: v for k, v in raw.items() if k in fields}
         for name in raw:
@@ -448,6 +461,9 @@ class _Parser:
                 kwargs[name] = self.value(hints[name], raw[name], key)
             elif f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING:
                 raise self.fail(key, f"missing required value ({_type_name(hints[name])})")
+        if extras and schema is not None:
+            part = str(raw.get("model", getattr(cls, "model", "this part")))
+            extras = self.params(schema, extras, prefix, list(fields), part)
         if extras:
             kwargs["params"] = extras
         try:
@@ -456,6 +472,26 @@ class _Parser:
             raise self.fail(f"{prefix}.{exc.key}" if prefix else exc.key, exc.message) from None
         except ValueError as exc:
             raise self.fail(prefix or "(top level)", str(exc)) from None
+
+    def params(
+        self, schema: type, extras: Mapping[str, Any], prefix: str, table_keys: list[str], part: str
+    ) -> dict[str, Any]:
+        """A built-in part's extra keys checked against its declared parameters ``schema``: an unknown
+        key names the closest of the part's parameters and the table's keys, a value is checked for its
+        type and range as a table key is. Returns the given keys only, with their parsed values."""
+        known = [f.name for f in dataclasses.fields(schema)]
+        for name in extras:
+            if name not in known:
+                key = f"{prefix}.{name}" if prefix else name
+                close = difflib.get_close_matches(name, known + table_keys, n=1)
+                hint = f" (did you mean {close[0]!r}?)" if close else ""
+                raise self.fail(
+                    key,
+                    f"unknown key{hint}; {part!r} takes: {', '.join(known) or '(none)'}; "
+                    f"known keys here: {', '.join(table_keys)}",
+                )
+        parsed = self.table(schema, extras, prefix)
+        return {name: getattr(parsed, name) for name in extras}
 
 
 def _frozen(value: Any) -> Any:

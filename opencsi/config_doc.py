@@ -59,7 +59,9 @@ in the table's `check()` method and raise `KeyRangeError(name, message)`.) Then 
 for a number without a declared range or unit, a key without a `#:` comment, a page that is not what the
 generator writes, and a key whose invalid values `opencsi config check` lets through.
 A plugin's own parameters (the extra keys of `[robot]`, `[radio]`, `[follower]`, `[channel]` when they
-name a plugin) are checked against its constructor's signature instead.
+name a plugin) are checked against its constructor's signature instead. A built-in channel model's
+parameters are keys of `[channel]` too (`people = 3` beside `model = "image-source"`), declared as keys
+are (the model class's `Params`) and checked the same way when the file is read.
 """
 
 
@@ -88,6 +90,8 @@ def _default(f: dataclasses.Field) -> str:
     if f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING:
         return "required"
     value = f.default if f.default is not dataclasses.MISSING else f.default_factory()
+    if value is None:
+        return "unset"
     if isinstance(value, tuple) and value and dataclasses.is_dataclass(value[0]):
         return f"{len(value)} tables (see `assets/configs/sim.toml`)"
     plain = cfg.config_to_dict(value) if dataclasses.is_dataclass(value) else _plain(value)
@@ -131,13 +135,36 @@ def _section(title: str, cls: type) -> list[str]:
     lines = [f"## `{title}`", "", summary[:1].upper() + summary[1:], ""]
     lines += ["| key | type | default | unit | range | meaning |", "|---|---|---|---|---|---|"]
     lines += _rows(cls)
-    if any(f.metadata.get("params") for f in dataclasses.fields(cls)):
+    if cls is cfg.ChannelConfig:
+        lines += [
+            "",
+            "Any other key of this table is a parameter of the channel model `model` names: for a built-in "
+            "model one of its keys below, for a plugin one of its constructor's, checked against the "
+            "plugin's signature.",
+        ]
+    elif any(f.metadata.get("params") for f in dataclasses.fields(cls)):
         lines += [
             "",
             "Any other key of this table is a parameter of the plugin it names, checked against the "
             "plugin's signature.",
         ]
     return lines + [""]
+
+
+def _model_sections() -> list[str]:
+    """One section per built-in channel model with declared parameters (its class's ``Params``)."""
+    from opencsi import plugins, registry
+
+    out = []
+    for name in plugins.kind("channel").builtins:
+        params = getattr(registry.load("channel", name), "Params", None)
+        if params is None:
+            continue
+        doc = (inspect.getdoc(params) or "").split("\n\n", 1)[0].replace("\n", " ")
+        out += [f'### `[channel]` with `model = "{name}"`', "", doc.replace("``", "`"), ""]
+        out += ["| key | type | default | unit | range | meaning |", "|---|---|---|---|---|---|"]
+        out += _rows(params) + [""]
+    return out
 
 
 def render() -> str:
@@ -149,6 +176,8 @@ def render() -> str:
         if not dataclasses.is_dataclass(tp):
             continue
         out += _section(f"[{f.name}]", tp)
+        if tp is cfg.ChannelConfig:
+            out += _model_sections()
         sub = typing.get_type_hints(tp)
         for g in dataclasses.fields(tp):
             args = typing.get_args(sub[g.name])

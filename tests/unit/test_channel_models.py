@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from opencsi.config import ChannelConfig, Config, FloorConfig, LineConfig, SurveyConfig, load_config
+from opencsi.errors import ConfigError
 from opencsi.plugins import PluginError
 from opencsi.registry import make_channel, make_channel_model
 from opencsi.testing import ContractError, check_channel
@@ -176,9 +177,8 @@ def test_sionna_rt_options_are_its_table_keys_and_a_typo_names_the_option(tmp_pa
     check_config(
         _config(tmp_path, 'model = "sionna-rt"\nmax_depth = 3\ndiffraction = true')
     )  # imports no Sionna
-    with pytest.raises(
-        PluginError, match=r"channel\.max_dept: not a parameter of SionnaRtModel.*'max_depth'"
-    ):
+    # its options are declared (SionnaRtModel.Params): a typo is refused when the file is read
+    with pytest.raises(ConfigError, match=r"channel\.max_dept: unknown key \(did you mean 'max_depth'\?\)"):
         check_config(_config(tmp_path, 'model = "sionna-rt"\nmax_dept = 3'))
 
 

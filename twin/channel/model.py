@@ -23,9 +23,12 @@ without it is measured from its frequency responses). :func:`opencsi.testing.che
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
 from opencsi.config import ChannelConfig
+from opencsi.config_schema import Table, key
 from opencsi.twin.channel import lte
 from opencsi.twin.channel.geometry import Room
 from opencsi.twin.channel.paths import Paths, cfr, compute_paths
@@ -66,6 +69,29 @@ class ChannelModel:
         raise NotImplementedError
 
 
+@dataclasses.dataclass(frozen=True)
+class ImageSourceParams(Table):
+    """The keyword parameters of ``ImageSourceModel``: more keys of ``[channel]``, checked (type and range)
+    when the config is read."""
+
+    #: paths through obstacles lose their penetration loss (false: obstacles are transparent, only their
+    #: scatterers count)
+    blocking: bool = True
+    #: people walking through the room during the survey (twin/channel/people.py; the paper's 3983 stops
+    #: took two working days, docs/reference.md §1); the response then depends on the time
+    people: int = key(0, unit="1", ge=0, le=100)
+    #: loss of a path segment through a person: about 10 dB at 2 GHz, an assumption standing for the
+    #: 5-15 dB body shadowing of the literature (twin/channel/people.py)
+    person_loss_db: float = key(10.0, unit="dB", ge=0.0, le=60.0)
+    #: walking speed of the people (1 m/s: an assumption, an unhurried walk through an office)
+    walking_speed_m_s: float = key(1.0, unit="m/s", ge=0.0, le=10.0)
+    #: seed of the people's start positions and directions (not ``[channel] seed``: geometry, not noise)
+    people_seed: int = key(0, unit="1", ge=0)
+    #: 0: the people keep walking; above 0 they walk from spot to spot and stay at each for an exponential
+    #: time of this mean (an office in use: twin/channel/people.py, ``DwellingPeople``)
+    dwell_s: float = key(0.0, unit="s", ge=0.0, le=86_400.0)
+
+
 class ImageSourceModel(ChannelModel):
     """Image sources of the box room up to ``[channel] max_reflection_order``, the room's fixed
     scatterers, and penetration loss through its obstacles (:mod:`opencsi.twin.channel.paths`). Static: the
@@ -81,7 +107,13 @@ class ImageSourceModel(ChannelModel):
         dwell_s: 0: the people keep walking (:class:`~opencsi.twin.channel.people.People`); above 0 they
             walk from spot to spot and stay at each for an exponential time of this mean
             (:class:`~opencsi.twin.channel.people.DwellingPeople`: an office in use).
+
+    The ``[channel]`` table's other keys are these parameters (``people = 3`` beside ``model =
+    "image-source"``), declared with their units and ranges in :class:`ImageSourceParams`.
     """
+
+    #: the declared parameters, with units and ranges: the config parser checks the keys against it
+    Params = ImageSourceParams
 
     def __init__(
         self,

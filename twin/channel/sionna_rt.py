@@ -25,6 +25,7 @@ TR 38.901's, not a slab's.
 
 from __future__ import annotations
 
+import dataclasses
 import glob
 import os
 import tempfile
@@ -33,6 +34,7 @@ from pathlib import Path
 import numpy as np
 
 from opencsi.config import ChannelConfig
+from opencsi.config_schema import Table, key
 from opencsi.errors import DependencyNotInstalled
 from opencsi.twin.channel.geometry import Room
 from opencsi.twin.channel.model import ChannelModel
@@ -155,6 +157,26 @@ def scene_xml(room: Room, folder: Path, thickness_m: float, scattering_coefficie
     return path
 
 
+@dataclasses.dataclass(frozen=True)
+class SionnaRtParams(Table):
+    """The keyword parameters of ``SionnaRtModel``: more keys of ``[channel]``, checked (type and range)
+    when the config is read. (Its solver ``seed`` is not
+    one: ``[channel] seed`` is the noise's.)"""
+
+    #: interactions per path; unset: ``[channel] max_reflection_order``, at most 6
+    max_depth: int | None = key(None, unit="1", ge=0, le=12)
+    #: trace diffuse reflections (with ``scattering_coefficient`` > 0)
+    diffuse_reflection: bool = False
+    #: Sionna's scattering coefficient S of every material (0: specular only)
+    scattering_coefficient: float = key(0.0, unit="1", ge=0.0, le=1.0)
+    #: trace (wedge) diffraction
+    diffraction: bool = False
+    #: rays shot from each Dot to find path candidates
+    samples_per_src: int = key(200_000, unit="1", ge=1, le=100_000_000)
+    #: slab thickness of every material: 10 m makes a lossy slab reflect as the image-source half-space
+    thickness_m: float = key(10.0, unit="m", gt=0.0, le=1000.0)
+
+
 class SionnaRtModel(ChannelModel):
     """Sionna RT paths of the room (see the module's doc).
 
@@ -167,7 +189,12 @@ class SionnaRtModel(ChannelModel):
         samples_per_src: rays shot from each Dot to find path candidates.
         thickness_m: slab thickness of every material (see the module's doc).
         seed: the solver's seed (its ray sampling).
+
+    The ``[channel]`` table's other keys are these parameters, declared in :class:`SionnaRtParams`.
     """
+
+    #: the declared parameters, with units and ranges: the config parser checks the keys against it
+    Params = SionnaRtParams
 
     def __init__(
         self,
