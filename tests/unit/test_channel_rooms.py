@@ -272,3 +272,77 @@ def test_every_room_of_the_library_generates_a_map_with_opencsi_generate_room(tm
     with RadioMapStore.open(tmp_path / "m.h5") as store:
         assert len(store) == 4 * 2 and store.provenance["config"]["channel"]["room"] == name
         assert np.isfinite(store.read().amplitude).all()
+
+
+# --- statistics by engine: stats.json keyed by engine, the README's engines side by side
+
+
+def _fake_stats(engine: str, shift: float) -> dict:
+    return {
+        "room": "lab",
+        "model": {"image-source": "ImageSourceModel", "sionna-rt": "SionnaRtModel"}[engine],
+        "engine": engine,
+        "positions": 200 if engine == "image-source" else 50,
+        "per_patch": 12 if engine == "image-source" else 4,
+        "delay_spread_ns": [18.0 + shift] * 4,
+        "k_factor_db": [7.0 + shift] * 4,
+        "fingerprint_rho": {"1": 0.93, "2": 0.77, "5": 0.1, "10": -0.1},
+        "band_power_range_db": [5.0] * 4,
+        "small_scale_sd_db": [1.0] * 4,
+        "centroid_median_cm": 178.0,
+        "room_hash": "0123",
+        "code_version": "test",
+    }
+
+
+def test_a_stats_file_of_one_engine_reads_as_the_image_source_engines(tmp_path):
+    import json
+
+    from opencsi.commands.rooms import read_stats, write_stats
+
+    old = tmp_path / "stats.json"
+    flat = _fake_stats("image-source", 0.0)
+    del flat["engine"]
+    old.write_text(json.dumps(flat), encoding="utf-8")
+    assert list(read_stats(old)) == ["image-source"]
+    assert read_stats(old)["image-source"]["delay_spread_ns"] == flat["delay_spread_ns"]
+    both = {"image-source": _fake_stats("image-source", 0.0), "sionna-rt": _fake_stats("sionna-rt", 1.0)}
+    write_stats(old, "lab", both)
+    assert read_stats(old) == both
+    assert read_stats(tmp_path / "none.json") == {}
+
+
+def test_the_readme_shows_two_engines_side_by_side_and_one_engine_per_port(tmp_path):
+    from opencsi.commands.rooms import MARK_BEGIN, MARK_END, write_readme_stats
+
+    readme = tmp_path / "README.md"
+    readme.write_text(f"# Room\n\n{MARK_BEGIN}\nold\n{MARK_END}\n\nafter\n", encoding="utf-8")
+    write_readme_stats(readme, {"image-source": _fake_stats("image-source", 0.0)})
+    assert "| port | delay spread (ns)" in readme.read_text(encoding="utf-8")
+    both = {"image-source": _fake_stats("image-source", 0.0), "sionna-rt": _fake_stats("sionna-rt", 1.0)}
+    write_readme_stats(readme, both)
+    text = readme.read_text(encoding="utf-8")
+    assert "old" not in text and text.endswith("after\n") and text.count(MARK_BEGIN) == 1
+    assert "| statistic | image-source | sionna-rt |" in text
+    assert "| delay spread, ports 0-3 (ns) | 18.0 / 18.0 / 18.0 / 18.0 | 19.0 / 19.0 / 19.0 / 19.0 |" in text
+    assert "--model sionna-rt`, 50 random positions, 4 points per patch" in text
+
+
+def test_the_statistics_do_not_depend_on_the_batch_for_the_image_source_engine():
+    from opencsi.twin.channel.stats import room_statistics
+
+    twin = _twin("corridor", max_reflection_order=2)
+    a = room_statistics(twin, n_positions=12, per_patch=2)
+    b = room_statistics(twin, n_positions=12, per_patch=2, batch=5)
+    assert a == b
+
+
+def test_the_default_room_holds_both_engines_statistics_on_the_current_room():
+    from opencsi.commands.rooms import STATS_FILE, read_stats, room_hash
+    from opencsi.twin.channel.geometry import ROOMS, room_path
+
+    by_engine = read_stats(ROOMS / "default" / STATS_FILE)
+    assert list(by_engine) == ["image-source", "sionna-rt"]
+    for stats in by_engine.values():
+        assert stats["room_hash"] == room_hash(room_path("default"))
+    assert "| statistic | image-source | sionna-rt |" in (ROOMS / "default" / "README.md").read_text("utf-8")

@@ -45,8 +45,20 @@ def _pdp_delay_spread_ns(h: np.ndarray, df_hz: float) -> np.ndarray:
     return np.sqrt(np.maximum((w * tau**2).sum(-1) - mean**2, 0)) * 1e9
 
 
-def room_statistics(twin, *, n_positions: int = 200, per_patch: int = 12, seed: int = 1) -> dict:
-    """The statistics of the module's doc for a :class:`opencsi.twin.channel.twin.ChannelTwin`."""
+#: positions per model call: any for a deterministic per-position model (the image-source engine); Sionna
+#: RT's path solver keeps at most ``max_num_paths_per_src`` candidates per Dot over all receivers of a
+#: call, so its statistics are measured in the batches ``opencsi generate`` traces (``--chunk-locations``)
+BATCH = {"SionnaRtModel": 8}
+
+
+def room_statistics(
+    twin, *, n_positions: int = 200, per_patch: int = 12, seed: int = 1, batch: int | None = None
+) -> dict:
+    """The statistics of the module's doc for a :class:`opencsi.twin.channel.twin.ChannelTwin`.
+
+    ``batch``: positions per model call (default :data:`BATCH` of the model, else 256); the values do
+    not depend on it for a model whose response at a position does not depend on the others'.
+    """
     from opencsi.twin.channel import lte
     from opencsi.twin.channel.paths import delay_spread_s, k_factor_db
 
@@ -56,22 +68,34 @@ def room_statistics(twin, *, n_positions: int = 200, per_patch: int = 12, seed: 
     margin = np.minimum(0.2, (hi - lo) / 4)
     pos = rng.uniform(lo + margin, hi - margin, (n_positions, 2))
     n_ports = twin.model.n_ports
-    out: dict = {"room": room.name, "model": type(twin.model).__name__, "positions": n_positions}
+    model_name = type(twin.model).__name__
+    step = int(batch or BATCH.get(model_name, 256))
+
+    def pilots(p: np.ndarray) -> np.ndarray:
+        return np.concatenate([twin.pilot_channel(p[i : i + step]) for i in range(0, len(p), step)])
+
+    out: dict = {"room": room.name, "model": model_name, "positions": n_positions, "per_patch": per_patch}
     if hasattr(twin.model, "paths"):
-        paths = twin.paths(pos)
-        out["delay_spread_ns"] = [float(np.median(delay_spread_s(paths, p)) * 1e9) for p in range(n_ports)]
-        out["k_factor_db"] = [float(np.median(k_factor_db(paths, p))) for p in range(n_ports)]
+        ds, kf = [], []
+        for i in range(0, n_positions, step):
+            paths = twin.paths(pos[i : i + step])
+            ds.append([delay_spread_s(paths, p) for p in range(n_ports)])
+            kf.append([k_factor_db(paths, p) for p in range(n_ports)])
+        out["delay_spread_ns"] = [
+            float(np.median(np.concatenate([d[p] for d in ds])) * 1e9) for p in range(n_ports)
+        ]
+        out["k_factor_db"] = [float(np.median(np.concatenate([k[p] for k in kf]))) for p in range(n_ports)]
     else:
-        h = twin.full_channel(pos)
+        h = np.concatenate([twin.full_channel(pos[i : i + step]) for i in range(0, n_positions, step)])
         out["delay_spread_ns"] = np.median(
             _pdp_delay_spread_ns(h, lte.SUBCARRIER_SPACING_HZ), axis=0
         ).tolist()
         out["k_factor_db"] = None
     ang = rng.uniform(0, 2 * np.pi, n_positions)
     u = np.c_[np.cos(ang), np.sin(ang)]
-    a0 = np.abs(twin.pilot_channel(pos))
+    a0 = np.abs(pilots(pos))
     out["fingerprint_rho"] = {
-        str(d): float(fingerprint_correlation(a0, np.abs(twin.pilot_channel(pos + d / 100 * u))).mean())
+        str(d): float(fingerprint_correlation(a0, np.abs(pilots(pos + d / 100 * u))).mean())
         for d in DISTANCES_CM
     }
     nx = max(1, int(np.floor((hi[0] - lo[0]) / PATCH_M)))
@@ -81,12 +105,9 @@ def room_statistics(twin, *, n_positions: int = 200, per_patch: int = 12, seed: 
     centres = np.stack(np.meshgrid(cx, cy), axis=-1).reshape(-1, 2)
     offs = rng.uniform(-PATCH_M / 2 + 0.01, PATCH_M / 2 - 0.01, (len(centres), per_patch, 2))
     pts = (centres[:, None] + offs).reshape(-1, 2)
-    band_db = np.concatenate(
-        [
-            10 * np.log10(np.mean(np.abs(twin.pilot_channel(pts[i : i + 256])) ** 2, axis=-1))
-            for i in range(0, len(pts), 256)
-        ]
-    ).reshape(len(centres), per_patch, n_ports)
+    band_db = (10 * np.log10(np.mean(np.abs(pilots(pts)) ** 2, axis=-1))).reshape(
+        len(centres), per_patch, n_ports
+    )
     level = band_db.mean(axis=1)  # [patches, ports]
     out["band_power_range_db"] = (np.percentile(level, 95, axis=0) - np.percentile(level, 5, axis=0)).tolist()
     out["small_scale_sd_db"] = np.median(band_db.std(axis=1), axis=0).tolist()
@@ -120,4 +141,41 @@ def format_statistics(s: dict) -> str:
         f"Amplitude-fingerprint correlation: {rho}. Centroid baseline on the paper grid: median "
         f"{s['centroid_median_cm']:.0f} cm."
     )
+    return "\n".join(lines)
+
+
+def format_engines(by_engine: dict[str, dict]) -> str:
+    """A Markdown table of :func:`room_statistics` of several engines side by side: one row per statistic
+    (ports 0-3 joined by ``/``), one column per engine."""
+    engines = list(by_engine)
+
+    def ports(key: str, fmt: str):
+        return [
+            "—" if by_engine[e].get(key) is None else " / ".join(format(v, fmt) for v in by_engine[e][key])
+            for e in engines
+        ]
+
+    rows = [
+        ("delay spread, ports 0-3 (ns)", ports("delay_spread_ns", ".1f")),
+        ("K-factor, ports 0-3 (dB)", ports("k_factor_db", ".1f")),
+        ("band-power range 5-95 %, ports 0-3 (dB)", ports("band_power_range_db", ".1f")),
+        ("small-scale spread, ports 0-3 (dB)", ports("small_scale_sd_db", ".2f")),
+        (
+            "fingerprint correlation at " + " / ".join(f"{d}" for d in DISTANCES_CM) + " cm",
+            [
+                " / ".join(f"{by_engine[e]['fingerprint_rho'][str(d)]:.2f}" for d in DISTANCES_CM)
+                for e in engines
+            ],
+        ),
+        (
+            "centroid baseline, paper grid (cm)",
+            [f"{by_engine[e]['centroid_median_cm']:.0f}" for e in engines],
+        ),
+        (
+            "random positions / points per patch",
+            [f"{by_engine[e]['positions']} / {by_engine[e].get('per_patch', 12)}" for e in engines],
+        ),
+    ]
+    lines = ["| statistic | " + " | ".join(engines) + " |", "|---" * (len(engines) + 1) + "|"]
+    lines += [f"| {name} | " + " | ".join(cells) + " |" for name, cells in rows]
     return "\n".join(lines)
