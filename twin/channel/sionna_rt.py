@@ -21,6 +21,10 @@ Materials are reflecting half-spaces in the image-source engine; Sionna models a
 every material here gets ``thickness_m`` (10 m: inside a lossy slab that thick the wave dies out and the
 slab reflects as the half-space does). Refraction is off: the image-source engine's obstacle losses are
 TR 38.901's, not a slab's.
+
+One call traces all its positions together, and the solver finds a few fewer paths per position the more
+positions a call holds (:data:`opencsi.twin.channel.stats.BATCH`): a Sionna map depends slightly (about 1 %
+in delay spread between 1 and 8 positions a call) on ``opencsi generate --chunk-locations``.
 """
 
 from __future__ import annotations

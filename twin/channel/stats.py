@@ -45,9 +45,11 @@ def _pdp_delay_spread_ns(h: np.ndarray, df_hz: float) -> np.ndarray:
     return np.sqrt(np.maximum((w * tau**2).sum(-1) - mean**2, 0)) * 1e9
 
 
-#: positions per model call: any for a deterministic per-position model (the image-source engine); Sionna
-#: RT's path solver keeps at most ``max_num_paths_per_src`` candidates per Dot over all receivers of a
-#: call, so its statistics are measured in the batches ``opencsi generate`` traces (``--chunk-locations``)
+#: positions per model call: any for a model whose response at a position does not depend on the others
+#: (the image-source engine). Sionna RT's path solver finds a few fewer paths per receiver the more receivers
+#: one call traces (measured on the default room: 660 paths and 22.8 ns delay spread at a position traced
+#: with 7 others, 669 and 23.0 ns alone; at most 362 paths a position with 255 others), so its statistics
+#: are measured in the batches ``opencsi generate`` traces (``--chunk-locations``, default 8)
 BATCH = {"SionnaRtModel": 8}
 
 
