@@ -444,9 +444,9 @@ class _Parser:
         extras: dict[str, Any] = {}
         schema = None
         if collects and cls.accepts_params(raw):
-            schema_of = getattr(cls, "params_schema", None)
-            schema = schema_of(raw) if schema_of is not None else None
             extras = {k: _frozen(v) for k, v in raw.items() if k not in fields}
+            schema_of = getattr(cls, "params_schema", None)
+            schema = schema_of(raw) if extras and schema_of is not None else None
             raw = {k: v for k, v in raw.items() if k in fields}
         for name in raw:
             if name not in fields:
