@@ -346,3 +346,25 @@ def test_the_default_room_holds_both_engines_statistics_on_the_current_room():
     for stats in by_engine.values():
         assert stats["room_hash"] == room_hash(room_path("default"))
     assert "| statistic | image-source | sionna-rt |" in (ROOMS / "default" / "README.md").read_text("utf-8")
+
+
+def test_a_position_no_path_reaches_is_left_out_of_the_statistics_and_counted():
+    from opencsi.twin.channel.stats import format_engines, room_statistics
+
+    twin = _twin("corridor", max_reflection_order=1)
+    inner = twin.model
+
+    class Shadowed:  # a model that gives nothing west of x = 1 m (as Sionna RT inside a solid obstacle)
+        room, n_ports, fc_hz = inner.room, inner.n_ports, inner.fc_hz
+
+        def frequency_response(self, positions_m, f_offset_hz, times_s=None):
+            h = inner.frequency_response(positions_m, f_offset_hz, times_s)
+            return np.where((positions_m[:, 0] < 1.0)[:, None, None], 0, h)
+
+    twin.model = Shadowed()
+    s = room_statistics(twin, n_positions=20, per_patch=3)
+    assert s["positions_without_path"] > 0 and s["patch_points_without_path"] > 0
+    for key in ("delay_spread_ns", "band_power_range_db", "small_scale_sd_db"):
+        assert np.isfinite(s[key]).all(), key
+    assert np.isfinite(list(s["fingerprint_rho"].values())).all()
+    assert "positions no path reaches" in format_engines({"a": s, "b": s})

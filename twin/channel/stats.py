@@ -12,11 +12,15 @@ For a channel twin (any model) over its room's survey area, antenna at the confi
   standard deviation of the band power inside a patch the small-scale spread. The range is the 5-95 %
   spread of the patch levels (how much position the smooth levels carry), the spread the median over
   patches;
+* ``positions_without_path`` / ``patch_points_without_path``: sampled points no path reaches (Sionna RT
+  inside a solid obstacle: it does not refract), left out of the statistics above;
 * ``centroid_median_cm``: the no-information baseline (every point predicted at the centroid) on the
   paper's grid (8 lines of 5 m, 50 cm apart, 1 cm steps) from the survey area's corner.
 """
 
 from __future__ import annotations
+
+import warnings
 
 import numpy as np
 
@@ -81,25 +85,30 @@ def room_statistics(
         ds, kf = [], []
         for i in range(0, n_positions, step):
             paths = twin.paths(pos[i : i + step])
-            ds.append([delay_spread_s(paths, p) for p in range(n_ports)])
-            kf.append([k_factor_db(paths, p) for p in range(n_ports)])
+            with np.errstate(divide="ignore", invalid="ignore"):  # a position no path reaches: NaN
+                ds.append([delay_spread_s(paths, p) for p in range(n_ports)])
+                kf.append([k_factor_db(paths, p) for p in range(n_ports)])
         out["delay_spread_ns"] = [
-            float(np.median(np.concatenate([d[p] for d in ds])) * 1e9) for p in range(n_ports)
+            float(np.nanmedian(np.concatenate([d[p] for d in ds])) * 1e9) for p in range(n_ports)
         ]
-        out["k_factor_db"] = [float(np.median(np.concatenate([k[p] for k in kf]))) for p in range(n_ports)]
+        out["k_factor_db"] = [float(np.nanmedian(np.concatenate([k[p] for k in kf]))) for p in range(n_ports)]
     else:
         h = np.concatenate([twin.full_channel(pos[i : i + step]) for i in range(0, n_positions, step)])
-        out["delay_spread_ns"] = np.median(
-            _pdp_delay_spread_ns(h, lte.SUBCARRIER_SPACING_HZ), axis=0
-        ).tolist()
+        with np.errstate(invalid="ignore"):
+            ds_ns = _pdp_delay_spread_ns(h, lte.SUBCARRIER_SPACING_HZ)
+        out["delay_spread_ns"] = np.nanmedian(ds_ns, axis=0).tolist()
         out["k_factor_db"] = None
     ang = rng.uniform(0, 2 * np.pi, n_positions)
     u = np.c_[np.cos(ang), np.sin(ang)]
     a0 = np.abs(pilots(pos))
-    out["fingerprint_rho"] = {
-        str(d): float(fingerprint_correlation(a0, np.abs(pilots(pos + d / 100 * u))).mean())
-        for d in DISTANCES_CM
-    }
+    # a position no path reaches (inside a solid obstacle for Sionna RT, which does not refract) has no
+    # fingerprint, delay spread or level: left out of every statistic, and counted
+    out["positions_without_path"] = int((a0.reshape(len(a0), -1).max(axis=1) == 0).sum())
+    with np.errstate(divide="ignore", invalid="ignore"):
+        out["fingerprint_rho"] = {
+            str(d): float(np.nanmean(fingerprint_correlation(a0, np.abs(pilots(pos + d / 100 * u)))))
+            for d in DISTANCES_CM
+        }
     nx = max(1, int(np.floor((hi[0] - lo[0]) / PATCH_M)))
     ny = max(1, int(np.floor((hi[1] - lo[1]) / PATCH_M)))
     cx = lo[0] + PATCH_M * (np.arange(nx) + 0.5)
@@ -107,12 +116,17 @@ def room_statistics(
     centres = np.stack(np.meshgrid(cx, cy), axis=-1).reshape(-1, 2)
     offs = rng.uniform(-PATCH_M / 2 + 0.01, PATCH_M / 2 - 0.01, (len(centres), per_patch, 2))
     pts = (centres[:, None] + offs).reshape(-1, 2)
-    band_db = (10 * np.log10(np.mean(np.abs(pilots(pts)) ** 2, axis=-1))).reshape(
-        len(centres), per_patch, n_ports
-    )
-    level = band_db.mean(axis=1)  # [patches, ports]
-    out["band_power_range_db"] = (np.percentile(level, 95, axis=0) - np.percentile(level, 5, axis=0)).tolist()
-    out["small_scale_sd_db"] = np.median(band_db.std(axis=1), axis=0).tolist()
+    power = np.mean(np.abs(pilots(pts)) ** 2, axis=-1)
+    out["patch_points_without_path"] = int((power.max(axis=1) == 0).sum())
+    with np.errstate(divide="ignore"):
+        band_db = 10 * np.log10(np.where(power > 0, power, np.nan)).reshape(len(centres), per_patch, n_ports)
+    with warnings.catch_warnings():  # a patch no path reaches at all: NaN, left out as its points are
+        warnings.simplefilter("ignore", RuntimeWarning)
+        level = np.nanmean(band_db, axis=1)  # [patches, ports]
+        out["band_power_range_db"] = (
+            np.nanpercentile(level, 95, axis=0) - np.nanpercentile(level, 5, axis=0)
+        ).tolist()
+        out["small_scale_sd_db"] = np.nanmedian(np.nanstd(band_db, axis=1), axis=0).tolist()
     grid = survey_grid(room)
     out["centroid_median_cm"] = float(np.median(centroid_errors_m(grid)) * 100)
     out["grid_inside_obstacles"] = int(
@@ -172,6 +186,23 @@ def format_engines(by_engine: dict[str, dict]) -> str:
         (
             "centroid baseline, paper grid (cm)",
             [f"{by_engine[e]['centroid_median_cm']:.0f}" for e in engines],
+        ),
+        *(
+            [
+                (
+                    "positions no path reaches: random / patch points",
+                    [
+                        f"{by_engine[e].get('positions_without_path', 0)} / "
+                        f"{by_engine[e].get('patch_points_without_path', 0)}"
+                        for e in engines
+                    ],
+                )
+            ]
+            if any(
+                by_engine[e].get("positions_without_path") or by_engine[e].get("patch_points_without_path")
+                for e in engines
+            )
+            else []
         ),
         (
             "random positions / points per patch",
