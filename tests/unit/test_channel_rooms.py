@@ -367,4 +367,4 @@ def test_a_position_no_path_reaches_is_left_out_of_the_statistics_and_counted():
     for key in ("delay_spread_ns", "band_power_range_db", "small_scale_sd_db"):
         assert np.isfinite(s[key]).all(), key
     assert np.isfinite(list(s["fingerprint_rho"].values())).all()
-    assert "positions no path reaches" in format_engines({"a": s, "b": s})
+    assert "points no path reaches" in format_engines({"a": s, "b": s})

@@ -187,28 +187,17 @@ def format_engines(by_engine: dict[str, dict]) -> str:
             "centroid baseline, paper grid (cm)",
             [f"{by_engine[e]['centroid_median_cm']:.0f}" for e in engines],
         ),
-        *(
-            [
-                (
-                    "positions no path reaches: random / patch points",
-                    [
-                        f"{by_engine[e].get('positions_without_path', 0)} / "
-                        f"{by_engine[e].get('patch_points_without_path', 0)}"
-                        for e in engines
-                    ],
-                )
-            ]
-            if any(
-                by_engine[e].get("positions_without_path") or by_engine[e].get("patch_points_without_path")
-                for e in engines
-            )
-            else []
-        ),
         (
             "random positions / points per patch",
             [f"{by_engine[e]['positions']} / {by_engine[e].get('per_patch', 12)}" for e in engines],
         ),
     ]
+    missed = {
+        e: (by_engine[e].get("positions_without_path", 0), by_engine[e].get("patch_points_without_path", 0))
+        for e in engines
+    }
+    if any(sum(m) for m in missed.values()):
+        rows.append(("points no path reaches: random / patch", [f"{a} / {b}" for a, b in missed.values()]))
     lines = ["| statistic | " + " | ".join(engines) + " |", "|---" * (len(engines) + 1) + "|"]
     lines += [f"| {name} | " + " | ".join(cells) + " |" for name, cells in rows]
     return "\n".join(lines)
