@@ -31,7 +31,6 @@ RECORDING_INTERVAL_S = 29.0
 STEP_M = 0.02
 SUBFRAMES = 10
 SPACINGS_CM = (10, 50, 100)
-MODEL_SPEC = "opencsi.twin.channel.model:ImageSourceModel"
 
 #: name -> (what it models, its source, [channel] keys)
 VARIANTS: dict[str, tuple[str, str, dict]] = {
@@ -39,22 +38,22 @@ VARIANTS: dict[str, tuple[str, str, dict]] = {
     "walkers-8": (
         "8 people walking through the room (10 dB body loss)",
         "TR 38.901 §7.6.4.2 blocker size; 5-15 dB body shadowing at 2.4 GHz",
-        {"model": MODEL_SPEC, "people": 8},
+        {"people": 8},
     ),
     "dwellers-8-120s": (
         "8 people staying ~2 min at a spot, then walking on",
         "an office in use during the two-day survey (docs/reference.md §1); dwell time assumed",
-        {"model": MODEL_SPEC, "people": 8, "dwell_s": 120.0},
+        {"people": 8, "dwell_s": 120.0},
     ),
     "dwellers-16-300s": (
         "16 people (one per 12 m2) staying ~5 min at a spot",
         "as above, a denser office",
-        {"model": MODEL_SPEC, "people": 16, "dwell_s": 300.0},
+        {"people": 16, "dwell_s": 300.0},
     ),
     "dwellers-16-120s-15dB": (
         "16 people staying ~2 min, 15 dB body loss",
         "the top of the 5-15 dB body-shadowing range",
-        {"model": MODEL_SPEC, "people": 16, "dwell_s": 120.0, "person_loss_db": 15.0},
+        {"people": 16, "dwell_s": 120.0, "person_loss_db": 15.0},
     ),
     "drift-2dB-150s": (
         "2 dB transmit-gain drift per port, 150 s correlation",
