@@ -168,6 +168,8 @@ def _construct_from_context(cls: type, config: Any, ctx: BuildContext, table: st
 
 
 def _check_target(name: str, value: object) -> int:
+    if type(value) is int and -MOTOR_TARGET_LIMIT <= value <= MOTOR_TARGET_LIMIT:
+        return value  # the common case (what the guard lets through), without the general path's cost
     if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
         raise ValueError(f"{name} motor target must be a finite number (Thymio units), got {value!r}")
     v = int(round(value))

@@ -91,12 +91,15 @@ class MotorModel:
         self._noise: list[tuple[float, float, float, float]] = []
         self._next = 0
 
+    def _draw_block(self) -> None:
+        u = self.rng.uniform(-self.noise_uniform, self.noise_uniform, size=(self.BLOCK, 2))
+        n = self.rng.normal(0.0, self.measure_noise_units, size=(self.BLOCK, 2))
+        self._noise = np.concatenate([u, n], axis=1).tolist()
+        self._next = 0
+
     def _draw(self) -> tuple[float, float, float, float]:
         if self._next >= len(self._noise):
-            u = self.rng.uniform(-self.noise_uniform, self.noise_uniform, size=(self.BLOCK, 2))
-            n = self.rng.normal(0.0, self.measure_noise_units, size=(self.BLOCK, 2))
-            self._noise = np.concatenate([u, n], axis=1).tolist()
-            self._next = 0
+            self._draw_block()
         v = self._noise[self._next]
         self._next += 1
         return v
@@ -118,41 +121,66 @@ class MotorModel:
         Args:
             wheel_speed_m_s: the wheels' speeds the physics reports (for the measurement); defaults to the
                 motor's own speed.
+
+        Both wheels written out (no loop, no per-tick lists beyond the state's): this runs every physics
+        step, and the same operations in the same order give the same floats as the loop did.
         """
-        nu0, nu1, nm0, nm1 = self._draw()
+        if self._next >= len(self._noise):
+            self._draw_block()
+        nu0, nu1, nm0, nm1 = self._noise[self._next]
+        self._next += 1
         sat = self.saturation_units
         scale = self.scale_m_s
-        out = [0.0, 0.0]
-        for i, nu in ((0, nu0), (1, nu1)):
-            goal = min(max(self.targets[i], -sat), sat) * scale * (1.0 + nu)
-            err = goal - self.speed_m_s[i]
-            # a zero target brakes: the loop's integral is dropped (assumed firmware behaviour), so a
-            # stopped wheel comes to rest within about 0.2 s instead of creeping on the integral's tail
-            self.integral[i] = 0.0 if self.targets[i] == 0.0 else self.integral[i] + err * self.dt_s
-            drive = goal + self.kp * err + self.ki * self.integral[i]  # PI output: the motor's set speed
-            drive = min(max(drive, -sat * scale), sat * scale)
-            self.speed_m_s[i] += (self.dt_s / self.tau_s) * (drive - self.speed_m_s[i])
-            out[i] = self.speed_m_s[i]
-        if (
-            self.targets[0] == 0.0
-            and self.targets[1] == 0.0
-            and max(map(abs, self.speed_m_s)) < REST_SPEED_M_S
-        ):
-            self.speed_m_s = [0.0, 0.0]
-            self.integral = [0.0, 0.0]
-            out = [0.0, 0.0]
-        seen = self.speed_m_s if wheel_speed_m_s is None else wheel_speed_m_s
+        dt, kp, ki = self.dt_s, self.kp, self.ki
+        alpha = dt / self.tau_s
+        t0, t1 = self.targets
+        s0, s1 = self.speed_m_s
+        i0, i1 = self.integral
+        lim = sat * scale
+        # left wheel
+        goal = min(max(t0, -sat), sat) * scale * (1.0 + nu0)
+        err = goal - s0
+        # a zero target brakes: the loop's integral is dropped (assumed firmware behaviour), so a
+        # stopped wheel comes to rest within about 0.2 s instead of creeping on the integral's tail
+        i0 = 0.0 if t0 == 0.0 else i0 + err * dt
+        drive = goal + kp * err + ki * i0  # PI output: the motor's set speed
+        drive = min(max(drive, -lim), lim)
+        s0 += alpha * (drive - s0)
+        # right wheel
+        goal = min(max(t1, -sat), sat) * scale * (1.0 + nu1)
+        err = goal - s1
+        i1 = 0.0 if t1 == 0.0 else i1 + err * dt
+        drive = goal + kp * err + ki * i1
+        drive = min(max(drive, -lim), lim)
+        s1 += alpha * (drive - s1)
+        if t0 == 0.0 and t1 == 0.0 and max(abs(s0), abs(s1)) < REST_SPEED_M_S:
+            s0 = s1 = i0 = i1 = 0.0
+        self.speed_m_s = [s0, s1]
+        self.integral = [i0, i1]
+        if wheel_speed_m_s is None:
+            seen0, seen1 = s0, s1
+        else:
+            seen0, seen1 = wheel_speed_m_s
         # back-EMF sample: gain times the true speed plus white noise, then the firmware's 40 ms average
         # (same low-frequency noise density as white noise of this sd on the readings: odometry sees the
         # fitted noise, a single reading about half of it)
-        self.history.pop(0)
-        self.history.append(
-            [self.measure_gain[0] * seen[0] / scale + nm0, self.measure_gain[1] * seen[1] / scale + nm1]
-        )
-        m0 = sum(h[0] for h in self.history) / self.window
-        m1 = sum(h[1] for h in self.history) / self.window
+        h0, h1 = self._hist
+        del h0[0], h1[0]
+        h0.append(self.measure_gain[0] * seen0 / scale + nm0)
+        h1.append(self.measure_gain[1] * seen1 / scale + nm1)
+        m0 = sum(h0) / self.window
+        m1 = sum(h1) / self.window
         self.measured_units = (int(math.floor(m0 + 0.5)), int(math.floor(m1 + 0.5)))
-        return out[0], out[1]
+        return s0, s1
+
+    @property
+    def history(self) -> list[list[float]]:
+        """The back-EMF samples of the averaging window, oldest first: ``[[left, right], ...]``."""
+        return [[a, b] for a, b in zip(*self._hist, strict=True)]
+
+    @history.setter
+    def history(self, rows: list[list[float]]) -> None:
+        self._hist = ([float(r[0]) for r in rows], [float(r[1]) for r in rows])
 
     def at_rest(self) -> bool:
         return (
@@ -228,11 +256,16 @@ class ThymioBody:
     # ------------------------------------------------------------------------------------------ pose
 
     def pose(self) -> Pose2D:
-        """The axle midpoint's true pose on the floor."""
+        """The axle midpoint's true pose on the floor (queried once per physics step: the body moves
+        only when the world steps)."""
+        if self._pose_step == self._steps:
+            return self._pose
         com, orn = self._get_base_pose(self.body_id)
         pos, orn_l = self._multiply(com, orn, *self._com_to_axle)
         yaw = self._euler(orn_l)[2]
-        return Pose2D(float(pos[0]), float(pos[1]), float(yaw))
+        self._pose = Pose2D(float(pos[0]), float(pos[1]), float(yaw))
+        self._pose_step = self._steps
+        return self._pose
 
     def place(self, pose: Pose2D) -> None:
         """Start a new episode at ``pose``: fresh body, wheels and motor loop at rest, noise re-seeded."""
@@ -245,18 +278,19 @@ class ThymioBody:
         self.ground_model.rng = rng_ground
         self.ground_model.rescaler.running_max[:] = 0.0
         self._steps = 0
+        self._pose_step = -1  # the cached pose is the old body's
         self._update_ground()
 
     # ----------------------------------------------------------------------------------------- actor
 
     def before_step(self) -> None:
         states = self._get_joint_states(self.body_id, self.wheel_joints)
-        cmd = self.motor.tick((states[0][1] * WHEEL_RADIUS_M, states[1][1] * WHEEL_RADIUS_M))
+        cmd0, cmd1 = self.motor.tick((states[0][1] * WHEEL_RADIUS_M, states[1][1] * WHEEL_RADIUS_M))
         self._set_motors(
             self.body_id,
             self.wheel_joints,
             self._velocity_control,
-            targetVelocities=(cmd[0] / WHEEL_RADIUS_M, cmd[1] / WHEEL_RADIUS_M),
+            targetVelocities=(cmd0 / WHEEL_RADIUS_M, cmd1 / WHEEL_RADIUS_M),
             forces=self._forces,
         )
 
@@ -264,7 +298,8 @@ class ThymioBody:
         self._steps += 1
         if self._steps % self.ground_every_steps == 0:
             self._update_ground()
-        if self.motor.at_rest():
+        m = self.motor
+        if m.targets[0] == 0.0 and m.targets[1] == 0.0 and m.at_rest():
             lin, ang = self._get_base_velocity(self.body_id)
             if max(abs(v) for v in (*lin, *ang)) < SETTLE_SPEED_M_S:
                 # stopped motors hold the wheels: the body comes to rest (and the world stops stepping)

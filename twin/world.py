@@ -120,19 +120,38 @@ class PyBulletWorld:
         """
         if dt_s < 0 or not math.isfinite(dt_s):
             raise ValueError(f"dt_s must be a finite number >= 0, got {dt_s!r}")
-        self._now_us += int(round(dt_s * 1e6))
-        while self._physics_us + self._step_us <= self._now_us:
-            if all(a.at_rest() for a in self.actors):
-                n = (self._now_us - self._physics_us) // self._step_us
-                self._physics_us += n * self._step_us
-                break
-            for a in self.actors:
-                a.before_step()
-            self._step()
-            self.physics_steps += 1
-            self._physics_us += self._step_us
-            for a in self.actors:
-                a.after_step()
+        self._now_us = now_us = self._now_us + int(round(dt_s * 1e6))
+        step_us, physics_us, actors, step = self._step_us, self._physics_us, self.actors, self._step
+        steps = 0
+        # (this runs once per physics step: names bound once, one actor without the generic loops)
+        try:
+            if len(actors) == 1:
+                (a,) = actors
+                at_rest, before, after = a.at_rest, a.before_step, a.after_step
+                while physics_us + step_us <= now_us:
+                    if at_rest():
+                        physics_us += (now_us - physics_us) // step_us * step_us
+                        break
+                    before()
+                    step()
+                    steps += 1
+                    physics_us += step_us
+                    after()
+            else:
+                while physics_us + step_us <= now_us:
+                    if all(a.at_rest() for a in actors):
+                        physics_us += (now_us - physics_us) // step_us * step_us
+                        break
+                    for a in actors:
+                        a.before_step()
+                    step()
+                    steps += 1
+                    physics_us += step_us
+                    for a in actors:
+                        a.after_step()
+        finally:
+            self._physics_us = physics_us
+            self.physics_steps += steps
 
     # ---------------------------------------------------------------------------------------- floor
 

@@ -59,11 +59,10 @@ class Calibration:
 
     def normalise(self, reading: GroundReading) -> tuple[float, float]:
         """Readings as 0 (black) .. 1 (white) per sensor, clipped."""
-        out = []
-        for i, v in enumerate((reading.left, reading.right)):
-            x = (v - self.black[i]) / (self.white[i] - self.black[i])
-            out.append(min(max(x, 0.0), 1.0))
-        return out[0], out[1]
+        (b0, b1), (w0, w1) = self.black, self.white
+        x0 = (reading.left - b0) / (w0 - b0)
+        x1 = (reading.right - b1) / (w1 - b1)
+        return min(max(x0, 0.0), 1.0), min(max(x1, 0.0), 1.0)
 
 
 @dataclasses.dataclass(frozen=True)

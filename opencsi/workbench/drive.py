@@ -84,7 +84,7 @@ class Projector:
         cum = np.concatenate([[0.0], np.cumsum(lens)])
         # plain floats: a handful of segments a step costs less in Python than in numpy
         self.segs = [
-            (float(a[0]), float(a[1]), float(d[0]), float(d[1]), float(n), float(c))
+            (float(a[0]), float(a[1]), float(d[0]), float(d[1]), float(n), float(c), float(n) * float(n))
             for a, d, n, c in zip(pts[:-1], ab, lens, cum[:-1], strict=True)
         ]
         self.length_m = float(cum[-1])
@@ -93,24 +93,26 @@ class Projector:
     def project(self, x: float, y: float) -> tuple[float, float]:
         """``(arc length, signed distance)`` of the point ``(x, y)`` (m); beyond either end, along the
         end segment extended."""
-        n = len(self.segs)
-        best = (math.inf, 0, 0.0, 0.0)
-        for i in range(max(self.i - 2, 0), min(self.i + 6, n)):
-            ax, ay, dx, dy, ln, _ = self.segs[i]
+        segs = self.segs
+        last = len(segs) - 1
+        lo = max(self.i - 2, 0)
+        best_d2, bi, btc, bcross = math.inf, 0, 0.0, 0.0
+        for i, (ax, ay, dx, dy, _, _, ln2) in enumerate(segs[lo : self.i + 6], lo):
             px, py = x - ax, y - ay
-            t = (px * dx + py * dy) / (ln * ln)
-            if i == 0 and t < 0.0 or i == n - 1 and t > 1.0:
-                tc = t
+            t = (px * dx + py * dy) / ln2
+            if t < 0.0:
+                tc = t if i == 0 else 0.0
+            elif t > 1.0:
+                tc = t if i == last else 1.0
             else:
-                tc = min(max(t, 0.0), 1.0)
+                tc = t
             ex, ey = px - tc * dx, py - tc * dy
             d2 = ex * ex + ey * ey
-            if d2 < best[0]:
-                best = (d2, i, tc, dx * py - dy * px)
-        d2, i, tc, cross = best
-        self.i = i
-        _, _, _, _, ln, c = self.segs[i]
-        return c + tc * ln, math.copysign(math.sqrt(d2), cross)
+            if d2 < best_d2:
+                best_d2, bi, btc, bcross = d2, i, tc, dx * py - dy * px
+        self.i = bi
+        seg = segs[bi]
+        return seg[5] + btc * seg[4], math.copysign(math.sqrt(best_d2), bcross)
 
 
 @dataclasses.dataclass
@@ -188,19 +190,35 @@ def drive_line(
     completed, error = False, None
     truth = robot.truth()
     along = 0.0
+    # the loop runs once per physics step: everything it calls is bound once here, and the tape test is
+    # a function of the reading's two values (the calibration is fixed for the line)
+    now, sleep, speeds, ground, true_pose = clock.now, clock.sleep, robot.speeds, robot.ground, robot.truth
+    odo_update, project, step, set_targets = odo.update, proj.project, follower.step, robot.set_targets
+    append, sees_no_tape = rows.append, calibration.sees_no_tape
+    no_tape_of: dict[tuple[int, int], bool] = {}
+    period, sensor_x, off_tape_m = s.loop_period_s, r.ground_sensor_x_m, s.off_tape_m
+    end_m = length - s.end_tolerance_m
+    nan = math.nan
     try:
-        while clock.now() < t_limit:
-            clock.sleep(s.loop_period_s)
-            odo.update(robot.speeds())
-            g = robot.ground()
-            truth = robot.truth()
+        while now() < t_limit:
+            sleep(period)
+            odo_update(speeds())
+            g = ground()
+            truth = true_pose()
             if truth is not None:
-                sx, sy = truth.offset(r.ground_sensor_x_m)
-                along, cross = proj.project(sx, sy)
+                sx, sy = truth.offset(sensor_x)
+                along, cross = project(sx, sy)
             else:
-                along, cross = odo.along_m, math.nan
-            gone, lwatch = watch(calibration.sees_no_tape(g), odo.along_m, lwatch, s.off_tape_m)
-            near_end = along >= length - s.end_tolerance_m
+                along, cross = odo.along_m, nan
+            key = (g.left, g.right)
+            no_tape = no_tape_of.get(key)
+            if no_tape is None:
+                no_tape = no_tape_of[key] = sees_no_tape(g)
+            if no_tape or lwatch.off_since_m is not None:
+                gone, lwatch = watch(no_tape, odo.along_m, lwatch, off_tape_m)
+            else:
+                gone = False  # what watch() answers: on tape, nothing to remember
+            near_end = along >= end_m
             if gone and not was_gone and not near_end:
                 lost += 1
             was_gone = gone
@@ -208,23 +226,30 @@ def drive_line(
             if along >= length or (gone and near_end):
                 completed = True
             elif not left_line:
-                robot.set_targets(*follower.step(g))
+                set_targets(*step(g))
             p = odo.odo.pose
             tl, tr = robot.targets
-            row = (
-                g.t_s - t0,
-                *(_pose(truth)),
-                p.x_m,
-                p.y_m,
-                p.yaw_rad,
-                g.left,
-                g.right,
-                tl,
-                tr,
-                along,
-                cross,
-            )
-            rows.append(row)
+            if truth is None:
+                row = (
+                    g.t_s - t0, nan, nan, nan, p.x_m, p.y_m, p.yaw_rad, g.left, g.right, tl, tr, along, cross
+                )  # fmt: skip
+            else:
+                row = (
+                    g.t_s - t0,
+                    truth.x_m,
+                    truth.y_m,
+                    truth.yaw_rad,
+                    p.x_m,
+                    p.y_m,
+                    p.yaw_rad,
+                    g.left,
+                    g.right,
+                    tl,
+                    tr,
+                    along,
+                    cross,
+                )
+            append(row)
             if on_step is not None:
                 on_step(rig, index, row)
             if completed or left_line:
