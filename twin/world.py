@@ -9,10 +9,12 @@ records for seconds at each stop costs no simulation.
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import math
 import tomllib
 from pathlib import Path
+from collections.abc import Iterator
 from typing import Any, Protocol
 
 from opencsi.config import Config
@@ -41,6 +43,27 @@ def _direct_client(BulletClient):
     client._shapes, client._pid = {}, os.getpid()  # what BulletClient.__init__ sets (pybullet_utils)
     client._client = pybullet.connect(pybullet.DIRECT)
     return client
+
+
+#: idle headless clients with their floor plane, kept for the next world (:func:`reuse_clients`):
+#: connecting and making the plane cost ~50 ms, more than stepping a short line takes
+_POOL: list[tuple[tuple[float, ...], Any, int]] = []
+_REUSE = 0
+
+
+@contextlib.contextmanager
+def reuse_clients(keep: int = 1) -> Iterator[None]:
+    """Within the block, a headless world without a texture hands its PyBullet client back when it closes
+    (every body but the floor plane removed) and the next such world takes it instead of connecting: a
+    worker driving floor after floor connects once. Up to ``keep`` idle clients stay (after the block too,
+    for the next one). The physics is the same: every world sets its engine parameters afresh, and a robot
+    is loaded afresh at each placement anyway."""
+    global _REUSE
+    before, _REUSE = _REUSE, max(_REUSE, keep)
+    try:
+        yield
+    finally:
+        _REUSE = before
 
 
 class Actor(Protocol):
@@ -79,12 +102,22 @@ class PyBulletWorld:
         self.params = params if params is not None else load_twin_params()
         self.seed = int(seed)
         self.time_step_s = float(self.params["physics"]["time_step_s"])
-        self.p = BulletClient(connection_mode=pybullet.GUI) if gui else _direct_client(BulletClient)
-        self.p.setGravity(0, 0, -float(self.params["physics"]["gravity_m_s2"]))
+        phys = self.params["physics"]
+        self._pool_key = tuple(
+            float(phys[k]) for k in ("time_step_s", "gravity_m_s2", "solver_iterations", "floor_friction")
+        )
+        self._poolable = not gui and not texture
+        pooled = self._take_pooled() if self._poolable and _REUSE else None
+        if pooled is None:
+            self.p = BulletClient(connection_mode=pybullet.GUI) if gui else _direct_client(BulletClient)
+        else:
+            self.p, self.plane_id = pooled
+        self.p.setGravity(0, 0, -float(phys["gravity_m_s2"]))
         self.p.setTimeStep(self.time_step_s)
-        self.p.setPhysicsEngineParameter(numSolverIterations=int(self.params["physics"]["solver_iterations"]))
-        plane = self.p.createCollisionShape(pybullet.GEOM_PLANE)
-        self.plane_id = self.p.createMultiBody(0, plane)
+        self.p.setPhysicsEngineParameter(numSolverIterations=int(phys["solver_iterations"]))
+        if pooled is None:
+            plane = self.p.createCollisionShape(pybullet.GEOM_PLANE)
+            self.plane_id = self.p.createMultiBody(0, plane)
         self.p.changeDynamics(
             self.plane_id, -1, lateralFriction=float(self.params["physics"]["floor_friction"])
         )
@@ -196,11 +229,46 @@ class PyBulletWorld:
         _, _, rgba, _, _ = self.p.getCameraImage(px, px, view, proj, renderer=self.p.ER_TINY_RENDERER)
         return np.asarray(rgba, dtype=np.uint8).reshape(px, px, 4)[:, :, :3]
 
+    def _take_pooled(self) -> tuple[Any, int] | None:
+        import os
+
+        for i, (key, client, plane_id) in enumerate(_POOL):
+            if key == self._pool_key and client._pid == os.getpid():
+                del _POOL[i]
+                return client, plane_id
+        return None
+
+    def _give_back(self) -> bool:
+        """Hand the client to the pool (:func:`reuse_clients`): every body but the plane removed."""
+        import os
+
+        if not (_REUSE and self._poolable and not self.texture_path and self.p._pid == os.getpid()):
+            return False
+        if len(_POOL) >= _REUSE:
+            return False
+        p = self.p
+        bodies = [p.getBodyUniqueId(i) for i in range(p.getNumBodies())]
+        for b in bodies:
+            if b != self.plane_id:
+                p.removeBody(b)
+        if p.getNumConstraints() or p.getNumBodies() != 1:
+            return False  # something this world does not know of: not reused
+        _POOL.append((self._pool_key, p, self.plane_id))
+        return True
+
     def close(self) -> None:
-        """Disconnect PyBullet. Safe twice."""
+        """Disconnect PyBullet (or, within :func:`reuse_clients`, hand the client on). Safe twice."""
         if self._closed:
             return
         self._closed = True
+        for a in self.actors:
+            if getattr(a, "body_id", None) is not None:
+                a.body_id = None  # removed with the world (a pooled client keeps no robot)
+        try:
+            if self._give_back():
+                return
+        except Exception as exc:  # a client that cannot be cleaned is not reused
+            log.debug("pybullet client not reused: %s", exc)
         try:
             self.p.disconnect()
         except Exception as exc:  # already gone

@@ -99,6 +99,7 @@ def follow_task(task: dict[str, Any]) -> dict[str, Any]:
     """
     from opencsi.config import load_config
     from opencsi.registry import build_follower
+    from opencsi.twin.world import reuse_clients
     from opencsi.workbench.drive import drive_floor, safe_name, summarize, write_trajectory
 
     t0 = time.perf_counter()
@@ -121,7 +122,8 @@ def follow_task(task: dict[str, Any]) -> dict[str, Any]:
         recorder = VideoRecorder(
             out, f"{safe_name(label)}_{safe_name(floor)}", line_names=names, **task["video"]
         )
-    runs = drive_floor(config, follower, label, on_step=recorder)
+    with reuse_clients():  # a worker connects PyBullet once, not once per floor
+        runs = drive_floor(config, follower, label, on_step=recorder)
     files = []
     if recorder is not None:
         files += [str(p) for p in recorder.close()]
