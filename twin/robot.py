@@ -318,7 +318,7 @@ class ThymioBody:
 
     def _update_ground(self) -> None:
         pose = self.pose()
-        self.ground_value = self.ground_model.read(np.array([pose.x_m, pose.y_m, pose.yaw_rad]))
+        self.ground_value = self.ground_model.read_xy(pose.x_m, pose.y_m, pose.yaw_rad)
 
 
 class PyBulletRobot(Robot):

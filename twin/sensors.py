@@ -195,6 +195,18 @@ class RunningMaxRescaler:
         out = np.clip(np.rint(raw), 0, 1023).astype(int)
         return int(out[0]), int(out[1])
 
+    def pair(self, left: float, right: float) -> tuple[int, int]:
+        """:meth:`__call__` on two plain floats (the same arithmetic, without numpy's per-call cost)."""
+        if self.ref is not None:
+            m = self.running_max
+            m0, m1 = float(m[0]), float(m[1])
+            m0, m1 = (left if left > m0 else m0), (right if right > m1 else m1)
+            m[0], m[1] = m0, m1
+            ref = self.ref
+            left = left * ref / (m0 if m0 > ref else ref)
+            right = right * ref / (m1 if m1 > ref else ref)
+        return min(max(round(left), 0), 1023), min(max(round(right), 0), 1023)
+
 
 class GroundSensorModel:
     """Both ground sensors over one floor: pose -> ``(left, right)`` ``prox.ground.delta`` (stateful).
@@ -224,6 +236,20 @@ class GroundSensorModel:
         self.rescaler = RunningMaxRescaler(params.rescale_ref)
         self.rng = rng
 
+    #: reading noise drawn this many readings at a time (the same sequence as one draw per reading)
+    NOISE_BLOCK = 256
+
+    @property
+    def rng(self) -> np.random.Generator:
+        """The source of the reading noise (setting it starts its sequence afresh)."""
+        return self._rng
+
+    @rng.setter
+    def rng(self, rng: np.random.Generator) -> None:
+        self._rng = rng
+        self._noise: list[list[float]] = []
+        self._next = 0
+
     def _lookup(self, x_m: float, y_m: float) -> float:
         """:func:`sample_bilinear` of the blurred raster at one point, in plain floats (a reading is two
         points: numpy's per-call cost would be most of it)."""
@@ -247,10 +273,27 @@ class GroundSensorModel:
 
     def read(self, pose_xyyaw: np.ndarray) -> tuple[int, int]:
         """One noisy, rescaled reading at one pose ``[3]``."""
-        pts = self.params.sensor_points_m(pose_xyyaw)
-        grey = [self._lookup(float(pts[i, 0]), float(pts[i, 1])) for i in (0, 1)]
-        raw = response(np.asarray(grey), self.params)
-        raw = raw + self.rng.normal(0.0, self.params.noise_sd, size=2)
+        x, y, yaw = (float(v) for v in pose_xyyaw)
+        return self.read_xy(x, y, yaw)
+
+    def read_xy(self, x_m: float, y_m: float, yaw_rad: float) -> tuple[int, int]:
+        """:meth:`read` at a pose given as three floats: the arithmetic of :meth:`read`'s numpy functions
+        (:meth:`GroundSensorParams.sensor_points_m`, :func:`response`, :class:`RunningMaxRescaler`) on
+        plain floats, and the noise drawn in blocks (a 10 Hz sensor in a twin at 100x real time)."""
+        p = self.params
+        c, s = math.cos(yaw_rad), math.sin(yaw_rad)
+        fx, sy = p.x_m, p.y_m
+        lx, ly = x_m + fx * c - sy * s, y_m + fx * s + sy * c
+        rx, ry = x_m + fx * c - (-sy) * s, y_m + fx * s + (-sy) * c
+        g0, g1 = self._lookup(lx, ly), self._lookup(rx, ry)
+        if self._next >= len(self._noise):
+            self._noise = self._rng.normal(0.0, p.noise_sd, size=(self.NOISE_BLOCK, 2)).tolist()
+            self._next = 0
+        n0, n1 = self._noise[self._next]
+        self._next += 1
+        r0 = p.gain[0] * (1.0 / (1.0 + math.exp(-(p.slope * (g0 - p.centre))))) + p.offset[0] + n0
+        r1 = p.gain[1] * (1.0 / (1.0 + math.exp(-(p.slope * (g1 - p.centre))))) + p.offset[1] + n1
         if self.ambient is not None:
-            raw = subtract_ambient(raw, self.ambient(pts))
-        return self.rescaler(raw)
+            pts = np.array([[lx, ly], [rx, ry]])
+            r0, r1 = (float(v) for v in subtract_ambient(np.array([r0, r1]), self.ambient(pts)))
+        return self.rescaler.pair(r0, r1)

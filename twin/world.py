@@ -13,8 +13,8 @@ import contextlib
 import logging
 import math
 import tomllib
-from pathlib import Path
 from collections.abc import Iterator
+from pathlib import Path
 from typing import Any, Protocol
 
 from opencsi.config import Config
