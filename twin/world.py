@@ -244,6 +244,7 @@ class PyBulletWorld:
 
         if not (_REUSE and self._poolable and not self.texture_path and self.p._pid == os.getpid()):
             return False
+        _POOL[:] = [e for e in _POOL if e[1]._pid == os.getpid()]  # a forked worker's copies are not its own
         if len(_POOL) >= _REUSE:
             return False
         p = self.p

@@ -154,18 +154,142 @@ PRELOAD = [
     "opencsi.twin.world",
     "cv2",
 ]
+#: :func:`expected_cost` of a floor's setup (its raster, world and calibration) and of each line's, in
+#: metres of line driven (about what the same wall time drives at the survey's base speed)
+SETUP_COST_M = 0.3
+LINE_COST_M = 0.1
 
 
 def _context():
-    """A forkserver with the backends preloaded where the platform has one (a worker starts in
-    milliseconds, and forks from a process without this one's threads), else spawn."""
+    """How the pool starts its workers. On Linux a fork of this process: it has the backends imported
+    already, so a worker starts in milliseconds instead of a second of imports (a suite drives for a few
+    seconds); each worker connects its own PyBullet client (a client is used only by the process that
+    made it, :func:`opencsi.twin.world.reuse_clients`). Elsewhere (macOS, where a fork of a process with
+    system threads is unsafe) a forkserver with the backends preloaded, else spawn."""
     import multiprocessing
+    import sys
 
-    if "forkserver" in multiprocessing.get_all_start_methods():
+    methods = multiprocessing.get_all_start_methods()
+    if sys.platform.startswith("linux") and "fork" in methods:
+        return get_context("fork")
+    if "forkserver" in methods:
         ctx = get_context("forkserver")
         ctx.set_forkserver_preload(PRELOAD)
         return ctx
     return get_context("spawn")
+
+
+def expected_cost(task: dict[str, Any]) -> float:
+    """A task's expected run time in metres of line: the total length of the lines of its floor config's
+    ``[floor]`` table (read as TOML, not loaded: this runs before any worker starts) plus
+    :data:`SETUP_COST_M` and :data:`LINE_COST_M` each; a task whose floor is the config's own or not
+    readable so counts :data:`SETUP_COST_M` (the pool starts the longest first)."""
+    import math
+
+    total = SETUP_COST_M
+    try:
+        data = tomllib.loads(Path(task["floor_config"]).read_text(encoding="utf-8"))
+        for line in data["floor"]["lines"]:
+            pts = line["points"]
+            total += LINE_COST_M + sum(math.dist(a, b) for a, b in zip(pts[:-1], pts[1:], strict=True))
+    except Exception:  # no floor config, or one the task will report on when it runs
+        pass
+    return total * (3.0 if task.get("video") else 1.0)
+
+
+def _pool_worker(fn, tasks, order, counter, done) -> None:
+    """A pool process: take the next task of ``order`` (a shared counter) until none is left."""
+    import pickle
+
+    _init_worker()
+    while True:
+        with counter.get_lock():
+            k = counter.value
+            counter.value = k + 1
+        if k >= len(order):
+            return
+        i = order[k]
+        try:
+            done.put((i, True, fn(tasks[i])))
+        except BaseException as exc:
+            try:
+                pickle.dumps(exc)
+            except Exception:
+                exc = RuntimeError(f"{type(exc).__name__}: {exc}")
+            done.put((i, False, exc))
+            return
+
+
+def run_pool(
+    tasks: Sequence[dict[str, Any]],
+    workers: int,
+    on_result: Callable[[dict[str, Any], dict[str, Any]], None] | None = None,
+    fn: Callable[[dict[str, Any]], dict[str, Any]] = follow_task,
+) -> list[dict[str, Any]]:
+    """Run tasks on ``workers`` processes: this one and ``workers - 1`` started ones (:func:`_context`),
+    each taking the next task as it finishes one, longest expected first (:func:`expected_cost`: the
+    longest-processing-time rule, so that the last tasks to finish are short ones and no worker waits
+    long on another). Results come back in task order; ``on_result(task, result)`` is called in this
+    process as each finishes. A task's error stops the run and is raised here."""
+    import queue
+
+    n = len(tasks)
+    results: list[dict[str, Any] | None] = [None] * n
+    costs = [expected_cost(t) for t in tasks]
+    order = sorted(range(n), key=lambda i: -costs[i])
+    ctx = _context()
+    counter = ctx.Value("l", 0)
+    done = ctx.Queue()
+    procs = [
+        ctx.Process(target=_pool_worker, args=(fn, list(tasks), order, counter, done), daemon=True)
+        for _ in range(min(workers, n) - 1)
+    ]
+    for p in procs:
+        p.start()
+    left = n
+
+    def _got(item) -> None:
+        nonlocal left
+        i, ok, value = item
+        if not ok:
+            raise value
+        results[i] = value
+        left -= 1
+        if on_result:
+            on_result(tasks[i], value)
+
+    try:
+        while True:  # this process is a worker too
+            with counter.get_lock():
+                k = counter.value
+                counter.value = k + 1
+            if k >= n:
+                break
+            i = order[k]
+            _got((i, True, fn(tasks[i])))
+            while True:
+                try:
+                    _got(done.get_nowait())
+                except queue.Empty:
+                    break
+        while left:
+            try:
+                _got(done.get(timeout=0.5))
+            except queue.Empty:
+                dead = [p for p in procs if p.exitcode not in (None, 0)]
+                if dead or all(p.exitcode is not None for p in procs):
+                    raise RuntimeError(
+                        f"a follow worker process died (exit code {dead[0].exitcode if dead else 0}) "
+                        f"with {left} task(s) unfinished"
+                    ) from None
+    finally:
+        for p in procs:
+            p.join(timeout=2.0 if not left else 0.0)
+            if p.is_alive():
+                p.terminate()
+                p.join()
+        done.close()
+    return results  # type: ignore[return-value]
 
 
 def run_tasks(
@@ -176,16 +300,21 @@ def run_tasks(
     on_result: Callable[[dict[str, Any], dict[str, Any]], None] | None = None,
     fn: Callable[[dict[str, Any]], dict[str, Any]] = follow_task,
 ) -> list[dict[str, Any]]:
-    """Run tasks in this process (``workers=1``), on a local process pool (a forkserver with the backends
-    preloaded) or on Ray (``executor="ray"``, the ``distributed`` extra). Results come
-    back in task order."""
+    """Run tasks in this process (``workers=1``), on local processes (:func:`run_pool`: this one and
+    forks of it, longest task first) or on Ray (``executor="ray"``, the ``distributed`` extra). Results
+    come back in task order."""
     if executor == "ray":
         from opencsi.experiments.sweep import run_ray
 
         return run_ray(list(tasks), address, workers, on_result, fn)
     if executor != "local":
         raise ConfigError(f"--executor: unknown executor {executor!r}; known: local, ray")
-    from opencsi.experiments.sweep import run_local
-
     workers = max(1, workers)
-    return run_local(tasks, workers, on_result, fn, mp_context=_context(), initializer=_init_worker)
+    if workers == 1 or len(tasks) <= 1:
+        out = []
+        for t in tasks:
+            out.append(fn(t))
+            if on_result:
+                on_result(t, out[-1])
+        return out
+    return run_pool(tasks, workers, on_result, fn)
