@@ -45,7 +45,48 @@ def _writer(path: Path, width: int, height: int, fps: float):
         output_params=["-preset", "ultrafast"],
     )
     gen.send(None)
-    return gen
+    return _Background(gen)
+
+
+class _Background:
+    """A frame writer fed from a thread: the encoder (another process) takes frames at its own pace while
+    the simulation runs on, instead of the run waiting on the pipe at every frame (up to ``depth`` frames
+    queued, a few MB at 320 x 240)."""
+
+    def __init__(self, gen, depth: int = 64) -> None:
+        import queue
+        import threading
+
+        self.gen = gen
+        self.q: queue.Queue = queue.Queue(maxsize=depth)
+        self.error: BaseException | None = None
+        self.thread = threading.Thread(target=self._run, name="video-writer", daemon=True)
+        self.thread.start()
+
+    def _run(self) -> None:
+        while True:
+            frame = self.q.get()
+            if frame is None:
+                return
+            if self.error is None:
+                try:
+                    self.gen.send(frame)
+                except BaseException as exc:  # raised in the run's thread at the next frame or close
+                    self.error = exc
+
+    def send(self, frame: np.ndarray) -> None:
+        if self.error is not None:
+            raise self.error
+        self.q.put(frame)
+
+    def close(self) -> None:
+        self.q.put(None)
+        self.thread.join()
+        try:
+            self.gen.close()
+        finally:
+            if self.error is not None:
+                raise self.error
 
 
 class VideoRecorder:
@@ -168,7 +209,11 @@ class VideoRecorder:
             return int(round(self.width / 2 - left * scale)), int(round(self.height * 0.6 - fwd * scale))
 
         if len(self._trail) > 1:
-            pts = np.array([to_px(*p) for p in self._trail[-600:]], dtype=np.int32)
+            d = np.asarray(self._trail[-600:]) - (x, y)
+            fwd, left = d[:, 0] * c + d[:, 1] * s, -d[:, 0] * s + d[:, 1] * c
+            pts = np.stack(
+                [np.rint(self.width / 2 - left * scale), np.rint(self.height * 0.6 - fwd * scale)], axis=1
+            ).astype(np.int32)
             cv2.polylines(frame, [pts], False, (40, 110, 220), 1, cv2.LINE_AA)
         corners = [(-0.03, 0.5), (0.082, 0.5), (0.082, -0.5), (-0.03, -0.5)]
         poly = [to_px(x + f * c - w * BODY_WIDTH_M * s, y + f * s + w * BODY_WIDTH_M * c) for f, w in corners]

@@ -2,15 +2,21 @@
 
 Figures, each beside its anchor measured in the same run (medians of ``--repeats``):
 
-- the floor suite (every floor of ``assets/floors/suite/``, the ``pid`` follower) on one worker, in this
-  process: aggregate simulated seconds per wall second (target >= 150 x real time);
-- the same suite on 2 workers (the spawned process pool of ``opencsi follow --workers 2``): its
-  aggregate rate over one worker's (target >= 1.8; worker start-up included);
+- the floor suite (every floor of ``assets/floors/suite/``) on one worker, in this process, as
+  ``opencsi follow --suite`` runs it: aggregate simulated seconds per wall second (target >= 150 x real
+  time), and per CPU second of this process (the machine may be shared); beside it, the physics alone:
+  the same number of PyBullet steps of the Thymio driving, as simulated seconds per wall second (the
+  ceiling the host loop eats into);
+- the same suite on 2 workers (``opencsi follow --suite --workers 2``: this process and a fork of it,
+  started afresh for every run as a user's command does, worker start-up included): its aggregate rate
+  over one worker's (target >= 1.8);
+- both for two workloads a user runs: the suite with ``pid`` alone, and with ``pid`` and ``original``
+  side by side (``--follower pid --follower original``, the comparison the workbench is for);
 - one floor with ``--video`` at 320 x 240, 10 frames per simulated second, against the same floor without:
   the wall-time ratio (target <= 3 x), for the raster renderer (the default) and PyBullet's TinyRenderer.
 
 Run: ``python -m tests.benchmarks.bench_follow [--repeats 3] [--quick]`` (under the heavy-run lock on a
-shared machine).
+shared machine; on a loaded machine the 2-worker ratio says little: both workers need a core each).
 """
 
 from __future__ import annotations
@@ -22,17 +28,47 @@ import time
 
 from opencsi.workbench.suite import follow_task, load_suite, run_tasks
 
+#: targets of the workbench's speed issue
+RATE_TARGET = 150.0
+SCALING_TARGET = 1.8
+VIDEO_TARGET = 3.0
 
-def suite_rate(workers: int, floors) -> tuple[float, float, float]:
-    """(simulated s, wall s, rate) of the suite with ``pid`` on ``workers``."""
+
+def suite_rate(workers: int, floors, followers: tuple[str, ...]) -> tuple[float, float, float, float]:
+    """(simulated s, wall s, rate per wall s, rate per CPU s of this process) of the suite on ``workers``."""
     tasks = [
-        {"config": None, "floor_config": str(f.path), "follower": "pid", "floor": f.name} for f in floors
+        {"config": None, "floor_config": str(f.path), "follower": fl, "floor": f.name}
+        for fl in followers
+        for f in floors
     ]
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     res = run_tasks(tasks, workers=workers)
-    wall = time.perf_counter() - t0
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     sim = sum(r["sim_s"] for r in res)
-    return sim, wall, sim / wall
+    return sim, wall, sim / wall, sim / cpu
+
+
+def physics_rate(floor, steps: int) -> float:
+    """Simulated seconds per wall second of ``steps`` bare PyBullet steps of the Thymio driving on ``floor``
+    (its motor model and world loop, no host: the ceiling of a follow run)."""
+    import dataclasses
+
+    from opencsi.config import load_config
+    from opencsi.registry import make_rig
+    from opencsi.workbench.drive import driving_config
+
+    config = load_config(None, environ={})
+    config = dataclasses.replace(config, floor=load_config(str(floor.path), environ={}).floor)
+    rig = make_rig(driving_config(config))
+    try:
+        rig.robot.set_targets(100, 104)
+        dt = rig.world.time_step_s
+        t0 = time.perf_counter()
+        for _ in range(steps):
+            rig.world.advance(dt)
+        return steps * dt / (time.perf_counter() - t0)
+    finally:
+        rig.close()
 
 
 def video_cost(floor, renderer: str | None) -> float:
@@ -53,24 +89,37 @@ def video_cost(floor, renderer: str | None) -> float:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=3)
-    ap.add_argument("--quick", action="store_true", help="one repeat, four floors")
+    ap.add_argument("--quick", action="store_true", help="one repeat, four floors, pid only")
+    ap.add_argument("--no-video", action="store_true", help="skip the video figures")
     args = ap.parse_args(argv)
     floors = load_suite()
     reps = 1 if args.quick else args.repeats
+    workloads: list[tuple[str, ...]] = [("pid",)] if args.quick else [("pid",), ("pid", "original")]
     if args.quick:
         floors = floors[:4]
     follow_task({"config": None, "floor_config": str(floors[0].path), "follower": "pid"})  # warm imports
-    one, two = [], []
-    for _ in range(reps):
-        one.append(suite_rate(1, floors))
-        two.append(suite_rate(2, floors))
-    r1 = statistics.median(r for *_, r in one)
-    r2 = statistics.median(r for *_, r in two)
-    print(
-        f"suite ({len(floors)} floors, pid): 1 worker {r1:.0f} x real time "
-        f"(sim {one[0][0]:.0f} s in {statistics.median(w for _, w, _ in one):.2f} s wall; target >= 150)"
-    )
-    print(f"suite on 2 workers: {r2:.0f} x real time = {r2 / r1:.2f} x one worker's (target >= 1.8)")
+    for followers in workloads:
+        one, two, phys = [], [], []
+        for _ in range(reps):
+            one.append(suite_rate(1, floors, followers))
+            two.append(suite_rate(2, floors, followers))
+            phys.append(physics_rate(floors[0], 3000))
+        r1 = statistics.median(r[2] for r in one)
+        c1 = statistics.median(r[3] for r in one)
+        r2 = statistics.median(r[2] for r in two)
+        rp = statistics.median(phys)
+        what = f"suite ({len(floors)} floors, {' + '.join(followers)})"
+        print(
+            f"{what}: 1 worker {r1:.0f} x real time = {r1 / RATE_TARGET:.2f} x the {RATE_TARGET:.0f} target "
+            f"(sim {one[0][0]:.0f} s in {statistics.median(r[1] for r in one):.2f} s wall; "
+            f"{c1:.0f} x per CPU second); physics alone {rp:.0f} x, the suite at {r1 / rp:.2f} of it"
+        )
+        print(
+            f"{what} on 2 workers: {r2:.0f} x real time = {r2 / r1:.2f} x one worker's "
+            f"(target >= {SCALING_TARGET}; {statistics.median(r[1] for r in two):.2f} s wall)"
+        )
+    if args.no_video:
+        return 0
     floor = next(f for f in floors if f.name == "tape-19mm") if not args.quick else floors[1]
     base, raster, tiny = [], [], []
     for _ in range(reps):
@@ -81,7 +130,7 @@ def main(argv: list[str] | None = None) -> int:
     print(
         f"--video 320x240 at 10 fps on {floor.name}: without {b:.2f} s wall; raster "
         f"{statistics.median(raster):.2f} s = {statistics.median(raster) / b:.2f} x; TinyRenderer "
-        f"{statistics.median(tiny):.2f} s = {statistics.median(tiny) / b:.2f} x (target <= 3 x)"
+        f"{statistics.median(tiny):.2f} s = {statistics.median(tiny) / b:.2f} x (target <= {VIDEO_TARGET:g} x)"
     )
     return 0
 
