@@ -85,6 +85,15 @@ class GroundSensorParams:
         return out
 
 
+def gaussian_patch_weights(px_m: float, patch_m: float, spatial_sd_m: float) -> np.ndarray:
+    """One axis of the patch weights: ``[k]`` float64 summing to 1, ``k`` odd (the patch is their outer
+    product, :func:`gaussian_patch_kernel`)."""
+    half = max(int(round(patch_m / 2 / px_m)), 0)
+    d = np.arange(-half, half + 1) * px_m
+    g = np.exp(-0.5 * (d / max(spatial_sd_m, 1e-9)) ** 2)
+    return g / g.sum()
+
+
 def gaussian_patch_kernel(px_m: float, patch_m: float, spatial_sd_m: float) -> np.ndarray:
     """The patch weights: ``[k, k]`` float32 summing to 1, ``k`` odd, covering ``patch_m`` at ``px_m``."""
     half = max(int(round(patch_m / 2 / px_m)), 0)
@@ -99,20 +108,19 @@ def blur_reflectance(
 ) -> np.ndarray:
     """Convolve a reflectance raster with the sensor's patch: ``[H, W]`` float32 -> ``[H, W]`` float32.
 
-    Pixels beyond the raster count as ``border_value`` (a white floor by default).
+    Pixels beyond the raster count as ``border_value`` (a white floor by default). The Gaussian patch is
+    separable: one pass along each axis (a third of the time of the 2-D filter on a floor's raster, which
+    a workbench run makes for every floor; the two differ by about 2e-7, float32's rounding, which moves
+    no reading of the follower suite).
     """
     import cv2
 
-    k = gaussian_patch_kernel(px_m, params.patch_m, params.spatial_sd_m)
+    g = gaussian_patch_weights(px_m, params.patch_m, params.spatial_sd_m).astype(np.float32)
     src = np.asarray(reflectance, dtype=np.float32)
-    return (
-        cv2.filter2D(src, -1, k, borderType=cv2.BORDER_CONSTANT)
-        if border_value == 0.0
-        else (
-            cv2.filter2D(src - np.float32(border_value), -1, k, borderType=cv2.BORDER_CONSTANT)
-            + np.float32(border_value)
-        )
-    )
+    if border_value == 0.0:
+        return cv2.sepFilter2D(src, -1, g, g, borderType=cv2.BORDER_CONSTANT)
+    b = np.float32(border_value)
+    return cv2.sepFilter2D(src - b, -1, g, g, borderType=cv2.BORDER_CONSTANT) + b
 
 
 def sample_bilinear(
