@@ -129,6 +129,12 @@ class WorldClock(Clock):
     def __init__(self, world: World) -> None:
         self.world = world
 
+    def now(self) -> float:
+        """The world's time in seconds (:meth:`Clock.now`, read every loop step: one call less)."""
+        if self._closed:
+            self._check_open("now")
+        return float(self.world.now_s)
+
     def _now(self) -> float:
         return self.world.now_s
 

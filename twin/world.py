@@ -66,6 +66,20 @@ def reuse_clients(keep: int = 1) -> Iterator[None]:
         _REUSE = before
 
 
+def release_clients() -> None:
+    """Disconnect the idle clients :func:`reuse_clients` kept (a benchmark starts each run as a fresh
+    process would)."""
+    import os
+
+    while _POOL:
+        _, client, _ = _POOL.pop()
+        if client._pid == os.getpid():
+            try:
+                client.disconnect()
+            except Exception as exc:  # already gone
+                log.debug("pybullet disconnect: %s", exc)
+
+
 class Actor(Protocol):
     """Something that lives in the world and acts around each physics step."""
 

@@ -28,6 +28,14 @@ import time
 
 from opencsi.workbench.suite import follow_task, load_suite, run_tasks
 
+try:
+    from opencsi.twin.world import release_clients
+except ImportError:  # a version that keeps no clients (the benchmark runs against older code too)
+
+    def release_clients() -> None:
+        pass
+
+
 #: targets of the workbench's speed issue
 RATE_TARGET = 150.0
 SCALING_TARGET = 1.8
@@ -41,6 +49,7 @@ def suite_rate(workers: int, floors, followers: tuple[str, ...]) -> tuple[float,
         for fl in followers
         for f in floors
     ]
+    release_clients()  # as a fresh `opencsi follow` process: no PyBullet client kept from the last run
     t0, c0 = time.perf_counter(), time.process_time()
     res = run_tasks(tasks, workers=workers)
     wall, cpu = time.perf_counter() - t0, time.process_time() - c0
@@ -127,10 +136,11 @@ def main(argv: list[str] | None = None) -> int:
         raster.append(video_cost(floor, "raster"))
         tiny.append(video_cost(floor, "tinyrenderer"))
     b = statistics.median(base)
+    mr, mt = statistics.median(raster), statistics.median(tiny)
     print(
         f"--video 320x240 at 10 fps on {floor.name}: without {b:.2f} s wall; raster "
-        f"{statistics.median(raster):.2f} s = {statistics.median(raster) / b:.2f} x; TinyRenderer "
-        f"{statistics.median(tiny):.2f} s = {statistics.median(tiny) / b:.2f} x (target <= {VIDEO_TARGET:g} x)"
+        f"{mr:.2f} s = {mr / b:.2f} x; TinyRenderer {mt:.2f} s = {mt / b:.2f} x "
+        f"(target <= {VIDEO_TARGET:g} x)"
     )
     return 0
 
