@@ -7,10 +7,11 @@ worker, so they return the same results. Ray is the optional ``distributed`` ext
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import os
 import sys
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from multiprocessing import get_context
 from typing import Any
@@ -66,15 +67,12 @@ def _ray_task(fn: TaskFn, task: dict[str, Any]) -> dict[str, Any]:
     return fn(task)
 
 
-def run_ray(
-    tasks: Sequence[dict[str, Any]],
-    address: str | None = None,
-    workers: int | None = None,
-    on_result: ResultCallback | None = None,
-    fn: TaskFn = run_task,
-) -> list[dict[str, Any]]:
-    """Run tasks on a Ray cluster (``address``) or a local Ray instance (``address=None``, ``workers``
-    CPUs), one CPU per task. The feature file's path must be readable on every node."""
+@contextlib.contextmanager
+def ray_session(address: str | None = None, workers: int | None = None) -> Iterator[Any]:
+    """Ray, initialised for the block if it is not already (a cluster at ``address``, or a local instance
+    of ``workers`` CPUs) and shut down after it; yields the ``ray`` module. A caller that runs several
+    batches (``opencsi follow tune``) holds one session over all of them: a local Ray takes seconds to
+    start."""
     try:
         import ray
     except ImportError as exc:
@@ -93,6 +91,23 @@ def run_ray(
             kw["num_cpus"] = workers or default_workers()
         ray.init(address=address, **kw)
     try:
+        yield ray
+    finally:
+        if started:
+            ray.shutdown()
+
+
+def run_ray(
+    tasks: Sequence[dict[str, Any]],
+    address: str | None = None,
+    workers: int | None = None,
+    on_result: ResultCallback | None = None,
+    fn: TaskFn = run_task,
+) -> list[dict[str, Any]]:
+    """Run tasks on a Ray cluster (``address``) or a local Ray instance (``address=None``, ``workers``
+    CPUs), one CPU per task (in the caller's :func:`ray_session` if one is open). The feature file's path
+    must be readable on every node."""
+    with ray_session(address, workers) as ray:
         remote = ray.remote(num_cpus=1, max_retries=0)(_ray_task)
         refs = {remote.remote(fn, t): i for i, t in enumerate(tasks)}
         results: list[dict[str, Any] | None] = [None] * len(tasks)
@@ -105,9 +120,6 @@ def run_ray(
                 if on_result:
                     on_result(tasks[i], results[i])
         return results  # type: ignore[return-value]
-    finally:
-        if started:
-            ray.shutdown()
 
 
 def run_sweep(

@@ -13,6 +13,7 @@ minimised.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import logging
 import math
@@ -106,44 +107,49 @@ def tune(
     )
     history: list[dict[str, Any]] = []
     batch = max(1, workers)
-    while len(history) < trials:
-        asked = [study.ask() for _ in range(min(batch, trials - len(history)))]
-        tasks, params_of = [], []
-        for t in asked:
-            p = dict(base_params)
-            for name, lo, hi, kind in space:
-                if kind == "int":
-                    p[name] = t.suggest_int(name, int(math.ceil(lo)), int(math.floor(hi)))
-                else:
-                    p[name] = t.suggest_float(name, lo, hi, log=kind == "log")
-            params_of.append(p)
-            for floor_name, floor_cfg in floors:
-                tasks.append(
+    with contextlib.ExitStack() as stack:
+        if executor == "ray":  # one Ray for every batch: a local one takes seconds to start
+            from opencsi.experiments.sweep import ray_session
+
+            stack.enter_context(ray_session(address, workers))
+        while len(history) < trials:
+            asked = [study.ask() for _ in range(min(batch, trials - len(history)))]
+            tasks, params_of = [], []
+            for t in asked:
+                p = dict(base_params)
+                for name, lo, hi, kind in space:
+                    if kind == "int":
+                        p[name] = t.suggest_int(name, int(math.ceil(lo)), int(math.floor(hi)))
+                    else:
+                        p[name] = t.suggest_float(name, lo, hi, log=kind == "log")
+                params_of.append(p)
+                for floor_name, floor_cfg in floors:
+                    tasks.append(
+                        {
+                            "config": config,
+                            "floor_config": floor_cfg,
+                            "follower": spec,
+                            "params": p,
+                            "label": spec,
+                            "floor": floor_name,
+                            "seed": seed,
+                        }
+                    )
+            results = run_tasks(tasks, workers=workers, executor=executor, address=address)
+            for k, t in enumerate(asked):
+                mine = results[k * len(floors) : (k + 1) * len(floors)]
+                value = score(mine, objective)
+                study.tell(t, value)
+                history.append(
                     {
-                        "config": config,
-                        "floor_config": floor_cfg,
-                        "follower": spec,
-                        "params": p,
-                        "label": spec,
-                        "floor": floor_name,
-                        "seed": seed,
+                        "trial": t.number,
+                        "params": {n: params_of[k][n] for n, *_ in space},
+                        "value": value,
+                        "floors": {r["floor"]: r["summary"] for r in mine},
                     }
                 )
-        results = run_tasks(tasks, workers=workers, executor=executor, address=address)
-        for k, t in enumerate(asked):
-            mine = results[k * len(floors) : (k + 1) * len(floors)]
-            value = score(mine, objective)
-            study.tell(t, value)
-            history.append(
-                {
-                    "trial": t.number,
-                    "params": {n: params_of[k][n] for n, *_ in space},
-                    "value": value,
-                    "floors": {r["floor"]: r["summary"] for r in mine},
-                }
-            )
-            if on_trial:
-                on_trial(t.number, value)
+                if on_trial:
+                    on_trial(t.number, value)
     best = study.best_trial
     best_params = {**base_params, **best.params}
     out.mkdir(parents=True, exist_ok=True)

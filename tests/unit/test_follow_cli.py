@@ -323,3 +323,37 @@ def test_a_bad_param_range_exits_2(setup, capsys):
         ]
     )
     assert rc == 2 and "LOW < HIGH" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_tune_on_a_local_ray_writes_the_best_of_its_trials(setup, capsys):
+    """Two workers on a local Ray (sized for CI's 2 cores: the kinematic twin, a 20 cm line, 2 trials in
+    one batch); the same search on the local pool finds the same best."""
+    pytest.importorskip("ray", reason="ray is not installed (pip install 'opencsi-twin[distributed]')")
+    pytest.importorskip("optuna", reason="optuna is not installed (pip install 'opencsi-twin[gym]')")
+    import tomllib
+
+    args = [
+        "follow",
+        "tune",
+        "--config",
+        str(setup / "floor.toml"),
+        "--no-progress",
+        "--follower",
+        "pid",
+        "--param",
+        "kp=20:120",
+        "--trials",
+        "2",
+        "--workers",
+        "2",
+        "--seed",
+        "5",
+    ]
+    assert main([*args, "--out", str(setup / "ray"), "--executor", "ray"]) == 0
+    assert main([*args, "--out", str(setup / "local")]) == 0
+    best = {k: tomllib.loads((setup / k / "best.toml").read_text())["follower"] for k in ("ray", "local")}
+    assert best["ray"]["kind"] == "pid" and 20 <= best["ray"]["kp"] <= 120
+    assert best["ray"] == best["local"]
+    trials = json.loads((setup / "ray" / "trials.json").read_text())["trials"]
+    assert len(trials) == 2 and all(math.isfinite(t["value"]) for t in trials)
