@@ -42,19 +42,28 @@ SCALING_TARGET = 1.8
 VIDEO_TARGET = 3.0
 
 
-def suite_rate(workers: int, floors, followers: tuple[str, ...]) -> tuple[float, float, float, float]:
-    """(simulated s, wall s, rate per wall s, rate per CPU s of this process) of the suite on ``workers``."""
+def _cpu_s() -> float:
+    """CPU seconds of this process and of its finished worker processes."""
+    import resource
+
+    me, kids = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    return me.ru_utime + me.ru_stime + kids.ru_utime + kids.ru_stime
+
+
+def suite_rate(workers: int, floors, followers: tuple[str, ...]) -> tuple[float, float, float, float, float]:
+    """(simulated s, wall s, rate per wall s, rate per CPU s, cores used = CPU s / wall s) of the suite on
+    ``workers`` (the CPU of this process and its workers)."""
     tasks = [
         {"config": None, "floor_config": str(f.path), "follower": fl, "floor": f.name}
         for fl in followers
         for f in floors
     ]
     release_clients()  # as a fresh `opencsi follow` process: no PyBullet client kept from the last run
-    t0, c0 = time.perf_counter(), time.process_time()
+    t0, c0 = time.perf_counter(), _cpu_s()
     res = run_tasks(tasks, workers=workers)
-    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+    wall, cpu = time.perf_counter() - t0, _cpu_s() - c0
     sim = sum(r["sim_s"] for r in res)
-    return sim, wall, sim / wall, sim / cpu
+    return sim, wall, sim / wall, sim / cpu, cpu / wall
 
 
 def physics_rate(floor, steps: int) -> float:
@@ -114,7 +123,7 @@ def main(argv: list[str] | None = None) -> int:
             two.append(suite_rate(2, floors, followers))
             phys.append(physics_rate(floors[0], 3000))
         r1 = statistics.median(r[2] for r in one)
-        c1 = statistics.median(r[3] for r in one)
+        c1 = statistics.median(r[3] for r in one)  # simulated s per CPU s
         r2 = statistics.median(r[2] for r in two)
         rp = statistics.median(phys)
         what = f"suite ({len(floors)} floors, {' + '.join(followers)})"
@@ -123,9 +132,14 @@ def main(argv: list[str] | None = None) -> int:
             f"(sim {one[0][0]:.0f} s in {statistics.median(r[1] for r in one):.2f} s wall; "
             f"{c1:.0f} x per CPU second); physics alone {rp:.0f} x, the suite at {r1 / rp:.2f} of it"
         )
+        c2 = statistics.median(r[3] for r in two)
+        k1, k2 = statistics.median(r[4] for r in one), statistics.median(r[4] for r in two)
         print(
             f"{what} on 2 workers: {r2:.0f} x real time = {r2 / r1:.2f} x one worker's "
-            f"(target >= {SCALING_TARGET}; {statistics.median(r[1] for r in two):.2f} s wall)"
+            f"(target >= {SCALING_TARGET}; {statistics.median(r[1] for r in two):.2f} s wall); it got "
+            f"{k2:.2f} cores (one worker {k1:.2f})"
+            f" and spent {c1 / c2:.2f} x one worker's CPU per simulated second (a loaded machine lends no"
+            " second core: then the ratio says little)"
         )
     if args.no_video:
         return 0
