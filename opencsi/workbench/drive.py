@@ -279,10 +279,6 @@ def drive_line(
     )
 
 
-def _pose(p: Pose2D | None) -> tuple[float, float, float]:
-    return (math.nan, math.nan, math.nan) if p is None else (p.x_m, p.y_m, p.yaw_rad)
-
-
 def driving_config(config: Config) -> Config:
     """The config with no radio (the workbench only drives)."""
     return dataclasses.replace(config, radio=dataclasses.replace(config.radio, kind="none"))
