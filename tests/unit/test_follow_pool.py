@@ -3,6 +3,7 @@ a worker reuses from floor to floor: faster, and the same results."""
 
 import dataclasses
 import os
+import time
 
 import numpy as np
 import pytest
@@ -16,6 +17,7 @@ from opencsi.workbench.drive import drive_floor
 def _square(task):
     if task.get("boom"):
         raise ValueError(f"task {task['n']} failed")
+    time.sleep(0.05)  # long enough that no worker takes every task before the others start
     return {"n": task["n"], "sq": task["n"] ** 2, "pid": os.getpid()}
 
 
