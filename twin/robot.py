@@ -23,7 +23,7 @@ import numpy as np
 
 from opencsi.config import Config
 from opencsi.paths import asset
-from opencsi.rig import BuildContext, Clock, Pose2D, Robot
+from opencsi.rig import BuildContext, Clock, GroundReading, Pose2D, Robot, WheelSpeeds
 from opencsi.thymio_geometry import GEOMETRY
 from opencsi.twin.sensors import GroundSensorModel, GroundSensorParams
 from opencsi.twin.world import PyBulletWorld
@@ -350,6 +350,20 @@ class PyBulletRobot(Robot):
             world,
             Pose2D(float(first[0][0]) - 0.2 * math.cos(yaw), float(first[0][1]) - 0.2 * math.sin(yaw), yaw),
         )
+
+    def ground(self) -> GroundReading:
+        """:meth:`Robot.ground` in one call (read every loop step)."""
+        if self._closed:
+            self._check_open("ground")
+        left, right = self.body.ground_value
+        return GroundReading(int(left), int(right), self.clock.now())
+
+    def speeds(self) -> WheelSpeeds:
+        """:meth:`Robot.speeds` in one call (read every loop step)."""
+        if self._closed:
+            self._check_open("speeds")
+        left, right = self.body.motor.measured_units
+        return WheelSpeeds(int(left), int(right), self.clock.now())
 
     def _read_ground(self) -> tuple[int, int]:
         return self.body.ground_value

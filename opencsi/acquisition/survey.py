@@ -162,10 +162,12 @@ class TapeOdometry:
         self._pt = odo.pose.offset(sensor_x_m)
 
     def update(self, speeds) -> None:
-        self.odo.update(speeds)
-        pt = self.odo.pose.offset(self.sensor_x_m)
-        yaw = self.odo.pose.yaw_rad
-        self.along_m += (pt[0] - self._pt[0]) * math.cos(yaw) + (pt[1] - self._pt[1]) * math.sin(yaw)
+        p = self.odo.update(speeds)
+        # the sensor point (Pose2D.offset(sensor_x_m), its arithmetic) and its forward travel, one cos/sin
+        c, s = math.cos(p.yaw_rad), math.sin(p.yaw_rad)
+        f = self.sensor_x_m
+        pt = (p.x_m + c * f - s * 0.0, p.y_m + s * f + c * 0.0)
+        self.along_m += (pt[0] - self._pt[0]) * c + (pt[1] - self._pt[1]) * s
         self._pt = pt
 
 
