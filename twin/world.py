@@ -9,9 +9,11 @@ records for seconds at each stop costs no simulation.
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import math
 import tomllib
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any, Protocol
 
@@ -41,6 +43,41 @@ def _direct_client(BulletClient):
     client._shapes, client._pid = {}, os.getpid()  # what BulletClient.__init__ sets (pybullet_utils)
     client._client = pybullet.connect(pybullet.DIRECT)
     return client
+
+
+#: idle headless clients with their floor plane, kept for the next world (:func:`reuse_clients`):
+#: connecting and making the plane cost ~50 ms, more than stepping a short line takes
+_POOL: list[tuple[tuple[float, ...], Any, int]] = []
+_REUSE = 0
+
+
+@contextlib.contextmanager
+def reuse_clients(keep: int = 1) -> Iterator[None]:
+    """Within the block, a headless world without a texture hands its PyBullet client back when it closes
+    (every body but the floor plane removed) and the next such world takes it instead of connecting: a
+    worker driving floor after floor connects once. Up to ``keep`` idle clients stay (after the block too,
+    for the next one). The physics is the same: every world sets its engine parameters afresh, and a robot
+    is loaded afresh at each placement anyway."""
+    global _REUSE
+    before, _REUSE = _REUSE, max(_REUSE, keep)
+    try:
+        yield
+    finally:
+        _REUSE = before
+
+
+def release_clients() -> None:
+    """Disconnect the idle clients :func:`reuse_clients` kept (a benchmark starts each run as a fresh
+    process would)."""
+    import os
+
+    while _POOL:
+        _, client, _ = _POOL.pop()
+        if client._pid == os.getpid():
+            try:
+                client.disconnect()
+            except Exception as exc:  # already gone
+                log.debug("pybullet disconnect: %s", exc)
 
 
 class Actor(Protocol):
@@ -79,12 +116,22 @@ class PyBulletWorld:
         self.params = params if params is not None else load_twin_params()
         self.seed = int(seed)
         self.time_step_s = float(self.params["physics"]["time_step_s"])
-        self.p = BulletClient(connection_mode=pybullet.GUI) if gui else _direct_client(BulletClient)
-        self.p.setGravity(0, 0, -float(self.params["physics"]["gravity_m_s2"]))
+        phys = self.params["physics"]
+        self._pool_key = tuple(
+            float(phys[k]) for k in ("time_step_s", "gravity_m_s2", "solver_iterations", "floor_friction")
+        )
+        self._poolable = not gui and not texture
+        pooled = self._take_pooled() if self._poolable and _REUSE else None
+        if pooled is None:
+            self.p = BulletClient(connection_mode=pybullet.GUI) if gui else _direct_client(BulletClient)
+        else:
+            self.p, self.plane_id = pooled
+        self.p.setGravity(0, 0, -float(phys["gravity_m_s2"]))
         self.p.setTimeStep(self.time_step_s)
-        self.p.setPhysicsEngineParameter(numSolverIterations=int(self.params["physics"]["solver_iterations"]))
-        plane = self.p.createCollisionShape(pybullet.GEOM_PLANE)
-        self.plane_id = self.p.createMultiBody(0, plane)
+        self.p.setPhysicsEngineParameter(numSolverIterations=int(phys["solver_iterations"]))
+        if pooled is None:
+            plane = self.p.createCollisionShape(pybullet.GEOM_PLANE)
+            self.plane_id = self.p.createMultiBody(0, plane)
         self.p.changeDynamics(
             self.plane_id, -1, lateralFriction=float(self.params["physics"]["floor_friction"])
         )
@@ -120,19 +167,38 @@ class PyBulletWorld:
         """
         if dt_s < 0 or not math.isfinite(dt_s):
             raise ValueError(f"dt_s must be a finite number >= 0, got {dt_s!r}")
-        self._now_us += int(round(dt_s * 1e6))
-        while self._physics_us + self._step_us <= self._now_us:
-            if all(a.at_rest() for a in self.actors):
-                n = (self._now_us - self._physics_us) // self._step_us
-                self._physics_us += n * self._step_us
-                break
-            for a in self.actors:
-                a.before_step()
-            self._step()
-            self.physics_steps += 1
-            self._physics_us += self._step_us
-            for a in self.actors:
-                a.after_step()
+        self._now_us = now_us = self._now_us + int(round(dt_s * 1e6))
+        step_us, physics_us, actors, step = self._step_us, self._physics_us, self.actors, self._step
+        steps = 0
+        # (this runs once per physics step: names bound once, one actor without the generic loops)
+        try:
+            if len(actors) == 1:
+                (a,) = actors
+                at_rest, before, after = a.at_rest, a.before_step, a.after_step
+                while physics_us + step_us <= now_us:
+                    if at_rest():
+                        physics_us += (now_us - physics_us) // step_us * step_us
+                        break
+                    before()
+                    step()
+                    steps += 1
+                    physics_us += step_us
+                    after()
+            else:
+                while physics_us + step_us <= now_us:
+                    if all(a.at_rest() for a in actors):
+                        physics_us += (now_us - physics_us) // step_us * step_us
+                        break
+                    for a in actors:
+                        a.before_step()
+                    step()
+                    steps += 1
+                    physics_us += step_us
+                    for a in actors:
+                        a.after_step()
+        finally:
+            self._physics_us = physics_us
+            self.physics_steps += steps
 
     # ---------------------------------------------------------------------------------------- floor
 
@@ -177,11 +243,47 @@ class PyBulletWorld:
         _, _, rgba, _, _ = self.p.getCameraImage(px, px, view, proj, renderer=self.p.ER_TINY_RENDERER)
         return np.asarray(rgba, dtype=np.uint8).reshape(px, px, 4)[:, :, :3]
 
+    def _take_pooled(self) -> tuple[Any, int] | None:
+        import os
+
+        for i, (key, client, plane_id) in enumerate(_POOL):
+            if key == self._pool_key and client._pid == os.getpid():
+                del _POOL[i]
+                return client, plane_id
+        return None
+
+    def _give_back(self) -> bool:
+        """Hand the client to the pool (:func:`reuse_clients`): every body but the plane removed."""
+        import os
+
+        if not (_REUSE and self._poolable and not self.texture_path and self.p._pid == os.getpid()):
+            return False
+        _POOL[:] = [e for e in _POOL if e[1]._pid == os.getpid()]  # a forked worker's copies are not its own
+        if len(_POOL) >= _REUSE:
+            return False
+        p = self.p
+        bodies = [p.getBodyUniqueId(i) for i in range(p.getNumBodies())]
+        for b in bodies:
+            if b != self.plane_id:
+                p.removeBody(b)
+        if p.getNumConstraints() or p.getNumBodies() != 1:
+            return False  # something this world does not know of: not reused
+        _POOL.append((self._pool_key, p, self.plane_id))
+        return True
+
     def close(self) -> None:
-        """Disconnect PyBullet. Safe twice."""
+        """Disconnect PyBullet (or, within :func:`reuse_clients`, hand the client on). Safe twice."""
         if self._closed:
             return
         self._closed = True
+        for a in self.actors:
+            if getattr(a, "body_id", None) is not None:
+                a.body_id = None  # removed with the world (a pooled client keeps no robot)
+        try:
+            if self._give_back():
+                return
+        except Exception as exc:  # a client that cannot be cleaned is not reused
+            log.debug("pybullet client not reused: %s", exc)
         try:
             self.p.disconnect()
         except Exception as exc:  # already gone
