@@ -97,13 +97,6 @@ class MotorModel:
         self._noise = np.concatenate([u, n], axis=1).tolist()
         self._next = 0
 
-    def _draw(self) -> tuple[float, float, float, float]:
-        if self._next >= len(self._noise):
-            self._draw_block()
-        v = self._noise[self._next]
-        self._next += 1
-        return v
-
     def set_targets(self, left: float, right: float) -> None:
         self.targets = [float(left), float(right)]
 

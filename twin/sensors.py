@@ -86,21 +86,12 @@ class GroundSensorParams:
 
 
 def gaussian_patch_weights(px_m: float, patch_m: float, spatial_sd_m: float) -> np.ndarray:
-    """One axis of the patch weights: ``[k]`` float64 summing to 1, ``k`` odd (the patch is their outer
-    product, :func:`gaussian_patch_kernel`)."""
+    """One axis of the sensor's patch weights: ``[k]`` float64 summing to 1, ``k`` odd, covering ``patch_m``
+    at ``px_m`` (the 2-D patch is their outer product: :func:`blur_reflectance` applies it axis by axis)."""
     half = max(int(round(patch_m / 2 / px_m)), 0)
     d = np.arange(-half, half + 1) * px_m
     g = np.exp(-0.5 * (d / max(spatial_sd_m, 1e-9)) ** 2)
     return g / g.sum()
-
-
-def gaussian_patch_kernel(px_m: float, patch_m: float, spatial_sd_m: float) -> np.ndarray:
-    """The patch weights: ``[k, k]`` float32 summing to 1, ``k`` odd, covering ``patch_m`` at ``px_m``."""
-    half = max(int(round(patch_m / 2 / px_m)), 0)
-    d = np.arange(-half, half + 1) * px_m
-    g = np.exp(-0.5 * (d / max(spatial_sd_m, 1e-9)) ** 2)
-    k = np.outer(g, g)
-    return (k / k.sum()).astype(np.float32)
 
 
 def blur_reflectance(

@@ -166,7 +166,7 @@ class TapeOdometry:
         # the sensor point (Pose2D.offset(sensor_x_m), its arithmetic) and its forward travel, one cos/sin
         c, s = math.cos(p.yaw_rad), math.sin(p.yaw_rad)
         f = self.sensor_x_m
-        pt = (p.x_m + c * f - s * 0.0, p.y_m + s * f + c * 0.0)
+        pt = (p.x_m + c * f, p.y_m + s * f)
         self.along_m += (pt[0] - self._pt[0]) * c + (pt[1] - self._pt[1]) * s
         self._pt = pt
 

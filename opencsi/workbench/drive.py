@@ -208,8 +208,10 @@ def drive_line(
             if truth is not None:
                 sx, sy = truth.offset(sensor_x)
                 along, cross = project(sx, sy)
+                tx, ty, tyaw = truth.x_m, truth.y_m, truth.yaw_rad
             else:
                 along, cross = odo.along_m, nan
+                tx = ty = tyaw = nan
             key = (g.left, g.right)
             no_tape = no_tape_of.get(key)
             if no_tape is None:
@@ -229,26 +231,7 @@ def drive_line(
                 set_targets(*step(g))
             p = odo.odo.pose
             tl, tr = robot.targets
-            if truth is None:
-                row = (
-                    g.t_s - t0, nan, nan, nan, p.x_m, p.y_m, p.yaw_rad, g.left, g.right, tl, tr, along, cross
-                )  # fmt: skip
-            else:
-                row = (
-                    g.t_s - t0,
-                    truth.x_m,
-                    truth.y_m,
-                    truth.yaw_rad,
-                    p.x_m,
-                    p.y_m,
-                    p.yaw_rad,
-                    g.left,
-                    g.right,
-                    tl,
-                    tr,
-                    along,
-                    cross,
-                )
+            row = (g.t_s - t0, tx, ty, tyaw, p.x_m, p.y_m, p.yaw_rad, g.left, g.right, tl, tr, along, cross)
             append(row)
             if on_step is not None:
                 on_step(rig, index, row)

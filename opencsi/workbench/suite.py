@@ -197,15 +197,21 @@ def expected_cost(task: dict[str, Any]) -> float:
     return total * (3.0 if task.get("video") else 1.0)
 
 
+def _take(counter) -> int:
+    """The next position in the pool's task order (a shared counter: each position is taken once)."""
+    with counter.get_lock():
+        k = counter.value
+        counter.value = k + 1
+    return k
+
+
 def _pool_worker(fn, tasks, order, counter, done) -> None:
     """A pool process: take the next task of ``order`` (a shared counter) until none is left."""
     import pickle
 
     _init_worker()
     while True:
-        with counter.get_lock():
-            k = counter.value
-            counter.value = k + 1
+        k = _take(counter)
         if k >= len(order):
             return
         i = order[k]
@@ -260,9 +266,7 @@ def run_pool(
 
     try:
         while True:  # this process is a worker too
-            with counter.get_lock():
-                k = counter.value
-                counter.value = k + 1
+            k = _take(counter)
             if k >= n:
                 break
             i = order[k]
@@ -311,10 +315,7 @@ def run_tasks(
         raise ConfigError(f"--executor: unknown executor {executor!r}; known: local, ray")
     workers = max(1, workers)
     if workers == 1 or len(tasks) <= 1:
-        out = []
-        for t in tasks:
-            out.append(fn(t))
-            if on_result:
-                on_result(t, out[-1])
-        return out
+        from opencsi.experiments.sweep import run_local
+
+        return run_local(tasks, 1, on_result, fn)  # in this process, one after another
     return run_pool(tasks, workers, on_result, fn)

@@ -24,6 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
+from opencsi.config_io import toml_value
 from opencsi.paths import asset
 
 #: the recording interval of a 2 cm map of the paper's survey: two 14.5 s stops (docs/reference.md §1)
@@ -73,12 +74,6 @@ VARIANTS: dict[str, tuple[str, str, dict]] = {
 }
 
 
-def _toml_value(v) -> str:
-    from opencsi.config_io import toml_value
-
-    return toml_value(v)
-
-
 def write_config(out: Path, name: str) -> Path:
     """The variant's config: the paper layout at :data:`STEP_M` with the variant's ``[channel]`` keys."""
     lines = []
@@ -89,7 +84,7 @@ def write_config(out: Path, name: str) -> Path:
             line = f"subframes_per_stop = {SUBFRAMES}"
         lines.append(line)
     keys = {"recording_interval_s": RECORDING_INTERVAL_S, **VARIANTS[name][2]}
-    lines += ["", "[channel]"] + [f"{k} = {_toml_value(v)}" for k, v in keys.items()]
+    lines += ["", "[channel]"] + [f"{k} = {toml_value(v)}" for k, v in keys.items()]
     path = out / f"{name}.toml"
     path.write_text("\n".join(lines) + "\n")
     return path

@@ -31,6 +31,12 @@ BODY_SIZE_M = np.array([0.3, 0.3, 1.7])
 WALL_MARGIN_M = 0.3
 
 
+def floor_area(room) -> tuple[np.ndarray, np.ndarray]:
+    """The ``(lo_m [2], hi_m [2])`` corners of the floor people move on: the room's, :data:`WALL_MARGIN_M`
+    from its walls."""
+    return room.box_min_m[:2] + WALL_MARGIN_M, room.box_max_m[:2] - WALL_MARGIN_M
+
+
 @dataclass(frozen=True)
 class People:
     """``n`` people walking through a room.
@@ -51,8 +57,7 @@ class People:
     @classmethod
     def draw(cls, room, n: int, *, seed: int = 0, speed_m_s: float = 1.0, loss_db: float = 10.0) -> People:
         rng = np.random.default_rng(np.random.SeedSequence([seed, 3]))
-        lo = room.box_min_m[:2] + WALL_MARGIN_M
-        hi = room.box_max_m[:2] - WALL_MARGIN_M
+        lo, hi = floor_area(room)
         ang = rng.uniform(0, 2 * np.pi, n)
         return cls(rng.uniform(lo, hi, (n, 2)), speed_m_s * np.c_[np.cos(ang), np.sin(ang)], lo, hi, loss_db)
 
@@ -126,8 +131,7 @@ class DwellingPeople:
         loss_db: float = 10.0,
         dwell_s: float = 120.0,
     ) -> DwellingPeople:
-        lo = room.box_min_m[:2] + WALL_MARGIN_M
-        hi = room.box_max_m[:2] - WALL_MARGIN_M
+        lo, hi = floor_area(room)
         return cls(lo, hi, loss_db, n, seed=seed, speed_m_s=speed_m_s, dwell_s=dwell_s)
 
     def _extend(self, k: int, until_s: float) -> None:
