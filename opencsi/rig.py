@@ -133,7 +133,16 @@ class WorldClock(Clock):
         """The world's time in seconds (:meth:`Clock.now`, read every loop step: one call less)."""
         if self._closed:
             self._check_open("now")
-        return float(self.world.now_s)
+        return self.world.now_s
+
+    def sleep(self, dt_s: float) -> None:
+        """:meth:`Clock.sleep` with its checks in one call (a loop step sleeps once)."""
+        if self._closed:
+            self._check_open("sleep")
+        if not 0.0 <= dt_s < math.inf:
+            raise ValueError(f"sleep duration must be a finite number of seconds >= 0, got {dt_s!r}")
+        if dt_s > 0:
+            self.world.advance(float(dt_s))
 
     def _now(self) -> float:
         return self.world.now_s

@@ -12,7 +12,9 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Sequence
+from collections import OrderedDict
+from collections.abc import Callable, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -20,6 +22,17 @@ from opencsi.config import FloorConfig
 
 FLOOR_LEVEL = 255
 TAPE_LEVEL = 0
+#: the rendered floors this process keeps (:meth:`Floor.from_config`), in raster bytes: the follower
+#: suite's fourteen floors take ~17 MB, and a workbench run drives each once per follower (a tuning run
+#: once per trial), so each is rendered once
+RENDER_CACHE_BYTES = 64 * 2**20
+_RENDERED: OrderedDict[str, Floor] = OrderedDict()
+
+
+def clear_render_cache() -> None:
+    """Forget the floors :meth:`Floor.from_config` rendered (a benchmark starts each run as a fresh
+    process would)."""
+    _RENDERED.clear()
 
 
 def _segment_distance_px(
@@ -113,9 +126,39 @@ class Floor:
     raster: np.ndarray
     #: patches of ambient infrared light, ``(x_m, y_m, radius_m, level, edge_m)`` each
     ambient_patches: tuple[tuple[float, float, float, float, float], ...] = ()
+    #: what was computed from a read-only raster, by key (:meth:`derived`)
+    _derived: dict = dataclasses.field(default_factory=dict, compare=False, repr=False)
+
+    def derived(self, key: Any, make: Callable[[], Any]) -> Any:
+        """``make()``, kept under ``key`` while this floor's raster is read-only (a floor of
+        :meth:`from_config`: the worlds sharing it share what is made from it, e.g. the ground sensors'
+        blurred reflectance); computed afresh each time for a raster that may change."""
+        if self.raster.flags.writeable:
+            return make()
+        if key not in self._derived:
+            self._derived[key] = make()
+        return self._derived[key]
 
     @classmethod
     def from_config(cls, cfg: FloorConfig) -> Floor:
+        """The floor a ``[floor]`` table describes. Rendered once per process for the same table (up to
+        :data:`RENDER_CACHE_BYTES` of rasters, least recently used dropped first): the floor is data, and
+        its raster is made read-only so that the worlds sharing it cannot change it."""
+        key = repr(cfg)
+        floor = _RENDERED.get(key)
+        if floor is not None:
+            _RENDERED.move_to_end(key)
+            return floor
+        floor = cls._from_config(cfg)
+        floor.raster.setflags(write=False)
+        if floor.raster.nbytes <= RENDER_CACHE_BYTES:
+            _RENDERED[key] = floor
+            while sum(f.raster.nbytes for f in _RENDERED.values()) > RENDER_CACHE_BYTES:
+                _RENDERED.popitem(last=False)
+        return floor
+
+    @classmethod
+    def _from_config(cls, cfg: FloorConfig) -> Floor:
         tapes = [
             TapeLine(line.width_m or cfg.tape_width_m, line.gaps_m, line.tape_reflectance)
             for line in cfg.lines

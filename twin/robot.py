@@ -25,7 +25,7 @@ from opencsi.config import Config
 from opencsi.paths import asset
 from opencsi.rig import BuildContext, Clock, GroundReading, Pose2D, Robot, WheelSpeeds
 from opencsi.thymio_geometry import GEOMETRY
-from opencsi.twin.sensors import GroundSensorModel, GroundSensorParams
+from opencsi.twin.sensors import GroundSensorModel, GroundSensorParams, blur_reflectance
 from opencsi.twin.world import PyBulletWorld
 
 URDF = asset("thymio/thymio.urdf")
@@ -82,6 +82,11 @@ class MotorModel:
         self.measure_gain = [float(g) for g in table["measure_gain"]]
         self.measure_noise_units = float(table["measure_noise_units"])
         self.window = max(int(round(float(table["measure_window_s"]) / self.dt_s)), 1)
+        # per tick, computed once: the first-order motor's step factor, the speed limit (m/s) and the
+        # measured speed per true speed (Thymio units per m/s)
+        self._alpha = self.dt_s / self.tau_s
+        self._lim = self.saturation_units * self.scale_m_s
+        self._gain_units = (self.measure_gain[0] / self.scale_m_s, self.measure_gain[1] / self.scale_m_s)
         self.rng = rng
         self.targets = [0.0, 0.0]
         self.speed_m_s = [0.0, 0.0]  # the motor's actual wheel surface speed
@@ -125,28 +130,28 @@ class MotorModel:
         sat = self.saturation_units
         scale = self.scale_m_s
         dt, kp, ki = self.dt_s, self.kp, self.ki
-        alpha = dt / self.tau_s
+        alpha, lim = self._alpha, self._lim
         t0, t1 = self.targets
         s0, s1 = self.speed_m_s
         i0, i1 = self.integral
-        lim = sat * scale
+        # (clamps written as comparisons: min/max are calls, and this runs every physics step)
         # left wheel
-        goal = min(max(t0, -sat), sat) * scale * (1.0 + nu0)
+        goal = (sat if t0 > sat else -sat if t0 < -sat else t0) * scale * (1.0 + nu0)
         err = goal - s0
         # a zero target brakes: the loop's integral is dropped (assumed firmware behaviour), so a
         # stopped wheel comes to rest within about 0.2 s instead of creeping on the integral's tail
         i0 = 0.0 if t0 == 0.0 else i0 + err * dt
         drive = goal + kp * err + ki * i0  # PI output: the motor's set speed
-        drive = min(max(drive, -lim), lim)
+        drive = lim if drive > lim else -lim if drive < -lim else drive
         s0 += alpha * (drive - s0)
         # right wheel
-        goal = min(max(t1, -sat), sat) * scale * (1.0 + nu1)
+        goal = (sat if t1 > sat else -sat if t1 < -sat else t1) * scale * (1.0 + nu1)
         err = goal - s1
         i1 = 0.0 if t1 == 0.0 else i1 + err * dt
         drive = goal + kp * err + ki * i1
-        drive = min(max(drive, -lim), lim)
+        drive = lim if drive > lim else -lim if drive < -lim else drive
         s1 += alpha * (drive - s1)
-        if t0 == 0.0 and t1 == 0.0 and max(abs(s0), abs(s1)) < REST_SPEED_M_S:
+        if t0 == 0.0 and t1 == 0.0 and abs(s0) < REST_SPEED_M_S and abs(s1) < REST_SPEED_M_S:
             s0 = s1 = i0 = i1 = 0.0
         self.speed_m_s = [s0, s1]
         self.integral = [i0, i1]
@@ -159,11 +164,11 @@ class MotorModel:
         # fitted noise, a single reading about half of it)
         h0, h1 = self._hist
         del h0[0], h1[0]
-        h0.append(self.measure_gain[0] * seen0 / scale + nm0)
-        h1.append(self.measure_gain[1] * seen1 / scale + nm1)
-        m0 = sum(h0) / self.window
-        m1 = sum(h1) / self.window
-        self.measured_units = (int(math.floor(m0 + 0.5)), int(math.floor(m1 + 0.5)))
+        g0, g1 = self._gain_units
+        h0.append(g0 * seen0 + nm0)
+        h1.append(g1 * seen1 + nm1)
+        w = self.window
+        self.measured_units = (math.floor(sum(h0) / w + 0.5), math.floor(sum(h1) / w + 0.5))
         return s0, s1
 
     @property
@@ -197,19 +202,24 @@ class ThymioBody:
     def __init__(self, world: PyBulletWorld, pose: Pose2D = ORIGIN) -> None:
         self.world = world
         self.max_torque_nm = float(world.params["motor"]["max_torque_nm"])
-        self.ground_params = ground_params_from_table(world.params["ground"])
-        refl = world.floor.raster.astype(np.float32) / 255.0
-        corner = (
-            world.floor.origin_m[0] - 0.5 * world.floor.resolution_m,
-            world.floor.origin_m[1] - 0.5 * world.floor.resolution_m,
-        )
+        self.ground_params = params = ground_params_from_table(world.params["ground"])
+        floor = world.floor
+        corner = (floor.origin_m[0] - 0.5 * floor.resolution_m, floor.origin_m[1] - 0.5 * floor.resolution_m)
+
+        def blur() -> np.ndarray:
+            out = blur_reflectance(floor.raster.astype(np.float32) / 255.0, floor.resolution_m, params)
+            out.setflags(write=False)  # shared by the floor's worlds
+            return out
+
+        blurred = floor.derived(("ground sensor patch", params.patch_m, params.spatial_sd_m), blur)
         self.ground_model = GroundSensorModel(
-            refl,
+            None,
             corner,
-            world.floor.resolution_m,
-            self.ground_params,
+            floor.resolution_m,
+            params,
             np.random.default_rng(0),
-            ambient=world.floor.ambient if world.floor.ambient_patches else None,
+            ambient=floor.ambient if floor.ambient_patches else None,
+            blurred=blurred,
         )
         self.ground_every_steps = max(int(round(1.0 / (self.ground_params.rate_hz * world.time_step_s))), 1)
         self.body_id: int | None = None
@@ -229,11 +239,15 @@ class ThymioBody:
         info = p.getDynamicsInfo(self.body_id, -1)
         self._inertial_pos = np.asarray(info[3])
         self._inertial_orn = info[4]
-        # the axle frame from the centre of mass: constant, so inverted once
-        self._com_to_axle = p.invertTransform(list(info[3]), info[4])
+        # the axle frame from the centre of mass: constant, so inverted once; the URDF's inertial frame is
+        # not rotated, so the axle's orientation is the body's and pose() rotates one offset in Python
+        offset, orn = p.invertTransform(list(info[3]), info[4])
+        if max(abs(orn[0]), abs(orn[1]), abs(orn[2])) > 1e-9:
+            raise ValueError(
+                f"{URDF}: base_link's inertial frame is rotated ({orn}); the twin assumes it is not"
+            )
+        self._com_to_axle = tuple(float(v) for v in offset)
         self._get_base_pose = p.getBasePositionAndOrientation
-        self._multiply = p.multiplyTransforms
-        self._euler = p.getEulerFromQuaternion
         for j in self.wheel_joints:
             p.setJointMotorControl2(
                 self.body_id, j, p.VELOCITY_CONTROL, targetVelocity=0.0, force=self.max_torque_nm
@@ -253,10 +267,16 @@ class ThymioBody:
         only when the world steps)."""
         if self._pose_step == self._steps:
             return self._pose
-        com, orn = self._get_base_pose(self.body_id)
-        pos, orn_l = self._multiply(com, orn, *self._com_to_axle)
-        yaw = self._euler(orn_l)[2]
-        self._pose = Pose2D(float(pos[0]), float(pos[1]), float(yaw))
+        (cx, cy, _), (qx, qy, qz, qw) = self._get_base_pose(self.body_id)
+        # the centre of mass plus the axle offset rotated by the body's quaternion (v + w t + u x t with
+        # t = 2 u x v, u the quaternion's vector part); the heading as PyBullet's getEulerFromQuaternion
+        # computes its yaw (in Python: two more C calls, multiplyTransforms and getEuler..., cost more).
+        ox, oy, oz = self._com_to_axle
+        tx, ty, tz = 2.0 * (qy * oz - qz * oy), 2.0 * (qz * ox - qx * oz), 2.0 * (qx * oy - qy * ox)
+        x = cx + ox + qw * tx + (qy * tz - qz * ty)
+        y = cy + oy + qw * ty + (qz * tx - qx * tz)
+        yaw = math.atan2(2.0 * (qx * qy + qw * qz), qw * qw + qx * qx - qy * qy - qz * qz)
+        self._pose = Pose2D(x, y, yaw)
         self._pose_step = self._steps
         return self._pose
 
@@ -291,17 +311,50 @@ class ThymioBody:
         self._steps += 1
         if self._steps % self.ground_every_steps == 0:
             self._update_ground()
-        m = self.motor
-        if m.targets[0] == 0.0 and m.targets[1] == 0.0 and m.at_rest():
-            lin, ang = self._get_base_velocity(self.body_id)
-            if max(abs(v) for v in (*lin, *ang)) < SETTLE_SPEED_M_S:
-                # stopped motors hold the wheels: the body comes to rest (and the world stops stepping)
-                self.world.p.resetBaseVelocity(self.body_id, [0, 0, 0], [0, 0, 0])
-                for j in self.wheel_joints:
-                    self.world.p.resetJointState(
-                        self.body_id, j, self.world.p.getJointState(self.body_id, j)[0], 0.0
-                    )
-                self.motor.measured_units = (0, 0)  # still wheels give no back-EMF
+        if self.motor.at_rest():
+            self._settle()
+
+    def run_steps(self, step, n: int) -> int:
+        """:meth:`before_step`, ``step()`` and :meth:`after_step` up to ``n`` times, stopping before a step
+        when the body is at rest (what the world's loop does for one actor); returns the steps run.
+
+        The world's single-actor path: the same operations in the same order as the three calls, in one
+        frame with the names bound once (this is the twin's hot loop: a suite runs it ~50,000 times).
+        """
+        body, joints, mode, forces = self.body_id, self.wheel_joints, self._velocity_control, self._forces
+        get_states, set_motors = self._get_joint_states, self._set_motors
+        base_velocity = self._get_base_velocity
+        motor = self.motor
+        tick, motor_at_rest = motor.tick, motor.at_rest
+        every, r = self.ground_every_steps, WHEEL_RADIUS_M
+        done = 0
+        while done < n:
+            if motor_at_rest():
+                lin, ang = base_velocity(body)
+                if max(abs(v) for v in (*lin, *ang)) < 1e-4:
+                    break  # at_rest()
+            states = get_states(body, joints)
+            cmd0, cmd1 = tick((states[0][1] * r, states[1][1] * r))
+            set_motors(body, joints, mode, targetVelocities=(cmd0 / r, cmd1 / r), forces=forces)
+            step()
+            done += 1
+            self._steps += 1
+            if self._steps % every == 0:
+                self._update_ground()
+            if motor_at_rest():
+                self._settle()
+        return done
+
+    def _settle(self) -> None:
+        """With the motors stopped and still: a body slower than ``SETTLE_SPEED_M_S`` is put at rest."""
+        lin, ang = self._get_base_velocity(self.body_id)
+        if max(abs(v) for v in (*lin, *ang)) < SETTLE_SPEED_M_S:
+            # stopped motors hold the wheels: the body comes to rest (and the world stops stepping)
+            p = self.world.p
+            p.resetBaseVelocity(self.body_id, [0, 0, 0], [0, 0, 0])
+            for j in self.wheel_joints:
+                p.resetJointState(self.body_id, j, p.getJointState(self.body_id, j)[0], 0.0)
+            self.motor.measured_units = (0, 0)  # still wheels give no back-EMF
 
     def at_rest(self) -> bool:
         if not self.motor.at_rest():
@@ -357,6 +410,12 @@ class PyBulletRobot(Robot):
             self._check_open("speeds")
         left, right = self.body.motor.measured_units
         return WheelSpeeds(int(left), int(right), self.clock.now())
+
+    def truth(self) -> Pose2D:
+        """:meth:`Robot.truth` in one call (read every loop step)."""
+        if self._closed:
+            self._check_open("truth")
+        return self.body.pose()
 
     def _read_ground(self) -> tuple[int, int]:
         return self.body.ground_value

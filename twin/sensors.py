@@ -211,27 +211,36 @@ class GroundSensorModel:
     """Both ground sensors over one floor: pose -> ``(left, right)`` ``prox.ground.delta`` (stateful).
 
     Args:
-        reflectance: ``[H, W]`` float32 raster, 0..1 (see the module's raster convention).
+        reflectance: ``[H, W]`` float32 raster, 0..1 (see the module's raster convention); None where
+            ``blurred`` is given.
         origin_m: world (x, y) of the raster's corner ``(row 0, col 0)``.
         px_m: pixel size in metres (the twin uses at most 1 mm).
         params: sensor parameters.
         rng: source of the reading noise.
+        ambient: ``prox.ground.ambiant`` at floor points (:meth:`opencsi.twin.floor.Floor.ambient`), or None.
+        blurred: :func:`blur_reflectance` of the raster with ``params``, made already (a floor's worlds
+            share it), instead of ``reflectance``.
     """
 
     def __init__(
         self,
-        reflectance: np.ndarray,
+        reflectance: np.ndarray | None,
         origin_m: tuple[float, float],
         px_m: float,
         params: GroundSensorParams,
         rng: np.random.Generator,
         ambient=None,
+        blurred: np.ndarray | None = None,
     ) -> None:
         self.params = params
         self.ambient = ambient
         self.origin_m = (float(origin_m[0]), float(origin_m[1]))
         self.px_m = float(px_m)
-        self.blurred = blur_reflectance(reflectance, px_m, params)
+        if blurred is None:
+            if reflectance is None:
+                raise ValueError("GroundSensorModel needs a reflectance raster or its blurred version")
+            blurred = blur_reflectance(reflectance, px_m, params)
+        self.blurred = blurred
         self.rescaler = RunningMaxRescaler(params.rescale_ref)
         self.rng = rng
 

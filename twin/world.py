@@ -81,7 +81,12 @@ def release_clients() -> None:
 
 
 class Actor(Protocol):
-    """Something that lives in the world and acts around each physics step."""
+    """Something that lives in the world and acts around each physics step.
+
+    An actor alone in its world may also have ``run_steps(step, n) -> steps run``: the world's loop
+    (``at_rest`` check, ``before_step``, ``step()``, ``after_step``, up to ``n`` times) run by the actor
+    itself, which saves the world a call per hook on every step (the PyBullet Thymio has it).
+    """
 
     def before_step(self) -> None: ...
 
@@ -142,6 +147,9 @@ class PyBulletWorld:
         self._step = self.p.stepSimulation
         self._step_us = int(round(self.time_step_s * 1e6))
         self._now_us = 0
+        #: simulated time in seconds since the world was made (``_now_us / 1e6``, kept beside it: read by
+        #: every clock stamp of a loop step)
+        self.now_s = 0.0
         self._physics_us = 0
         self.physics_steps = 0
         self._closed = False
@@ -151,11 +159,6 @@ class PyBulletWorld:
         return cls(Floor.from_config(config.floor), seed=config.seed)
 
     # ------------------------------------------------------------------------------------------ time
-
-    @property
-    def now_s(self) -> float:
-        """Simulated time in seconds since the world was made (kept as integer microseconds)."""
-        return self._now_us / 1e6
 
     def advance(self, dt_s: float) -> None:
         """Let ``dt_s`` seconds of simulated time pass (physics steps only while something moves).
@@ -168,11 +171,18 @@ class PyBulletWorld:
         if dt_s < 0 or not math.isfinite(dt_s):
             raise ValueError(f"dt_s must be a finite number >= 0, got {dt_s!r}")
         self._now_us = now_us = self._now_us + int(round(dt_s * 1e6))
+        self.now_s = now_us / 1e6
         step_us, physics_us, actors, step = self._step_us, self._physics_us, self.actors, self._step
         steps = 0
         # (this runs once per physics step: names bound once, one actor without the generic loops)
         try:
-            if len(actors) == 1:
+            run_steps = getattr(actors[0], "run_steps", None) if len(actors) == 1 else None
+            if run_steps is not None and physics_us + step_us <= now_us:
+                # one actor that runs its own steps (:meth:`ThymioBody.run_steps`): the loop below in it
+                n = (now_us - physics_us) // step_us
+                steps = run_steps(step, n)
+                physics_us += n * step_us
+            elif len(actors) == 1:
                 (a,) = actors
                 at_rest, before, after = a.at_rest, a.before_step, a.after_step
                 while physics_us + step_us <= now_us:

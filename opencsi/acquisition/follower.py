@@ -62,7 +62,11 @@ class Calibration:
         (b0, b1), (w0, w1) = self.black, self.white
         x0 = (reading.left - b0) / (w0 - b0)
         x1 = (reading.right - b1) / (w1 - b1)
-        return min(max(x0, 0.0), 1.0), min(max(x1, 0.0), 1.0)
+        # (clamps as comparisons, not min/max calls: a follower normalises every 10 ms)
+        return (
+            1.0 if x0 > 1.0 else 0.0 if x0 < 0.0 else x0,
+            1.0 if x1 > 1.0 else 0.0 if x1 < 0.0 else x1,
+        )
 
 
 @dataclasses.dataclass(frozen=True)
@@ -96,7 +100,8 @@ def follow(
     integral = state.integral + e * dt
     deriv = 0.0 if state.last_error is None or dt <= 0 else (e - state.last_error) / dt
     u = params.kp * e + params.ki * integral + params.kd * deriv
-    u = max(-params.max_turn, min(params.max_turn, u))
+    m = params.max_turn
+    u = m if u > m else -m if u < -m else u
     targets = (int(round(params.base_speed + u)), int(round(params.base_speed - u)))
     return targets, FollowerState(integral, e, reading.t_s)
 

@@ -245,7 +245,12 @@ def _metrics(results, verdicts, config, to_dict, version: str, suite: bool) -> d
         f = followers.setdefault(r["label"], {"lines": [], "floors": {}})
         for m in r["lines"]:
             f["lines"].append({**m, "floor": r["floor"]} if suite else m)
-        entry = {"summary": r["summary"], "sim_s": r["sim_s"], "wall_s": r["wall_s"]}
+        entry = {
+            "summary": r["summary"],
+            "sim_s": r["sim_s"],
+            "calibration_s": r.get("calibration_s", 0.0),
+            "wall_s": r["wall_s"],
+        }
         if (r["label"], r["floor"]) in verdicts:
             ok, why = verdicts[(r["label"], r["floor"])]
             entry.update(passed=ok, why=why)

@@ -95,9 +95,10 @@ class Projector:
         end segment extended."""
         segs = self.segs
         last = len(segs) - 1
-        lo = max(self.i - 2, 0)
+        here = self.i
         best_d2, bi, btc, bcross = math.inf, 0, 0.0, 0.0
-        for i, (ax, ay, dx, dy, _, _, ln2) in enumerate(segs[lo : self.i + 6], lo):
+        for i in range(here - 2 if here > 2 else 0, here + 6 if here + 6 <= last else last + 1):
+            ax, ay, dx, dy, _, _, ln2 = segs[i]
             px, py = x - ax, y - ay
             t = (px * dx + py * dy) / ln2
             if t < 0.0:
@@ -275,11 +276,15 @@ def drive_floor(
     on_step: OnStep | None = None,
     rig: Rig | None = None,
     place_prompt: PlacePrompt | None = None,
+    timing: dict[str, float] | None = None,
 ) -> list[LineRun]:
     """Drive the floor's lines (all, or ``lines``) with ``follower`` (a built part), on a fresh rig from
     ``config`` (radio none) or on ``rig``. A follower that breaks its contract ends that line's run with its
     error, and the floor's: the later lines are not driven. On a floor without a true pose (a real
-    Thymio) the operator is asked to place the robot (``place_prompt``, default: the survey's prompt)."""
+    Thymio) the operator is asked to place the robot (``place_prompt``, default: the survey's prompt).
+
+    ``timing``, if given, receives ``calibration_s``: the rig's clock time the start-up calibration took
+    (the lines' times are their runs' ``duration_s``)."""
     from opencsi.registry import make_rig
 
     own = rig is None
@@ -289,7 +294,10 @@ def drive_floor(
     try:
         if place_prompt is None and rig.robot.truth() is None:
             from opencsi.commands.survey import operator_prompt as place_prompt
+        t_cal = rig.clock.now()
         cal = calibrate(rig, config, place_prompt)
+        if timing is not None:
+            timing["calibration_s"] = float(rig.clock.now() - t_cal)
         for i in range(len(config.floor.lines)) if lines is None else lines:
             run = drive_line(rig, config, guarded, cal, i, on_step, place_prompt)
             out.append(run)

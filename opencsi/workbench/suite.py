@@ -95,7 +95,9 @@ def follow_task(task: dict[str, Any]) -> dict[str, Any]:
     config's, or None), ``follower`` (spec), ``params`` (dict or None: the config's),
     ``label`` (the follower's name in results), ``seed`` (or None), ``out`` (a folder for trajectories, or
     None), ``floor`` (the floor's name), ``video`` (None or ``{"width", "height", "fps", "camera"}``).
-    Returns ``{"label", "floor", "lines": [metrics...], "summary", "sim_s", "wall_s", "files"}``.
+    Returns ``{"label", "floor", "lines": [metrics...], "summary", "sim_s", "calibration_s", "wall_s",
+    "files"}``: ``sim_s`` the simulated time of the lines, ``calibration_s`` that of the start-up
+    calibration before them (both simulated, both what a real robot would take).
     """
     from opencsi.config import load_config
     from opencsi.registry import build_follower
@@ -122,8 +124,9 @@ def follow_task(task: dict[str, Any]) -> dict[str, Any]:
         recorder = VideoRecorder(
             out, f"{safe_name(label)}_{safe_name(floor)}", line_names=names, **task["video"]
         )
+    timing: dict[str, float] = {}
     with reuse_clients():  # a worker connects PyBullet once, not once per floor
-        runs = drive_floor(config, follower, label, on_step=recorder)
+        runs = drive_floor(config, follower, label, on_step=recorder, timing=timing)
     files = []
     if recorder is not None:
         files += [str(p) for p in recorder.close()]
@@ -137,6 +140,7 @@ def follow_task(task: dict[str, Any]) -> dict[str, Any]:
         "lines": [r.metrics() for r in runs],
         "summary": summarize(runs),
         "sim_s": float(sum(r.duration_s for r in runs)),
+        "calibration_s": timing.get("calibration_s", 0.0),
         "wall_s": time.perf_counter() - t0,
         "files": files,
     }

@@ -4,9 +4,11 @@ Figures, each beside its anchor measured in the same run (medians of ``--repeats
 
 - the floor suite (every floor of ``assets/floors/suite/``) on one worker, in this process, as
   ``opencsi follow --suite`` runs it: aggregate simulated seconds per wall second (target >= 150 x real
-  time), and per CPU second of this process (the machine may be shared); beside it, the physics alone:
-  the same number of PyBullet steps of the Thymio driving, as simulated seconds per wall second (the
-  ceiling the host loop eats into);
+  time), of the lines alone and of the lines with each floor's start-up calibration (the sweep a real
+  robot makes first: simulated time too), and per CPU second of this process (the machine may be
+  shared); beside it, the physics alone: the same number of PyBullet steps of the Thymio driving, as
+  simulated seconds per wall second (the ceiling the host loop eats into), and the share of the suite's
+  wall time spent in PyBullet's ``stepSimulation`` itself (one more run, the step timed);
 - the same suite on 2 workers (``opencsi follow --suite --workers 2``: this process and a fork of it,
   started afresh for every run as a user's command does, worker start-up included): its aggregate rate
   over one worker's (target >= 1.8);
@@ -36,6 +38,14 @@ except ImportError:  # a version that keeps no clients (the benchmark runs again
         pass
 
 
+try:
+    from opencsi.twin.floor import clear_render_cache
+except ImportError:  # a version that renders every floor afresh
+
+    def clear_render_cache() -> None:
+        pass
+
+
 #: targets of the workbench's speed issue
 RATE_TARGET = 150.0
 SCALING_TARGET = 1.8
@@ -50,20 +60,53 @@ def _cpu_s() -> float:
     return me.ru_utime + me.ru_stime + kids.ru_utime + kids.ru_stime
 
 
-def suite_rate(workers: int, floors, followers: tuple[str, ...]) -> tuple[float, float, float, float, float]:
-    """(simulated s, wall s, rate per wall s, rate per CPU s, cores used = CPU s / wall s) of the suite on
-    ``workers`` (the CPU of this process and its workers)."""
+def suite_rate(
+    workers: int, floors, followers: tuple[str, ...]
+) -> tuple[float, float, float, float, float, float]:
+    """(simulated s of the lines, wall s, rate per wall s, rate per CPU s, cores used = CPU s / wall s,
+    rate per wall s with the calibrations' simulated time) of the suite on ``workers`` (the CPU of this
+    process and its workers)."""
     tasks = [
         {"config": None, "floor_config": str(f.path), "follower": fl, "floor": f.name}
         for fl in followers
         for f in floors
     ]
-    release_clients()  # as a fresh `opencsi follow` process: no PyBullet client kept from the last run
+    release_clients()  # as a fresh `opencsi follow` process: no PyBullet client kept from the last run,
+    clear_render_cache()  # no floor rendered by it
     t0, c0 = time.perf_counter(), _cpu_s()
     res = run_tasks(tasks, workers=workers)
     wall, cpu = time.perf_counter() - t0, _cpu_s() - c0
     sim = sum(r["sim_s"] for r in res)
-    return sim, wall, sim / wall, sim / cpu, cpu / wall
+    with_cal = sim + sum(r.get("calibration_s", 0.0) for r in res)
+    return sim, wall, sim / wall, sim / cpu, cpu / wall, with_cal / wall
+
+
+def step_share(floors, followers: tuple[str, ...]) -> tuple[float, float]:
+    """(share of the suite's wall time inside PyBullet's ``stepSimulation``, microseconds a step) on one
+    worker: every world's step function timed (a perf_counter call on each side of it)."""
+    from opencsi.twin import world as twin_world
+
+    spent = [0.0, 0]
+    init = twin_world.PyBulletWorld.__init__
+
+    def timed_init(self, *args, **kwargs):
+        init(self, *args, **kwargs)
+        step, clock = self._step, time.perf_counter
+
+        def timed_step():
+            t = clock()
+            step()
+            spent[0] += clock() - t
+            spent[1] += 1
+
+        self._step = timed_step
+
+    twin_world.PyBulletWorld.__init__ = timed_init
+    try:
+        _, wall, *_ = suite_rate(1, floors, followers)
+    finally:
+        twin_world.PyBulletWorld.__init__ = init
+    return spent[0] / wall, spent[0] / max(spent[1], 1) * 1e6
 
 
 def physics_rate(floor, steps: int) -> float:
@@ -124,20 +167,24 @@ def main(argv: list[str] | None = None) -> int:
             phys.append(physics_rate(floors[0], 3000))
         r1 = statistics.median(r[2] for r in one)
         c1 = statistics.median(r[3] for r in one)  # simulated s per CPU s
+        k1 = statistics.median(r[5] for r in one)  # with the calibrations
         r2 = statistics.median(r[2] for r in two)
         rp = statistics.median(phys)
+        share, step_us = step_share(floors, followers)
         what = f"suite ({len(floors)} floors, {' + '.join(followers)})"
         print(
             f"{what}: 1 worker {r1:.0f} x real time = {r1 / RATE_TARGET:.2f} x the {RATE_TARGET:.0f} target "
-            f"(sim {one[0][0]:.0f} s in {statistics.median(r[1] for r in one):.2f} s wall; "
-            f"{c1:.0f} x per CPU second); physics alone {rp:.0f} x, the suite at {r1 / rp:.2f} of it"
+            f"(the lines: sim {one[0][0]:.0f} s in {statistics.median(r[1] for r in one):.2f} s wall; "
+            f"{c1:.0f} x per CPU second); with the calibrations' simulated time {k1:.0f} x = "
+            f"{k1 / RATE_TARGET:.2f} x the target; physics alone {rp:.0f} x, the suite at {r1 / rp:.2f} of "
+            f"it; stepSimulation {share * 100:.0f} % of the wall time ({step_us:.0f} us a step)"
         )
         c2 = statistics.median(r[3] for r in two)
-        k1, k2 = statistics.median(r[4] for r in one), statistics.median(r[4] for r in two)
+        n1, n2 = statistics.median(r[4] for r in one), statistics.median(r[4] for r in two)
         print(
             f"{what} on 2 workers: {r2:.0f} x real time = {r2 / r1:.2f} x one worker's "
             f"(target >= {SCALING_TARGET}; {statistics.median(r[1] for r in two):.2f} s wall); it got "
-            f"{k2:.2f} cores (one worker {k1:.2f})"
+            f"{n2:.2f} cores (one worker {n1:.2f})"
             f" and spent {c1 / c2:.2f} x one worker's CPU per simulated second (a loaded machine lends no"
             " second core: then the ratio says little)"
         )
