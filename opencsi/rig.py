@@ -90,9 +90,11 @@ class Clock(_Lifecycle, abc.ABC):
         return float(self._now())
 
     def sleep(self, dt_s: float) -> None:
-        """Let ``dt_s`` seconds pass (advancing the world in a twin)."""
-        self._check_open("sleep")
-        if not math.isfinite(dt_s) or dt_s < 0:
+        """Let ``dt_s`` seconds pass (advancing the world in a twin; a twin's loop sleeps every step, so
+        the checks are comparisons, not calls)."""
+        if self._closed:
+            self._check_open("sleep")
+        if not 0.0 <= dt_s < math.inf:  # NaN, negative or infinite
             raise ValueError(f"sleep duration must be a finite number of seconds >= 0, got {dt_s!r}")
         if dt_s > 0:
             self._sleep(float(dt_s))
@@ -134,15 +136,6 @@ class WorldClock(Clock):
         if self._closed:
             self._check_open("now")
         return self.world.now_s
-
-    def sleep(self, dt_s: float) -> None:
-        """:meth:`Clock.sleep` with its checks in one call (a loop step sleeps once)."""
-        if self._closed:
-            self._check_open("sleep")
-        if not 0.0 <= dt_s < math.inf:
-            raise ValueError(f"sleep duration must be a finite number of seconds >= 0, got {dt_s!r}")
-        if dt_s > 0:
-            self.world.advance(float(dt_s))
 
     def _now(self) -> float:
         return self.world.now_s

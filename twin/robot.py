@@ -323,16 +323,13 @@ class ThymioBody:
         """
         body, joints, mode, forces = self.body_id, self.wheel_joints, self._velocity_control, self._forces
         get_states, set_motors = self._get_joint_states, self._set_motors
-        base_velocity = self._get_base_velocity
         motor = self.motor
         tick, motor_at_rest = motor.tick, motor.at_rest
         every, r = self.ground_every_steps, WHEEL_RADIUS_M
         done = 0
         while done < n:
-            if motor_at_rest():
-                lin, ang = base_velocity(body)
-                if max(abs(v) for v in (*lin, *ang)) < 1e-4:
-                    break  # at_rest()
+            if motor_at_rest() and self.at_rest():  # (the motor's test first: it is the cheap one)
+                break
             states = get_states(body, joints)
             cmd0, cmd1 = tick((states[0][1] * r, states[1][1] * r))
             set_motors(body, joints, mode, targetVelocities=(cmd0 / r, cmd1 / r), forces=forces)

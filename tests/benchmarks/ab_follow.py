@@ -25,7 +25,9 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
 
-#: one process's measurement: the suite ``reps`` times, as JSON on the last line of stdout
+#: one process's measurement: the suite ``reps`` times, as JSON on the last line of stdout. Written out
+#: here, not imported from ``bench_follow``: both trees run this same code, whatever their own
+#: benchmark measured at that revision
 MEASURE = """
 import json, sys, time
 from opencsi.workbench import suite
