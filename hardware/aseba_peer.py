@@ -24,6 +24,7 @@ import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
+from opencsi.core.lifecycle import Closeable
 from opencsi.hardware.aseba.protocol import (
     PROTOCOL_VERSION,
     Frame,
@@ -34,7 +35,6 @@ from opencsi.hardware.aseba.protocol import (
     encode_words,
     plausible_host_frame,
 )
-from opencsi.lifecycle import Closeable
 
 log = logging.getLogger(__name__)
 

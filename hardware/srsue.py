@@ -1,4 +1,4 @@
-"""The real SDR as a :class:`~opencsi.rig.Radio`: run the modified srsLTE UE, stop it, collect its files.
+"""The real SDR as a :class:`~opencsi.core.rig.Radio`: run the modified srsLTE UE, stop it, collect its files.
 
 What the original rig did per stop (docs/reference.md §1): start ``srsue ue.conf``, wait until ``ce.txt``
 exceeds 20 MB (about 1.1 s of subframes), stop it with SIGINT, give up after a 30 s timeout and 10 tries;
@@ -31,9 +31,9 @@ from pathlib import Path
 import numpy as np
 
 from opencsi.config import Config, RadioConfig
+from opencsi.core.rig import BuildContext, Clock, Radio
 from opencsi.errors import ConfigError, RadioError
 from opencsi.formats.srsfiles import CE_RECORD_FLOATS, CE_STOP, TTI_MODULO
-from opencsi.rig import BuildContext, Clock, Radio
 
 log = logging.getLogger(__name__)
 

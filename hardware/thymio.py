@@ -1,4 +1,4 @@
-"""The real Thymio II as a :class:`~opencsi.rig.Robot`, over USB serial or any Aseba TCP endpoint.
+"""The real Thymio II as a :class:`~opencsi.core.rig.Robot`, over USB serial or any Aseba TCP endpoint.
 
 ``url = "serial:///dev/ttyACM0"`` (a robot on USB or its Wireless dongle) or ``"socket://HOST:PORT"``
 (a robot in Aseba Playground, behind ``asebaswitch``, ...). Driver options ride in the URL's query, so
@@ -48,9 +48,9 @@ from dataclasses import dataclass, fields
 from urllib.parse import parse_qsl, urlsplit
 
 from opencsi.config import Config
+from opencsi.core.rig import BuildContext, Clock, Pose2D, Robot
 from opencsi.errors import ConfigError, RobotError, RobotTimeout
 from opencsi.hardware.aseba import AsebaLink, AsebaNode, Frame, Msg, NodeDescription, encode_words
-from opencsi.rig import BuildContext, Clock, Pose2D, Robot
 
 log = logging.getLogger(__name__)
 

@@ -1,5 +1,5 @@
 import sys
 
-from opencsi.cli import main
+from opencsi.commands.cli import main
 
 sys.exit(main())

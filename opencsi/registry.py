@@ -1,12 +1,12 @@
 """The parts of a run, by name: robots, radios, followers, localizers and channel models; ``make_rig``.
 
 Every kind has a table of built-in short names (``name -> "module:Name"``, imported only when chosen) and
-takes the specs of :mod:`opencsi.plugins` (``package.module:Name``, ``path/to/file.py:Name``, installed
+takes the specs of :mod:`opencsi.core.plugins` (``package.module:Name``, ``path/to/file.py:Name``, installed
 plugins' entry points). Robots are chosen by the ``[robot] url`` scheme through :data:`SCHEMES`, which a
 plugin extends by registering a robot under the scheme's name; ``[robot] kind`` names a robot directly.
 
 ``make_rig(config)`` builds the world (in a twin), the clock, the robot and the radio, each through its
-class's ``from_config(config, ctx)``. An unknown name is a :class:`~opencsi.plugins.PluginError` listing
+class's ``from_config(config, ctx)``. An unknown name is a :class:`~opencsi.core.plugins.PluginError` listing
 the known ones; a backend whose optional package is missing raises
 :class:`~opencsi.errors.DependencyNotInstalled` naming the ``pip install`` that fixes it.
 """
@@ -18,11 +18,11 @@ from pathlib import Path
 from typing import Any
 from urllib.parse import urlsplit
 
-from opencsi import plugins
 from opencsi.config import Config
+from opencsi.core import plugins
+from opencsi.core.plugins import PIP_HINTS, PluginError
+from opencsi.core.rig import BuildContext, Radio, Rig, Robot, WallClock, WorldClock
 from opencsi.errors import ConfigError
-from opencsi.plugins import PIP_HINTS, PluginError
-from opencsi.rig import BuildContext, Radio, Rig, Robot, WallClock, WorldClock
 
 __all__ = [
     "PIP_HINTS",
@@ -47,13 +47,13 @@ ROBOTS = plugins.define(
         "ideal": "opencsi.twin.ideal:IdealRobot",
         "thymio": "opencsi.hardware.thymio:ThymioRobot",
     },
-    "an opencsi.rig.Robot subclass",
+    "an opencsi.core.rig.Robot subclass",
 )
 RADIOS = plugins.define(
     "radio",
     "opencsi.radios",
     {"sim": "opencsi.twin.radio:SimRadio", "srsue": "opencsi.hardware.srsue:SrsueRadio", "none": ""},
-    "an opencsi.rig.Radio subclass",
+    "an opencsi.core.rig.Radio subclass",
 )
 FOLLOWERS = plugins.define(
     "follower",
@@ -98,7 +98,7 @@ CHANNELS = plugins.define(
 )
 
 #: URL scheme -> built-in robot; ``sim://`` picks a twin by its host part (:data:`SIM_ROBOTS`). A scheme
-#: not here names a robot (an installed plugin's, or one given to :func:`opencsi.plugins.register`).
+#: not here names a robot (an installed plugin's, or one given to :func:`opencsi.core.plugins.register`).
 SCHEMES: dict[str, str] = {
     "serial": "thymio",
     "socket": "thymio",
@@ -115,7 +115,7 @@ def is_builtin(kind_name: str, spec: str) -> bool:
 
 
 def load(kind_name: str, spec: str, *, base_dir: Path | str | None = None, where: str = "") -> Any:
-    """The class (or factory) a spec names; see :func:`opencsi.plugins.load`."""
+    """The class (or factory) a spec names; see :func:`opencsi.core.plugins.load`."""
     return plugins.load(kind_name, spec, base_dir=base_dir, where=where)
 
 

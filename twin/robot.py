@@ -1,4 +1,4 @@
-"""The PyBullet Thymio II as a :class:`~opencsi.rig.Robot` (``url = "sim://"``).
+"""The PyBullet Thymio II as a :class:`~opencsi.core.rig.Robot` (``url = "sim://"``).
 
 The body is ``assets/thymio/thymio.urdf`` (two velocity-driven wheels, a frictionless caster) on the
 world's floor. Parameters come from ``assets/thymio/twin.toml`` (each with its source; several fitted to
@@ -22,9 +22,9 @@ from typing import Any
 import numpy as np
 
 from opencsi.config import Config
-from opencsi.paths import asset
-from opencsi.rig import BuildContext, Clock, GroundReading, Pose2D, Robot, WheelSpeeds
-from opencsi.thymio_geometry import GEOMETRY
+from opencsi.core.paths import asset
+from opencsi.core.rig import BuildContext, Clock, GroundReading, Pose2D, Robot, WheelSpeeds
+from opencsi.core.thymio import GEOMETRY
 from opencsi.twin.sensors import GroundSensorModel, GroundSensorParams, blur_reflectance
 from opencsi.twin.world import PyBulletWorld
 
@@ -365,7 +365,7 @@ class ThymioBody:
 
 
 class PyBulletRobot(Robot):
-    """The PyBullet Thymio behind the :class:`~opencsi.rig.Robot` seam.
+    """The PyBullet Thymio behind the :class:`~opencsi.core.rig.Robot` seam.
 
     ``speed_scale_mm_s_per_unit`` is the twin's true scale (what the contract suite checks motion
     against); the host's odometry uses its own configured scale, as on a real robot.

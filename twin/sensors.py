@@ -31,7 +31,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from opencsi.thymio_geometry import GEOMETRY
+from opencsi.core.thymio import GEOMETRY
 
 #: ground sensors 72 mm ahead of the axle midpoint, 11.5 mm left and right (Enki, ros-thymio, Webots;
 #: assets/thymio/twin.toml [geometry])

@@ -82,9 +82,9 @@ def main(argv: list[str] | None = None) -> int:
     s = _settings(conf, overrides)
 
     from opencsi.config import load_config
+    from opencsi.core.rig import WallClock
     from opencsi.formats.srsfiles import ELSE_FIELDS, TTI_MODULO
     from opencsi.registry import make_channel
-    from opencsi.rig import WallClock
 
     config = load_config(s.get("config"))
     seed = int(s["seed"]) if "seed" in s else None

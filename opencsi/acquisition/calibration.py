@@ -12,7 +12,7 @@ import numpy as np
 
 from opencsi.acquisition.follower import Calibration
 from opencsi.acquisition.odometry import Odometry
-from opencsi.rig import Clock, Pose2D, Robot
+from opencsi.core.rig import Clock, Pose2D, Robot
 
 
 def calibration_from_samples(

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 
-from opencsi.rig import GroundReading
+from opencsi.core.rig import GroundReading
 
 #: a reading this long after the last one follows a pause (a survey stop): :class:`PidFollower`'s derivative
 #: starts afresh instead of kicking on the error's change over the pause (longer than 2.5 ``prox`` periods of

@@ -5,7 +5,7 @@ from __future__ import annotations
 import logging
 import math
 
-from opencsi.rig import Pose2D, WheelSpeeds
+from opencsi.core.rig import Pose2D, WheelSpeeds
 
 log = logging.getLogger(__name__)
 

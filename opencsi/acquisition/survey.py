@@ -1,7 +1,8 @@
 """The survey loop: follow each taped line, stop every ``step_m`` of odometric distance, record, save.
 
-Uses only the :class:`~opencsi.rig.Robot`, :class:`~opencsi.rig.Radio` and :class:`~opencsi.rig.Clock`
-seams, and the clock for all timing, so it runs unchanged in the twin and on a real Thymio.
+Uses only the :class:`~opencsi.core.rig.Robot`, :class:`~opencsi.core.rig.Radio` and
+:class:`~opencsi.core.rig.Clock` seams, and the clock for all timing, so it runs unchanged in the twin
+and on a real Thymio.
 
 Per line: the robot is placed at the line's start (``place_prompt`` is called first: on a real floor it
 asks the operator and waits; in the twin ``Robot.place`` teleports), the odometry starts from the line's
@@ -26,6 +27,7 @@ import dataclasses
 import logging
 import math
 import shutil
+import sys
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -37,8 +39,8 @@ from opencsi.acquisition.follower import Calibration, LineWatch, watch
 from opencsi.acquisition.guard import GuardedFollower
 from opencsi.acquisition.odometry import Odometry
 from opencsi.config import Config, config_to_dict
+from opencsi.core.rig import Clock, Pose2D, Radio, Robot
 from opencsi.errors import SurveyError
-from opencsi.rig import Clock, Pose2D, Radio, Robot
 
 log = logging.getLogger(__name__)
 
@@ -501,3 +503,15 @@ class Survey:
         if len(recorded) % 50 == 0:
             self._write_logs(stops)
         self.on_stop(loc_id, self.n_planned)
+
+
+def operator_prompt(what: str, line: int, pose) -> None:
+    """Ask the operator to put the robot down (a real floor) and wait for Enter."""
+    print(
+        f"\nPlace the robot for the {what} of line {line}: axle midpoint at x = {pose.x_m:.3f} m, "
+        f"y = {pose.y_m:.3f} m, heading {pose.yaw_rad:.3f} rad (along the tape, sensors on its start). "
+        "Press Enter when it stands there.",
+        file=sys.stderr,
+        flush=True,
+    )
+    sys.stdin.readline()

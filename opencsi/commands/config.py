@@ -26,7 +26,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def origins(config) -> list[tuple[str, str]]:
     """``(part, where it came from)`` for the config file, the floor, the room and the robot twin's files."""
-    from opencsi.paths import asset, origin, resolve
+    from opencsi.core.paths import asset, origin, resolve
 
     default = f"the built-in defaults (spelled out in {origin(asset('configs/sim.toml'))})"
     rows = [("config", origin(config.source) if config.source else default)]

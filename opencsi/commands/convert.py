@@ -22,9 +22,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from opencsi.core.progress import progress_bar
     from opencsi.formats.convert import convert_folder
     from opencsi.formats.srsfiles import MAX_REPAIR_FRACTION
-    from opencsi.progress import progress_bar
 
     with progress_bar("convert", "loc", enabled=not args.no_progress) as bar:
         summary = convert_folder(

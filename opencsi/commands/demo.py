@@ -27,7 +27,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from opencsi.config import load_config
-    from opencsi.demo import run_demo
+    from opencsi.mission.demo import run_demo
 
     config = load_config(args.config, floor=args.floor, backend=args.backend or "sim")
     info = run_demo(config, args.out, size=args.size, progress=not args.no_progress, workers=args.workers)

@@ -81,7 +81,7 @@ def _followers(args: argparse.Namespace, config) -> list[tuple[str, str, dict[st
     anything drives)."""
     import tomllib
 
-    from opencsi import plugins
+    from opencsi.core import plugins
     from opencsi.errors import ConfigError
     from opencsi.registry import build_follower
 

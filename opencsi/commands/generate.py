@@ -46,8 +46,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from opencsi.acquisition.generate import generate_map, run_generate_task, with_room
     from opencsi.config import load_config
-    from opencsi.generate import generate_map, run_generate_task, with_room
 
     configs = args.config or [None]
     if args.room is not None:
@@ -80,7 +80,7 @@ def run(args: argparse.Namespace) -> int:
         )
         print(json.dumps(summary, indent=2))
         return 0
-    from opencsi.experiments.sweep import run_sweep
+    from opencsi.core.executors import run_sweep
 
     args.out.mkdir(parents=True, exist_ok=True)
     for t in tasks:

@@ -19,8 +19,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from opencsi.core.progress import progress_bar
     from opencsi.formats.release import import_release
-    from opencsi.progress import progress_bar
 
     with progress_bar("import", "snap", enabled=not args.no_progress) as bar:
         rep = import_release(args.data_h5, args.out, layout=args.layout, chunk_snapshots=args.chunk_snapshots,

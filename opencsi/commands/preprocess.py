@@ -45,7 +45,7 @@ def run(args: argparse.Namespace) -> int:
     except ValueError as exc:
         print(f"opencsi preprocess: error: {exc}", file=sys.stderr)
         return 2
-    from opencsi.progress import progress_bar
+    from opencsi.core.progress import progress_bar
 
     with progress_bar("preprocess", "snap", enabled=not args.no_progress) as bar:
         rep = preprocess_store(args.store, args.out, cfg, chunk_rows=args.chunk_rows,

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import argparse
 import logging
-import sys
 
 log = logging.getLogger(__name__)
 
@@ -35,25 +34,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-plot", action="store_true", help="do not write DIR/survey.png at the end")
 
 
-def operator_prompt(what: str, line: int, pose) -> None:
-    """Ask the operator to put the robot down (a real floor) and wait for Enter."""
-    print(
-        f"\nPlace the robot for the {what} of line {line}: axle midpoint at x = {pose.x_m:.3f} m, "
-        f"y = {pose.y_m:.3f} m, heading {pose.yaw_rad:.3f} rad (along the tape, sensors on its start). "
-        "Press Enter when it stands there.",
-        file=sys.stderr,
-        flush=True,
-    )
-    sys.stdin.readline()
-
-
 def run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from opencsi._version import code_version
-    from opencsi.acquisition.survey import Survey
+    from opencsi.acquisition.survey import Survey, operator_prompt
     from opencsi.config import load_config
-    from opencsi.progress import progress_bar
+    from opencsi.core.progress import progress_bar
     from opencsi.registry import check_config, make_rig
 
     config = load_config(args.config, floor=args.floor, backend=args.backend)

@@ -216,8 +216,8 @@ def run_benchmark(
     from tqdm import tqdm
 
     from opencsi import code_version
+    from opencsi.core.executors import run_sweep
     from opencsi.experiments.leaderboard import build_leaderboard, write_outputs
-    from opencsi.experiments.sweep import run_sweep
     from opencsi.experiments.tasks import run_task_safe
     from opencsi.localization.seam import LocalizerError, is_deterministic
 

@@ -259,8 +259,8 @@ def run_experiment(
     LocalizerError` naming the failures.
     """
     from opencsi import code_version
+    from opencsi.core.executors import run_sweep
     from opencsi.experiments.report import summarize_experiment, write_markdown
-    from opencsi.experiments.sweep import run_sweep
     from opencsi.experiments.tasks import run_task_safe, task_id
     from opencsi.localization.data import load_features
     from opencsi.localization.seam import (

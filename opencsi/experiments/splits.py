@@ -33,7 +33,7 @@ from typing import Any
 
 import numpy as np
 
-from opencsi.localization.data import Locations
+from opencsi.formats.locations import Locations
 
 #: (line as a fraction of the line count, x centre as a fraction of the line length) of the three holes
 HOLE_PLACES: tuple[tuple[float, float], ...] = ((0.15, 0.25), (0.5, 0.5), (0.85, 0.75))

@@ -9,7 +9,6 @@ from __future__ import annotations
 import hashlib
 import json
 import logging
-import os
 import time
 from pathlib import Path
 from typing import Any
@@ -215,15 +214,3 @@ def run_task_safe(task: dict[str, Any]) -> dict[str, Any]:
             "traceback": traceback.format_exc(),
         }
 
-
-def init_worker() -> None:
-    """Process-pool initializer: one torch thread per worker (the pool supplies the parallelism)."""
-    os.environ["OMP_NUM_THREADS"] = "1"
-    os.environ["MKL_NUM_THREADS"] = "1"
-    import torch
-
-    torch.set_num_threads(1)
-    try:
-        torch.set_num_interop_threads(1)
-    except RuntimeError:
-        pass

@@ -29,9 +29,10 @@ from typing import Any
 
 import numpy as np
 
+from opencsi.core.lifecycle import Closeable
 from opencsi.errors import FormatError
 from opencsi.formats._io import PartialH5Writer, dumps, partial_path
-from opencsi.lifecycle import Closeable
+from opencsi.formats.locations import Locations
 
 log = logging.getLogger(__name__)
 
@@ -79,9 +80,7 @@ class Features:
 
     def locations(self):
         """The distinct locations (sorted by id) with their positions, lines and snapshot rows
-        (:class:`opencsi.localization.data.Locations`)."""
-        from opencsi.localization.data import Locations
-
+        (:class:`opencsi.formats.locations.Locations`)."""
         return Locations.from_rows(self.location_id, self.position_m)
 
 

@@ -30,9 +30,9 @@ from typing import Any
 import numpy as np
 
 from opencsi._version import code_version
+from opencsi.core.lifecycle import Closeable
 from opencsi.errors import FormatError
 from opencsi.formats._io import sha256_file
-from opencsi.lifecycle import Closeable
 
 log = logging.getLogger(__name__)
 

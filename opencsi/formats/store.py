@@ -41,10 +41,10 @@ from typing import Any
 
 import numpy as np
 
+from opencsi.core.lifecycle import Closeable
 from opencsi.errors import FormatError
 from opencsi.formats._io import PartialH5Writer, dumps, partial_path
 from opencsi.formats.srsfiles import ELSE_FIELDS, ELSE_RECORD_FLOATS, INFO_FIELDS, INFO_RECORD_FLOATS, N_PORTS
-from opencsi.lifecycle import Closeable
 
 log = logging.getLogger(__name__)
 

@@ -15,7 +15,7 @@ or a ``[localizer.NAME]`` table; two are supplied by the project when the constr
 ``seed`` (int, the task's seed) and ``train`` (a :class:`~opencsi.localization.train.TrainConfig` with the
 experiment's learning rate, epochs, patience and device).
 
-A localizer is named like every part (:mod:`opencsi.plugins`): a built-in short name (``paper-cnn``), an
+A localizer is named like every part (:mod:`opencsi.core.plugins`): a built-in short name (``paper-cnn``), an
 installed plugin (entry-point group ``opencsi.localizers``), ``package.module:Name`` or
 ``path/to/file.py:Name``. :func:`run_localizer` fits and predicts with a time budget and checks the output;
 a localizer that breaks the contract raises :class:`LocalizerError` naming it.
@@ -33,7 +33,7 @@ from typing import Any
 
 import numpy as np
 
-from opencsi import plugins
+from opencsi.core import plugins
 from opencsi.errors import OpenCSIError
 
 KIND = "localizer"
@@ -88,14 +88,14 @@ class Snapshots:
 
     def lines(self) -> np.ndarray:
         """int64 ``[N]`` the taped line of each row's location (from the positions' y)."""
-        from opencsi.localization.data import Locations
+        from opencsi.formats.locations import Locations
 
         locs = Locations.from_rows(self.location_id, self.labels())
         return locs.line[locs.row_index]
 
 
 def load_localizer(spec: str, *, base_dir: Path | str | None = None, where: str = "") -> Any:
-    """The class (or factory) a localizer spec names; a :class:`~opencsi.plugins.PluginError` if none."""
+    """The class (or factory) a localizer spec names; a :class:`~opencsi.core.plugins.PluginError` if none."""
     obj = plugins.load(KIND, spec, base_dir=base_dir, where=where)
     if not callable(obj):
         raise plugins.PluginError(

@@ -23,17 +23,23 @@ The output is ``features [N, 2, 39, 4]`` (channel 0 amplitude, 1 phase) with pos
 steps that do not apply (every one except ``repair``) and says so in the report.
 
 The package's parts, each importable from here: :mod:`.batch` (:class:`Batch`), :mod:`.steps` (the step
-functions, registered once in pipeline order with :func:`~opencsi.preprocessing.steps.step`),
-:mod:`.config` (:class:`PipelineConfig`), :mod:`.fused` (steps 4-8 as matrix products),
-:mod:`.pipeline` (:func:`run_batch`, :class:`DropReport`) and :mod:`.store` (:func:`preprocess_store`).
+functions, registered once in pipeline order with :func:`~opencsi.preprocessing.steps.step`, and
+:class:`PipelineConfig`, which names them), :mod:`.fused` (steps 4-8 as matrix products),
+:mod:`.pipeline` (:func:`run_batch`, :class:`DropReport`) and :mod:`.run` (:func:`preprocess_store`: a
+store in, a features file out).
+
+It stands on :mod:`opencsi.formats` (stores in, features out) and :mod:`opencsi.core`; nothing of
+localization, experiments or the commands.
 """
 
 from opencsi.preprocessing.batch import N_PORTS, OUT_POINTS, TWO_PI, Batch
-from opencsi.preprocessing.config import PAPER, PipelineConfig
 from opencsi.preprocessing.pipeline import DropReport, iter_pipeline, run_batch, to_features
+from opencsi.preprocessing.run import BATCH_ROWS, preprocess_store
 from opencsi.preprocessing.steps import (
+    PAPER,
     STEP_NAMES,
     STEPS,
+    PipelineConfig,
     drop_jumps,
     drop_reduced,
     every_third,
@@ -44,7 +50,6 @@ from opencsi.preprocessing.steps import (
     subsample,
     unwrap,
 )
-from opencsi.preprocessing.store import BATCH_ROWS, preprocess_store
 
 __all__ = [
     "BATCH_ROWS",

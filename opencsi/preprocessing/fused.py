@@ -10,7 +10,7 @@ import numpy as np
 from opencsi.preprocessing.batch import N_PORTS, TWO_PI, Batch
 
 if TYPE_CHECKING:
-    from opencsi.preprocessing.config import PipelineConfig
+    from opencsi.preprocessing.steps import PipelineConfig
 
 #: the steps :func:`fused` replaces, when all of them run in this order
 FUSED_STEPS = ("unwrap", "linear_fit", "drop_jumps", "moving_average", "subsample")

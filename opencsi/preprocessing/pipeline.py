@@ -10,9 +10,8 @@ from typing import Any
 import numpy as np
 
 from opencsi.preprocessing.batch import N_PORTS, OUT_POINTS, Batch
-from opencsi.preprocessing.config import PAPER, PipelineConfig
 from opencsi.preprocessing.fused import FUSED_STEPS, fused
-from opencsi.preprocessing.steps import STEP_NAMES, STEPS
+from opencsi.preprocessing.steps import PAPER, STEP_NAMES, STEPS, PipelineConfig
 
 
 def run_batch(

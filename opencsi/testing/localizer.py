@@ -77,7 +77,7 @@ def check_localizer(
         if isinstance(localizer, str):
             return make_localizer(localizer, params, seed=seed, train=cfg, name=label)
         if isinstance(localizer, type) or (callable(localizer) and not hasattr(localizer, "fit")):
-            from opencsi import plugins
+            from opencsi.core import plugins
             from opencsi.localization.seam import GIVEN
 
             accepted, _ = plugins.parameters_of(localizer)

@@ -25,8 +25,8 @@ def run_gui(config, followers, floors, args) -> int:
     import dataclasses
 
     from opencsi.config import load_config
+    from opencsi.core.rig import Pose2D, Rig, WallClock, WorldClock
     from opencsi.registry import build_follower, robot_spec
-    from opencsi.rig import Pose2D, Rig, WallClock, WorldClock
     from opencsi.workbench.drive import drive_floor, summarize
 
     reason = display_missing_reason()

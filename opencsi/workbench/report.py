@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from opencsi.report import Figure, Section, Table, write_report
+from opencsi.plots.pages import Figure, Section, Table, write_report
 from opencsi.workbench.drive import COLUMNS
 
 #: most lines drawn in one figure (a suite has about 15)

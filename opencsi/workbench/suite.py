@@ -17,8 +17,8 @@ from multiprocessing import get_context
 from pathlib import Path
 from typing import Any
 
+from opencsi.core.paths import asset
 from opencsi.errors import ConfigError
-from opencsi.paths import asset
 
 SUITE_DIR = asset("floors/suite")
 SUITE_INDEX = SUITE_DIR / "suite.toml"
@@ -342,14 +342,14 @@ def run_tasks(
     forks of it, longest task first) or on Ray (``executor="ray"``, the ``distributed`` extra). Results
     come back in task order."""
     if executor == "ray":
-        from opencsi.experiments.sweep import run_ray
+        from opencsi.core.executors import run_ray
 
-        return run_ray(list(tasks), address, workers, on_result, fn)
+        return run_ray(list(tasks), address, workers, on_result, fn=fn)
     if executor != "local":
         raise ConfigError(f"--executor: unknown executor {executor!r}; known: local, ray")
     workers = max(1, workers)
     if workers == 1 or len(tasks) <= 1:
-        from opencsi.experiments.sweep import run_local
+        from opencsi.core.executors import run_local
 
-        return run_local(tasks, 1, on_result, fn)  # in this process, one after another
+        return run_local(tasks, 1, on_result, fn=fn)  # in this process, one after another
     return run_pool(tasks, workers, on_result, fn)

@@ -109,7 +109,7 @@ def tune(
     batch = max(1, workers)
     with contextlib.ExitStack() as stack:
         if executor == "ray":  # one Ray for every batch: a local one takes seconds to start
-            from opencsi.experiments.sweep import ray_session
+            from opencsi.core.executors import ray_session
 
             stack.enter_context(ray_session(address, workers))
         while len(history) < trials:

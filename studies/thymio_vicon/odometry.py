@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from opencsi.thymio_geometry import GEOMETRY
+from opencsi.core.thymio import GEOMETRY
 from studies.thymio_vicon.recordings import RUNS, SAMPLE_PERIOD_S, default_data_dir, load_run
 
 #: axle track assumed when splitting pose increments into wheel travel (the Thymio's, twin.toml [geometry])

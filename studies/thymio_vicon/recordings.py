@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from opencsi.paths import asset
+from opencsi.core.paths import asset
 
 RUNS = ("forward_x_minus_slow_1", "forward_x_minus_slow_2", "forward_x_minus_slow_3", "random_1", "random_2")
 #: the map: 150 x 150 px, 1 px = 1 cm, indexed map[x, y] (data README)

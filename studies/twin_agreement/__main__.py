@@ -24,8 +24,8 @@ from pathlib import Path
 
 import numpy as np
 
-from opencsi.config_io import toml_value
-from opencsi.paths import asset
+from opencsi.config.toml_io import toml_value
+from opencsi.core.paths import asset
 
 #: the recording interval of a 2 cm map of the paper's survey: two 14.5 s stops (docs/reference.md §1)
 RECORDING_INTERVAL_S = 29.0

@@ -133,9 +133,9 @@ class Medulla:
 
 
 def _socket_round(url: str, n: int, loop_s: float) -> dict[str, float]:
+    from opencsi.core.rig import WallClock
     from opencsi.hardware.aseba import AsebaLink, AsebaNode
     from opencsi.hardware.thymio import ThymioRobot
-    from opencsi.rig import WallClock
 
     res: dict[str, float] = {}
     link = AsebaLink(url, timeout_s=1.0)
@@ -238,9 +238,9 @@ def main(argv: list[str] | None = None) -> int:
     with_medulla = shutil.which("asebamedulla") is not None and shutil.which("dbus-daemon") is not None
     if not with_medulla:
         print("asebamedulla or dbus-daemon missing (Debian aseba, dbus): socket figures only")
+    from opencsi.core.rig import Pose2D
     from opencsi.hardware.aseba_peer import AsebaPeer
     from opencsi.hardware.playground import Playground, PlaygroundRobot, playground_missing_reason
-    from opencsi.rig import Pose2D
 
     out: list[str] = [f"bench_aseba: n={n} round trips, {loop_s:g} s per loop rate, medians of {rounds} "
                       f"alternating rounds; load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs"]

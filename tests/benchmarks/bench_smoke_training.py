@@ -20,8 +20,8 @@ from pathlib import Path
 
 
 def _map(tmp: Path, seed: int) -> Path:
+    from opencsi.acquisition.generate import generate_map
     from opencsi.config import LineConfig, load_config
-    from opencsi.generate import generate_map
     from opencsi.preprocessing import preprocess_store
 
     cfg = load_config(None, backend="sim", environ={})

@@ -8,7 +8,7 @@ import textwrap
 
 import pytest
 
-from opencsi.cli import main
+from opencsi.commands.cli import main
 from opencsi.localization.data import save_features
 from opencsi.localization.synthetic import synthetic_feature_set
 from tests import browser
@@ -169,14 +169,15 @@ def test_compare_refuses_a_file_that_is_not_a_leaderboard(setup, capsys):
 
 
 def test_the_demo_methods_are_registry_names():
-    from opencsi import demo
     from opencsi.experiments import ALL_METHODS
+    from opencsi.mission import demo
 
     assert set(demo.DEMO_METHODS) | set(demo.BUFFER_METHODS) <= set(ALL_METHODS)
 
 
 def test_in_each_cell_the_seeded_methods_start_before_the_deterministic_ones(setup, tmp_path, monkeypatch):
-    from opencsi.experiments import benchmark, sweep
+    from opencsi.core import executors as sweep
+    from opencsi.experiments import benchmark
     from opencsi.localization.seam import choose_methods
 
     seen: list[tuple[str, str, str]] = []

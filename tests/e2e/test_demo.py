@@ -6,7 +6,7 @@ import matplotlib.image
 import pytest
 
 from opencsi.config import load_config
-from opencsi.demo import run_demo
+from opencsi.mission.demo import run_demo
 from tests import browser
 
 

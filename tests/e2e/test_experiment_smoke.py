@@ -11,7 +11,7 @@ import json
 import numpy as np
 import pytest
 
-from opencsi.cli import main
+from opencsi.commands.cli import main
 from opencsi.localization.data import load_features, save_features
 from opencsi.localization.methods import load_model
 from opencsi.localization.synthetic import synthetic_feature_set

@@ -3,7 +3,7 @@
 import matplotlib.image
 import pytest
 
-from opencsi.cli import main
+from opencsi.commands.cli import main
 from tests import browser
 
 

@@ -15,7 +15,7 @@ import json
 import numpy as np
 import pytest
 
-from opencsi.cli import main
+from opencsi.commands.cli import main
 
 CONFIG = """\
 [channel]

@@ -16,7 +16,7 @@ from pathlib import Path
 import pytest
 
 from opencsi.config import RadioConfig, dumps_toml, load_config
-from opencsi.paths import asset
+from opencsi.core.paths import asset
 from tests.repo import REPO_ROOT
 
 FLOOR = asset("floors/small.toml")

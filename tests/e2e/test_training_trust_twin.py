@@ -10,7 +10,7 @@ import json
 import numpy as np
 import pytest
 
-from opencsi.cli import main
+from opencsi.commands.cli import main
 from opencsi.config import LineConfig, load_config
 from opencsi.experiments.report import summarize_experiment
 
@@ -23,7 +23,7 @@ MAPS = {
 
 
 def _twin_map(tmp, seed: int, lines) -> str:
-    from opencsi.generate import generate_map
+    from opencsi.acquisition.generate import generate_map
     from opencsi.preprocessing import preprocess_store
 
     cfg = load_config(None, backend="sim", environ={})

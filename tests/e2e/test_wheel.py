@@ -193,7 +193,10 @@ def test_an_editable_install_of_the_same_sources_works_from_an_empty_folder(venv
         empty,
         timeout=INSTALL_TIMEOUT_S,
     )
-    code = "import opencsi, opencsi.paths as P; print(opencsi.__file__); print(P.asset('thymio/thymio.urdf'))"
+    code = (
+        "import opencsi, opencsi.core.paths as P; print(opencsi.__file__); "
+        "print(P.asset('thymio/thymio.urdf'))"
+    )
     where, urdf = _ok([py, "-c", code], empty).split()
     assert Path(where).is_relative_to(src) and Path(urdf).is_file() and Path(urdf).is_relative_to(src)
     out = _ok(

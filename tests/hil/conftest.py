@@ -8,7 +8,7 @@ import statistics
 
 import pytest
 
-from opencsi.rig import Pose2D
+from opencsi.core.rig import Pose2D
 
 #: the contract floor's tape (tests/contract/robot_contract.py), inside a 3 m x 2 m world
 TAPE = ((0.5, 1.0), (2.5, 1.0))

@@ -4,7 +4,7 @@ It does what the original host loop did (docs/reference.md §1): every ``period_
 steer with a P controller around a base speed, integrate the commanded wheel speeds for odometry, and
 stop every ``step_m`` to record (with the rig's radio when it has one). Progress goes to a JSON state
 file after every stop, so a run that fails (a robot link lost) can be resumed without losing or repeating
-a stop. Only the :class:`~opencsi.rig.Rig` seams are used, so it runs unchanged on the twin and on Aseba
+a stop. Only the :class:`~opencsi.core.rig.Rig` seams are used, so it runs unchanged on the twin and on Aseba
 Playground.
 
 Run: ``python -m tests.hil.drive_along_tape CONFIG.toml STATE.json --stops 5``.
@@ -19,8 +19,8 @@ import math
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
+from opencsi.core.rig import Rig
 from opencsi.errors import OpenCSIError
-from opencsi.rig import Rig
 
 log = logging.getLogger(__name__)
 

@@ -8,10 +8,10 @@ import time
 
 import pytest
 
+from opencsi.core.rig import Pose2D, WallClock
 from opencsi.errors import RobotTimeout
 from opencsi.hardware.aseba_peer import FaultProxy
 from opencsi.hardware.thymio import ThymioRobot
-from opencsi.rig import Pose2D, WallClock
 
 pytestmark = [pytest.mark.hil, pytest.mark.slow]
 

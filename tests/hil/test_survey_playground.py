@@ -16,9 +16,9 @@ from pathlib import Path
 import pytest
 
 from opencsi.config import Config, FloorConfig, LineConfig, RadioConfig, RobotConfig, SurveyConfig
+from opencsi.core.rig import Pose2D
 from opencsi.errors import RobotError
 from opencsi.registry import make_rig
-from opencsi.rig import Pose2D
 from tests.hil.conftest import TAPE, check_true_gaps
 from tests.hil.drive_along_tape import DriveState, drive, spacing_m
 
@@ -110,8 +110,8 @@ class FollowingTruth:
 def test_an_unplug_within_the_reconnect_window_is_ridden_out_and_no_stop_is_lost(
     playground_factory, tmp_path
 ) -> None:
+    from opencsi.core.rig import Rig, WallClock
     from opencsi.hardware.thymio import ThymioRobot
-    from opencsi.rig import Rig, WallClock
 
     pg = playground_factory()
     port = pg.robots[0].port

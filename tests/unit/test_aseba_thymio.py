@@ -7,11 +7,11 @@ import time
 import pytest
 
 from opencsi.config import Config, RobotConfig
+from opencsi.core.rig import Rig, WallClock
 from opencsi.errors import ConfigError, RobotError, RobotTimeout
 from opencsi.hardware.aseba import Msg
 from opencsi.hardware.aseba_peer import AsebaPeer
 from opencsi.hardware.thymio import ThymioRobot, lease_program, parse_robot_url
-from opencsi.rig import Rig, WallClock
 from tests.contract.robot_contract import RobotContract
 
 
@@ -56,8 +56,8 @@ def test_the_url_carries_driver_options_and_rejects_unknown_ones() -> None:
 
 
 def test_the_registry_builds_a_thymio_rig_from_a_hardware_config(peer) -> None:
+    from opencsi.core.rig import BuildContext
     from opencsi.registry import load, robot_backend
-    from opencsi.rig import BuildContext
 
     config = Config(backend="hardware", robot=RobotConfig(url=peer.url))
     assert robot_backend(config) == "thymio"

@@ -9,10 +9,10 @@ from pathlib import Path
 
 import pytest
 
-from opencsi.cli import main
+from opencsi.commands.cli import main
 from opencsi.config import load_config
+from opencsi.core.paths import asset, asset_root, builtin_names, origin, resolve
 from opencsi.errors import ConfigError
-from opencsi.paths import asset, asset_root, builtin_names, origin, resolve
 from tests.repo import REPO_ROOT
 
 
@@ -128,7 +128,7 @@ def test_from_a_zip_the_assets_are_real_files_and_the_version_is_the_packages(tm
                 p = Path(folder) / name
                 z.write(p, p.relative_to(REPO_ROOT).as_posix())
     probe = (
-        "import opencsi, opencsi.paths as P\n"
+        "import opencsi, opencsi.core.paths as P\n"
         "from opencsi.config import load_config\n"
         "assert '.zip' in opencsi.__file__, opencsi.__file__\n"
         "u = P.asset('thymio/thymio.urdf')\n"

@@ -96,7 +96,7 @@ def test_the_declared_parameters_are_the_models_keyword_parameters_with_its_defa
 
 
 def test_config_check_takes_people_under_the_built_in_name_and_refuses_a_bad_value(tmp_path, capsys):
-    from opencsi.cli import main
+    from opencsi.commands.cli import main
 
     good, bad = tmp_path / "good.toml", tmp_path / "bad.toml"
     good.write_text('[channel]\nmodel = "image-source"\npeople = 4\nwalking_speed_m_s = 1.2\n')
@@ -107,7 +107,7 @@ def test_config_check_takes_people_under_the_built_in_name_and_refuses_a_bad_val
 
 
 def test_generate_with_people_gives_a_map_whose_csi_differs_from_the_empty_room(tmp_path):
-    from opencsi.cli import main
+    from opencsi.commands.cli import main
     from opencsi.formats.store import RadioMapStore
 
     amps = {}

@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 from opencsi.config import ChannelConfig, Config, FloorConfig, LineConfig, SurveyConfig, load_config
+from opencsi.core.plugins import PluginError
 from opencsi.errors import ConfigError
-from opencsi.plugins import PluginError
 from opencsi.registry import make_channel, make_channel_model
 from opencsi.testing import ContractError, check_channel
 from opencsi.twin.channel.geometry import library_rooms
@@ -67,8 +67,8 @@ def test_a_model_that_is_not_deterministic_fails_the_check_naming_the_call(tmp_p
 
 
 def test_a_plugin_model_from_a_file_gets_its_table_keys_and_every_user_gets_it_through_the_registry(tmp_path):
+    from opencsi.acquisition.generate import generate_map
     from opencsi.formats.store import RadioMapStore
-    from opencsi.generate import generate_map
     from opencsi.registry import make_rig
 
     config = _config(tmp_path, 'model = "plug.py:Scaled"\ngain_db = 6.0')
@@ -101,7 +101,7 @@ def test_a_parameter_the_plugin_model_does_not_take_is_an_error_naming_the_key(t
 
 
 def test_the_cli_names_a_bad_model_spec_and_exits_2_without_a_traceback(tmp_path, capsys):
-    from opencsi.cli import main
+    from opencsi.commands.cli import main
 
     config = _config(tmp_path, 'model = "plug.py:Nothing"')
     assert main(["generate", "--config", str(config.source), "--out", str(tmp_path / "x.h5")]) == 2

@@ -143,9 +143,9 @@ def _mesh_room(tmp_path, obj: str, mesh_name: str = "scene.obj") -> str:
 
 
 def test_a_mesh_room_in_a_temporary_folder_equals_its_box_room_and_generates_a_map(tmp_path):
+    from opencsi.acquisition.generate import generate_map
     from opencsi.config import Config, FloorConfig, LineConfig, SurveyConfig
     from opencsi.formats.store import RadioMapStore
-    from opencsi.generate import generate_map
 
     room_file = _mesh_room(
         tmp_path, OBJ_WALLS + _box_obj("metal_cabinet", (4.0, 3.8, 0.0), (5.0, 4.4, 2.0), 17)
@@ -242,7 +242,7 @@ def test_a_bad_mesh_scene_is_an_error_naming_the_file_and_the_mesh(tmp_path, obj
 def test_opencsi_rooms_lists_the_library_with_its_statistics_and_generate_room_rejects_a_bad_one(
     tmp_path, capsys
 ):
-    from opencsi.cli import main
+    from opencsi.commands.cli import main
 
     assert main(["rooms"]) == 0
     out = capsys.readouterr().out
@@ -259,7 +259,7 @@ def test_opencsi_rooms_lists_the_library_with_its_statistics_and_generate_room_r
 
 @pytest.mark.parametrize("name", LIBRARY)
 def test_every_room_of_the_library_generates_a_map_with_opencsi_generate_room(tmp_path, name):
-    from opencsi.cli import main
+    from opencsi.commands.cli import main
     from opencsi.formats.store import RadioMapStore
 
     cfg = tmp_path / "tiny.toml"

@@ -3,7 +3,7 @@
 import subprocess
 import sys
 
-from opencsi.cli import SUBCOMMANDS, main
+from opencsi.commands.cli import SUBCOMMANDS, main
 
 
 def run_cli(*args):

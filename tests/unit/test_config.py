@@ -5,8 +5,8 @@ import dataclasses
 import pytest
 
 from opencsi.config import Config, dumps_toml, load_config
+from opencsi.core.paths import asset
 from opencsi.errors import ConfigError
-from opencsi.paths import asset
 
 
 def write(tmp_path, text: str):

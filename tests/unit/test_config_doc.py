@@ -6,7 +6,7 @@ import dataclasses
 import typing
 
 from opencsi import config as cfg
-from opencsi.config_doc import DOC_PATH, field_docs, main, render
+from opencsi.config.doc import DOC_PATH, field_docs, main, render
 
 
 def _tables(cls: type = cfg.Config) -> list[type]:
@@ -23,7 +23,7 @@ def _tables(cls: type = cfg.Config) -> list[type]:
 
 
 def test_docs_config_md_is_what_the_generator_writes():
-    assert DOC_PATH.read_text(encoding="utf-8") == render(), "run: python -m opencsi.config_doc"
+    assert DOC_PATH.read_text(encoding="utf-8") == render(), "run: python -m opencsi.config.doc"
 
 
 def test_the_generator_names_every_key_with_its_range(tmp_path):

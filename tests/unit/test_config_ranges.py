@@ -14,10 +14,10 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from opencsi import cli
+from opencsi.commands import cli
 from opencsi.config import Config
-from opencsi.config_io import toml_value
-from opencsi.config_schema import Range, key_range
+from opencsi.config.schema import Range, key_range
+from opencsi.config.toml_io import toml_value
 
 #: string keys that name a part, a room or a file: any name that resolves to nothing is invalid
 NAMES = {"robot.url", "robot.kind", "radio.kind", "follower.kind", "channel.model", "channel.room"}
@@ -254,7 +254,7 @@ def _flat(args) -> list:
 
 def test_a_range_is_checked_however_the_table_is_built():
     from opencsi.config import SurveyConfig
-    from opencsi.config_schema import KeyRangeError
+    from opencsi.config.schema import KeyRangeError
 
     with pytest.raises(KeyRangeError, match=r"speed: must be 1 ≤ x ≤ 500 Thymio units; got 5000"):
         dataclasses.replace(SurveyConfig(), speed=5000)

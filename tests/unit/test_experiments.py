@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from opencsi.core.executors import run_local, run_sweep
 from opencsi.experiments import splits as S
 from opencsi.experiments.report import summarize_experiment, write_markdown
 from opencsi.experiments.runner import SCALES, plan_splits
-from opencsi.experiments.sweep import run_local, run_sweep
 from opencsi.experiments.tasks import run_task, subsample_rows, task_id
 from opencsi.localization.data import load_features, save_features
 from opencsi.localization.synthetic import synthetic_feature_set
@@ -86,7 +86,7 @@ def test_the_same_task_twice_gives_the_same_result(tiny):
 @pytest.mark.slow
 def test_the_local_pool_runs_a_two_task_sweep_in_task_order(tiny):
     seen = []
-    res = run_local(tiny["tasks"], workers=2, on_result=lambda t, r: seen.append(t["task_id"]))
+    res = run_local(tiny["tasks"], workers=2, on_result=lambda t, r: seen.append(t["task_id"]), fn=run_task)
     assert [r["method"] for r in res] == ["knn", "paper-cnn"] and sorted(seen) == sorted(
         t["task_id"] for t in tiny["tasks"]
     )
@@ -95,14 +95,14 @@ def test_the_local_pool_runs_a_two_task_sweep_in_task_order(tiny):
 @pytest.mark.slow
 def test_a_two_task_sweep_on_local_ray_matches_the_process_pool(tiny):
     pytest.importorskip("ray", reason="ray is not installed (pip install 'opencsi-twin[distributed]')")
-    local = run_sweep(tiny["tasks"], executor="local", workers=2)
-    ray_res = run_sweep(tiny["tasks"], executor="ray", workers=2)
+    local = run_sweep(tiny["tasks"], executor="local", workers=2, fn=run_task)
+    ray_res = run_sweep(tiny["tasks"], executor="ray", workers=2, fn=run_task)
     assert [_strip(r) for r in ray_res] == [_strip(r) for r in local]
 
 
 def test_an_unknown_executor_is_an_error(tiny):
     with pytest.raises(ValueError, match="unknown executor"):
-        run_sweep(tiny["tasks"], executor="slurm")
+        run_sweep(tiny["tasks"], executor="slurm", fn=run_task)
 
 
 def test_every_experiment_plans_splits_on_a_small_map(tiny):

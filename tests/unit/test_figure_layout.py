@@ -8,7 +8,7 @@ import pytest
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from opencsi.cli import main
+from opencsi.commands.cli import main
 
 
 @pytest.fixture

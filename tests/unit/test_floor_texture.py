@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from opencsi.config import load_config
-from opencsi.paths import asset
+from opencsi.core.paths import asset
 from opencsi.twin.floor import Floor
 
 

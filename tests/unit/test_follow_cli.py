@@ -8,7 +8,7 @@ import sys
 
 import pytest
 
-from opencsi.cli import main
+from opencsi.commands.cli import main
 
 FLOOR = """
 [robot]
@@ -127,7 +127,7 @@ def test_a_spec_that_does_not_import_exits_2_naming_it_without_a_traceback(setup
         [
             sys.executable,
             "-m",
-            "opencsi.cli",
+            "opencsi.commands.cli",
             "follow",
             "--config",
             str(setup / "floor.toml"),

@@ -10,9 +10,9 @@ from opencsi.acquisition.follower import Calibration, PidFollower
 from opencsi.acquisition.guard import GuardedFollower
 from opencsi.acquisition.original import OriginalFollower
 from opencsi.config import Config, FloorConfig, FollowerConfig, LineConfig, SurveyConfig, parse_config
+from opencsi.core.rig import GroundReading
 from opencsi.errors import FollowerError
 from opencsi.registry import build_follower, follower_params
-from opencsi.rig import GroundReading
 from opencsi.testing import ContractError, check_follower
 
 CAL = Calibration(white=(800.0, 850.0), black=(80.0, 90.0))
@@ -133,7 +133,7 @@ def test_pid_takes_the_survey_gains_unless_the_follower_table_gives_them():
 
 
 def test_a_parameter_the_follower_does_not_take_is_named_with_the_ones_it_does():
-    from opencsi.plugins import PluginError
+    from opencsi.core.plugins import PluginError
 
     cfg = parse_config({"follower": {"kind": "original", "kp": 3.0}})
     msg = r"follower\.kp: not a parameter of OriginalFollower.*threshold_left"

@@ -5,10 +5,10 @@ import dataclasses
 import numpy as np
 import pytest
 
-from opencsi.cli import main
+from opencsi.acquisition.generate import generate_map, survey_grid
+from opencsi.commands.cli import main
 from opencsi.config import Config, FloorConfig, LineConfig, SurveyConfig
 from opencsi.formats.store import RadioMapStore
-from opencsi.generate import generate_map, survey_grid
 
 
 def small_config(**survey) -> Config:

@@ -9,7 +9,7 @@ gymnasium = pytest.importorskip("gymnasium")
 def test_the_environment_passes_gymnasiums_checker_and_renders():
     from gymnasium.utils.env_checker import check_env
 
-    import opencsi.gym  # noqa: F401  (registers the environment)
+    import opencsi.workbench.gym  # noqa: F401  (registers the environment)
 
     env = gymnasium.make("opencsi/LineFollow-v0", floor="bend-20cm", render_mode="rgb_array")
     check_env(env.unwrapped, skip_render_check=False)
@@ -20,7 +20,7 @@ def test_the_environment_passes_gymnasiums_checker_and_renders():
 
 
 def test_driving_straight_on_a_bend_is_rewarded_for_progress_then_lost():
-    import opencsi.gym  # noqa: F401
+    import opencsi.workbench.gym  # noqa: F401
 
     env = gymnasium.make("opencsi/LineFollow-v0", floor="bend-10cm", measured_speeds=True)
     obs, info = env.reset(seed=1)
@@ -35,7 +35,7 @@ def test_driving_straight_on_a_bend_is_rewarded_for_progress_then_lost():
 
 
 def test_it_works_under_make_vec():
-    import opencsi.gym  # noqa: F401
+    import opencsi.workbench.gym  # noqa: F401
 
     vec = gymnasium.make_vec("opencsi/LineFollow-v0", num_envs=2, vectorization_mode="sync", floor="gap-2cm")
     obs, _ = vec.reset(seed=4)

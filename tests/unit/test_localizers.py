@@ -8,6 +8,7 @@ import textwrap
 import numpy as np
 import pytest
 
+from opencsi.core.plugins import PluginError
 from opencsi.experiments import ALL_METHODS, LITERATURE_METHODS
 from opencsi.localization.seam import (
     LocalizerError,
@@ -17,7 +18,6 @@ from opencsi.localization.seam import (
     parse_param,
     run_localizer,
 )
-from opencsi.plugins import PluginError
 from opencsi.testing import ContractError, check_localizer
 
 

@@ -8,7 +8,7 @@ import textwrap
 import numpy as np
 import pytest
 
-from opencsi.cli import main
+from opencsi.commands.cli import main
 
 CONFIG = """
 [robot]

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from opencsi.cli import main
+from opencsi.commands.cli import main
 from opencsi.formats.features import read_features
 from opencsi.formats.store import RadioMapStore, StoreWriter
 from opencsi.preprocessing import (

@@ -7,7 +7,7 @@ import io
 import pytest
 from tqdm import tqdm
 
-from opencsi.progress import Progress, progress_bar
+from opencsi.core.progress import Progress, progress_bar
 
 
 def test_the_callbacks_move_the_bar_to_what_is_done():

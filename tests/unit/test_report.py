@@ -8,7 +8,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pytest
 
-from opencsi.report import Figure, Section, Table, write_report
+from opencsi.plots.pages import Figure, Section, Table, write_report
 from tests import browser
 
 

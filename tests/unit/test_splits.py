@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from opencsi.experiments import splits as S
-from opencsi.localization.data import Locations, assign_lines
+from opencsi.formats.locations import Locations, assign_lines
 from opencsi.localization.synthetic import grid_positions
 
 

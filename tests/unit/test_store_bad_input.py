@@ -6,7 +6,7 @@ import h5py
 import numpy as np
 import pytest
 
-from opencsi.cli import main
+from opencsi.commands.cli import main
 from opencsi.errors import FormatError
 from opencsi.formats.convert import convert_folder
 from opencsi.formats.features import read_features, write_features

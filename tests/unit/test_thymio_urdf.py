@@ -7,7 +7,7 @@ import pytest
 
 pybullet = pytest.importorskip("pybullet")
 
-from opencsi.paths import asset  # noqa: E402
+from opencsi.core.paths import asset  # noqa: E402
 
 URDF = asset("thymio/thymio.urdf")
 
@@ -117,7 +117,7 @@ def test_the_urdf_and_the_meshes_script_take_the_dimensions_of_the_one_geometry_
     import xml.etree.ElementTree as ET
 
     from opencsi.config import RobotConfig
-    from opencsi.thymio_geometry import GEOMETRY
+    from opencsi.core.thymio import GEOMETRY
     from opencsi.twin import ideal, robot, sensors
 
     root = ET.parse(URDF).getroot()

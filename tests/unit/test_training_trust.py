@@ -7,12 +7,13 @@ import numpy as np
 import pytest
 import torch
 
-from opencsi.cli import main
+from opencsi.commands.cli import main
 from opencsi.errors import OpenCSIError
 from opencsi.experiments import splits as S
 from opencsi.experiments.report import summarize_experiment, write_markdown
 from opencsi.experiments.runner import SCALES, plan_splits
-from opencsi.localization.data import Locations, Standardizer, TargetScaler, save_features
+from opencsi.formats.locations import Locations
+from opencsi.localization.data import Standardizer, TargetScaler, save_features
 from opencsi.localization.models import MLPNet
 from opencsi.localization.synthetic import grid_positions, synthetic_feature_set
 from opencsi.localization.train import MIN_BATCH, TrainConfig, fit, robust_config
@@ -152,7 +153,7 @@ def test_a_constant_output_is_flagged_as_not_learned_and_seeds_that_disagree_war
 
 
 def test_the_demo_table_ranks_only_methods_that_learned_and_its_text_names_the_others():
-    from opencsi.demo_report import error_table, verdict_text
+    from opencsi.mission.page import error_table, verdict_text
 
     rng = np.random.default_rng(1)
     true = np.stack([rng.uniform(0, 0.6, 30), rng.choice([0.0, 0.5], 30)], 1)

@@ -8,7 +8,7 @@ robot's endpoint errors. The numbers are printed (``pytest -s``) and quoted in a
 import numpy as np
 import pytest
 
-from opencsi.paths import asset
+from opencsi.core.paths import asset
 from studies import thymio_vicon as vicon
 from studies.thymio_vicon.ground import RESPONSE_SPACE, registration_space
 

@@ -25,8 +25,8 @@ from pathlib import Path
 
 import numpy as np
 
+from opencsi.core.paths import asset, builtin_names, is_name, resolve
 from opencsi.errors import ConfigError
-from opencsi.paths import asset, builtin_names, is_name, resolve
 from opencsi.twin.channel.obstacles import Obstacle, sample_surfaces
 
 #: the room library (``assets/rooms/<name>/room.toml``, each with its README and measured statistics)

@@ -28,7 +28,7 @@ import dataclasses
 import numpy as np
 
 from opencsi.config import ChannelConfig
-from opencsi.config_schema import Table, key
+from opencsi.config.schema import Table, key
 from opencsi.twin.channel import lte
 from opencsi.twin.channel.geometry import Room
 from opencsi.twin.channel.paths import Paths, cfr, compute_paths

@@ -41,7 +41,7 @@ from pathlib import Path
 import numpy as np
 
 from opencsi.config import ChannelConfig
-from opencsi.config_schema import Table, key
+from opencsi.config.schema import Table, key
 from opencsi.errors import DependencyNotInstalled
 from opencsi.twin.channel.geometry import Room
 from opencsi.twin.channel.model import ChannelModel

@@ -24,10 +24,10 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any, Literal
 
-from opencsi.config_schema import KeyRangeError, Table, key
+from opencsi.config.schema import KeyRangeError, Table, key
+from opencsi.core.rig import MOTOR_TARGET_LIMIT
+from opencsi.core.thymio import GEOMETRY
 from opencsi.errors import ConfigError
-from opencsi.rig import MOTOR_TARGET_LIMIT
-from opencsi.thymio_geometry import GEOMETRY
 
 BACKENDS = ("sim", "hardware")
 ENV_BACKEND = "OPENCSI_BACKEND"
@@ -309,7 +309,7 @@ class ChannelConfig(Table):
 
     @classmethod
     def params_schema(cls, raw: Mapping[str, Any]) -> type | None:
-        """The declared parameters (a :class:`~opencsi.config_schema.Table` dataclass, the model class's
+        """The declared parameters (a :class:`~opencsi.config.schema.Table` dataclass, the model class's
         ``Params``) of the built-in model ``raw`` names, which the parser checks the extra keys against
         (type, range, a typo named with the keys accepted); None for a plugin, whose keys are checked
         against its signature when it is resolved."""
@@ -543,7 +543,7 @@ def load_config(
         backend: the ``--backend`` flag, which beats ``OPENCSI_BACKEND``, which beats the file.
         environ: the environment to read ``OPENCSI_BACKEND`` from (default ``os.environ``).
     """
-    from opencsi.paths import resolve
+    from opencsi.core.paths import resolve
 
     data: dict[str, Any] = {}
     source = None
@@ -574,7 +574,3 @@ def load_config(
             return dataclasses.replace(config, backend=choice)
     return config
 
-
-# the resolved config written back out (``opencsi config show``, results' provenance): opencsi.config_io
-from opencsi.config_io import config_to_dict as config_to_dict  # noqa: E402
-from opencsi.config_io import dumps_toml as dumps_toml  # noqa: E402

@@ -17,8 +17,8 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any, ClassVar, Protocol
 
+from opencsi.core.lifecycle import Closeable
 from opencsi.errors import RadioError
-from opencsi.lifecycle import Closeable
 
 log = logging.getLogger(__name__)
 
@@ -74,7 +74,7 @@ class Recording:
     t_end_s: float
 
 
-#: the lifecycle every seam shares (:class:`opencsi.lifecycle.Closeable`; the old name kept)
+#: the lifecycle every seam shares (:class:`opencsi.core.lifecycle.Closeable`; the old name kept)
 _Lifecycle = Closeable
 
 
@@ -159,7 +159,7 @@ class BuildContext:
 def _construct_from_context(cls: type, config: Any, ctx: BuildContext, table: str) -> Any:
     """``cls(**given, **ctx.params)``: ``given`` the context's parts the class names in
     ``FROM_CONFIG_GIVES``, the parameters checked against the constructor first."""
-    from opencsi.plugins import PluginError, construct
+    from opencsi.core.plugins import PluginError, construct
 
     where = f"{config.source or '<config>'}: {table}"
     parts = {"clock": ctx.clock, "world": ctx.world, "robot": ctx.robot}

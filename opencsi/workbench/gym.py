@@ -1,8 +1,9 @@
 """The Gymnasium environment ``opencsi/LineFollow-v0``: learn a line follower on the twin.
 
-Registered on ``import opencsi.gym`` (needs the ``gym`` extra: ``pip install 'opencsi-twin[gym]'``)::
+Registered on ``import opencsi.workbench.gym`` (needs the ``gym`` extra:
+``pip install 'opencsi-twin[gym]'``)::
 
-    import gymnasium, opencsi.gym
+    import gymnasium, opencsi.workbench.gym
     env = gymnasium.make("opencsi/LineFollow-v0", floor="bend-20cm", render_mode="rgb_array")
 
 - observation: the two ground readings normalised by the start-up calibration (0 = black, 1 = white), and
@@ -26,7 +27,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from opencsi.rig import MOTOR_TARGET_LIMIT
+from opencsi.core.rig import MOTOR_TARGET_LIMIT
 from opencsi.workbench.drive import LOST_M, Projector, calibrate, driving_config
 
 ENV_ID = "opencsi/LineFollow-v0"
@@ -176,4 +177,4 @@ class LineFollowEnv(gym.Env):
 
 
 if ENV_ID not in gym.registry:
-    gym.register(id=ENV_ID, entry_point="opencsi.gym:LineFollowEnv")
+    gym.register(id=ENV_ID, entry_point="opencsi.workbench.gym:LineFollowEnv")

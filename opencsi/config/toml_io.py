@@ -8,7 +8,7 @@ from collections.abc import Mapping
 from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
-    from opencsi.config import Config
+    from opencsi.config.tables import Config
 
 
 def config_to_dict(config: Any) -> dict[str, Any]:

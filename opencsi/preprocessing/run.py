@@ -9,8 +9,8 @@ from pathlib import Path
 from typing import Any
 
 from opencsi.preprocessing.batch import OUT_POINTS
-from opencsi.preprocessing.config import PAPER, PipelineConfig
 from opencsi.preprocessing.pipeline import DropReport, run_batch, to_features
+from opencsi.preprocessing.steps import PAPER, PipelineConfig
 
 #: measurements per batch inside a chunk read from disk: small enough for the passes to stay in cache
 BATCH_ROWS = 512

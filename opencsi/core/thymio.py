@@ -10,7 +10,7 @@ import dataclasses
 import tomllib
 from pathlib import Path
 
-from opencsi.paths import asset
+from opencsi.core.paths import asset
 
 TWIN_TOML = asset("thymio/twin.toml")
 

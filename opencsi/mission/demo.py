@@ -99,10 +99,10 @@ def run_demo(
 ) -> dict[str, Any]:
     """Run the whole mission into ``out_dir``; return the summary written to ``out_dir/demo.json``."""
     from opencsi.acquisition.survey import Survey
+    from opencsi.core.progress import progress_bar
     from opencsi.experiments.runner import run_experiment
     from opencsi.formats.convert import convert_folder
     from opencsi.preprocessing import preprocess_store
-    from opencsi.progress import progress_bar
     from opencsi.registry import make_rig
 
     out = Path(out_dir)
@@ -160,7 +160,7 @@ def run_demo(
 
     summary = stages.run("localize", localize)
     figures = stages.run("figures", lambda: _figures(out, cfg))
-    from opencsi.demo_report import build_report
+    from opencsi.mission.page import build_report
 
     total_s = time.perf_counter() - t_start
     info = {

@@ -7,7 +7,7 @@ A key of a config table is a dataclass field declared with :func:`key`::
     speed: int = key(100, unit="Thymio units", ge=1, le=THYMIO_TARGET_LIMIT)
 
 * the ``#:`` comment above the field is its documentation (``docs/config.md`` is generated from these
-  comments and the declarations: ``python -m opencsi.config_doc``);
+  comments and the declarations: ``python -m opencsi.config.doc``);
 * ``unit`` is printed in that page and in every error about the key;
 * the range (``ge``/``gt``/``le``/``lt``, ``choices``, ``multiple_of``, ``min_len``) is checked whenever
   the table is built: by the parser (which names the file and the dotted key), by

@@ -6,7 +6,7 @@ import math
 from pathlib import Path
 from typing import Any
 
-from opencsi.report import Figure, Section, Table, write_report
+from opencsi.plots.pages import Figure, Section, Table, write_report
 
 METHOD_NOTES = {
     "centroid": "baseline: predicts the centre of the training locations",

@@ -1,7 +1,9 @@
-"""Executors for sweeps of many (split, seed, method) tasks: a local process pool (default) or Ray.
+"""Executors for sweeps of many tasks: a local process pool (default) or Ray.
 
-Both run :func:`opencsi.experiments.tasks.run_task` on the same JSON task dicts, with one torch thread per
-worker, so they return the same results. Ray is the optional ``distributed`` extra
+One module for every sweep: the experiments' (split, seed, method) tasks, synthetic maps
+(``opencsi generate``) and the follower workbench's (follower, floor) tasks. Both executors run the same
+module-level function on the same JSON task dicts, with one torch thread per worker, so they return the
+same results. Ray is the optional ``distributed`` extra
 (``pip install 'opencsi-twin[distributed]'``).
 """
 
@@ -16,13 +18,24 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 from multiprocessing import get_context
 from typing import Any
 
-from opencsi.experiments.tasks import init_worker, run_task
-
 log = logging.getLogger(__name__)
 
 ResultCallback = Callable[[dict[str, Any], dict[str, Any]], None]
 #: a task runner: JSON-able task dict -> JSON-able result dict (a module-level function, so it pickles)
 TaskFn = Callable[[dict[str, Any]], dict[str, Any]]
+
+
+def init_worker() -> None:
+    """Process-pool initializer: one torch thread per worker (the pool supplies the parallelism)."""
+    os.environ["OMP_NUM_THREADS"] = "1"
+    os.environ["MKL_NUM_THREADS"] = "1"
+    import torch
+
+    torch.set_num_threads(1)
+    try:
+        torch.set_num_interop_threads(1)
+    except RuntimeError:
+        pass
 
 
 def default_workers() -> int:
@@ -33,7 +46,8 @@ def run_local(
     tasks: Sequence[dict[str, Any]],
     workers: int | None = None,
     on_result: ResultCallback | None = None,
-    fn: TaskFn = run_task,
+    *,
+    fn: TaskFn,
     mp_context: Any = None,
     initializer: Any = None,
 ) -> list[dict[str, Any]]:
@@ -102,7 +116,8 @@ def run_ray(
     address: str | None = None,
     workers: int | None = None,
     on_result: ResultCallback | None = None,
-    fn: TaskFn = run_task,
+    *,
+    fn: TaskFn,
 ) -> list[dict[str, Any]]:
     """Run tasks on a Ray cluster (``address``) or a local Ray instance (``address=None``, ``workers``
     CPUs), one CPU per task (in the caller's :func:`ray_session` if one is open). The feature file's path
@@ -128,11 +143,12 @@ def run_sweep(
     workers: int | None = None,
     address: str | None = None,
     on_result: ResultCallback | None = None,
-    fn: TaskFn = run_task,
+    *,
+    fn: TaskFn,
 ) -> list[dict[str, Any]]:
-    """Run ``fn`` over tasks with the chosen executor (``local`` or ``ray``); default: experiment tasks."""
+    """Run ``fn`` over tasks with the chosen executor (``local`` or ``ray``)."""
     if executor == "local":
-        return run_local(tasks, workers, on_result, fn)
+        return run_local(tasks, workers, on_result, fn=fn)
     if executor == "ray":
-        return run_ray(tasks, address, workers, on_result, fn)
+        return run_ray(tasks, address, workers, on_result, fn=fn)
     raise ValueError(f"unknown executor {executor!r}; known: local, ray")
