@@ -58,6 +58,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--report-only", action="store_true", help="write the leaderboard from the results saved so far"
     )
+    parser.add_argument(
+        "--reference",
+        default=None,
+        metavar="NAME",
+        help="the method the Δ column compares against (default: paper-cnn when it runs, else the first)",
+    )
     parser.add_argument("--compare-out", default=None, help="with compare: also write the table to this file")
 
 
@@ -70,9 +76,15 @@ def run(args: argparse.Namespace) -> int:
         if args.compare[0] != "compare" or len(args.compare) != 3:
             raise ConfigError(f"expected `benchmark compare A B`, got {' '.join(args.compare)!r}")
         from opencsi.experiments.leaderboard import compare, load_leaderboard
+        from opencsi.experiments.tables import read_errors
 
         a, b = args.compare[1:]
-        text = compare(load_leaderboard(a), load_leaderboard(b), a, b)
+
+        def errors_beside(board_path: str):
+            p = Path(board_path).parent / "errors.csv"
+            return read_errors(p) if p.exists() else None
+
+        text = compare(load_leaderboard(a), load_leaderboard(b), a, b, errors_beside(a), errors_beside(b))
         print(text)
         if args.compare_out:
             Path(args.compare_out).write_text(text)
@@ -109,7 +121,8 @@ def run(args: argparse.Namespace) -> int:
         resume=not args.fresh,
         plots=not args.no_plots,
         report_only=args.report_only,
+        reference=args.reference,
     )
     print(write_markdown(board))
-    print(f"leaderboard in {args.out}/leaderboard.{{json,md,html}}")
+    print(f"leaderboard in {args.out}/leaderboard.{{json,md,html,csv}}, per-location errors in errors.csv")
     return 0

@@ -177,12 +177,14 @@ def _load_file(kind_name: str, spec: str, file: str, base_dir: Path | None, wher
         raise _fail(kind_name, spec, f"no such file (tried {tried})", where)
     path = path.resolve()
     name = _module_name_for(path)
-    if name in sys.modules:
-        return sys.modules[name]
+    digest = hashlib.sha256(path.read_bytes()).hexdigest()
+    if name in sys.modules and getattr(sys.modules[name], "__opencsi_sha256__", None) == digest:
+        return sys.modules[name]  # loaded before and unchanged since (an edited file is run again)
     module_spec = importlib.util.spec_from_file_location(name, path)
     if module_spec is None or module_spec.loader is None:  # pragma: no cover - .py files always load
         raise _fail(kind_name, spec, f"{path} is not a Python file", where)
     module = importlib.util.module_from_spec(module_spec)
+    module.__opencsi_sha256__ = digest
     sys.modules[name] = module  # before exec: dataclasses, pickling and relative lookups need it
     try:
         module_spec.loader.exec_module(module)

@@ -206,26 +206,36 @@ def run_benchmark(
     resume: bool = True,
     plots: bool = True,
     report_only: bool = False,
+    reference: str | None = None,
 ) -> dict[str, Any]:
     """Plan, run (skipping saved results when ``resume``) and rank; writes ``DIR/leaderboard.{json,md,html}``
     and returns the leaderboard (``report_only``: from the saved results alone, running nothing). Tasks are
     run split by split, map by map, so an interrupted benchmark has whole cells done, and in each cell the
     seeded methods first (the trained networks: the longest tasks start first). Tasks that fail (a
     method over its budget, a wrong shape, NaN) leave no result file; the leaderboard is written from the
-    others and a :class:`~opencsi.localization.seam.LocalizerError` names the failures afterwards."""
+    others and a :class:`~opencsi.localization.seam.LocalizerError` names the failures afterwards.
+
+    The centroid joins every benchmark (one cheap task a split): it is the reference of each method's
+    "learned" verdict. ``reference`` names the Δ column's method (default: paper-cnn when it runs, else
+    the first method). ``report_only`` keeps the wall time and failures of the run that made the results
+    (from the leaderboard.json already in ``out_dir``)."""
     from tqdm import tqdm
 
     from opencsi import code_version
     from opencsi.core.executors import run_sweep
-    from opencsi.experiments.leaderboard import build_leaderboard, write_outputs
+    from opencsi.experiments.leaderboard import build_leaderboard, choose_reference, write_outputs
     from opencsi.experiments.tasks import run_task_safe
-    from opencsi.localization.seam import LocalizerError, is_deterministic
+    from opencsi.localization.seam import LocalizerError, MethodChoice, is_deterministic
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     split_choices = list({s.label: s for s in map(parse_split, splits)}.values())
     if not maps or not split_choices or not choices:
         raise ConfigError("a benchmark needs at least one --map, one --split and one --model")
+    if not any(c.name == "centroid" for c in choices):
+        choices = [MethodChoice("centroid", "centroid", {}), *choices]
+    names = [c.name for c in choices]
+    ref = choose_reference(names, reference)
     paths = {n: Path(p) for n, p in maps.items()}
     tasks, plan = plan_tasks(
         paths,
@@ -251,9 +261,7 @@ def run_benchmark(
     # deterministic ones (the classical methods, seconds each): the longest tasks start first, so the
     # short ones fill the other workers' gaps instead of leaving a long one to finish alone at the end
     seeded = {c.name: not is_deterministic(c.spec) for c in choices}
-    tasks.sort(
-        key=lambda t: (split_rank[t["benchmark_split"]], map_rank[t["map"]], not seeded[t["method"]])
-    )
+    tasks.sort(key=lambda t: (split_rank[t["benchmark_split"]], map_rank[t["map"]], not seeded[t["method"]]))
     results, todo = [], []
     for t in tasks:
         p = result_path(t)
@@ -306,8 +314,19 @@ def run_benchmark(
         ],
         "wall_s": time.perf_counter() - t0,
         "plan": plan,
+        "reference": ref,
     }
-    board = build_leaderboard(results, run, order=[c.name for c in choices])
+    prev_path = out / "leaderboard.json"
+    if report_only and prev_path.exists():
+        try:
+            prev = json.loads(prev_path.read_text()).get("run", {})
+        except (json.JSONDecodeError, UnicodeDecodeError):
+            prev = {}
+        for k in ("wall_s", "tasks_run", "tasks_failed", "executor", "workers"):
+            if k in prev:
+                run[k] = prev[k]
+        run["report_only"] = True
+    board = build_leaderboard(results, run, order=names, reference=ref)
     write_outputs(board, results, out, plots=plots)
     if failed:
         names = sorted({f["method"] for f in failed})

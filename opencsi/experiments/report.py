@@ -14,8 +14,9 @@ from typing import Any
 
 import numpy as np
 
-from opencsi.experiments.verdict import judge_group, learned_map
-from opencsi.localization.metrics import bootstrap_ci, paired_comparison, summarize
+from opencsi.core import stats
+from opencsi.experiments.verdict import Pooled, honest_paired, judge_group, learned_map, pooled
+from opencsi.localization.metrics import summarize
 
 BASELINES = ("centroid", "random-input")
 REFERENCE_METHOD = "paper-cnn"
@@ -35,32 +36,22 @@ def _variants(method: str) -> list[tuple[str, str]]:
     return [(method, "error_m"), (f"{method}+avg", "error_avg_m")]
 
 
-def _pooled(runs: list[dict[str, Any]], key: str) -> tuple[list[tuple[str, int]], np.ndarray]:
-    """(split, location id) keys and seed-averaged errors, sorted by key."""
-    acc: dict[tuple[str, int], list[float]] = defaultdict(list)
-    for r in runs:
-        for lid, e in zip(r["test"]["location_id"], r["test"][key], strict=True):
-            acc[(r["split"], int(lid))].append(float(e))
-    keys = sorted(acc)
-    return keys, np.array([np.mean(acc[k]) for k in keys])
-
-
 def summarize_group(results: list[dict[str, Any]], seed: int = 0) -> dict[str, Any]:
     """Statistics of one group's results (all methods)."""
     by_method: dict[str, list[dict[str, Any]]] = defaultdict(list)
     for r in results:
         by_method[r["method"]].append(r)
     rows: dict[str, Any] = {}
-    pooled: dict[str, tuple[list, np.ndarray]] = {}
+    pools: dict[str, Pooled] = {}
     rng = np.random.default_rng(seed)
     for m, runs in sorted(by_method.items()):
         for name, key in _variants(m):
             per_run = [summarize(np.asarray(r["test"][key])) for r in runs]
             medians = np.array([p["median_m"] for p in per_run])
-            keys, pooled_err = _pooled(runs, key)
-            pooled[name] = (keys, pooled_err)
-            s = summarize(pooled_err)
-            lo, hi = bootstrap_ci(pooled_err, rng, "median", N_BOOT)
+            pools[name] = pl = pooled(runs, key)
+            d = pl.design()
+            s = summarize(pl.error_m)
+            lo, hi = stats.median_ci(pl.error_m, d if d.enough else pl.design_by_location(), rng, N_BOOT)
             row = {
                 **s,
                 "median_ci_m": [lo, hi],
@@ -68,6 +59,9 @@ def summarize_group(results: list[dict[str, Any]], seed: int = 0) -> dict[str, A
                 "run_median_mean_m": float(medians.mean()),
                 "run_median_std_m": float(medians.std()),
                 "splits": sorted({r["split"] for r in runs}),
+                "n_units": d.n_units,
+                "unit": stats.unit_name(d.kind, 1),
+                "interval_unit": stats.unit_name(d.kind if d.enough else "location", 1),
             }
             if key == "error_m":
                 snap = [r["snapshot_errors"]["median_m"] for r in runs]
@@ -78,14 +72,23 @@ def summarize_group(results: list[dict[str, Any]], seed: int = 0) -> dict[str, A
             rows[name] = row
     comparisons: dict[str, Any] = {}
     for ref in (REFERENCE_METHOD, "centroid"):
-        if ref not in pooled:
+        if ref not in pools:
             continue
-        rk, re_ = pooled[ref]
-        for name, (k, e) in pooled.items():
-            if name == ref or k != rk:
+        for name, pl in pools.items():
+            if name == ref or pl.keys != pools[ref].keys:
                 continue
-            comparisons[f"{name} vs {ref}"] = paired_comparison(e, re_, rng, N_BOOT)
-    out = {"methods": rows, "comparisons": comparisons}
+            comparisons[f"{name} vs {ref}"] = honest_paired(pl, pools[ref], rng, N_BOOT)
+    any_pool = next(iter(pools.values()), None)
+    d = any_pool.design() if any_pool else stats.design([])
+    out = {
+        "methods": rows,
+        "comparisons": comparisons,
+        "unit": stats.unit_name(d.kind, 1),
+        "n_units": d.n_units,
+        "design": d.describe(),
+        "too_few": d.too_few(),
+        "intervals_over": stats.unit_name(d.kind if d.enough else "location", 2),
+    }
     judge_group(results, out, _variants, seed=seed + 1)
     return out
 
@@ -110,7 +113,40 @@ def summarize_experiment(results: list[dict[str, Any]], experiment: str) -> dict
     if cands:
         out["best_method"] = min(cands, key=cands.get)
     out["learned"] = learned_map(out)
-    out["warnings"] = [f"group {g}: {w}" for g, gs in out["groups"].items() for w in gs.get("warnings", [])]
+    out["warnings"] = experiment_warnings(out)
+    return out
+
+
+def group_label(experiment: str, group: str) -> str:
+    """How a warning names a group: ``buffer b = 10 cm``, ``spacing 5 cm``, ``holes hole-1``,
+    ``line-out line-3``, ``holes (pooled)``, ``random-tp``."""
+    if group == "ALL":
+        return f"{experiment} (pooled)"
+    if experiment in ("buffer", "spacing"):
+        try:
+            cm = f"{100 * float(group):g} cm"
+        except ValueError:
+            return f"{experiment} {group}"
+        return f"buffer b = {cm}" if experiment == "buffer" else f"spacing {cm}"
+    if experiment == "random-tp" and group == "all":
+        return "random-tp"
+    return f"{experiment} {group}"
+
+
+def experiment_warnings(summary: dict[str, Any]) -> list[str]:
+    """One line per method that did not learn in a group and per seed warning, each naming the experiment
+    and group (``buffer b = 10 cm: paper-cnn did not learn: ...``): what the console prints and the
+    reports show."""
+    exp = summary["experiment"]
+    out = []
+    for g, gs in summary["groups"].items():
+        label = group_label(exp, g)
+        for name, row in sorted(gs["methods"].items()):
+            if "+" in name or name in BASELINES[:1] or row.get("learned") is not False:
+                continue
+            why = "; ".join((row.get("verdict") or {}).get("why_not") or [])
+            out.append(f"{label}: {name} did not learn" + (f" ({why})" if why else ""))
+        out += [f"{label}: {w}" for w in gs.get("warnings", [])]
     return out
 
 
@@ -151,9 +187,15 @@ def write_markdown(summary: dict[str, Any]) -> str:
             + ", ".join(not_learned),
             "",
         ]
+    if summary.get("warnings"):
+        lines += ["**warnings**:", "", *[f"- {w}" for w in summary["warnings"]], ""]
     for g, gs in summary["groups"].items():
         lines += [
             f"## group {g}",
+            "",
+            f"Rests on {gs.get('design', '?')}; intervals resample "
+            f"{gs.get('intervals_over', 'test locations')} (docs/methods.md, Statistics)."
+            + (f" {gs['too_few']}." if gs.get("too_few") else ""),
             "",
             "| method | learned | median cm [95% CI] | mean cm | p90 cm | runs | "
             "median over runs cm (±std) | seed range cm | Δ median vs paper-cnn cm [95% CI] | p (Wilcoxon) |",

@@ -248,8 +248,9 @@ def run_experiment(
     plots: bool = True,
     resume: bool = True,
 ) -> dict[str, Any]:
-    """Plan, run and summarise one experiment; writes ``out_dir/{splits,results,checkpoints,plots}`` and
-    ``out_dir/summary.json`` + ``summary.md``. Returns the summary.
+    """Plan, run and summarise one experiment; writes ``out_dir/{splits,results,checkpoints,plots}``,
+    ``out_dir/summary.json`` + ``summary.md`` and the per-location table ``errors.csv``
+    (:mod:`opencsi.experiments.tables`). Returns the summary.
 
     ``snapshots_per_location=-1`` takes the scale's value; ``None`` keeps every snapshot. ``lr`` overrides
     the paper's lr of every split (for the paper's methods). ``methods`` are localizer specs, optionally
@@ -382,13 +383,13 @@ def run_experiment(
         "tasks": len(tasks),
         "splits": {p.split.name: p.split.hash for p in planned},
     }
-    learned = summary.get("learned", {})
-    for name in sorted({k.split("+")[0] for k, ok in learned.items() if not ok} - {"centroid"}):
-        log.warning("%s did not learn (see summary.md): not to be ranked against the others", name)
     for w in summary.get("warnings", []):
         log.warning("%s", w)
     (out / "summary.json").write_text(json.dumps(summary, indent=1))
     (out / "summary.md").write_text(write_markdown(summary))
+    from opencsi.experiments.tables import write_errors
+
+    write_errors(results, out, map_name=Path(features).stem)
     if plots:
         from opencsi.plots.localization import plot_experiment
 

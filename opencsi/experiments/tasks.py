@@ -20,8 +20,46 @@ log = logging.getLogger(__name__)
 _CACHE: dict[str, Any] = {}
 
 
+def method_source(spec: str) -> str | None:
+    """A digest of the code a method spec runs, so that editing it gives its tasks a new id: for a file
+    spec the SHA-256 of the file's content; for a module spec (``package.module:Name``, or an installed
+    plugin's entry point) the module file's content and the distribution's version. ``None`` for a
+    built-in (the project's code version is recorded in every result instead) and where the source
+    cannot be found (loading the method then fails with its own message)."""
+    import importlib.util
+    from importlib.metadata import PackageNotFoundError, packages_distributions, version
+
+    from opencsi.core import plugins
+
+    if plugins.is_builtin("localizer", spec):
+        return None
+    target = plugins.target_of("localizer", spec)
+    if not isinstance(target, str) or ":" not in target:
+        return None
+    left = target.rpartition(":")[0]
+    if plugins.is_path_spec(target):
+        path = Path(left)
+        return "file:" + hashlib.sha256(path.read_bytes()).hexdigest()[:16] if path.is_file() else None
+    try:
+        found = importlib.util.find_spec(left)
+    except (ImportError, ValueError):
+        return None
+    if found is None or not found.origin or not Path(found.origin).is_file():
+        return None
+    digest = hashlib.sha256(Path(found.origin).read_bytes()).hexdigest()[:16]
+    top = left.split(".")[0]
+    dists = packages_distributions().get(top) or [top]
+    try:
+        ver = version(dists[0])
+    except PackageNotFoundError:
+        ver = "?"
+    return f"module:{digest}:{ver}"
+
+
 def task_id(task: dict[str, Any]) -> str:
-    """A stable id from what determines the result (not the code version, which is recorded)."""
+    """A stable id from what determines the result (not the code version, which is recorded). A method
+    from a file or a module adds its source's digest (:func:`method_source`): editing the file re-runs
+    its tasks, and only its tasks."""
     keys = (
         "experiment",
         "features_sha256",
@@ -39,6 +77,9 @@ def task_id(task: dict[str, Any]) -> str:
         ident["method_params"] = task["method_params"]
     if task.get("map"):
         ident["map"] = task["map"]
+    src = task["method_source"] if "method_source" in task else method_source(task.get("method_spec") or "")
+    if src:
+        ident["method_source"] = src
     blob = json.dumps(ident, sort_keys=True)
     return (
         f"{task['split_name']}__{task['method']}__s{task['seed']}__"
@@ -213,4 +254,3 @@ def run_task_safe(task: dict[str, Any]) -> dict[str, Any]:
             "error": msg,
             "traceback": traceback.format_exc(),
         }
-

@@ -4,6 +4,11 @@ A method *learned* on a group of splits when all three hold (each is recorded as
 
 1. **It beats the centroid beyond doubt**: the paired bootstrap interval (over the same test locations,
    docs/reference.md, "Evaluation practice") of ``median(method) - median(centroid)`` lies below zero.
+   The interval resamples the split kind's independent units (:func:`opencsi.core.stats.units_for`: a
+   held-out line, a hole, a 50 cm tile, a test block) where there are at least
+   :data:`~opencsi.core.stats.MIN_UNITS` of them; with fewer (one held-out line, one hole) it resamples
+   test locations and the evidence says so (``interval_unit``): a verdict about learning at all, not a
+   ranking, which such a cell never gives.
 2. **Its predictions spread**: the RMS distance of its per-location mean predictions from their mean is at
    least :data:`MIN_SPREAD_RATIO` of the same spread of the true test positions. A network that collapsed
    onto the centre (as the paper's random-input baseline does) predicts with a ratio near zero.
@@ -20,17 +25,107 @@ difference of their medians, the group carries a warning: the ranking of the two
 from __future__ import annotations
 
 from collections import defaultdict
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
-from opencsi.localization.metrics import paired_comparison
+from opencsi.core import stats
 
 #: smallest ratio of prediction spread to test-position spread that counts as "not collapsed" (a project
 #: choice: the random-input baseline gives ~0.05 on the twin maps, methods that learned 0.7-1.0)
 MIN_SPREAD_RATIO = 0.25
 REFERENCE = "centroid"
 N_BOOT = 2000
+
+
+@dataclass(frozen=True)
+class Pooled:
+    """A method's seed-averaged error per test location, pooled over the splits of a group or cell.
+
+    Attributes:
+        keys: ``(split name, location id)`` per location, sorted.
+        error_m: ``[L]`` the error averaged over the seeds, metres.
+        true_m: ``[L, 2]`` true positions (NaN where a result does not carry them), metres.
+        pred_m: ``[L, 2]`` the mean prediction averaged over the seeds (NaN where not carried), metres.
+        disposition: ``[L]`` the disposition of each location's split.
+        kind: the split kind (the results' ``experiment``).
+    """
+
+    keys: list[tuple[str, int]]
+    error_m: np.ndarray
+    true_m: np.ndarray
+    pred_m: np.ndarray
+    disposition: np.ndarray
+    kind: str
+
+    def take(self, keys: list[tuple[str, int]]) -> np.ndarray:
+        """The errors at ``keys`` (each must be in :attr:`keys`)."""
+        at = {k: i for i, k in enumerate(self.keys)}
+        return self.error_m[[at[k] for k in keys]]
+
+    def design(self, keys: list[tuple[str, int]] | None = None) -> stats.Design:
+        """The resampling design of ``keys`` (default all): units by the split kind, strata by
+        disposition; every location its own unit where positions are missing."""
+        keys = self.keys if keys is None else keys
+        at = {k: i for i, k in enumerate(self.keys)}
+        idx = np.array([at[k] for k in keys], dtype=np.int64)
+        pos = self.true_m[idx] if len(idx) else np.zeros((0, 2))
+        split = [k[0] for k in keys]
+        kind = self.kind if self.kind in stats.UNIT_NAMES and np.isfinite(pos).all() else "location"
+        units = stats.units_for(kind, pos, split)
+        return stats.design(units, self.disposition[idx] if len(idx) else [], kind=kind)
+
+    def design_by_location(self) -> stats.Design:
+        """Every location its own unit (the fallback where the kind's units are too few)."""
+        return stats.design(np.arange(len(self.keys)), kind="location")
+
+
+def pooled(runs: list[dict[str, Any]], key: str = "error_m") -> Pooled:
+    """Seed-averaged per-location errors of one method's runs (see :class:`Pooled`)."""
+    acc: dict[tuple[str, int], list[float]] = defaultdict(list)
+    pos: dict[tuple[str, int], Any] = {}
+    pred: dict[tuple[str, int], list[Any]] = defaultdict(list)
+    disp: dict[str, int] = {}
+    for r in runs:
+        t = r["test"]
+        true = t.get("true_m") or [None] * len(t["location_id"])
+        pm = t.get("pred_mean_m") or [None] * len(t["location_id"])
+        disp[r["split"]] = int(r.get("disposition") or 0)
+        for lid, e, tr, p in zip(t["location_id"], t[key], true, pm, strict=True):
+            k = (r["split"], int(lid))
+            acc[k].append(float(e))
+            pos[k] = tr
+            if p is not None:
+                pred[k].append(p)
+    keys = sorted(acc)
+    nan2 = [float("nan")] * 2
+    return Pooled(
+        keys,
+        np.array([np.mean(acc[k]) for k in keys], dtype=np.float64),
+        np.array([pos[k] if pos[k] is not None else nan2 for k in keys], dtype=np.float64).reshape(-1, 2),
+        np.array([np.mean(pred[k], axis=0) if pred[k] else nan2 for k in keys], dtype=np.float64).reshape(
+            -1, 2
+        ),
+        np.array([disp[k[0]] for k in keys], dtype=np.int64),
+        str(runs[0].get("experiment", "location")) if runs else "location",
+    )
+
+
+def honest_paired(
+    a: Pooled, b: Pooled, rng: np.random.Generator | int = 0, n_boot: int = N_BOOT
+) -> dict[str, Any]:
+    """:func:`opencsi.core.stats.paired` of ``a`` against ``b`` on the locations both hold, over the
+    split kind's units where there are enough of them, else over locations (``interval_unit`` says which,
+    ``n_units`` how many of the kind's units there were)."""
+    common = sorted(set(a.keys) & set(b.keys))
+    d = a.design(common)
+    use = d if d.enough else stats.design(np.arange(len(common)), kind="location")
+    c = stats.paired(a.take(common), b.take(common), use, rng, n_boot)
+    c["interval_unit"] = stats.unit_name(use.kind, 1)
+    c["n_units"] = d.n_units
+    c["unit"] = stats.unit_name(d.kind, 1)
+    return c
 
 
 def _rms_spread_m(p: np.ndarray) -> float:
@@ -85,13 +180,10 @@ def _run_evidence(r: dict[str, Any], key: str, ref: dict[str, Any] | None, rng) 
     }
     ci = None
     if ref is not None:
-        mine = dict(zip(r["test"]["location_id"], r["test"][key], strict=True))
-        theirs = dict(zip(ref["test"]["location_id"], ref["test"]["error_m"], strict=True))
-        ids = sorted(set(mine) & set(theirs))
-        c = paired_comparison(
-            np.array([mine[i] for i in ids]), np.array([theirs[i] for i in ids]), rng, N_BOOT
-        )
-        ev["vs_centroid"] = {k: c[k] for k in ("diff_median_m", "ci_low_m", "ci_high_m", "n")}
+        c = honest_paired(pooled([r], key), pooled([ref]), rng, N_BOOT)
+        ev["vs_centroid"] = {
+            k: c[k] for k in ("diff_median_m", "ci_low_m", "ci_high_m", "n", "n_units", "interval_unit")
+        }
         ci = c["ci_high_m"]
     ev["learned"], ev["why_not"] = _verdict(ci, ratio, _loss_ok(h) if h else None)
     return ev
@@ -147,7 +239,12 @@ def judge_group(
             row["learned"] = ok and 2 * n_ok >= len(evs)
             row["verdict"] = {
                 "spread_ratio": ratio,
-                "vs_centroid": {k: c[k] for k in ("diff_median_m", "ci_low_m", "ci_high_m")} if c else None,
+                "vs_centroid": {
+                    k: c.get(k)
+                    for k in ("diff_median_m", "ci_low_m", "ci_high_m", "n_units", "interval_unit")
+                }
+                if c
+                else None,
                 "val_loss_below_centroid": loss_ok,
                 "runs_learned": n_ok,
                 "why_not": why,

@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 import textwrap
 
+import numpy as np
 import pytest
 
 from opencsi.commands.cli import main
@@ -63,13 +64,13 @@ def setup(tmp_path_factory):
     return {"dir": d, "maps": maps, "plug": plug, "out": out, "args": args, "rc": rc}
 
 
-def test_the_benchmark_ranks_a_plugin_beside_the_built_ins_on_every_map_and_split(setup):
+def test_the_benchmark_lists_a_plugin_beside_the_built_ins_and_ranks_only_what_learned(setup):
     assert setup["rc"] == 0
     board = json.loads((setup["out"] / "leaderboard.json").read_text())
-    assert set(board["maps"]) == {"room1", "room2"}
+    assert set(board["maps"]) == {"room1", "room2"} and board["reference"] == "paper-cnn"
     for mp in board["maps"].values():
         assert set(mp["splits"]) == {"random-tp", "spacing:10", "line-out"}
-        for cell in mp["splits"].values():
+        for sp, cell in mp["splits"].items():
             assert set(cell["methods"]) == {"centroid", "knn", "paper-cnn", "mine"}
             row = cell["methods"]["mine"]
             assert {
@@ -77,22 +78,71 @@ def test_the_benchmark_ranks_a_plugin_beside_the_built_ins_on_every_map_and_spli
                 "median_ci_m",
                 "mean_m",
                 "p90_m",
-                "delta_vs_paper_cnn_m",
+                "delta_vs_ref_m",
                 "delta_ci_m",
                 "rank",
             } <= set(row)
             lo, hi = row["median_ci_m"]
             assert lo <= row["median_m"] <= hi
-            assert sorted(r["rank"] for r in cell["methods"].values()) == [1, 2, 3, 4]
+            # a constant prediction (shifted centroid) never learns; the centroid is the reference row
+            assert row["role"] == "not learned" and row["rank"] is None
+            assert cell["methods"]["centroid"]["role"] == "reference"
+            for m, r in cell["methods"].items():
+                assert (r["rank"] is not None) == (r["role"] == "ranked" and cell["rankable"]), (sp, m)
+            # every warning is a Holm-corrected paired test that did not resolve, or too few units
+            unresolved = {(p["a"], p["b"]) for p in cell["pairs"] if not p["resolved"]}
+            if cell["rankable"]:
+                assert len(cell["warnings"]) == len(unresolved)
+                for w in cell["warnings"]:
+                    a, b = w.split(": not resolved")[0].split(" and ")
+                    assert (a, b) in unresolved
+            if sp == "line-out":
+                assert not cell["rankable"] and "too few independent units to rank" in cell["too_few"]
     assert set(board["overall"]) == {"centroid", "knn", "paper-cnn", "mine"}
-    assert sum(o["wins"] for o in board["overall"].values()) == 6
+    assert board["overall"]["mine"]["wins"] == 0 and board["overall"]["centroid"]["wins"] == 0
     md = (setup["out"] / "leaderboard.md").read_text()
-    assert "test locations" in md and "seed(s)" in md
+    assert "test locations" in md and "seed(s)" in md and "too few independent units to rank" in md
     res = json.loads(next((setup["out"] / "results" / "room1").glob("*__mine__*.json")).read_text())
     assert res["config"]["method_params"] == {"shift_m": 0.05} and res["split_hash"] and res["code_version"]
 
 
-def test_a_second_run_resumes_and_compare_reports_no_resolved_change(setup, capsys):
+def test_errors_csv_reproduces_every_median_of_the_board(setup):
+    import csv
+    from collections import defaultdict
+
+    board = json.loads((setup["out"] / "leaderboard.json").read_text())
+    with open(setup["out"] / "errors.csv") as f:
+        rows = list(csv.DictReader(f))
+    assert {
+        "map",
+        "split",
+        "disposition",
+        "seed",
+        "method",
+        "location_id",
+        "x_m",
+        "y_m",
+        "pred_x_m",
+        "pred_y_m",
+        "error_m",
+        "unit",
+    } <= set(rows[0])
+    per = defaultdict(list)
+    for r in rows:
+        per[(r["map"], r["split"], r["method"], r["split_name"], r["location_id"])].append(
+            float(r["error_m"])
+        )
+    for map_name, mp in board["maps"].items():
+        for sp, cell in mp["splits"].items():
+            for m, row in cell["methods"].items():
+                locs = [sum(v) / len(v) for k, v in per.items() if k[:3] == (map_name, sp, m)]
+                assert float(np.median(locs)) == pytest.approx(row["median_m"]), (map_name, sp, m)
+    with open(setup["out"] / "leaderboard.csv") as f:
+        lb = list(csv.DictReader(f))
+    assert len(lb) == 2 * 3 * 4 and {r["role"] for r in lb} == {"reference", "ranked", "not learned"}
+
+
+def test_a_second_run_resumes_and_compare_pairs_the_same_locations(setup, capsys):
     assert main(setup["args"]) == 0
     board = json.loads((setup["out"] / "leaderboard.json").read_text())
     assert board["run"]["tasks_run"] == 0 and board["run"]["tasks"] > 0
@@ -100,7 +150,44 @@ def test_a_second_run_resumes_and_compare_reports_no_resolved_change(setup, caps
     lb = str(setup["out"] / "leaderboard.json")
     assert main(["benchmark", "compare", lb, lb]) == 0
     text = capsys.readouterr().out
-    assert "| room2 | line-out | mine |" in text and "| yes |" not in text
+    assert "| room2 | line-out | mine |" in text and "| yes |" not in text and "cannot pair" not in text
+
+
+def test_report_only_keeps_the_wall_time_of_the_run_that_made_the_results(setup):
+    before = json.loads((setup["out"] / "leaderboard.json").read_text())["run"]["wall_s"]
+    assert main([*setup["args"], "--report-only"]) == 0
+    run = json.loads((setup["out"] / "leaderboard.json").read_text())["run"]
+    assert run["wall_s"] == before and run["report_only"]
+
+
+def test_editing_the_method_file_reruns_that_method_only(setup):
+    from opencsi.experiments.tasks import method_source
+
+    d = setup["dir"] / "edit"
+    d.mkdir()
+    plug = d / "mine.py"
+    plug.write_text(textwrap.dedent(MINE))
+    args = [
+        "benchmark",
+        f"--map=room1={setup['maps'][0]}",
+        "--split=random-tp",
+        "--model=knn",
+        f"--model=mine={plug}:ShiftedCentroid",
+        f"--out={d / 'run'}",
+        "--workers=1",
+        "--no-plots",
+    ]
+    assert main(args) == 0
+    first = json.loads((d / "run" / "leaderboard.json").read_text())
+    old_src = method_source(f"{plug}:ShiftedCentroid")
+    plug.write_text(textwrap.dedent(MINE).replace("+ self.shift_m", "+ self.shift_m + 1.0"))
+    assert method_source(f"{plug}:ShiftedCentroid") != old_src
+    assert main(args) == 0
+    second = json.loads((d / "run" / "leaderboard.json").read_text())
+    assert second["run"]["tasks_run"] == 1  # mine only: knn and the centroid are reused
+    m1 = first["maps"]["room1"]["splits"]["random-tp"]["methods"]["mine"]["median_m"]
+    m2 = second["maps"]["room1"]["splits"]["random-tp"]["methods"]["mine"]["median_m"]
+    assert m2 > m1 + 0.5
 
 
 def test_a_broken_method_fails_naming_itself_and_writes_no_result(setup, capsys):

@@ -148,7 +148,7 @@ def test_the_summary_pools_seeds_per_location_and_compares_on_the_same_points():
     assert g["methods"]["paper-cnn"]["runs"] == 2
     assert g["methods"]["paper-cnn"]["median_m"] == pytest.approx(np.median(base + 0.01))
     c = g["comparisons"]["knn vs paper-cnn"]
-    assert c["ci_high_m"] < 0 and c["frac_a_better"] == 1.0
+    assert c["ci_high_m"] < 0 and c["frac_units_a_better"] == 1.0 and c["n_units"] == 200
     assert s["best_method"].startswith("knn")
     md = write_markdown(s)
     assert "| knn |" in md and "paper-cnn" in md

@@ -146,7 +146,7 @@ def test_a_constant_output_is_flagged_as_not_learned_and_seeds_that_disagree_war
     runs = rows["paper-cnn"]["verdict"]["runs"]
     assert [r["learned"] for r in sorted(runs, key=lambda r: r["seed"])] == [True, False]
     assert rows["paper-cnn"]["seed_range_m"] > 0.05
-    assert any(w.startswith("group all: paper-cnn: its seeds disagree") for w in s["warnings"])
+    assert any(w.startswith("random-tp: paper-cnn: its seeds disagree") for w in s["warnings"])
     assert s["best_method"].startswith("knn")
     md = write_markdown(s)
     assert "| broken | **no** |" in md and "| knn | yes |" in md and "seed warnings" in md
