@@ -103,6 +103,13 @@ def verdict_text(summary: dict[str, Any]) -> str:
     return " ".join(parts)
 
 
+def warnings_text(summary: dict[str, Any]) -> str:
+    """The experiment's warnings exactly as the console printed them, each naming its experiment and
+    group (``buffer b = 10 cm: paper-cnn did not learn (...)``); empty when there are none."""
+    ws = summary.get("warnings") or []
+    return "\n".join(f"warning: {w}" for w in ws)
+
+
 def _buffer_cm(group: str) -> str:
     """A buffer group's name (its distance in metres) in cm."""
     try:
@@ -207,6 +214,7 @@ def build_report(
             "why kNN is nearly exact here. "
             f"Best of our methods that learned: {rtp.get('best_method') or 'n/a'}. {verdict_text(rtp)} "
             f"{notes}.",
+            code=warnings_text(rtp),
             tables=[error_table(rtp)],
             figures=figs("random-tp"),
         )
@@ -218,6 +226,7 @@ def build_report(
                 "Localization: distance buffer (honest)",
                 "The same test blocks, with every training location closer than b to a test location "
                 "removed: what is left is extrapolation, the error a new place would see.",
+                code=warnings_text(buf),
                 tables=[buffer_table(buf)],
                 figures=figs("buffer"),
             )

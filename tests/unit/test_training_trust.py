@@ -169,3 +169,25 @@ def test_the_demo_table_ranks_only_methods_that_learned_and_its_text_names_the_o
     assert rows["random-input"][0] == "–" and rows["random-input"][2] == "NO: did not learn"
     assert rows["centroid"][2] == "reference"
     assert "random-input did not learn on this map" in verdict_text(s)
+
+
+def test_warnings_name_their_experiment_and_group_and_the_demo_page_shows_them_verbatim():
+    from opencsi.mission.page import warnings_text
+
+    rng = np.random.default_rng(2)
+    true = np.stack([rng.uniform(0, 0.6, 30), rng.choice([0.0, 0.5], 30)], 1)
+    centre = np.broadcast_to(true.mean(0), true.shape)
+    results = []
+    for group in ("0", "0.1"):
+        for m, pred in (("centroid", centre), ("paper-cnn", centre + rng.normal(0, 0.002, true.shape))):
+            r = _result(m, 0, pred, true)
+            r.update(experiment="buffer", group=group, split=f"buffer-{group}m-d0")
+            results.append(r)
+    s = summarize_experiment(results, "buffer")
+    assert [w.split(" (")[0] for w in s["warnings"]] == [
+        "buffer b = 0 cm: paper-cnn did not learn",
+        "buffer b = 10 cm: paper-cnn did not learn",
+    ]
+    text = warnings_text(s)
+    assert all(f"warning: {w}" in text for w in s["warnings"])
+    assert "buffer b = 10 cm: paper-cnn did not learn" in write_markdown(s)
