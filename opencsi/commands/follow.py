@@ -46,6 +46,21 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--floor", action="append", default=None, metavar="NAME", help="only these suite floors"
     )
     parser.add_argument("--seed", type=int, default=None, help="the run's seed (default: the config's)")
+    parser.add_argument(
+        "--seeds",
+        type=int,
+        default=1,
+        metavar="N",
+        help="noise seeds SEED..SEED+N-1: a suite floor passes when it passes on every one; tune optimises "
+        "the mean over them (default 1)",
+    )
+    parser.add_argument(
+        "--holdout-seeds",
+        type=int,
+        default=None,
+        metavar="H",
+        help="tune: re-score the best on H seeds the search never saw (default 5 with --seeds > 1, else 0)",
+    )
     parser.add_argument("--workers", type=int, default=1, help="parallel processes (default 1)")
     parser.add_argument("--executor", choices=["local", "ray"], default="local", help="process pool or Ray")
     parser.add_argument("--address", default=None, help="Ray cluster address (--executor ray)")
@@ -180,6 +195,8 @@ def run(args: argparse.Namespace) -> int:
 
         return run_gui(config, followers, floors, args)
     video = _video(args)
+    seeds = _seeds(args, config)
+    # trajectories and videos of the first seed only (the others are judged and counted)
     tasks = [
         {
             "config": args.config,
@@ -188,14 +205,15 @@ def run(args: argparse.Namespace) -> int:
             "params": params,
             "label": label,
             "floor": fname,
-            "seed": config.seed,
-            "out": str(out),
-            "video": video,
+            "seed": seed,
+            "out": str(out) if seed == seeds[0] else None,
+            "video": video if seed == seeds[0] else None,
         }
+        for seed in seeds
         for label, spec, params in followers
         for fname, fc, _ in floors
     ]
-    from opencsi.workbench.suite import judge, run_tasks
+    from opencsi.workbench.suite import judge_seeds, run_tasks
 
     out.mkdir(parents=True, exist_ok=True)
     bar = tqdm(total=len(tasks), unit="floor", desc="follow", disable=args.no_progress, file=sys.stderr)
@@ -207,16 +225,20 @@ def run(args: argparse.Namespace) -> int:
         on_result=lambda t, r: bar.update(1),
     )
     bar.close()
+    all_results, results = results, [r for r in results if r.get("seed") == seeds[0]]
     suite = {f.name: f for _, _, f in floors if f is not None}
-    verdicts = {
-        (r["label"], r["floor"]): judge(r["summary"], suite[r["floor"]].criteria)
-        for r in results
-        if r["floor"] in suite
-    }
+    by_seed: dict[tuple[str, str], list] = {}
+    for r in all_results:
+        by_seed.setdefault((r["label"], r["floor"]), []).append((r.get("seed"), r["summary"]))
+    over_seeds = {k: judge_seeds(v, suite[k[1]].criteria) for k, v in by_seed.items() if k[1] in suite}
+    verdicts = {k: (v["passed"], v["why"]) for k, v in over_seeds.items()}
     metrics = _metrics(results, verdicts, config, config_to_dict, code_version(), bool(suite))
+    metrics["seeds"] = seeds
+    for (label, floor), v in over_seeds.items():
+        metrics["followers"][label]["floors"][floor]["seeds"] = v
     (out / "metrics.json").write_text(json.dumps(metrics, indent=2))
     if suite:
-        _print_suite(results, verdicts, list(suite))
+        _print_suite(results, verdicts, list(suite), over_seeds if len(seeds) > 1 else None)
     else:
         _print_lines(results)
     if not args.no_report:
@@ -282,7 +304,16 @@ def _fmt(v: Any) -> str:
     return "-" if v is None else f"{1000 * v:.1f}"
 
 
-def _print_suite(results, verdicts, floor_names: list[str]) -> None:
+def _seeds(args: argparse.Namespace, config) -> list[int]:
+    from opencsi.errors import ConfigError
+
+    if args.seeds < 1:
+        raise ConfigError(f"--seeds must be >= 1, got {args.seeds}")
+    base = int(config.seed or 0)
+    return [base + k for k in range(args.seeds)]
+
+
+def _print_suite(results, verdicts, floor_names: list[str], over_seeds=None) -> None:
     labels = list(dict.fromkeys(r["label"] for r in results))
     by = {(r["label"], r["floor"]): r for r in results}
     w = max(len(n) for n in floor_names) + 2
@@ -298,6 +329,10 @@ def _print_suite(results, verdicts, floor_names: list[str]) -> None:
             ok = verdicts[(lab, fl)][0]
             s = r["summary"]
             cell = f"{'pass' if ok else 'FAIL'} {_fmt(s.get('cross_track_rms_m'))}"
+            if over_seeds:
+                v = over_seeds[(lab, fl)]
+                counts = f"{v['seeds_passed']}/{v['seeds']}"
+                cell = f"{'pass' if ok else 'FAIL'} {counts} {_fmt(s.get('cross_track_rms_m'))}"
             row += f"{cell}/{_fmt(s.get('cross_track_max_m'))} mm".ljust(cw)
         print(row)
     passed = []
@@ -306,6 +341,9 @@ def _print_suite(results, verdicts, floor_names: list[str]) -> None:
         passed.append(f"{n} / {len(floor_names)}".ljust(cw))
     print("passed".ljust(w) + "".join(passed))
     print("(cross-track RMS / max of the point between the ground sensors, mm)")
+    if over_seeds:
+        n = next(iter(over_seeds.values()))["seeds"]
+        print(f"(k/{n}: seeds passed; a floor passes when it passes on every seed; RMS / max: the first)")
 
 
 def _print_lines(results) -> None:
@@ -338,6 +376,8 @@ def _tune(args, config, followers, floors, out: Path) -> int:
     build_follower(config, spec, probe)  # every tuned name is a parameter of the follower
     if args.trials < 1:
         raise ConfigError(f"--trials must be >= 1, got {args.trials}")
+    seeds = _seeds(args, config)
+    holdout = args.holdout_seeds if args.holdout_seeds is not None else (5 if len(seeds) > 1 else 0)
     bar = tqdm(total=args.trials, unit="trial", desc="tune", disable=args.no_progress, file=sys.stderr)
     res = tune(
         config=args.config,
@@ -353,6 +393,9 @@ def _tune(args, config, followers, floors, out: Path) -> int:
         address=args.address,
         out=out,
         on_trial=lambda i, v: bar.update(1),
+        seeds=len(seeds),
+        holdout_seeds=holdout,
+        criteria={f.name: f.criteria for _, _, f in floors if f is not None},
     )
     bar.close()
     print(
@@ -361,5 +404,14 @@ def _tune(args, config, followers, floors, out: Path) -> int:
             f"{k} = {v:.4g}" if isinstance(v, float) else f"{k} = {v}" for k, v in res["best_params"].items()
         )
     )
+    if len(seeds) > 1:
+        print(f"  mean over seeds {seeds[0]}-{seeds[-1]}; worst seed {res['best_worst']:.6g}")
+    h = res.get("holdout")
+    if h:
+        print(
+            f"held-out seeds {h['seeds'][0]}-{h['seeds'][-1]}: mean {h['value']:.6g}, worst {h['worst']:.6g}"
+        )
+        for name, v in h["floors"].items():
+            print(f"  {name}: passed {v['seeds_passed']} of {v['seeds']} held-out seeds")
     print(f"wrote {out / 'best.toml'} and {out / 'search.png'}")
     return 0

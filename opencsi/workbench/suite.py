@@ -88,6 +88,28 @@ def judge(summary: dict[str, Any], criteria: dict[str, Any]) -> tuple[bool, list
     return not why, why
 
 
+def judge_seeds(
+    runs: Sequence[tuple[int | None, dict[str, Any]]], criteria: dict[str, Any], required_share: float = 1.0
+) -> dict[str, Any]:
+    """A floor judged over noise seeds (``runs``: ``(seed, summary)`` each): it passes when at least
+    ``required_share`` of the seeds pass (1.0: every seed; :func:`opencsi.core.stats.pass_count`).
+    Returns ``{"passed", "seeds_passed", "seeds", "why", "per_seed": [{"seed", "passed", "why"}]}``; each
+    reason names its seed where there are several."""
+    from opencsi.core import stats
+
+    per = [(seed, *judge(summary, criteria)) for seed, summary in runs]
+    pc = stats.pass_count([ok for _, ok, _ in per], required_share)
+    many = len(per) > 1
+    why = [f"seed {s}: {w}" if many else w for s, ok, ws in per if not ok for w in ws]
+    return {
+        "passed": pc["pass"],
+        "seeds_passed": pc["passed"],
+        "seeds": pc["runs"],
+        "why": why,
+        "per_seed": [{"seed": s, "passed": ok, "why": ws} for s, ok, ws in per],
+    }
+
+
 def follow_task(task: dict[str, Any]) -> dict[str, Any]:
     """Drive one follower over one floor (a task dict; module-level so that it pickles).
 
@@ -139,6 +161,7 @@ def follow_task(task: dict[str, Any]) -> dict[str, Any]:
     return {
         "label": label,
         "floor": floor,
+        "seed": task.get("seed"),
         "lines": [r.metrics() for r in runs],
         "summary": summarize(runs),
         "sim_s": float(sum(r.duration_s for r in runs)),

@@ -9,6 +9,12 @@ The objective is a metric of :func:`opencsi.workbench.drive.summarize`, averaged
 whose lines are not all completed adds ``INCOMPLETE_PENALTY`` to it (a follower that leaves the tape is
 worse than any that follows it). ``distance_m`` and ``lines_completed`` are maximised, the rest
 minimised.
+
+With ``seeds`` > 1 every trial drives each floor once per noise seed (``seed``, ``seed + 1``, ...): the
+search optimises the mean of the per-seed objectives and records the worst. The best parameters are then
+re-scored on ``holdout_seeds`` seeds the search never saw (the next ones), since a value tuned on one
+draw of noise overfits it; ``best.toml`` records both scores and, for suite floors, how many held-out
+seeds each floor passed (:func:`opencsi.workbench.suite.judge_seeds`).
 """
 
 from __future__ import annotations
@@ -17,6 +23,7 @@ import contextlib
 import json
 import logging
 import math
+import textwrap
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -87,9 +94,14 @@ def tune(
     address: str | None,
     out: Path,
     on_trial: Callable[[int, float], None] | None = None,
+    seeds: int = 1,
+    holdout_seeds: int = 0,
+    criteria: dict[str, dict[str, Any]] | None = None,
 ) -> dict[str, Any]:
     """Run the search; write ``out/best.toml`` (a ``[follower]`` snippet), ``out/trials.json`` and
-    ``out/search.png``; return ``{"best_params", "best_value", "trials": [...]}``."""
+    ``out/search.png``; return ``{"best_params", "best_value", "best_worst", "trials": [...],
+    "holdout": {...} or None}`` (``criteria``: floor name -> suite pass criteria, for the held-out pass
+    counts)."""
     try:
         import optuna
     except ImportError:
@@ -100,6 +112,9 @@ def tune(
 
     if objective not in OBJECTIVES:
         raise ConfigError(f"--objective {objective!r}: known: {', '.join(OBJECTIVES)}")
+    if seeds < 1 or holdout_seeds < 0:
+        raise ConfigError(f"--seeds must be >= 1 and --holdout-seeds >= 0, got {seeds} and {holdout_seeds}")
+    train_seeds = [seed + k for k in range(seeds)]
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     study = optuna.create_study(
         direction="maximize" if objective in MAXIMISE else "minimize",
@@ -123,46 +138,114 @@ def tune(
                     else:
                         p[name] = t.suggest_float(name, lo, hi, log=kind == "log")
                 params_of.append(p)
-                for floor_name, floor_cfg in floors:
-                    tasks.append(
-                        {
-                            "config": config,
-                            "floor_config": floor_cfg,
-                            "follower": spec,
-                            "params": p,
-                            "label": spec,
-                            "floor": floor_name,
-                            "seed": seed,
-                        }
-                    )
+                tasks += _tasks(config, spec, p, floors, train_seeds)
             results = run_tasks(tasks, workers=workers, executor=executor, address=address)
+            per_trial = len(floors) * len(train_seeds)
             for k, t in enumerate(asked):
-                mine = results[k * len(floors) : (k + 1) * len(floors)]
-                value = score(mine, objective)
+                mine = results[k * per_trial : (k + 1) * per_trial]
+                value, worst, per_seed = seed_scores(mine, objective)
                 study.tell(t, value)
                 history.append(
                     {
                         "trial": t.number,
                         "params": {n: params_of[k][n] for n, *_ in space},
                         "value": value,
-                        "floors": {r["floor"]: r["summary"] for r in mine},
+                        "worst": worst,
+                        "per_seed": per_seed,
+                        "floors": {r["floor"]: r["summary"] for r in mine if r.get("seed") == train_seeds[0]},
                     }
                 )
                 if on_trial:
                     on_trial(t.number, value)
-    best = study.best_trial
-    best_params = {**base_params, **best.params}
+        best = study.best_trial
+        best_params = {**base_params, **best.params}
+        best_worst = next(h["worst"] for h in history if h["trial"] == best.number)
+        holdout = None
+        if holdout_seeds:
+            held = [seed + seeds + k for k in range(holdout_seeds)]
+            res = run_tasks(
+                _tasks(config, spec, best_params, floors, held),
+                workers=workers,
+                executor=executor,
+                address=address,
+            )
+            h_mean, h_worst, h_per = seed_scores(res, objective)
+            holdout = {"seeds": held, "value": h_mean, "worst": h_worst, "per_seed": h_per, "floors": {}}
+            if criteria:
+                from opencsi.workbench.suite import judge_seeds
+
+                for name, _ in floors:
+                    if name in criteria:
+                        runs = [(r.get("seed"), r["summary"]) for r in res if r["floor"] == name]
+                        v = judge_seeds(runs, criteria[name])
+                        holdout["floors"][name] = {
+                            k: v[k] for k in ("passed", "seeds_passed", "seeds", "why")
+                        }
     out.mkdir(parents=True, exist_ok=True)
-    (out / "best.toml").write_text(snippet(spec, best_params, objective, best.value, seed, len(history)))
+    search = {"seeds": train_seeds, "value": best.value, "worst": best_worst}
+    (out / "best.toml").write_text(
+        snippet(spec, best_params, objective, best.value, seed, len(history), search, holdout)
+    )
     (out / "trials.json").write_text(
         json.dumps(
-            {"objective": objective, "seed": seed, "spec": spec, "space": space, "trials": history},
+            {
+                "objective": objective,
+                "objective_is": objective_label(objective, len(train_seeds)),
+                "seed": seed,
+                "seeds": train_seeds,
+                "spec": spec,
+                "space": space,
+                "trials": history,
+                "holdout": holdout,
+            },
             indent=2,
             default=str,
         )
     )
-    plot_search(history, space, objective, out / "search.png")
-    return {"best_params": best_params, "best_value": best.value, "trials": history}
+    plot_search(history, space, objective, out / "search.png", n_seeds=len(train_seeds))
+    return {
+        "best_params": best_params,
+        "best_value": best.value,
+        "best_worst": best_worst,
+        "trials": history,
+        "holdout": holdout,
+    }
+
+
+def _tasks(config, spec, params, floors, seeds) -> list[dict[str, Any]]:
+    """One task per (floor, seed), floors outermost."""
+    return [
+        {
+            "config": config,
+            "floor_config": floor_cfg,
+            "follower": spec,
+            "params": params,
+            "label": spec,
+            "floor": floor_name,
+            "seed": s,
+        }
+        for floor_name, floor_cfg in floors
+        for s in seeds
+    ]
+
+
+def seed_scores(results: list[dict[str, Any]], objective: str) -> tuple[float, float, dict[str, float]]:
+    """``(mean, worst, {seed: objective})``: :func:`score` per noise seed over its floors, their mean and
+    the worst of them (the largest, or the smallest for a maximised objective)."""
+    by: dict[Any, list[dict[str, Any]]] = {}
+    for r in results:
+        by.setdefault(r.get("seed"), []).append(r)
+    per = {str(s): score(rs, objective) for s, rs in by.items()}
+    vals = list(per.values())
+    worst = min(vals) if objective in MAXIMISE else max(vals)
+    return sum(vals) / len(vals), worst, per
+
+
+def objective_label(objective: str, n_seeds: int) -> str:
+    """What the search optimises, in words (the plot's axis, trials.json)."""
+    pen = "" if objective in MAXIMISE else f", +{INCOMPLETE_PENALTY:g} per floor not completed"
+    over = f"mean over {n_seeds} noise seeds of " if n_seeds > 1 else ""
+    return f"{over}the floors' mean {objective}{pen}"
 
 
 def _toml(v: Any) -> str:
@@ -177,10 +260,36 @@ def _toml(v: Any) -> str:
     return json.dumps(str(v))
 
 
-def snippet(spec: str, params: dict[str, Any], objective: str, value: float, seed: int, n: int) -> str:
-    """The best parameters as a ``[follower]`` table to paste into a config (or pass as ``--follower``)."""
-    lines = [
-        f"# opencsi follow tune: best of {n} trials by {objective} = {value:.6g} (seed {seed})",
+def _seed_range(seeds: list[int]) -> str:
+    return f"seed {seeds[0]}" if len(seeds) == 1 else f"seeds {seeds[0]}-{seeds[-1]}"
+
+
+def snippet(
+    spec: str,
+    params: dict[str, Any],
+    objective: str,
+    value: float,
+    seed: int,
+    n: int,
+    search: dict[str, Any] | None = None,
+    holdout: dict[str, Any] | None = None,
+) -> str:
+    """The best parameters as a ``[follower]`` table to paste into a config (or pass as ``--follower``);
+    comments record the search's score (mean and worst over its seeds) and the held-out seeds' score."""
+    lines = [f"# opencsi follow tune: best of {n} trials by {objective} = {value:.6g} (seed {seed})"]
+    if search and len(search["seeds"]) > 1:
+        lines.append(
+            f"# search: {_seed_range(search['seeds'])}: mean {search['value']:.6g}, "
+            f"worst {search['worst']:.6g}"
+        )
+    if holdout:
+        lines.append(
+            f"# held out: {_seed_range(holdout['seeds'])} (never seen by the search): "
+            f"mean {holdout['value']:.6g}, worst {holdout['worst']:.6g}"
+        )
+        for name, v in holdout.get("floors", {}).items():
+            lines.append(f"# held out: {name}: passed {v['seeds_passed']} of {v['seeds']} seeds")
+    lines += [
         "[follower]",
         f"kind = {json.dumps(spec)}",
     ]
@@ -188,8 +297,9 @@ def snippet(spec: str, params: dict[str, Any], objective: str, value: float, see
     return "\n".join(lines) + "\n"
 
 
-def plot_search(history: list[dict[str, Any]], space, objective: str, path: Path) -> Path:
-    """Objective per trial with the best so far, and the objective against each parameter."""
+def plot_search(history: list[dict[str, Any]], space, objective: str, path: Path, n_seeds: int = 1) -> Path:
+    """Objective per trial with the best so far (and each trial's worst seed), and the objective against
+    each parameter; the axis says what the objective is (:func:`objective_label`)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -202,8 +312,10 @@ def plot_search(history: list[dict[str, Any]], space, objective: str, path: Path
     ax.plot(vals, "o", ms=3, label="trial")
     best = np.minimum.accumulate(vals) if objective not in MAXIMISE else np.maximum.accumulate(vals)
     ax.plot(best, "-", label="best so far")
+    if n_seeds > 1:
+        ax.plot([h.get("worst", np.nan) for h in history], "x", ms=3, label="worst seed")
     ax.set_xlabel("trial")
-    ax.set_ylabel(objective)
+    ax.set_ylabel("\n".join(textwrap.wrap(objective_label(objective, n_seeds), 40)), fontsize=8)
     ax.set_yscale("symlog", linthresh=1e-3)
     ax.legend(fontsize=8)
     for ax, (name, *_rest) in zip(axes[0, 1:], space, strict=True):

@@ -357,3 +357,116 @@ def test_tune_on_a_local_ray_writes_the_best_of_its_trials(setup, capsys):
     assert best["ray"] == best["local"]
     trials = json.loads((setup / "ray" / "trials.json").read_text())["trials"]
     assert len(trials) == 2 and all(math.isfinite(t["value"]) for t in trials)
+
+
+SUITE = """
+[[floor]]
+name = "one"
+file = "one.toml"
+what = "a short line"
+completed = true
+max_cross_track_rms_m = 0.05
+
+[[floor]]
+name = "two"
+file = "two.toml"
+what = "the same line, further on"
+completed = true
+max_cross_track_rms_m = 0.05
+"""
+
+
+@pytest.fixture
+def suite(setup):
+    (setup / "one.toml").write_text(FLOOR[FLOOR.index("[[floor") :])
+    (setup / "two.toml").write_text(FLOOR[FLOOR.index("[[floor") :].replace("0.5]", "0.7]"))
+    (setup / "suite.toml").write_text(SUITE)
+    return setup
+
+
+def test_a_floor_passes_over_seeds_only_when_every_seed_passes():
+    from opencsi.workbench.suite import judge_seeds
+
+    good = {"completed": True, "cross_track_rms_m": 0.01}
+    bad = {"completed": False, "lines_completed": 0, "lines": 1, "cross_track_rms_m": 0.01}
+    v = judge_seeds([(0, good), (1, bad), (2, good)], {"completed": True})
+    assert (v["passed"], v["seeds_passed"], v["seeds"]) == (False, 2, 3)
+    assert v["why"] == ["seed 1: 0 of 1 lines completed"]
+    assert judge_seeds([(0, good), (1, bad)], {"completed": True}, required_share=0.5)["passed"]
+
+
+def test_the_suite_on_several_seeds_counts_passes_per_floor(suite, capsys):
+    out = suite / "s"
+    args = [
+        "follow",
+        "--config",
+        str(suite / "floor.toml"),
+        "--suite",
+        "--suite-index",
+        str(suite / "suite.toml"),
+    ]
+    rc = main(
+        [
+            *args,
+            "--out",
+            str(out),
+            "--no-progress",
+            "--no-report",
+            "--follower",
+            "mine.py:Mine",
+            "--seeds",
+            "3",
+        ]
+    )
+    assert rc == 0
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["seeds"] == [0, 1, 2]
+    floors = metrics["followers"]["mine.py:Mine"]["floors"]
+    assert {n: (f["seeds"]["seeds_passed"], f["seeds"]["seeds"]) for n, f in floors.items()} == {
+        "one": (3, 3),
+        "two": (3, 3),
+    }
+    text = capsys.readouterr().out
+    assert "pass 3/3" in text and "passes on every seed" in text
+    # trajectories of the first seed only
+    assert len(list((out / "trajectories").glob("*.csv"))) == 2
+
+
+def test_tune_over_seeds_rescores_the_best_on_held_out_seeds(suite, capsys):
+    out = suite / "t"
+    rc = main(
+        [
+            "follow",
+            "tune",
+            "--config",
+            str(suite / "floor.toml"),
+            "--suite",
+            "--suite-index",
+            str(suite / "suite.toml"),
+            "--out",
+            str(out),
+            "--no-progress",
+            "--follower",
+            "mine.py:Mine",
+            "--param",
+            "turn=20:80",
+            "--trials",
+            "2",
+            "--seeds",
+            "2",
+            "--holdout-seeds",
+            "2",
+        ]
+    )
+    assert rc == 0
+    trials = json.loads((out / "trials.json").read_text())
+    assert trials["seeds"] == [0, 1] and trials["holdout"]["seeds"] == [2, 3]
+    assert all(set(t["per_seed"]) == {"0", "1"} and t["worst"] >= t["value"] for t in trials["trials"])
+    assert (
+        "mean over 2 noise seeds" in trials["objective_is"]
+        and "per floor not completed" in trials["objective_is"]
+    )
+    best = (out / "best.toml").read_text()
+    assert "# search: seeds 0-1: mean" in best and "# held out: seeds 2-3 (never seen by the search)" in best
+    assert "# held out: one: passed 2 of 2 seeds" in best and "# held out: two: passed 2 of 2 seeds" in best
+    assert "held-out seeds 2-3" in capsys.readouterr().out
