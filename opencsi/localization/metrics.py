@@ -1,7 +1,6 @@
-"""Errors per test location, aggregates, bootstrap intervals over test locations, paired comparisons.
-
-reference.md §5: bootstrap over test locations (not snapshots), paired comparisons on the same test points,
-median / mean / p90 beside the no-information baseline.
+"""Errors per test location and their aggregates (median / mean / p90 beside the no-information baseline,
+reference.md §5). Intervals and paired comparisons are :mod:`opencsi.core.stats`'s: over the split's
+independent units, not single locations or snapshots.
 """
 
 from __future__ import annotations
@@ -57,79 +56,4 @@ def summarize(errors_m: np.ndarray) -> dict[str, float]:
         "mean_m": float(e.mean()),
         "p90_m": float(np.percentile(e, 90)),
         "n": int(e.size),
-    }
-
-
-def bootstrap_ci(
-    errors_m: np.ndarray,
-    rng: np.random.Generator,
-    stat: str = "median",
-    n_boot: int = 2000,
-    level: float = 0.95,
-) -> tuple[float, float]:
-    """Percentile bootstrap interval of ``stat`` (median, mean, p90) over test locations."""
-    e = np.asarray(errors_m, dtype=np.float64)
-    if e.size == 0:
-        return (float("nan"), float("nan"))
-    idx = rng.integers(0, e.size, size=(n_boot, e.size))
-    s = _stat(e[idx], stat)
-    a = (1 - level) / 2
-    return (float(np.quantile(s, a)), float(np.quantile(s, 1 - a)))
-
-
-def _stat(x: np.ndarray, stat: str) -> np.ndarray:
-    if stat == "median":
-        return np.median(x, axis=-1)
-    if stat == "mean":
-        return x.mean(axis=-1)
-    if stat == "p90":
-        return np.percentile(x, 90, axis=-1)
-    raise ValueError(f"unknown statistic {stat!r}; known: median, mean, p90")
-
-
-def paired_comparison(
-    err_a_m: np.ndarray,
-    err_b_m: np.ndarray,
-    rng: np.random.Generator,
-    n_boot: int = 2000,
-    level: float = 0.95,
-) -> dict[str, float]:
-    """Compare method A with method B on the same test locations (arrays aligned location by location).
-
-    Returns the difference of medians ``median(A) - median(B)`` with a paired bootstrap interval
-    (locations resampled together), the median of the per-location differences, the fraction of locations
-    where A is better, and the Wilcoxon signed-rank p-value. Negative differences mean A is better.
-    """
-    a = np.asarray(err_a_m, dtype=np.float64)
-    b = np.asarray(err_b_m, dtype=np.float64)
-    if a.shape != b.shape:
-        raise ValueError(f"paired comparison needs aligned arrays, got {a.shape} and {b.shape}")
-    if a.size == 0:
-        nan = float("nan")
-        return {
-            "diff_median_m": nan,
-            "ci_low_m": nan,
-            "ci_high_m": nan,
-            "median_of_diff_m": nan,
-            "frac_a_better": nan,
-            "wilcoxon_p": nan,
-            "n": 0,
-        }
-    idx = rng.integers(0, a.size, size=(n_boot, a.size))
-    d = np.median(a[idx], axis=1) - np.median(b[idx], axis=1)
-    q = (1 - level) / 2
-    try:
-        from scipy.stats import wilcoxon
-
-        p = float(wilcoxon(a, b).pvalue) if np.any(a != b) else 1.0
-    except ValueError:
-        p = float("nan")
-    return {
-        "diff_median_m": float(np.median(a) - np.median(b)),
-        "ci_low_m": float(np.quantile(d, q)),
-        "ci_high_m": float(np.quantile(d, 1 - q)),
-        "median_of_diff_m": float(np.median(a - b)),
-        "frac_a_better": float(np.mean(a < b)),
-        "wilcoxon_p": p,
-        "n": int(a.size),
     }

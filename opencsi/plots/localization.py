@@ -11,6 +11,8 @@ from typing import Any
 
 import numpy as np
 
+from opencsi.plots.palette import method_colours
+
 log = logging.getLogger(__name__)
 
 
@@ -44,6 +46,7 @@ def plot_median_by_group(results: list[dict[str, Any]], path: Path, title: str) 
             per[r["method"] + "+avg"][r["group"]].append(float(np.median(r["test"]["error_avg_m"])))
     fig, ax = plt.subplots(figsize=(8.5, 4), layout="constrained")
     xs = np.arange(len(groups))
+    colour = method_colours(sorted(per))
     for i, (m, d) in enumerate(sorted(per.items())):
         mu = [100 * np.mean(d[g]) if d[g] else np.nan for g in groups]
         sd = [100 * np.std(d[g]) if d[g] else np.nan for g in groups]
@@ -54,6 +57,7 @@ def plot_median_by_group(results: list[dict[str, Any]], path: Path, title: str) 
             marker="o",
             capsize=3,
             label=m,
+            color=colour[m],
             linestyle="--" if m.endswith("+avg") else "-",
         )
     ax.set_xticks(xs, groups)
@@ -106,6 +110,10 @@ def plot_cdfs(results: list[dict[str, Any]], path: Path, title: str) -> Path:
     fig, axes = plt.subplots(
         nrow, ncol, figsize=(3.6 * ncol + 1.6, 3.2 * nrow), squeeze=False, layout="constrained"
     )
+    names = {r["method"] for r in results} | {
+        r["method"] + "+avg" for r in results if r["method"] != "centroid"
+    }
+    colour = method_colours(sorted(names))
     for ax, g in zip(axes.ravel(), groups, strict=False):
         per: dict[str, list[float]] = defaultdict(list)
         for r in results:
@@ -117,7 +125,11 @@ def plot_cdfs(results: list[dict[str, Any]], path: Path, title: str) -> Path:
         for m, e in sorted(per.items()):
             e = np.sort(100 * np.asarray(e))
             ax.plot(
-                e, np.arange(1, e.size + 1) / e.size, label=m, linestyle="--" if m.endswith("+avg") else "-"
+                e,
+                np.arange(1, e.size + 1) / e.size,
+                label=m,
+                color=colour[m],
+                linestyle="--" if m.endswith("+avg") else "-",
             )
         ax.set_title(f"{title} {g}", fontsize=9)
         ax.set_xlabel("error (cm)")

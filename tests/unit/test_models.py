@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 import torch
 
+from opencsi.core import stats
 from opencsi.localization.baselines import KNNLocalizer, centroid_predict
 from opencsi.localization.data import (
     CSIDataset,
@@ -17,7 +18,7 @@ from opencsi.localization.data import (
     load_features,
     save_features,
 )
-from opencsi.localization.metrics import bootstrap_ci, location_errors, paired_comparison, summarize
+from opencsi.localization.metrics import location_errors, summarize
 from opencsi.localization.models import PaperCNN, count_parameters, paper_cnn_flops, paper_loss
 from opencsi.localization.sanitise import invariant_features, knn_vectors
 from opencsi.localization.synthetic import POINT_OFFSETS_HZ, sanitise_phase, synthetic_feature_set
@@ -192,11 +193,12 @@ def test_location_errors_group_snapshots_and_average_predictions():
 def test_bootstrap_interval_covers_the_median_and_paired_test_sees_a_shift():
     rng = np.random.default_rng(0)
     a = rng.exponential(0.5, size=300)
-    lo, hi = bootstrap_ci(a, np.random.default_rng(1))
+    each = stats.design(np.arange(a.size))  # every location its own unit
+    lo, hi = stats.median_ci(a, each, np.random.default_rng(1))
     assert lo < np.median(a) < hi and hi - lo < 0.2
     b = a + 0.1 + rng.normal(0, 0.01, size=a.size)
-    c = paired_comparison(a, b, np.random.default_rng(2))
-    assert c["ci_high_m"] < 0 and c["frac_a_better"] > 0.95 and c["wilcoxon_p"] < 1e-6
+    c = stats.paired(a, b, each, np.random.default_rng(2))
+    assert c["ci_high_m"] < 0 and c["frac_units_a_better"] > 0.95 and c["wilcoxon_p"] < 1e-6
     assert summarize(np.array([1.0, 2.0, 3.0]))["median_m"] == 2.0
 
 
