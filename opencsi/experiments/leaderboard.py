@@ -145,7 +145,9 @@ def _cell(
         elif ref is not None:
             dl = _delta(m, ref, pools, by_pair, cmp["rankable"], rng)
             row["delta_vs_ref_m"], row["delta_ci_m"] = dl["diff_m"], dl["ci_m"]
-            row["delta_wilcoxon_p"], row["delta_p_holm"] = dl["p"], dl["p_holm"]
+            # a p over single locations would claim what the units cannot: none where they are too few
+            row["delta_wilcoxon_p"] = dl["p"] if cmp["rankable"] else None
+            row["delta_p_holm"] = dl["p_holm"]
         rows[m] = row
     ranked = sorted((m for m in family), key=lambda m: (rows[m]["rank"] or 0, rows[m]["median_m"]))
     rest = sorted(

@@ -123,6 +123,7 @@ def test_one_held_out_line_is_too_few_units_to_rank():
     assert {r["rank"] for r in cell["methods"].values()} == {None}
     assert cell["warnings"] == [cell["too_few"]] and "too few independent units to rank" in cell["too_few"]
     assert "1 held-out line" in cell["too_few"] and cell["winner"] is None
+    assert {r["delta_wilcoxon_p"] for r in cell["methods"].values()} == {None}  # no p over single locations
     md = write_markdown(board | {"run": {"splits": ["line-out"]}})
     assert "too few independent units to rank" in md
 
