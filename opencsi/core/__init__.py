@@ -6,7 +6,9 @@
   points) resolved lazily;
 - :mod:`~opencsi.core.thymio`: the Thymio II's geometry, read once from ``assets/thymio/twin.toml``;
 - :mod:`~opencsi.core.paths`: the package's data files and built-in names;
-- :mod:`~opencsi.core.progress`: the one progress bar.
+- :mod:`~opencsi.core.progress`: the one progress bar;
+- :mod:`~opencsi.core.stats`: the one statistics layer (resampling units, paired block bootstrap,
+  Wilcoxon, Holm, partial-order ranks, pass counts over seeds) under every ranking and pass/fail.
 
 The bottom layer: it imports only ``opencsi.errors``, ``opencsi._version`` and the standard library and
 third-party packages that ``import opencsi`` may load (no pybullet, serial, torch or h5py at import).

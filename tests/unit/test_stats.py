@@ -107,3 +107,22 @@ def test_a_seed_pass_needs_every_seed_unless_a_share_is_given():
     assert stats.pass_count([True, True, False]) == {"passed": 2, "runs": 3, "pass": False}
     assert stats.pass_count([True, True, False], required_share=0.6)["pass"]
     assert not stats.pass_count([])["pass"]
+
+
+def test_the_stats_module_imports_nothing_of_the_project_but_its_errors():
+    import ast
+    from pathlib import Path
+
+    tree = ast.parse(Path(stats.__file__).read_text())
+    mods = {n.module for n in ast.walk(tree) if isinstance(n, ast.ImportFrom) and n.module}
+    mods |= {a.name for n in ast.walk(tree) if isinstance(n, ast.Import) for a in n.names}
+    assert {m for m in mods if m.startswith("opencsi")} == {"opencsi.errors"}
+    assert {m.split(".")[0] for m in mods} <= {
+        "opencsi",
+        "numpy",
+        "scipy",
+        "collections",
+        "dataclasses",
+        "typing",
+        "__future__",
+    }
