@@ -206,7 +206,8 @@ def write_markdown(summary: dict[str, Any]) -> str:
             r = ms[name]
             c = gs["comparisons"].get(f"{name} vs {REFERENCE_METHOD}")
             cmp = f"{_cm(c['diff_median_m'])} [{_cm(c['ci_low_m'])}, {_cm(c['ci_high_m'])}]" if c else ""
-            p = f"{c['wilcoxon_p']:.2g}" if c else ""
+            # with too few units a p over single locations would claim what they cannot
+            p = f"{c['wilcoxon_p']:.2g}" if c and not gs.get("too_few") else ""
             lines.append(
                 f"| {name} | {_learned(name, r)} | {_cm(r['median_m'])} [{_cm(r['median_ci_m'][0])}, "
                 f"{_cm(r['median_ci_m'][1])}] | {_cm(r['mean_m'])} | {_cm(r['p90_m'])} | {r['runs']} | "

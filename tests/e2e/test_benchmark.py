@@ -227,6 +227,12 @@ def test_the_plugin_runs_through_opencsi_experiment_too(setup):
     assert rc == 0
     summary = json.loads((out / "summary.json").read_text())
     assert "mine" in summary["groups"]["all"]["methods"]
+    assert summary["groups"]["all"]["unit"] == "50 cm x 50 cm tile"
+    import csv
+
+    with open(out / "errors.csv") as f:
+        rows = list(csv.DictReader(f))
+    assert {r["method"] for r in rows} == {"centroid", "mine"} and rows[0]["split"] == "random-tp:all"
 
 
 @pytest.mark.skipif(browser.CHROMIUM is None, reason="chromium is not installed (make test installs it)")
