@@ -27,7 +27,7 @@ from typing import Any
 import numpy as np
 
 from opencsi.core import stats
-from opencsi.experiments.verdict import Pooled, honest_paired, judge_group, pooled
+from opencsi.experiments.verdict import Pooled, honest_paired, judge_group, pooled, vs_centroid
 from opencsi.localization.metrics import summarize
 
 #: the default reference of the Δ column, when the board holds it (else the first method)
@@ -93,9 +93,7 @@ def _cell(
     if CENTROID in pools:
         for m in methods:
             if m != CENTROID:
-                group["comparisons"][f"{m} vs {CENTROID}"] = honest_paired(
-                    pools[m], pools[CENTROID], rng, N_BOOT
-                )
+                group["comparisons"][f"{m} vs {CENTROID}"] = vs_centroid(pools[m], pools[CENTROID])
     judge_group(
         [r for m in methods for r in runs_by_method[m]], group, lambda m: [(m, "error_m")], seed=seed + 1
     )

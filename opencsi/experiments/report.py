@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 
 from opencsi.core import stats
-from opencsi.experiments.verdict import Pooled, honest_paired, judge_group, learned_map, pooled
+from opencsi.experiments.verdict import Pooled, honest_paired, judge_group, learned_map, pooled, vs_centroid
 from opencsi.localization.metrics import summarize
 
 BASELINES = ("centroid", "random-input")
@@ -77,7 +77,11 @@ def summarize_group(results: list[dict[str, Any]], seed: int = 0) -> dict[str, A
         for name, pl in pools.items():
             if name == ref or pl.keys != pools[ref].keys:
                 continue
-            comparisons[f"{name} vs {ref}"] = honest_paired(pl, pools[ref], rng, N_BOOT)
+            comparisons[f"{name} vs {ref}"] = (
+                vs_centroid(pl, pools[ref])
+                if ref == "centroid"
+                else honest_paired(pl, pools[ref], rng, N_BOOT)
+            )
     any_pool = next(iter(pools.values()), None)
     d = any_pool.design() if any_pool else stats.design([])
     out = {

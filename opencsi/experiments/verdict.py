@@ -37,6 +37,8 @@ from opencsi.core import stats
 MIN_SPREAD_RATIO = 0.25
 REFERENCE = "centroid"
 N_BOOT = 2000
+#: the bootstrap seed of every comparison against the centroid (see :func:`vs_centroid`)
+VERDICT_SEED = 20_240_601
 
 
 @dataclass(frozen=True)
@@ -162,7 +164,14 @@ def _verdict(ci_high: float | None, ratio: float, loss_ok: bool | None) -> tuple
     return not why, why
 
 
-def _run_evidence(r: dict[str, Any], key: str, ref: dict[str, Any] | None, rng) -> dict[str, Any]:
+def vs_centroid(a: Pooled, centroid: Pooled) -> dict[str, Any]:
+    """:func:`honest_paired` of a method against the centroid with its own fixed bootstrap seed
+    (:data:`VERDICT_SEED`), so that the same errors get the same verdict whoever asks (``opencsi
+    experiment``, the benchmark) and in whatever order."""
+    return honest_paired(a, centroid, np.random.default_rng(VERDICT_SEED), N_BOOT)
+
+
+def _run_evidence(r: dict[str, Any], key: str, ref: dict[str, Any] | None) -> dict[str, Any]:
     ps, ts, ratio = spread_ratio(r)
     h = r.get("history") or {}
     ev: dict[str, Any] = {
@@ -180,7 +189,7 @@ def _run_evidence(r: dict[str, Any], key: str, ref: dict[str, Any] | None, rng) 
     }
     ci = None
     if ref is not None:
-        c = honest_paired(pooled([r], key), pooled([ref]), rng, N_BOOT)
+        c = vs_centroid(pooled([r], key), pooled([ref]))
         ev["vs_centroid"] = {
             k: c[k] for k in ("diff_median_m", "ci_low_m", "ci_high_m", "n", "n_units", "interval_unit")
         }
@@ -211,7 +220,6 @@ def judge_group(
         group: :func:`opencsi.experiments.report.summarize_group`'s output for them.
         variants: ``method -> [(row name, error key), ...]`` as the summary names its rows.
     """
-    rng = np.random.default_rng(seed)
     by_method: dict[str, list[dict[str, Any]]] = defaultdict(list)
     for r in results:
         by_method[r["method"]].append(r)
@@ -227,7 +235,7 @@ def judge_group(
                 row["learned"] = False
                 row["verdict"] = {"why_not": ["the reference: it predicts the training centroid"], "runs": []}
                 continue
-            evs = [_run_evidence(r, key, ref_by_split.get(r["split"]), rng) for r in runs]
+            evs = [_run_evidence(r, key, ref_by_split.get(r["split"])) for r in runs]
             ratio = float(np.median([e["spread_ratio"] for e in evs]))
             c = group["comparisons"].get(f"{name} vs {REFERENCE}")
             loss_flags = [e for e in (_loss_ok(r.get("history") or {}) for r in runs) if e is not None]

@@ -183,3 +183,19 @@ def test_splits_parse_with_distances_in_cm():
     for bad in ("spacing", "holes:3", "nope", "spacing:-1"):
         with pytest.raises(ConfigError):
             parse_split(bad)
+
+
+def test_the_board_and_the_experiment_give_the_same_verdict_on_the_same_results():
+    from opencsi.experiments.report import summarize_experiment
+
+    res = [
+        {**r, "group": "all", "snapshot_errors": {"median_m": float(np.median(r["test"]["error_m"]))}}
+        for r in _results()
+    ]
+    for r in res:
+        r["test"] = {**r["test"], "error_avg_m": r["test"]["error_m"]}
+    exp = summarize_experiment(res, "random-tp")["groups"]["all"]["methods"]
+    board = build_leaderboard(res, {}, order=ORDER)["maps"]["room"]["splits"]["random-tp"]["methods"]
+    for m in ("paper-cnn", "good", "tie", "collapsed"):
+        assert exp[m]["learned"] == board[m]["learned"], m
+        assert exp[m]["verdict"]["vs_centroid"] == board[m]["verdict"]["vs_centroid"], m
