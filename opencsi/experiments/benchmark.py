@@ -327,6 +327,8 @@ def run_benchmark(
                 run[k] = prev[k]
         run["report_only"] = True
     board = build_leaderboard(results, run, order=names, reference=ref)
+    for w in board["warnings"]:  # each names its map and split, as leaderboard.md shows it
+        log.warning("%s", w)
     write_outputs(board, results, out, plots=plots)
     if failed:
         names = sorted({f["method"] for f in failed})
