@@ -15,13 +15,6 @@ class BackendError(OpenCSIError):
     """A backend cannot be created or used."""
 
 
-class UnknownBackendError(BackendError, KeyError):
-    """A backend name that the registry does not know; the message lists the known names."""
-
-    def __str__(self) -> str:  # KeyError would quote the message
-        return str(self.args[0]) if self.args else ""
-
-
 class DependencyNotInstalled(BackendError, ImportError):
     """A backend needs an optional package; the message says which ``pip install`` fixes it."""
 
@@ -48,10 +41,6 @@ class FormatError(OpenCSIError, ValueError):
 
 class SurveyError(OpenCSIError):
     """The survey cannot go on (line lost, inconsistent resume state)."""
-
-
-class NotBuiltYet(OpenCSIError):
-    """A subcommand or feature that this version of the project does not have yet."""
 
 
 class FollowerError(SurveyError):

@@ -19,9 +19,10 @@ from typing import Any
 from urllib.parse import urlsplit
 
 from opencsi.config import Config
-from opencsi.core import plugins
+from opencsi.core import parts, plugins
 from opencsi.core.plugins import PIP_HINTS, PluginError
 from opencsi.core.rig import BuildContext, Radio, Rig, Robot, WallClock, WorldClock
+from opencsi.core.split import SplitProtocol
 from opencsi.errors import ConfigError
 
 __all__ = [
@@ -35,78 +36,22 @@ __all__ = [
     "make_channel",
     "make_channel_model",
     "make_rig",
-    "robot_backend",
+    "make_split",
     "robot_spec",
 ]
 
-ROBOTS = plugins.define(
-    "robot",
-    "opencsi.robots",
-    {
-        "pybullet": "opencsi.twin.robot:PyBulletRobot",
-        "ideal": "opencsi.twin.ideal:IdealRobot",
-        "thymio": "opencsi.hardware.thymio:ThymioRobot",
-    },
-    "an opencsi.core.rig.Robot subclass",
-)
-RADIOS = plugins.define(
-    "radio",
-    "opencsi.radios",
-    {"sim": "opencsi.twin.radio:SimRadio", "srsue": "opencsi.hardware.srsue:SrsueRadio", "none": ""},
-    "an opencsi.core.rig.Radio subclass",
-)
-FOLLOWERS = plugins.define(
-    "follower",
-    "opencsi.followers",
-    {
-        "pid": "opencsi.acquisition.follower:PidFollower",
-        "original": "opencsi.acquisition.original:OriginalFollower",
-    },
-    "a class with reset(calibration) and step(reading) -> (left, right)",
-)
+ROBOTS = plugins.kind("robot")
+RADIOS = plugins.kind("radio")
+FOLLOWERS = plugins.kind("follower")
 #: the built-in localizers (:mod:`opencsi.localization.methods`, :mod:`opencsi.localization.literature`);
 #: the order is the order of method lists (CLI, reports, leaderboards)
-LOCALIZERS = plugins.define(
-    "localizer",
-    "opencsi.localizers",
-    {
-        "centroid": "opencsi.localization.methods:Centroid",
-        "random-input": "opencsi.localization.methods:RandomInput",
-        "paper-cnn": "opencsi.localization.methods:PaperCNN",
-        "knn": "opencsi.localization.methods:KNN",
-        "inv-cnn": "opencsi.localization.methods:InvCNN",
-        "inv-mlp": "opencsi.localization.methods:InvMLP",
-        "large-scale": "opencsi.localization.methods:LargeScale",
-        "gated-knn": "opencsi.localization.methods:GatedKNNLocalizer",
-        "knn-cnn": "opencsi.localization.methods:KnnCNN",
-        "horus": "opencsi.localization.literature:Horus",
-        "confi": "opencsi.localization.literature:ConFi",
-        "deepfi": "opencsi.localization.literature:DeepFi",
-        "wknn": "opencsi.localization.literature:WeightedKNN",
-        "gp": "opencsi.localization.literature:GaussianProcess",
-    },
-    "a class with fit(train, validation) and predict(features) -> [N, 2] metres",
-)
-CHANNELS = plugins.define(
-    "channel",
-    "opencsi.channels",
-    {
-        "image-source": "opencsi.twin.channel.model:ImageSourceModel",
-        "sionna-rt": "opencsi.twin.channel.sionna_rt:SionnaRtModel",
-    },
-    "a channel model: antenna positions -> per-port frequency responses",
-)
-
-#: URL scheme -> built-in robot; ``sim://`` picks a twin by its host part (:data:`SIM_ROBOTS`). A scheme
-#: not here names a robot (an installed plugin's, or one given to :func:`opencsi.core.plugins.register`).
-SCHEMES: dict[str, str] = {
-    "serial": "thymio",
-    "socket": "thymio",
-    "loop": "thymio",
-    "rfc2217": "thymio",
-}
-#: ``sim://`` (PyBullet) and ``sim://ideal`` (kinematic)
-SIM_ROBOTS = {"": "pybullet", "pybullet": "pybullet", "ideal": "ideal"}
+LOCALIZERS = plugins.kind("localizer")
+CHANNELS = plugins.kind("channel")
+#: the split protocols (:mod:`opencsi.experiments.splits`), in the order `opencsi experiment` lists them
+SPLITS = plugins.kind("split")
+SCHEMES = parts.SCHEMES
+SIM_ROBOTS = parts.SIM_ROBOTS
+robot_is_plugin = parts.robot_is_plugin
 
 
 def is_builtin(kind_name: str, spec: str) -> bool:
@@ -127,23 +72,15 @@ def _base_dir(config: Config) -> Path | None:
     return Path(config.source).resolve().parent if config.source else None
 
 
-def robot_is_plugin(kind: str, url: str) -> bool:
-    """Whether a ``[robot]`` table names a robot that is not built in (its extra keys are parameters)."""
-    if kind:
-        return not plugins.is_builtin("robot", kind)
-    scheme = urlsplit(url).scheme
-    return scheme not in SCHEMES and scheme != "sim"
-
-
 def robot_spec(config: Config) -> str:
     """The robot spec a config asks for (a built-in name or a plugin's), with the URL checked against the
     config's ``backend`` for the built-in schemes."""
     url = config.robot.url
     if config.robot.kind:
         return config.robot.kind
-    parts = urlsplit(url)
-    if parts.scheme == "sim":
-        where = (parts.netloc + parts.path).strip("/")
+    u = urlsplit(url)
+    if u.scheme == "sim":
+        where = (u.netloc + u.path).strip("/")
         if where not in SIM_ROBOTS:
             raise ConfigError(
                 f"{_where(config, 'robot.url')}: unknown sim robot {url!r}; known: sim://, sim://ideal"
@@ -154,15 +91,15 @@ def robot_spec(config: Config) -> str:
                 f"(serial:///dev/ttyACM0 or socket://HOST:PORT), got {url!r}"
             )
         return SIM_ROBOTS[where]
-    if parts.scheme in SCHEMES:
+    if u.scheme in SCHEMES:
         if config.backend != "hardware":
             raise ConfigError(
                 f"{_where(config, 'robot.url')}: {url!r} is a real robot; set backend = "
                 f'"hardware" (or --backend hardware / OPENCSI_BACKEND=hardware)'
             )
-        return SCHEMES[parts.scheme]
-    if parts.scheme and parts.scheme in plugins.known_names("robot"):
-        return parts.scheme
+        return SCHEMES[u.scheme]
+    if u.scheme and u.scheme in plugins.known_names("robot"):
+        return u.scheme
     known = ", ".join(
         ["sim://", "sim://ideal", *(f"{s}://" for s in SCHEMES)]
         + [f"{s}://" for s in plugins.known_names("robot") if s not in ROBOTS.builtins]
@@ -171,11 +108,6 @@ def robot_spec(config: Config) -> str:
         f"{_where(config, 'robot.url')}: unknown scheme in {url!r}; known: {known} "
         "(or name a robot with [robot] kind)"
     )
-
-
-def robot_backend(config: Config) -> str:
-    """The robot a config asks for (:func:`robot_spec`); kept for callers of the first version."""
-    return robot_spec(config)
 
 
 def _robot_class(config: Config) -> type[Robot]:
@@ -323,7 +255,12 @@ def make_rig(config: Config) -> Rig:
         ctx = BuildContext(clock=clock, world=world, params=dict(config.robot.params))
         robot = robot_cls.from_config(config, ctx)
         if radio_cls is not None:
-            ctx = dataclasses.replace(ctx, robot=robot, params=dict(config.radio.params))
+            channel = None
+            if radio_cls.USES_CHANNEL or "channel" in radio_cls.FROM_CONFIG_GIVES:
+                channel = make_channel_model(
+                    config.channel, base_dir=_base_dir(config), source=config.source or ""
+                )
+            ctx = dataclasses.replace(ctx, robot=robot, params=dict(config.radio.params), channel=channel)
             radio = radio_cls.from_config(config, ctx)
     except BaseException:
         for part in (robot, world):
@@ -331,3 +268,35 @@ def make_rig(config: Config) -> Rig:
                 part.close()
         raise
     return Rig(robot=robot, radio=radio, clock=clock, world=world)
+
+
+def split_spec(text: str) -> tuple[str, str | None]:
+    """``NAME[:ARG]`` -> (the protocol's spec, its argument or None). A spec holding a colon of its own
+    (``package.module:Name``, ``file.py:Name``) takes its argument after a second colon."""
+    text = text.strip()
+    head, sep, tail = text.partition(":")
+    if not sep:
+        return text, None
+    if plugins.is_path_spec(text) or "." in head or "/" in head:  # module or file spec: NAME is "a:b"
+        left, sep2, arg = text.partition(":")[2].partition(":")
+        return f"{head}:{left}", (arg if sep2 else None)
+    return head, tail
+
+
+def make_split(text: str, *, base_dir: Path | str | None = None) -> Any:
+    """The split protocol ``NAME[:ARG]`` names, built with its argument: a built-in (``random-tp``,
+    ``holes``, ``spacing:CM``, ``line-out``, ``buffer:CM``), an installed plugin's, ``package.module:Name``
+    or ``path/to/file.py:Name`` (each ``[:ARG]``). The class is checked to be a
+    :class:`~opencsi.core.split.SplitProtocol` before it is built."""
+    spec, arg = split_spec(text)
+    where = f"--split {text!r}"
+    cls = load("split", spec, base_dir=base_dir, where=where)
+    if not (isinstance(cls, type) and issubclass(cls, SplitProtocol)):
+        raise PluginError(f"{where}: {cls!r} is not {SPLITS.what}")
+    try:
+        protocol = cls(arg) if arg is not None else cls()
+    except (TypeError, ValueError) as exc:
+        raise PluginError(f"{where}: {exc}") from None
+    if not protocol.name:
+        protocol.name = spec.rpartition(":")[2] or spec  # a plugin's short name, else its class name
+    return protocol

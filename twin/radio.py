@@ -52,8 +52,11 @@ class SimRadio(Radio):
         channel: the ``[channel]`` section.
         robot: the robot whose true pose places the antenna; None to place it with :meth:`set_position`.
         seed: overrides ``channel.seed``.
-        model: the channel model (default: the one ``channel.model`` names, from the registry).
+        model: the channel model (``make_rig`` passes the one ``channel.model`` names; default: the
+            built-in image-source model, see :class:`~opencsi.twin.channel.twin.ChannelTwin`).
     """
+
+    USES_CHANNEL = True
 
     def __init__(
         self,
@@ -64,13 +67,12 @@ class SimRadio(Radio):
         seed: int | None = None,
         model=None,
     ) -> None:
-        from opencsi.registry import make_channel_model
         from opencsi.twin.channel.twin import ChannelTwin
 
         super().__init__(clock)
         self.channel_config = channel
         self.robot = robot
-        self.twin = ChannelTwin(channel, seed, model=model or make_channel_model(channel))
+        self.twin = ChannelTwin(channel, seed, model=model)
         self._position_m: np.ndarray | None = None
         self._count = 0
         #: one :class:`RecordingTruth` per recording, in order
@@ -78,10 +80,7 @@ class SimRadio(Radio):
 
     @classmethod
     def from_config(cls, config: Config, ctx: BuildContext) -> SimRadio:
-        from opencsi.registry import make_channel
-
-        twin = make_channel(config)
-        return cls(ctx.clock, config.channel, robot=ctx.robot, model=twin.model)
+        return cls(ctx.clock, config.channel, robot=ctx.robot, model=ctx.channel)
 
     @property
     def last(self) -> RecordingTruth | None:

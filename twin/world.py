@@ -12,6 +12,8 @@ from __future__ import annotations
 import contextlib
 import logging
 import math
+import os
+import tempfile
 import tomllib
 from collections.abc import Iterator
 from pathlib import Path
@@ -35,7 +37,6 @@ def load_twin_params(path: Path = TWIN_PARAMS) -> dict[str, Any]:
 def _direct_client(BulletClient):
     """A headless BulletClient. ``BulletClient(DIRECT)`` passes ``options=''``, which makes pybullet
     print "argv[0]=" on stdout for every world; connecting without options prints nothing."""
-    import os
 
     import pybullet
 
@@ -217,7 +218,6 @@ class PyBulletWorld:
 
         The PNG goes to a temporary folder (PyBullet loads textures from files); returns its path.
         """
-        import tempfile
 
         import cv2
 

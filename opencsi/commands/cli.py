@@ -2,7 +2,7 @@
 
 Each subcommand lives in its own module under :mod:`opencsi.commands` with two functions:
 ``add_arguments(parser)`` (light: no heavy imports) and ``run(args) -> int`` (imports what it needs).
-A subcommand whose module is not there yet says so plainly and exits 2.
+The commands parse arguments, call the library and print; the work is the library's.
 """
 
 from __future__ import annotations
@@ -26,7 +26,8 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "preprocess": ("preprocess", "run the paper's preprocessing: store -> features [N, 2, 39, 4]"),
     "experiment": (
         "experiment",
-        "run a localization experiment (random-tp, holes, spacing, line-out, buffer)",
+        "run a localization experiment on a split protocol (random-tp, holes, spacing, line-out, buffer, "
+        "or yours)",
     ),
     "benchmark": ("benchmark", "compare localization methods over named maps, splits and seeds"),
     "generate": ("generate", "generate a synthetic radio map from the channel twin, no robot"),
@@ -39,15 +40,6 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
 EXIT_USAGE = 2
 
 
-def _load(module: str):
-    try:
-        return importlib.import_module(f"opencsi.commands.{module}")
-    except ModuleNotFoundError as exc:
-        if exc.name == f"opencsi.commands.{module}":
-            return None
-        raise
-
-
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="opencsi",
@@ -57,14 +49,10 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("-v", "--verbose", action="count", default=0, help="more logging (-vv for debug)")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name, (module, help_text) in SUBCOMMANDS.items():
-        mod = _load(module)
+        mod = importlib.import_module(f"opencsi.commands.{module}")
         p = sub.add_parser(name, help=help_text, description=help_text)
-        if mod is None:
-            p.add_argument("rest", nargs=argparse.REMAINDER, help=argparse.SUPPRESS)
-            p.set_defaults(_module=None)
-        else:
-            mod.add_arguments(p)
-            p.set_defaults(_module=mod)
+        mod.add_arguments(p)
+        p.set_defaults(_module=mod)
     return parser
 
 
@@ -77,9 +65,6 @@ def main(argv: Sequence[str] | None = None) -> int:
     )
     if args.command is None:
         parser.print_help()
-        return EXIT_USAGE
-    if args._module is None:
-        print(f"opencsi {args.command}: not built yet in this version ({code_version()}).", file=sys.stderr)
         return EXIT_USAGE
     try:
         return int(args._module.run(args) or 0)

@@ -1,4 +1,5 @@
-"""``opencsi experiment random-tp|holes|spacing|line-out|buffer --features F --out DIR ...``"""
+"""``opencsi experiment SPLIT[:ARG] --features F --out DIR ...``: one split protocol (random-tp, holes,
+spacing, line-out, buffer, or a plugin's) run over methods and seeds."""
 
 from __future__ import annotations
 
@@ -58,7 +59,12 @@ def method_choices(args: argparse.Namespace, default: tuple[str, ...] | None = N
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("experiment", choices=EXPERIMENT_NAMES, help="which experiment")
+    parser.add_argument(
+        "experiment",
+        metavar="SPLIT[:ARG]",
+        help=f"the split protocol: a built-in ({', '.join(EXPERIMENT_NAMES)}; spacing:CM and buffer:CM "
+        "run one value), an installed plugin, package.module:Name or path/to/file.py:Name",
+    )
     parser.add_argument("--features", required=True, help="features.h5 (from `opencsi preprocess`)")
     parser.add_argument("--out", required=True, help="output folder (splits/, results/, plots/, summary.*)")
     add_method_arguments(parser)

@@ -12,8 +12,10 @@ port; two: the engines side by side). Listing reads them and says when a room ch
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import hashlib
 import json
+import tomllib
 from pathlib import Path
 
 STATS_FILE = "stats.json"
@@ -49,8 +51,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def room_hash(room_file: Path) -> str:
     """A hash of what a room is, not how its file is written: the parsed TOML (comments and layout do not
     count) and, for a mesh room, the scene's bytes."""
-    import json
-    import tomllib
 
     doc = tomllib.loads(room_file.read_text(encoding="utf-8"))
     h = hashlib.sha256(json.dumps(doc, sort_keys=True, separators=(",", ":")).encode())
@@ -62,7 +62,6 @@ def room_hash(room_file: Path) -> str:
 
 def measure(name: str, positions: int, model: str = "image-source", per_patch: int = 12) -> dict:
     """Measure one library room's statistics with a channel engine (default ``[channel]`` otherwise)."""
-    import dataclasses
 
     from opencsi._version import code_version
     from opencsi.config import ChannelConfig

@@ -22,6 +22,7 @@ from typing import Any
 from opencsi.config import tables as cfg
 from opencsi.config.schema import key_range, key_unit
 from opencsi.config.toml_io import toml_value
+from opencsi.core import parts
 
 DOC_PATH = Path(__file__).resolve().parents[2] / "docs" / "config.md"
 
@@ -152,13 +153,10 @@ def _section(title: str, cls: type) -> list[str]:
 
 
 def _model_sections() -> list[str]:
-    """One section per built-in channel model with declared parameters (its class's ``Params``)."""
-    from opencsi import registry
-    from opencsi.core import plugins
-
+    """One section per built-in channel model with declared parameters (:mod:`opencsi.config.channels`)."""
     out = []
-    for name in plugins.kind("channel").builtins:
-        params = getattr(registry.load("channel", name), "Params", None)
+    for name in parts.TABLES["channel"].builtins:
+        params = cfg.ChannelConfig.params_schema({"model": name})
         if params is None:
             continue
         doc = (inspect.getdoc(params) or "").split("\n\n", 1)[0].replace("\n", " ")

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
+import importlib
 import math
 import os
 import tomllib
@@ -25,6 +26,7 @@ from pathlib import Path
 from typing import Any, Literal
 
 from opencsi.config.schema import KeyRangeError, Table, key
+from opencsi.core import parts
 from opencsi.core.rig import MOTOR_TARGET_LIMIT
 from opencsi.core.thymio import GEOMETRY
 from opencsi.errors import ConfigError
@@ -71,9 +73,7 @@ class RobotConfig(Table):
 
     @classmethod
     def accepts_params(cls, raw: Mapping[str, Any]) -> bool:
-        from opencsi import registry
-
-        return registry.robot_is_plugin(str(raw.get("kind", "")), str(raw.get("url", cls.url)))
+        return parts.robot_is_plugin(str(raw.get("kind", "")), str(raw.get("url", cls.url)))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -221,9 +221,7 @@ class RadioConfig(Table):
 
     @classmethod
     def accepts_params(cls, raw: Mapping[str, Any]) -> bool:
-        from opencsi import registry
-
-        return not registry.is_builtin("radio", str(raw.get("kind", cls.kind)))
+        return not parts.is_builtin("radio", str(raw.get("kind", cls.kind)))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -310,15 +308,16 @@ class ChannelConfig(Table):
     @classmethod
     def params_schema(cls, raw: Mapping[str, Any]) -> type | None:
         """The declared parameters (a :class:`~opencsi.config.schema.Table` dataclass, the model class's
-        ``Params``) of the built-in model ``raw`` names, which the parser checks the extra keys against
-        (type, range, a typo named with the keys accepted); None for a plugin, whose keys are checked
-        against its signature when it is resolved."""
-        from opencsi import registry
-
+        ``Params``, declared in :mod:`opencsi.config.channels`) of the built-in model ``raw`` names, which
+        the parser checks the extra keys against (type, range, a typo named with the keys accepted); None
+        for a plugin, whose keys are checked against its signature when it is resolved. The model itself
+        is not imported."""
         model = raw.get("model", cls.model)
-        if not isinstance(model, str) or not registry.is_builtin("channel", model):
+        declared = parts.TABLES["channel"].params.get(model) if isinstance(model, str) else None
+        if declared is None:
             return None
-        return getattr(registry.load("channel", model), "Params", None)
+        module, _, name = declared.partition(":")
+        return getattr(importlib.import_module(module), name)
 
 
 @dataclasses.dataclass(frozen=True)

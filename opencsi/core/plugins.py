@@ -32,6 +32,7 @@ from functools import cache
 from pathlib import Path
 from typing import Any
 
+from opencsi.core import parts
 from opencsi.errors import ConfigError, DependencyNotInstalled
 
 log = logging.getLogger(__name__)
@@ -72,11 +73,14 @@ class Kind:
     registered: dict[str, str | object] = dataclasses.field(default_factory=dict)
 
 
-KINDS: dict[str, Kind] = {}
+#: every kind of part, from the part-name tables (:mod:`opencsi.core.parts`); :func:`define` adds one
+KINDS: dict[str, Kind] = {
+    t.name: Kind(t.name, t.group, dict(t.builtins), t.what) for t in parts.TABLES.values()
+}
 
 
 def define(name: str, group: str, builtins: Mapping[str, str], what: str = "") -> Kind:
-    """Declare a kind of part (done once, in :mod:`opencsi.registry`)."""
+    """Declare a kind of part beyond the project's own (a study's or a test's)."""
     kind = Kind(name, group, dict(builtins), what)
     KINDS[name] = kind
     return kind

@@ -74,14 +74,11 @@ class Recording:
     t_end_s: float
 
 
-#: the lifecycle every seam shares (:class:`opencsi.core.lifecycle.Closeable`; the old name kept)
-_Lifecycle = Closeable
-
 
 # --------------------------------------------------------------------------------------------- clocks
 
 
-class Clock(_Lifecycle, abc.ABC):
+class Clock(Closeable, abc.ABC):
     """Time, injected. The sim clock advances the physics; the wall clock sleeps. Seconds throughout."""
 
     def now(self) -> float:
@@ -148,12 +145,16 @@ class WorldClock(Clock):
 class BuildContext:
     """What :func:`opencsi.registry.make_rig` hands a part's ``from_config``: the rig's clock, the
     simulated world (``None`` on real hardware), the robot (for the radio: a twin's radio measures at its
-    true pose), and the keys of the part's config table that are not fields (a plugin's parameters)."""
+    true pose), the channel model (for a radio that sets :attr:`Radio.USES_CHANNEL`: built from
+    ``[channel]``, so that a backend never builds its own parts), and the keys of the part's config table
+    that are not fields (a plugin's parameters)."""
 
     clock: Clock
     world: World | None = None
     robot: Robot | None = None
     params: Mapping[str, Any] = dataclasses.field(default_factory=dict)
+    #: the channel model of ``[channel] model`` (see :mod:`opencsi.twin.channel.model`), or None
+    channel: Any = None
 
 
 def _construct_from_context(cls: type, config: Any, ctx: BuildContext, table: str) -> Any:
@@ -162,7 +163,7 @@ def _construct_from_context(cls: type, config: Any, ctx: BuildContext, table: st
     from opencsi.core.plugins import PluginError, construct
 
     where = f"{config.source or '<config>'}: {table}"
-    parts = {"clock": ctx.clock, "world": ctx.world, "robot": ctx.robot}
+    parts = {"clock": ctx.clock, "world": ctx.world, "robot": ctx.robot, "channel": ctx.channel}
     unknown = [name for name in cls.FROM_CONFIG_GIVES if name not in parts]
     if unknown:
         raise PluginError(
@@ -186,7 +187,7 @@ def _check_target(name: str, value: object) -> int:
     return max(-MOTOR_TARGET_LIMIT, min(MOTOR_TARGET_LIMIT, v))
 
 
-class Robot(_Lifecycle, abc.ABC):
+class Robot(Closeable, abc.ABC):
     """A differential-drive robot with two ground IR sensors (a Thymio II, real or simulated).
 
     Public methods stamp every reading with the injected clock, validate targets, and refuse to work
@@ -294,7 +295,7 @@ class Robot(_Lifecycle, abc.ABC):
 # --------------------------------------------------------------------------------------------- radio
 
 
-class Radio(_Lifecycle, abc.ABC):
+class Radio(Closeable, abc.ABC):
     """Records consecutive 1 ms subframes into a folder as the modified srsLTE's three files."""
 
     FILES = ("ce.txt", "else.txt", "info.txt")
@@ -302,8 +303,11 @@ class Radio(_Lifecycle, abc.ABC):
     #: may hold more subframes than asked for, and checks of a recording's size allow for it
     realtime: ClassVar[bool] = False
     #: what :meth:`from_config` passes the constructor itself, by name, from the :class:`BuildContext`
-    #: (``"clock"``, ``"world"``, ``"robot"``); a config cannot set these
+    #: (``"clock"``, ``"world"``, ``"robot"``, ``"channel"``); a config cannot set these
     FROM_CONFIG_GIVES: ClassVar[tuple[str, ...]] = ("clock",)
+    #: True for a radio that measures through the channel model: ``make_rig`` builds the model
+    #: ``[channel]`` names and hands it over as ``BuildContext.channel``
+    USES_CHANNEL: ClassVar[bool] = False
 
     def __init__(self, clock: Clock) -> None:
         self.clock = clock

@@ -1,15 +1,18 @@
-"""Experiments: splits by location, the paper's experiments and honest ones, sweeps and their executors.
+"""Experiments: split protocols by location (the paper's and honest ones), tasks, the runner, verdicts,
+the benchmark and its leaderboard.
 
-The names below are light constants (the CLI offers them without importing numpy or torch); the method
-names are the built-in localizers of :mod:`opencsi.registry`.
+It stands on localization, preprocessing, formats, the registry (parts by name) and the core; the
+workbench, the checkers, the demo and the commands stand on it. The names below are light constants (the
+CLI offers them without importing numpy or torch), read from the part-name tables of
+:mod:`opencsi.core.parts`.
 """
 
-from opencsi.registry import LOCALIZERS as _LOCALIZERS
+from opencsi.core.parts import TABLES as _TABLES
 
-#: the experiments ``opencsi experiment`` runs
-EXPERIMENTS = ("random-tp", "holes", "spacing", "line-out", "buffer")
-#: every built-in localization method (the registry's table; see :mod:`opencsi.localization.methods`)
-ALL_METHODS = tuple(_LOCALIZERS.builtins)
+#: the built-in split protocols ``opencsi experiment`` and ``opencsi benchmark --split`` run
+EXPERIMENTS = tuple(_TABLES["split"].builtins)
+#: every built-in localization method (see :mod:`opencsi.localization.methods`)
+ALL_METHODS = tuple(_TABLES["localizer"].builtins)
 #: the literature's methods (:mod:`opencsi.localization.literature`)
 LITERATURE_METHODS = ("horus", "confi", "deepfi", "wknn", "gp")
 #: the project's own methods and the paper's

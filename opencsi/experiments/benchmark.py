@@ -31,36 +31,27 @@ from opencsi.errors import ConfigError, OpenCSIError
 
 log = logging.getLogger(__name__)
 
-SPLIT_KINDS = ("random-tp", "holes", "spacing", "line-out", "buffer")
-
-
 @dataclass(frozen=True)
 class SplitChoice:
-    """One split of a benchmark: its ``label`` (``spacing:50``), experiment and value (metres or None)."""
+    """One split of a benchmark: its ``label`` (``spacing:50``), experiment name and protocol."""
 
     label: str
     experiment: str
-    value_m: float | None = None
+    protocol: Any = None
 
 
 def parse_split(text: str) -> SplitChoice:
-    """``random-tp`` | ``holes`` | ``line-out`` | ``spacing:CM`` | ``buffer:CM``."""
-    kind, sep, val = text.strip().partition(":")
-    if kind not in SPLIT_KINDS:
+    """``NAME[:ARG]``: a built-in (``random-tp``, ``holes``, ``line-out``, ``spacing:CM``, ``buffer:CM``) or
+    a split protocol's spec (:func:`opencsi.registry.make_split`)."""
+    from opencsi.registry import make_split
+
+    protocol = make_split(text)
+    if protocol.takes_arg and protocol.arg is None:
         raise ConfigError(
-            f"--split {text!r}: unknown split; known: random-tp, holes, spacing:CM, line-out, buffer:CM"
+            f"--split {text!r}: {protocol.name} needs a value ({protocol.takes_arg}), "
+            f"e.g. {protocol.name}:50 for 50 cm"
         )
-    if kind in ("spacing", "buffer"):
-        try:
-            cm = float(val)
-        except ValueError:
-            raise ConfigError(f"--split {text!r}: {kind} needs a distance in cm, e.g. {kind}:50") from None
-        if cm < 0 or (kind == "spacing" and cm <= 0):
-            raise ConfigError(f"--split {text!r}: the distance must be positive")
-        return SplitChoice(f"{kind}:{cm:g}", kind, cm / 100.0)
-    if sep:
-        raise ConfigError(f"--split {text!r}: {kind} takes no value")
-    return SplitChoice(kind, kind)
+    return SplitChoice(protocol.label, protocol.name, protocol)
 
 
 def parse_map(text: str) -> tuple[str, Path]:
@@ -99,14 +90,6 @@ def features_for_map(name: str, path: Path, out: Path) -> Path:
         log.info("map %s: preprocessing %s -> %s", name, path, target)
         preprocess_store(path, target)
     return target
-
-
-def _scale_for(split: SplitChoice, scale):
-    if split.experiment == "spacing":
-        return replace(scale, spacings_m=(split.value_m,))
-    if split.experiment == "buffer":
-        return replace(scale, buffers_m=(split.value_m,))
-    return scale
 
 
 def plan_tasks(
@@ -153,12 +136,12 @@ def plan_tasks(
             "splits": {},
         }
         for sp in splits:
-            planned = plan_splits(sp.experiment, locs, _scale_for(sp, sc), sha=fs.sha256)
+            planned = plan_splits(sp.protocol, locs, sc, sha=fs.sha256)
             if not planned:
                 log.warning("map %s: split %s does not fit this map; skipped", map_name, sp.label)
                 plan["skipped"].append({"map": map_name, "split": sp.label})
                 continue
-            n_seeds = seeds_for(sp.experiment, sc, seeds)
+            n_seeds = seeds_for(sp.protocol, sc, seeds)
             plan["maps"][map_name]["splits"][sp.label] = {p.split.name: p.split.hash for p in planned}
             for ps in planned:
                 split_path = ps.split.save(out / "splits" / map_name)

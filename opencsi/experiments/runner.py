@@ -37,17 +37,14 @@ from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
-from opencsi.experiments import ALL_METHODS, EXPERIMENTS
+from opencsi.experiments import ALL_METHODS
 from opencsi.experiments import splits as S
 
 log = logging.getLogger(__name__)
 
 WEIGHT_DECAY = 1e-3
-RANDOM_TP_LR = 1e-2
-HOLE_LRS = (1e-3, 1e-5, 1e-2)
-SPACING_LRS = {0.02: 1e-2, 0.05: 1e-2, 0.10: 1e-4, 0.50: 1e-4, 1.00: 1e-4, 2.00: 1e-4}
+#: the paper's learning rates (their split protocols choose them: :mod:`opencsi.experiments.splits`)
+RANDOM_TP_LR, HOLE_LRS, SPACING_LRS = S.RANDOM_TP_LR, S.HOLE_LRS, S.SPACING_LRS
 BUFFERS_M = (0.0, 0.02, 0.05, 0.10, 0.25, 0.50, 1.00)
 #: medium runs every method: inv-cnn (the paper's network on phase/timing-invariant features) is the one that
 #: beat the paper's CNN on random TP and line-out of the twin map with paired intervals
@@ -56,7 +53,7 @@ MEDIUM_METHODS = ALL_METHODS
 #: train on 60 % of its locations after that is refused (100 locations; two 0.6 m lines at 1 cm hold 122)
 MIN_TEST_LOCATIONS = 20
 MIN_VAL_LOCATIONS = 20
-MIN_TRAIN_SHARE = 0.6
+MIN_TRAIN_SHARE = S.MIN_TRAIN_SHARE
 SMOKE_METHODS = ("centroid", "random-input", "paper-cnn", "knn", "inv-mlp", "large-scale", "gated-knn")
 
 
@@ -139,91 +136,26 @@ class PlannedSplit:
     lr: float
 
 
-def check_random_tp_size(n_locations: int, scale: Scale) -> None:
-    """Refuse a map too small for the scale's random-TP test and validation counts, saying by how much."""
-    if not (scale.min_test_locations or scale.min_val_locations):
-        return
-    need = S.random_tp_min_locations(scale.min_test_locations, scale.min_val_locations, MIN_TRAIN_SHARE)
-    if n_locations < need:
-        from opencsi.errors import OpenCSIError
-
-        raise OpenCSIError(
-            f"map too small for random-tp at --scale {scale.name}: it has {n_locations} locations, the scale "
-            f"needs {need} ({scale.min_test_locations} test + {scale.min_val_locations} validation, and "
-            f"{MIN_TRAIN_SHARE:.0%} of the map left to train on): {need - n_locations} short. Survey more "
-            "stops (longer lines, more lines or a finer step), or run --scale paper (5 % test)"
-        )
+def plan_splits(experiment: Any, locs, scale: Scale, sha: str = "") -> list[PlannedSplit]:
+    """The splits of an experiment (a split spec, ``NAME[:ARG]``, or a protocol) at a scale, each with
+    the lr its protocol gives it."""
+    protocol = split_protocol(experiment)
+    return [PlannedSplit(sp, protocol.lr(sp)) for sp in protocol.splits(locs, scale, sha=sha)]
 
 
-def plan_splits(experiment: str, locs, scale: Scale, sha: str = "") -> list[PlannedSplit]:
-    """The splits of an experiment at a scale, each with the paper's lr for it."""
-    if experiment == "random-tp":
-        check_random_tp_size(len(locs), scale)
-        return [
-            PlannedSplit(
-                S.random_tp(
-                    locs, d, sha=sha, min_test=scale.min_test_locations, min_val=scale.min_val_locations
-                ),
-                RANDOM_TP_LR,
-            )
-            for d in range(scale.dispositions)
-        ]
-    if experiment == "holes":
-        return [PlannedSplit(S.hole(locs, i, sha=sha), HOLE_LRS[i]) for i in range(len(S.HOLE_PLACES))]
-    if experiment == "spacing":
-        step = S.grid_step_m(locs)
-        line_len = min(np.ptp(locs.position_m[locs.line == ln, 0]) for ln in np.unique(locs.line))
-        out = []
-        for sp in scale.spacings_m:
-            if sp > line_len + 1e-9 or sp < 2 * step - 1e-9:
-                log.warning(
-                    "spacing %.2f m skipped: needs a grid step <= %.3f m and lines >= %.2f m "
-                    "(map: step %.3f m, shortest line %.2f m)",
-                    sp,
-                    sp / 2,
-                    sp,
-                    step,
-                    line_len,
-                )
-                continue
-            n_disp = min(scale.spacing_dispositions, S.spacing_dispositions(sp, step))
-            lr = SPACING_LRS.get(round(sp, 2), 1e-4)
-            out += [PlannedSplit(S.spacing(locs, sp, d, step, sha=sha), lr) for d in range(n_disp)]
-        return out
-    if experiment == "line-out":
-        n_lines = int(locs.line.max()) + 1
-        lines = list(range(n_lines))
-        if scale.n_lines_out is not None and scale.n_lines_out < n_lines:
-            lines = sorted({int(round(v)) for v in np.linspace(1, n_lines - 2, scale.n_lines_out)})
-        return [PlannedSplit(S.line_out(locs, ln, sha=sha), RANDOM_TP_LR) for ln in lines]
-    if experiment == "buffer":
-        out = []
-        n_loc = len(locs)
-        for d in range(scale.dispositions):
-            for b in scale.buffers_m:
-                sp = S.buffer(locs, b, d, sha=sha)
-                if len(sp.train) < 0.2 * n_loc:
-                    log.warning(
-                        "buffer %.2f m skipped: it leaves %d of %d locations to train on",
-                        b,
-                        len(sp.train),
-                        n_loc,
-                    )
-                    continue
-                out.append(PlannedSplit(sp, RANDOM_TP_LR))
-        return out
-    raise ValueError(f"unknown experiment {experiment!r}; known: {', '.join(EXPERIMENTS)}")
+def split_protocol(experiment: Any) -> S.SplitProtocol:
+    """``experiment`` as a :class:`~opencsi.experiments.splits.SplitProtocol` (built by the registry from
+    a spec)."""
+    if isinstance(experiment, S.SplitProtocol):
+        return experiment
+    from opencsi.registry import make_split
+
+    return make_split(str(experiment))
 
 
-def seeds_for(experiment: str, scale: Scale, seeds: int | None) -> int:
-    if seeds is not None:
-        return seeds
-    if experiment == "spacing" and scale.spacing_seeds:
-        return scale.spacing_seeds
-    return scale.seeds
-
-
-DETERMINISTIC = ("centroid", "knn", "large-scale")  # kept for callers; see seam.is_deterministic
+def seeds_for(experiment: Any, scale: Scale, seeds: int | None) -> int:
+    """How many seeds a trained method runs per split: ``seeds`` when given, else the protocol's."""
+    return seeds if seeds is not None else split_protocol(experiment).seeds(scale)
 
 
 def run_experiment(
@@ -273,6 +205,8 @@ def run_experiment(
     from opencsi.localization.train import TrainConfig, robust_config
 
     sc = SCALES[scale]
+    protocol = split_protocol(experiment)
+    experiment = protocol.label
     texts = list(methods or sc.methods)
     if not any(parse_method(t)[0] == "centroid" for t in texts):
         texts.insert(0, "centroid")  # the reference of every "did it learn" verdict (one cheap task a split)
@@ -282,14 +216,14 @@ def run_experiment(
         choices.append(MethodChoice(name, spec, dict((method_params or {}).get(name, {}))))
         check_method(choices[-1])
     methods = tuple(c.name for c in choices)
-    n_seeds = seeds_for(experiment, sc, seeds)
+    n_seeds = seeds_for(protocol, sc, seeds)
     spl = sc.snapshots_per_location if snapshots_per_location == -1 else snapshots_per_location
     out = Path(out_dir)
     for sub in ("splits", "results"):
         (out / sub).mkdir(parents=True, exist_ok=True)
     fs = load_features(features)
     locs = fs.locations()
-    planned = plan_splits(experiment, locs, sc, sha=fs.sha256)
+    planned = plan_splits(protocol, locs, sc, sha=fs.sha256)
     if not planned:
         from opencsi.errors import OpenCSIError
 

@@ -20,12 +20,18 @@ The paper's splits (docs/reference.md §1.4) and the spatially honest ones (§5)
   disposition, so errors against the buffer are paired.
 
 A :class:`Split` holds location *ids*; :meth:`Split.rows` maps them to snapshot rows of a feature set.
+
+Splits are the sixth kind of part: a :class:`SplitProtocol` turns a map's locations into its splits, and
+the five above are the built-in protocols (:class:`RandomTP`, :class:`Holes`, :class:`Spacing`,
+:class:`LineOut`, :class:`Buffer`); a user's protocol plugs in the same way (docs/extending.md).
 """
 
 from __future__ import annotations
 
 import hashlib
 import json
+import logging
+import math
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -33,7 +39,10 @@ from typing import Any
 
 import numpy as np
 
+from opencsi.core.split import SPLIT_DEFAULT_LR, SplitProtocol
 from opencsi.formats.locations import Locations
+
+log = logging.getLogger(__name__)
 
 #: (line as a fraction of the line count, x centre as a fraction of the line length) of the three holes
 HOLE_PLACES: tuple[tuple[float, float], ...] = ((0.15, 0.25), (0.5, 0.5), (0.85, 0.75))
@@ -323,3 +332,153 @@ def buffer(
         locs.ids[test],
         sha,
     )
+
+
+# ------------------------------------------------------------------------------------------ the seam
+
+#: the paper's learning rates per split (docs/reference.md §1.4); line-out and buffer take random TP's
+RANDOM_TP_LR = SPLIT_DEFAULT_LR
+HOLE_LRS = (1e-3, 1e-5, 1e-2)
+SPACING_LRS = {0.02: 1e-2, 0.05: 1e-2, 0.10: 1e-4, 0.50: 1e-4, 1.00: 1e-4, 2.00: 1e-4}
+#: random TP at smoke / medium scale trains on at least this share of the map after its test and
+#: validation locations (:func:`random_tp_min_locations`)
+MIN_TRAIN_SHARE = 0.6
+
+
+def _distance_cm(name: str, arg: str | None, *, positive: bool) -> float | None:
+    if arg is None:
+        return None
+    try:
+        cm = float(arg)
+    except ValueError:
+        raise ValueError(f"{name} needs a distance in cm, e.g. {name}:50 (got {arg!r})") from None
+    if not math.isfinite(cm) or cm < 0 or (positive and cm == 0):
+        raise ValueError(f"{name}:{arg}: the distance must be {'positive' if positive else '>= 0'}")
+    return cm
+
+
+class RandomTP(SplitProtocol):
+    """The paper's random test points: 5 % test, 5 % validation (the scale's minimum counts), the scale's
+    dispositions."""
+
+    name = "random-tp"
+
+    def splits(self, locs: Locations, scale: Any, sha: str = "") -> list[Split]:
+        if scale.min_test_locations or scale.min_val_locations:
+            need = random_tp_min_locations(scale.min_test_locations, scale.min_val_locations, MIN_TRAIN_SHARE)
+            if len(locs) < need:
+                from opencsi.errors import OpenCSIError
+
+                raise OpenCSIError(
+                    f"map too small for random-tp at --scale {scale.name}: it has {len(locs)} locations, "
+                    f"the scale needs {need} ({scale.min_test_locations} test + {scale.min_val_locations} "
+                    f"validation, and {MIN_TRAIN_SHARE:.0%} of the map left to train on): "
+                    f"{need - len(locs)} short. Survey more stops (longer lines, more lines or a finer "
+                    "step), or run --scale paper (5 % test)"
+                )
+        return [
+            random_tp(locs, d, sha=sha, min_test=scale.min_test_locations, min_val=scale.min_val_locations)
+            for d in range(scale.dispositions)
+        ]
+
+
+class Holes(SplitProtocol):
+    """The paper's three 50 x 50 cm holes (:data:`HOLE_PLACES`), each with the paper's lr."""
+
+    name = "holes"
+
+    def splits(self, locs: Locations, scale: Any, sha: str = "") -> list[Split]:
+        return [hole(locs, i, sha=sha) for i in range(len(HOLE_PLACES))]
+
+    def lr(self, split: Split) -> float:
+        return HOLE_LRS[int(split.group.rpartition("-")[2])]
+
+
+class Spacing(SplitProtocol):
+    """Reference points every ``CM`` centimetres (``spacing:CM``; no value: the scale's spacings), the
+    scale's dispositions and the paper's lr per spacing; a spacing the map cannot hold is skipped."""
+
+    name = "spacing"
+    takes_arg = "CM"
+
+    def __init__(self, arg: str | None = None) -> None:
+        self.arg = arg
+        cm = _distance_cm(self.name, arg, positive=True)
+        self.spacings_m = None if cm is None else (cm / 100.0,)
+        if arg is not None:
+            self.arg = f"{cm:g}"
+
+    def splits(self, locs: Locations, scale: Any, sha: str = "") -> list[Split]:
+        step = grid_step_m(locs)
+        line_len = min(np.ptp(locs.position_m[locs.line == ln, 0]) for ln in np.unique(locs.line))
+        out: list[Split] = []
+        for sp in self.spacings_m or scale.spacings_m:
+            if sp > line_len + 1e-9 or sp < 2 * step - 1e-9:
+                log.warning(
+                    "spacing %.2f m skipped: needs a grid step <= %.3f m and lines >= %.2f m "
+                    "(map: step %.3f m, shortest line %.2f m)",
+                    sp,
+                    sp / 2,
+                    sp,
+                    step,
+                    line_len,
+                )
+                continue
+            n_disp = min(scale.spacing_dispositions, spacing_dispositions(sp, step))
+            out += [spacing(locs, sp, d, step, sha=sha) for d in range(n_disp)]
+        return out
+
+    def lr(self, split: Split) -> float:
+        return SPACING_LRS.get(round(float(split.params["spacing_m"]), 2), 1e-4)
+
+    def seeds(self, scale: Any) -> int:
+        return int(scale.spacing_seeds or scale.seeds)
+
+
+class LineOut(SplitProtocol):
+    """One whole line held out (the scale's count of lines, spread over the map); a map of fewer than
+    three lines is skipped."""
+
+    name = "line-out"
+
+    def splits(self, locs: Locations, scale: Any, sha: str = "") -> list[Split]:
+        n_lines = int(locs.line.max()) + 1
+        if n_lines < 3:
+            log.warning("line-out skipped: it needs at least 3 lines, the map has %d", n_lines)
+            return []
+        lines = list(range(n_lines))
+        if scale.n_lines_out is not None and scale.n_lines_out < n_lines:
+            lines = sorted({int(round(v)) for v in np.linspace(1, n_lines - 2, scale.n_lines_out)})
+        return [line_out(locs, ln, sha=sha) for ln in lines]
+
+
+class Buffer(SplitProtocol):
+    """Training locations within ``CM`` centimetres of a test location removed (``buffer:CM``; no value:
+    the scale's buffers), the scale's dispositions; a buffer that leaves under 20 % of the map to train on
+    is skipped."""
+
+    name = "buffer"
+    takes_arg = "CM"
+
+    def __init__(self, arg: str | None = None) -> None:
+        self.arg = arg
+        cm = _distance_cm(self.name, arg, positive=False)
+        self.buffers_m = None if cm is None else (cm / 100.0,)
+        if arg is not None:
+            self.arg = f"{cm:g}"
+
+    def splits(self, locs: Locations, scale: Any, sha: str = "") -> list[Split]:
+        out: list[Split] = []
+        for d in range(scale.dispositions):
+            for b in self.buffers_m or scale.buffers_m:
+                sp = buffer(locs, b, d, sha=sha)
+                if len(sp.train) < 0.2 * len(locs):
+                    log.warning(
+                        "buffer %.2f m skipped: it leaves %d of %d locations to train on",
+                        b,
+                        len(sp.train),
+                        len(locs),
+                    )
+                    continue
+                out.append(sp)
+        return out

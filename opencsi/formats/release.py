@@ -23,6 +23,7 @@ from __future__ import annotations
 import dataclasses
 import logging
 import os
+import warnings
 from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
@@ -440,7 +441,6 @@ def write_release(
     fingerprint in the order written, as the layout promises (the preprocessing drops snapshots, which
     leaves gaps in the original ids). Returns the number of snapshots written.
     """
-    import warnings
 
     import pandas as pd
 

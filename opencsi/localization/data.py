@@ -14,7 +14,7 @@ from __future__ import annotations
 import hashlib
 import logging
 import os
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -43,7 +43,6 @@ def load_features(path: str | os.PathLike) -> FeatureSet:
     Raises:
         FormatError: missing file, missing dataset, wrong shape or an unfinished file.
     """
-    from dataclasses import replace
 
     from opencsi.formats.features import read_features
 

@@ -26,6 +26,7 @@ from __future__ import annotations
 import signal
 import threading
 import time
+import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -267,7 +268,6 @@ def parse_method(text: str, base_dir: Path | str | None = None) -> tuple[str, st
 def parse_param(text: str) -> tuple[str, str, Any]:
     """``NAME.key=value`` -> (name, key, value); the value is read as a TOML value (``3``, ``1e-3``,
     ``true``, ``[1, 3]``, ``"x"``) and taken as a plain string when it is not one."""
-    import tomllib
 
     left, sep, raw = text.partition("=")
     name, dot, key = left.strip().rpartition(".")

@@ -18,6 +18,8 @@ Grid: ``n_lines`` straight lines ``line_spacing_m`` apart along x, ``n_points`` 
 
 from __future__ import annotations
 
+import argparse
+
 import numpy as np
 
 from opencsi.localization.data import FeatureSet
@@ -173,7 +175,6 @@ def synthetic_feature_set(
 
 def main(argv: list[str] | None = None) -> int:
     """``python -m opencsi.localization.synthetic OUT.h5 [--lines 8 --points 500 --step-m 0.01 ...]``"""
-    import argparse
 
     from opencsi.localization.data import save_features
 

@@ -29,6 +29,7 @@ _CHECKERS = {
     "check_follower": "follower",
     "check_localizer": "localizer",
     "check_channel": "channel",
+    "check_split": "split",
 }
 
 __all__ = ["ContractError", *_CHECKERS]

@@ -30,15 +30,36 @@ def _fail(name: str, call: str, what: str) -> ContractError:
     return ContractError(f"channel model {name}: {call}: {what}")
 
 
+def _as_model(model: Any) -> Any:
+    """A built model: a spec (``"image-source"``, ``"file.py:Name"``) or a class is built on the default
+    ``[channel]`` table's room, as ``[channel] model`` builds it; a built model is taken as it is."""
+    if isinstance(model, str | type):
+        from opencsi.config import ChannelConfig
+        from opencsi.core import plugins
+        from opencsi.registry import make_channel_model
+
+        if isinstance(model, str):
+            return make_channel_model(ChannelConfig(model=model))
+        name = f"check-channel-{model.__module__}.{model.__qualname__}"
+        plugins.register("channel", name, model)
+        try:
+            return make_channel_model(ChannelConfig(model=name))
+        finally:
+            plugins.unregister("channel", name)
+    return model
+
+
 def check_channel(model: Any, *, n_positions: int = 4, antenna_height_m: float = 0.15) -> None:
     """Raise :class:`~opencsi.testing.ContractError` naming the call and the value where ``model`` breaks
     the channel-model contract; return None when it keeps it.
 
     Args:
-        model: a built channel model (``opencsi.registry.make_channel_model(cfg)``).
+        model: a channel model: a spec or a class (built on the default room), or a built one
+            (``opencsi.registry.make_channel_model(cfg)``).
         n_positions: survey positions tried.
         antenna_height_m: height of the positions above the floor.
     """
+    model = _as_model(model)
     name = type(model).__name__
     room = getattr(model, "room", None)
     if room is None or not hasattr(room, "survey_min_m") or not hasattr(room, "contains"):

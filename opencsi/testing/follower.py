@@ -74,9 +74,22 @@ def _run(
     return out
 
 
+def _as_follower(follower: Any) -> Any:
+    """A built follower: a spec (``"pid"``, ``"file.py:Name"``) is built as ``[follower] kind`` builds it
+    (on the default config), a class with no parameters; an instance is taken as it is."""
+    if isinstance(follower, str):
+        from opencsi.config import Config
+        from opencsi.registry import build_follower
+
+        return build_follower(Config(), kind=follower)
+    return follower() if isinstance(follower, type) else follower
+
+
 def check_follower(follower: Any, calibration: Calibration | None = None, repeat: int = 10) -> None:
-    """Check a built follower against its kind's contract (see the module); returns ``None`` or raises
-    :class:`ContractError`. ``repeat``: steps per reading (the sensors update every 10th host step)."""
+    """Check a follower (a spec, a class or a built one) against its kind's contract (see the module);
+    returns ``None`` or raises :class:`ContractError`. ``repeat``: steps per reading (the sensors update
+    every 10th host step)."""
+    follower = _as_follower(follower)
     for method in ("reset", "step"):
         if not callable(getattr(follower, method, None)):
             raise ContractError(

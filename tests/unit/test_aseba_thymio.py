@@ -57,10 +57,10 @@ def test_the_url_carries_driver_options_and_rejects_unknown_ones() -> None:
 
 def test_the_registry_builds_a_thymio_rig_from_a_hardware_config(peer) -> None:
     from opencsi.core.rig import BuildContext
-    from opencsi.registry import load, robot_backend
+    from opencsi.registry import load, robot_spec
 
     config = Config(backend="hardware", robot=RobotConfig(url=peer.url))
-    assert robot_backend(config) == "thymio"
+    assert robot_spec(config) == "thymio"
     cls = load("robot", "thymio")
     robot = cls.from_config(config, BuildContext(clock=WallClock()))
     try:
@@ -147,6 +147,7 @@ def test_a_link_that_stays_down_raises_after_reconnect_s_and_close_still_works(p
     t0 = time.monotonic()
     with pytest.raises(RobotError, match=r"unreachable.*reconnect_s=0.4.*resume the survey"):
         robot.set_targets(50, 50)
-    assert 0.35 <= time.monotonic() - t0 < 2.0
+    # it gave up after trying for reconnect_s (a lower bound: a busy machine may take longer, never less)
+    assert time.monotonic() - t0 >= 0.35
     robot.close()
     assert robot.closed

@@ -31,7 +31,3 @@ def test_config_show_prints_the_resolved_config(capsys):
     assert 'backend = "sim"' in capsys.readouterr().out
 
 
-def test_a_subcommand_not_built_yet_says_so_and_exits_2(monkeypatch, capsys):
-    monkeypatch.setitem(SUBCOMMANDS, "future", ("module_that_does_not_exist", "later"))
-    assert main(["future"]) == 2
-    assert "not built yet" in capsys.readouterr().err

@@ -104,3 +104,92 @@ def test_the_error_the_page_shows_for_a_misspelt_spec_is_the_one_the_cli_prints(
     r = run(lab, "-m", "opencsi", "survey", "--config", "typo.toml", "--out", "typo-map", "--no-progress")
     assert r.returncode == 2 and "Traceback" not in r.stderr
     assert " ".join(r.stderr.split()) == " ".join(shown.replace("lab.toml", "typo.toml").split())
+
+
+def test_the_page_holds_a_split_and_its_check():
+    assert {"halfroom.py", "check_halfroom.py", "nearest.py", "check_nearest.py"} <= set(doc_files())
+
+
+def test_every_checker_works_from_a_fresh_interpreter_with_a_name_a_spec_or_a_class(lab):
+    # a fresh interpreter has imported nothing of the project: the checkers find the part tables themselves
+    code = (
+        "from opencsi.testing import check_channel, check_follower, check_localizer, check_split\n"
+        "import importlib.util, sys\n"
+        "check_localizer('nearest.py:NearestFingerprint'); print('localizer spec ok')\n"
+        "check_localizer('centroid'); print('localizer name ok')\n"
+        "check_follower('pid'); check_follower('original'); print('follower names ok')\n"
+        "from opencsi.acquisition.follower import PidFollower\n"
+        "check_follower(PidFollower); print('follower class ok')\n"
+        "check_split('holes'); check_split('halfroom.py:HalfRoom'); print('split name and spec ok')\n"
+        "from opencsi.experiments.splits import Spacing\n"
+        "check_split(Spacing); print('split class ok')\n"
+        "check_channel('image-source'); print('channel name ok')\n"
+    )
+    r = run(lab, "-c", code)
+    assert r.returncode == 0, r.stderr
+    for line in (
+        "localizer spec",
+        "localizer name",
+        "follower names",
+        "follower class",
+        "split name and spec",
+        "split class",
+        "channel name",
+    ):
+        assert f"{line} ok" in r.stdout, r.stdout
+
+
+def test_the_example_split_passes_check_split(lab):
+    r = run(lab, "check_halfroom.py")
+    assert r.returncode == 0, r.stderr
+    assert "HalfRoom passes check_split" in r.stdout
+
+
+def test_a_split_from_a_file_runs_in_the_benchmark_beside_the_built_ins(lab):
+    from opencsi.localization.data import save_features
+    from opencsi.localization.synthetic import synthetic_feature_set
+
+    save_features(
+        lab / "f.h5", synthetic_feature_set(n_lines=5, n_points=30, step_m=0.02, snapshots=2, seed=3)
+    )
+    r = run(
+        lab,
+        "-m",
+        "opencsi",
+        "benchmark",
+        "--map",
+        "room=f.h5",
+        "--split",
+        "random-tp",
+        "--split",
+        "halfroom.py:HalfRoom:20",
+        "--model",
+        "knn",
+        "--model",
+        "centroid",
+        "--out",
+        "bench",
+        "--workers",
+        "1",
+    )
+    assert r.returncode == 0, r.stderr
+    board = json.loads((lab / "bench" / "leaderboard.json").read_text())
+    text = json.dumps(board)
+    assert "half-room:20" in text and "random-tp" in text
+    r = run(
+        lab,
+        "-m",
+        "opencsi",
+        "benchmark",
+        "--map",
+        "room=f.h5",
+        "--split",
+        "halfroom.py:Nope",
+        "--model",
+        "knn",
+        "--out",
+        "bench2",
+        "--workers",
+        "1",
+    )
+    assert r.returncode == 2 and "Traceback" not in r.stderr and "has no attribute 'Nope'" in r.stderr

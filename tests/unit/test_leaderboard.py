@@ -60,11 +60,17 @@ def test_compare_marks_a_change_the_intervals_resolve():
 
 
 def test_splits_parse_with_distances_in_cm():
-    assert parse_split("spacing:50").value_m == pytest.approx(0.5)
+    assert parse_split("spacing:50").protocol.spacings_m == pytest.approx((0.5,))
     assert parse_split("buffer:20").label == "buffer:20"
     assert parse_split("holes").experiment == "holes"
     from opencsi.errors import ConfigError
 
-    for bad in ("spacing", "holes:3", "nope", "spacing:-1"):
-        with pytest.raises(ConfigError):
+    for bad, why in (
+        ("spacing", "needs a value"),
+        ("holes:3", "takes no value"),
+        ("nope", "unknown name"),
+        ("spacing:-1", "must be positive"),
+        ("spacing:x", "needs a distance in cm"),
+    ):
+        with pytest.raises(ConfigError, match=why):
             parse_split(bad)

@@ -23,6 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from opencsi.errors import ConfigError
+from opencsi.twin.channel.materials import ITU_P2040_MATERIALS
 from opencsi.twin.channel.obstacles import Obstacle
 
 #: how far a face may lie from a plane of the bounds and still count as wall, floor or ceiling
@@ -43,8 +44,6 @@ class MeshScene:
 def material_of(mesh_name: str, mapping: dict, where: str) -> str:
     """The ITU-R P.2040 material of a mesh: ``mapping[mesh_name]`` or the longest material name that
     ``mesh_name`` starts with; a :class:`ConfigError` naming the mesh otherwise."""
-    from opencsi.twin.channel.geometry import ITU_P2040_MATERIALS
-
     name = str(mapping.get(mesh_name, mesh_name))
     low = name.lower()
     hits = [m for m in ITU_P2040_MATERIALS if low == m or low.startswith(m) and not low[len(m)].isalpha()]

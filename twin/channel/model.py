@@ -23,19 +23,20 @@ without it is measured from its frequency responses). :func:`opencsi.testing.che
 
 from __future__ import annotations
 
-import dataclasses
+import abc
 
 import numpy as np
 
 from opencsi.config import ChannelConfig
-from opencsi.config.schema import Table, key
+from opencsi.config.channels import ImageSourceParams
 from opencsi.twin.channel import lte
 from opencsi.twin.channel.geometry import Room
 from opencsi.twin.channel.paths import Paths, cfr, compute_paths
 
 
-class ChannelModel:
-    """Base class of channel models (optional: any object with the attributes above serves).
+class ChannelModel(abc.ABC):
+    """Base class of channel models (optional: any object with the attributes above serves); a subclass
+    implements :meth:`frequency_response`.
 
     Args:
         room: the room, Dots at their configured positions.
@@ -63,33 +64,13 @@ class ChannelModel:
             )
         return p
 
+    @abc.abstractmethod
     def frequency_response(
         self, positions_m: np.ndarray, f_offset_hz: np.ndarray, times_s: np.ndarray | None = None
     ) -> np.ndarray:
-        raise NotImplementedError
-
-
-@dataclasses.dataclass(frozen=True)
-class ImageSourceParams(Table):
-    """The keyword parameters of ``ImageSourceModel``: more keys of ``[channel]``, checked (type and range)
-    when the config is read."""
-
-    #: paths through obstacles lose their penetration loss (false: obstacles are transparent, only their
-    #: scatterers count)
-    blocking: bool = True
-    #: people walking through the room during the survey (twin/channel/people.py; the paper's 3983 stops
-    #: took two working days, docs/reference.md §1); the response then depends on the time
-    people: int = key(0, unit="1", ge=0, le=100)
-    #: loss of a path segment through a person: about 10 dB at 2 GHz, an assumption standing for the
-    #: 5-15 dB body shadowing of the literature (twin/channel/people.py)
-    person_loss_db: float = key(10.0, unit="dB", ge=0.0, le=60.0)
-    #: walking speed of the people (1 m/s: an assumption, an unhurried walk through an office)
-    walking_speed_m_s: float = key(1.0, unit="m/s", ge=0.0, le=10.0)
-    #: seed of the people's start positions and directions (not ``[channel] seed``: geometry, not noise)
-    people_seed: int = key(0, unit="1", ge=0)
-    #: 0: the people keep walking; above 0 they walk from spot to spot and stay at each for an exponential
-    #: time of this mean (an office in use: twin/channel/people.py, ``DwellingPeople``)
-    dwell_s: float = key(0.0, unit="s", ge=0.0, le=86_400.0)
+        """``[L, n_ports, K]`` complex64: the true channel at ``positions_m`` ``[L, 3]`` metres and
+        ``f_offset_hz`` ``[K]`` from the carrier, at ``times_s`` ``[L]`` seconds (None: a static model's
+        any time); deterministic for given arguments."""
 
 
 class ImageSourceModel(ChannelModel):

@@ -32,16 +32,18 @@ whatever Dr.Jit's thread count and schedule (why the default mode does not: ``Si
 
 from __future__ import annotations
 
-import dataclasses
 import glob
 import os
+import re
+import subprocess
+import sys
 import tempfile
 from pathlib import Path
 
 import numpy as np
 
 from opencsi.config import ChannelConfig
-from opencsi.config.schema import Table, key
+from opencsi.config.channels import SionnaRtParams
 from opencsi.errors import DependencyNotInstalled
 from opencsi.twin.channel.geometry import Room
 from opencsi.twin.channel.model import ChannelModel
@@ -56,7 +58,6 @@ _LLVM_GLOBS = (
 
 
 def _llvm_version(path: str) -> int:
-    import re
 
     m = re.search(r"libLLVM[-.]?(?:so\.)?(\d+)", os.path.basename(path))
     return int(m.group(1)) if m else 0
@@ -118,8 +119,6 @@ assert np.array(paths.a[0]).size == 1
 def probe(timeout_s: float = 120.0) -> str | None:
     """Whether Sionna RT can trace on this machine, tried in a child process (the LLVM JIT aborts its
     process on an unsupported library): None when it can, else the reason with the child's last error."""
-    import subprocess
-    import sys
 
     env = dict(os.environ, PYTHONPATH=os.pathsep.join(p for p in sys.path if p))  # this process's imports
     try:
@@ -162,26 +161,6 @@ def scene_xml(room: Room, folder: Path, thickness_m: float, scattering_coefficie
     path = folder / "scene.xml"
     path.write_text('<scene version="2.1.0">' + "".join(bsdfs + shapes) + "</scene>", encoding="utf-8")
     return path
-
-
-@dataclasses.dataclass(frozen=True)
-class SionnaRtParams(Table):
-    """The keyword parameters of ``SionnaRtModel``: more keys of ``[channel]``, checked (type and range)
-    when the config is read. (Its solver ``seed`` is not
-    one: ``[channel] seed`` is the noise's.)"""
-
-    #: interactions per path; unset: ``[channel] max_reflection_order``, at most 6
-    max_depth: int | None = key(None, unit="1", ge=0, le=12)
-    #: trace diffuse reflections (with ``scattering_coefficient`` > 0)
-    diffuse_reflection: bool = False
-    #: Sionna's scattering coefficient S of every material (0: specular only)
-    scattering_coefficient: float = key(0.0, unit="1", ge=0.0, le=1.0)
-    #: trace (wedge) diffraction
-    diffraction: bool = False
-    #: rays shot from each Dot to find path candidates
-    samples_per_src: int = key(200_000, unit="1", ge=1, le=100_000_000)
-    #: slab thickness of every material: 10 m makes a lossy slab reflect as the image-source half-space
-    thickness_m: float = key(10.0, unit="m", gt=0.0, le=1000.0)
 
 
 class SionnaRtModel(ChannelModel):

@@ -98,15 +98,29 @@ class Chunk:
     reduced: np.ndarray
 
 
+def image_source_model(cfg: ChannelConfig):
+    """The built-in image-source model on ``cfg``'s room (``[channel]``'s extra keys its parameters): the
+    twin's own default. Any other ``model`` is a part the registry builds (``make_channel_model``)."""
+    from opencsi.twin.channel.model import ImageSourceModel
+
+    if cfg.model != "image-source":
+        raise ConfigError(
+            f"channel.model = {cfg.model!r}: build it with opencsi.registry.make_channel_model(channel) and "
+            "pass it as model="
+        )
+    return ImageSourceModel(room_for_config(cfg), cfg, **dict(cfg.params))
+
+
 class ChannelTwin:
     """The channel of one configuration and seed.
 
     Args:
         cfg: the ``[channel]`` section.
         seed: overrides ``cfg.seed`` (noise, impairments, faults only; never the geometry).
-        model: the channel model; default the one ``cfg.model`` names, built by
-            :func:`opencsi.registry.make_channel_model` (use :func:`opencsi.registry.make_channel` to
-            resolve a config file's relative paths).
+        model: the channel model (:func:`opencsi.registry.make_channel_model` builds the one ``cfg.model``
+            names, with a config file's relative paths resolved; :func:`opencsi.registry.make_channel`
+            builds the whole twin). Default: the built-in image-source model on ``cfg``'s room, which is
+            all a ``cfg`` with ``model = "image-source"`` can mean.
     """
 
     def __init__(self, cfg: ChannelConfig, seed: int | None = None, *, model=None) -> None:
@@ -114,12 +128,8 @@ class ChannelTwin:
         self.seed = int(cfg.seed if seed is None else seed)
         if self.seed < 0:
             raise ValueError(f"seed must be >= 0, got {self.seed}")
-        if model is None:
-            from opencsi.registry import make_channel_model
-
-            model = make_channel_model(cfg)
-        self.model = model
-        self.room = model.room
+        self.model = image_source_model(cfg) if model is None else model
+        self.room = self.model.room
         self.params = lte_params_from_config(cfg)
         self.hardware = lte.Hardware.draw(
             np.random.default_rng(np.random.SeedSequence([self.seed, 0])), self.params

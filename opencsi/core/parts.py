@@ -1,0 +1,130 @@
+"""The part-name tables: every kind of part that plugs in, its entry-point group and its built-ins.
+
+Pure data, imported by :mod:`opencsi.core.plugins` (which resolves specs against it) and by the config
+parser (which decides from it which tables take extra keys, and which declared schema a built-in's keys
+follow) without importing any backend. :mod:`opencsi.registry` builds the parts.
+
+A built-in is ``name -> "module:Name"``, imported only when chosen. ``params`` names, for the built-ins
+whose keyword parameters are declared as a :class:`~opencsi.config.schema.Table`, where that declaration
+lives (a module of the config layer, so reading a config never imports the part itself).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Mapping
+from types import MappingProxyType
+from urllib.parse import urlsplit
+
+
+@dataclasses.dataclass(frozen=True)
+class PartTable:
+    """One kind of part: its name, entry-point group, built-ins and what a part of it is (for messages)."""
+
+    name: str
+    group: str
+    builtins: Mapping[str, str]
+    what: str
+    #: built-in name -> ``"module:Name"`` of its declared parameters (a config-layer Table dataclass)
+    params: Mapping[str, str] = dataclasses.field(default_factory=lambda: MappingProxyType({}))
+
+
+def _table(name: str, builtins: dict[str, str], what: str, params: dict[str, str] | None = None) -> PartTable:
+    return PartTable(
+        name, f"opencsi.{name}s", MappingProxyType(builtins), what, MappingProxyType(params or {})
+    )
+
+
+#: kind name -> its table, in the order the docs list them
+TABLES: Mapping[str, PartTable] = MappingProxyType(
+    {
+        "robot": _table(
+            "robot",
+            {
+                "pybullet": "opencsi.twin.robot:PyBulletRobot",
+                "ideal": "opencsi.twin.ideal:IdealRobot",
+                "thymio": "opencsi.hardware.thymio:ThymioRobot",
+            },
+            "an opencsi.core.rig.Robot subclass",
+        ),
+        "radio": _table(
+            "radio",
+            {"sim": "opencsi.twin.radio:SimRadio", "srsue": "opencsi.hardware.srsue:SrsueRadio", "none": ""},
+            "an opencsi.core.rig.Radio subclass",
+        ),
+        "follower": _table(
+            "follower",
+            {
+                "pid": "opencsi.acquisition.follower:PidFollower",
+                "original": "opencsi.acquisition.original:OriginalFollower",
+            },
+            "a class with reset(calibration) and step(reading) -> (left, right)",
+        ),
+        # the order is the order of method lists (CLI, reports, leaderboards)
+        "localizer": _table(
+            "localizer",
+            {
+                "centroid": "opencsi.localization.methods:Centroid",
+                "random-input": "opencsi.localization.methods:RandomInput",
+                "paper-cnn": "opencsi.localization.methods:PaperCNN",
+                "knn": "opencsi.localization.methods:KNN",
+                "inv-cnn": "opencsi.localization.methods:InvCNN",
+                "inv-mlp": "opencsi.localization.methods:InvMLP",
+                "large-scale": "opencsi.localization.methods:LargeScale",
+                "gated-knn": "opencsi.localization.methods:GatedKNNLocalizer",
+                "knn-cnn": "opencsi.localization.methods:KnnCNN",
+                "horus": "opencsi.localization.literature:Horus",
+                "confi": "opencsi.localization.literature:ConFi",
+                "deepfi": "opencsi.localization.literature:DeepFi",
+                "wknn": "opencsi.localization.literature:WeightedKNN",
+                "gp": "opencsi.localization.literature:GaussianProcess",
+            },
+            "a class with fit(train, validation) and predict(features) -> [N, 2] metres",
+        ),
+        "channel": _table(
+            "channel",
+            {
+                "image-source": "opencsi.twin.channel.model:ImageSourceModel",
+                "sionna-rt": "opencsi.twin.channel.sionna_rt:SionnaRtModel",
+            },
+            "a channel model: antenna positions -> per-port frequency responses",
+            {
+                "image-source": "opencsi.config.channels:ImageSourceParams",
+                "sionna-rt": "opencsi.config.channels:SionnaRtParams",
+            },
+        ),
+        # the order is the order of `opencsi experiment`'s list
+        "split": _table(
+            "split",
+            {
+                "random-tp": "opencsi.experiments.splits:RandomTP",
+                "holes": "opencsi.experiments.splits:Holes",
+                "spacing": "opencsi.experiments.splits:Spacing",
+                "line-out": "opencsi.experiments.splits:LineOut",
+                "buffer": "opencsi.experiments.splits:Buffer",
+            },
+            "an opencsi.core.split.SplitProtocol subclass: splits(locations, scale, sha) -> [Split]",
+        ),
+    }
+)
+
+#: URL scheme -> built-in robot; ``sim://`` picks a twin by its host part (:data:`SIM_ROBOTS`). A scheme
+#: not here names a robot (an installed plugin's, or one given to :func:`opencsi.core.plugins.register`).
+SCHEMES: Mapping[str, str] = MappingProxyType(
+    {"serial": "thymio", "socket": "thymio", "loop": "thymio", "rfc2217": "thymio"}
+)
+#: ``sim://`` (PyBullet) and ``sim://ideal`` (kinematic)
+SIM_ROBOTS: Mapping[str, str] = MappingProxyType({"": "pybullet", "pybullet": "pybullet", "ideal": "ideal"})
+
+
+def is_builtin(kind_name: str, spec: str) -> bool:
+    """Whether ``spec`` is one of the kind's built-in short names."""
+    return spec in TABLES[kind_name].builtins
+
+
+def robot_is_plugin(kind: str, url: str) -> bool:
+    """Whether a ``[robot]`` table names a robot that is not built in (its extra keys are parameters)."""
+    if kind:
+        return not is_builtin("robot", kind)
+    scheme = urlsplit(url).scheme
+    return scheme not in SCHEMES and scheme != "sim"

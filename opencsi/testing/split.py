@@ -1,0 +1,128 @@
+"""``check_split``: the split seam of :mod:`opencsi.core.split`, exercised on two small maps (a grid of
+lines at 1 cm and one at 5 cm, :func:`opencsi.localization.synthetic.synthetic_feature_set`).
+
+::
+
+    from opencsi.testing import check_split
+    check_split("my_split.py:HalfRoom")      # a spec (NAME[:ARG]), a class or a built protocol
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from opencsi.testing import ContractError
+
+
+def _maps() -> list[tuple[str, Any]]:
+    from opencsi.localization.synthetic import synthetic_feature_set
+
+    return [
+        (
+            f"{n_lines} lines x {n_points} stops at {step_m * 100:g} cm",
+            synthetic_feature_set(
+                n_lines=n_lines, n_points=n_points, step_m=step_m, snapshots=1, seed=0
+            ).locations(),
+        )
+        for n_lines, n_points, step_m in ((5, 120, 0.01), (4, 30, 0.05))
+    ]
+
+
+def _protocol(split: Any) -> Any:
+    from opencsi.core.split import SplitProtocol
+    from opencsi.registry import make_split
+
+    if isinstance(split, str):
+        return make_split(split)
+    if isinstance(split, type):
+        if not issubclass(split, SplitProtocol):
+            raise ContractError(f"check_split: {split!r} is not an opencsi.core.split.SplitProtocol subclass")
+        return split()
+    if not isinstance(split, SplitProtocol):
+        raise ContractError(f"check_split: {split!r} is neither a spec, a SplitProtocol subclass nor one")
+    return split
+
+
+def _rebuilt(split: Any, protocol: Any) -> Any:
+    """A second protocol built the way the first was (a built one: its class with its argument)."""
+    if isinstance(split, str | type):
+        return _protocol(split)
+    rebuilt = type(protocol)() if protocol.arg is None else type(protocol)(protocol.arg)
+    if getattr(protocol, "name", "") and not type(protocol).name:
+        rebuilt.name = protocol.name
+    return rebuilt
+
+
+def check_split(split: Any, *, scale: str = "smoke") -> dict[str, Any]:
+    """Check a split protocol against the seam's contract; raise :class:`ContractError` naming what broke.
+
+    On each small map, at ``scale`` (:data:`opencsi.experiments.runner.SCALES`), the protocol's splits must
+    be :class:`~opencsi.experiments.splits.Split` s with non-empty train and test sets of the map's own
+    location ids, disjoint (train, validation and test never share a location: the split is by location,
+    never by snapshot), uniquely named, each with a finite positive learning rate; a second call and a
+    freshly built protocol must give the same splits (same hashes: the splits depend only on the map, the
+    scale and their dispositions, never on global random state), and a hash must survive a JSON round trip.
+    Returns what it saw per map (split names and test counts).
+    """
+    from opencsi.experiments.runner import SCALES
+    from opencsi.experiments.splits import Split
+
+    protocol = _protocol(split)
+    label = getattr(protocol, "label", repr(protocol))
+    sc = SCALES[scale]
+    seen: dict[str, Any] = {}
+    for what, locs in _maps():
+        got = protocol.splits(locs, sc, sha="check")
+        if not isinstance(got, list) or not all(isinstance(s, Split) for s in got):
+            raise ContractError(
+                f"check_split({label}): splits() on {what} returned {type(got).__name__}, "
+                "not a list of opencsi.experiments.splits.Split"
+            )
+        if not got:
+            seen[what] = []
+            continue
+        names = [s.name for s in got]
+        if len(set(names)) != len(names):
+            raise ContractError(f"check_split({label}): on {what} two splits share a name: {names}")
+        for s in got:
+            for part in ("train", "val", "test"):
+                ids = getattr(s, part)
+                stray = np.setdiff1d(ids, locs.ids)
+                if stray.size:
+                    raise ContractError(
+                        f"check_split({label}): split {s.name} on {what}: {part} holds "
+                        f"{stray.size} ids that are not locations of the map, e.g. {stray[0]}"
+                    )
+            if not (s.train.size and s.test.size):
+                raise ContractError(
+                    f"check_split({label}): split {s.name} on {what} has an empty "
+                    f"{'train' if not s.train.size else 'test'} set"
+                )
+            lr = protocol.lr(s)
+            if not (isinstance(lr, float | int) and np.isfinite(lr) and lr > 0):
+                raise ContractError(f"check_split({label}): lr({s.name}) = {lr!r}, not a positive number")
+            if Split.from_json(s.to_json()).hash != s.hash:
+                raise ContractError(
+                    f"check_split({label}): split {s.name}'s hash changes in a JSON round trip"
+                )
+        # global random state must not matter: the second call runs after numpy's legacy generator moved
+        state = np.random.get_state()  # noqa: NPY002 - the legacy global state is what is tested
+        np.random.seed(12345)  # noqa: NPY002
+        try:
+            again = protocol.splits(locs, sc, sha="check")
+        finally:
+            np.random.set_state(state)  # noqa: NPY002
+        fresh = _rebuilt(split, protocol).splits(locs, sc, sha="check")
+        for other, how in ((again, "a second call"), (fresh, "a freshly built protocol")):
+            if [s.hash for s in other] != [s.hash for s in got]:
+                raise ContractError(
+                    f"check_split({label}): {how} on {what} gives other splits (hashes "
+                    f"{[s.hash for s in other]} != {[s.hash for s in got]}): draw only from "
+                    "generators seeded by the disposition"
+                )
+        seen[what] = [(s.name, int(s.test.size)) for s in got]
+    if not any(seen.values()):
+        raise ContractError(f"check_split({label}): no split on either small map ({', '.join(seen)})")
+    return seen
