@@ -11,7 +11,7 @@ PYTEST_ARGS ?=
 RUNS   ?= 10
 BURNERS ?= 0
 
-.PHONY: demo test install system-deps lint bench hil-stress clean
+.PHONY: demo test test-fast install system-deps lint bench hil-stress clean
 
 $(VENV)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -29,6 +29,10 @@ demo: install
 
 test: install system-deps
 	$(PY) -m pytest $(PYTEST_ARGS)
+
+# the quick loop: unit and contract tests without the slow ones (about 2 minutes on 2 cores)
+test-fast: install
+	$(PY) -m pytest -m "not slow" tests/unit tests/contract $(PYTEST_ARGS)
 
 lint: install
 	$(VENV)/bin/ruff check opencsi twin hardware studies tests

@@ -12,9 +12,8 @@ Each try runs in a fresh working folder (srsue writes its three files in its wor
 command's output goes to ``srsue.log`` there. On success the three files are moved to the stop's folder;
 a failed try's folder is kept for inspection, with its reason logged.
 
-Tests point ``srsue_command`` at a stand-in program (the channel issue's ``python -m opencsi.twin.srsue``, or
-the
-test suite's ``tests/hil/srsue_standin.py``); nothing here knows the difference.
+Tests point ``srsue_command`` at the stand-in program ``python -m opencsi.twin.srsue`` (the channel twin's
+CSI on disk as srsue writes it, with a real UE's failures on request); nothing here knows the difference.
 """
 
 from __future__ import annotations

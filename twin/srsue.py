@@ -16,13 +16,25 @@ section, also settable as ``--twin.key=value`` like srsue's own overrides, choos
 ``seed``
     overrides ``[channel] seed``;
 ``realtime``
-    ``true`` (default): one subframe per millisecond of wall time; ``false``: as fast as it can;
+    ``true`` (default): ``rate_hz`` subframes per second of wall time; ``false``: as fast as it can;
+``rate_hz``
+    subframes per second when real time (default 1000: the real UE's);
 ``block_subframes``
     subframes generated and appended at a time (default 50);
 ``attach_s``
     wall time before the first subframe, like the real UE's cell search and attach (default 0.2);
 ``max_subframes``
-    stop by itself after this many (default 0: only on a signal).
+    stop by itself after this many (default 0: only on a signal);
+``faults``
+    ``false``: no torn records and no reduced-CRS subframes (clean files, a reference to check a reader
+    against; default ``true``: the ``[channel]`` table's faults);
+``fail_first``
+    the first N starts (counted in ``ue.conf``'s ``.starts`` file beside it) exit 1 at once, saying no SDR
+    was found, as the real UE does without its radio;
+``silent``
+    ``true``: attach, then write nothing (a UE that never finds the cell);
+``ignore_sigint``
+    ``true``: keep writing after SIGINT (a hung UE, for a driver's SIGKILL path; SIGTERM still stops it).
 
 The TTI runs on across blocks (wrapping at 10240); block ``k`` draws its noise, impairments and faults
 from recording index ``k`` of the seed.
@@ -31,6 +43,7 @@ from recording index ``k`` of the seed.
 from __future__ import annotations
 
 import configparser
+import dataclasses
 import logging
 import signal
 import sys
@@ -86,12 +99,27 @@ def main(argv: list[str] | None = None) -> int:
     from opencsi.formats.srsfiles import ELSE_FIELDS, TTI_MODULO
     from opencsi.registry import make_channel
 
+    fail_first = int(s.get("fail_first", 0))
+    if conf is not None and fail_first:
+        state = conf.with_suffix(".starts")
+        starts = int(state.read_text()) if state.exists() else 0
+        state.write_text(str(starts + 1))
+        if starts < fail_first:
+            print(f"Opening RF device... failed {starts + 1}/{fail_first}: no SDR found", flush=True)
+            return 1
     config = load_config(s.get("config"))
+    if not _bool(s.get("faults", "true")):
+        config = dataclasses.replace(
+            config, channel=dataclasses.replace(config.channel, torn_records=False, reduced_crs=False)
+        )
     seed = int(s["seed"]) if "seed" in s else None
     twin = make_channel(config, seed)
     centre = (twin.room.survey_min_m + twin.room.survey_max_m) / 2
     pos = np.array([[float(s.get("x_m", centre[0])), float(s.get("y_m", centre[1]))]])
     realtime = _bool(s.get("realtime", "true"))
+    rate_hz = float(s.get("rate_hz", 1000.0))
+    silent = _bool(s.get("silent", "false"))
+    ignore_sigint = _bool(s.get("ignore_sigint", "false"))
     block = int(s.get("block_subframes", 50))
     attach_s = float(s.get("attach_s", 0.2))
     max_subframes = int(s.get("max_subframes", 0))
@@ -99,7 +127,8 @@ def main(argv: list[str] | None = None) -> int:
     stop = {"flag": False}
 
     def on_signal(signum, frame):  # noqa: ARG001 - signal handler signature
-        stop["flag"] = True
+        if not (ignore_sigint and signum == signal.SIGINT):
+            stop["flag"] = True
 
     signal.signal(signal.SIGINT, on_signal)
     signal.signal(signal.SIGTERM, on_signal)
@@ -117,6 +146,8 @@ def main(argv: list[str] | None = None) -> int:
     t_start = clock.now()
     written = 0
     k = 0
+    while silent and not stop["flag"]:
+        clock.sleep(0.01)
     while not stop["flag"] and (max_subframes <= 0 or written < max_subframes):
         n = block if max_subframes <= 0 else min(block, max_subframes - written)
         chunk = twin.simulate(pos, np.array([k]), n)
@@ -128,7 +159,7 @@ def main(argv: list[str] | None = None) -> int:
         written += n
         k += 1
         if realtime:
-            ahead_s = t_start + written * 1e-3 - clock.now()
+            ahead_s = t_start + written / rate_hz - clock.now()
             if ahead_s > 0:
                 clock.sleep(ahead_s)
     print(f"Stopping... wrote {written} subframes", flush=True)

@@ -4,16 +4,27 @@ only where ``asebaplayground``/``dbus-daemon``/``jeepney`` are missing."""
 from __future__ import annotations
 
 import math
+import os
 import statistics
 
 import pytest
 
 from opencsi.core.rig import Pose2D
+from tests.repo import REPO_ROOT
 
 #: the contract floor's tape (tests/contract/robot_contract.py), inside a 3 m x 2 m world
 TAPE = ((0.5, 1.0), (2.5, 1.0))
 #: a pose on the tape's start, heading along it (axle on the centreline)
 TAPE_START = Pose2D(0.6, 1.0, 0.0)
+
+
+@pytest.fixture(autouse=True)
+def this_checkout_on_pythonpath(monkeypatch):
+    """Programs the tests start (the stand-in ``python -m opencsi.twin.srsue``) run this checkout's code,
+    whatever an installed copy points at."""
+    monkeypatch.setenv(
+        "PYTHONPATH", os.pathsep.join(filter(None, [str(REPO_ROOT), os.environ.get("PYTHONPATH")]))
+    )
 
 
 @pytest.fixture
@@ -28,8 +39,12 @@ def playground_factory(tmp_path):
     started = []
 
     def factory(pose: Pose2D = TAPE_START, port: int = 0, tape_width_m: float = 0.019) -> Playground:
-        pg = Playground([PlaygroundRobot(pose, port)], lines=[TAPE], tape_width_m=tape_width_m,
-                        workdir=tmp_path / f"pg{len(started)}")
+        pg = Playground(
+            [PlaygroundRobot(pose, port)],
+            lines=[TAPE],
+            tape_width_m=tape_width_m,
+            workdir=tmp_path / f"pg{len(started)}",
+        )
         started.append(pg)
         return pg
 

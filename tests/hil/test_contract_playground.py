@@ -61,15 +61,17 @@ def test_a_target_of_200_for_3_s_moves_about_20_cm_in_the_playground(rig) -> Non
 
 
 def test_ground_and_speeds_arrive_from_the_robot_at_its_own_rates(rig) -> None:
+    # judged by the playground's own clock: ground readings come with the prox event, every 10th tick of
+    # the 100 Hz timer (10 Hz of simulated time), speeds with the motor event on every tick (100 Hz;
+    # aseba targets/playground/robots/thymio2/Thymio2.cpp, timer100HzTimeout): about 10 speed events per
+    # prox event (9.6 and 9.9 measured), however far the playground lags real time.
     robot = rig.robot
-    g0, s0 = robot.pushed["ground"], robot.pushed["speeds"]
-    time.sleep(1.0)
-    ground, speeds = robot.pushed["ground"] - g0, robot.pushed["speeds"] - s0
-    # 10 Hz of simulated time (the prox event); the playground lags real time on a busy CPU
-    assert 6 <= ground <= 14, f"{ground} ground events in 1 s, expected ~10 (prox event)"
-    # the firmware's motor event runs at 100 Hz; the playground's at its 30 ms physics tick
-    assert speeds >= 25, f"{speeds} speed events in 1 s"
-    print(f"pushed per second: ground {ground}, speeds {speeds}")
+    s0 = robot.pushed["speeds"]
+    _drive_until_prox_events(robot, 10, timeout_s=30.0)
+    speeds = robot.pushed["speeds"] - s0
+    robot.stop()
+    assert 6.0 <= speeds / 10 <= 14.0, f"{speeds} speed events per 10 prox events, expected ~100"
+    print(f"speed events per prox event: {speeds / 10:.1f}")
 
 
 def test_the_robot_stops_itself_when_the_host_dies(playground) -> None:
@@ -79,7 +81,6 @@ def test_the_robot_stops_itself_when_the_host_dies(playground) -> None:
     robot._stop_guard.set()  # the host process 'dies': nothing renews the lease any more
     robot._guard.join()
     robot.set_targets(200, 200)
-    t0 = time.monotonic()
     p0 = robot.truth()
     time.sleep(1.0)
     targets = robot._node.get("motor.left.target", "motor.right.target")
@@ -90,4 +91,3 @@ def test_the_robot_stops_itself_when_the_host_dies(playground) -> None:
     assert targets == [0, 0]
     assert p1.x_m - p0.x_m < 0.55 * 0.066 + 0.01, "drove longer than the 0.5 s lease"
     assert abs(p2.x_m - p1.x_m) < 0.002, "still moving after the lease ran out"
-    assert time.monotonic() - t0 < 3

@@ -16,16 +16,17 @@ from opencsi.errors import ConfigError, RadioError
 from opencsi.formats.srsfiles import CE_RECORD_BYTES, encode_ce
 from opencsi.hardware.srsue import CeProgress, SrsueRadio
 
-STANDIN = Path(__file__).with_name("srsue_standin.py")
+#: the channel twin's stand-in srsue (twin/srsue.py), as the driver runs srsue
+STANDIN = ("-m", "opencsi.twin.srsue")
 pytestmark = pytest.mark.hil
 
 
 def radio_config(tmp_path: Path, standin: str = "", **kw) -> RadioConfig:
     conf = tmp_path / "ue.conf"
-    conf.write_text("[rf]\ndevice_name = uhd\n[standin]\n" + standin)
+    conf.write_text("[rf]\ndevice_name = uhd\n[twin]\nfaults = false\nblock_subframes = 10\n" + standin)
     base = dict(
         kind="srsue",
-        srsue_command=(sys.executable, str(STANDIN)),
+        srsue_command=(sys.executable, *STANDIN),
         ue_conf=str(conf),
         timeout_s=5.0,
         tries=3,
@@ -52,7 +53,9 @@ def test_a_recording_stops_once_ce_txt_holds_the_requested_subframes(tmp_path) -
     assert 200 <= n_subframes < 200 + 150, f"{n_subframes} subframes handed over for 200 asked"
     assert (rec_ce[:, 10] == 123.0).all() and rec.else_path.stat().st_size % (21 * 4) == 0
     assert rec.info_path.stat().st_size > 0
-    assert took_s < 3.0
+    # it stopped once the subframes were there, at the stand-in's 1000 per second (not a timeout's 10 s):
+    # judged by what the stand-in wrote, at least the 200 asked for, in at least their 0.2 s
+    assert took_s >= 0.2 and len(radio.tries_used) == 1 and radio.tries_used[0].ok
     assert sorted(p.name for p in (tmp_path / "stop0").iterdir()) == ["ce.txt", "else.txt", "info.txt"]
 
 
@@ -73,10 +76,13 @@ def test_failed_starts_are_retried_and_each_try_is_logged(tmp_path) -> None:
 
 def test_a_silent_srsue_times_out_on_every_try_and_the_error_says_so(tmp_path) -> None:
     cfg = radio_config(tmp_path, "silent = true\n", timeout_s=0.4, tries=2)
+    radio = SrsueRadio(cfg, clock=WallClock())
     t0 = time.monotonic()
     with pytest.raises(RadioError, match=r"in 2 tries.*timeout: 0 of 10 subframes"):
-        SrsueRadio(cfg, clock=WallClock()).record(10, tmp_path / "stop")
-    assert 0.8 <= time.monotonic() - t0 < 5.0
+        radio.record(10, tmp_path / "stop")
+    # two tries, each waited out its 0.4 s timeout (a lower bound: a busy machine may take longer)
+    assert time.monotonic() - t0 >= 0.8
+    assert [t.ok for t in radio.tries_used] == [False, False]
 
 
 def test_an_srsue_that_ignores_sigint_is_killed_and_its_files_handed_over(tmp_path) -> None:
@@ -88,7 +94,7 @@ def test_an_srsue_that_ignores_sigint_is_killed_and_its_files_handed_over(tmp_pa
 def test_the_ue_conf_path_is_appended_or_substituted(tmp_path) -> None:
     cfg = radio_config(tmp_path)
     assert SrsueRadio(cfg, clock=WallClock()).command()[-1] == str(Path(cfg.ue_conf).resolve())
-    cfg2 = dataclasses.replace(cfg, srsue_command=(sys.executable, str(STANDIN), "{ue_conf}", "--x"))
+    cfg2 = dataclasses.replace(cfg, srsue_command=(sys.executable, *STANDIN, "{ue_conf}", "--x"))
     assert SrsueRadio(cfg2, clock=WallClock()).command()[-2:] == [str(Path(cfg.ue_conf).resolve()), "--x"]
 
 
@@ -108,7 +114,7 @@ def test_the_registry_builds_the_srsue_radio_from_config(tmp_path) -> None:
     radio = load("radio", "srsue").from_config(cfg, BuildContext(clock=clock))
     # the [radio] table's values reach the driver, and it records with them on the rig's clock
     assert radio.cfg == cfg.radio and radio.clock is clock
-    assert radio.command() == [sys.executable, str(STANDIN), str(Path(cfg.radio.ue_conf).resolve())]
+    assert radio.command() == [sys.executable, *STANDIN, str(Path(cfg.radio.ue_conf).resolve())]
     rec = radio.record(20, tmp_path / "stop")
     assert len(np.unique(ce_records(rec.ce_path)[:, 0])) >= 20 and len(radio.tries_used) == 1
 

@@ -22,7 +22,8 @@ from opencsi.registry import load, make_rig
 from tests.hil.conftest import check_true_gaps
 
 pytestmark = [pytest.mark.hil, pytest.mark.slow]
-STANDIN = Path(__file__).with_name("srsue_standin.py")
+#: the channel twin's stand-in srsue (twin/srsue.py), as the driver runs srsue
+STANDIN = ("-m", "opencsi.twin.srsue")
 TAPE = ((0.5, 1.0), (0.8, 1.0))
 STEP_M = 0.05
 
@@ -37,13 +38,13 @@ def test_the_survey_loop_runs_unchanged_on_the_playground_and_stops_every_step(
     pg = playground_factory(pose=Pose2D(0.4, 1.0, 0.0), tape_width_m=tape_width_m)
     monkeypatch.setenv("DBUS_SESSION_BUS_ADDRESS", pg.bus_address)
     conf = tmp_path / "ue.conf"
-    conf.write_text("[standin]\nrate_hz = 1000\n")
+    conf.write_text("[twin]\nrate_hz = 1000\n")
     config = Config(
         backend="hardware",
         robot=RobotConfig(url=pg.url() + "?truth=playground"),
         floor=FloorConfig(tape_width_m=tape_width_m, lines=(LineConfig(points=TAPE, name="tape"),)),
         survey=SurveyConfig(step_m=STEP_M, subframes_per_stop=20, speed=100),
-        radio=RadioConfig(kind="srsue", srsue_command=(sys.executable, str(STANDIN)), ue_conf=str(conf),
+        radio=RadioConfig(kind="srsue", srsue_command=(sys.executable, *STANDIN), ue_conf=str(conf),
                           timeout_s=5.0, tries=2),
     )
     out = tmp_path / "map"
@@ -64,13 +65,13 @@ def test_the_survey_loop_runs_unchanged_on_the_playground_and_stops_every_step(
 
 def survey_config(url: str, tmp_path: Path, tape_width_m: float = 0.019) -> Config:
     conf = tmp_path / "ue.conf"
-    conf.write_text("[standin]\nrate_hz = 1000\n")
+    conf.write_text("[twin]\nrate_hz = 1000\n")
     return Config(
         backend="hardware",
         robot=RobotConfig(url=url),
         floor=FloorConfig(tape_width_m=tape_width_m, lines=(LineConfig(points=TAPE, name="tape"),)),
         survey=SurveyConfig(step_m=STEP_M, subframes_per_stop=20, speed=100),
-        radio=RadioConfig(kind="srsue", srsue_command=(sys.executable, str(STANDIN)), ue_conf=str(conf),
+        radio=RadioConfig(kind="srsue", srsue_command=(sys.executable, *STANDIN), ue_conf=str(conf),
                           timeout_s=5.0, tries=2),
     )
 

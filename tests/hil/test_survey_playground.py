@@ -23,20 +23,21 @@ from tests.hil.conftest import TAPE, check_true_gaps
 from tests.hil.drive_along_tape import DriveState, drive, spacing_m
 
 pytestmark = [pytest.mark.hil, pytest.mark.slow]
-STANDIN = Path(__file__).with_name("srsue_standin.py")
+#: the channel twin's stand-in srsue (twin/srsue.py), as the driver runs srsue
+STANDIN = ("-m", "opencsi.twin.srsue")
 STEP_M = 0.02
 
 
 def hardware_config(url: str, tmp_path: Path) -> Config:
     """What a user of the real rig writes, pointed at the playground and the stand-in srsue."""
     conf = tmp_path / "ue.conf"
-    conf.write_text("[standin]\nrate_hz = 1000\n")
+    conf.write_text("[twin]\nrate_hz = 1000\n")
     return Config(
         backend="hardware",
         robot=RobotConfig(url=url),
         floor=FloorConfig(lines=(LineConfig(points=TAPE, name="tape"),)),
         survey=SurveyConfig(step_m=STEP_M, subframes_per_stop=20, speed=100),
-        radio=RadioConfig(kind="srsue", srsue_command=(sys.executable, str(STANDIN)), ue_conf=str(conf),
+        radio=RadioConfig(kind="srsue", srsue_command=(sys.executable, *STANDIN), ue_conf=str(conf),
                           timeout_s=5.0, tries=2),
     )
 

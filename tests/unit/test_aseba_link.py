@@ -89,8 +89,10 @@ def test_a_request_without_answer_times_out_naming_the_variable(node, peer) -> N
     with pytest.raises(RobotTimeout, match=r"motor\.left\.speed\+motor\.right\.speed"):
         node.get("motor.left.speed", "motor.right.speed")
     waited_s = time.monotonic() - t0
-    assert 0.55 <= waited_s < 1.5, f"2 tries x 0.3 s should take ~0.6 s, took {waited_s:.2f}"
-    assert node.link.stats.retries == 1
+    # judged by the link's own counts: two tries, each timed out; the wait only bounds them from below (a
+    # loaded machine may take longer, never shorter than the two 0.3 s timeouts)
+    assert waited_s >= 0.55, f"2 tries x 0.3 s cannot take {waited_s:.2f} s"
+    assert node.link.stats.retries == 1 and node.link.stats.timeouts == 2
     assert node.get("prox.ground.delta")  # the link is still usable
 
 

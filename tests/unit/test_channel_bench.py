@@ -26,8 +26,9 @@ def test_the_report_prints_the_runs_figures_beside_the_anchor_and_target(monkeyp
     assert (
         bench_channel.main(["--repeats", "1", "--rooms", "default,corridor", "--sionna-positions", "0"]) == 0
     )
-    out = capsys.readouterr().out
+    out = " ".join(capsys.readouterr().out.split())  # the figures, not the column layout
+    f = figures
     assert "room 'default'" in out and "room 'corridor'" in out
-    assert "vectorized             60000 |      50000 subframes/s" in out
+    assert f"vectorized {f['vectorized_sf_s']:.0f} | {f['vectorized_sf_cpu_s']:.0f} subframes/s" in out
     assert "ratio 40x (target >= 20x)" in out and "ratio 10.0x" in out
     assert "full survey 3983 x 366: 0.4 min wall, 0.5 min CPU" in out

@@ -24,7 +24,9 @@ def test_the_report_prints_the_runs_figures(monkeypatch, capsys):
     )  # fmt: skip
     monkeypatch.setattr(bench_training, "run", lambda *a, **k: figures)
     assert main(["--steps", "1", "--batch", "32", "--matmul-n", "128"]) == 0
-    out = capsys.readouterr().out
-    assert "training:       1234 samples/s =    15.0 GFLOP/s" in out
+    out = " ".join(capsys.readouterr().out.split())  # the figures, not the column layout
+    assert (
+        f"training: {figures['samples_per_s']:.0f} samples/s = {figures['train_gflops']:.1f} GFLOP/s" in out
+    )
     assert "allows 2470 samples/s" in out
     assert "50.0 % of what the FLOP count allows (target >= 40 %)" in out

@@ -16,11 +16,25 @@ def test_the_preprocessing_benchmark_runs_with_and_without_the_store():
 
 
 def test_the_report_prints_each_rate_beside_its_ratio_to_the_anchor(monkeypatch, capsys):
-    figures = dict(loop_per_s=1000.0, steps_per_s=20000.0, fused_per_s=75000.0, store_per_s=30000.0,
-                   h5py_read_per_s=60000.0)
+    figures = dict(
+        loop_per_s=1000.0,
+        steps_per_s=20000.0,
+        fused_per_s=75000.0,
+        store_per_s=30000.0,
+        h5py_read_per_s=60000.0,
+    )
     monkeypatch.setattr(bench_preprocessing, "run", lambda *a, **k: figures)
     assert bench_preprocessing.main(["--snapshots", "32", "--store"]) == 0
-    out = capsys.readouterr().out
-    assert "step functions over batches        20000 /s =   20.0 x loop" in out
-    assert "fused path over batches            75000 /s =   75.0 x loop (target 50000 /s: 1.50 x)" in out
-    assert "30000 /s =  0.50 x h5py's read alone" in out
+    out = " ".join(capsys.readouterr().out.split())  # the figures and their ratios, not the column layout
+    f = figures
+    steps_x = f["steps_per_s"] / f["loop_per_s"]
+    assert f"step functions over batches {f['steps_per_s']:.0f} /s = {steps_x:.1f} x loop" in out
+    assert (
+        f"fused path over batches {f['fused_per_s']:.0f} /s = {f['fused_per_s'] / f['loop_per_s']:.1f} x loop"
+        in out
+    )
+    assert f"(target 50000 /s: {f['fused_per_s'] / 50000:.2f} x)" in out
+    assert (
+        f"{f['store_per_s']:.0f} /s = {f['store_per_s'] / f['h5py_read_per_s']:.2f} x h5py's read alone"
+        in out
+    )

@@ -15,13 +15,27 @@ def test_the_srsfiles_benchmark_runs_and_keeps_every_intact_record():
 
 
 def test_the_report_prints_the_rates_as_ratios_to_the_anchors(monkeypatch, capsys):
-    figures = dict(copy_GBps=10.0, copy_fresh_GBps=4.0, clean_GBps=2.0, torn_GBps=1.0, loop_MBps=5.0,
-                   records_clean=8000, torn_records=80, records_torn=7920, bytes_clean=352000,
-                   loop_records_kept_of_slice=99, slice_records=100)
+    figures = dict(
+        copy_GBps=10.0,
+        copy_fresh_GBps=4.0,
+        clean_GBps=2.0,
+        torn_GBps=1.0,
+        loop_MBps=5.0,
+        records_clean=8000,
+        torn_records=80,
+        records_torn=7920,
+        bytes_clean=352000,
+        loop_records_kept_of_slice=99,
+        slice_records=100,
+    )
     monkeypatch.setattr(bench_srsfiles, "run", lambda *a, **k: figures)
     assert bench_srsfiles.main(["--subframes", "10"]) == 0
-    out = capsys.readouterr().out
-    assert "parse, clean                     2.00 GB/s = 0.200 x copy, 400 x loop" in out
+    out = " ".join(capsys.readouterr().out.split())  # the figures and their ratios, not the column layout
+    f = figures
+    copy_ratio, loop_ratio = f["clean_GBps"] / f["copy_GBps"], f["clean_GBps"] * 1000 / f["loop_MBps"]
+    assert (
+        f"parse, clean {f['clean_GBps']:.2f} GB/s = {copy_ratio:.3f} x copy, {loop_ratio:.0f} x loop" in out
+    )
     assert "kept 7920 records, 7920 intact" in out
     assert "5.0 MB/s; it kept 99 of the slice's 100 records" in out
 
