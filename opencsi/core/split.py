@@ -35,8 +35,8 @@ class SplitProtocol(abc.ABC):
 
     #: the protocol's name in results and reports (a plugin: its class name unless it sets one)
     name: ClassVar[str] = ""
-    #: what ``NAME:ARG`` takes after the colon, for help and errors (``"CM"``); None: no argument. A
-    #: benchmark cell is one value of it, so ``opencsi benchmark`` asks for it
+    #: what ``NAME:ARG`` takes after the colon, for help and errors (``"a distance in cm"``); None: no
+    #: argument. A benchmark cell is one value of it, so ``opencsi benchmark`` asks for it
     takes_arg: ClassVar[str | None] = None
 
     def __init__(self, arg: str | None = None) -> None:

@@ -48,8 +48,7 @@ def parse_split(text: str) -> SplitChoice:
     protocol = make_split(text)
     if protocol.takes_arg and protocol.arg is None:
         raise ConfigError(
-            f"--split {text!r}: {protocol.name} needs a value ({protocol.takes_arg}), "
-            f"e.g. {protocol.name}:50 for 50 cm"
+            f"--split {text!r}: {protocol.name} needs {protocol.takes_arg}, e.g. {protocol.name}:50"
         )
     return SplitChoice(protocol.label, protocol.name, protocol)
 

@@ -399,7 +399,7 @@ class Spacing(SplitProtocol):
     scale's dispositions and the paper's lr per spacing; a spacing the map cannot hold is skipped."""
 
     name = "spacing"
-    takes_arg = "CM"
+    takes_arg = "a distance in cm"
 
     def __init__(self, arg: str | None = None) -> None:
         self.arg = arg
@@ -458,7 +458,7 @@ class Buffer(SplitProtocol):
     is skipped."""
 
     name = "buffer"
-    takes_arg = "CM"
+    takes_arg = "a distance in cm"
 
     def __init__(self, arg: str | None = None) -> None:
         self.arg = arg

@@ -66,7 +66,7 @@ def test_splits_parse_with_distances_in_cm():
     from opencsi.errors import ConfigError
 
     for bad, why in (
-        ("spacing", "needs a value"),
+        ("spacing", "needs a distance in cm"),
         ("holes:3", "takes no value"),
         ("nope", "unknown name"),
         ("spacing:-1", "must be positive"),
