@@ -15,6 +15,7 @@ in Roberts et al. 2017, Ecography 40), chosen by the split kind (:func:`units_fo
 ``random-tp``   a :data:`TILE_M` x :data:`TILE_M` spatial tile (anchored at the map's origin) of one split
 ``spacing``     the same tiles
 ``buffer``      a test block: the test locations of one line of one split (the blocks lie on distinct lines)
+``tile``        the tiles, for a split kind this table does not know (a plug-in split protocol)
 ==============  ===========================================================================================
 
 Units are nested in *strata* (a disposition, or a noise seed): the bootstrap resamples units within each
@@ -69,6 +70,7 @@ UNIT_NAMES = {
     "holes": ("hole", "holes"),
     "random-tp": _TILE,
     "spacing": _TILE,
+    "tile": _TILE,
     "buffer": ("test block", "test blocks"),
     "location": ("test location", "test locations"),
     "seed": ("noise seed", "noise seeds"),
@@ -102,7 +104,7 @@ def units_for(kind: str, positions_m: np.ndarray, split: Sequence[str]) -> np.nd
         raise StatsError(f"units_for: {len(pos)} positions but {len(sp)} split names")
     if kind in ("line-out", "holes"):
         return sp.copy()
-    if kind in ("random-tp", "spacing"):
+    if kind in ("random-tp", "spacing", "tile"):
         tile = np.floor(pos / TILE_M + 1e-9).astype(np.int64)
         return np.array([f"{s}/tile{tx},{ty}" for s, (tx, ty) in zip(sp, tile, strict=True)], dtype=str)
     if kind == "buffer":

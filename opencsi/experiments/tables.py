@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 
 from opencsi.core import stats
+from opencsi.experiments.verdict import unit_kind
 
 log = logging.getLogger(__name__)
 
@@ -51,9 +52,7 @@ def error_rows(results: list[dict[str, Any]], map_name: str | None = None) -> li
         n = len(t["location_id"])
         true = np.asarray(t.get("true_m") or np.full((n, 2), np.nan), dtype=np.float64).reshape(-1, 2)
         pred = np.asarray(t.get("pred_mean_m") or np.full((n, 2), np.nan), dtype=np.float64).reshape(-1, 2)
-        kind = r.get("experiment", "location")
-        if kind not in stats.UNIT_NAMES or not np.isfinite(true).all():
-            kind = "location"
+        kind = unit_kind(str(r.get("experiment", "")), true)
         units = stats.units_for(kind, true, [r["split"]] * n)
         label = r.get("benchmark_split") or f"{r.get('experiment')}:{r.get('group')}"
         for i in range(n):

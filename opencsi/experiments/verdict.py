@@ -74,13 +74,22 @@ class Pooled:
         idx = np.array([at[k] for k in keys], dtype=np.int64)
         pos = self.true_m[idx] if len(idx) else np.zeros((0, 2))
         split = [k[0] for k in keys]
-        kind = self.kind if self.kind in stats.UNIT_NAMES and np.isfinite(pos).all() else "location"
+        kind = unit_kind(self.kind, pos)
         units = stats.units_for(kind, pos, split)
         return stats.design(units, self.disposition[idx] if len(idx) else [], kind=kind)
 
     def design_by_location(self) -> stats.Design:
         """Every location its own unit (the fallback where the kind's units are too few)."""
         return stats.design(np.arange(len(self.keys)), kind="location")
+
+
+def unit_kind(kind: str, positions_m: np.ndarray) -> str:
+    """The resampling unit kind for a split kind: its own where :mod:`opencsi.core.stats` knows it,
+    spatial tiles for any other (a plug-in split protocol), every location its own unit only where
+    positions are missing."""
+    if not np.isfinite(np.asarray(positions_m, dtype=np.float64)).all():
+        return "location"
+    return kind if kind in stats.UNIT_NAMES else "tile"
 
 
 def pooled(runs: list[dict[str, Any]], key: str = "error_m") -> Pooled:

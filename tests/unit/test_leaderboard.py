@@ -205,3 +205,10 @@ def test_the_board_and_the_experiment_give_the_same_verdict_on_the_same_results(
     for m in ("paper-cnn", "good", "tie", "collapsed"):
         assert exp[m]["learned"] == board[m]["learned"], m
         assert exp[m]["verdict"]["vs_centroid"] == board[m]["verdict"]["vs_centroid"], m
+
+
+def test_a_plug_in_split_kind_resamples_spatial_tiles_not_locations():
+    board = _board(split="mine-d0", bench="mine", kind="my-protocol")
+    cell = board["maps"]["room"]["splits"]["mine"]
+    assert cell["unit"] == "50 cm x 50 cm tile" and cell["n_units"] < N
+    assert {r["unit"].split("/")[1][:4] for r in error_rows(_results(kind="my-protocol"))} == {"tile"}
