@@ -262,7 +262,7 @@ def median_ci(
         return (float("nan"), float("nan"))
     order = np.argsort(e, kind="stable")
     es, us = e[order], d.unit[order]
-    return _bootstrap(lambda c: _weighted_median(es, c[:, us]), d, seed, n_boot, level)
+    return _bootstrap(lambda c: _weighted_median(es, np.take(c, us, axis=1)), d, seed, n_boot, level)
 
 
 def unit_means(values: np.ndarray, d: Design) -> np.ndarray:
@@ -312,7 +312,7 @@ def paired(
     oa, ob = np.argsort(a, kind="stable"), np.argsort(b, kind="stable")
     sa, sb, ua, ub = a[oa], b[ob], d.unit[oa], d.unit[ob]
     lo, hi = _bootstrap(
-        lambda c: _weighted_median(sa, c[:, ua]) - _weighted_median(sb, c[:, ub]),
+        lambda c: _weighted_median(sa, np.take(c, ua, axis=1)) - _weighted_median(sb, np.take(c, ub, axis=1)),
         d,
         seed,
         n_boot,
