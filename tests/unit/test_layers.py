@@ -27,8 +27,15 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ("opencsi.workbench",),  # the follower workbench
     ("opencsi.testing",),  # the checkers of every kind of part
     ("opencsi.mission",),  # the demo
-    # programs: the CLI, and the stand-ins run as ``python -m`` (they assemble parts like a command)
-    ("opencsi.commands", "opencsi.__main__", "opencsi.twin.srsue", "opencsi.twin.channel.__main__"),
+    # programs: the CLI, the Python API (a command called from Python), and the stand-ins run as
+    # ``python -m`` (they assemble parts like a command)
+    (
+        "opencsi.commands",
+        "opencsi.__main__",
+        "opencsi.api",
+        "opencsi.twin.srsue",
+        "opencsi.twin.channel.__main__",
+    ),
 )
 
 
