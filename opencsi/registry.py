@@ -28,10 +28,12 @@ __all__ = [
     "PIP_HINTS",
     "SCHEMES",
     "build_follower",
+    "check_follower",
     "follower_params",
     "check_config",
     "is_builtin",
     "load",
+    "load_class",
     "make_channel",
     "make_channel_model",
     "make_rig",
@@ -48,12 +50,14 @@ ROBOTS = plugins.define(
         "thymio": "opencsi.hardware.thymio:ThymioRobot",
     },
     "an opencsi.core.rig.Robot subclass",
+    base="opencsi.core.rig:Robot",
 )
 RADIOS = plugins.define(
     "radio",
     "opencsi.radios",
     {"sim": "opencsi.twin.radio:SimRadio", "srsue": "opencsi.hardware.srsue:SrsueRadio", "none": ""},
     "an opencsi.core.rig.Radio subclass",
+    base="opencsi.core.rig:Radio",
 )
 FOLLOWERS = plugins.define(
     "follower",
@@ -63,6 +67,7 @@ FOLLOWERS = plugins.define(
         "original": "opencsi.acquisition.original:OriginalFollower",
     },
     "a class with reset(calibration) and step(reading) -> (left, right)",
+    methods={"reset": ("calibration",), "step": ("reading",)},
 )
 #: the built-in localizers (:mod:`opencsi.localization.methods`, :mod:`opencsi.localization.literature`);
 #: the order is the order of method lists (CLI, reports, leaderboards)
@@ -86,6 +91,7 @@ LOCALIZERS = plugins.define(
         "gp": "opencsi.localization.literature:GaussianProcess",
     },
     "a class with fit(train, validation) and predict(features) -> [N, 2] metres",
+    methods={"fit": ("train", "validation"), "predict": ("features",)},
 )
 CHANNELS = plugins.define(
     "channel",
@@ -94,7 +100,10 @@ CHANNELS = plugins.define(
         "image-source": "opencsi.twin.channel.model:ImageSourceModel",
         "sionna-rt": "opencsi.twin.channel.sionna_rt:SionnaRtModel",
     },
-    "a channel model: antenna positions -> per-port frequency responses",
+    "a channel model class: Name(room=..., channel=..., **params) with "
+    "frequency_response(positions_m, f_offset_hz, times_s=None)",
+    methods={"frequency_response": ("positions_m", "f_offset_hz")},
+    init_takes=("room", "channel"),
 )
 
 #: URL scheme -> built-in robot; ``sim://`` picks a twin by its host part (:data:`SIM_ROBOTS`). A scheme
@@ -178,22 +187,22 @@ def robot_backend(config: Config) -> str:
     return robot_spec(config)
 
 
+def load_class(kind_name: str, spec: str, *, base_dir: Path | str | None = None, where: str = "") -> type:
+    """The class a spec names, checked to be a part of the kind before anything calls it; see
+    :func:`opencsi.core.plugins.load_class`."""
+    return plugins.load_class(kind_name, spec, base_dir=base_dir, where=where)
+
+
 def _robot_class(config: Config) -> type[Robot]:
     key = "robot.kind" if config.robot.kind else "robot.url"
-    cls = load("robot", robot_spec(config), base_dir=_base_dir(config), where=_where(config, key))
-    if not (isinstance(cls, type) and issubclass(cls, Robot)):
-        raise PluginError(f"{_where(config, key)}: {cls!r} is not {ROBOTS.what}")
-    return cls
+    return load_class("robot", robot_spec(config), base_dir=_base_dir(config), where=_where(config, key))
 
 
 def _radio_class(config: Config) -> type[Radio] | None:
     if config.radio.kind == "none":
         return None
     where = _where(config, "radio.kind")
-    cls = load("radio", config.radio.kind, base_dir=_base_dir(config), where=where)
-    if not (isinstance(cls, type) and issubclass(cls, Radio)):
-        raise PluginError(f"{where}: {cls!r} is not {RADIOS.what}")
-    return cls
+    return load_class("radio", config.radio.kind, base_dir=_base_dir(config), where=where)
 
 
 def _check_from_config_params(cls: type, base: type, params: dict, where: str) -> None:
@@ -219,11 +228,21 @@ def follower_params(config: Config, kind: str | None = None, params: dict | None
     return own
 
 
+def check_follower(config: Config, kind: str | None = None, params: dict | None = None) -> type:
+    """The follower class a config (or ``kind``) names, its parameters' names and types checked against
+    its constructor: everything :func:`build_follower` checks before it builds one, building nothing."""
+    where = _where(config, "follower")
+    spec = config.follower.kind if kind is None else kind
+    cls = load_class("follower", spec, base_dir=_base_dir(config), where=f"{where}.kind")
+    plugins.check_params(cls, follower_params(config, spec, params), where=where)
+    return cls
+
+
 def build_follower(config: Config, kind: str | None = None, params: dict | None = None) -> Any:
     """The configured line follower (or the one ``kind`` names), built with :func:`follower_params`."""
     where = _where(config, "follower")
     spec = config.follower.kind if kind is None else kind
-    cls = load("follower", spec, base_dir=_base_dir(config), where=f"{where}.kind")
+    cls = check_follower(config, kind, params)
     follower = plugins.construct(cls, follower_params(config, spec, params), where=where)
     for method in ("reset", "step"):
         if not callable(getattr(follower, method, None)):
@@ -243,7 +262,7 @@ def make_channel_model(channel: Any, *, base_dir: Path | str | None = None, sour
     from opencsi.twin.channel.twin import room_for_config
 
     where = f"{source or '<config>'}: channel"
-    cls = load("channel", channel.model, base_dir=base_dir, where=f"{where}.model")
+    cls = load_class("channel", channel.model, base_dir=base_dir, where=f"{where}.model")
     room = room_for_config(channel, base_dir)
     model = plugins.construct(cls, dict(channel.params), where=where, room=room, channel=channel)
     for attr in ("room", "frequency_response"):
@@ -266,7 +285,8 @@ def make_channel(config: Config, seed: int | None = None) -> Any:
 
 def check_config(config: Config) -> None:
     """Everything a run checks about its parts before it starts them: the robot URL against the
-    backend, every spec importable, every table's parameters taken by its part. Builds nothing."""
+    backend, every spec a class of its kind (:func:`opencsi.core.plugins.check_class`), every table's
+    parameters taken by its part, with values of the annotated types. Builds nothing."""
     robot_cls = _robot_class(config)
     _check_from_config_params(robot_cls, Robot, dict(config.robot.params), _where(config, "robot"))
     _check_part(robot_cls, config)
@@ -274,9 +294,9 @@ def check_config(config: Config) -> None:
     if radio_cls is not None:
         _check_from_config_params(radio_cls, Radio, dict(config.radio.params), _where(config, "radio"))
         _check_part(radio_cls, config)
-    build_follower(config)
+    check_follower(config)
     where = _where(config, "channel.model")
-    channel_cls = load("channel", config.channel.model, base_dir=_base_dir(config), where=where)
+    channel_cls = load_class("channel", config.channel.model, base_dir=_base_dir(config), where=where)
     plugins.check_params(
         channel_cls,
         dict(config.channel.params),

@@ -19,6 +19,8 @@ See ``docs/extending.md`` for a worked example of each kind.
 
 from __future__ import annotations
 
+import builtins
+import collections.abc
 import dataclasses
 import difflib
 import hashlib
@@ -27,6 +29,8 @@ import importlib.util
 import inspect
 import logging
 import sys
+import types
+import typing
 from collections.abc import Callable, Mapping
 from functools import cache
 from pathlib import Path
@@ -70,14 +74,33 @@ class Kind:
     what: str = ""
     #: names registered at run time by :func:`register` (tests, notebooks, a plugin's own set-up)
     registered: dict[str, str | object] = dataclasses.field(default_factory=dict)
+    #: the seam's base class (``"module:Name"``, imported only when a spec is checked): a subclass is a
+    #: part of this kind
+    base: str = ""
+    #: the methods a class that is not a subclass of ``base`` must have: name -> the positional
+    #: parameters it is called with (after ``self``); ``None``: only subclasses of ``base`` serve
+    methods: Mapping[str, tuple[str, ...]] | None = None
+    #: keyword parameters the constructor must take (after ``self``), the project's own (``room``)
+    init_takes: tuple[str, ...] = ()
 
 
 KINDS: dict[str, Kind] = {}
 
 
-def define(name: str, group: str, builtins: Mapping[str, str], what: str = "") -> Kind:
-    """Declare a kind of part (done once, in :mod:`opencsi.registry`)."""
-    kind = Kind(name, group, dict(builtins), what)
+def define(
+    name: str,
+    group: str,
+    builtins: Mapping[str, str],
+    what: str = "",
+    *,
+    base: str = "",
+    methods: Mapping[str, tuple[str, ...]] | None = None,
+    init_takes: tuple[str, ...] = (),
+) -> Kind:
+    """Declare a kind of part (done once, in :mod:`opencsi.registry`): its built-in names, its entry-point
+    group and what a class must be to serve as one (``base``, ``methods``, ``init_takes``; see
+    :func:`check_class`)."""
+    kind = Kind(name, group, dict(builtins), what, base=base, methods=methods, init_takes=init_takes)
     KINDS[name] = kind
     return kind
 
@@ -250,6 +273,80 @@ def load(kind_name: str, spec: str, *, base_dir: Path | str | None = None, where
     return obj
 
 
+def _describe(obj: Any) -> str:
+    """What an object is, in words, for a message: ``the built-in function os.system``."""
+    if inspect.isbuiltin(obj):
+        return f"the built-in function {getattr(obj, '__module__', None) or '?'}.{_qualname(obj)}"
+    if inspect.isfunction(obj):
+        return f"the function {obj.__module__}.{obj.__qualname__}"
+    if inspect.ismodule(obj):
+        return f"the module {obj.__name__}"
+    if isinstance(obj, type):
+        return f"the class {obj.__module__}.{obj.__qualname__}"
+    return f"a {type(obj).__name__} object"
+
+
+def _takes_positional(func: Any, names: tuple[str, ...], bound: bool) -> str | None:
+    """Why ``func`` (a method looked up on its class) cannot be called with ``names`` positionally, or
+    None when it can. ``bound``: the lookup already binds the first argument (class and static methods)."""
+    try:
+        sig = inspect.signature(func)
+    except (TypeError, ValueError):
+        return None  # no signature to judge (a C method): let the checker find out
+    try:
+        sig.bind(*([None] * (len(names) + (0 if bound else 1))))
+    except TypeError as exc:
+        return f"{sig} cannot be called as ({', '.join(['self', *names] if not bound else names)}): {exc}"
+    return None
+
+
+def check_class(kind_name: str, obj: Any, spec: str, *, where: str = "") -> type:
+    """``obj`` (what ``spec`` resolved to) if it is a class that serves as a part of this kind, else a
+    :class:`PluginError` naming the spec and what it is. Nothing is called: a class serves when it
+    subclasses the kind's base, or has the kind's methods with signatures that take the seam's
+    arguments, and a constructor that takes the parameters the project passes (``init_takes``)."""
+    k = kind(kind_name)
+    prefix = f"{where}: " if where else ""
+    what = k.what or f"a {kind_name} class"
+    if not isinstance(obj, type):
+        raise PluginError(
+            f"{prefix}{kind_name} {spec!r} is {_describe(obj)}, not a class; a {kind_name} is {what}"
+        )
+    base = load_object(k.base) if k.base else None
+    if base is not None and issubclass(obj, base):
+        return obj
+    if k.methods is None:
+        raise PluginError(f"{prefix}{kind_name} {spec!r} is {_describe(obj)}, not {what}")
+    for name, args in k.methods.items():
+        static = inspect.getattr_static(obj, name, None)
+        method = getattr(obj, name, None)
+        if static is None or not callable(method):
+            raise PluginError(
+                f"{prefix}{kind_name} {spec!r} ({_describe(obj)}) has no method {name}(); "
+                f"a {kind_name} is {what}"
+            )
+        problem = _takes_positional(method, args, isinstance(static, (staticmethod, classmethod)))
+        if problem:
+            raise PluginError(f"{prefix}{kind_name} {spec!r}: {obj.__qualname__}.{name}{problem}")
+    if k.init_takes:
+        accepted, var_kw = parameters_of(obj)
+        missing = [n for n in k.init_takes if n not in accepted and not var_kw]
+        if missing:
+            raise PluginError(
+                f"{prefix}{kind_name} {spec!r}: {obj.__qualname__}() takes no parameter {missing[0]!r}; "
+                f"a {kind_name} is built as {obj.__qualname__}({', '.join(f'{n}=...' for n in k.init_takes)}"
+                ", **params)"
+            )
+    return obj
+
+
+def load_class(kind_name: str, spec: str, *, base_dir: Path | str | None = None, where: str = "") -> type:
+    """:func:`load`, then :func:`check_class`: the class a spec names, refused before anything calls it
+    when it is not a part of the kind (a function such as ``os:system``, a module, an instance, a class
+    without the seam's methods)."""
+    return check_class(kind_name, load(kind_name, spec, base_dir=base_dir, where=where), spec, where=where)
+
+
 def load_object(target: str) -> Any:
     """Import ``"package.module:Name"`` (the project's own references, such as a robot's world class)."""
     module_name, _, attr = target.partition(":")
@@ -309,6 +406,105 @@ def check_params(
     ]
     if missing:
         raise PluginError(f"{where}.{missing[0]}: missing required parameter of {_qualname(factory)}")
+    check_param_types(factory, params, where=where, reserved=reserved)
+
+
+def _annotations(factory: Callable) -> dict[str, Any]:
+    """The constructor's (or function's) resolved annotations; the names that do not resolve are left
+    out (a plugin's annotations may name types of its own that are not importable here)."""
+    target = factory.__init__ if isinstance(factory, type) else factory
+    try:
+        return typing.get_type_hints(target)
+    except Exception:
+        raw = getattr(target, "__annotations__", {}) or {}
+        out = {}
+        glb = getattr(target, "__globals__", {})
+        for name, ann in raw.items():
+            if isinstance(ann, str):
+                try:
+                    ann = eval(ann, {**vars(builtins), **glb})  # noqa: S307 - the part's own annotation
+                except Exception:
+                    continue
+            out[name] = ann
+        return out
+
+
+def _fits(value: Any, tp: Any) -> bool | None:
+    """Whether a config value (a TOML value: bool, int, float, str, list, table) fits an annotation:
+    True, False, or None where the annotation is not one a config value can be judged against (a class of
+    the part's own, which it may build from the value)."""
+    if tp is Any or tp is inspect.Parameter.empty:
+        return True
+    if tp is None or tp is type(None):
+        return value is None
+    origin = typing.get_origin(tp)
+    args = typing.get_args(tp)
+    if origin is typing.Union or origin is types.UnionType:
+        verdicts = [_fits(value, a) for a in args]
+        return True if any(v is True for v in verdicts) else None if None in verdicts else False
+    if origin is typing.Literal:
+        return value in args
+    if origin is typing.Annotated:
+        return _fits(value, args[0])
+    if tp is bool:
+        return isinstance(value, bool)
+    if tp is int:
+        return isinstance(value, int) and not isinstance(value, bool)
+    if tp is float:
+        return isinstance(value, (int, float)) and not isinstance(value, bool)
+    if tp is str:
+        return isinstance(value, str)
+    if tp in (list, tuple) or origin in (list, tuple, collections.abc.Sequence):
+        if not isinstance(value, (list, tuple)):
+            return False
+        item = args[0] if args and (origin is not tuple or (len(args) == 2 and args[1] is Ellipsis)) else None
+        if item is not None:
+            verdicts = [_fits(v, item) for v in value]
+            return False if False in verdicts else True if all(verdicts) else None
+        return True
+    if tp is dict or origin in (dict, collections.abc.Mapping):
+        return isinstance(value, dict)
+    return None
+
+
+def _type_name(tp: Any) -> str:
+    return tp.__name__ if isinstance(tp, type) else str(tp).replace("typing.", "")
+
+
+def check_param_types(
+    factory: Callable, params: Mapping[str, Any], *, where: str, reserved: tuple[str, ...] = ()
+) -> None:
+    """Raise a :class:`PluginError` naming the first parameter whose value does not fit its type: the
+    type of the part's declared schema (a dataclass ``Params`` on the class, whose fields are the
+    parameters; a :class:`~opencsi.config.schema.Table` also checks its ranges) or else the constructor's
+    annotation. Builds no part; a parameter whose annotation is a class of the part's own is not judged."""
+    schema = getattr(factory, "Params", None) if isinstance(factory, type) else None
+    if dataclasses.is_dataclass(schema) and isinstance(schema, type):
+        try:
+            hints = typing.get_type_hints(schema)
+        except Exception:
+            hints = {}
+        fields = {f.name for f in dataclasses.fields(schema)}
+    else:
+        schema, hints, fields = None, _annotations(factory), set()
+    for key, value in params.items():
+        if key in reserved or key not in hints:
+            continue
+        if _fits(value, hints[key]) is False:
+            raise PluginError(
+                f"{where}.{key}: expected {_type_name(hints[key])} (a parameter of {_qualname(factory)}), "
+                f"got {type(value).__name__} {value!r}"
+            )
+    # a Table (opencsi.config.schema, above this layer: named, not imported) checks its ranges when built
+    is_table = schema is not None and any(
+        c.__module__ == "opencsi.config.schema" and c.__name__ == "Table" for c in schema.__mro__
+    )
+    if is_table and all(k in fields for k in params if k not in reserved):
+        try:
+            schema(**{k: v for k, v in params.items() if k not in reserved})
+        except (TypeError, ValueError) as exc:
+            sep = "." if hasattr(exc, "key") else ": "
+            raise PluginError(f"{where}{sep}{exc}") from None
 
 
 def construct(factory: Callable, params: Mapping[str, Any], *, where: str, **given: Any) -> Any:

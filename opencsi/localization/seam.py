@@ -94,14 +94,11 @@ class Snapshots:
         return locs.line[locs.row_index]
 
 
-def load_localizer(spec: str, *, base_dir: Path | str | None = None, where: str = "") -> Any:
-    """The class (or factory) a localizer spec names; a :class:`~opencsi.core.plugins.PluginError` if none."""
-    obj = plugins.load(KIND, spec, base_dir=base_dir, where=where)
-    if not callable(obj):
-        raise plugins.PluginError(
-            f"{where + ': ' if where else ''}localizer {spec!r}: {obj!r} is not a class"
-        )
-    return obj
+def load_localizer(spec: str, *, base_dir: Path | str | None = None, where: str = "") -> type:
+    """The class a localizer spec names, checked to have ``fit(train, validation)`` and
+    ``predict(features)`` before anything calls it; a :class:`~opencsi.core.plugins.PluginError` naming the
+    spec and what it is otherwise (a function such as ``os:system`` is never called)."""
+    return plugins.load_class(KIND, spec, base_dir=base_dir, where=where)
 
 
 def resolve_spec(spec: str, base_dir: Path | str | None = None) -> str:

@@ -1,0 +1,56 @@
+"""Shared helpers of the robustness suite: the CLI in a fresh process from this checkout, checksums."""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def run_cli(*args: str, cwd: Path | None = None, timeout_s: float = 300) -> subprocess.CompletedProcess:
+    """``python -m opencsi ARGS`` with this checkout first on the path."""
+    env = {**os.environ, "PYTHONPATH": f"{ROOT}{os.pathsep}{os.environ.get('PYTHONPATH', '')}"}
+    env.setdefault("OMP_NUM_THREADS", "1")
+    return subprocess.run(
+        [sys.executable, "-m", "opencsi", *map(str, args)],
+        capture_output=True,
+        text=True,
+        cwd=cwd,
+        env=env,
+        timeout=timeout_s,
+    )
+
+
+def assert_clean_error(out: subprocess.CompletedProcess, *needles: str, rc: int = 2) -> None:
+    """Exit ``rc``, no traceback, and every needle in the error output."""
+    text = out.stderr + out.stdout
+    assert out.returncode == rc, f"rc {out.returncode}\n{text}"
+    assert "Traceback" not in text, text
+    for n in needles:
+        assert n in text, f"{n!r} not in:\n{text}"
+
+
+def tree_digest(path: Path) -> str:
+    """A checksum of a file or of every file under a folder (names and contents)."""
+    h = hashlib.sha256()
+    files = [path] if path.is_file() else sorted(p for p in path.rglob("*") if p.is_file())
+    for p in files:
+        h.update(str(p.relative_to(path.parent if path.is_file() else path)).encode())
+        h.update(p.read_bytes())
+    return h.hexdigest()
+
+
+@pytest.fixture(scope="session")
+def features_file(tmp_path_factory) -> Path:
+    """A small synthetic features file (4 lines x 20 stops, 3 snapshots each)."""
+    from opencsi.localization.data import save_features
+    from opencsi.localization.synthetic import synthetic_feature_set
+
+    d = tmp_path_factory.mktemp("features")
+    return save_features(d / "features.h5", synthetic_feature_set(4, 20, 0.05, snapshots=3, seed=0))
