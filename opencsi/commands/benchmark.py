@@ -7,6 +7,11 @@ import argparse
 
 from opencsi.commands.experiment import add_method_arguments, method_choices
 
+#: the arguments that name the command's inputs and outputs (argparse dests): an output that is, or
+#: lies inside, an input is refused before any work (:func:`opencsi.core.outputs.check_outputs`)
+INPUTS = ("maps", "compare", "localizer_config")
+OUTPUTS = ("out", "compare_out")
+
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(

@@ -64,8 +64,29 @@ def build_parser() -> argparse.ArgumentParser:
             p.set_defaults(_module=None)
         else:
             mod.add_arguments(p)
-            p.set_defaults(_module=mod)
+            p.set_defaults(_module=mod, _parser=p)
     return parser
+
+
+def _label(parser: argparse.ArgumentParser, dest: str) -> str:
+    """How the user wrote an argument: its longest option string, or the positional's metavar/dest."""
+    for action in parser._actions:
+        if action.dest == dest:
+            return max(action.option_strings, key=len) if action.option_strings else dest.upper()
+    return dest
+
+
+def _check_outputs(args: argparse.Namespace) -> None:
+    """Refuse an output that is, or lies inside, one of the command's inputs (the module's ``INPUTS`` and
+    ``OUTPUTS``), before the command does any work."""
+    from opencsi.core.outputs import check_outputs, paths_of
+
+    mod, parser = args._module, args._parser
+
+    def named(dests):
+        return {_label(parser, d): paths_of(getattr(args, d, None)) for d in dests}
+
+    check_outputs(named(getattr(mod, "OUTPUTS", ())), named(getattr(mod, "INPUTS", ())))
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -82,6 +103,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"opencsi {args.command}: not built yet in this version ({code_version()}).", file=sys.stderr)
         return EXIT_USAGE
     try:
+        _check_outputs(args)
         return int(args._module.run(args) or 0)
     except OpenCSIError as exc:
         print(f"opencsi {args.command}: error: {exc}", file=sys.stderr)

@@ -57,6 +57,12 @@ def method_choices(args: argparse.Namespace, default: tuple[str, ...] | None = N
     return choose_methods(models, args.model_params, args.localizer_config)
 
 
+#: the arguments that name the command's inputs and outputs (argparse dests): an output that is, or
+#: lies inside, an input is refused before any work (:func:`opencsi.core.outputs.check_outputs`)
+INPUTS = ("features", "localizer_config")
+OUTPUTS = ("out",)
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("experiment", choices=EXPERIMENT_NAMES, help="which experiment")
     parser.add_argument("--features", required=True, help="features.h5 (from `opencsi preprocess`)")

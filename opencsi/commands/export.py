@@ -4,6 +4,11 @@ from __future__ import annotations
 
 import argparse
 
+#: the arguments that name the command's inputs and outputs (argparse dests): an output that is, or
+#: lies inside, an input is refused before any work (:func:`opencsi.core.outputs.check_outputs`)
+INPUTS = ("source",)
+OUTPUTS = ("out",)
+
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("source", help="an HDF5 store (opencsi convert/import-release) or a features.h5")

@@ -25,6 +25,12 @@ from typing import Any
 EXIT_FOLLOWER = 2
 
 
+#: the arguments that name the command's inputs and outputs (argparse dests): an output that is, or
+#: lies inside, an input is refused before any work (:func:`opencsi.core.outputs.check_outputs`)
+INPUTS = ("config", "follower", "suite_index")
+OUTPUTS = ("out",)
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("action", nargs="?", choices=["tune"], help="tune: search a follower's parameters")
     parser.add_argument(

@@ -10,6 +10,11 @@ import argparse
 import json
 from pathlib import Path
 
+#: the arguments that name the command's inputs and outputs (argparse dests): an output that is, or
+#: lies inside, an input is refused before any work (:func:`opencsi.core.outputs.check_outputs`)
+INPUTS = ("config", "room")
+OUTPUTS = ("out",)
+
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(

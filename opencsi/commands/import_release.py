@@ -4,6 +4,11 @@ from __future__ import annotations
 
 import argparse
 
+#: the arguments that name the command's inputs and outputs (argparse dests): an output that is, or
+#: lies inside, an input is refused before any work (:func:`opencsi.core.outputs.check_outputs`)
+INPUTS = ("data_h5",)
+OUTPUTS = ("out",)
+
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("data_h5", help="the published data.h5 (pandas HDFStore, keys X and y)")

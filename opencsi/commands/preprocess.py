@@ -6,6 +6,11 @@ import argparse
 import json
 import sys
 
+#: the arguments that name the command's inputs and outputs (argparse dests): an output that is, or
+#: lies inside, an input is refused before any work (:func:`opencsi.core.outputs.check_outputs`)
+INPUTS = ("store",)
+OUTPUTS = ("out", "report_json")
+
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     from opencsi.preprocessing import STEP_NAMES, PipelineConfig

@@ -14,6 +14,12 @@ import logging
 log = logging.getLogger(__name__)
 
 
+#: the arguments that name the command's inputs and outputs (argparse dests): an output that is, or
+#: lies inside, an input is refused before any work (:func:`opencsi.core.outputs.check_outputs`)
+INPUTS = ("config", "floor")
+OUTPUTS = ("out",)
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--config",

@@ -54,3 +54,14 @@ def features_file(tmp_path_factory) -> Path:
 
     d = tmp_path_factory.mktemp("features")
     return save_features(d / "features.h5", synthetic_feature_set(4, 20, 0.05, snapshots=3, seed=0))
+
+
+@pytest.fixture
+def map_and_store(tmp_path) -> tuple[Path, Path]:
+    """A small radio map folder (3 stops, 6 subframes, 20 subcarriers) and its converted store."""
+    from opencsi.formats.convert import convert_folder
+    from tests.unit.test_store import _make_map
+
+    folder, _ = _make_map(tmp_path, n_sc=20)
+    convert_folder(folder, tmp_path / "s.h5")
+    return folder, tmp_path / "s.h5"

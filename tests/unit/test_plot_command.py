@@ -77,5 +77,6 @@ def test_plot_names_an_input_that_is_none_of_the_three(tmp_path, capsys):
     (tmp_path / "notes.txt").write_text("not a map")
     assert main(["plot", str(tmp_path / "notes.txt"), "--out", str(tmp_path / "o")]) == 2
     assert "not a radio map folder, a store or a features file" in capsys.readouterr().err
-    assert main(["plot", str(tmp_path), "--out", str(tmp_path / "o")]) == 2
+    (tmp_path / "folder").mkdir()
+    assert main(["plot", str(tmp_path / "folder"), "--out", str(tmp_path / "o")]) == 2
     assert "without locations.json" in capsys.readouterr().err

@@ -1,0 +1,79 @@
+"""Inputs are never outputs: a command refuses an output that is, or lies inside, one of its inputs.
+
+Every subcommand module names the arguments that are its inputs and its outputs (``INPUTS`` and
+``OUTPUTS``: tuples of argparse ``dest`` names); :func:`check_outputs` compares them before the command
+does any work, so ``opencsi preprocess s.h5 --out s.h5`` or ``opencsi convert MAP --out MAP/ce/x.txt``
+stops with exit 2 and the input untouched. Paths are compared resolved (symbolic links, ``..``), and an
+existing output that is the same file as an input under another name (a hard link) is caught by its
+device and inode.
+
+Only inputs that exist are compared (a built-in name such as ``--config sim`` is not a path, and a
+missing input is the command's own error to report). A value ``NAME=FILE`` (``benchmark --map``) is
+compared by its ``FILE``.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Iterable, Mapping
+from pathlib import Path
+from typing import Any
+
+from opencsi.errors import OpenCSIError
+
+__all__ = ["OutputOnInputError", "check_outputs", "paths_of"]
+
+
+class OutputOnInputError(OpenCSIError):
+    """An output that would overwrite, or write inside, one of the command's inputs."""
+
+
+def paths_of(value: Any) -> list[Path]:
+    """The paths an argument's value names: a path, a string (``NAME=FILE`` taken as ``FILE``), or a
+    list of them; ``None`` names none."""
+    if value is None:
+        return []
+    if isinstance(value, (list, tuple)):
+        return [p for v in value for p in paths_of(v)]
+    text = os.fspath(value) if isinstance(value, os.PathLike) else str(value)
+    if not text:
+        return []
+    if not Path(text).exists() and "=" in text:
+        text = text.partition("=")[2]
+    return [Path(text)]
+
+
+def _inside(child: Path, parent: Path) -> bool:
+    return child == parent or parent in child.parents
+
+
+def _same_file(a: Path, b: Path) -> bool:
+    try:
+        return os.path.samefile(a, b)
+    except OSError:
+        return False
+
+
+def check_outputs(outputs: Mapping[str, Iterable[Path]], inputs: Mapping[str, Iterable[Path]]) -> None:
+    """Raise :class:`OutputOnInputError` when an output path is an input, lies inside an input folder, or
+    is an input under another name (a hard link).
+
+    Args:
+        outputs: option name (``"--out"``) -> the paths it names.
+        inputs: option name (``"map_dir"``, ``"--features"``) -> the paths it names.
+    """
+    existing = [(name, p, p.resolve()) for name, ps in inputs.items() for p in ps if p.exists()]
+    for out_name, outs in outputs.items():
+        for out in outs:
+            resolved = out.resolve()
+            for in_name, given, inp in existing:
+                if resolved == inp or _same_file(resolved, inp):
+                    raise OutputOnInputError(
+                        f"{out_name} {out} is the input {in_name} {given}: it would be overwritten; "
+                        "write the output to another path"
+                    )
+                if inp.is_dir() and _inside(resolved, inp):
+                    raise OutputOnInputError(
+                        f"{out_name} {out} lies inside the input {in_name} {given}/: the input would be "
+                        "changed; write the output outside it"
+                    )
