@@ -10,8 +10,11 @@ from __future__ import annotations
 import argparse
 import importlib
 import logging
+import os
+import re
 import sys
 from collections.abc import Sequence
+from pathlib import Path
 
 from opencsi._version import code_version
 from opencsi.errors import OpenCSIError
@@ -68,6 +71,36 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+_H5_FILENAME = re.compile(r"filename = '([^']*)'")
+_H5_REASON = re.compile(r"error message = '([^']*)'")
+
+
+def _user_path(path: str) -> str:
+    """The path a user asked for: a crash-safe writer's ``.<name>.partial`` named as ``<name>``."""
+    p = Path(path)
+    if p.name.startswith(".") and p.name.endswith(".partial"):
+        return str(p.with_name(p.name[1 : -len(".partial")]))
+    return str(p)
+
+
+def describe_os_error(exc: OSError, written: str | None = None) -> str:
+    """One line for a fault of the operating system (disk full, read-only, a missing or wrong-type path):
+    the path and the reason, from the exception's fields or, for HDF5's errors, from its message; a
+    write to an open file names no path, and then ``written`` (the command's output) is named."""
+    text = str(exc)
+    path = exc.filename or (m.group(1) if (m := _H5_FILENAME.search(text)) else None)
+    if exc.errno:
+        reason = os.strerror(exc.errno)
+    elif m := _H5_REASON.search(text):
+        reason = m.group(1)
+    else:
+        reason = text.splitlines()[0] if text else type(exc).__name__
+    extra = f" -> {exc.filename2}" if exc.filename2 else ""
+    if path:
+        return f"{_user_path(path)}{extra}: {reason}"
+    return f"{written}: {reason} (while writing it)" if written else reason
+
+
 def _label(parser: argparse.ArgumentParser, dest: str) -> str:
     """How the user wrote an argument: its longest option string, or the positional's metavar/dest."""
     for action in parser._actions:
@@ -76,17 +109,25 @@ def _label(parser: argparse.ArgumentParser, dest: str) -> str:
     return dest
 
 
-def _check_outputs(args: argparse.Namespace) -> None:
+def _check_outputs(args: argparse.Namespace) -> dict[str, list[Path]]:
     """Refuse an output that is, or lies inside, one of the command's inputs (the module's ``INPUTS`` and
-    ``OUTPUTS``), before the command does any work."""
-    from opencsi.core.outputs import check_outputs, paths_of
+    ``OUTPUTS``), or that cannot be written (``FILE_OUTPUTS``, ``DIR_OUTPUTS``), before the command does
+    any work. Returns the outputs, label -> paths."""
+    from opencsi.core.outputs import check_output_paths, check_outputs, paths_of
 
     mod, parser = args._module, args._parser
 
     def named(dests):
         return {_label(parser, d): paths_of(getattr(args, d, None)) for d in dests}
 
-    check_outputs(named(getattr(mod, "OUTPUTS", ())), named(getattr(mod, "INPUTS", ())))
+    outputs = named(getattr(mod, "OUTPUTS", ()))
+    check_outputs(outputs, named(getattr(mod, "INPUTS", ())))
+    kinds = {
+        **{_label(parser, d): "file" for d in getattr(mod, "FILE_OUTPUTS", ())},
+        **{_label(parser, d): "dir" for d in getattr(mod, "DIR_OUTPUTS", ())},
+    }
+    check_output_paths(outputs, kinds)
+    return outputs
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -102,11 +143,17 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args._module is None:
         print(f"opencsi {args.command}: not built yet in this version ({code_version()}).", file=sys.stderr)
         return EXIT_USAGE
+    outputs: dict[str, list[Path]] = {}
     try:
-        _check_outputs(args)
+        outputs = _check_outputs(args)
         return int(args._module.run(args) or 0)
     except OpenCSIError as exc:
         print(f"opencsi {args.command}: error: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    except OSError as exc:
+        logging.getLogger(__name__).debug("the fault's traceback", exc_info=True)
+        written = next((f"{name} {ps[0]}" for name, ps in outputs.items() if ps), None)
+        print(f"opencsi {args.command}: error: {describe_os_error(exc, written)}", file=sys.stderr)
         return EXIT_USAGE
     except KeyboardInterrupt:
         print(f"opencsi {args.command}: interrupted", file=sys.stderr)

@@ -5,9 +5,11 @@ from __future__ import annotations
 import argparse
 
 #: the arguments that name the command's inputs and outputs (argparse dests): an output that is, or
-#: lies inside, an input is refused before any work (:func:`opencsi.core.outputs.check_outputs`)
+#: lies inside, an input is refused before any work (:func:`opencsi.core.outputs.check_outputs`), as
+#: is a file output that is a folder, a folder output that is a file, or one that cannot be written
 INPUTS = ("map_dir",)
 OUTPUTS = ("out",)
+FILE_OUTPUTS = ("out",)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

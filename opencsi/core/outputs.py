@@ -21,11 +21,16 @@ from typing import Any
 
 from opencsi.errors import OpenCSIError
 
-__all__ = ["OutputOnInputError", "check_outputs", "paths_of"]
+__all__ = ["OutputOnInputError", "OutputPathError", "check_output_paths", "check_outputs", "paths_of"]
 
 
 class OutputOnInputError(OpenCSIError):
     """An output that would overwrite, or write inside, one of the command's inputs."""
+
+
+class OutputPathError(OpenCSIError):
+    """An output path that cannot be written: a folder where a file is meant, a file where a folder is
+    meant, a parent that is a file, or a place that is not writable (read-only)."""
 
 
 def paths_of(value: Any) -> list[Path]:
@@ -77,3 +82,30 @@ def check_outputs(outputs: Mapping[str, Iterable[Path]], inputs: Mapping[str, It
                         f"{out_name} {out} lies inside the input {in_name} {given}/: the input would be "
                         "changed; write the output outside it"
                     )
+
+
+def _nearest_existing(path: Path) -> Path:
+    p = path
+    while not p.exists() and p != p.parent:
+        p = p.parent
+    return p
+
+
+def check_output_paths(outputs: Mapping[str, Iterable[Path]], kinds: Mapping[str, str]) -> None:
+    """Raise :class:`OutputPathError` for an output that the command could not write, before it starts:
+    an existing folder given as a file output (``kinds[name] == "file"``), an existing file given as a
+    folder output (``"dir"``), a parent that is a file, or a nearest existing folder that is not
+    writable (a read-only folder or file system)."""
+    for name, outs in outputs.items():
+        want = kinds.get(name, "")
+        for out in outs:
+            if want == "file" and out.is_dir():
+                raise OutputPathError(f"{name} {out}: is a folder; give the path of a file to write")
+            if want == "dir" and out.exists() and not out.is_dir():
+                raise OutputPathError(f"{name} {out}: is a file; give the path of a folder to write")
+            base = _nearest_existing(out if want == "dir" or not out.exists() else out.parent)
+            if base != out and not base.is_dir():
+                raise OutputPathError(f"{name} {out}: {base} is a file, not a folder")
+            target = out if out.exists() and base == out else base
+            if not os.access(target, os.W_OK | (os.X_OK if target.is_dir() else 0)):
+                raise OutputPathError(f"{name} {out}: {target} is not writable (read-only or no permission)")

@@ -4,12 +4,15 @@ from __future__ import annotations
 
 import hashlib
 import json
+import logging
 import os
 import tempfile
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+log = logging.getLogger(__name__)
 
 
 def json_default(o: Any) -> Any:
@@ -167,13 +170,23 @@ class PartialH5Writer:
         return self._commit() if self._f is not None else self.path
 
     def abort(self) -> None:
-        """Close and delete the partial file; nothing appears at ``path``."""
-        if self._f is not None:
-            try:
-                self._f.close()
-            finally:
-                self._f = None
-        self._tmp.unlink(missing_ok=True)
+        """Close and delete the partial file; nothing appears at ``path``. A close that fails (the disk
+        is full: HDF5 cannot flush its metadata) is ignored, since the file is deleted anyway; the
+        file's objects are closed at the library level so that none is left for the interpreter to
+        flush again at exit."""
+        f, self._f = self._f, None
+        if f is not None:
+            _close_h5_hard(f)
+        tmp = getattr(self, "_tmp", None)
+        if tmp is not None:
+            tmp.unlink(missing_ok=True)
+
+    def __init_subclass__(cls, **kwargs: Any) -> None:
+        """A subclass's ``close()`` aborts when it fails (a full disk while the last rows, the tables or
+        the metadata are written): the partial file is deleted and the error goes on."""
+        super().__init_subclass__(**kwargs)
+        if "close" in vars(cls):
+            cls.close = _aborting(vars(cls)["close"])
 
     def __enter__(self):
         return self
@@ -183,3 +196,30 @@ class PartialH5Writer:
             self.close()
         else:
             self.abort()
+
+
+def _aborting(close):
+    import functools
+
+    @functools.wraps(close)
+    def wrapper(self, *args, **kwargs):
+        try:
+            return close(self, *args, **kwargs)
+        except BaseException:
+            self.abort()
+            raise
+
+    return wrapper
+
+
+def _close_h5_hard(f: Any) -> None:
+    """Close an h5py file, ignoring errors (the file is being deleted).
+
+    The segmentation fault of a conversion on a full disk came from a file left open: ``close()`` failed
+    with ``ENOSPC`` outside the writer's ``try``, nothing aborted, and h5py closed the file again while the
+    interpreter tore down, after parts of the HDF5 library were gone (``rc 139``). Closing it here, once,
+    leaves nothing for that teardown even when the close itself fails."""
+    try:
+        f.close()
+    except Exception:
+        log.debug("closing a partial file that is deleted anyway failed", exc_info=True)

@@ -286,9 +286,13 @@ def localizer_tables(path: str | Path) -> dict[str, MethodChoice]:
 
     path = Path(path)
     try:
-        raw = tomllib.loads(path.read_text())
+        raw = tomllib.loads(path.read_text(encoding="utf-8"))
     except FileNotFoundError:
         raise plugins.PluginError(f"{path}: no such file") from None
+    except UnicodeDecodeError as exc:
+        raise plugins.PluginError(
+            f"{path}: not UTF-8 text (offset {exc.start}); a TOML file is UTF-8"
+        ) from None
     except tomllib.TOMLDecodeError as exc:
         raise plugins.PluginError(f"{path}: not valid TOML: {exc}") from None
     tables = raw.get("localizer", {})

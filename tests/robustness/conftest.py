@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import hashlib
 import os
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -13,10 +14,22 @@ import pytest
 ROOT = Path(__file__).resolve().parents[2]
 
 
-def run_cli(*args: str, cwd: Path | None = None, timeout_s: float = 300) -> subprocess.CompletedProcess:
-    """``python -m opencsi ARGS`` with this checkout first on the path."""
+def run_cli(
+    *args: str, cwd: Path | None = None, timeout_s: float = 300, file_size_limit_bytes: int | None = None
+) -> subprocess.CompletedProcess:
+    """``python -m opencsi ARGS`` with this checkout first on the path; ``file_size_limit_bytes`` caps
+    every file the process writes (``RLIMIT_FSIZE``, with ``SIGXFSZ`` ignored: a write past it fails with
+    ``EFBIG``, a full disk without the privileges to make one)."""
     env = {**os.environ, "PYTHONPATH": f"{ROOT}{os.pathsep}{os.environ.get('PYTHONPATH', '')}"}
     env.setdefault("OMP_NUM_THREADS", "1")
+
+    def limit() -> None:
+        import resource
+        import signal
+
+        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+        resource.setrlimit(resource.RLIMIT_FSIZE, (file_size_limit_bytes, file_size_limit_bytes))
+
     return subprocess.run(
         [sys.executable, "-m", "opencsi", *map(str, args)],
         capture_output=True,
@@ -24,6 +37,7 @@ def run_cli(*args: str, cwd: Path | None = None, timeout_s: float = 300) -> subp
         cwd=cwd,
         env=env,
         timeout=timeout_s,
+        preexec_fn=limit if file_size_limit_bytes else None,
     )
 
 
@@ -65,3 +79,43 @@ def map_and_store(tmp_path) -> tuple[Path, Path]:
     folder, _ = _make_map(tmp_path, n_sc=20)
     convert_folder(folder, tmp_path / "s.h5")
     return folder, tmp_path / "s.h5"
+
+
+def _mount_tmpfs(where: Path, options: str) -> bool:
+    where.mkdir(parents=True, exist_ok=True)
+    if os.geteuid() != 0 or not shutil.which("mount"):
+        return False
+    r = subprocess.run(["mount", "-t", "tmpfs", "-o", options, "tmpfs", str(where)], capture_output=True)
+    return r.returncode == 0
+
+
+def _umount(where: Path) -> None:
+    subprocess.run(["umount", str(where)], capture_output=True)
+
+
+@pytest.fixture
+def full_disk(tmp_path) -> Path:
+    """A folder on a file system with 64 KiB of room (a tmpfs; needs root, else skipped: the
+    ``file_size_limit_bytes`` cases cover the same path without privileges)."""
+    where = tmp_path / "full"
+    if not _mount_tmpfs(where, "size=64k"):
+        pytest.skip("mounting a small tmpfs needs root (the RLIMIT_FSIZE cases run instead)")
+    yield where
+    _umount(where)
+
+
+@pytest.fixture
+def read_only_dir(tmp_path) -> Path:
+    """A folder nothing can be written to: mode 0555, or for root (whom modes do not stop) a read-only
+    tmpfs; skipped when neither is possible."""
+    where = tmp_path / "ro"
+    if os.geteuid() != 0:
+        where.mkdir()
+        where.chmod(0o555)
+        yield where
+        where.chmod(0o755)
+        return
+    if not _mount_tmpfs(where, "ro,size=64k"):
+        pytest.skip("a read-only folder for root needs a read-only mount")
+    yield where
+    _umount(where)

@@ -291,6 +291,8 @@ def load_room(name_or_path: str | Path, base_dir: Path | str | None = None) -> R
             doc = tomllib.load(fh)
         except tomllib.TOMLDecodeError as exc:
             raise ConfigError(f"{path}: not valid TOML: {exc}") from None
+        except UnicodeDecodeError as exc:
+            raise ConfigError(f"{path}: not UTF-8 text (offset {exc.start}); a TOML file is UTF-8") from None
     where = str(path)
     try:
         if "mesh" in doc:
