@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import argparse
 
+from opencsi.commands.argtypes import int_at_least
 from opencsi.commands.experiment import add_method_arguments, method_choices
 
 #: the arguments that name the command's inputs and outputs (argparse dests): an output that is, or
@@ -40,23 +41,29 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="random-tp, holes, spacing:CM, line-out, buffer:CM (repeatable)",
     )
     add_method_arguments(parser)
-    parser.add_argument("--seeds", type=int, default=None, help="seeds per split (default: the scale's)")
+    parser.add_argument(
+        "--seeds", type=int_at_least(1), default=None, help="seeds per split (default: the scale's)"
+    )
     parser.add_argument(
         "--scale", choices=("paper", "medium", "smoke"), default="smoke", help="as `experiment`"
     )
     parser.add_argument(
         "--out", default=None, help="output folder (results/, splits/, plots/, leaderboard.*)"
     )
-    parser.add_argument("--epochs", type=int, default=None, help="maximum epochs (default: the scale's)")
+    parser.add_argument(
+        "--epochs", type=int_at_least(1), default=None, help="maximum epochs (default: the scale's)"
+    )
     parser.add_argument(
         "--snapshots-per-location",
-        type=int,
+        type=int_at_least(0),
         default=-1,
         help="as `experiment` (default: the scale's; 0 = all)",
     )
     parser.add_argument("--executor", choices=("local", "ray"), default="local", help="local pool or Ray")
     parser.add_argument("--address", default=None, help="Ray cluster address (with --executor ray)")
-    parser.add_argument("--workers", type=int, default=None, help="parallel workers (default: CPU count)")
+    parser.add_argument(
+        "--workers", type=int_at_least(1), default=None, help="parallel workers (default: CPU count)"
+    )
     parser.add_argument("--device", choices=("cpu", "cuda"), default="cpu", help="torch device")
     parser.add_argument(
         "--resume", action="store_true", default=True, help="skip tasks already done (default)"

@@ -4,20 +4,24 @@ from __future__ import annotations
 
 import argparse
 
+from opencsi.commands.argtypes import float_in, int_in
+
 #: the arguments that name the command's inputs and outputs (argparse dests): an output that is, or
 #: lies inside, an input is refused before any work (:func:`opencsi.core.outputs.check_outputs`), as
 #: is a file output that is a folder, a folder output that is a file, or one that cannot be written
 INPUTS = ("map_dir",)
 OUTPUTS = ("out",)
 FILE_OUTPUTS = ("out",)
+#: the most subcarriers a measurement has: 20 MHz LTE, 100 PRB x 12 (docs/reference.md, the cell)
+MAX_SUBCARRIERS = 1200
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("map_dir", help="radio map folder (ce/, else/, info/, locations.json)")
     parser.add_argument("--out", required=True, help="the HDF5 store to write (e.g. map.h5)")
-    parser.add_argument("--n-subcarriers", type=int, default=None,
+    parser.add_argument("--n-subcarriers", type=int_in(1, MAX_SUBCARRIERS), default=None,
                         help="subcarriers per measurement (default: inferred from the first file)")
-    parser.add_argument("--max-repair-fraction", type=float, default=None,
+    parser.add_argument("--max-repair-fraction", type=float_in(ge=0.0, le=1.0), default=None,
                         help="drop a measurement missing more than this fraction of a port's subcarriers "
                              "(default 0.05); fewer are interpolated and flagged")
     parser.add_argument("--compression", choices=["gzip", "lzf", "none"], default="gzip",

@@ -10,6 +10,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from opencsi.commands.argtypes import int_at_least
+
 #: the arguments that name the command's inputs and outputs (argparse dests): an output that is, or
 #: lies inside, an input is refused before any work (:func:`opencsi.core.outputs.check_outputs`), as
 #: is a file output that is a folder, a folder output that is a file, or one that cannot be written
@@ -28,7 +30,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--size", choices=["demo", "ci"], default="demo", help="ci: the smaller end-to-end run"
     )
-    parser.add_argument("--workers", type=int, default=None, help="training workers (default: the CPUs)")
+    parser.add_argument(
+        "--workers", type=int_at_least(1), default=None, help="training workers (default: the CPUs)"
+    )
     parser.add_argument("--no-progress", action="store_true")
 
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 
+from opencsi.commands.argtypes import finite_float, int_at_least
 from opencsi.experiments import ALL_METHODS as METHOD_NAMES
 from opencsi.experiments import EXPERIMENTS as EXPERIMENT_NAMES
 
@@ -36,7 +37,7 @@ def add_method_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument(
         "--budget-s",
-        type=float,
+        type=finite_float(gt=0.0),
         default=None,
         help="wall-time budget per task for fit + predict, seconds; a method over it fails, naming itself",
     )
@@ -70,7 +71,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--features", required=True, help="features.h5 (from `opencsi preprocess`)")
     parser.add_argument("--out", required=True, help="output folder (splits/, results/, plots/, summary.*)")
     add_method_arguments(parser)
-    parser.add_argument("--seeds", type=int, default=None, help="seeds per split (default: the scale's)")
+    parser.add_argument(
+        "--seeds", type=int_at_least(1), default=None, help="seeds per split (default: the scale's)"
+    )
     parser.add_argument(
         "--scale",
         choices=("paper", "medium", "smoke"),
@@ -79,18 +82,22 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument(
         "--snapshots-per-location",
-        type=int,
+        type=int_at_least(0),
         default=-1,
         help="snapshots kept per location, evenly spaced (default: the scale's; 0 = all)",
     )
-    parser.add_argument("--epochs", type=int, default=None, help="maximum epochs (default: the scale's)")
+    parser.add_argument(
+        "--epochs", type=int_at_least(1), default=None, help="maximum epochs (default: the scale's)"
+    )
     parser.add_argument(
         "--lr",
-        type=float,
+        type=finite_float(gt=0.0),
         default=None,
         help="learning rate of the paper's networks (default: the paper's per experiment)",
     )
-    parser.add_argument("--weight-decay", type=float, default=None, help="Adam weight decay (default 1e-3)")
+    parser.add_argument(
+        "--weight-decay", type=finite_float(ge=0.0), default=None, help="Adam weight decay (default 1e-3)"
+    )
     parser.add_argument(
         "--executor",
         choices=("local", "ray"),
@@ -98,7 +105,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="local process pool (default) or a Ray cluster",
     )
     parser.add_argument("--address", default=None, help="Ray cluster address (with --executor ray)")
-    parser.add_argument("--workers", type=int, default=None, help="parallel workers (default: CPU count)")
+    parser.add_argument(
+        "--workers", type=int_at_least(1), default=None, help="parallel workers (default: CPU count)"
+    )
     parser.add_argument("--device", choices=("cpu", "cuda"), default="cpu", help="torch device")
     parser.add_argument("--no-checkpoints", action="store_true", help="do not save network checkpoints")
     parser.add_argument("--no-plots", action="store_true", help="skip the figures")

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 
+from opencsi.commands.argtypes import int_at_least
+
 #: the arguments that name the command's inputs and outputs (argparse dests): an output that is, or
 #: lies inside, an input is refused before any work (:func:`opencsi.core.outputs.check_outputs`), as
 #: is a file output that is a folder, a folder output that is a file, or one that cannot be written
@@ -19,7 +21,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", required=True, help="file to write")
     parser.add_argument("--layout", choices=["interleaved", "blocked"], default="interleaved",
                         help="order of the 8 floats per row (default A0 P0 A1 P1 ...)")
-    parser.add_argument("--chunk-snapshots", type=int, default=20_000)
+    parser.add_argument("--chunk-snapshots", type=int_at_least(1), default=20_000)
 
 
 def run(args: argparse.Namespace) -> int:

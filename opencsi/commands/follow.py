@@ -22,6 +22,8 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from opencsi.commands.argtypes import finite_float, int_at_least
+
 EXIT_FOLLOWER = 2
 
 
@@ -53,13 +55,17 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--floor", action="append", default=None, metavar="NAME", help="only these suite floors"
     )
-    parser.add_argument("--seed", type=int, default=None, help="the run's seed (default: the config's)")
-    parser.add_argument("--workers", type=int, default=1, help="parallel processes (default 1)")
+    parser.add_argument(
+        "--seed", type=int_at_least(0), default=None, help="the run's seed (default: the config's)"
+    )
+    parser.add_argument("--workers", type=int_at_least(1), default=1, help="parallel processes (default 1)")
     parser.add_argument("--executor", choices=["local", "ray"], default="local", help="process pool or Ray")
     parser.add_argument("--address", default=None, help="Ray cluster address (--executor ray)")
     parser.add_argument("--video", action="store_true", help="write DIR/videos/FOLLOWER_FLOOR_LINE.mp4")
     parser.add_argument("--video-size", default="320x240", metavar="WxH", help="video frame size (320x240)")
-    parser.add_argument("--video-fps", type=float, default=10.0, help="frames per simulated second (10)")
+    parser.add_argument(
+        "--video-fps", type=finite_float(gt=0.0), default=10.0, help="frames per simulated second (10)"
+    )
     parser.add_argument(
         "--video-renderer",
         choices=["raster", "tinyrenderer"],
@@ -78,7 +84,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="NAME=LOW:HIGH",
         help="a parameter's search range (NAME=LOW:HIGH[:int|:log]); repeat",
     )
-    tune.add_argument("--trials", type=int, default=20, help="Optuna trials (20)")
+    tune.add_argument("--trials", type=int_at_least(1), default=20, help="Optuna trials (20)")
     tune.add_argument(
         "--objective", default="cross_track_rms_m", help="metric to minimise (cross_track_rms_m)"
     )

@@ -10,6 +10,8 @@ import argparse
 import json
 from pathlib import Path
 
+from opencsi.commands.argtypes import int_at_least
+
 #: the arguments that name the command's inputs and outputs (argparse dests): an output that is, or
 #: lies inside, an input is refused before any work (:func:`opencsi.core.outputs.check_outputs`), as
 #: is a file output that is a folder, a folder output that is a file, or one that cannot be written
@@ -28,14 +30,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", type=Path, required=True, help="map.h5, or a folder for several maps")
     parser.add_argument(
         "--seeds",
-        type=int,
+        type=int_at_least(1),
         default=1,
         help="maps per config with channel seeds 0..N-1 "
         "offset by [channel] seed (default 1: the config's seed)",
     )
     parser.add_argument(
         "--subframes",
-        type=int,
+        type=int_at_least(1),
         default=None,
         help="subframes per location (default [survey] subframes_per_stop)",
     )
@@ -45,10 +47,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="a room of the library (opencsi rooms) or a room .toml; overrides [channel] room and uses the "
         "room's own Dots",
     )
-    parser.add_argument("--chunk-locations", type=int, default=8, help="locations generated at a time")
+    parser.add_argument(
+        "--chunk-locations", type=int_at_least(1), default=8, help="locations generated at a time"
+    )
     parser.add_argument("--executor", choices=["local", "ray"], default="local")
     parser.add_argument("--address", default=None, help="Ray cluster address (with --executor ray)")
-    parser.add_argument("--workers", type=int, default=None, help="parallel maps (default: the CPUs)")
+    parser.add_argument(
+        "--workers", type=int_at_least(1), default=None, help="parallel maps (default: the CPUs)"
+    )
 
 
 def run(args: argparse.Namespace) -> int:

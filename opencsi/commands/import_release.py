@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 
+from opencsi.commands.argtypes import int_at_least
+
 #: the arguments that name the command's inputs and outputs (argparse dests): an output that is, or
 #: lies inside, an input is refused before any work (:func:`opencsi.core.outputs.check_outputs`), as
 #: is a file output that is a folder, a folder output that is a file, or one that cannot be written
@@ -18,7 +20,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--layout", choices=["auto", "interleaved", "blocked"], default="auto",
                         help="order of the 8 floats: A0 P0 A1 P1 ... (interleaved) or A0..A3 P0..P3 "
                              "(blocked); auto decides from the signs of the data")
-    parser.add_argument("--chunk-snapshots", type=int, default=20_000,
+    parser.add_argument("--chunk-snapshots", type=int_at_least(1), default=20_000,
                         help="snapshots read at a time (memory ~ 2.2 kB each; default 20000)")
     parser.add_argument("--compression", choices=["gzip", "lzf", "none"], default="gzip")
     parser.add_argument("--no-hash", action="store_true", help="skip the SHA-256 of the source")

@@ -6,6 +6,8 @@ import argparse
 import json
 import sys
 
+from opencsi.commands.argtypes import finite_float, float_in, int_at_least, int_in
+
 #: the arguments that name the command's inputs and outputs (argparse dests): an output that is, or
 #: lies inside, an input is refused before any work (:func:`opencsi.core.outputs.check_outputs`), as
 #: is a file output that is a folder, a folder output that is a file, or one that cannot be written
@@ -22,18 +24,20 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", required=True, help="features file to write (features.h5)")
     parser.add_argument("--skip", action="append", default=[], choices=list(STEP_NAMES), metavar="STEP",
                         help=f"turn a step off (repeatable); steps: {', '.join(STEP_NAMES)}")
-    parser.add_argument("--third-offset", type=int, default=d.third_offset, help="every_third: first kept")
-    parser.add_argument("--repair-max-fraction", type=float, default=d.repair_max_fraction)
-    parser.add_argument("--valid-rel", type=float, default=d.valid_rel,
+    parser.add_argument("--third-offset", type=int_in(0, 2), default=d.third_offset,
+                        help="every_third: first kept")
+    parser.add_argument("--repair-max-fraction", type=float_in(ge=0.0, le=1.0), default=d.repair_max_fraction)
+    parser.add_argument("--valid-rel", type=float_in(ge=0.0, le=1.0), default=d.valid_rel,
                         help="drop_reduced: valid when amplitude > this x the largest (default 0.1)")
-    parser.add_argument("--min-valid-fraction", type=float, default=d.min_valid_fraction)
-    parser.add_argument("--max-jump-rad", type=float, default=d.max_jump_rad)
-    parser.add_argument("--ma-window", type=int, default=d.ma_window)
-    parser.add_argument("--keep-every", type=int, default=d.keep_every)
+    parser.add_argument("--min-valid-fraction", type=float_in(ge=0.0, le=1.0), default=d.min_valid_fraction)
+    parser.add_argument("--max-jump-rad", type=finite_float(gt=0.0), default=d.max_jump_rad)
+    parser.add_argument("--ma-window", type=int_at_least(1), default=d.ma_window)
+    parser.add_argument("--keep-every", type=int_at_least(1), default=d.keep_every)
     parser.add_argument("--align-ports", action="store_true",
                         help="shift each port by 2 pi multiples so its mean phase is nearest 0 (not in the "
                              "paper: removes the 2 pi ambiguity between ports that unwrapping leaves)")
-    parser.add_argument("--chunk-rows", type=int, default=4096, help="snapshots per batch (memory bound)")
+    parser.add_argument("--chunk-rows", type=int_at_least(1), default=4096,
+                        help="snapshots per batch (memory bound)")
     parser.add_argument("--no-hash", action="store_true", help="skip the SHA-256 of the store")
     parser.add_argument("--report-json", default=None, help="also write the drop report to this file")
     parser.add_argument("--no-progress", action="store_true")

@@ -16,6 +16,8 @@ import hashlib
 import json
 from pathlib import Path
 
+from opencsi.commands.argtypes import int_at_least
+
 STATS_FILE = "stats.json"
 #: the built-in engines a room's statistics are measured with, in the README's column order
 ENGINES = ("image-source", "sionna-rt")
@@ -35,11 +37,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="the channel engine measured (default image-source); the other engine's stored statistics stay",
     )
     parser.add_argument(
-        "--positions", type=int, default=None, help="random positions measured (default 200; sionna-rt 50)"
+        "--positions",
+        type=int_at_least(1),
+        default=None,
+        help="random positions measured (default 200; sionna-rt 50)",
     )
     parser.add_argument(
         "--per-patch",
-        type=int,
+        type=int_at_least(1),
         default=None,
         help="points per 50 cm patch for the band-power statistics (default 12; sionna-rt 4)",
     )
