@@ -94,6 +94,40 @@ def sha256_file(path: str | os.PathLike, block_bytes: int = 1 << 22) -> str:
     return h.hexdigest()
 
 
+def first_nonfinite_row(a: np.ndarray) -> int | None:
+    """The first row of ``a`` holding a NaN or an infinity, or None (a float array of any shape; rows
+    along axis 0). One pass over the data: a sum, which is NaN or infinite whenever an element is (or
+    when finite values overflow, then the exact per-row check decides); the rows are searched only
+    then."""
+    if a.size == 0 or a.dtype.kind != "f":
+        return None
+    if np.isfinite(np.add.reduce(a, axis=None, dtype=np.float64)):
+        return None
+    bad = ~np.isfinite(a.reshape(a.shape[0], -1)).all(axis=1)
+    return int(np.argmax(bad)) if bad.any() else None
+
+
+def check_finite(
+    path: str | os.PathLike, dataset: str, a: np.ndarray, first_row: int = 0, *, exact: bool = True
+) -> None:
+    """Raise :class:`~opencsi.errors.FormatError` naming the file, the dataset and the first row when
+    ``a`` (rows ``first_row...`` of ``dataset``) holds NaN or infinity. ``exact=False``: the reader has
+    already found every row finite (:func:`opencsi.formats.h5chunks.read_rows_checked`), nothing to do."""
+    from opencsi.errors import FormatError
+
+    if not exact:
+        return
+    r = first_nonfinite_row(a)
+    if r is not None:
+        flat = a.reshape(a.shape[0], -1)
+        n_bad = int((~np.isfinite(flat).all(axis=1)).sum())
+        raise FormatError(
+            f"{path}: /{dataset} holds NaN or inf at row {first_row + r} ({n_bad} of {a.shape[0]} rows "
+            f"read from row {first_row}; first values {flat[r][~np.isfinite(flat[r])][:3].tolist()}): the "
+            "file is damaged or was written by a broken step; write it again"
+        )
+
+
 def partial_path(path: Path) -> Path:
     """The hidden name a crash-safe writer builds ``path`` under (``.<name>.partial`` beside it)."""
     return path.with_name(f".{path.name}.partial")

@@ -31,7 +31,7 @@ import numpy as np
 
 from opencsi.core.lifecycle import Closeable
 from opencsi.errors import FormatError
-from opencsi.formats._io import PartialH5Writer, dumps, partial_path
+from opencsi.formats._io import PartialH5Writer, check_finite, dumps, partial_path
 from opencsi.formats.locations import Locations
 
 log = logging.getLogger(__name__)
@@ -295,14 +295,16 @@ class FeaturesFile(Closeable):
                               "damaged: run the preprocessing again") from exc
 
     def _read(self, start: int, stop: int) -> Features:
-        from opencsi.formats.h5chunks import read_rows
+        from opencsi.formats.h5chunks import read_rows_checked
 
         f = self._f
+        doubt: dict[str, bool] = {}
 
         def rows(name: str) -> np.ndarray:
-            return read_rows(f[name], start, stop)
+            a, doubt[name] = read_rows_checked(f[name], start, stop)
+            return a
 
-        return Features(
+        out = Features(
             features=rows("features"),
             position_m=rows("position_m"),
             location_id=rows("location_id"),
@@ -310,6 +312,14 @@ class FeaturesFile(Closeable):
             provenance=self.provenance,
             true_position_m=rows("true_position_m") if self.has_true_position else None,
         )
+        # numbers are checked at the door: a NaN here would surface as a method "that did not learn"
+        check_finite(self.path, "features", out.features, start, exact=doubt["features"])
+        check_finite(self.path, "position_m", out.position_m, start, exact=doubt["position_m"])
+        if out.true_position_m is not None:
+            check_finite(
+                self.path, "true_position_m", out.true_position_m, start, exact=doubt["true_position_m"]
+            )
+        return out
 
     def read_column(self, name: str) -> np.ndarray:
         """One whole small dataset (``position_m``, ``location_id``, ``snapshot_id``, ``true_position_m``)."""
@@ -317,7 +327,9 @@ class FeaturesFile(Closeable):
             raise ValueError("read /features in row chunks with read() or iter_features()")
         from opencsi.formats.h5chunks import read_rows
 
-        return read_rows(self._f[name], 0, self.n)
+        a = read_rows(self._f[name], 0, self.n)
+        check_finite(self.path, name, a)
+        return a
 
     def _close(self) -> None:
         self._f.close()

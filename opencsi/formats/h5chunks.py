@@ -72,8 +72,27 @@ def _row_layout(ds) -> tuple[int, int, tuple[int, ...]]:
 
 # ---------------------------------------------------------------------------------------------- read
 def _decode(raw: bytes, deflate_on: bool, shuffle_on: bool, nbytes: int, itemsize: int, out: np.ndarray,
-            first_row: int) -> None:
-    """Inflate and unshuffle one chunk into ``out`` (a C-contiguous view of the chunk's first rows)."""
+            first_row: int, finite: bool = False) -> bool:
+    """Inflate and unshuffle one chunk into ``out`` (a C-contiguous view of the chunk's first rows).
+
+    With ``finite`` (a float dataset), returns whether every value is surely finite, else True. With the
+    shuffle filter the test reads only the plane of the elements' most significant bytes (sign and the
+    top 7 exponent bits of an IEEE float32 or float64, little-endian): a value is NaN or inf only when
+    those 7 bits are all ones, so a plane without ``0x7f`` or ``0xff`` proves the chunk finite in a
+    quarter (an eighth) of a pass; otherwise, and without the shuffle, a sum decides (NaN or inf when an
+    element is; finite values that overflow it send the caller to the exact check too)."""
+    plane = _decode_into(raw, deflate_on, shuffle_on, nbytes, itemsize, out, first_row)
+    if not finite:
+        return True
+    if plane is not None and out.dtype.byteorder in "<=" and np.little_endian:
+        return not bool(np.count_nonzero((plane | 0x80) == 0xFF))
+    return bool(np.isfinite(np.add.reduce(out, axis=None)))
+
+
+def _decode_into(raw: bytes, deflate_on: bool, shuffle_on: bool, nbytes: int, itemsize: int,
+                 out: np.ndarray, first_row: int) -> np.ndarray | None:
+    """The filters of one chunk into ``out``; returns the most significant bytes' plane of the elements
+    in ``out`` where the shuffle filter gave it, else None."""
     import deflate
 
     if deflate_on:
@@ -93,17 +112,28 @@ def _decode(raw: bytes, deflate_on: bool, shuffle_on: bool, nbytes: int, itemsiz
         cols = dst.reshape(elements, itemsize)
         for j in range(itemsize):
             cols[:, j] = planes[j, :elements]
-    else:
-        dst[:] = src[: dst.shape[0]]
+        return planes[itemsize - 1, :elements]
+    dst[:] = src[: dst.shape[0]]
+    return None
 
 
 def read_rows(ds, start: int, stop: int) -> np.ndarray:
     """``ds[start:stop]`` of an h5py dataset, inflating its chunks in parallel where it can."""
+    return read_rows_checked(ds, start, stop, finite=False)[0]
+
+
+def read_rows_checked(ds, start: int, stop: int, *, finite: bool = True) -> tuple[np.ndarray, bool]:
+    """``(ds[start:stop], maybe_nonfinite)``: with ``finite`` (a float dataset), ``maybe_nonfinite`` is
+    False when every row is surely finite, from a sum of each chunk taken in the decoding threads
+    while the chunk is in cache (a few per cent of a read cheaper than a pass afterwards); True asks the
+    caller for the exact check (:func:`opencsi.formats._io.first_nonfinite_row`)."""
+    finite = finite and ds.dtype.kind == "f"
     n = ds.shape[0]
     start, stop = max(0, int(start)), min(n, int(stop))
     plan = _plan(ds) if stop > start else None
     if plan is None:
-        return ds[start:stop]
+        a = ds[start:stop]
+        return a, finite and a.size > 0 and not np.isfinite(np.add.reduce(a, axis=None))
     deflate_on, shuffle_on, _ = plan
     ch, chunk_bytes, zeros = _row_layout(ds)
     out = np.empty((stop - start, *ds.shape[1:]), dtype=ds.dtype)
@@ -112,9 +142,9 @@ def read_rows(ds, start: int, stop: int) -> np.ndarray:
         try:
             mask, raw = ds.id.read_direct_chunk((c0, *zeros))
         except (KeyError, RuntimeError, ValueError):  # a chunk never written: the fill value, from h5py
-            return ds[start:stop]
+            return ds[start:stop], finite
         if mask != 0:  # a filter was skipped for this chunk: let HDF5 sort it out
-            return ds[start:stop]
+            return ds[start:stop], finite
         lo, hi = max(c0, start), min(c0 + ch, stop)
         if lo == c0:  # the chunk's head lies in the output: decode straight into it (its tail may not)
             jobs.append((raw, out[lo - start : hi - start], c0))
@@ -123,13 +153,13 @@ def read_rows(ds, start: int, stop: int) -> np.ndarray:
             jobs.append((raw, tmp, c0))
             partial.append((tmp, lo - c0, hi - c0, lo - start))
     pool = _executor()
-    futures = [pool.submit(_decode, raw, deflate_on, shuffle_on, chunk_bytes, ds.dtype.itemsize, target, c0)
+    futures = [pool.submit(_decode, raw, deflate_on, shuffle_on, chunk_bytes, ds.dtype.itemsize, target, c0,
+                           finite)
                for raw, target, c0 in jobs]
-    for f in futures:
-        f.result()
+    ok = all([f.result() for f in futures])
     for tmp, a, b, o in partial:
         out[o : o + (b - a)] = tmp[a:b]
-    return out
+    return out, not ok
 
 
 # --------------------------------------------------------------------------------------------- write

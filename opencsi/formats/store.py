@@ -43,7 +43,7 @@ import numpy as np
 
 from opencsi.core.lifecycle import Closeable
 from opencsi.errors import FormatError
-from opencsi.formats._io import PartialH5Writer, dumps, partial_path
+from opencsi.formats._io import PartialH5Writer, check_finite, dumps, partial_path
 from opencsi.formats.srsfiles import ELSE_FIELDS, ELSE_RECORD_FLOATS, INFO_FIELDS, INFO_RECORD_FLOATS, N_PORTS
 
 log = logging.getLogger(__name__)
@@ -317,6 +317,7 @@ class RadioMapStore(Closeable):
         for k in ("position_m", "true_position_m"):
             if k in f and f[k].shape != (n, 2):
                 raise FormatError(f"{path}: /{k} has shape {f[k].shape}, expected [{n}, 2]")
+        check_finite(path, "locations/position_m", f["locations/position_m"][:])
         cnt = f["locations/count"][:]
         if int(cnt.sum()) != n:
             raise FormatError(f"{path}: /locations/count sums to {int(cnt.sum())}, but there are {n} "
@@ -352,7 +353,10 @@ class RadioMapStore(Closeable):
         """A whole per-snapshot 1-D or 2-D column (``location_id``, ``position_m``, ``tti``, ...)."""
         if name in ("amplitude", "phase", "repaired"):
             raise ValueError(f"read /{name} in row ranges with read() or iter_chunks()")
-        return self._f[name][:]
+        a = self._f[name][:]
+        if name in ("position_m", "true_position_m"):
+            check_finite(self.path, name, a)
+        return a
 
     def metrics(self, kind: str) -> tuple[np.ndarray, np.ndarray]:
         """(values float32 ``[M, 21 or 5]``, location_id int64 ``[M]``) of ``"else"`` or ``"info"``."""
@@ -379,12 +383,18 @@ class RadioMapStore(Closeable):
         def rows(name: str) -> np.ndarray:
             return read_rows(f[name], sl.start, sl.stop)
 
-        return Snapshots(
+        out = Snapshots(
             amplitude=rows("amplitude"), phase=rows("phase"), repaired=rows("repaired").astype(bool),
             tti=rows("tti"), tti_unwrapped=rows("tti_unwrapped"), location_id=rows("location_id"),
             snapshot_id=rows("snapshot_id"), position_m=rows("position_m"),
             true_position_m=rows("true_position_m") if self.has_true_position else None,
         )
+        # positions are checked at the door; the CSI may hold NaN (subcarriers a record did not fill),
+        # which the preprocessing repairs or drops
+        check_finite(self.path, "position_m", out.position_m, sl.start)
+        if out.true_position_m is not None:
+            check_finite(self.path, "true_position_m", out.true_position_m, sl.start)
+        return out
 
     def location(self, loc_id: int) -> Snapshots:
         """All snapshots of one location."""
