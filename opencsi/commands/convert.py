@@ -28,7 +28,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="gzip (default, readable by every HDF5 tool), lzf (faster, h5py only), none")
     parser.add_argument("--no-hash", action="store_true", help="do not record SHA-256 of the source files")
     parser.add_argument("--strict", action="store_true",
-                        help="exit 1 when any byte was skipped or any measurement dropped")
+                        help="exit 1 when anything was lost: a byte skipped or cut off in any file, a "
+                             "measurement or record dropped (also by --n-subcarriers), a location or an "
+                             "else/info file without a valid record")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
@@ -46,5 +48,4 @@ def run(args: argparse.Namespace) -> int:
             hash_sources=not args.no_hash, progress=bar.to)
     for line in summary.lines():
         print(line)
-    lossy = summary.n_gap_bytes or summary.n_dropped_measurements or summary.empty_locations
-    return 1 if (args.strict and lossy) else 0
+    return 1 if (args.strict and summary.lossy) else 0

@@ -27,6 +27,7 @@ class ConvertSummary:
     """Totals of a conversion and the locations that lost data."""
 
     out: Path
+    n_subcarriers: int = 0
     n_locations: int = 0
     n_snapshots: int = 0
     n_bytes: int = 0
@@ -34,8 +35,36 @@ class ConvertSummary:
     n_flagged_records: int = 0
     n_repaired_measurements: int = 0
     n_dropped_measurements: int = 0
+    #: ce bytes after the last whole float (a file cut inside a record)
+    n_trailing_bytes: int = 0
+    #: ce records found again off the 4-byte grid after an insertion (not lost: reported)
+    n_resynced_records: int = 0
+    #: ce records dropped by the options: an SC_ID beyond ``n_subcarriers`` (``--n-subcarriers``)
+    n_out_of_range_records: int = 0
+    #: ce records whose (TTI, SC_ID) was seen before in the file (the first is kept)
+    n_duplicate_records: int = 0
+    #: else/info bytes no record covers (torn, garbage, cut), both kinds together
+    n_side_gap_bytes: int = 0
     empty_locations: list[int] = dataclasses.field(default_factory=list)
     lossy_locations: list[int] = dataclasses.field(default_factory=list)
+    #: locations whose else.txt / info.txt holds no valid record (empty, zeros, garbage) while their
+    #: ce.txt has measurements: ``"<id>: else"``
+    empty_side_files: list[str] = dataclasses.field(default_factory=list)
+
+    @property
+    def lossy(self) -> bool:
+        """Whether anything was lost: what ``opencsi convert --strict`` fails on (skipped or trailing
+        bytes of any file, dropped measurements, records dropped by the options, a location without a
+        measurement, an else/info file without a valid record)."""
+        return bool(
+            self.n_gap_bytes
+            or self.n_trailing_bytes
+            or self.n_dropped_measurements
+            or self.n_out_of_range_records
+            or self.n_side_gap_bytes
+            or self.empty_locations
+            or self.empty_side_files
+        )
 
     def lines(self) -> list[str]:
         s = [
@@ -50,8 +79,26 @@ class ConvertSummary:
             s.append(f"  records with NaN/inf values: {self.n_flagged_records}")
         if self.n_repaired_measurements:
             s.append(f"  measurements repaired by interpolation: {self.n_repaired_measurements}")
+        if self.n_trailing_bytes:
+            s.append(f"  cut inside a record: {self.n_trailing_bytes} bytes after the last whole float")
+        if self.n_resynced_records:
+            s.append(f"  records found again off the 4-byte grid: {self.n_resynced_records}")
+        if self.n_out_of_range_records:
+            s.append(
+                f"  records dropped: SC_ID beyond the {self.n_subcarriers} subcarriers asked for "
+                f"(--n-subcarriers): {self.n_out_of_range_records}"
+            )
+        if self.n_duplicate_records:
+            s.append(f"  duplicate records (same TTI and SC_ID; the first kept): {self.n_duplicate_records}")
         if self.n_dropped_measurements:
             s.append(f"  measurements dropped (too incomplete to repair): {self.n_dropped_measurements}")
+        if self.n_side_gap_bytes:
+            s.append(f"  else/info files: {self.n_side_gap_bytes} torn or unreadable bytes skipped")
+        if self.empty_side_files:
+            s.append(
+                f"  else/info files without a valid record: {len(self.empty_side_files)} "
+                f"({_abbrev(self.empty_side_files)})"
+            )
         if self.lossy_locations:
             s.append(
                 f"  locations that lost data: {len(self.lossy_locations)} "
@@ -127,7 +174,7 @@ def convert_folder(
         lacking = sorted(set(locs) - set(truth))
         if lacking:
             raise FormatError(f"{map_dir}/manifest.json: true positions lack location ids {_abbrev(lacking)}")
-    summary = ConvertSummary(out=Path(out))
+    summary = ConvertSummary(out=Path(out), n_subcarriers=n_subcarriers or 0)
     sources: dict[str, str] = {}
     provenance: dict[str, Any] = {
         "tool": "opencsi convert",
@@ -152,6 +199,7 @@ def convert_folder(
                 f"{map_dir}: no ce file holds a single valid record (all "
                 f"{len(locs)} locations); are these ce.txt files of the modified srsLTE?"
             )
+    summary.n_subcarriers = int(n_subcarriers)
     writer = StoreWriter(
         out,
         n_subcarriers=n_subcarriers,
@@ -196,10 +244,28 @@ def convert_folder(
             summary.n_flagged_records += rec.report.n_flagged
             summary.n_repaired_measurements += m.report.n_repaired
             summary.n_dropped_measurements += m.report.n_dropped_incomplete
+            summary.n_trailing_bytes += rec.report.trailing_bytes
+            summary.n_resynced_records += rec.report.n_resynced
+            summary.n_out_of_range_records += m.report.n_out_of_range
+            summary.n_duplicate_records += m.report.n_duplicates
+            side_gaps = el.report.n_gap_bytes + el.report.trailing_bytes
+            side_gaps += info.report.n_gap_bytes + info.report.trailing_bytes
+            summary.n_side_gap_bytes += side_gaps
+            if len(m):
+                pairs = (("else", el), ("info", info))
+                summary.empty_side_files += [f"{i}: {k}" for k, r in pairs if not len(r)]
             if len(m) == 0:
                 summary.empty_locations.append(i)
                 log.warning("location %d: no measurement (%s)", i, rec.report)
-            elif rec.report.n_gap_bytes or m.report.n_dropped_incomplete:
+            elif (
+                rec.report.n_gap_bytes
+                or rec.report.trailing_bytes
+                or m.report.n_dropped_incomplete
+                or m.report.n_out_of_range
+                or side_gaps
+                or not len(el)
+                or not len(info)
+            ):
                 summary.lossy_locations.append(i)
             if progress is not None:
                 progress(k + 1, len(locs))

@@ -75,7 +75,8 @@ class ParseReport:
         n_rejected_candidates: STOP-terminated windows (ce) or aligned slots (else/info) that failed the
             structure check.
         n_dropped_overlaps: well-formed candidates dropped because they overlapped better records.
-        trailing_bytes: bytes after the last whole float (a file cut mid-float).
+        trailing_bytes: bytes after the last whole float (a file cut mid-float); 0 when records were
+            found off the 4-byte grid (``n_resynced``), whose gaps then run to the last byte.
         gaps: int64 ``[k, 2]`` (byte offset, length) of every span no kept record covers.
     """
 
@@ -89,6 +90,9 @@ class ParseReport:
     n_dropped_overlaps: int = 0
     trailing_bytes: int = 0
     gaps: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros((0, 2), dtype=np.int64))
+    #: records found off the 4-byte grid of the file's start, after an insertion of a length that is
+    #: not a multiple of 4 (ce only; their bytes are not in ``gaps``)
+    n_resynced: int = 0
 
     @property
     def n_gap_bytes(self) -> int:
@@ -117,6 +121,7 @@ class ParseReport:
             "n_rejected_candidates": self.n_rejected_candidates,
             "n_dropped_overlaps": self.n_dropped_overlaps,
             "trailing_bytes": self.trailing_bytes,
+            "n_resynced": self.n_resynced,
             "n_gaps": int(len(self.gaps)),
             "n_gap_bytes": self.n_gap_bytes,
             "first_gaps": [[int(o), int(n)] for o, n in self.gaps[:_LIST_SPANS]],
@@ -140,6 +145,8 @@ class ParseReport:
             parts.append(f"{self.n_dropped_overlaps} overlapping candidate(s) dropped")
         if self.trailing_bytes:
             parts.append(f"{self.trailing_bytes} trailing byte(s) after the last whole float")
+        if self.n_resynced:
+            parts.append(f"{self.n_resynced} record(s) found off the 4-byte grid (resynchronised)")
         return s + ("; " + "; ".join(parts) if parts else "")
 
 
@@ -174,6 +181,12 @@ Source = bytes | bytearray | memoryview | np.ndarray | str | os.PathLike
 
 def _as_words(data: Source) -> tuple[np.ndarray, int, str]:
     """Little-endian uint32 words of the input, its byte length, and a name for messages."""
+    words, n_bytes, name, _ = _as_words_and_bytes(data)
+    return words, n_bytes, name
+
+
+def _as_words_and_bytes(data: Source) -> tuple[np.ndarray, int, str, np.ndarray]:
+    """:func:`_as_words` and the input's bytes (uint8, the trailing ones included)."""
     if isinstance(data, str | os.PathLike):
         path = os.fspath(data)
         try:
@@ -190,7 +203,7 @@ def _as_words(data: Source) -> tuple[np.ndarray, int, str]:
     n_bytes = int(raw.shape[0])
     n_words = n_bytes // 4
     words = raw[: n_words * 4].view("<u4")
-    return words, n_bytes, name
+    return words, n_bytes, name, raw
 
 
 #: rows per block of the structure check: small enough for the column passes to stay in cache
@@ -327,15 +340,20 @@ def _gaps(starts_w: np.ndarray, length_w: int, n_words: int, step: np.ndarray | 
     return np.stack([g_start[sel] * 4, g_len[sel] * 4], axis=1).astype(np.int64)
 
 
-def parse_ce(data: Source, *, source: str | None = None) -> CeRecords:
+def parse_ce(data: Source, *, source: str | None = None, resync: bool = True) -> CeRecords:
     """Read a ``ce.txt`` (bytes, buffer or path): every well-formed record, resynchronised after tears.
+
+    Records are looked for on the 4-byte grid of the file's start; with ``resync`` every gap that could
+    hold a record (44 bytes or more) is then searched at the three other byte offsets too, so that the
+    records after an insertion of a length that is not a multiple of 4 are found again (only files
+    with such gaps pay for it: a clean file takes the fast path).
 
     Returns:
         The records in file order and a :class:`ParseReport`. A file with no record at all returns
         zero records; the report says why (its whole length is one gap). ``amplitude`` and ``phase``
         may be read-only views into the input buffer.
     """
-    words, n_bytes, name = _as_words(data)
+    words, n_bytes, name, raw = _as_words_and_bytes(data)
     source = source or name
     n_words = words.shape[0]
     f32 = words.view("<f4")
@@ -394,9 +412,7 @@ def parse_ce(data: Source, *, source: str | None = None) -> CeRecords:
         trailing_bytes=n_bytes - n_words * 4,
         gaps=np.zeros((0, 2), np.int64) if grid is not None else _gaps(starts, L, n_words, step),
     )
-    if not report.clean:
-        log.info("%s", report)
-    return CeRecords(
+    out = CeRecords(
         tti=tti,
         sc=sc,
         amplitude=rows[:, 2:10:2],
@@ -405,6 +421,97 @@ def parse_ce(data: Source, *, source: str | None = None) -> CeRecords:
         offset=starts * 4,
         report=report,
     )
+    if resync and grid is None:
+        out = _resync_ce(out, raw, n_words)
+    if not out.report.clean:
+        log.info("%s", out.report)
+    return out
+
+
+def _resync_ce(rec: CeRecords, raw: np.ndarray, n_words: int) -> CeRecords:
+    """``rec`` with the records found in its gaps at byte offsets 1, 2 and 3 off the file's grid.
+
+    Each gap of 44 bytes or more (the last one to the file's last byte) is read again from 1, 2 and 3
+    bytes past its start by the grid reader; candidates of different offsets that overlap are settled
+    as the grid reader settles its own (the larger weight of non-overlapping records wins, ties keep
+    both). The gaps are then recounted in bytes over the whole file."""
+    L = CE_RECORD_FLOATS * 4
+    rep = rec.report
+    gaps = rep.gaps
+    n_bytes = raw.shape[0]
+    if len(gaps):
+        ends = gaps[:, 0] + gaps[:, 1]
+        ends = np.where(ends == n_words * 4, n_bytes, ends)
+    else:
+        ends = np.zeros(0, np.int64)
+    wide = np.flatnonzero(ends - gaps[:, 0] >= L + 1) if len(gaps) else np.zeros(0, np.int64)
+    found: list[tuple[np.ndarray, CeRecords]] = []
+    for shift in (1, 2, 3):
+        # every wide gap, read from ``shift`` bytes past its start, in one buffer for one call of the
+        # grid reader; a separator of words no record can hold keeps windows from spanning two gaps
+        pieces, where = [], []
+        at = 0
+        for g in wide:
+            g0, g1 = int(gaps[g, 0]) + shift, int(ends[g])
+            n = (g1 - g0) // 4 * 4
+            if n < L:
+                continue
+            pieces += [raw[g0 : g0 + n], _SEPARATOR]
+            where.append((at, g0))
+            at += n + _SEPARATOR.shape[0]
+        if not pieces:
+            continue
+        r = parse_ce(np.concatenate(pieces), resync=False)
+        if len(r):
+            at_buf = np.array([w[0] for w in where], np.int64)
+            at_file = np.array([w[1] for w in where], np.int64)
+            k = np.searchsorted(at_buf, r.offset, side="right") - 1
+            found.append((r.offset - at_buf[k] + at_file[k], r))
+    if not found:
+        return rec
+    offset = np.concatenate([o for o, _ in found])
+    order = np.argsort(offset, kind="stable")
+    offset = offset[order]
+    flagged = np.concatenate([r.flagged for _, r in found])[order]
+    weight = 2 - flagged.any(axis=1).astype(np.int8)
+    keep, _ = _resolve_overlaps(offset, weight, L)
+    pick = order[keep]
+
+    def cat(field: str) -> np.ndarray:
+        new = np.concatenate([getattr(r, field) for _, r in found])[pick]
+        return np.concatenate([getattr(rec, field), new])
+
+    all_offset = np.concatenate([rec.offset, offset[keep]])
+    final = np.argsort(all_offset, kind="stable")
+    all_offset = all_offset[final]
+    fields = {k: cat(k)[final] for k in ("tti", "sc", "amplitude", "phase", "flagged")}
+    n_new = int(np.count_nonzero(keep))
+    report = dataclasses.replace(
+        rep,
+        n_records=rep.n_records + n_new,
+        n_flagged=int(np.count_nonzero(fields["flagged"].any(axis=1))),
+        n_resynced=n_new,
+        trailing_bytes=0,
+        gaps=_byte_gaps(all_offset, L, n_bytes),
+    )
+    return CeRecords(offset=all_offset, report=report, **fields)
+
+
+#: 11 words of -5.0 between the pieces of :func:`_resync_ce`: a negative TTI, a negative amplitude and a
+#: phase beyond pi, so a window holding any of them fails the structure check
+_SEPARATOR = np.full(CE_RECORD_FLOATS, -5.0, dtype="<f4").view(np.uint8)
+
+
+def _byte_gaps(starts_b: np.ndarray, length_b: int, n_bytes: int) -> np.ndarray:
+    """Byte spans ``[k, 2]`` (offset, length) of ``[0, n_bytes)`` that no record of ``length_b`` bytes at
+    the sorted byte offsets ``starts_b`` covers."""
+    if starts_b.shape[0] == 0:
+        return np.array([[0, n_bytes]], dtype=np.int64) if n_bytes else np.zeros((0, 2), np.int64)
+    reach = np.maximum.accumulate(starts_b + length_b)  # records may overlap (a shared word)
+    g_start = np.concatenate(([0], reach))
+    g_end = np.concatenate((starts_b, [n_bytes]))
+    sel = g_end > g_start
+    return np.stack([g_start[sel], g_end[sel] - g_start[sel]], axis=1).astype(np.int64)
 
 
 def _compact(rows: np.ndarray, idx: np.ndarray) -> np.ndarray:
