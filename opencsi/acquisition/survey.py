@@ -318,7 +318,8 @@ class Survey:
         self._place(
             "calibration", 0, line_start_pose(line.points, self.config.robot.ground_sensor_x_m, along)
         )
-        cal, samples = calibrate_for(self.robot, self.clock, self.config)
+        where = f"{self.config.source or '<config>'}: calibration on line {line.index}"
+        cal, samples = calibrate_for(self.robot, self.clock, self.config, where=where)
         log.info("calibration: white %s black %s from %d readings", cal.white, cal.black, len(samples))
         return cal
 
