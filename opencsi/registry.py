@@ -316,15 +316,35 @@ def _check_part(cls: type, config: Config) -> None:
 
 def _check_room(config: Config) -> None:
     """The built-in channel twin's room: the file exists and holds one Dot per ``channel.dots``
-    position, each inside the room (what the twin checks when a run builds it)."""
+    position, each inside the room (what the twin checks when a run builds it); with the sim radio,
+    every taped line inside the room (the run's channel model refuses a position outside it)."""
+    import numpy as np
+
     from opencsi.twin.channel.twin import room_for_config
 
     try:
-        room_for_config(config.channel, _base_dir(config))
+        room = room_for_config(config.channel, _base_dir(config))
     except ConfigError as exc:
         text = str(exc)
         key = "" if text.startswith("channel.") else "channel.room: "
         raise ConfigError(f"{_where(config, key + text)}") from None
+    if config.radio.kind != "sim":
+        return
+    # the sim radio measures at the antenna, on the robot driving the lines: every line inside the room,
+    # by the antenna's reach from the robot's reference point and the model's 1 cm
+    reach_m = float(np.hypot(*config.channel.antenna_offset_m[:2])) + 0.01
+    lo, hi = room.box_min_m[:2] + reach_m, room.box_max_m[:2] - reach_m
+    for i, line in enumerate(config.floor.lines):
+        p = np.asarray(line.points, dtype=np.float64)
+        out = ~((p >= lo) & (p <= hi)).all(axis=1)
+        if out.any():
+            k = int(np.flatnonzero(out)[0])
+            raise ConfigError(
+                f"{_where(config, f'floor.lines[{i}].points[{k}]')}: {p[k].tolist()} is outside room "
+                f"{room.name!r} ({room.source}): its floor is {room.box_min_m[:2].tolist()} .. "
+                f"{room.box_max_m[:2].tolist()} m, less a margin of {reach_m:.2f} m for the antenna the sim "
+                "radio measures at; move the line or choose a larger room"
+            )
 
 
 def make_rig(config: Config) -> Rig:

@@ -40,6 +40,15 @@ def _params_field() -> Any:
     return dataclasses.field(default_factory=dict, hash=False, metadata={"params": True})
 
 
+#: how far from the origin a floor may reach: a room of the twin is some metres, a hall some tens; a
+#: coordinate beyond is a typing mistake (1e300), as is a non-finite one
+FLOOR_EXTENT_M = 1000.0
+#: consecutive points of a taped line closer than this make a zero-length segment (no direction)
+MIN_SEGMENT_M = 1e-4
+#: the twin renders a floor as a float32 reflectance raster of its lines' bounding box plus ``margin_m``
+#: at ``resolution_m``: at most this many pixels (400 MiB); the paper's floor (8 lines of 5 m, 50 cm
+#: apart, 30 cm margin, 1 mm) is 5.6 x 4.1 m = 23 Mpx
+MAX_FLOOR_RASTER_PX = 100_000_000
 #: Thymio motor targets, in Thymio units, are clipped to ±500 by the firmware (Thymio API:
 #: ``motor.*.target`` -500..500); a speed beyond it is a mistake, not a faster robot
 THYMIO_TARGET_LIMIT = MOTOR_TARGET_LIMIT
@@ -80,7 +89,8 @@ class RobotConfig(Table):
 class LineConfig(Table):
     """``[[floor.lines]]``: one taped polyline, followed from its first point."""
 
-    #: polyline vertices ``[[x_m, y_m], ...]`` in metres, at least two
+    #: polyline vertices ``[[x_m, y_m], ...]`` in metres, at least two, finite, within ±1 km of the
+    #: origin, no two consecutive ones the same point (a zero-length segment has no direction)
     points: tuple[tuple[float, float], ...] = key(unit="m", min_len=2)
     #: a label for plots and logs
     name: str = ""
@@ -93,6 +103,22 @@ class LineConfig(Table):
     tape_reflectance: tuple[tuple[float, float], ...] = key((), unit="m, 1", ge=0.0)
 
     def check(self) -> None:
+        for i, (x, y) in enumerate(self.points):
+            if not (abs(x) <= FLOOR_EXTENT_M and abs(y) <= FLOOR_EXTENT_M):
+                raise KeyRangeError(
+                    "points",
+                    f"point {i} {[x, y]} is not a finite coordinate within ±{FLOOR_EXTENT_M:g} m of the "
+                    "origin",
+                )
+        for i in range(1, len(self.points)):
+            (x0, y0), (x1, y1) = self.points[i - 1], self.points[i]
+            if math.hypot(x1 - x0, y1 - y0) < MIN_SEGMENT_M:
+                raise KeyRangeError(
+                    "points",
+                    f"points {i - 1} and {i} ({[x0, y0]}, {[x1, y1]}) are less than "
+                    f"{MIN_SEGMENT_M * 1e3:g} mm apart: a zero-length segment has no direction; drop the "
+                    "repeated point",
+                )
         for s_m, r in self.tape_reflectance:
             if not 0.0 <= r <= 1.0:
                 raise KeyRangeError("tape_reflectance", f"reflectances must be in [0, 1]; got {r} at {s_m} m")
@@ -130,8 +156,10 @@ class FloorConfig(Table):
     tape_width_m: float = key(0.019, unit="m", gt=0.0, le=0.1)
     #: raster resolution of the twin's reflectance image, ≤ 1 mm per pixel (the sensors' 2 cm patch)
     resolution_m: float = key(0.001, unit="m", gt=0.0, le=0.001)
-    #: floor margin around the tape's bounding box
-    margin_m: float = key(0.3, unit="m", ge=0.0, le=10.0)
+    #: floor margin around the tape's bounding box; at least 5 cm: the twin's raster must hold the tape's
+    #: width and the ground sensors' 2 cm patch beside it (it reads white beyond the raster, and a line
+    #: with no margin left its tape off the raster: the start-up sweep saw no tape)
+    margin_m: float = key(0.3, unit="m", ge=0.05, le=10.0)
     #: the taped lines, surveyed in this order
     lines: tuple[LineConfig, ...] = key(
         (
@@ -151,6 +179,14 @@ class FloorConfig(Table):
     mottle_seed: int = key(0, unit="1", ge=0)
     #: patches of strong ambient infrared light
     ambient: tuple[AmbientConfig, ...] = ()
+
+    def raster_shape(self) -> tuple[int, int]:
+        """(rows, columns) of the twin's reflectance raster of this floor (``twin/floor.py``)."""
+        xs = [p[0] for line in self.lines for p in line.points]
+        ys = [p[1] for line in self.lines for p in line.points]
+        w = max(xs) - min(xs) + 2 * self.margin_m
+        h = max(ys) - min(ys) + 2 * self.margin_m
+        return int(math.ceil(h / self.resolution_m)) + 1, int(math.ceil(w / self.resolution_m)) + 1
 
 
 @dataclasses.dataclass(frozen=True)
@@ -355,6 +391,19 @@ class Config(Table):
     source: str | None = dataclasses.field(default=None, compare=False, metadata={"key": False})
     #: the floor file laid over it (``--floor``; not a key)
     floor_source: str | None = dataclasses.field(default=None, compare=False, metadata={"key": False})
+
+    def check(self) -> None:
+        if self.backend == "sim":  # the twin renders the floor; a real floor is not rendered
+            rows, cols = self.floor.raster_shape()
+            if rows * cols > MAX_FLOOR_RASTER_PX:
+                f = self.floor
+                raise KeyRangeError(
+                    "floor.margin_m",
+                    f"the twin's floor raster would be {cols} x {rows} px ({rows * cols * 4 / 2**20:.0f} "
+                    f"MiB of float32 at resolution_m {f.resolution_m:g} m with margin_m {f.margin_m:g} m "
+                    f"around the lines), over the budget of {MAX_FLOOR_RASTER_PX / 1e6:g} Mpx; reduce "
+                    "margin_m or bring the lines closer",
+                )
 
 
 # ------------------------------------------------------------------------------------------ parsing

@@ -48,6 +48,47 @@ ITU_P2040_MATERIALS: dict[str, tuple[float, float, float, float]] = {
 
 #: the six faces of the box, in the order used by every array here: axis-major, min side first
 BOX_SIDES: tuple[str, ...] = ("x_min", "x_max", "y_min", "y_max", "z_min", "z_max")
+#: the antenna ports of the twin's LTE cell: srsLTE's files and the features hold 4 (two Dots of two
+#: cross-polarized ports, docs/reference.md §1); a room's Dots must give exactly these
+CELL_PORTS = 4
+#: the keys a room file may hold, per table (a typo such as ``colour`` or ``postion_m`` is an error that
+#: names it, as in the config files)
+ROOM_KEYS: dict[str, tuple[str, ...]] = {
+    "": ("description", "box", "materials", "dots", "furniture", "scatterers", "survey_area", "mesh",
+         "mesh_materials"),
+    "box": ("min_m", "max_m"),
+    "materials": BOX_SIDES,
+    "dots": ("name", "position_m", "polarization_deg", "front_to_back_db"),
+    "furniture": ("name", "center_m", "size_m", "material", "loss_db"),
+    "scatterers": ("seed", "on_furniture", "on_walls", "amplitude_median_m", "xpr_db"),
+    "survey_area": ("min_m", "max_m"),
+}
+
+
+def _check_room_keys(doc: dict, where: str) -> None:
+    """Refuse a key a room file does not have, naming the table, the key and the keys it takes."""
+    import difflib
+
+    def check(table: str, t: object, label: str) -> None:
+        if not isinstance(t, dict):
+            raise ConfigError(f"{where}: {label}: expected a table, got {type(t).__name__}")
+        known = ROOM_KEYS[table]
+        for k in t:
+            if k not in known:
+                close = difflib.get_close_matches(k, known, n=1)
+                hint = f" (did you mean {close[0]!r}?)" if close else ""
+                raise ConfigError(f"{where}: {label}{k}: unknown key{hint}; known: {', '.join(known)}")
+
+    check("", doc, "")
+    for table in ("box", "materials", "scatterers", "survey_area"):
+        if table in doc:
+            check(table, doc[table], f"[{table}] ")
+    for table in ("dots", "furniture"):
+        items = doc.get(table, [])
+        if not isinstance(items, list):
+            raise ConfigError(f"{where}: {table}: expected [[{table}]] tables")
+        for i, item in enumerate(items):
+            check(table, item, f"[[{table}]] #{i} ")
 
 
 def relative_permittivity(material: str, f_hz: float) -> complex:
@@ -294,6 +335,7 @@ def load_room(name_or_path: str | Path, base_dir: Path | str | None = None) -> R
         except UnicodeDecodeError as exc:
             raise ConfigError(f"{path}: not UTF-8 text (offset {exc.start}); a TOML file is UTF-8") from None
     where = str(path)
+    _check_room_keys(doc, where)
     try:
         if "mesh" in doc:
             from opencsi.twin.channel.mesh import load_mesh_scene
@@ -314,7 +356,7 @@ def load_room(name_or_path: str | Path, base_dir: Path | str | None = None) -> R
             )
             for i, d in enumerate(doc["dots"])
         )
-        sc = doc["scatterers"]
+        sc = doc.get("scatterers", {})  # a room without scatterers is a sensible default
         survey = doc["survey_area"]
         survey_min = _vec(survey, "min_m", 2, f"{where} [survey_area]")
         survey_max = _vec(survey, "max_m", 2, f"{where} [survey_area]")
@@ -322,6 +364,13 @@ def load_room(name_or_path: str | Path, base_dir: Path | str | None = None) -> R
         raise ConfigError(f"{where}: missing key {exc.args[0]!r}") from None
     if not dots:
         raise ConfigError(f"{where}: no [[dots]]: a room needs at least one Radio Dot")
+    n_ports = sum(len(d.polarization_deg) for d in dots)
+    if n_ports != CELL_PORTS:
+        raise ConfigError(
+            f"{where}: [[dots]]: {len(dots)} Dot(s) with {n_ports} antenna port(s); the twin's LTE cell has "
+            f"{CELL_PORTS} ports (two Dots of two cross-polarized ports each, polarization_deg = [45.0, "
+            "-45.0]): give two [[dots]]"
+        )
     for d in dots:
         if not np.all((d.position_m > box_min) & (d.position_m < box_max)):
             raise ConfigError(
