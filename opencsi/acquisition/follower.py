@@ -96,7 +96,8 @@ def follow(
     """One follower update: ``((left, right) targets in Thymio units, new state)``."""
     nl, nr = cal.normalise(reading)
     e = nl - nr
-    dt = 0.0 if state.t_s is None else max(reading.t_s - state.t_s, 0.0)
+    # rounded to 1 ns as the odometry's (opencsi.acquisition.odometry): the same at any time of the run
+    dt = 0.0 if state.t_s is None else max(round(reading.t_s - state.t_s, 9), 0.0)
     integral = state.integral + e * dt
     deriv = 0.0 if state.last_error is None or dt <= 0 else (e - state.last_error) / dt
     u = params.kp * e + params.ki * integral + params.kd * deriv

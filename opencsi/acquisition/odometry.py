@@ -44,7 +44,10 @@ class Odometry:
         last, self._last = self._last, speeds
         if last is None:
             return self.pose
-        dt = speeds.t_s - last.t_s
+        # the difference of two stamps rounded to 1 ns (finer than any clock here: the twin's counts whole
+        # microseconds): the same interval then integrates to the same bits at any time of the run, so a
+        # resumed survey, whose clock stands elsewhere, records the positions of an uninterrupted one
+        dt = round(speeds.t_s - last.t_s, 9)
         if dt <= 0:
             return self.pose
         if self.max_hold_s is not None and dt > self.max_hold_s:

@@ -101,12 +101,11 @@ def test_a_survey_killed_mid_way_and_resumed_equals_an_uninterrupted_run(tmp_pat
     assert r.returncode == 0, r.stderr
     assert f"({27 - killed_at} recorded in this run)" in r.stdout
 
-    # positions equal to the last bits of float64: the resumed run's clock stands elsewhere (no recording at
-    # the stops it skips), so the odometry's time steps round differently (1e-13 cm here)
+    # positions bit for bit: the resumed run's clock stands elsewhere (no recording at the stops it skips),
+    # and the odometry integrates the stamps' differences rounded to 1 ns, the same at any time
     lf, lp = (json.loads((d / "locations.json").read_text()) for d in (full, part))
     assert list(lp) == list(lf) == [str(i) for i in range(27)]
-    for i in lf:
-        assert lp[i] == pytest.approx(lf[i], abs=1e-9)
+    assert lp == lf
     for kind in ("ce", "else", "info"):
         names = sorted(p.name for p in (full / kind).iterdir())
         assert names == sorted(p.name for p in (part / kind).iterdir())
@@ -118,5 +117,5 @@ def test_a_survey_killed_mid_way_and_resumed_equals_an_uninterrupted_run(tmp_pat
         a, b = mf["stops"][i], mp["stops"][i]
         assert a["true_pose"] == b["true_pose"], i  # the twin's physics: bit for bit
         assert (a["line"], a["k"]) == (b["line"], b["k"])
-        assert b["odometry_pose"] == pytest.approx(a["odometry_pose"], abs=1e-9)
+        assert b["odometry_pose"] == a["odometry_pose"], i
     assert mp["complete"] is True
