@@ -83,6 +83,22 @@ def _user_path(path: str) -> str:
     return str(p)
 
 
+_H5_ERRNO = re.compile(r"errno = (\d+)")
+
+
+def _hdf5_os_fault(exc: BaseException) -> OSError | None:
+    """An OSError for an HDF5 error that PyTables raises as its own ``HDF5ExtError`` (not an OSError)
+    when the cause is the system's (its trace names an ``errno``: a full disk), else None."""
+    if type(exc).__name__ != "HDF5ExtError":
+        return None
+    text = str(exc)
+    m = _H5_ERRNO.search(text)
+    if not m or int(m.group(1)) == 0:
+        return None
+    f = _H5_FILENAME.search(text)
+    return OSError(int(m.group(1)), os.strerror(int(m.group(1))), f.group(1) if f else None)
+
+
 def describe_os_error(exc: OSError, written: str | None = None) -> str:
     """One line for a fault of the operating system (disk full, read-only, a missing or wrong-type path):
     the path and the reason, from the exception's fields or, for HDF5's errors, from its message; a
@@ -158,6 +174,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f"opencsi {args.command}: interrupted", file=sys.stderr)
         return 130
+    except Exception as exc:
+        fault = _hdf5_os_fault(exc)
+        if fault is None:
+            raise
+        logging.getLogger(__name__).debug("the fault's traceback", exc_info=True)
+        written = next((f"{name} {ps[0]}" for name, ps in outputs.items() if ps), None)
+        print(f"opencsi {args.command}: error: {describe_os_error(fault, written)}", file=sys.stderr)
+        return EXIT_USAGE
 
 
 if __name__ == "__main__":

@@ -82,3 +82,25 @@ def test_a_config_that_is_not_utf8_is_named_with_the_offset(tmp_path):
     (tmp_path / "bad.toml").write_bytes(b"seed = 1 # \xff\xfe\n")
     out = run_cli("config", "check", tmp_path / "bad.toml")
     assert_clean_error(out, "bad.toml", "not UTF-8", "offset 11")
+
+
+def test_export_on_a_full_disk_is_one_line_exit_2_and_leaves_no_partial(big_map, tmp_path, full_disk):
+    from opencsi.formats.convert import convert_folder
+
+    convert_folder(big_map, tmp_path / "s.h5", compression=None)
+    out = run_cli("export", tmp_path / "s.h5", "--format", "release", "--out", full_disk / "r.h5")
+    assert_clean_error(out, str(full_disk / "r.h5"), "No space left on device")
+    assert len(out.stderr.strip().splitlines()) == 1, out.stderr
+    assert _leftovers(full_disk) == []
+
+
+def test_preprocess_on_a_full_disk_is_one_line_exit_2_and_leaves_no_partial(big_map, tmp_path, full_disk):
+    from opencsi.formats.convert import convert_folder
+
+    convert_folder(big_map, tmp_path / "s.h5", compression=None)
+    out = run_cli("preprocess", tmp_path / "s.h5", "--out", full_disk / "f.h5", "--no-progress",
+                  "--max-jump-rad", "100")  # fmt: skip
+    if out.returncode == 0:
+        pytest.skip("the features of this map fit in the small file system")
+    assert_clean_error(out, str(full_disk / "f.h5"))
+    assert _leftovers(full_disk) == []
