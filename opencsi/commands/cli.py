@@ -71,8 +71,10 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+#: the fields of HDF5's error trace that name the file and the system's reason
 _H5_FILENAME = re.compile(r"filename = '([^']*)'")
 _H5_REASON = re.compile(r"error message = '([^']*)'")
+_H5_ERRNO = re.compile(r"errno = (\d+)")
 
 
 def _user_path(path: str) -> str:
@@ -81,9 +83,6 @@ def _user_path(path: str) -> str:
     if p.name.startswith(".") and p.name.endswith(".partial"):
         return str(p.with_name(p.name[1 : -len(".partial")]))
     return str(p)
-
-
-_H5_ERRNO = re.compile(r"errno = (\d+)")
 
 
 def _hdf5_os_fault(exc: BaseException) -> OSError | None:
@@ -166,16 +165,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     except OpenCSIError as exc:
         print(f"opencsi {args.command}: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
-    except OSError as exc:
-        logging.getLogger(__name__).debug("the fault's traceback", exc_info=True)
-        written = next((f"{name} {ps[0]}" for name, ps in outputs.items() if ps), None)
-        print(f"opencsi {args.command}: error: {describe_os_error(exc, written)}", file=sys.stderr)
-        return EXIT_USAGE
     except KeyboardInterrupt:
         print(f"opencsi {args.command}: interrupted", file=sys.stderr)
         return 130
-    except Exception as exc:
-        fault = _hdf5_os_fault(exc)
+    except Exception as exc:  # a fault of the system: one line, exit 2 (the traceback with -vv)
+        fault = exc if isinstance(exc, OSError) else _hdf5_os_fault(exc)
         if fault is None:
             raise
         logging.getLogger(__name__).debug("the fault's traceback", exc_info=True)
