@@ -410,8 +410,9 @@ def check_params(
 
 
 def _annotations(factory: Callable) -> dict[str, Any]:
-    """The constructor's (or function's) resolved annotations; the names that do not resolve are left
-    out (a plugin's annotations may name types of its own that are not importable here)."""
+    """The constructor's (or function's) resolved annotations (``typing.get_type_hints``); where one of
+    them does not resolve (a plugin's annotation may name a type it imports only for type checkers), the
+    plain names among them are looked up and the rest left out."""
     target = factory.__init__ if isinstance(factory, type) else factory
     try:
         return typing.get_type_hints(target)
@@ -420,10 +421,14 @@ def _annotations(factory: Callable) -> dict[str, Any]:
         out = {}
         glb = getattr(target, "__globals__", {})
         for name, ann in raw.items():
-            if isinstance(ann, str):
-                try:
-                    ann = eval(ann, {**vars(builtins), **glb})  # noqa: S307 - the part's own annotation
-                except Exception:
+            if isinstance(ann, str):  # only a plain name is looked up (nothing is evaluated)
+                if not ann.isidentifier():
+                    continue
+                if ann in glb:
+                    ann = glb[ann]
+                elif hasattr(builtins, ann):
+                    ann = getattr(builtins, ann)
+                else:
                     continue
             out[name] = ann
         return out
