@@ -22,17 +22,18 @@ from opencsi.config import Config
 from opencsi.core import parts, plugins
 from opencsi.core.plugins import PIP_HINTS, PluginError
 from opencsi.core.rig import BuildContext, Radio, Rig, Robot, WallClock, WorldClock
-from opencsi.core.split import SplitProtocol
 from opencsi.errors import ConfigError
 
 __all__ = [
     "PIP_HINTS",
     "SCHEMES",
     "build_follower",
+    "check_follower",
     "follower_params",
     "check_config",
     "is_builtin",
     "load",
+    "load_class",
     "make_channel",
     "make_channel_model",
     "make_rig",
@@ -110,22 +111,22 @@ def robot_spec(config: Config) -> str:
     )
 
 
+def load_class(kind_name: str, spec: str, *, base_dir: Path | str | None = None, where: str = "") -> type:
+    """The class a spec names, checked to be a part of the kind before anything calls it; see
+    :func:`opencsi.core.plugins.load_class`."""
+    return plugins.load_class(kind_name, spec, base_dir=base_dir, where=where)
+
+
 def _robot_class(config: Config) -> type[Robot]:
     key = "robot.kind" if config.robot.kind else "robot.url"
-    cls = load("robot", robot_spec(config), base_dir=_base_dir(config), where=_where(config, key))
-    if not (isinstance(cls, type) and issubclass(cls, Robot)):
-        raise PluginError(f"{_where(config, key)}: {cls!r} is not {ROBOTS.what}")
-    return cls
+    return load_class("robot", robot_spec(config), base_dir=_base_dir(config), where=_where(config, key))
 
 
 def _radio_class(config: Config) -> type[Radio] | None:
     if config.radio.kind == "none":
         return None
     where = _where(config, "radio.kind")
-    cls = load("radio", config.radio.kind, base_dir=_base_dir(config), where=where)
-    if not (isinstance(cls, type) and issubclass(cls, Radio)):
-        raise PluginError(f"{where}: {cls!r} is not {RADIOS.what}")
-    return cls
+    return load_class("radio", config.radio.kind, base_dir=_base_dir(config), where=where)
 
 
 def _check_from_config_params(cls: type, base: type, params: dict, where: str) -> None:
@@ -151,11 +152,21 @@ def follower_params(config: Config, kind: str | None = None, params: dict | None
     return own
 
 
+def check_follower(config: Config, kind: str | None = None, params: dict | None = None) -> type:
+    """The follower class a config (or ``kind``) names, its parameters' names and types checked against
+    its constructor: everything :func:`build_follower` checks before it builds one, building nothing."""
+    where = _where(config, "follower")
+    spec = config.follower.kind if kind is None else kind
+    cls = load_class("follower", spec, base_dir=_base_dir(config), where=f"{where}.kind")
+    plugins.check_params(cls, follower_params(config, spec, params), where=where)
+    return cls
+
+
 def build_follower(config: Config, kind: str | None = None, params: dict | None = None) -> Any:
     """The configured line follower (or the one ``kind`` names), built with :func:`follower_params`."""
     where = _where(config, "follower")
     spec = config.follower.kind if kind is None else kind
-    cls = load("follower", spec, base_dir=_base_dir(config), where=f"{where}.kind")
+    cls = check_follower(config, kind, params)
     follower = plugins.construct(cls, follower_params(config, spec, params), where=where)
     for method in ("reset", "step"):
         if not callable(getattr(follower, method, None)):
@@ -175,7 +186,7 @@ def make_channel_model(channel: Any, *, base_dir: Path | str | None = None, sour
     from opencsi.twin.channel.twin import room_for_config
 
     where = f"{source or '<config>'}: channel"
-    cls = load("channel", channel.model, base_dir=base_dir, where=f"{where}.model")
+    cls = load_class("channel", channel.model, base_dir=base_dir, where=f"{where}.model")
     room = room_for_config(channel, base_dir)
     model = plugins.construct(cls, dict(channel.params), where=where, room=room, channel=channel)
     for attr in ("room", "frequency_response"):
@@ -198,7 +209,8 @@ def make_channel(config: Config, seed: int | None = None) -> Any:
 
 def check_config(config: Config) -> None:
     """Everything a run checks about its parts before it starts them: the robot URL against the
-    backend, every spec importable, every table's parameters taken by its part. Builds nothing."""
+    backend, every spec a class of its kind (:func:`opencsi.core.plugins.check_class`), every table's
+    parameters taken by its part, with values of the annotated types. Builds nothing."""
     robot_cls = _robot_class(config)
     _check_from_config_params(robot_cls, Robot, dict(config.robot.params), _where(config, "robot"))
     _check_part(robot_cls, config)
@@ -206,9 +218,9 @@ def check_config(config: Config) -> None:
     if radio_cls is not None:
         _check_from_config_params(radio_cls, Radio, dict(config.radio.params), _where(config, "radio"))
         _check_part(radio_cls, config)
-    build_follower(config)
+    check_follower(config)
     where = _where(config, "channel.model")
-    channel_cls = load("channel", config.channel.model, base_dir=_base_dir(config), where=where)
+    channel_cls = load_class("channel", config.channel.model, base_dir=_base_dir(config), where=where)
     plugins.check_params(
         channel_cls,
         dict(config.channel.params),
@@ -228,15 +240,35 @@ def _check_part(cls: type, config: Config) -> None:
 
 def _check_room(config: Config) -> None:
     """The built-in channel twin's room: the file exists and holds one Dot per ``channel.dots``
-    position, each inside the room (what the twin checks when a run builds it)."""
+    position, each inside the room (what the twin checks when a run builds it); with the sim radio,
+    every taped line inside the room (the run's channel model refuses a position outside it)."""
+    import numpy as np
+
     from opencsi.twin.channel.twin import room_for_config
 
     try:
-        room_for_config(config.channel, _base_dir(config))
+        room = room_for_config(config.channel, _base_dir(config))
     except ConfigError as exc:
         text = str(exc)
         key = "" if text.startswith("channel.") else "channel.room: "
         raise ConfigError(f"{_where(config, key + text)}") from None
+    if config.radio.kind != "sim":
+        return
+    # the sim radio measures at the antenna, on the robot driving the lines: every line inside the room,
+    # by the antenna's reach from the robot's reference point and the model's 1 cm
+    reach_m = float(np.hypot(*config.channel.antenna_offset_m[:2])) + 0.01
+    lo, hi = room.box_min_m[:2] + reach_m, room.box_max_m[:2] - reach_m
+    for i, line in enumerate(config.floor.lines):
+        p = np.asarray(line.points, dtype=np.float64)
+        out = ~((p >= lo) & (p <= hi)).all(axis=1)
+        if out.any():
+            k = int(np.flatnonzero(out)[0])
+            raise ConfigError(
+                f"{_where(config, f'floor.lines[{i}].points[{k}]')}: {p[k].tolist()} is outside room "
+                f"{room.name!r} ({room.source}): its floor is {room.box_min_m[:2].tolist()} .. "
+                f"{room.box_max_m[:2].tolist()} m, less a margin of {reach_m:.2f} m for the antenna the sim "
+                "radio measures at; move the line or choose a larger room"
+            )
 
 
 def make_rig(config: Config) -> Rig:
@@ -290,9 +322,7 @@ def make_split(text: str, *, base_dir: Path | str | None = None) -> Any:
     :class:`~opencsi.core.split.SplitProtocol` before it is built."""
     spec, arg = split_spec(text)
     where = f"--split {text!r}"
-    cls = load("split", spec, base_dir=base_dir, where=where)
-    if not (isinstance(cls, type) and issubclass(cls, SplitProtocol)):
-        raise PluginError(f"{where}: {cls!r} is not {SPLITS.what}")
+    cls = load_class("split", spec, base_dir=base_dir, where=where)
     try:
         protocol = cls(arg) if arg is not None else cls()
     except (TypeError, ValueError) as exc:

@@ -27,11 +27,35 @@ class PartTable:
     what: str
     #: built-in name -> ``"module:Name"`` of its declared parameters (a config-layer Table dataclass)
     params: Mapping[str, str] = dataclasses.field(default_factory=lambda: MappingProxyType({}))
+    #: the seam's base class (``"module:Name"``, imported only when a spec is checked): a subclass is a
+    #: part of this kind
+    base: str = ""
+    #: the methods a class that is not a subclass of ``base`` must have: name -> the positional
+    #: parameters it is called with (after ``self``); ``None``: only subclasses of ``base`` serve
+    methods: Mapping[str, tuple[str, ...]] | None = None
+    #: keyword parameters the constructor must take (after ``self``), the project's own (``room``)
+    init_takes: tuple[str, ...] = ()
 
 
-def _table(name: str, builtins: dict[str, str], what: str, params: dict[str, str] | None = None) -> PartTable:
+def _table(
+    name: str,
+    builtins: dict[str, str],
+    what: str,
+    params: dict[str, str] | None = None,
+    *,
+    base: str = "",
+    methods: dict[str, tuple[str, ...]] | None = None,
+    init_takes: tuple[str, ...] = (),
+) -> PartTable:
     return PartTable(
-        name, f"opencsi.{name}s", MappingProxyType(builtins), what, MappingProxyType(params or {})
+        name,
+        f"opencsi.{name}s",
+        MappingProxyType(builtins),
+        what,
+        MappingProxyType(params or {}),
+        base,
+        None if methods is None else MappingProxyType(methods),
+        init_takes,
     )
 
 
@@ -46,11 +70,13 @@ TABLES: Mapping[str, PartTable] = MappingProxyType(
                 "thymio": "opencsi.hardware.thymio:ThymioRobot",
             },
             "an opencsi.core.rig.Robot subclass",
+            base="opencsi.core.rig:Robot",
         ),
         "radio": _table(
             "radio",
             {"sim": "opencsi.twin.radio:SimRadio", "srsue": "opencsi.hardware.srsue:SrsueRadio", "none": ""},
             "an opencsi.core.rig.Radio subclass",
+            base="opencsi.core.rig:Radio",
         ),
         "follower": _table(
             "follower",
@@ -59,6 +85,7 @@ TABLES: Mapping[str, PartTable] = MappingProxyType(
                 "original": "opencsi.acquisition.original:OriginalFollower",
             },
             "a class with reset(calibration) and step(reading) -> (left, right)",
+            methods={"reset": ("calibration",), "step": ("reading",)},
         ),
         # the order is the order of method lists (CLI, reports, leaderboards)
         "localizer": _table(
@@ -80,6 +107,7 @@ TABLES: Mapping[str, PartTable] = MappingProxyType(
                 "gp": "opencsi.localization.literature:GaussianProcess",
             },
             "a class with fit(train, validation) and predict(features) -> [N, 2] metres",
+            methods={"fit": ("train", "validation"), "predict": ("features",)},
         ),
         "channel": _table(
             "channel",
@@ -87,11 +115,14 @@ TABLES: Mapping[str, PartTable] = MappingProxyType(
                 "image-source": "opencsi.twin.channel.model:ImageSourceModel",
                 "sionna-rt": "opencsi.twin.channel.sionna_rt:SionnaRtModel",
             },
-            "a channel model: antenna positions -> per-port frequency responses",
+            "a channel model class: Name(room=..., channel=..., **params) with "
+            "frequency_response(positions_m, f_offset_hz, times_s=None)",
             {
                 "image-source": "opencsi.config.channels:ImageSourceParams",
                 "sionna-rt": "opencsi.config.channels:SionnaRtParams",
             },
+            methods={"frequency_response": ("positions_m", "f_offset_hz")},
+            init_takes=("room", "channel"),
         ),
         # the order is the order of `opencsi experiment`'s list
         "split": _table(
@@ -104,6 +135,7 @@ TABLES: Mapping[str, PartTable] = MappingProxyType(
                 "buffer": "opencsi.experiments.splits:Buffer",
             },
             "an opencsi.core.split.SplitProtocol subclass: splits(locations, scale, sha) -> [Split]",
+            base="opencsi.core.split:SplitProtocol",
         ),
     }
 )

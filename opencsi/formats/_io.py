@@ -4,12 +4,15 @@ from __future__ import annotations
 
 import hashlib
 import json
+import logging
 import os
 import tempfile
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+log = logging.getLogger(__name__)
 
 
 def json_default(o: Any) -> Any:
@@ -58,11 +61,13 @@ def fsync_dir(path: str | os.PathLike) -> None:
 def atomic_write_text(path: str | os.PathLike, text: str) -> None:
     """Write ``text`` to ``path`` so that a reader sees the old or the new file, never a torn one.
 
-    Temp file in the same directory, fsync, ``os.replace``, fsync of the directory.
+    Temp file in the same directory, fsync, ``os.replace``, fsync of the directory. The file gets the
+    mode any file the process creates gets (``0666`` less the umask), not ``mkstemp``'s private ``0600``.
     """
     path = Path(path)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
+        os.fchmod(fd, 0o666 & ~_umask())
         with os.fdopen(fd, "w", encoding="utf-8") as fh:
             fh.write(text)
             fh.flush()
@@ -72,6 +77,21 @@ def atomic_write_text(path: str | os.PathLike, text: str) -> None:
         Path(tmp).unlink(missing_ok=True)
         raise
     fsync_dir(path.parent)
+
+
+def _umask() -> int:
+    """The process's umask: from ``/proc/self/status`` where Linux gives it (no side effect), else by
+    setting and restoring it (a file another thread creates in between would get mode 0666)."""
+    try:
+        with open("/proc/self/status", encoding="ascii") as fh:
+            for line in fh:
+                if line.startswith("Umask:"):
+                    return int(line.split()[1], 8)
+    except (OSError, ValueError):
+        pass
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
 
 
 def atomic_write_json(path: str | os.PathLike, obj: Any) -> None:
@@ -89,6 +109,40 @@ def sha256_file(path: str | os.PathLike, block_bytes: int = 1 << 22) -> str:
                 break
             h.update(b)
     return h.hexdigest()
+
+
+def first_nonfinite_row(a: np.ndarray) -> int | None:
+    """The first row of ``a`` holding a NaN or an infinity, or None (a float array of any shape; rows
+    along axis 0). One pass over the data: a sum, which is NaN or infinite whenever an element is (or
+    when finite values overflow, then the exact per-row check decides); the rows are searched only
+    then."""
+    if a.size == 0 or a.dtype.kind != "f":
+        return None
+    if np.isfinite(np.add.reduce(a, axis=None, dtype=np.float64)):
+        return None
+    bad = ~np.isfinite(a.reshape(a.shape[0], -1)).all(axis=1)
+    return int(np.argmax(bad)) if bad.any() else None
+
+
+def check_finite(
+    path: str | os.PathLike, dataset: str, a: np.ndarray, first_row: int = 0, *, exact: bool = True
+) -> None:
+    """Raise :class:`~opencsi.errors.FormatError` naming the file, the dataset and the first row when
+    ``a`` (rows ``first_row...`` of ``dataset``) holds NaN or infinity. ``exact=False``: the reader has
+    already found every row finite (:func:`opencsi.formats.h5chunks.read_rows_checked`), nothing to do."""
+    from opencsi.errors import FormatError
+
+    if not exact:
+        return
+    r = first_nonfinite_row(a)
+    if r is not None:
+        flat = a.reshape(a.shape[0], -1)
+        n_bad = int((~np.isfinite(flat).all(axis=1)).sum())
+        raise FormatError(
+            f"{path}: /{dataset} holds NaN or inf at row {first_row + r} ({n_bad} of {a.shape[0]} rows "
+            f"read from row {first_row}; first values {flat[r][~np.isfinite(flat[r])][:3].tolist()}): the "
+            "file is damaged or was written by a broken step; write it again"
+        )
 
 
 def partial_path(path: Path) -> Path:
@@ -167,13 +221,23 @@ class PartialH5Writer:
         return self._commit() if self._f is not None else self.path
 
     def abort(self) -> None:
-        """Close and delete the partial file; nothing appears at ``path``."""
-        if self._f is not None:
-            try:
-                self._f.close()
-            finally:
-                self._f = None
-        self._tmp.unlink(missing_ok=True)
+        """Close and delete the partial file; nothing appears at ``path``. A close that fails (the disk
+        is full: HDF5 cannot flush its metadata) is ignored, since the file is deleted anyway; the
+        file's objects are closed at the library level so that none is left for the interpreter to
+        flush again at exit."""
+        f, self._f = self._f, None
+        if f is not None:
+            _close_h5_hard(f)
+        tmp = getattr(self, "_tmp", None)
+        if tmp is not None:
+            tmp.unlink(missing_ok=True)
+
+    def __init_subclass__(cls, **kwargs: Any) -> None:
+        """A subclass's ``close()`` aborts when it fails (a full disk while the last rows, the tables or
+        the metadata are written): the partial file is deleted and the error goes on."""
+        super().__init_subclass__(**kwargs)
+        if "close" in vars(cls):
+            cls.close = _aborting(vars(cls)["close"])
 
     def __enter__(self):
         return self
@@ -183,3 +247,30 @@ class PartialH5Writer:
             self.close()
         else:
             self.abort()
+
+
+def _aborting(close):
+    import functools
+
+    @functools.wraps(close)
+    def wrapper(self, *args, **kwargs):
+        try:
+            return close(self, *args, **kwargs)
+        except BaseException:
+            self.abort()
+            raise
+
+    return wrapper
+
+
+def _close_h5_hard(f: Any) -> None:
+    """Close an h5py file, ignoring errors (the file is being deleted).
+
+    The segmentation fault of a conversion on a full disk came from a file left open: ``close()`` failed
+    with ``ENOSPC`` outside the writer's ``try``, nothing aborted, and h5py closed the file again while the
+    interpreter tore down, after parts of the HDF5 library were gone (``rc 139``). Closing it here, once,
+    leaves nothing for that teardown even when the close itself fails."""
+    try:
+        f.close()
+    except Exception:
+        log.debug("closing a partial file that is deleted anyway failed", exc_info=True)

@@ -95,14 +95,11 @@ class Snapshots:
         return locs.line[locs.row_index]
 
 
-def load_localizer(spec: str, *, base_dir: Path | str | None = None, where: str = "") -> Any:
-    """The class (or factory) a localizer spec names; a :class:`~opencsi.core.plugins.PluginError` if none."""
-    obj = plugins.load(KIND, spec, base_dir=base_dir, where=where)
-    if not callable(obj):
-        raise plugins.PluginError(
-            f"{where + ': ' if where else ''}localizer {spec!r}: {obj!r} is not a class"
-        )
-    return obj
+def load_localizer(spec: str, *, base_dir: Path | str | None = None, where: str = "") -> type:
+    """The class a localizer spec names, checked to have ``fit(train, validation)`` and
+    ``predict(features)`` before anything calls it; a :class:`~opencsi.core.plugins.PluginError` naming the
+    spec and what it is otherwise (a function such as ``os:system`` is never called)."""
+    return plugins.load_class(KIND, spec, base_dir=base_dir, where=where)
 
 
 def resolve_spec(spec: str, base_dir: Path | str | None = None) -> str:
@@ -289,9 +286,13 @@ def localizer_tables(path: str | Path) -> dict[str, MethodChoice]:
 
     path = Path(path)
     try:
-        raw = tomllib.loads(path.read_text())
+        raw = tomllib.loads(path.read_text(encoding="utf-8"))
     except FileNotFoundError:
         raise plugins.PluginError(f"{path}: no such file") from None
+    except UnicodeDecodeError as exc:
+        raise plugins.PluginError(
+            f"{path}: not UTF-8 text (offset {exc.start}); a TOML file is UTF-8"
+        ) from None
     except tomllib.TOMLDecodeError as exc:
         raise plugins.PluginError(f"{path}: not valid TOML: {exc}") from None
     tables = raw.get("localizer", {})
