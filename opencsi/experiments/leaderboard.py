@@ -29,6 +29,7 @@ import numpy as np
 from opencsi.core import stats
 from opencsi.experiments.verdict import Pooled, honest_paired, judge_group, pooled, vs_centroid
 from opencsi.localization.metrics import summarize
+from opencsi.plots.pages import md_escape
 
 #: the default reference of the Δ column, when the board holds it (else the first method)
 REFERENCE = "paper-cnn"
@@ -375,7 +376,7 @@ def write_markdown(board: dict[str, Any]) -> str:
                 if o["role"] == "reference"
                 else ("–" if o["mean_rank"] is None else f"{o['mean_rank']:.2f}")
             )
-            lines.append(f"| {m} | {mr} | {o['wins']} | {o['cells']} | {o['not_learned']} |")
+            lines.append(f"| {md_escape(m)} | {mr} | {o['wins']} | {o['cells']} | {o['not_learned']} |")
         lines += [
             "",
             "A win: a cell where the method beats every other method that learned in a resolved pair.",
@@ -385,16 +386,16 @@ def write_markdown(board: dict[str, Any]) -> str:
         for sp, cell in mp["splits"].items():
             hd = header(cell.get("reference"))
             lines += [
-                f"## {map_name} · {sp}",
+                f"## {md_escape(map_name)} · {md_escape(sp)}",
                 "",
                 _note(cell),
                 "",
                 "| " + " | ".join(hd) + " |",
                 "|" + "---|" * len(hd),
             ]
-            lines += ["| " + " | ".join(r) + " |" for r in _rows(cell)]
+            lines += ["| " + " | ".join([r[0], md_escape(r[1]), *r[2:]]) + " |" for r in _rows(cell)]
             why = [
-                f"{m}: {'; '.join(cell['methods'][m]['why_not'])}"
+                f"{md_escape(m)}: {'; '.join(cell['methods'][m]['why_not'])}"
                 for m in cell["order"]
                 if cell["methods"][m]["role"] == "not learned"
             ]
@@ -405,7 +406,7 @@ def write_markdown(board: dict[str, Any]) -> str:
             lines.append("")
     if failed:
         lines += ["## Failed tasks", ""]
-        lines += [f"- failed: {f['method']} ({f['task_id']}): {f['error']}" for f in failed]
+        lines += [f"- failed: {md_escape(f['method'])} ({f['task_id']}): {f['error']}" for f in failed]
     return "\n".join(lines) + "\n"
 
 

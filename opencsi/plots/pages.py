@@ -15,6 +15,15 @@ from typing import Any
 
 from opencsi._version import code_version
 
+#: characters that Markdown reads as markup in a table cell or a heading
+_MD_SPECIAL = str.maketrans({c: "\\" + c for c in "\\`*_[]<>|#"})
+
+
+def md_escape(text: object) -> str:
+    """``text`` as literal Markdown: what a user names (a method, a map, a split) cannot open a link,
+    an HTML tag or a new table column."""
+    return str(text).translate(_MD_SPECIAL)
+
 
 @dataclasses.dataclass
 class Table:
