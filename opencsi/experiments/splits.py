@@ -35,7 +35,7 @@ import math
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 
@@ -394,25 +394,30 @@ class Holes(SplitProtocol):
         return HOLE_LRS[int(split.group.rpartition("-")[2])]
 
 
-class Spacing(SplitProtocol):
+class _ByDistance(SplitProtocol):
+    """A protocol whose ``NAME:CM`` runs one distance (``distances_m``); no value: the scale's."""
+
+    takes_arg = "a distance in cm"
+    #: whether 0 cm is refused
+    positive: ClassVar[bool] = True
+
+    def __init__(self, arg: str | None = None) -> None:
+        cm = _distance_cm(self.name, arg, positive=self.positive)
+        self.arg = None if cm is None else f"{cm:g}"
+        self.distances_m = None if cm is None else (cm / 100.0,)
+
+
+class Spacing(_ByDistance):
     """Reference points every ``CM`` centimetres (``spacing:CM``; no value: the scale's spacings), the
     scale's dispositions and the paper's lr per spacing; a spacing the map cannot hold is skipped."""
 
     name = "spacing"
-    takes_arg = "a distance in cm"
-
-    def __init__(self, arg: str | None = None) -> None:
-        self.arg = arg
-        cm = _distance_cm(self.name, arg, positive=True)
-        self.spacings_m = None if cm is None else (cm / 100.0,)
-        if arg is not None:
-            self.arg = f"{cm:g}"
 
     def splits(self, locs: Locations, scale: Any, sha: str = "") -> list[Split]:
         step = grid_step_m(locs)
         line_len = min(np.ptp(locs.position_m[locs.line == ln, 0]) for ln in np.unique(locs.line))
         out: list[Split] = []
-        for sp in self.spacings_m or scale.spacings_m:
+        for sp in self.distances_m or scale.spacings_m:
             if sp > line_len + 1e-9 or sp < 2 * step - 1e-9:
                 log.warning(
                     "spacing %.2f m skipped: needs a grid step <= %.3f m and lines >= %.2f m "
@@ -452,25 +457,18 @@ class LineOut(SplitProtocol):
         return [line_out(locs, ln, sha=sha) for ln in lines]
 
 
-class Buffer(SplitProtocol):
+class Buffer(_ByDistance):
     """Training locations within ``CM`` centimetres of a test location removed (``buffer:CM``; no value:
     the scale's buffers), the scale's dispositions; a buffer that leaves under 20 % of the map to train on
     is skipped."""
 
     name = "buffer"
-    takes_arg = "a distance in cm"
-
-    def __init__(self, arg: str | None = None) -> None:
-        self.arg = arg
-        cm = _distance_cm(self.name, arg, positive=False)
-        self.buffers_m = None if cm is None else (cm / 100.0,)
-        if arg is not None:
-            self.arg = f"{cm:g}"
+    positive = False
 
     def splits(self, locs: Locations, scale: Any, sha: str = "") -> list[Split]:
         out: list[Split] = []
         for d in range(scale.dispositions):
-            for b in self.buffers_m or scale.buffers_m:
+            for b in self.distances_m or scale.buffers_m:
                 sp = buffer(locs, b, d, sha=sha)
                 if len(sp.train) < 0.2 * len(locs):
                     log.warning(

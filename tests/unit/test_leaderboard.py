@@ -175,7 +175,7 @@ def test_compare_pairs_the_same_test_locations_and_ranks_over_shared_methods():
 
 
 def test_splits_parse_with_distances_in_cm():
-    assert parse_split("spacing:50").protocol.spacings_m == pytest.approx((0.5,))
+    assert parse_split("spacing:50").protocol.distances_m == pytest.approx((0.5,))
     assert parse_split("buffer:20").label == "buffer:20"
     assert parse_split("holes").experiment == "holes"
     from opencsi.errors import ConfigError
