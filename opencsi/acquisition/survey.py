@@ -392,9 +392,9 @@ class Survey:
             self.config.robot.ground_sensor_x_m,
         )
         lwatch = LineWatch()
-        self.follower.reset(cal)
-        k = 0
         t_start = self.clock.now()
+        self.follower.reset(cal, t0_s=t_start)  # its errors give the line's time
+        k = 0
         # generous time limit: the line at a quarter of the base speed, plus every stop's dwell
         v_m_s = max(s.speed, 1) * self.config.robot.speed_mm_s_per_unit / 1000.0
         t_limit = t_start + 4.0 * (line.length_m + 0.2) / v_m_s + line.n_stops * (s.settle_s + 60.0)

@@ -1,9 +1,14 @@
 """``opencsi follow``: the line-follower workbench.
 
-``opencsi follow --config F --out DIR [--follower SPEC ...] [--suite] [--video] [--gui]`` drives every line
-of the floor (or every floor of ``assets/floors/suite/`` with ``--suite``) with each follower, no radio
-needed, and writes ``DIR/metrics.json``, ``DIR/trajectories/*.csv``, ``DIR/report.html`` / ``report.md``
-and, with ``--video``, ``DIR/videos/*.mp4``.
+``opencsi follow --config F --out DIR [--follower SPEC ...] [--floor NAME|FILE ...] [--suite] [--video]
+[--gui]`` drives every line of the floor (the config's, each ``--floor``, or every floor of the built-in
+suite with ``--suite``) with each follower, no radio needed, and writes ``DIR/metrics.json``,
+``DIR/trajectories/FOLLOWER_FLOOR_LINE.csv``, ``DIR/report.html`` / ``report.md`` and, with ``--video``,
+``DIR/FOLLOWER_FLOOR_LINE.mp4``.
+
+``--floor`` means what it means to ``opencsi survey``: a built-in floor by name (``paper``, ``curve``, every
+suite floor such as ``s-bend``) or a TOML file, whose ``[floor]`` replaces the config's and whose
+``[survey]`` keys win; with ``--suite`` it picks suite floors (scored by their criteria).
 
 ``opencsi follow tune --config F --out DIR --param kp=20:120 --param kd=0:10 --trials N
 [--objective cross_track_rms_m] [--suite]`` searches a follower's parameters with Optuna and writes the
@@ -43,13 +48,18 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--suite-index", default=None, metavar="FILE", help="another suite index than the built-in"
     )
     parser.add_argument(
-        "--floor", action="append", default=None, metavar="NAME", help="only these suite floors"
+        "--floor",
+        action="append",
+        default=None,
+        metavar="NAME|FILE",
+        help="a built-in floor (" + _floor_names() + ") or a TOML file, as for `opencsi survey`: its [floor] "
+        "and [survey] win (repeat); with --suite: only these suite floors",
     )
     parser.add_argument("--seed", type=int, default=None, help="the run's seed (default: the config's)")
     parser.add_argument("--workers", type=int, default=1, help="parallel processes (default 1)")
     parser.add_argument("--executor", choices=["local", "ray"], default="local", help="process pool or Ray")
     parser.add_argument("--address", default=None, help="Ray cluster address (--executor ray)")
-    parser.add_argument("--video", action="store_true", help="write DIR/videos/FOLLOWER_FLOOR_LINE.mp4")
+    parser.add_argument("--video", action="store_true", help="write DIR/FOLLOWER_FLOOR_LINE.mp4")
     parser.add_argument("--video-size", default="320x240", metavar="WxH", help="video frame size (320x240)")
     parser.add_argument("--video-fps", type=float, default=10.0, help="frames per simulated second (10)")
     parser.add_argument(
@@ -74,6 +84,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     tune.add_argument(
         "--objective", default="cross_track_rms_m", help="metric to minimise (cross_track_rms_m)"
     )
+
+
+def _floor_names() -> str:
+    from opencsi.core.paths import builtin_names
+
+    try:
+        return ", ".join(builtin_names("floor"))
+    except FileNotFoundError:  # a package without its assets: the error comes when one is used
+        return "none installed"
 
 
 def _followers(args: argparse.Namespace, config) -> list[tuple[str, str, dict[str, Any] | None]]:
@@ -119,13 +138,23 @@ def _followers(args: argparse.Namespace, config) -> list[tuple[str, str, dict[st
 
 def _floors(args: argparse.Namespace) -> list[tuple[str, str | None, Any]]:
     """(name, floor config path or None for the config's own floor, suite floor or None)."""
+    from opencsi.core.paths import is_name, resolve
     from opencsi.errors import ConfigError
     from opencsi.workbench.suite import SUITE_INDEX, load_suite
 
     if not args.suite:
-        if args.floor:
-            raise ConfigError("--floor selects suite floors: use it with --suite")
-        return [(Path(args.config).stem if args.config else "default", None, None)]
+        if not args.floor:
+            return [(Path(args.config).stem if args.config else "default", None, None)]
+        out = []
+        for spec in args.floor:
+            path = resolve("floor", spec)  # a name that is not built in: the error lists the built-ins
+            if not path.is_file():
+                raise ConfigError(f"--floor {spec}: no such file")
+            out.append((str(spec) if is_name(spec) else path.stem, str(path), None))
+        names = [n for n, *_ in out]
+        if len(set(names)) != len(names):
+            raise ConfigError(f"--floor: the same floor twice ({', '.join(names)})")
+        return out
     floors = load_suite(args.suite_index or SUITE_INDEX)
     if args.floor:
         known = {f.name for f in floors}
@@ -195,7 +224,7 @@ def run(args: argparse.Namespace) -> int:
         for label, spec, params in followers
         for fname, fc, _ in floors
     ]
-    from opencsi.workbench.suite import judge, run_tasks
+    from opencsi.workbench.suite import judge, lay_floor, run_tasks
 
     out.mkdir(parents=True, exist_ok=True)
     bar = tqdm(total=len(tasks), unit="floor", desc="follow", disable=args.no_progress, file=sys.stderr)
@@ -224,7 +253,7 @@ def run(args: argparse.Namespace) -> int:
 
         floor_cfgs = {}
         for fname, fc, _ in floors:
-            floor_cfgs[fname] = (load_config(fc, environ={}) if fc else config).floor
+            floor_cfgs[fname] = (lay_floor(args.config, fc) if fc else config).floor
         prov = {
             "config": args.config,
             "seed": config.seed,
@@ -233,9 +262,12 @@ def run(args: argparse.Namespace) -> int:
         }
         _, html_path = report.write(out, results, floor_cfgs, config.robot.ground_sensor_x_m, verdicts, prov)
         print(f"report: {html_path}")
-    errors = [(r["label"], r["summary"].get("error")) for r in results if r["summary"].get("error")]
-    for _label, err in errors:
-        print(f"opencsi follow: error: {err} (trajectory so far in {out / 'trajectories'})", file=sys.stderr)
+    errors = [(r["floor"], err) for r in results if (err := r["summary"].get("error"))]
+    for floor, err in errors:
+        print(
+            f"opencsi follow: error on floor {floor!r}: {err} (trajectory so far in {out / 'trajectories'})",
+            file=sys.stderr,
+        )
     return EXIT_FOLLOWER if errors else 0
 
 

@@ -25,7 +25,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--floor",
         default=None,
         metavar="NAME|FILE",
-        help="a built-in floor (paper, demo, small, curve) or a TOML file: its [floor] and [survey] win",
+        help="a built-in floor (paper, demo, small, curve, or a follower suite floor such as s-bend; "
+        "`opencsi follow --help` lists them) or a TOML file: its [floor] and [survey] win",
     )
     parser.add_argument("--out", required=True, metavar="DIR", help="the radio map folder to write")
     parser.add_argument("--resume", action="store_true", help="go on with an interrupted survey in DIR")

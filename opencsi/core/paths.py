@@ -7,8 +7,10 @@ same code works in the checkout, in an editable install and from an installed wh
 zip (``zipimport``) the asset tree is copied once to a private temporary folder, since PyBullet needs real
 files (a URDF names its meshes by relative path).
 
-Built-in names: ``--config sim`` is ``configs/sim.toml``, ``--floor paper`` is ``floors/paper.toml``,
-``room = "default"`` is ``rooms/default/room.toml``. A value with a ``.toml`` suffix or a path separator is a
+Built-in names: ``--config sim`` is ``configs/sim.toml``, ``--floor paper`` is ``floors/paper.toml``
+(and ``--floor s-bend`` the follower suite's ``floors/suite/s-bend.toml``: every built-in floor by its
+name, the same in ``opencsi survey`` and ``opencsi follow``), ``room = "default"`` is
+``rooms/default/room.toml``. A value with a ``.toml`` suffix or a path separator is a
 user file, read from where it says.
 """
 
@@ -28,6 +30,10 @@ from opencsi.errors import ConfigError
 KINDS = {"config": "configs", "floor": "floors", "room": "rooms"}
 #: kinds whose built-ins are folders, ``<kind folder>/<name>/<file>`` (a room beside its README and stats)
 FOLDER_FILES = {"room": "room.toml"}
+#: kinds whose built-ins are also in sub-folders of their folder (the follower suite's floors), and the
+#: files there that are not built-ins (the suite's index)
+SUBFOLDERS = {"floor": ("suite",)}
+NOT_BUILTIN = {"floor": ("suite.toml",)}
 
 
 def _copy_tree(src: Traversable, dst: Path) -> None:
@@ -67,7 +73,16 @@ def builtin_names(kind: str) -> list[str]:
     """The built-in names of one kind (``"config"``, ``"floor"``, ``"room"``), sorted."""
     if kind in FOLDER_FILES:
         return sorted(p.parent.name for p in asset(KINDS[kind]).glob(f"*/{FOLDER_FILES[kind]}"))
-    return sorted(p.stem for p in asset(KINDS[kind]).glob("*.toml"))
+    return sorted({p.stem for p in _builtin_files(kind)})
+
+
+def _builtin_files(kind: str) -> list[Path]:
+    """A flat kind's built-in files: its folder's, then its sub-folders' (:data:`SUBFOLDERS`)."""
+    folder = asset(KINDS[kind])
+    files = sorted(folder.glob("*.toml"))
+    for sub in SUBFOLDERS.get(kind, ()):
+        files += sorted(p for p in (folder / sub).glob("*.toml") if p.name not in NOT_BUILTIN.get(kind, ()))
+    return files
 
 
 def is_name(spec: str | Path) -> bool:
@@ -85,7 +100,10 @@ def resolve(kind: str, spec: str | Path) -> Path:
     if not is_name(spec):
         return Path(spec)
     folder = asset(KINDS[kind])
-    path = folder / str(spec) / FOLDER_FILES[kind] if kind in FOLDER_FILES else folder / f"{spec}.toml"
+    if kind in FOLDER_FILES:
+        path = folder / str(spec) / FOLDER_FILES[kind]
+    else:
+        path = next((p for p in _builtin_files(kind) if p.stem == str(spec)), folder / f"{spec}.toml")
     if not path.is_file():
         known = ", ".join(builtin_names(kind))
         raise ConfigError(
@@ -104,6 +122,14 @@ def origin(path: str | Path) -> str:
         return f"file {p}"
     for kind, folder in KINDS.items():
         if len(rel.parts) == 2 and rel.parts[0] == folder and rel.suffix == ".toml":
+            return f'built-in {kind} "{rel.stem}" ({p})'
+        if (
+            len(rel.parts) == 3
+            and rel.parts[0] == folder
+            and rel.parts[1] in SUBFOLDERS.get(kind, ())
+            and rel.suffix == ".toml"
+            and rel.name not in NOT_BUILTIN.get(kind, ())
+        ):
             return f'built-in {kind} "{rel.stem}" ({p})'
         if kind in FOLDER_FILES and rel.parts[0] == folder and rel.parts[2:] == (FOLDER_FILES[kind],):
             return f'built-in {kind} "{rel.parts[1]}" ({p})'

@@ -8,8 +8,9 @@ follower, the call and the value when
 
 - a call raises, or ``step`` returns anything but two ints within ±500 (NaN, floats, numpy floats, one
   value, ``None``);
-- it steers the wrong way: the tape to the right (left sensor on white, right on black) must not turn it
-  left (``left < right``), and the mirror case must not turn it right;
+- it does not steer towards the tape from both sides: with the tape to the right (left sensor on white,
+  right on black) it must turn right (``left > right``) within the reading's steps, and with the tape to
+  the left turn left; one that turns away, or never turns (a constant ``(100, 100)``), fails;
 - it is not repeatable: after ``reset`` with the same calibration, the same readings must give the same
   targets (the twin's runs are seeded; a follower that keeps hidden randomness breaks that).
 """
@@ -99,8 +100,14 @@ def check_follower(follower: Any, calibration: Calibration | None = None, repeat
         # previous reading, as the original's host loop did)
         steps = first[idx * repeat + 1 : (idx + 1) * repeat]
         turn = [sign * (lt - rt) for lt, rt in steps]
+        towards = "right" if sign > 0 else "left"
         if steps and max(turn) < 0:
             raise ContractError(
                 f"{_name(follower)}.step() steers the wrong way with the {what}: targets {steps[-1]} turn it "
                 f"{'left' if sign > 0 else 'right'}, away from the tape"
+            )
+        if steps and max(turn) == 0:
+            raise ContractError(
+                f"{_name(follower)}.step() does not steer towards the tape with the {what}: targets "
+                f"{steps[-1]} for {len(steps)} steps never turn it {towards}"
             )

@@ -12,9 +12,18 @@ targets (behind the guard of :mod:`opencsi.acquisition.guard`). A line ends when
 
 A *lost-line event* is the tape gone (both sensors white for ``[survey] off_tape_m`` of travel, the
 survey's watch) before the line's end; the run goes on, so a follower that finds the tape again is
-scored on the rest. Cross-track error is the distance from the point between the ground sensors to the
-line's centreline, from the twin's truth (signed: + left of the tape), over the samples with that point
-along the tape.
+scored on the rest.
+
+Along-track and cross-track have one definition, here, for ``follow``, the suite, the metrics and the
+Gym reward (:class:`Projector`, :func:`on_line`): the point between the ground sensors is projected onto
+the line's centreline (from the twin's truth); *along* is the arc length of its nearest point (beyond
+either end, along the end segment extended: negative before the start, more than the length after the
+end), *cross* its signed distance (+ left of the tape). A sample is scored (counts in the cross-track RMS
+and max, and in the Gym reward's cross-track term) while ``0 <= along <= length``.
+
+Times are line time: the trajectory's ``t_s``, a follower error's ``t = ...`` and ``duration_s`` count
+from the line's start (the robot placed, the follower reset), not from the rig's start (the start-up
+calibration before line 0 is not in them).
 """
 
 from __future__ import annotations
@@ -76,6 +85,21 @@ OnStep = Callable[[Rig, int, tuple[float, ...]], None]
 #: same every time (the suite sweeps 70 s of its 460 s simulated on one follower)
 CALIBRATIONS_KEPT = 64
 _CALIBRATIONS: OrderedDict[Any, tuple[Calibration, float]] = OrderedDict()
+
+
+def on_line(along_m, length_m: float):
+    """Whether samples at arc lengths ``along_m`` (a float or an array, m) are scored: ``0 <= along <=
+    length`` (the module's one definition)."""
+    return (along_m >= 0.0) & (along_m <= length_m)
+
+
+def scored_cross_track(trajectory: np.ndarray, length_m: float) -> np.ndarray:
+    """``|cross-track|`` (m) of a trajectory's scored samples (:func:`on_line`), NaNs (no truth) left
+    out: ``[k]`` float64."""
+    if not len(trajectory):
+        return np.zeros(0)
+    ct = np.abs(trajectory[on_line(trajectory[:, 11], length_m), 12])
+    return ct[np.isfinite(ct)]
 
 
 class Projector:
@@ -140,6 +164,8 @@ class LineRun:
     odometry_end_error_m: float
     trajectory: np.ndarray
     error: str | None = None
+    #: the line's length along its centreline (m): the end of the scored stretch (:func:`on_line`)
+    length_m: float = math.inf
 
     def metrics(self) -> dict[str, Any]:
         out: dict[str, Any] = {"line": self.name or str(self.line)}
@@ -214,9 +240,9 @@ def drive_line(
     odo0 = Odometry(start, r.speed_mm_s_per_unit, r.wheel_base_m, max_hold_s=robot.coast_s)
     odo0.update(robot.speeds())
     odo = TapeOdometry(odo0, r.ground_sensor_x_m)
-    follower.reset(calibration)
-    lwatch, lost, was_gone = LineWatch(), 0, False
     t0 = clock.now()
+    follower.reset(calibration, t0_s=t0)  # its errors give line time, as the trajectory's t_s
+    lwatch, lost, was_gone = LineWatch(), 0, False
     v_m_s = max(abs(s.speed), 1) * r.speed_mm_s_per_unit / 1000.0
     t_limit = t0 + 4.0 * (length + 0.2) / v_m_s
     rows: list[tuple[float, ...]] = []
@@ -275,8 +301,9 @@ def drive_line(
     finally:
         robot.stop()
     traj = np.asarray(rows, dtype=np.float64).reshape(-1, len(COLUMNS))
-    on_line = traj[(traj[:, 11] >= 0) & (traj[:, 11] <= length)] if len(traj) else traj
-    ct = np.abs(on_line[:, 12]) if len(on_line) else np.array([math.nan])
+    ct = scored_cross_track(traj, length)
+    if not len(ct):
+        ct = np.array([math.nan])
     end_err = math.nan
     if truth is not None:
         end_err = math.hypot(odo.odo.pose.x_m - truth.x_m, odo.odo.pose.y_m - truth.y_m)
@@ -292,6 +319,7 @@ def drive_line(
         end_err,
         traj,
         error,
+        length,
     )
 
 
@@ -361,10 +389,7 @@ def summarize(runs: list[LineRun]) -> dict[str, Any]:
     """The lines' metrics aggregated: completed = all, RMS over all samples, max, sums, end error mean."""
     if not runs:
         return {}
-    ct = np.concatenate(
-        [np.abs(r.trajectory[:, 12][(r.trajectory[:, 11] >= 0)]) for r in runs if len(r.trajectory)] or [[]]
-    )
-    ct = ct[np.isfinite(ct)]
+    ct = np.concatenate([scored_cross_track(r.trajectory, r.length_m) for r in runs] or [np.zeros(0)])
     ends = [r.odometry_end_error_m for r in runs if math.isfinite(r.odometry_end_error_m)]
     out = {
         "completed": all(r.completed for r in runs),

@@ -24,10 +24,10 @@ def display_missing_reason() -> str | None:
 def run_gui(config, followers, floors, args) -> int:
     import dataclasses
 
-    from opencsi.config import load_config
     from opencsi.core.rig import Pose2D, Rig, WallClock, WorldClock
     from opencsi.registry import build_follower, robot_spec
     from opencsi.workbench.drive import drive_floor, summarize
+    from opencsi.workbench.suite import lay_floor
 
     reason = display_missing_reason()
     if reason:
@@ -40,9 +40,7 @@ def run_gui(config, followers, floors, args) -> int:
 
     for label, spec, params in followers:
         for fname, fc, _ in floors:
-            cfg = (
-                config if fc is None else dataclasses.replace(config, floor=load_config(fc, environ={}).floor)
-            )
+            cfg = config if fc is None else dataclasses.replace(lay_floor(args.config, fc), seed=config.seed)
             world = PyBulletWorld(Floor.from_config(cfg.floor), seed=cfg.seed, texture=True, gui=True)
             clock = WorldClock(world)
             first = cfg.floor.lines[0].points[0]

@@ -10,11 +10,15 @@ Registered on ``import opencsi.workbench.gym`` (needs the ``gym`` extra:
   with ``measured_speeds=True`` the two measured wheel speeds / 500; float32.
 - action: the two wheel targets in Thymio units, ``[-500, 500]`` each (rounded to integers).
 - reward per step: progress of the point between the sensors along the tape in cm, minus
-  ``cross_track_weight`` times its cross-track error in cm times the step's seconds.
+  ``cross_track_weight`` times its cross-track error in cm times the step's seconds while the sample is
+  scored; along-track, cross-track and "scored" are the workbench's one definition
+  (:class:`~opencsi.workbench.drive.Projector`, :func:`~opencsi.workbench.drive.on_line`), so the reward's
+  cross-track is the one ``opencsi follow`` reports.
 - terminated at the line's end, or when that point is ``LOST_M`` from the tape (lost); truncated after
   ``max_episode_s`` (default: the line at a third of the base speed).
 - one step is ``action_period_s`` (default 0.1 s: one ground-sensor update, 10 Hz) of simulated time.
-- floors: a suite floor by name (``floor=``), or any config file (``config=``); ``line=None`` draws a line
+- floors: a built-in floor by name or a floor file (``floor=``, as ``opencsi follow --floor``: every
+  suite floor, ``curve``, ...), or any config file (``config=``); ``line=None`` draws a line
   of the floor per episode. Seeded: ``reset(seed=...)`` seeds the line choice and the twin's noise.
 """
 
@@ -28,7 +32,7 @@ import numpy as np
 from gymnasium import spaces
 
 from opencsi.core.rig import MOTOR_TARGET_LIMIT
-from opencsi.workbench.drive import LOST_M, Projector, calibrate, driving_config
+from opencsi.workbench.drive import LOST_M, Projector, calibrate, driving_config, on_line
 
 ENV_ID = "opencsi/LineFollow-v0"
 
@@ -53,13 +57,17 @@ class LineFollowEnv(gym.Env):
         from opencsi.config import Config, load_config
 
         if floor is not None:
-            from opencsi.workbench.suite import load_suite
+            from opencsi.core.paths import resolve
+            from opencsi.errors import ConfigError
 
-            known = {f.name: f.path for f in load_suite()}
-            if floor not in known:
-                raise ValueError(f"floor {floor!r} is not in the suite; known: {', '.join(sorted(known))}")
-            base = config if isinstance(config, Config) else load_config(config, environ={})
-            config = dataclasses.replace(base, floor=load_config(known[floor], environ={}).floor)
+            try:
+                floor_path = resolve("floor", floor)
+            except ConfigError as exc:
+                raise ValueError(str(exc)) from None
+            if isinstance(config, Config):  # a built config: its floor replaced, its survey kept
+                config = dataclasses.replace(config, floor=load_config(None, floor=floor_path).floor)
+            else:
+                config = load_config(config, floor=floor_path, environ={})
         elif not isinstance(config, Config):
             config = load_config(config, environ={})
         config = dataclasses.replace(config, robot=dataclasses.replace(config.robot, url=robot_url))
@@ -121,7 +129,8 @@ class LineFollowEnv(gym.Env):
         self._steps += 1
         along, cross = self._measure()
         progress_cm = 100.0 * (along - self._along)
-        reward = progress_cm - self.cross_track_weight * 100.0 * abs(cross) * self.action_period_s
+        scored = on_line(along, self._proj.length_m)
+        reward = progress_cm - scored * self.cross_track_weight * 100.0 * abs(cross) * self.action_period_s
         self._along, self._cross = along, cross
         terminated = bool(along >= self._proj.length_m or abs(cross) > LOST_M)
         truncated = bool(not terminated and self._steps * self.action_period_s >= self.max_episode_s)

@@ -66,6 +66,17 @@ def load_suite(index: Path | str = SUITE_INDEX) -> list[SuiteFloor]:
     return out
 
 
+def lay_floor(config: str | Path | None, floor: str | Path | None):
+    """The config (a built-in name, a file, or None: the defaults) with a floor laid over it as
+    ``opencsi survey --floor`` lays it: a built-in floor's name or a floor file, whose ``[floor]`` replaces
+    the config's and whose ``[survey]`` keys win (:func:`opencsi.config.load_config`); ``floor=None``: the
+    config's own floor. The one way the workbench (``follow``, the suite, tuning, the GUI, the Gym
+    environment) reads a floor."""
+    from opencsi.config import load_config
+
+    return load_config(config, floor=floor, environ={})
+
+
 def judge(summary: dict[str, Any], criteria: dict[str, Any]) -> tuple[bool, list[str]]:
     """Whether a floor's summary passes its criteria, and the reasons it does not."""
     why = []
@@ -91,8 +102,8 @@ def judge(summary: dict[str, Any], criteria: dict[str, Any]) -> tuple[bool, list
 def follow_task(task: dict[str, Any]) -> dict[str, Any]:
     """Drive one follower over one floor (a task dict; module-level so that it pickles).
 
-    Task keys: ``config`` (path or None), ``floor_config`` (a config whose ``[floor]`` replaces the
-    config's, or None), ``follower`` (spec), ``params`` (dict or None: the config's),
+    Task keys: ``config`` (path or None), ``floor_config`` (a floor file laid over the config as
+    :func:`lay_floor` does, or None), ``follower`` (spec), ``params`` (dict or None: the config's),
     ``label`` (the follower's name in results), ``seed`` (or None), ``out`` (a folder for trajectories, or
     None), ``floor`` (the floor's name), ``video`` (None or ``{"width", "height", "fps", "camera"}``).
     Returns ``{"label", "floor", "lines": [metrics...], "summary", "sim_s", "calibration_s",
@@ -101,15 +112,12 @@ def follow_task(task: dict[str, Any]) -> dict[str, Any]:
     ``calibration_reused`` whether this process had made that calibration already (a twin's sweep is the
     same every time: :func:`opencsi.workbench.drive.drive_floor`), so that it was not simulated again.
     """
-    from opencsi.config import load_config
     from opencsi.registry import build_follower
     from opencsi.twin.world import reuse_clients
     from opencsi.workbench.drive import drive_floor, safe_name, summarize, write_trajectory
 
     t0 = time.perf_counter()
-    config = load_config(task.get("config"), environ={})
-    if task.get("floor_config"):
-        config = dataclasses.replace(config, floor=load_config(task["floor_config"], environ={}).floor)
+    config = lay_floor(task.get("config"), task.get("floor_config"))
     if task.get("seed") is not None:
         config = dataclasses.replace(config, seed=int(task["seed"]))
     spec = task["follower"]

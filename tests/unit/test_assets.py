@@ -52,8 +52,16 @@ def test_built_in_names_resolve_to_the_packaged_files_and_paths_stay_paths(tmp_p
 
 
 def test_an_unknown_built_in_name_is_an_error_that_lists_the_built_ins():
-    with pytest.raises(ConfigError, match=r"floor 'papr': not a built-in floor \(built-in: curve, demo,"):
+    with pytest.raises(ConfigError, match=r"floor 'papr': not a built-in floor \(built-in: ambient-ir,") as e:
         resolve("floor", "papr")
+    assert "curve, demo," in str(e.value) and "s-bend" in str(e.value)  # the suite's floors too
+
+
+def test_every_built_in_floor_is_reached_by_its_name_suite_floors_included():
+    assert resolve("floor", "s-bend") == asset("floors/suite/s-bend.toml")
+    assert "suite" not in builtin_names("floor")  # the suite's index is not a floor
+    for name in builtin_names("floor"):
+        assert resolve("floor", name).is_file()
 
 
 def test_a_floor_replaces_the_configs_tape_and_its_survey_keys_win():

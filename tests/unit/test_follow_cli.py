@@ -357,3 +357,58 @@ def test_tune_on_a_local_ray_writes_the_best_of_its_trials(setup, capsys):
     assert best["ray"] == best["local"]
     trials = json.loads((setup / "ray" / "trials.json").read_text())["trials"]
     assert len(trials) == 2 and all(math.isfinite(t["value"]) for t in trials)
+
+
+def test_a_followers_error_gives_line_time_as_the_csv_the_users_line_and_the_floor(setup, capsys):
+    (setup / "late.py").write_text(
+        "class Late:\n"
+        "    def reset(self, calibration):\n"
+        "        self.cal, self.n = calibration, 0\n"
+        "\n"
+        "    def step(self, reading):\n"
+        "        self.n += 1\n"
+        "        if self.n >= 300:\n"
+        "            raise RuntimeError('late')\n"
+        "        left, right = self.cal.normalise(reading)\n"
+        "        u = round(60 * (left - right))\n"
+        "        return 90 + u, 90 - u\n"
+    )
+    out = setup / "out"
+    args = ["follow", "--config", str(setup / "floor.toml"), "--out", str(out), "--no-progress"]
+    rc = main([*args, "--no-report", "--follower", "late.py:Late", "--floor", "bend-10cm"])
+    err = capsys.readouterr().err
+    assert rc == 2 and "on floor 'bend-10cm'" in err
+    assert f"at {(setup / 'late.py').resolve()}:8 in step" in err and "RuntimeError: late" in err
+    rows = (out / "trajectories" / "Late_bend-10cm_bend.csv").read_text().splitlines()
+    last_t_s = float(rows[-1].split(",")[0])
+    # the error's time is the line's, as the CSV's t_s (the start-up calibration before it not counted)
+    assert f"t = {last_t_s + 0.01:.2f} s" in err
+
+
+def test_floor_names_a_built_in_floor_as_in_the_survey_and_reaches_suite_floors(setup, capsys):
+    from opencsi.core.paths import builtin_names
+
+    assert {"curve", "paper", "s-bend", "x-crossing"} <= set(builtin_names("floor"))
+    out = setup / "out"
+    args = [
+        "follow",
+        "--config",
+        str(setup / "floor.toml"),
+        "--out",
+        str(out),
+        "--no-progress",
+        "--no-report",
+    ]
+    assert main([*args, "--floor", "curve", "--floor", "x-crossing"]) == 0
+    m = json.loads((out / "metrics.json").read_text())
+    assert [ln["line"] for ln in m["followers"]["pid"]["lines"]] == ["curve", "across", "along"]
+    assert m["followers"]["pid"]["summary"]["completed"]
+    assert main([*args, "--floor", "no-such-floor"]) == 2
+    assert "not a built-in floor (built-in: ambient-ir" in capsys.readouterr().err
+
+
+def test_the_follow_help_names_the_files_where_they_are_written(capsys):
+    with pytest.raises(SystemExit):
+        main(["follow", "--help"])
+    text = " ".join(capsys.readouterr().out.split())
+    assert "DIR/FOLLOWER_FLOOR_LINE.mp4" in text and "DIR/videos" not in text and "s-bend" in text

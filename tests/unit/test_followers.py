@@ -96,6 +96,24 @@ def test_check_follower_rejects_a_follower_that_steers_away_from_the_tape():
         check_follower(Away())
 
 
+def test_check_follower_rejects_a_follower_that_never_steers():
+    with pytest.raises(ContractError, match="does not steer towards the tape with the tape to the right"):
+        check_follower(Returns((100, 100)))
+
+
+def test_check_follower_rejects_a_follower_that_steers_towards_the_tape_from_one_side_only():
+    class OneSided:
+        def reset(self, calibration):
+            self.cal = calibration
+
+        def step(self, reading):
+            nl, nr = self.cal.normalise(reading)
+            return (160, 100) if nl > nr + 0.2 else (100, 100)  # turns right, never left
+
+    with pytest.raises(ContractError, match="never turn it left"):
+        check_follower(OneSided())
+
+
 def test_check_follower_rejects_hidden_randomness():
     import random
 
@@ -114,6 +132,30 @@ def test_the_guard_names_the_follower_the_step_and_the_value():
         g.step(r(300, 400, 1.25))
     msg = str(e.value)
     assert "'my.py:Bad'" in msg and "step 1" in msg and "t = 1.25 s" in msg and "inf" in msg
+
+
+def test_the_guards_time_counts_from_the_reset_and_a_raise_names_the_users_file_and_line(tmp_path):
+    from opencsi.core import plugins
+
+    src = tmp_path / "users_follower.py"
+    src.write_text(
+        "class Mine:\n"
+        "    def reset(self, calibration):\n"
+        "        pass\n"
+        "\n"
+        "    def step(self, reading):\n"
+        "        return self.helper(reading)\n"
+        "\n"
+        "    def helper(self, reading):\n"
+        "        raise KeyError('gain')\n"
+    )
+    follower = plugins.load("follower", f"{src}:Mine")()
+    g = GuardedFollower(follower, "users_follower.py:Mine")
+    g.reset(CAL, t0_s=5.0)  # the line starts 5 s after the rig (the start-up calibration before it)
+    with pytest.raises(FollowerError) as e:
+        g.step(r(300, 400, 8.02))
+    msg = str(e.value)
+    assert "t = 3.02 s" in msg and f"at {src}:9 in helper" in msg and "KeyError: 'gain'" in msg
 
 
 def test_numpy_integers_pass_the_guard_as_ints():
