@@ -159,6 +159,21 @@ class Floor:
 
     @classmethod
     def _from_config(cls, cfg: FloorConfig) -> Floor:
+        if cfg.image:
+            floor = cls.painted(
+                cfg.image,
+                cfg.pixel_m,
+                cfg.origin_m,
+                cfg.rotation_deg,
+                [line.points for line in cfg.lines],
+                tape_width_m=cfg.tape_width_m,
+                resolution_m=cfg.resolution_m,
+                margin_m=cfg.margin_m,
+            )
+            patches = tuple(
+                (a.center_m[0], a.center_m[1], a.radius_m, a.level, a.edge_m) for a in cfg.ambient
+            )
+            return dataclasses.replace(floor, ambient_patches=patches)
         tapes = [
             TapeLine(line.width_m or cfg.tape_width_m, line.gaps_m, line.tape_reflectance)
             for line in cfg.lines
@@ -250,6 +265,64 @@ class Floor:
             level = tape.level(s_m)
             base[win] = base[win] * (1.0 - coverage) + level * coverage
         raster = np.round(FLOOR_LEVEL * base).astype(np.uint8)
+        return cls(polys, float(tape_width_m), float(resolution_m), (float(lo[0]), float(lo[1])), raster)
+
+    @classmethod
+    def painted(
+        cls,
+        image: str,
+        pixel_m: float,
+        origin_m: tuple[float, float] = (0.0, 0.0),
+        rotation_deg: float = 0.0,
+        lines: Sequence[Sequence[Sequence[float]]] = (),
+        *,
+        tape_width_m: float = 0.019,
+        resolution_m: float = 0.001,
+        margin_m: float = 0.3,
+    ) -> Floor:
+        """A painted floor: the image's reflectance (:func:`opencsi.core.painted.reflectance_of`) placed
+        in the world (``pixel_m`` per pixel, its lower-left corner at ``origin_m``, turned by
+        ``rotation_deg``) and resampled (bilinear) into the raster the sensors see, ``resolution_m`` per
+        pixel with ``margin_m`` of white floor around the image; ``lines`` are its centrelines (the
+        config's, or traced), for scoring and start-up. The sensors read it exactly as a polyline floor's
+        raster."""
+        import cv2
+
+        from opencsi.core.painted import image_to_world, reflectance_of, world_to_image_affine
+
+        if not 0 < resolution_m <= 0.001:
+            raise ValueError(f"resolution_m must be in (0, 0.001] (≤ 1 mm per pixel), got {resolution_m}")
+        refl = reflectance_of(image)
+        rows, cols = refl.shape
+        corners = image_to_world(
+            np.array([[-0.5, -0.5], [cols - 0.5, -0.5], [-0.5, rows - 0.5], [cols - 0.5, rows - 0.5]]),
+            refl.shape,
+            pixel_m,
+            origin_m,
+            rotation_deg,
+        )
+        # the raster's pixel centres on the image's grid (half a raster pixel in from the image's
+        # corner): at pixel_m == resolution_m, unturned, each raster pixel is an image pixel, exactly
+        pad = math.ceil(margin_m / resolution_m - 1e-9) * resolution_m
+        lo = corners.min(axis=0) + 0.5 * resolution_m - pad
+        span = corners.max(axis=0) - corners.min(axis=0)
+        n = np.maximum(np.round(span / resolution_m - 1e-9).astype(int), 1)
+        shape = (int(n[1] + 2 * round(pad / resolution_m)), int(n[0] + 2 * round(pad / resolution_m)))
+        # raster pixel (col j, row i) is the world point lo + (j, i) * resolution_m: composed with the
+        # world -> image map, one affine warp (its inverse map) samples the image for every raster pixel
+        to_image = world_to_image_affine(refl.shape, pixel_m, origin_m, rotation_deg)
+        to_world = np.array([[resolution_m, 0.0, lo[0]], [0.0, resolution_m, lo[1]], [0.0, 0.0, 1.0]])
+        m = to_image @ to_world
+        level = cv2.warpAffine(
+            np.ascontiguousarray(refl),
+            m,
+            (shape[1], shape[0]),
+            flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
+            borderMode=cv2.BORDER_CONSTANT,
+            borderValue=1.0,
+        )
+        raster = np.round(FLOOR_LEVEL * np.clip(level, 0.0, 1.0)).astype(np.uint8)
+        polys = tuple(np.asarray(line, dtype=np.float64).reshape(-1, 2) for line in lines)
         return cls(polys, float(tape_width_m), float(resolution_m), (float(lo[0]), float(lo[1])), raster)
 
     @property

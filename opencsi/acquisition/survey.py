@@ -63,13 +63,30 @@ class PlannedLine:
     track: LineTrack
 
 
+#: a start pose's heading is the chord over this much of the line where the first segment is shorter
+HEADING_CHORD_M = 0.02
+
+
 def line_start_pose(points: np.ndarray, sensor_x_m: float, along_m: float = 0.0) -> Pose2D:
-    """The axle pose that puts the point between the ground sensors ``along_m`` down the first segment."""
-    p0, p1 = np.asarray(points[0], dtype=float), np.asarray(points[1], dtype=float)
+    """The axle pose that puts the point between the ground sensors ``along_m`` down the line, heading
+    along it: down the first segment where that is at least ``along_m`` and :data:`HEADING_CHORD_M` long
+    (every polyline floor's first segment), else at the arc length ``along_m`` along the polyline,
+    heading along the chord over :data:`HEADING_CHORD_M` there (a traced line's short segments)."""
+    pts = np.asarray(points, dtype=float)
+    p0, p1 = pts[0], pts[1]
     d = p1 - p0
-    yaw = math.atan2(d[1], d[0])
-    u = d / np.linalg.norm(d)
-    c = p0 + along_m * u
+    first = float(np.linalg.norm(d))
+    if along_m <= first and first >= HEADING_CHORD_M:
+        yaw = math.atan2(d[1], d[0])
+        u = d / first
+        c = p0 + along_m * u
+    else:
+        s0 = max(along_m - 0.5 * HEADING_CHORD_M, 0.0)
+        a = np.array(polyline_point(pts, s0))
+        b = np.array(polyline_point(pts, s0 + HEADING_CHORD_M))
+        u = (b - a) / max(float(np.linalg.norm(b - a)), 1e-12)
+        yaw = math.atan2(u[1], u[0])
+        c = np.array(polyline_point(pts, along_m))
     return Pose2D(float(c[0] - sensor_x_m * u[0]), float(c[1] - sensor_x_m * u[1]), yaw)
 
 

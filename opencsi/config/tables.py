@@ -121,6 +121,13 @@ class AmbientConfig(Table):
     edge_m: float = key(0.02, unit="m", ge=0.0, le=100.0)
 
 
+#: the default floor's two lines (a floor that gives none); a painted floor with these traces its own
+_DEMO_LINES = (
+    LineConfig(points=((1.0, 1.0), (2.0, 1.0)), name="demo-0"),
+    LineConfig(points=((1.0, 1.5), (2.0, 1.5)), name="demo-1"),
+)
+
+
 @dataclasses.dataclass(frozen=True)
 class FloorConfig(Table):
     """``[floor]``: the tape layout on a light floor."""
@@ -132,14 +139,19 @@ class FloorConfig(Table):
     resolution_m: float = key(0.001, unit="m", gt=0.0, le=0.001)
     #: floor margin around the tape's bounding box
     margin_m: float = key(0.3, unit="m", ge=0.0, le=10.0)
-    #: the taped lines, surveyed in this order
-    lines: tuple[LineConfig, ...] = key(
-        (
-            LineConfig(points=((1.0, 1.0), (2.0, 1.0)), name="demo-0"),
-            LineConfig(points=((1.0, 1.5), (2.0, 1.5)), name="demo-1"),
-        ),
-        min_len=1,
-    )
+    #: the taped lines, surveyed in this order; on a painted floor (``image``) the centrelines to follow
+    #: and score, traced from the image when not given (opencsi.core.painted)
+    lines: tuple[LineConfig, ...] = key(_DEMO_LINES, min_len=1)
+    #: a painted floor: an 8-bit image (PNG; grey, or RGB through its BT.601 luminance) read as the floor's
+    #: reflectance (255 = white, 0 = black), instead of tape drawn from ``lines``; a relative path is
+    #: taken from the folder of the TOML file that names it
+    image: str = ""
+    #: the painted floor's pixel size (required with ``image``)
+    pixel_m: float = key(0.0, unit="m", ge=0.0, le=0.05)
+    #: the world position of the image's lower-left corner
+    origin_m: tuple[float, float] = key((0.0, 0.0), unit="m", ge=-1000.0, le=1000.0)
+    #: the image turned about ``origin_m``, counter-clockwise
+    rotation_deg: float = key(0.0, unit="deg", ge=-360.0, le=360.0)
     #: the bare floor's reflectance (1 = white paper; a grey floor 0.5-0.7)
     floor_reflectance: float = key(1.0, unit="1", ge=0.0, le=1.0)
     #: a mottled (glossy, patterned) floor: spatially smooth reflectance variation of this sd around
@@ -151,6 +163,24 @@ class FloorConfig(Table):
     mottle_seed: int = key(0, unit="1", ge=0)
     #: patches of strong ambient infrared light
     ambient: tuple[AmbientConfig, ...] = ()
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if self.image and self.lines is _DEMO_LINES:  # a painted floor without lines: trace them
+            from opencsi.core.painted import traced_lines
+
+            try:
+                traced = traced_lines(self.image, self.pixel_m, self.origin_m, self.rotation_deg)
+            except ConfigError as exc:
+                raise KeyRangeError("image", str(exc)) from None
+            lines = tuple(LineConfig(points=pts, name=f"painted-{i}") for i, pts in enumerate(traced))
+            object.__setattr__(self, "lines", lines)
+
+    def check(self) -> None:
+        if self.image and self.pixel_m <= 0.0:
+            raise KeyRangeError("pixel_m", "a painted floor (image) needs its pixel size, pixel_m > 0")
+        if not self.image and self.pixel_m > 0.0:
+            raise KeyRangeError("pixel_m", "is the painted floor's pixel size: give image too")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -517,9 +547,15 @@ def _read_toml(path: Path) -> dict[str, Any]:
     except OSError as exc:
         raise ConfigError(f"{path}: cannot read: {exc.strerror}") from None
     try:
-        return tomllib.loads(text)
+        data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{path}: not valid TOML: {exc}") from None
+    floor = data.get("floor")
+    if isinstance(floor, dict) and isinstance(floor.get("image"), str) and floor["image"]:
+        image = Path(floor["image"]).expanduser()
+        if not image.is_absolute():  # a painted floor's image beside the file that names it
+            data["floor"] = dict(floor, image=str((path.parent / image).absolute()))
+    return data
 
 
 #: the tables a floor file (``--floor``) may hold: its tape, and the survey settings that go with it
@@ -573,4 +609,3 @@ def load_config(
                 raise ConfigError(f"{origin}: unknown backend {choice!r}; known: {', '.join(BACKENDS)}")
             return dataclasses.replace(config, backend=choice)
     return config
-
