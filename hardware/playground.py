@@ -105,6 +105,28 @@ def tape_texture(
     return img
 
 
+def floor_texture(floor, *, world_w_m: float, world_h_m: float, pixel_m: float = 0.002) -> np.ndarray:
+    """The ground texture of any twin floor (:class:`opencsi.twin.floor.Floor`: polylines or a painted
+    image), as an image covering the world exactly (top row = largest y): each texture pixel is the
+    floor raster's reflectance at its centre (bilinear; white off the raster), so Aseba Playground's
+    robot sees the floor the twin's sensors see.
+
+    Returns:
+        ``uint8 [rows, cols, 3]`` RGB image.
+    """
+    cols = max(1, int(round(world_w_m / pixel_m)))
+    rows = max(1, int(round(world_h_m / pixel_m)))
+    px_w, px_h = world_w_m / cols, world_h_m / rows
+    x = (np.arange(cols) + 0.5) * px_w
+    y = world_h_m - (np.arange(rows) + 0.5) * px_h
+    grey = np.empty((rows, cols))
+    for i0 in range(0, rows, 256):  # a band of rows at a time: the lookup's temporaries stay small
+        yy, xx = np.meshgrid(y[i0 : i0 + 256], x, indexing="ij")
+        grey[i0 : i0 + 256] = floor.reflectance(xx, yy)
+    img = np.round(255.0 * np.clip(grey, 0.0, 1.0)).astype(np.uint8)
+    return np.repeat(img[:, :, None], 3, axis=2)
+
+
 def write_png(path: Path, rgb: np.ndarray) -> None:
     """Write an RGB ``uint8`` image as PNG (OpenCV, BGR order on disk)."""
     import cv2
@@ -302,6 +324,8 @@ class Playground:
         robots: the robots; a ``port`` of 0 is replaced by a free port.
         world_w_m, world_h_m: world size (metres).
         lines, tape_width_m: tape polylines for the ground texture (none: a plain white floor).
+        floor: a twin floor (:class:`opencsi.twin.floor.Floor`, a painted one included) whose reflectance
+            is the ground texture (:func:`floor_texture`), instead of ``lines``.
         workdir: where the world file and texture go (default: a temporary folder removed on close).
         start_timeout_s: how long all tries together may take.
         try_timeout_s: how long one try may take to listen and appear on D-Bus.
@@ -316,6 +340,7 @@ class Playground:
         world_h_m: float = 2.0,
         lines: Sequence[Sequence[tuple[float, float]]] = (),
         tape_width_m: float = 0.019,
+        floor=None,
         workdir: Path | None = None,
         start_timeout_s: float = 15.0,
         try_timeout_s: float = 5.0,
@@ -329,7 +354,10 @@ class Playground:
         self.workdir.mkdir(parents=True, exist_ok=True)
         self.robots = [r if r.port else PlaygroundRobot(r.pose, free_tcp_port(), r.name) for r in robots]
         texture = None
-        if lines:
+        if floor is not None:
+            texture = self.workdir / "ground.png"
+            write_png(texture, floor_texture(floor, world_w_m=world_w_m, world_h_m=world_h_m))
+        elif lines:
             texture = self.workdir / "ground.png"
             write_png(
                 texture,

@@ -63,13 +63,8 @@ def load_map_raster(data_dir: Path) -> np.ndarray:
     The original code indexes ``map[int(x_cm), int(y_cm)]``, so the raster is the transposed image,
     each 1 cm pixel repeated 10 x 10.
     """
-    import cv2
+    from opencsi.core.painted import read_reflectance  # a painted floor's reading: 8-bit, 255 = white
 
-    img = cv2.imread(str(Path(data_dir) / "map.png"), cv2.IMREAD_GRAYSCALE)
-    if img is None:
-        from opencsi.errors import FormatError
-
-        raise FormatError(f"{Path(data_dir) / 'map.png'}: not a readable PNG")
-    grey = img.astype(np.float32) / 255.0
+    grey = read_reflectance(Path(data_dir) / "map.png")
     rep = int(round(MAP_PX_M / RASTER_PX_M))
     return np.repeat(np.repeat(grey.T, rep, axis=0), rep, axis=1)

@@ -69,3 +69,69 @@ def test_original_and_a_user_follower_follow_the_playgrounds_tape_as_in_the_twin
         assert p.cross_track_max_m < 0.03 and t.cross_track_max_m < 0.03
         # the same follower tracks within a few millimetres of the same error in both worlds
         assert abs(p.cross_track_rms_m - t.cross_track_rms_m) < 0.006
+
+
+def test_a_painted_floor_is_the_playgrounds_ground_and_is_followed_as_in_the_twin(tmp_path, monkeypatch):
+    """A floor painted in a PNG (a 60 cm bend drawn with Pillow, as an outsider would) is Aseba
+    Playground's ground texture and the twin's floor; pid and a user's follower complete its traced
+    centreline in both, within a few millimetres of the same error."""
+    import math
+
+    pytest.importorskip("PIL")
+    from PIL import Image, ImageDraw
+
+    from opencsi.config import load_config
+    from opencsi.hardware.playground import Playground, PlaygroundRobot, playground_missing_reason
+    from opencsi.twin.floor import Floor
+
+    reason = playground_missing_reason()
+    if reason:
+        print(f"SKIP hardware-in-the-loop: {reason}")
+        pytest.skip(reason)
+    img = Image.new("L", (700, 400), 255)  # 70 x 40 cm at 1 mm a pixel
+    # 30 cm straight, then a 20 cm radius bend to the left of 60°
+    pts = [(50.0, 300.0), (350.0, 300.0)]
+    pts += [
+        (350 + 200 * math.sin(a), 300 - 200 * (1 - math.cos(a)))
+        for a in [i * math.pi / 60 for i in range(21)]
+    ]
+    ImageDraw.Draw(img).line(pts, fill=0, width=19, joint="curve")
+    img.save(tmp_path / "bend.png")
+    (tmp_path / "bend.toml").write_text(
+        '[floor]\nimage = "bend.png"\npixel_m = 0.001\norigin_m = [0.5, 0.6]\n[survey]\nspeed = 100\n'
+    )
+    (tmp_path / "user.py").write_text(USER)
+    specs = ["pid", f"{tmp_path / 'user.py'}:Proportional"]
+    base = load_config(None, floor=tmp_path / "bend.toml")
+    floor = base.floor
+    twin = {}
+    for spec in specs:
+        cfg = dataclasses.replace(base, robot=RobotConfig(url="sim://"), radio=RadioConfig(kind="none"))
+        twin[spec] = drive_floor(cfg, build_follower(cfg, spec), spec)[0]
+    start = floor.lines[0].points[0]
+    with Playground(
+        [PlaygroundRobot(Pose2D(start[0] - 0.1, start[1], 0.0), 0)],
+        floor=Floor.from_config(floor),
+        workdir=tmp_path / "pg",
+    ) as pg:
+        monkeypatch.setenv("DBUS_SESSION_BUS_ADDRESS", pg.bus_address)
+        cfg = dataclasses.replace(
+            base,
+            backend="hardware",
+            robot=RobotConfig(url=pg.url() + "?truth=playground"),
+            radio=RadioConfig(kind="none"),
+        )
+        played = {}
+        with make_rig(cfg) as rig:
+            for spec in specs:
+                played[spec] = drive_floor(cfg, build_follower(cfg, spec), spec, rig=rig)[0]
+    for spec in specs:
+        t, p = twin[spec], played[spec]
+        print(
+            f"painted {spec}: twin RMS {1000 * t.cross_track_rms_m:.1f} mm "
+            f"max {1000 * t.cross_track_max_m:.1f} mm; "
+            f"playground RMS {1000 * p.cross_track_rms_m:.1f} mm max {1000 * p.cross_track_max_m:.1f} mm"
+        )
+        assert t.completed and p.completed, spec
+        assert p.cross_track_max_m < 0.03 and t.cross_track_max_m < 0.03
+        assert abs(p.cross_track_rms_m - t.cross_track_rms_m) < 0.006

@@ -78,3 +78,19 @@ def test_the_playground_texture_and_the_twin_floor_put_the_tape_in_the_same_plac
     tex_tape = img < 128
     assert tex_tape.sum() > 20_000  # about 2 x 2.8 m of 19 mm tape at 2 mm per pixel
     assert (twin_tape != tex_tape).sum() < 0.02 * tex_tape.sum()
+
+
+def test_a_painted_floors_playground_texture_is_its_image_where_the_image_lies(tmp_path):
+    import cv2
+
+    from opencsi.hardware.playground import floor_texture
+
+    image = np.full((200, 300), 255, np.uint8)
+    cv2.line(image, (20, 100), (280, 60), 0, 10)  # 2 cm tape at 2 mm a pixel
+    cv2.imwrite(str(tmp_path / "floor.png"), image)
+    floor = Floor.painted(str(tmp_path / "floor.png"), 0.002, (0.5, 0.4), lines=[[(0.54, 0.6), (1.06, 0.68)]])
+    tex = floor_texture(floor, world_w_m=3.0, world_h_m=2.0)[:, :, 0]
+    # the image covers x 0.5..1.1 m, y 0.4..0.8 m: texture columns 250..550, rows (2 - 0.8) / 0.002 = 600..800
+    part = tex[600:800, 250:550].astype(int)
+    assert np.abs(part - image).mean() < 2.0 and ((part < 128) == (image < 128)).mean() > 0.99
+    assert tex[:600].min() == 255 and tex[800:].min() == 255  # white around it

@@ -241,3 +241,17 @@ def test_pid_original_and_a_users_follower_drive_and_score_the_figure_eight_and_
     assert main([*args, "--follower", f"{painted / 'mine.py'}:Mine", "--video"]) == 0
     video = out / "Mine_eight_painted-0.mp4"
     assert video.stat().st_size > 10_000
+
+
+def test_a_suite_floor_may_be_painted(painted, capsys):
+    (painted / "suite.toml").write_text(
+        '[[floor]]\nname = "eight"\nfile = "eight.toml"\nwhat = "a painted figure-eight"\n'
+        "completed = true\nmax_cross_track_rms_m = 0.01\nmax_cross_track_max_m = 0.03\n"
+    )
+    out = painted / "suite-out"
+    rc = main(
+        ["follow", "--suite", "--suite-index", str(painted / "suite.toml"), "--follower", "pid"]
+        + ["--out", str(out), "--no-progress", "--no-report"]
+    )
+    assert rc == 0 and "pass" in capsys.readouterr().out
+    assert json.loads((out / "metrics.json").read_text())["followers"]["pid"]["floors"]["eight"]["passed"]
