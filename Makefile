@@ -16,7 +16,7 @@ BURNERS ?= 0
 $(VENV)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --upgrade pip
-	$(PY) -m pip install -e '.[test,distributed,gym,sionna]'
+	$(PY) -m pip install -e '.[test,distributed,gym,rl,sionna]'
 	touch $@
 
 install: $(VENV)/.installed

@@ -14,8 +14,9 @@ suite floor such as ``s-bend``) or a TOML file, whose ``[floor]`` replaces the c
 [--objective cross_track_rms_m] [--suite]`` searches a follower's parameters with Optuna and writes the
 best as a ``[follower]`` snippet (``DIR/best.toml``) and a plot of the search.
 
-A follower is a spec (``pid``, ``original``, ``package.module:Name``, ``path/to/file.py:Name``) or a TOML
-file with a ``[follower]`` table (such as ``best.toml``); without ``--follower``, the config's. With
+A follower is a spec (``pid``, ``original``, ``package.module:Name``, ``path/to/file.py:Name``), a TOML
+file with a ``[follower]`` table (such as ``best.toml``) or a trained policy's Stable-Baselines3 model
+file (``policy.zip``, :mod:`opencsi.workbench.policy`); without ``--follower``, the config's. With
 ``--suite`` the floors come from the suite and everything else (robot, survey loop, the default follower)
 from ``--config``.
 """
@@ -41,7 +42,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         action="append",
         default=None,
         metavar="SPEC",
-        help="a follower spec or a TOML file with a [follower] table (repeat; default: the config's)",
+        help="a follower spec, a TOML file with a [follower] table, or a trained policy's .zip "
+        "(Stable-Baselines3; repeat; default: the config's)",
     )
     parser.add_argument("--suite", action="store_true", help="drive the floor suite (assets/floors/suite/)")
     parser.add_argument(
@@ -122,6 +124,9 @@ def _followers(args: argparse.Namespace, config) -> list[tuple[str, str, dict[st
                 if not Path(file).is_absolute() and (p.parent / file).exists():
                     spec = f"{(p.parent / file).resolve()}:{name}"
             label, params = p.stem, table
+        elif text.endswith(".zip"):  # a trained policy (a Stable-Baselines3 model file)
+            spec, label = "opencsi.workbench.policy:PolicyFollower", Path(text).stem
+            params = {"path": str(Path(text).resolve())}
         else:
             spec, params, label = text, None, text
             if plugins.is_path_spec(spec):

@@ -4,11 +4,14 @@ Registered on ``import opencsi.workbench.gym`` (needs the ``gym`` extra:
 ``pip install 'opencsi-twin[gym]'``)::
 
     import gymnasium, opencsi.workbench.gym
-    env = gymnasium.make("opencsi/LineFollow-v0", floor="bend-20cm", render_mode="rgb_array")
+    env = gymnasium.make("opencsi/LineFollow-v0", render_mode="rgb_array")   # floor: bend-20cm
 
 - observation: the two ground readings normalised by the start-up calibration (0 = black, 1 = white), and
   with ``measured_speeds=True`` the two measured wheel speeds / 500; float32.
-- action: the two wheel targets in Thymio units, ``[-500, 500]`` each (rounded to integers).
+- action: the two wheel targets. With ``normalised_actions=True`` (the default) each in ``[-1, 1]``, scaled
+  by 500 inside to Thymio units (Stable-Baselines3's advice for a Box action: a symmetric, normalised
+  range; a Gaussian policy starts with unit spread, which over a ±500 box is all clipping); with
+  ``normalised_actions=False`` in Thymio units, ``[-500, 500]``. Rounded to integers either way.
 - reward per step: progress of the point between the sensors along the tape in cm, minus
   ``cross_track_weight`` times its cross-track error in cm times the step's seconds while the sample is
   scored; along-track, cross-track and "scored" are the workbench's one definition
@@ -18,7 +21,8 @@ Registered on ``import opencsi.workbench.gym`` (needs the ``gym`` extra:
   ``max_episode_s`` (default: the line at a third of the base speed).
 - one step is ``action_period_s`` (default 0.1 s: one ground-sensor update, 10 Hz) of simulated time.
 - floors: a built-in floor by name or a floor file (``floor=``, as ``opencsi follow --floor``: every
-  suite floor, ``curve``, ...), or any config file (``config=``); ``line=None`` draws a line
+  suite floor, ``curve``, a painted floor's TOML, ...), or any config file (``config=``); with neither,
+  :data:`DEFAULT_FLOOR` (a bend: a straight line is finished by a constant action); ``line=None`` draws a line
   of the floor per episode. Seeded: ``reset(seed=...)`` seeds the line choice and the twin's noise.
 """
 
@@ -35,6 +39,9 @@ from opencsi.core.rig import MOTOR_TARGET_LIMIT
 from opencsi.workbench.drive import LOST_M, Projector, calibrate, driving_config, on_line
 
 ENV_ID = "opencsi/LineFollow-v0"
+#: the floor of an environment made with neither ``config`` nor ``floor``: a 90° bend of 20 cm radius
+#: between straights (the follower suite's), which a constant action does not finish
+DEFAULT_FLOOR = "bend-20cm"
 
 
 class LineFollowEnv(gym.Env):
@@ -53,9 +60,12 @@ class LineFollowEnv(gym.Env):
         action_period_s: float = 0.1,
         max_episode_s: float | None = None,
         cross_track_weight: float = 1.0,
+        normalised_actions: bool = True,
     ) -> None:
         from opencsi.config import Config, load_config
 
+        if floor is None and config is None:
+            floor = DEFAULT_FLOOR
         if floor is not None:
             from opencsi.core.paths import resolve
             from opencsi.errors import ConfigError
@@ -83,7 +93,10 @@ class LineFollowEnv(gym.Env):
         low = np.array([0, 0, -1.2, -1.2][:n], dtype=np.float32)
         high = np.array([1, 1, 1.2, 1.2][:n], dtype=np.float32)
         self.observation_space = spaces.Box(low, high, dtype=np.float32)
-        lim = float(MOTOR_TARGET_LIMIT)
+        self.normalised_actions = bool(normalised_actions)
+        #: Thymio units per unit of action
+        self.action_scale = float(MOTOR_TARGET_LIMIT) if self.normalised_actions else 1.0
+        lim = 1.0 if self.normalised_actions else float(MOTOR_TARGET_LIMIT)
         self.action_space = spaces.Box(-lim, lim, shape=(2,), dtype=np.float32)
         v_m_s = max(self.config.survey.speed, 1) * self.config.robot.speed_mm_s_per_unit / 1000.0
         lengths = [Projector(np.asarray(ln.points)).length_m for ln in self.config.floor.lines]
@@ -121,6 +134,7 @@ class LineFollowEnv(gym.Env):
         a = np.asarray(action, dtype=np.float64).reshape(2)
         if not np.all(np.isfinite(a)):
             raise ValueError(f"action {action!r} is not two finite targets")
+        a = a * self.action_scale
         lim = MOTOR_TARGET_LIMIT
         left, right = (int(round(min(max(v, -lim), lim))) for v in a)
         rig = self._rig
