@@ -30,7 +30,7 @@ def test_the_docs_rl_example_learns_to_finish_the_bend_and_the_policy_drives_as_
     assert "STEPS = 20_000" in code and "SubprocVecEnv" in code
     code = code.replace("STEPS = 20_000", "STEPS = 4_096").replace("SubprocVecEnv", "DummyVecEnv")
     monkeypatch.chdir(tmp_path)
-    scope: dict = {}
+    scope: dict = {"__name__": "__main__"}  # as `python train.py` runs it
     exec(compile(code, str(DOC), "exec"), scope)
     before, after = scope["before"], scope["after"]
     print(f"mean return {before:.1f} -> {after:.1f}")
