@@ -34,6 +34,9 @@ AXLE_HEIGHT_M = GEOMETRY.axle_height_m
 ORIGIN = Pose2D(0.0, 0.0, 0.0)
 #: the wheel's rolling radius (ros-thymio URDF; the collision sphere has exactly this radius)
 WHEEL_RADIUS_M = GEOMETRY.wheel_radius_m
+#: whether PyBullet takes the URDF's inertia tensors (``URDF_USE_INERTIA_FROM_FILE``) rather than
+#: computing them from the collision shapes (decided by the Vicon spins: assets/thymio/README.md)
+USE_URDF_INERTIA = False
 #: with zero targets, a motor slower than this has stopped (0.3 Thymio units)
 REST_SPEED_M_S = 1e-4
 #: with the motors stopped, a body slower than this (m/s or rad/s) is put at rest
@@ -64,14 +67,29 @@ class MotorModel:
     per-call overhead on two-element arrays would cost more than the physics step); the noise comes from
     ``rng`` in blocks, so a given seed gives the same sequence whatever the block size.
 
+    Turning, the measured speeds may carry a scrub and a slip (the study
+    :func:`studies.thymio_vicon.odometry.hold_out` fits them to the real robot's spins; off unless the
+    table sets ``turn_gain`` != 1 or ``turn_slip_sd`` > 0): the rotation they report is the wheels' true
+    rotation times ``g (1 + s)``, ``g`` = ``turn_gain`` at a yaw rate of ``turn_gain_rate_rad_s`` and
+    above (linear to 1 at rest), and their forward speed is off by
+    ``turn_slip_forward_m_per_rad`` times the yaw rate times ``s / sd``, where ``s`` is an
+    Ornstein-Uhlenbeck process over the turned angle (sd ``turn_slip_sd``, correlation angle
+    ``turn_slip_corr_rad``). Only the measurement slips (the odometry drifts in spins as the real robot's
+    does); the wheels' true motion, and so a follower's true trajectory, are unchanged. Its noise comes
+    from ``slip_rng``, apart from the motor noise, so that the motor's sequence is the same with and
+    without it.
+
     Args:
         table: the ``[motor]`` table of ``twin.toml``.
         rng: source of the speed and measurement noise.
+        slip_rng: source of the turn slip's noise (default: a generator spawned from nothing, seed 0).
     """
 
     BLOCK = 4096
 
-    def __init__(self, table: dict[str, Any], rng: np.random.Generator) -> None:
+    def __init__(
+        self, table: dict[str, Any], rng: np.random.Generator, slip_rng: np.random.Generator | None = None
+    ) -> None:
         self.scale_m_s = float(table["speed_mm_s_per_unit"]) / 1000.0
         self.saturation_units = float(table["saturation_units"])
         self.noise_uniform = float(table["noise_uniform"])
@@ -88,6 +106,16 @@ class MotorModel:
         self._lim = self.saturation_units * self.scale_m_s
         self._gain_units = (self.measure_gain[0] / self.scale_m_s, self.measure_gain[1] / self.scale_m_s)
         self.rng = rng
+        self.turn_slip_sd = float(table.get("turn_slip_sd", 0.0))
+        self.turn_slip_corr_rad = float(table.get("turn_slip_corr_rad", math.pi))
+        self.turn_slip_forward_m_per_rad = float(table.get("turn_slip_forward_m_per_rad", 0.0))
+        self.turn_gain = float(table.get("turn_gain", 1.0))
+        self.turn_gain_rate_rad_s = float(table.get("turn_gain_rate_rad_s", 0.5))
+        self._track_m = GEOMETRY.axle_track_m
+        self.slip_rng = slip_rng if slip_rng is not None else np.random.default_rng(0)
+        self.slip = 0.0
+        self._slip_noise: list[float] = []
+        self._slip_next = 0
         self.targets = [0.0, 0.0]
         self.speed_m_s = [0.0, 0.0]  # the motor's actual wheel surface speed
         self.integral = [0.0, 0.0]
@@ -112,6 +140,7 @@ class MotorModel:
         self.integral = [0.0, 0.0]
         self.history = [[0.0, 0.0] for _ in range(self.window)]
         self.measured_units = (0, 0)
+        self.slip = 0.0
 
     def tick(self, wheel_speed_m_s: tuple[float, float] | None = None) -> tuple[float, float]:
         """Advance the speed loop one motor tick; returns the commanded wheel surface speeds (m/s).
@@ -159,6 +188,8 @@ class MotorModel:
             seen0, seen1 = s0, s1
         else:
             seen0, seen1 = wheel_speed_m_s
+        if self.turn_slip_sd > 0.0 or self.turn_gain != 1.0:
+            seen0, seen1 = self._slipped(seen0, seen1)
         # back-EMF sample: gain times the true speed plus white noise, then the firmware's 40 ms average
         # (same low-frequency noise density as white noise of this sd on the readings: odometry sees the
         # fitted noise, a single reading about half of it)
@@ -170,6 +201,26 @@ class MotorModel:
         w = self.window
         self.measured_units = (math.floor(sum(h0) / w + 0.5), math.floor(sum(h1) / w + 0.5))
         return s0, s1
+
+    def _slipped(self, v0: float, v1: float) -> tuple[float, float]:
+        """The wheel speeds (m/s) as the measurement sees them through the turn slip (see the class)."""
+        if self._slip_next >= len(self._slip_noise):
+            self._slip_noise = self.slip_rng.normal(size=self.BLOCK).tolist()
+            self._slip_next = 0
+        e = self._slip_noise[self._slip_next]
+        self._slip_next += 1
+        mean, half = 0.5 * (v0 + v1), 0.5 * (v1 - v0)
+        rate = abs(2.0 * half / self._track_m)  # rad/s
+        gain = 1.0 - (1.0 - self.turn_gain) * min(rate / self.turn_gain_rate_rad_s, 1.0)
+        sd = self.turn_slip_sd
+        fwd, s = mean, 0.0
+        if sd > 0.0:
+            a = math.exp(-rate * self.dt_s / self.turn_slip_corr_rad)
+            s = a * self.slip + math.sqrt(max(1.0 - a * a, 0.0)) * sd * e
+            self.slip = s
+            fwd = mean + self.turn_slip_forward_m_per_rad * rate * s / sd
+        h = half * gain * (1.0 + s)
+        return fwd - h, fwd + h
 
     @property
     def history(self) -> list[list[float]]:
@@ -232,7 +283,10 @@ class ThymioBody:
         if self.body_id is not None:
             p.removeBody(self.body_id)
         self.body_id = p.loadURDF(
-            str(URDF), [pose.x_m, pose.y_m, AXLE_HEIGHT_M], p.getQuaternionFromEuler([0, 0, pose.yaw_rad])
+            str(URDF),
+            [pose.x_m, pose.y_m, AXLE_HEIGHT_M],
+            p.getQuaternionFromEuler([0, 0, pose.yaw_rad]),
+            flags=p.URDF_USE_INERTIA_FROM_FILE if USE_URDF_INERTIA else 0,
         )
         names = {p.getJointInfo(self.body_id, j)[1].decode(): j for j in range(p.getNumJoints(self.body_id))}
         self.wheel_joints = (names["left_wheel_joint"], names["right_wheel_joint"])
@@ -285,8 +339,9 @@ class ThymioBody:
         self._load(pose)
         key = [int(round(v * 1e6)) % (2**32) for v in (pose.x_m, pose.y_m, pose.yaw_rad)]
         seq = np.random.SeedSequence([int(self.world.seed), *key])
-        rng_motor, rng_ground = (np.random.default_rng(s) for s in seq.spawn(2))
-        self.motor = MotorModel(self.world.params["motor"], rng_motor)
+        # (spawn's children are numbered: the motor's and the ground's are the same with a third beside)
+        rng_motor, rng_ground, rng_slip = (np.random.default_rng(s) for s in seq.spawn(3))
+        self.motor = MotorModel(self.world.params["motor"], rng_motor, rng_slip)
         self.motor.reset()
         self.ground_model.rng = rng_ground
         self.ground_model.rescaler.running_max[:] = 0.0

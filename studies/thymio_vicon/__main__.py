@@ -8,7 +8,8 @@ from pathlib import Path
 import numpy as np
 
 from studies.thymio_vicon.ground import fit_ground_model
-from studies.thymio_vicon.odometry import endpoint_error, fit_odometry, simulate_odometry
+from studies.thymio_vicon.inertia import compare_inertia
+from studies.thymio_vicon.odometry import endpoint_error, fit_odometry, hold_out, simulate_odometry
 from studies.thymio_vicon.recordings import SAMPLE_PERIOD_S, default_data_dir, load_run
 
 
@@ -63,6 +64,39 @@ def report(data_dir: Path | None = None, seed: int = 0) -> str:
         lines.append(
             f"  {name:24s} {real.path_m:7.3f}  {real.shortfall_pct:14.2f} {real.endpoint_m * 100:7.1f} "
             f"{real.heading_deg:9.1f}   {med[0]:28.2f} {med[1] * 100:7.1f} {med[2]:9.1f}"
+        )
+    full, held = hold_out(data_dir)
+    lines += [
+        "",
+        "Spins (turn scrub and slip on the measured rotation; fitted on four runs, scored on the fifth):",
+        f"  fitted on all five: turn gain {full.turn_gain:.2f} at >= {full.turn_gain_rate_rad_s:.1f} rad/s, "
+        f"slip sd {full.turn_slip_sd:.2f}, correlation {full.turn_slip_corr_rad:.2f} rad, "
+        f"forward {full.turn_slip_forward_m_per_rad * 1000:.0f} mm/rad",
+        "  held out                 fit on the other four (gain, rate, sd, fwd)   real end[cm]  90% band"
+        "      real head[deg]  90% band       straight-run model's end band",
+    ]
+    for h in held:
+        f = h.fit
+        lines.append(
+            f"  {h.run:24s} {f.turn_gain:.2f} {f.turn_gain_rate_rad_s:.1f} {f.turn_slip_sd:.2f} "
+            f"{f.turn_slip_forward_m_per_rad * 1000:3.0f}{'':24s} {h.real.endpoint_m * 100:5.1f}  "
+            f"{h.endpoint_band_m[0] * 100:5.1f}-{h.endpoint_band_m[1] * 100:5.1f} "
+            f"{'in ' if h.endpoint_inside else 'OUT'}   {h.real.heading_deg:5.1f}  "
+            f"{h.heading_band_deg[0]:5.1f}-{h.heading_band_deg[1]:5.1f} "
+            f"{'in ' if h.heading_inside else 'OUT'}   "
+            f"{h.endpoint_band_no_slip_m[0] * 100:5.1f}-{h.endpoint_band_no_slip_m[1] * 100:5.1f}"
+        )
+    lines += [
+        "",
+        "URDF inertia flag: the twin driven through each run's true wheel motion, inertia from the shapes / "
+        "from the URDF:",
+        "  run                      end off Vicon [cm] shapes / URDF   "
+        "the two apart: end, max [mm], heading [deg]",
+    ]
+    for r in compare_inertia(data_dir):
+        lines.append(
+            f"  {r.run:24s} {r.end_off_vicon_m[0] * 100:5.1f} / {r.end_off_vicon_m[1] * 100:5.1f}"
+            f"{'':22s}{r.end_apart_m * 1000:5.2f}, {r.max_apart_m * 1000:5.2f}, {r.heading_apart_deg:5.2f}"
         )
     return "\n".join(lines)
 

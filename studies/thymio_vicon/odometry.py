@@ -1,10 +1,23 @@
 """Odometry: the robot's own odometry against Vicon (:func:`fit_odometry`), and the fitted measurement model
 replayed over the true trajectories (:func:`simulate_odometry`), its endpoint errors beside the real
-robot's (:func:`endpoint_error`)."""
+robot's (:func:`endpoint_error`).
+
+Spins (:func:`fit_spins`, :func:`hold_out`): what the straight runs cannot show. While the robot turns,
+the wheels slip and scrub, so the rotation the wheel speeds report is the true rotation times ``1 + s``,
+where ``s`` is a slip that persists through a spin and changes as the robot turns on: an
+Ornstein-Uhlenbeck process over the turned angle (sd ``turn_slip_sd``, correlation angle
+``turn_slip_corr_rad``: after turning that far the slip has half-forgotten itself, ``exp(-1)``), and the
+forward travel reads ``turn_slip_forward_m_per_rad`` metres per radian turned times ``s / sd`` off. The
+parameters are chosen on a grid by the likelihood of the real runs' endpoint and heading errors under the
+replay's simulated ones (log-normal, each run and measure), fitted on four runs and scored on the fifth
+(the real endpoint against the replay's 90 % band).
+"""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import itertools
+import math
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -99,6 +112,14 @@ class OdometryFit:
     travel_noise_sd_m: float
     speed_noise_sd_units: float
     real: dict[str, EndpointError]
+    #: the slip in turns (see the module): sd of ``s``, its correlation angle, the forward error per radian
+    turn_slip_sd: float = 0.0
+    turn_slip_corr_rad: float = math.pi / 2
+    turn_slip_forward_m_per_rad: float = 0.0
+    #: the rotation the wheels report at a yaw rate of ``turn_gain_rate_rad_s`` and above, per true
+    #: rotation (1 - g of it lost to scrub); below that rate the loss falls linearly to none
+    turn_gain: float = 1.0
+    turn_gain_rate_rad_s: float = 0.5
 
 
 def _increments(pose: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -176,12 +197,147 @@ def simulate_odometry(
 ) -> np.ndarray:
     """The twin's odometry model over a true track -> odometric poses ``[n, 3]`` at the track's samples.
 
-    Measured wheel speed = ``k_s * (1 -+ imbalance/2) *`` true + white noise at 100 Hz, integrated with
-    an axle-track constant ``k_s / k_yaw`` times the true one.
+    Measured wheel speed = ``k_s * (1 -+ imbalance/2) *`` true + white noise at 100 Hz, with the rotation
+    seen ``1 + s`` times the true one and the forward travel off by the slip's forward term in turns (the
+    module; nothing without ``turn_slip_sd``), integrated with an axle-track constant ``k_s / k_yaw``
+    times the true one.
     """
     true = wheel_travel_m(gt, axle_track_m)
     n_sub = int(round(motor_rate_hz * SAMPLE_PERIOD_S))
     noise = rng.normal(0.0, fit.speed_noise_sd_units, size=(len(true), n_sub, 2)).sum(axis=1)
     gain = fit.k_s * np.array([1.0 - fit.wheel_imbalance / 2, 1.0 + fit.wheel_imbalance / 2])
+    if fit.turn_slip_sd > 0.0 or fit.turn_gain != 1.0:
+        mean = true.mean(axis=1)
+        half = 0.5 * (true[:, 1] - true[:, 0])
+        turned = np.abs(2.0 * half / axle_track_m)
+        gain_t = turn_gain_at(turned / SAMPLE_PERIOD_S, fit.turn_gain, fit.turn_gain_rate_rad_s)
+        slip = np.zeros(len(true))
+        fwd = mean
+        if fit.turn_slip_sd > 0.0:
+            slip = turn_slip(turned, fit.turn_slip_sd, fit.turn_slip_corr_rad, rng.normal(size=len(true)))
+            fwd = mean + fit.turn_slip_forward_m_per_rad * turned * slip / fit.turn_slip_sd
+        h = half * gain_t * (1.0 + slip)
+        true = np.column_stack([fwd - h, fwd + h])
     meas = true * gain + noise * speed_scale_m_s_per_unit / motor_rate_hz
     return integrate_wheels(gt[0], meas, axle_track_m * fit.k_s / fit.k_yaw)
+
+
+def turn_gain_at(rate_rad_s, gain: float, full_rate_rad_s: float):
+    """The rotation the wheels report per true rotation at yaw rates ``rate_rad_s`` (``>= 0``): ``gain``
+    at ``full_rate_rad_s`` and above, falling linearly to 1 at rest (a float or an array)."""
+    return 1.0 - (1.0 - gain) * np.minimum(np.asarray(rate_rad_s) / full_rate_rad_s, 1.0)
+
+
+def turn_slip(turned_rad: np.ndarray, sd: float, corr_rad: float, eps: np.ndarray) -> np.ndarray:
+    """The slip ``s`` after each increment: an Ornstein-Uhlenbeck process over the turned angle, started
+    at 0, ``s_k = a_k s_(k-1) + sqrt(1 - a_k^2) sd eps_k`` with ``a_k = exp(-|turned_k| / corr_rad)`` (the
+    exact discretisation: the same process whatever the increments)."""
+    out = np.empty(len(turned_rad))
+    s = 0.0
+    for k, (dth, e) in enumerate(zip(turned_rad.tolist(), eps.tolist(), strict=True)):
+        a = math.exp(-dth / corr_rad)
+        s = a * s + math.sqrt(max(1.0 - a * a, 0.0)) * sd * e
+        out[k] = s
+    return out
+
+
+#: the spin model's grid (:func:`fit_spins`): the slip's sd, correlation angle and forward error per
+#: radian, with the odometry's yaw gain ``k_yaw`` 1 (the twin's odometry integrates with the true track;
+#: fitted freely on all five runs it comes out 1.0 too, and with four runs it trades against the slip)
+SPIN_GRID = {
+    "k_yaw": (1.0,),
+    "turn_gain": (0.85, 0.88, 0.91, 0.94),
+    "turn_gain_rate_rad_s": (0.3, 0.6, 1.0),
+    "turn_slip_sd": (0.02, 0.05, 0.1, 0.2),
+    "turn_slip_corr_rad": (math.pi,),
+    "turn_slip_forward_m_per_rad": (0.0, 0.01),
+}
+#: the replay's two measures of a run's odometry
+MEASURES = ("endpoint_m", "heading_deg")
+
+
+def _replays(gt, fit, n_sim, seed) -> list[EndpointError]:
+    rng = np.random.default_rng(seed)
+    return [endpoint_error(gt, simulate_odometry(gt, fit, rng)) for _ in range(n_sim)]
+
+
+def spin_cost(fit: OdometryFit, gts: dict[str, np.ndarray], n_sim: int = 20, seed: int = 0) -> float:
+    """The negative log-likelihood of the real runs' endpoint and heading errors under the replay's
+    (a log-normal fitted to ``n_sim`` replays per run and measure; 1 mm and 0.001° added before logs)."""
+    cost = 0.0
+    for name, gt in gts.items():
+        sims = _replays(gt, fit, n_sim, seed)
+        for f in MEASURES:
+            lv = np.log(np.array([getattr(x, f) for x in sims]) + 1e-3)
+            mu, sd = float(lv.mean()), float(lv.std()) + 1e-3
+            z = (math.log(getattr(fit.real[name], f) + 1e-3) - mu) / sd
+            cost += 0.5 * z * z + math.log(sd)
+    return cost
+
+
+def fit_spins(
+    base: OdometryFit, gts: dict[str, np.ndarray], grid: dict[str, tuple] = SPIN_GRID, n_sim: int = 20
+) -> OdometryFit:
+    """``base`` with the spin model's parameters (and ``k_yaw``) of the grid point that best explains the
+    runs ``gts`` (:func:`spin_cost`)."""
+    keys = list(grid)
+    best = None
+    for values in itertools.product(*(grid[k] for k in keys)):
+        cand = replace(base, **dict(zip(keys, values, strict=True)))
+        c = spin_cost(cand, gts, n_sim)
+        if best is None or c < best[0]:
+            best = (c, cand)
+    return best[1]
+
+
+@dataclass(frozen=True)
+class HeldOut:
+    """One run scored by the spin model fitted on the other four."""
+
+    run: str
+    fit: OdometryFit
+    real: EndpointError
+    #: the replay's 5th and 95th percentiles of the endpoint error (m) and of the heading error (deg)
+    endpoint_band_m: tuple[float, float]
+    heading_band_deg: tuple[float, float]
+    #: the same band with the straight-run model alone (no slip, the least-squares k_yaw)
+    endpoint_band_no_slip_m: tuple[float, float] = field(default=(math.nan, math.nan))
+
+    @property
+    def endpoint_inside(self) -> bool:
+        return self.endpoint_band_m[0] <= self.real.endpoint_m <= self.endpoint_band_m[1]
+
+    @property
+    def heading_inside(self) -> bool:
+        return self.heading_band_deg[0] <= self.real.heading_deg <= self.heading_band_deg[1]
+
+
+def hold_out(
+    data_dir: Path | None = None, runs: tuple[str, ...] = RUNS, n_band: int = 200, seed: int = 1
+) -> tuple[OdometryFit, list[HeldOut]]:
+    """The spin model fitted on all ``runs``, and each run scored by the model fitted on the others: its
+    real endpoint and heading errors against the replay's 90 % bands (``n_band`` replays)."""
+    data_dir = Path(data_dir) if data_dir is not None else default_data_dir()
+    base = fit_odometry(data_dir, runs)
+    gts = {n: load_run(data_dir, n).gt for n in runs}
+    out = []
+    for name in runs:
+        fit = fit_spins(base, {n: g for n, g in gts.items() if n != name})
+        sims = _replays(gts[name], fit, n_band, seed)
+        plain = _replays(gts[name], base, n_band, seed)
+
+        def band(xs, f):
+            v = np.array([getattr(x, f) for x in xs])
+            return (float(np.percentile(v, 5)), float(np.percentile(v, 95)))
+
+        out.append(
+            HeldOut(
+                name,
+                fit,
+                base.real[name],
+                band(sims, "endpoint_m"),
+                band(sims, "heading_deg"),
+                band(plain, "endpoint_m"),
+            )
+        )
+    return fit_spins(base, gts), out

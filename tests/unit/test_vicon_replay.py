@@ -103,3 +103,32 @@ def test_the_fitted_odometry_model_reproduces_the_real_straight_runs_shortfall_a
         assert 1.0 <= real.shortfall_pct <= 2.1  # the data: 1.2-2 % short (docs/reference.md, "Thymio II")
         assert short == pytest.approx(real.shortfall_pct, abs=0.8)
         assert end < 0.06
+
+
+@pytest.mark.slow
+def test_the_spin_model_fitted_without_a_spinning_run_brackets_its_real_endpoint_and_heading():
+    """Fitted on the three straight runs and random_1, random_2's real odometry endpoint and heading
+    errors fall inside the replay's 90 % bands, where the straight-run model's band misses it."""
+    from studies.thymio_vicon.odometry import _replays, fit_spins
+
+    base = vicon.fit_odometry(DATA)
+    gts = {n: vicon.load_run(DATA, n).gt for n in vicon.RUNS}
+    fit = fit_spins(base, {n: g for n, g in gts.items() if n != "random_2"})
+    real = base.real["random_2"]
+    sims = _replays(gts["random_2"], fit, 200, 1)
+    plain = _replays(gts["random_2"], base, 200, 1)
+    for f, got in (("endpoint_m", real.endpoint_m), ("heading_deg", real.heading_deg)):
+        lo, hi = np.percentile([getattr(s, f) for s in sims], [5, 95])
+        print(f"random_2 {f}: real {got:.3f}, spin model's 90 % band {lo:.3f}-{hi:.3f}")
+        assert lo <= got <= hi
+    lo, hi = np.percentile([s.endpoint_m for s in plain], [5, 95])
+    assert not lo <= real.endpoint_m <= hi  # the straight-run model alone: 22.7-26.1 cm against 11.0
+
+
+def test_the_urdf_inertia_flag_moves_the_twin_far_less_than_the_twin_is_off_the_real_robot():
+    from studies.thymio_vicon.inertia import compare_inertia
+
+    (row,) = compare_inertia(DATA, runs=("random_1",))
+    print(row)
+    assert row.max_apart_m < 0.002 and row.heading_apart_deg < 0.5
+    assert min(row.end_off_vicon_m) > 2 * row.end_apart_m
