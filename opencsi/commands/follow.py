@@ -72,6 +72,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--camera", choices=["top", "chase"], default="top", help="TinyRenderer camera")
     parser.add_argument("--gui", action="store_true", help="PyBullet's GUI in real time (needs a display)")
+    parser.add_argument(
+        "--gui-speed", type=float, default=1.0, metavar="X", help="--gui at X times real time (1)"
+    )
     parser.add_argument("--no-report", action="store_true", help="metrics and trajectories only")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     tune = parser.add_argument_group("tune")
