@@ -32,6 +32,7 @@ from functools import cache
 from pathlib import Path
 from typing import Any
 
+from opencsi.core import parts
 from opencsi.errors import ConfigError, DependencyNotInstalled
 
 log = logging.getLogger(__name__)
@@ -72,11 +73,14 @@ class Kind:
     registered: dict[str, str | object] = dataclasses.field(default_factory=dict)
 
 
-KINDS: dict[str, Kind] = {}
+#: every kind of part, from the part-name tables (:mod:`opencsi.core.parts`); :func:`define` adds one
+KINDS: dict[str, Kind] = {
+    t.name: Kind(t.name, t.group, dict(t.builtins), t.what) for t in parts.TABLES.values()
+}
 
 
 def define(name: str, group: str, builtins: Mapping[str, str], what: str = "") -> Kind:
-    """Declare a kind of part (done once, in :mod:`opencsi.registry`)."""
+    """Declare a kind of part beyond the project's own (a study's or a test's)."""
     kind = Kind(name, group, dict(builtins), what)
     KINDS[name] = kind
     return kind
@@ -177,12 +181,14 @@ def _load_file(kind_name: str, spec: str, file: str, base_dir: Path | None, wher
         raise _fail(kind_name, spec, f"no such file (tried {tried})", where)
     path = path.resolve()
     name = _module_name_for(path)
-    if name in sys.modules:
-        return sys.modules[name]
+    digest = hashlib.sha256(path.read_bytes()).hexdigest()
+    if name in sys.modules and getattr(sys.modules[name], "__opencsi_sha256__", None) == digest:
+        return sys.modules[name]  # loaded before and unchanged since (an edited file is run again)
     module_spec = importlib.util.spec_from_file_location(name, path)
     if module_spec is None or module_spec.loader is None:  # pragma: no cover - .py files always load
         raise _fail(kind_name, spec, f"{path} is not a Python file", where)
     module = importlib.util.module_from_spec(module_spec)
+    module.__opencsi_sha256__ = digest
     sys.modules[name] = module  # before exec: dataclasses, pickling and relative lookups need it
     try:
         module_spec.loader.exec_module(module)

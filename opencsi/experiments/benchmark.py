@@ -31,36 +31,26 @@ from opencsi.errors import ConfigError, OpenCSIError
 
 log = logging.getLogger(__name__)
 
-SPLIT_KINDS = ("random-tp", "holes", "spacing", "line-out", "buffer")
-
-
 @dataclass(frozen=True)
 class SplitChoice:
-    """One split of a benchmark: its ``label`` (``spacing:50``), experiment and value (metres or None)."""
+    """One split of a benchmark: its ``label`` (``spacing:50``), experiment name and protocol."""
 
     label: str
     experiment: str
-    value_m: float | None = None
+    protocol: Any = None
 
 
 def parse_split(text: str) -> SplitChoice:
-    """``random-tp`` | ``holes`` | ``line-out`` | ``spacing:CM`` | ``buffer:CM``."""
-    kind, sep, val = text.strip().partition(":")
-    if kind not in SPLIT_KINDS:
+    """``NAME[:ARG]``: a built-in (``random-tp``, ``holes``, ``line-out``, ``spacing:CM``, ``buffer:CM``) or
+    a split protocol's spec (:func:`opencsi.registry.make_split`)."""
+    from opencsi.registry import make_split
+
+    protocol = make_split(text)
+    if protocol.takes_arg and protocol.arg is None:
         raise ConfigError(
-            f"--split {text!r}: unknown split; known: random-tp, holes, spacing:CM, line-out, buffer:CM"
+            f"--split {text!r}: {protocol.name} needs {protocol.takes_arg}, e.g. {protocol.name}:50"
         )
-    if kind in ("spacing", "buffer"):
-        try:
-            cm = float(val)
-        except ValueError:
-            raise ConfigError(f"--split {text!r}: {kind} needs a distance in cm, e.g. {kind}:50") from None
-        if cm < 0 or (kind == "spacing" and cm <= 0):
-            raise ConfigError(f"--split {text!r}: the distance must be positive")
-        return SplitChoice(f"{kind}:{cm:g}", kind, cm / 100.0)
-    if sep:
-        raise ConfigError(f"--split {text!r}: {kind} takes no value")
-    return SplitChoice(kind, kind)
+    return SplitChoice(protocol.label, protocol.name, protocol)
 
 
 def parse_map(text: str) -> tuple[str, Path]:
@@ -99,14 +89,6 @@ def features_for_map(name: str, path: Path, out: Path) -> Path:
         log.info("map %s: preprocessing %s -> %s", name, path, target)
         preprocess_store(path, target)
     return target
-
-
-def _scale_for(split: SplitChoice, scale):
-    if split.experiment == "spacing":
-        return replace(scale, spacings_m=(split.value_m,))
-    if split.experiment == "buffer":
-        return replace(scale, buffers_m=(split.value_m,))
-    return scale
 
 
 def plan_tasks(
@@ -153,12 +135,12 @@ def plan_tasks(
             "splits": {},
         }
         for sp in splits:
-            planned = plan_splits(sp.experiment, locs, _scale_for(sp, sc), sha=fs.sha256)
+            planned = plan_splits(sp.protocol, locs, sc, sha=fs.sha256)
             if not planned:
                 log.warning("map %s: split %s does not fit this map; skipped", map_name, sp.label)
                 plan["skipped"].append({"map": map_name, "split": sp.label})
                 continue
-            n_seeds = seeds_for(sp.experiment, sc, seeds)
+            n_seeds = seeds_for(sp.protocol, sc, seeds)
             plan["maps"][map_name]["splits"][sp.label] = {p.split.name: p.split.hash for p in planned}
             for ps in planned:
                 split_path = ps.split.save(out / "splits" / map_name)
@@ -206,26 +188,36 @@ def run_benchmark(
     resume: bool = True,
     plots: bool = True,
     report_only: bool = False,
+    reference: str | None = None,
 ) -> dict[str, Any]:
     """Plan, run (skipping saved results when ``resume``) and rank; writes ``DIR/leaderboard.{json,md,html}``
     and returns the leaderboard (``report_only``: from the saved results alone, running nothing). Tasks are
     run split by split, map by map, so an interrupted benchmark has whole cells done, and in each cell the
     seeded methods first (the trained networks: the longest tasks start first). Tasks that fail (a
     method over its budget, a wrong shape, NaN) leave no result file; the leaderboard is written from the
-    others and a :class:`~opencsi.localization.seam.LocalizerError` names the failures afterwards."""
+    others and a :class:`~opencsi.localization.seam.LocalizerError` names the failures afterwards.
+
+    The centroid joins every benchmark (one cheap task a split): it is the reference of each method's
+    "learned" verdict. ``reference`` names the Δ column's method (default: paper-cnn when it runs, else
+    the first method). ``report_only`` keeps the wall time and failures of the run that made the results
+    (from the leaderboard.json already in ``out_dir``)."""
     from tqdm import tqdm
 
     from opencsi import code_version
     from opencsi.core.executors import run_sweep
-    from opencsi.experiments.leaderboard import build_leaderboard, write_outputs
+    from opencsi.experiments.leaderboard import build_leaderboard, choose_reference, write_outputs
     from opencsi.experiments.tasks import run_task_safe
-    from opencsi.localization.seam import LocalizerError, is_deterministic
+    from opencsi.localization.seam import LocalizerError, MethodChoice, is_deterministic
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     split_choices = list({s.label: s for s in map(parse_split, splits)}.values())
     if not maps or not split_choices or not choices:
         raise ConfigError("a benchmark needs at least one --map, one --split and one --model")
+    if not any(c.name == "centroid" for c in choices):
+        choices = [MethodChoice("centroid", "centroid", {}), *choices]
+    names = [c.name for c in choices]
+    ref = choose_reference(names, reference)
     paths = {n: Path(p) for n, p in maps.items()}
     tasks, plan = plan_tasks(
         paths,
@@ -251,9 +243,7 @@ def run_benchmark(
     # deterministic ones (the classical methods, seconds each): the longest tasks start first, so the
     # short ones fill the other workers' gaps instead of leaving a long one to finish alone at the end
     seeded = {c.name: not is_deterministic(c.spec) for c in choices}
-    tasks.sort(
-        key=lambda t: (split_rank[t["benchmark_split"]], map_rank[t["map"]], not seeded[t["method"]])
-    )
+    tasks.sort(key=lambda t: (split_rank[t["benchmark_split"]], map_rank[t["map"]], not seeded[t["method"]]))
     results, todo = [], []
     for t in tasks:
         p = result_path(t)
@@ -306,8 +296,21 @@ def run_benchmark(
         ],
         "wall_s": time.perf_counter() - t0,
         "plan": plan,
+        "reference": ref,
     }
-    board = build_leaderboard(results, run, order=[c.name for c in choices])
+    prev_path = out / "leaderboard.json"
+    if report_only and prev_path.exists():
+        try:
+            prev = json.loads(prev_path.read_text()).get("run", {})
+        except (json.JSONDecodeError, UnicodeDecodeError):
+            prev = {}
+        for k in ("wall_s", "tasks_run", "tasks_failed", "executor", "workers"):
+            if k in prev:
+                run[k] = prev[k]
+        run["report_only"] = True
+    board = build_leaderboard(results, run, order=names, reference=ref)
+    for w in board["warnings"]:  # each names its map and split, as leaderboard.md shows it
+        log.warning("%s", w)
     write_outputs(board, results, out, plots=plots)
     if failed:
         names = sorted({f["method"] for f in failed})
