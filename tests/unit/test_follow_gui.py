@@ -1,10 +1,12 @@
 """``opencsi follow --gui`` on PyBullet's GUI under a virtual X server (``xvfb-run``, Debian ``xvfb``):
 the centreline, the sensor spots and the text drawn, the pause and step keys; one follower on one floor."""
 
+import os
 import shutil
 import subprocess
 import sys
 import textwrap
+from pathlib import Path
 
 import pytest
 
@@ -57,6 +59,9 @@ def test_the_gui_draws_its_overlay_and_takes_its_keys_under_xvfb(tmp_path):
     (tmp_path / "floor.toml").write_text(FLOOR)
     (tmp_path / "gui.py").write_text(SCRIPT)
     # (a whole --gui run is left out: PyBullet's GUI on a software renderer steps slower than real time)
+    # this checkout's code in the child too (it runs in tmp_path)
+    root = str(Path(__file__).resolve().parents[2])
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(filter(None, [root, os.environ.get("PYTHONPATH")]))}
     for script, words in (("gui.py", "GUI OK"),):
         r = subprocess.run(
             ["xvfb-run", "-a", sys.executable, script],
@@ -64,6 +69,7 @@ def test_the_gui_draws_its_overlay_and_takes_its_keys_under_xvfb(tmp_path):
             capture_output=True,
             text=True,
             timeout=120,
+            env=env,
         )
         assert r.returncode == 0 and words in r.stdout, r.stdout[-3000:] + r.stderr[-3000:]
 
