@@ -1,16 +1,22 @@
 """``opencsi follow``: the line-follower workbench.
 
-``opencsi follow --config F --out DIR [--follower SPEC ...] [--suite] [--video] [--gui]`` drives every line
-of the floor (or every floor of ``assets/floors/suite/`` with ``--suite``) with each follower, no radio
-needed, and writes ``DIR/metrics.json``, ``DIR/trajectories/*.csv``, ``DIR/report.html`` / ``report.md``
-and, with ``--video``, ``DIR/videos/*.mp4``.
+``opencsi follow --config F --out DIR [--follower SPEC ...] [--floor NAME|FILE ...] [--suite] [--video]
+[--gui]`` drives every line of the floor (the config's, each ``--floor``, or every floor of the built-in
+suite with ``--suite``) with each follower, no radio needed, and writes ``DIR/metrics.json``,
+``DIR/trajectories/FOLLOWER_FLOOR_LINE.csv``, ``DIR/report.html`` / ``report.md`` and, with ``--video``,
+``DIR/FOLLOWER_FLOOR_LINE.mp4``.
+
+``--floor`` means what it means to ``opencsi survey``: a built-in floor by name (``paper``, ``curve``, every
+suite floor such as ``s-bend``) or a TOML file, whose ``[floor]`` replaces the config's and whose
+``[survey]`` keys win; with ``--suite`` it picks suite floors (scored by their criteria).
 
 ``opencsi follow tune --config F --out DIR --param kp=20:120 --param kd=0:10 --trials N
 [--objective cross_track_rms_m] [--suite]`` searches a follower's parameters with Optuna and writes the
 best as a ``[follower]`` snippet (``DIR/best.toml``) and a plot of the search.
 
-A follower is a spec (``pid``, ``original``, ``package.module:Name``, ``path/to/file.py:Name``) or a TOML
-file with a ``[follower]`` table (such as ``best.toml``); without ``--follower``, the config's. With
+A follower is a spec (``pid``, ``original``, ``package.module:Name``, ``path/to/file.py:Name``), a TOML
+file with a ``[follower]`` table (such as ``best.toml``) or a trained policy's Stable-Baselines3 model
+file (``policy.zip``, :mod:`opencsi.workbench.policy`); without ``--follower``, the config's. With
 ``--suite`` the floors come from the suite and everything else (robot, survey loop, the default follower)
 from ``--config``.
 """
@@ -46,14 +52,20 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         action="append",
         default=None,
         metavar="SPEC",
-        help="a follower spec or a TOML file with a [follower] table (repeat; default: the config's)",
+        help="a follower spec, a TOML file with a [follower] table, or a trained policy's .zip "
+        "(Stable-Baselines3; repeat; default: the config's)",
     )
     parser.add_argument("--suite", action="store_true", help="drive the floor suite (assets/floors/suite/)")
     parser.add_argument(
         "--suite-index", default=None, metavar="FILE", help="another suite index than the built-in"
     )
     parser.add_argument(
-        "--floor", action="append", default=None, metavar="NAME", help="only these suite floors"
+        "--floor",
+        action="append",
+        default=None,
+        metavar="NAME|FILE",
+        help="a built-in floor (" + _floor_names() + ") or a TOML file, as for `opencsi survey`: its [floor] "
+        "and [survey] win (repeat); with --suite: only these suite floors",
     )
     parser.add_argument(
         "--seed", type=int_at_least(0), default=None, help="the run's seed (default: the config's)"
@@ -76,7 +88,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--workers", type=int_at_least(1), default=1, help="parallel processes (default 1)")
     parser.add_argument("--executor", choices=["local", "ray"], default="local", help="process pool or Ray")
     parser.add_argument("--address", default=None, help="Ray cluster address (--executor ray)")
-    parser.add_argument("--video", action="store_true", help="write DIR/videos/FOLLOWER_FLOOR_LINE.mp4")
+    parser.add_argument("--video", action="store_true", help="write DIR/FOLLOWER_FLOOR_LINE.mp4")
     parser.add_argument("--video-size", default="320x240", metavar="WxH", help="video frame size (320x240)")
     parser.add_argument(
         "--video-fps", type=finite_float(gt=0.0), default=10.0, help="frames per simulated second (10)"
@@ -89,6 +101,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--camera", choices=["top", "chase"], default="top", help="TinyRenderer camera")
     parser.add_argument("--gui", action="store_true", help="PyBullet's GUI in real time (needs a display)")
+    parser.add_argument(
+        "--gui-speed", type=float, default=1.0, metavar="X", help="--gui at X times real time (1)"
+    )
     parser.add_argument("--no-report", action="store_true", help="metrics and trajectories only")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     tune = parser.add_argument_group("tune")
@@ -103,6 +118,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     tune.add_argument(
         "--objective", default="cross_track_rms_m", help="metric to minimise (cross_track_rms_m)"
     )
+
+
+def _floor_names() -> str:
+    from opencsi.core.paths import builtin_names
+
+    try:
+        return ", ".join(builtin_names("floor"))
+    except FileNotFoundError:  # a package without its assets: the error comes when one is used
+        return "none installed"
 
 
 def _followers(args: argparse.Namespace, config) -> list[tuple[str, str, dict[str, Any] | None]]:
@@ -132,6 +156,9 @@ def _followers(args: argparse.Namespace, config) -> list[tuple[str, str, dict[st
                 if not Path(file).is_absolute() and (p.parent / file).exists():
                     spec = f"{(p.parent / file).resolve()}:{name}"
             label, params = p.stem, table
+        elif text.endswith(".zip"):  # a trained policy (a Stable-Baselines3 model file)
+            spec, label = "opencsi.workbench.policy:PolicyFollower", Path(text).stem
+            params = {"path": str(Path(text).resolve())}
         else:
             spec, params, label = text, None, text
             if plugins.is_path_spec(spec):
@@ -148,13 +175,23 @@ def _followers(args: argparse.Namespace, config) -> list[tuple[str, str, dict[st
 
 def _floors(args: argparse.Namespace) -> list[tuple[str, str | None, Any]]:
     """(name, floor config path or None for the config's own floor, suite floor or None)."""
+    from opencsi.core.paths import is_name, resolve
     from opencsi.errors import ConfigError
     from opencsi.workbench.suite import SUITE_INDEX, load_suite
 
     if not args.suite:
-        if args.floor:
-            raise ConfigError("--floor selects suite floors: use it with --suite")
-        return [(Path(args.config).stem if args.config else "default", None, None)]
+        if not args.floor:
+            return [(Path(args.config).stem if args.config else "default", None, None)]
+        out = []
+        for spec in args.floor:
+            path = resolve("floor", spec)  # a name that is not built in: the error lists the built-ins
+            if not path.is_file():
+                raise ConfigError(f"--floor {spec}: no such file")
+            out.append((str(spec) if is_name(spec) else path.stem, str(path), None))
+        names = [n for n, *_ in out]
+        if len(set(names)) != len(names):
+            raise ConfigError(f"--floor: the same floor twice ({', '.join(names)})")
+        return out
     floors = load_suite(args.suite_index or SUITE_INDEX)
     if args.floor:
         known = {f.name for f in floors}
@@ -227,7 +264,7 @@ def run(args: argparse.Namespace) -> int:
         for label, spec, params in followers
         for fname, fc, _ in floors
     ]
-    from opencsi.workbench.suite import judge_seeds, run_tasks
+    from opencsi.workbench.suite import judge_seeds, lay_floor, run_tasks
 
     out.mkdir(parents=True, exist_ok=True)
     bar = tqdm(total=len(tasks), unit="floor", desc="follow", disable=args.no_progress, file=sys.stderr)
@@ -260,7 +297,7 @@ def run(args: argparse.Namespace) -> int:
 
         floor_cfgs = {}
         for fname, fc, _ in floors:
-            floor_cfgs[fname] = (load_config(fc, environ={}) if fc else config).floor
+            floor_cfgs[fname] = (lay_floor(args.config, fc) if fc else config).floor
         prov = {
             "config": args.config,
             "seed": config.seed,
@@ -269,9 +306,12 @@ def run(args: argparse.Namespace) -> int:
         }
         _, html_path = report.write(out, results, floor_cfgs, config.robot.ground_sensor_x_m, verdicts, prov)
         print(f"report: {html_path}")
-    errors = [(r["label"], r["summary"].get("error")) for r in results if r["summary"].get("error")]
-    for _label, err in errors:
-        print(f"opencsi follow: error: {err} (trajectory so far in {out / 'trajectories'})", file=sys.stderr)
+    errors = [(r["floor"], err) for r in results if (err := r["summary"].get("error"))]
+    for floor, err in errors:
+        print(
+            f"opencsi follow: error on floor {floor!r}: {err} (trajectory so far in {out / 'trajectories'})",
+            file=sys.stderr,
+        )
     return EXIT_FOLLOWER if errors else 0
 
 
