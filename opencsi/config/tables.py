@@ -149,7 +149,7 @@ class AmbientConfig(Table):
 
 #: the default floor's two lines (a floor that gives none); a painted floor with these traces its own
 #: the least white floor around taped lines: the tape's half width and the ground sensors' 2 cm patch
-#: beside it (docs/reference.md "Thymio II": the sensors' field of view)
+#: beside it (docs/reference.md §2: a Gaussian-weighted 2 x 2 cm patch)
 MIN_TAPE_MARGIN_M = 0.05
 _DEMO_LINES = (
     LineConfig(points=((1.0, 1.0), (2.0, 1.0)), name="demo-0"),
