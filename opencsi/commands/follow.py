@@ -29,6 +29,7 @@ from pathlib import Path
 from typing import Any
 
 from opencsi.commands.argtypes import finite_float, int_at_least
+from opencsi.workbench.run import FloorChoice, FollowerChoice
 
 EXIT_FOLLOWER = 2
 
@@ -129,7 +130,7 @@ def _floor_names() -> str:
         return "none installed"
 
 
-def _followers(args: argparse.Namespace, config) -> list[tuple[str, str, dict[str, Any] | None]]:
+def _followers(args: argparse.Namespace, config) -> list[FollowerChoice]:
     """(label, spec, params or None) per --follower, resolved and built once here (bad specs exit 2 before
     anything drives)."""
     import tomllib
@@ -166,14 +167,14 @@ def _followers(args: argparse.Namespace, config) -> list[tuple[str, str, dict[st
                 if Path(file).exists():
                     spec = f"{Path(file).resolve()}:{name}"
         build_follower(config, spec, params)  # imports and checks the parameters
-        out.append((label, spec, params))
+        out.append(FollowerChoice(label, spec, params))
     labels = [lab for lab, *_ in out]
     if len(set(labels)) != len(labels):
         raise ConfigError(f"--follower: the same follower twice ({', '.join(labels)})")
     return out
 
 
-def _floors(args: argparse.Namespace) -> list[tuple[str, str | None, Any]]:
+def _floors(args: argparse.Namespace) -> list[FloorChoice]:
     """(name, floor config path or None for the config's own floor, suite floor or None)."""
     from opencsi.core.paths import is_name, resolve
     from opencsi.errors import ConfigError
@@ -181,13 +182,13 @@ def _floors(args: argparse.Namespace) -> list[tuple[str, str | None, Any]]:
 
     if not args.suite:
         if not args.floor:
-            return [(Path(args.config).stem if args.config else "default", None, None)]
+            return [FloorChoice(Path(args.config).stem if args.config else "default", None, None)]
         out = []
         for spec in args.floor:
             path = resolve("floor", spec)  # a name that is not built in: the error lists the built-ins
             if not path.is_file():
                 raise ConfigError(f"--floor {spec}: no such file")
-            out.append((str(spec) if is_name(spec) else path.stem, str(path), None))
+            out.append(FloorChoice(str(spec) if is_name(spec) else path.stem, str(path), None))
         names = [n for n, *_ in out]
         if len(set(names)) != len(names):
             raise ConfigError(f"--floor: the same floor twice ({', '.join(names)})")
@@ -199,7 +200,7 @@ def _floors(args: argparse.Namespace) -> list[tuple[str, str | None, Any]]:
         if bad:
             raise ConfigError(f"--floor {bad[0]!r}: not in the suite; known: {', '.join(sorted(known))}")
         floors = [f for f in floors if f.name in args.floor]
-    return [(f.name, str(f.path), f) for f in floors]
+    return [FloorChoice(f.name, str(f.path), f) for f in floors]
 
 
 def _video(args: argparse.Namespace) -> dict[str, Any] | None:
@@ -221,12 +222,10 @@ def _video(args: argparse.Namespace) -> dict[str, Any] | None:
 
 
 def run(args: argparse.Namespace) -> int:
-    import json
-
     from tqdm import tqdm
 
     from opencsi._version import code_version
-    from opencsi.config import config_to_dict, load_config
+    from opencsi.config import load_config
     from opencsi.errors import ConfigError
 
     config = load_config(args.config)
@@ -247,47 +246,25 @@ def run(args: argparse.Namespace) -> int:
         return run_gui(config, followers, floors, args)
     video = _video(args)
     seeds = _seeds(args, config)
-    # trajectories and videos of the first seed only (the others are judged and counted)
-    tasks = [
-        {
-            "config": args.config,
-            "floor_config": fc,
-            "follower": spec,
-            "params": params,
-            "label": label,
-            "floor": fname,
-            "seed": seed,
-            "out": str(out) if seed == seeds[0] else None,
-            "video": video if seed == seeds[0] else None,
-        }
-        for seed in seeds
-        for label, spec, params in followers
-        for fname, fc, _ in floors
-    ]
-    from opencsi.workbench.suite import judge_seeds, lay_floor, run_tasks
+    from opencsi.workbench import run as follow_run
+    from opencsi.workbench.suite import lay_floor
 
+    tasks = follow_run.plan(args.config, followers, floors, seeds, out, video)
     out.mkdir(parents=True, exist_ok=True)
     bar = tqdm(total=len(tasks), unit="floor", desc="follow", disable=args.no_progress, file=sys.stderr)
-    results = run_tasks(
+    done = follow_run.run(
         tasks,
+        floors,
+        config,
         workers=args.workers,
         executor=args.executor,
         address=args.address,
         on_result=lambda t, r: bar.update(1),
     )
     bar.close()
-    all_results, results = results, [r for r in results if r.get("seed") == seeds[0]]
+    follow_run.write_metrics(out, done)
+    results, verdicts, over_seeds = done.results, done.verdicts, done.over_seeds
     suite = {f.name: f for _, _, f in floors if f is not None}
-    by_seed: dict[tuple[str, str], list] = {}
-    for r in all_results:
-        by_seed.setdefault((r["label"], r["floor"]), []).append((r.get("seed"), r["summary"]))
-    over_seeds = {k: judge_seeds(v, suite[k[1]].criteria) for k, v in by_seed.items() if k[1] in suite}
-    verdicts = {k: (v["passed"], v["why"]) for k, v in over_seeds.items()}
-    metrics = _metrics(results, verdicts, config, config_to_dict, code_version(), bool(suite))
-    metrics["seeds"] = seeds
-    for (label, floor), v in over_seeds.items():
-        metrics["followers"][label]["floors"][floor]["seeds"] = v
-    (out / "metrics.json").write_text(json.dumps(metrics, indent=2))
     if suite:
         _print_suite(results, verdicts, list(suite), over_seeds if len(seeds) > 1 else None)
     else:
@@ -306,52 +283,13 @@ def run(args: argparse.Namespace) -> int:
         }
         _, html_path = report.write(out, results, floor_cfgs, config.robot.ground_sensor_x_m, verdicts, prov)
         print(f"report: {html_path}")
-    errors = [(r["floor"], err) for r in results if (err := r["summary"].get("error"))]
+    errors = done.errors
     for floor, err in errors:
         print(
             f"opencsi follow: error on floor {floor!r}: {err} (trajectory so far in {out / 'trajectories'})",
             file=sys.stderr,
         )
     return EXIT_FOLLOWER if errors else 0
-
-
-def _metrics(results, verdicts, config, to_dict, version: str, suite: bool) -> dict[str, Any]:
-    followers: dict[str, Any] = {}
-    for r in results:
-        f = followers.setdefault(r["label"], {"lines": [], "floors": {}})
-        for m in r["lines"]:
-            f["lines"].append({**m, "floor": r["floor"]} if suite else m)
-        entry = {
-            "summary": r["summary"],
-            "sim_s": r["sim_s"],
-            "calibration_s": r.get("calibration_s", 0.0),
-            "wall_s": r["wall_s"],
-        }
-        if (r["label"], r["floor"]) in verdicts:
-            ok, why = verdicts[(r["label"], r["floor"])]
-            entry.update(passed=ok, why=why)
-        f["floors"][r["floor"]] = entry
-    for f in followers.values():
-        lines = f["lines"]
-        ct = [m["cross_track_rms_m"] for m in lines if m["cross_track_rms_m"] is not None]
-        mx = [m["cross_track_max_m"] for m in lines if m["cross_track_max_m"] is not None]
-        ends = [m["odometry_end_error_m"] for m in lines if m["odometry_end_error_m"] is not None]
-        f["summary"] = {
-            "completed": all(m["completed"] for m in lines),
-            "lines_completed": sum(m["completed"] for m in lines),
-            "lines": len(lines),
-            # the lines' RMS combined as an RMS over lines (each line weighs the same)
-            "cross_track_rms_m": (sum(v * v for v in ct) / len(ct)) ** 0.5 if ct else None,
-            "cross_track_max_m": max(mx) if mx else None,
-            "lost_line_events": sum(m["lost_line_events"] for m in lines),
-            "distance_m": sum(m["distance_m"] for m in lines),
-            "duration_s": sum(m["duration_s"] for m in lines),
-            "odometry_end_error_m": sum(ends) / len(ends) if ends else None,
-        }
-        if suite:
-            f["summary"]["floors_passed"] = sum(bool(v.get("passed")) for v in f["floors"].values())
-            f["summary"]["floors"] = len(f["floors"])
-    return {"followers": followers, "config": to_dict(config), "seed": config.seed, "code_version": version}
 
 
 def _fmt(v: Any) -> str:
@@ -363,8 +301,9 @@ def _seeds(args: argparse.Namespace, config) -> list[int]:
 
     if args.seeds < 1:
         raise ConfigError(f"--seeds must be >= 1, got {args.seeds}")
-    base = int(config.seed or 0)
-    return [base + k for k in range(args.seeds)]
+    from opencsi.workbench.run import seeds_from
+
+    return seeds_from(config, args.seeds)
 
 
 def _print_suite(results, verdicts, floor_names: list[str], over_seeds=None) -> None:
