@@ -109,6 +109,7 @@ def run(args: argparse.Namespace) -> int:
         resume=not args.fresh,
         plots=not args.no_plots,
         report_only=args.report_only,
+        batch_seeds=not args.no_batch_seeds,
     )
     print(write_markdown(board))
     print(f"leaderboard in {args.out}/leaderboard.{{json,md,html}}")

@@ -9,7 +9,8 @@ from opencsi.experiments import EXPERIMENTS as EXPERIMENT_NAMES
 
 
 def add_method_arguments(parser: argparse.ArgumentParser) -> None:
-    """``--model``, ``--model-param``, ``--localizer-config`` and ``--budget-s`` (experiment, benchmark)."""
+    """``--model``, ``--model-param``, ``--localizer-config``, ``--budget-s`` and ``--no-batch-seeds``
+    (experiment, benchmark)."""
     parser.add_argument(
         "--model",
         "--models",
@@ -39,6 +40,12 @@ def add_method_arguments(parser: argparse.ArgumentParser) -> None:
         type=float,
         default=None,
         help="wall-time budget per task for fit + predict, seconds; a method over it fails, naming itself",
+    )
+    parser.add_argument(
+        "--no-batch-seeds",
+        action="store_true",
+        help="train every seed alone (default: the seeds of a split and network train as one batched "
+        "program, each member as it would alone, with its own result file)",
     )
 
 
@@ -116,6 +123,7 @@ def run(args: argparse.Namespace) -> int:
         workers=args.workers,
         address=args.address,
         device=args.device,
+        batch_seeds=not args.no_batch_seeds,
         snapshots_per_location=None if spl == 0 else spl,
         max_epochs=args.epochs,
         lr=args.lr,

@@ -206,19 +206,21 @@ def run_benchmark(
     resume: bool = True,
     plots: bool = True,
     report_only: bool = False,
+    batch_seeds: bool = True,
 ) -> dict[str, Any]:
     """Plan, run (skipping saved results when ``resume``) and rank; writes ``DIR/leaderboard.{json,md,html}``
     and returns the leaderboard (``report_only``: from the saved results alone, running nothing). Tasks are
     run split by split, map by map, so an interrupted benchmark has whole cells done, and in each cell the
     seeded methods first (the trained networks: the longest tasks start first). Tasks that fail (a
     method over its budget, a wrong shape, NaN) leave no result file; the leaderboard is written from the
-    others and a :class:`~opencsi.localization.seam.LocalizerError` names the failures afterwards."""
+    others and a :class:`~opencsi.localization.seam.LocalizerError` names the failures afterwards.
+    ``batch_seeds`` trains the seeds of a (map, split, method) cell as one batched program
+    (:func:`opencsi.experiments.tasks.sweep_tasks`), each with the result file it would have alone."""
     from tqdm import tqdm
 
     from opencsi import code_version
-    from opencsi.core.executors import run_sweep
     from opencsi.experiments.leaderboard import build_leaderboard, write_outputs
-    from opencsi.experiments.tasks import run_task_safe
+    from opencsi.experiments.tasks import sweep_tasks
     from opencsi.localization.seam import LocalizerError, is_deterministic
 
     out = Path(out_dir)
@@ -280,8 +282,13 @@ def run_benchmark(
         p.write_text(json.dumps(res))
 
     t0 = time.perf_counter()
-    done = run_sweep(
-        todo, executor=executor, workers=workers, address=address, on_result=save, fn=run_task_safe
+    done = sweep_tasks(
+        todo,
+        batch_seeds=batch_seeds,
+        executor=executor,
+        workers=workers,
+        address=address,
+        on_result=save,
     )
     bar.close()
     for t, r in zip(todo, done, strict=True):
@@ -296,6 +303,7 @@ def run_benchmark(
         "executor": executor,
         "workers": workers,
         "device": device,
+        "batch_seeds": batch_seeds,
         "max_epochs": max_epochs,
         "budget_s": budget_s,
         "code_version": code_version(),

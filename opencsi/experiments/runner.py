@@ -240,6 +240,7 @@ def run_experiment(
     workers: int | None = None,
     address: str | None = None,
     device: str = "cpu",
+    batch_seeds: bool = True,
     snapshots_per_location: int | None = -1,
     max_epochs: int | None = None,
     lr: float | None = None,
@@ -256,12 +257,13 @@ def run_experiment(
     ``NAME=SPEC`` (:func:`opencsi.localization.seam.parse_method`); ``method_params`` maps a name to its
     constructor's parameters; ``budget_s`` bounds each task's fit + predict. A method that fails leaves no
     result file; the others are saved and the run raises a :class:`~opencsi.localization.seam.
-    LocalizerError` naming the failures.
+    LocalizerError` naming the failures. ``batch_seeds`` trains the seeds of a (split, method) as one
+    batched program (:func:`opencsi.experiments.tasks.sweep_tasks`), each with the result file it would
+    have alone; ``False`` trains every task alone.
     """
     from opencsi import code_version
-    from opencsi.core.executors import run_sweep
     from opencsi.experiments.report import summarize_experiment, write_markdown
-    from opencsi.experiments.tasks import run_task_safe, task_id
+    from opencsi.experiments.tasks import sweep_tasks, task_id
     from opencsi.localization.data import load_features
     from opencsi.localization.seam import (
         LocalizerError,
@@ -355,8 +357,13 @@ def run_experiment(
         (out / "results" / f"{task['task_id']}.json").write_text(json.dumps(res))
         log.info("done %s (%.1f s)", task["task_id"], res["time_s"])
 
-    done = run_sweep(
-        todo, executor=executor, workers=workers, address=address, on_result=save, fn=run_task_safe
+    done = sweep_tasks(
+        todo,
+        batch_seeds=batch_seeds,
+        executor=executor,
+        workers=workers,
+        address=address,
+        on_result=save,
     )
     failed = [r for r in done if "error" in r]
     if failed:
@@ -375,6 +382,7 @@ def run_experiment(
         "snapshots_per_location": spl,
         "executor": executor,
         "device": device,
+        "batch_seeds": batch_seeds,
         "features": str(features),
         "features_sha256": results[0]["features_sha256"],
         "code_version": code_version(),

@@ -84,23 +84,10 @@ def subsample_rows(location_id: np.ndarray, snapshot_id: np.ndarray, per_locatio
     return np.sort(np.concatenate(keep)) if keep else np.zeros(0, np.int64)
 
 
-def run_task(task: dict[str, Any]) -> dict[str, Any]:
-    """Run one task; returns the result dict (per-test-location errors, history, provenance).
-
-    Task keys: ``experiment``, ``features`` (path), ``features_sha256``, ``split_path``, ``split_name``,
-    ``split_hash``, ``method`` (the name results go under), ``seed``, ``train`` (a TrainConfig as dict),
-    ``snapshots_per_location`` (int or None), ``checkpoint_dir`` (str or None); optional ``method_spec``
-    (the localizer spec, default ``method``; a file spec travels as a string and is loaded again in the
-    worker), ``method_params`` (its constructor's parameters), ``budget_s`` (seconds for fit + predict),
-    ``map`` (a benchmark's map name).
-    """
-    from opencsi import code_version
+def _task_rows(task: dict[str, Any]):
+    """The task's feature set (cached per process), split and train / validation / test rows."""
     from opencsi.experiments.splits import Split
-    from opencsi.localization.metrics import location_errors, summarize
-    from opencsi.localization.seam import Snapshots, make_localizer, run_localizer
-    from opencsi.localization.train import TrainConfig
 
-    t0 = time.perf_counter()
     fs = _feature_set(task["features"], task.get("features_sha256", ""))
     split = Split.load(task["split_path"])
     if split.hash != task["split_hash"]:
@@ -110,26 +97,30 @@ def run_task(task: dict[str, Any]) -> dict[str, Any]:
     keep = subsample_rows(fs.location_id, fs.snapshot_id, task.get("snapshots_per_location"))
     loc_kept = fs.location_id[keep]
     tr, va, te = (keep[np.isin(loc_kept, ids)] for ids in (split.train, split.val, split.test))
-    cfg = TrainConfig(**task["train"])
-    want_ckpt = bool(task.get("checkpoint_dir"))
-    name = task["method"]
-    loc = make_localizer(
-        task.get("method_spec") or name,
+    return fs, split, tr, va, te
+
+
+def _make(task: dict[str, Any]):
+    from opencsi.localization.seam import make_localizer
+    from opencsi.localization.train import TrainConfig
+
+    return make_localizer(
+        task.get("method_spec") or task["method"],
         task.get("method_params"),
         seed=int(task["seed"]),
-        train=cfg,
-        name=name,
+        train=TrainConfig(**task["train"]),
+        name=task["method"],
     )
-    out = run_localizer(
-        loc,
-        name,
-        Snapshots.of(fs, tr),
-        Snapshots.of(fs, va),
-        Snapshots.of(fs, te, labelled=False),
-        budget_s=task.get("budget_s"),
-    )
+
+
+def _result(task, fs, split, tr, va, te, loc, pred_m, fit_s: float, predict_s: float) -> dict[str, Any]:
+    """A task's result dict (and its checkpoint, when the task asks for one)."""
+    from opencsi import code_version
+    from opencsi.localization.metrics import location_errors, summarize
+
+    name = task["method"]
     test_ids, row_loc = np.unique(fs.location_id[te], return_inverse=True)
-    le = location_errors(out.pred_m, fs.position_m[te], row_loc.ravel())
+    le = location_errors(pred_m, fs.position_m[te], row_loc.ravel())
     tid = task.get("task_id") or task_id(task)
     result: dict[str, Any] = {
         "task_id": tid,
@@ -152,8 +143,8 @@ def run_task(task: dict[str, Any]) -> dict[str, Any]:
             "snapshots_per_location": task.get("snapshots_per_location"),
             "budget_s": task.get("budget_s"),
         },
-        "fit_s": out.fit_s,
-        "predict_s": out.predict_s,
+        "fit_s": fit_s,
+        "predict_s": predict_s,
         "n_rows": {"train": int(len(tr)), "val": int(len(va)), "test": int(len(te))},
         "n_locations": {
             "train": int(len(split.train)),
@@ -171,7 +162,7 @@ def run_task(task: dict[str, Any]) -> dict[str, Any]:
         },
         "snapshot_errors": summarize(le["snapshot_m"]),
     }
-    if want_ckpt and callable(getattr(loc, "checkpoint", None)):
+    if task.get("checkpoint_dir") and callable(getattr(loc, "checkpoint", None)):
         from opencsi.localization.train import save_checkpoint
 
         model, ck = loc.checkpoint()
@@ -188,8 +179,173 @@ def run_task(task: dict[str, Any]) -> dict[str, Any]:
         path = Path(task["checkpoint_dir"]) / f"{tid}.pt"
         save_checkpoint(path, model, ck)
         result["checkpoint"] = str(path)
+    return result
+
+
+def run_task(task: dict[str, Any]) -> dict[str, Any]:
+    """Run one task; returns the result dict (per-test-location errors, history, provenance).
+
+    Task keys: ``experiment``, ``features`` (path), ``features_sha256``, ``split_path``, ``split_name``,
+    ``split_hash``, ``method`` (the name results go under), ``seed``, ``train`` (a TrainConfig as dict),
+    ``snapshots_per_location`` (int or None), ``checkpoint_dir`` (str or None); optional ``method_spec``
+    (the localizer spec, default ``method``; a file spec travels as a string and is loaded again in the
+    worker), ``method_params`` (its constructor's parameters), ``budget_s`` (seconds for fit + predict),
+    ``map`` (a benchmark's map name).
+    """
+    from opencsi.localization.seam import Snapshots, run_localizer
+
+    t0 = time.perf_counter()
+    fs, split, tr, va, te = _task_rows(task)
+    loc = _make(task)
+    out = run_localizer(
+        loc,
+        task["method"],
+        Snapshots.of(fs, tr),
+        Snapshots.of(fs, va),
+        Snapshots.of(fs, te, labelled=False),
+        budget_s=task.get("budget_s"),
+    )
+    result = _result(task, fs, split, tr, va, te, loc, out.pred_m, out.fit_s, out.predict_s)
     result["time_s"] = time.perf_counter() - t0
     return result
+
+
+# ----------------------------------------------------------------------------- seeds trained as one
+
+#: most members one batched training holds (memory: the paper CNN's weights, gradients, Adam moments
+#: and best weights are ~34 MB a member; activations at batch 512 ~16 MB a member)
+MAX_GROUP = 30
+#: what members of a batched group may differ by
+_MEMBER_KEYS = ("seed", "task_id")
+
+
+def group_key(task: dict[str, Any]) -> str | None:
+    """Tasks with the same key differ only by seed and train as one batched program (:func:`run_group`);
+    ``None`` for a task that trains alone (one with a time budget: its budget is its own)."""
+    if task.get("budget_s") is not None:
+        return None
+    return json.dumps({k: v for k, v in task.items() if k not in _MEMBER_KEYS}, sort_keys=True, default=str)
+
+
+def group_tasks(tasks: list[dict[str, Any]], max_size: int = MAX_GROUP) -> list[list[dict[str, Any]]]:
+    """Tasks gathered into groups of one :func:`group_key` (at most ``max_size`` each), in the order of
+    each group's first task; a task without a key is a group of its own."""
+    groups: list[list[dict[str, Any]]] = []
+    open_: dict[str, list[dict[str, Any]]] = {}
+    for t in tasks:
+        key = group_key(t)
+        g = open_.get(key) if key is not None else None
+        if g is None or len(g) >= max_size:
+            g = []
+            groups.append(g)
+            if key is not None:
+                open_[key] = g
+        g.append(t)
+    return groups
+
+
+def run_group(group: dict[str, Any]) -> dict[str, Any]:
+    """Run the tasks of ``group["tasks"]`` (one :func:`group_key`): networks of one kind
+    (:func:`opencsi.localization.methods.group_key`) as one batched training
+    (:func:`~opencsi.localization.methods.fit_networks`), the data loaded and z-scored once; any other
+    method task by task. Returns ``{"results": [...]}``, one result per task in order, each as
+    :func:`run_task` gives it alone, plus ``batched``: the group's size and its fit and predict seconds
+    (``fit_s`` and ``predict_s`` are the group's shares per member)."""
+    from opencsi.localization import methods as M
+    from opencsi.localization.seam import LocalizerError, Snapshots, check_predictions
+
+    tasks = group["tasks"]
+    t0 = time.perf_counter()
+    locs = [_make(t) for t in tasks]
+    keys = {M.group_key(loc) for loc in locs}
+    if len(tasks) == 1 or len(keys) != 1 or None in keys:
+        return {"results": [run_task_safe(t) for t in tasks]}
+    fs, split, tr, va, te = _task_rows(tasks[0])
+    name = tasks[0]["method"]
+    try:
+        t1 = time.perf_counter()
+        M.fit_networks(locs, Snapshots.of(fs, tr), Snapshots.of(fs, va))
+        t2 = time.perf_counter()
+        preds = M.predict_networks(locs, Snapshots.of(fs, te, labelled=False))
+        t3 = time.perf_counter()
+    except Exception as exc:
+        raise LocalizerError(f"method {name!r}: batched training raised {type(exc).__name__}: {exc}") from exc
+    k = len(tasks)
+    out = []
+    for t, loc, p in zip(tasks, locs, preds, strict=True):
+        r = _result(
+            t, fs, split, tr, va, te, loc, check_predictions(name, p, len(te)), (t2 - t1) / k, (t3 - t2) / k
+        )
+        r["batched"] = {"members": k, "group_fit_s": t2 - t1, "group_predict_s": t3 - t2}
+        out.append(r)
+    wall = time.perf_counter() - t0
+    for r in out:
+        r["time_s"] = wall / k
+    return {"results": out}
+
+
+def run_group_safe(group: dict[str, Any]) -> dict[str, Any]:
+    """:func:`run_group`, with a failure returned per task as :func:`run_task_safe` returns it."""
+    try:
+        return run_group(group)
+    except Exception as exc:
+        return {"results": [_failure(t, exc) for t in group["tasks"]]}
+
+
+def sweep_tasks(
+    tasks: list[dict[str, Any]],
+    *,
+    batch_seeds: bool = True,
+    executor: str = "local",
+    workers: int | None = None,
+    address: str | None = None,
+    on_result=None,
+) -> list[dict[str, Any]]:
+    """Run tasks on the sweep executors (:func:`opencsi.core.executors.run_sweep`); with ``batch_seeds``
+    the tasks that differ only by seed go as one group (:func:`group_tasks`, :func:`run_group`) to one
+    worker. ``on_result(task, result)`` is called per task; the results come back in task order."""
+    from opencsi.core.executors import run_sweep
+
+    if not batch_seeds:
+        return run_sweep(
+            tasks, executor=executor, workers=workers, address=address, on_result=on_result, fn=run_task_safe
+        )
+    groups = [{"tasks": g} for g in group_tasks(list(tasks))]
+
+    def each(group: dict[str, Any], res: dict[str, Any]) -> None:
+        if on_result:
+            for t, r in zip(group["tasks"], res["results"], strict=True):
+                on_result(t, r)
+
+    done = run_sweep(
+        groups, executor=executor, workers=workers, address=address, on_result=each, fn=run_group_safe
+    )
+    by_id = {}
+    for g, res in zip(groups, done, strict=True):
+        for t, r in zip(g["tasks"], res["results"], strict=True):
+            by_id[id(t)] = r
+    return [by_id[id(t)] for t in tasks]
+
+
+def _failure(task: dict[str, Any], exc: BaseException | None = None) -> dict[str, Any]:
+    """A task's failure as a result: ``{"task_id", "method", "error", "traceback"}``."""
+    import sys
+    import traceback
+
+    from opencsi.errors import OpenCSIError
+
+    exc = exc or sys.exc_info()[1]
+    msg = (
+        str(exc)
+        if isinstance(exc, OpenCSIError)
+        else f"method {task['method']!r}: {type(exc).__name__}: {exc}"
+    )
+    return {
+        "task_id": task.get("task_id") or task_id(task),
+        "method": task["method"],
+        "error": msg,
+        "traceback": traceback.format_exc(),
+    }
 
 
 def run_task_safe(task: dict[str, Any]) -> dict[str, Any]:
@@ -198,19 +354,4 @@ def run_task_safe(task: dict[str, Any]) -> dict[str, Any]:
     try:
         return run_task(task)
     except Exception as exc:
-        import traceback
-
-        from opencsi.errors import OpenCSIError
-
-        msg = (
-            str(exc)
-            if isinstance(exc, OpenCSIError)
-            else f"method {task['method']!r}: {type(exc).__name__}: {exc}"
-        )
-        return {
-            "task_id": task.get("task_id") or task_id(task),
-            "method": task["method"],
-            "error": msg,
-            "traceback": traceback.format_exc(),
-        }
-
+        return _failure(task, exc)

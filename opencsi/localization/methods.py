@@ -326,6 +326,72 @@ class KnnCNN(PaperCNN):
         return self.gate_.predict_with(features.features, super().predict(features))
 
 
+def group_key(loc: Any) -> tuple | None:
+    """What members of one batched training must share (:func:`fit_networks`), or ``None`` when ``loc``
+    cannot join one: a :class:`Network` whose ``fit`` and ``predict`` are :class:`Network`'s own (a
+    subclass that adds to them, such as :class:`KnnCNN`, trains alone)."""
+    from opencsi.localization.models import MODEL_BUILDERS
+
+    cls = type(loc)
+    if not isinstance(loc, Network) or cls.fit is not Network.fit or cls.predict is not Network.predict:
+        return None
+    if cls.predict_network is not Network.predict_network or loc.arch not in MODEL_BUILDERS:
+        return None
+    return (cls, loc.arch, loc.inputs, loc.cfg)
+
+
+def fit_networks(nets: list[Network], train: Snapshots, validation: Snapshots) -> list[Network]:
+    """Fit networks that differ only by seed (one :func:`group_key`) as one batched program
+    (:func:`opencsi.localization.train.fit_group`): the inputs are prepared and z-scored once for all
+    of them, and each ends as its own :meth:`Network.fit` would leave it (weights, history, ``chosen_``).
+    """
+    from opencsi.localization.models import build_network
+    from opencsi.localization.train import fit_group, seeded_networks
+
+    keys = {group_key(n) for n in nets}
+    if len(keys) != 1 or None in keys:
+        raise ValueError("fit_networks: the networks must share their class, architecture, inputs and config")
+    first = nets[0]
+    x_train = _inputs(train.features, first.inputs)
+    std = Standardizer.fit(x_train)
+    scaler = TargetScaler.fit(train.labels())
+    in_channels = int(x_train.shape[1])
+    seeds = [n.seed for n in nets]
+    models, gens = seeded_networks(lambda: build_network(first.arch, in_channels), seeds, first.cfg.device)
+    x_val = std(_inputs(validation.features, first.inputs))
+    results = fit_group(
+        models,
+        std(x_train),
+        scaler.forward(train.labels()),
+        x_val,
+        scaler.forward(validation.labels()),
+        first.cfg,
+        seeds,
+        gens,
+    )
+    for net, res in zip(nets, results, strict=True):
+        net.std_, net.scaler_, net.in_channels_ = std, scaler, in_channels
+        net.model_ = res.model
+        net.history_ = res.history()
+        net.chosen_ = {"lr": net.cfg.lr, "weight_decay": net.cfg.weight_decay}
+    return nets
+
+
+def predict_networks(nets: list[Network], features: Snapshots) -> list[np.ndarray]:
+    """Each network's :meth:`Network.predict` of ``features`` (positions in metres), computed for all of
+    them as one batched program on inputs prepared once (they must share a :func:`group_key` and the input
+    pipeline :func:`fit_networks` gave them)."""
+    from opencsi.localization.train import predict_group
+
+    first = nets[0]
+    if any(n.std_ is not first.std_ or n.scaler_ is not first.scaler_ for n in nets):
+        raise ValueError("predict_networks: the networks were not fitted together (fit_networks)")
+    x = first._x(features.features)
+    seeds = [n.seed + 3 for n in nets] if first.cfg.random_inputs else None
+    out = predict_group([n.model_ for n in nets], x, device=first.cfg.device, random_seeds=seeds)
+    return [first.scaler_.inverse(o) for o in out]
+
+
 def load_model(path):
     """Rebuild a network and its input pipeline from a checkpoint (loaded with ``weights_only=True``).
 

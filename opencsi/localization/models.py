@@ -95,3 +95,115 @@ def build_network(arch: str, in_channels: int) -> nn.Module:
         return MODEL_BUILDERS[arch](in_channels)
     except KeyError:
         raise ValueError(f"unknown architecture {arch!r}; known: {sorted(MODEL_BUILDERS)}") from None
+
+
+# ---------------------------------------------------------------------------- many networks as one
+
+
+class GroupedNetworks:
+    """K networks of one architecture (:class:`PaperCNN` or :class:`MLPNet`, the same shapes) run as one
+    batched program: their parameters stacked along a leading member axis, every layer a batched matrix
+    product (``torch.baddbmm``) over the members (the "grouped layers" way of training an ensemble).
+
+    Member ``k``'s outputs are those of ``models[k]`` up to floating-point summation order: the 39 x 1
+    and 1 x 1 convolutions are products over the (point, channel) and channel axes, the flatten order of
+    :class:`PaperCNN` (channel-major, then port) is kept by permuting ``fc1``'s weight on the fly. Dropout
+    draws member ``k``'s mask from ``generators[k]`` with the same call ``torch.nn.functional.dropout``
+    makes on a CPU tensor (``bernoulli_(1 - p)`` then ``/ (1 - p)``), so a generator holding the global RNG
+    state a lone run would have gives the lone run's masks.
+
+    Attributes:
+        params: name (as in ``models[0].named_parameters()``) -> float32 ``[K, *shape]`` leaf tensors.
+    """
+
+    def __init__(self, models: list[nn.Module], device: torch.device | str = "cpu") -> None:
+        if not models:
+            raise ValueError("GroupedNetworks needs at least one network")
+        kinds = {type(m) for m in models}
+        if len(kinds) != 1 or not issubclass(next(iter(kinds)), (PaperCNN, MLPNet)):
+            raise ValueError(f"GroupedNetworks takes PaperCNN or MLPNet networks of one kind, got {kinds}")
+        first = models[0]
+        if any(True for _ in first.buffers()):
+            raise ValueError(f"{type(first).__name__}: networks with buffers cannot be grouped")
+        self.kind = type(first)
+        self.names = [n for n, _ in first.named_parameters()]
+        shapes = {n: p.shape for n, p in first.named_parameters()}
+        for m in models[1:]:
+            if {n: p.shape for n, p in m.named_parameters()} != shapes:
+                raise ValueError("GroupedNetworks: the networks' parameter shapes differ")
+        self.params = {
+            n: torch.stack([dict(m.named_parameters())[n].detach() for m in models])
+            .to(device)
+            .clone()
+            .requires_grad_(True)
+            for n in self.names
+        }
+        if self.kind is PaperCNN:
+            self.n_ports = first.n_ports
+            self.dropouts = [float(first.drop.p)]
+        else:
+            self.linears = [f"net.{i}" for i, m in enumerate(first.net) if isinstance(m, nn.Linear)]
+            self.dropouts = [float(m.p) for m in first.net if isinstance(m, nn.Dropout)]
+
+    def __len__(self) -> int:
+        return int(self.params[self.names[0]].shape[0])
+
+    @property
+    def row_width(self) -> int:
+        """Floats of the widest activation one input row makes in one member (sizes evaluation chunks)."""
+        if self.kind is PaperCNN:
+            return int(self.params["conv2.weight"].shape[1]) * self.n_ports
+        return max(max(self.params[f"{n}.weight"].shape[1:]) for n in self.linears)
+
+    def keep(self, members: list[int] | torch.Tensor) -> None:
+        """Keep only these members (new leaf tensors, in the given order)."""
+        idx = torch.as_tensor(members, dtype=torch.long, device=self.params[self.names[0]].device)
+        self.params = {n: p.detach()[idx].clone().requires_grad_(True) for n, p in self.params.items()}
+
+    def state_dict(self, k: int) -> dict[str, torch.Tensor]:
+        """Member ``k``'s weights as its network's ``state_dict`` (detached CPU copies)."""
+        return {n: p[k].detach().cpu().clone() for n, p in self.params.items()}
+
+    @staticmethod
+    def _linear(h: torch.Tensor, w: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
+        """``h`` ``[K, B, in]`` (or ``[B, in]``, shared by every member) -> ``[K, B, out]``."""
+        if h.dim() == 2:
+            return torch.matmul(h, w.transpose(1, 2)) + b.unsqueeze(1)
+        return torch.baddbmm(b.unsqueeze(1), h, w.transpose(1, 2))
+
+    def _dropout(self, h: torch.Tensor, p: float, generators: list[torch.Generator] | None) -> torch.Tensor:
+        if generators is None or p == 0.0:
+            return h
+        if len(generators) != h.shape[0]:
+            raise ValueError(f"{len(generators)} dropout generators for {h.shape[0]} members")
+        masks = torch.stack(
+            [torch.empty(h.shape[1:], device=h.device).bernoulli_(1 - p, generator=g) for g in generators]
+        )
+        return h * masks.div_(1 - p)
+
+    def forward(self, x: torch.Tensor, generators: list[torch.Generator] | None = None) -> torch.Tensor:
+        """Outputs ``[K, B, 2]`` for inputs ``[K, B, C, P, ports]`` (each member its own rows) or
+        ``[B, C, P, ports]`` (the same rows for every member). ``generators``: one per member, dropout
+        on (training); ``None``: dropout off (evaluation)."""
+        p = self.params
+        if self.kind is MLPNet:
+            h = torch.flatten(x, -3)
+            di = 0
+            for i, name in enumerate(self.linears):
+                h = self._linear(h, p[f"{name}.weight"], p[f"{name}.bias"])
+                if i < len(self.linears) - 1:
+                    h = self._dropout(torch.relu(h), self.dropouts[di], generators)
+                    di += 1
+            return h
+        c, pts, q = x.shape[-3:]
+        lead = x.shape[:-3]
+        xr = x.reshape(*lead, c * pts, q).transpose(-1, -2).reshape(*lead[:-1], lead[-1] * q, c * pts)
+        k = len(self)
+        h = torch.relu(self._linear(xr, p["conv1.weight"].reshape(k, -1, c * pts), p["conv1.bias"]))
+        h = torch.relu(self._linear(h, p["conv2.weight"].reshape(k, -1, h.shape[-1]), p["conv2.bias"]))
+        b = lead[-1]
+        h = h.reshape(k, b, q * h.shape[-1])  # member, row, (port, channel): port-major
+        w1 = p["fc1.weight"]
+        w1 = w1.reshape(k, w1.shape[1], -1, q).transpose(-1, -2).reshape(k, w1.shape[1], -1)
+        h = self._dropout(torch.relu(self._linear(h, w1, p["fc1.bias"])), self.dropouts[0], generators)
+        return self._linear(h, p["fc2.weight"], p["fc2.bias"])

@@ -4,6 +4,11 @@ The paper's recipe (reference.md §1.4): loss (MSE_x + MSE_y)/2, Adam with weigh
 validation loss; batch 512 here. Inputs are z-scored by the caller (:class:`~opencsi.localization.data.
 Standardizer`) and targets scaled by :class:`~opencsi.localization.data.TargetScaler`.
 
+:func:`fit_group` trains K networks that differ only by seed as one batched program
+(:class:`~opencsi.localization.models.GroupedNetworks`), each member exactly as :func:`fit` would train
+it alone: its own initial weights, batch order, dropout masks, random inputs, Adam state, early stopping
+and restarts; a stopped member leaves the batch with its best weights.
+
 Two modes (:attr:`TrainConfig.mode`):
 
 - ``faithful`` (the default, and what ``--scale paper`` uses): the recipe as the paper gives it: batch 512,
@@ -184,7 +189,7 @@ def _evaluate_loss(
 ) -> float:
     model.eval()
     total, n = 0.0, 0
-    with torch.no_grad():
+    with torch.inference_mode():
         for i in range(0, x.shape[0], batch):
             xb = x[i : i + batch]
             if random_inputs:
@@ -306,6 +311,295 @@ def fit(
     return res
 
 
+#: float32 elements the widest activation of one grouped evaluation chunk may hold (128 MiB)
+EVAL_ELEMENTS = 1 << 25
+#: rows of a lone run's evaluation / prediction batch; the random-input baseline's N(0, 1) inputs are drawn
+#: in chunks of this many rows, so a grouped member draws the same numbers
+EVAL_BATCH = 4096
+#: Adam's defaults (torch.optim.Adam: betas, eps), which :func:`fit` uses
+ADAM_BETAS = (0.9, 0.999)
+ADAM_EPS = 1e-8
+
+
+def seeded_networks(build, seeds: list[int], device: str = "cpu") -> tuple[list[nn.Module], list[Any]]:
+    """One network per seed built as a lone run builds it (``torch.manual_seed(seed)``, then ``build()``),
+    and for each a dropout generator in the state the lone run's dropout draws from: on CPU the global
+    RNG state right after the build, so :func:`fit_group` gives the lone run's masks; on CUDA a generator
+    seeded with ``seed`` (the fused CUDA dropout kernel draws its masks differently, so there the members
+    match lone runs in distribution, not mask for mask)."""
+    dev = resolve_device(device)
+    models, gens = [], []
+    for s in seeds:
+        torch.manual_seed(int(s))
+        models.append(build())
+        if dev.type == "cpu":
+            g = torch.Generator()
+            g.set_state(torch.get_rng_state())
+        else:
+            g = torch.Generator(device=dev).manual_seed(int(s))
+        gens.append(g)
+    return models, gens
+
+
+def _adam_step(
+    params: dict[str, torch.Tensor],
+    m1: dict[str, torch.Tensor],
+    m2: dict[str, torch.Tensor],
+    lrs: list[float],
+    steps: list[int],
+    weight_decay: float,
+) -> None:
+    """One Adam step on stacked members (the arithmetic of ``torch.optim.Adam``'s single-tensor update,
+    L2 weight decay added to the gradient), member ``j`` at learning rate ``lrs[j]`` and step ``steps[j]``
+    (1-based)."""
+    b1, b2 = ADAM_BETAS
+    uniform = len(set(lrs)) == 1 and len(set(steps)) == 1
+    with torch.no_grad():
+        for name, p in params.items():
+            g = p.grad
+            if weight_decay:
+                g = g.add(p, alpha=weight_decay)
+            m1[name].lerp_(g, 1 - b1)
+            m2[name].mul_(b2).addcmul_(g, g, value=1 - b2)
+            rows = [slice(None)] if uniform else [slice(j, j + 1) for j in range(len(lrs))]
+            for j, sl in enumerate(rows):
+                step = float(steps[j])
+                step_size = lrs[j] / (1 - b1**step)
+                denom = (m2[name][sl].sqrt() / (1 - b2**step) ** 0.5).add_(ADAM_EPS)
+                p[sl].addcdiv_(m1[name][sl], denom, value=-step_size)
+
+
+def _member_loss(out: torch.Tensor, y: torch.Tensor) -> torch.Tensor:
+    """(MSE_x + MSE_y)/2 of each member: ``out``, ``y`` ``[K, B, 2]`` -> ``[K]``."""
+    return 0.5 * (((out[..., 0] - y[..., 0]) ** 2).mean(1) + ((out[..., 1] - y[..., 1]) ** 2).mean(1))
+
+
+def _group_outputs(net, x, dev, random_seeds: list[int] | None, each) -> None:
+    """Evaluation of every member of ``net`` over the rows of ``x`` (a tensor on ``dev`` or a numpy array),
+    in inference mode and chunks as large as :data:`EVAL_ELEMENTS` allows; ``each(start, out [K, c, 2])``
+    is called per chunk. ``random_seeds``: N(0, 1) inputs instead, member ``j`` drawing them from a
+    generator seeded ``random_seeds[j]`` in chunks of :data:`EVAL_BATCH` rows as a lone run does."""
+    k = len(net)
+    rows = int(max(1, min(EVAL_BATCH, EVAL_ELEMENTS // max(1, k * net.row_width))))
+    n = int(x.shape[0])
+    with torch.inference_mode():
+        if random_seeds is None:
+            for i in range(0, n, rows):
+                xb = x[i : i + rows]
+                if not isinstance(xb, torch.Tensor):
+                    xb = torch.from_numpy(np.ascontiguousarray(xb, np.float32))
+                each(i, net.forward(xb.to(dev)))
+            return
+        gens = [torch.Generator(device=dev).manual_seed(int(s)) for s in random_seeds]
+        shape = tuple(x.shape[1:])
+        for i in range(0, n, EVAL_BATCH):
+            c = min(EVAL_BATCH, n - i)
+            noise = torch.stack([torch.randn((c, *shape), generator=g, device=dev) for g in gens])
+            for j in range(0, c, rows):
+                each(i + j, net.forward(noise[:, j : j + rows]))
+
+
+def fit_group(
+    models: list[nn.Module],
+    x_train: np.ndarray,
+    y_train: np.ndarray,
+    x_val: np.ndarray,
+    y_val: np.ndarray,
+    cfg: TrainConfig,
+    seeds: list[int],
+    dropout_generators: list[Any] | None = None,
+) -> list[TrainResult]:
+    """Train K networks of one architecture on the same data as one batched program, each as :func:`fit`
+    would train it alone with its seed.
+
+    Args:
+        models: the members (:class:`~opencsi.localization.models.PaperCNN` or ``MLPNet``, one kind), their
+            initial weights from their seeds (:func:`seeded_networks`).
+        x_train, y_train, x_val, y_val: as :func:`fit`; held once, every member reads the same tensors.
+        cfg: hyper-parameters, the same for every member.
+        seeds: member ``k``'s seed: its batch order, random inputs and validation noise as in :func:`fit`.
+        dropout_generators: member ``k``'s dropout masks come from ``dropout_generators[k]``
+            (:func:`seeded_networks` gives the lone runs' ones); ``None``: generators seeded by the seeds.
+    Returns:
+        One :class:`TrainResult` per member, its ``model`` (the member's own module) holding its best
+        epoch's weights. A member that stops (early, diverged, at ``max_epochs``) is frozen and leaves the
+        batch; the others go on.
+
+    Member ``k`` matches a lone :func:`fit` of ``models[k]`` up to floating-point summation order in the
+    batched products (relative 1e-7 a step on CPU; the test suite checks the best epochs and predictions).
+    """
+    from opencsi.localization.models import GroupedNetworks
+
+    k_all = len(models)
+    if len(seeds) != k_all:
+        raise ValueError(f"fit_group: {len(seeds)} seeds for {k_all} networks")
+    dev = resolve_device(cfg.device)
+    xt = torch.from_numpy(np.ascontiguousarray(x_train, np.float32)).to(dev)
+    yt = torch.from_numpy(np.ascontiguousarray(y_train, np.float32)).to(dev)
+    xv = torch.from_numpy(np.ascontiguousarray(x_val, np.float32)).to(dev)
+    yv = torch.from_numpy(np.ascontiguousarray(y_val, np.float32)).to(dev)
+    n = xt.shape[0]
+    batch = cfg.effective_batch(n)
+    steps_per_epoch = max(1, -(-n // batch))
+    warmup_steps = int(round(cfg.warmup_epochs * steps_per_epoch)) if cfg.robust else 0
+    patience = cfg.effective_patience()
+    min_epochs = cfg.min_epochs if cfg.robust else 0
+    net = GroupedNetworks(models, dev)
+    gens = dropout_generators or [torch.Generator(device=dev).manual_seed(int(s)) for s in seeds]
+    perm_gens = [torch.Generator(device="cpu").manual_seed(int(s)) for s in seeds]
+    noise_gens = (
+        [torch.Generator(device=dev).manual_seed(int(s) + 1) for s in seeds] if cfg.random_inputs else None
+    )
+    res = [TrainResult(model=m, batch_size=batch, lr=cfg.lr) for m in models]
+    c_train, c_val = _centroid_loss(yt), _centroid_loss(yv)
+    for r in res:
+        r.centroid_train_loss, r.centroid_val_loss = c_train, c_val
+    diverged_above = cfg.divergence_factor * c_train
+    init = (
+        {nm: p.detach().clone() for nm, p in net.params.items()} if cfg.robust and cfg.max_restarts else None
+    )
+    lr = [cfg.lr] * k_all
+    step, epoch, bad = [0] * k_all, [0] * k_all, [0] * k_all
+    best = [float("inf")] * k_all
+    best_state: list[dict[str, torch.Tensor] | None] = [None] * k_all
+    smooth: list[float | None] = [None] * k_all
+    active = list(range(k_all)) if cfg.max_epochs > 0 else []
+    m1 = {nm: torch.zeros_like(p) for nm, p in net.params.items()}
+    m2 = {nm: torch.zeros_like(p) for nm, p in net.params.items()}
+    shape = tuple(xt.shape[1:])
+
+    def finish(k: int, j: int) -> None:
+        res[k].model.load_state_dict(net.state_dict(j))
+        if best_state[k] is not None:
+            res[k].model.load_state_dict(best_state[k])
+        res[k].model.to(dev)
+        res[k].lr = lr[k]
+
+    while active:
+        perms = torch.stack([torch.randperm(n, generator=perm_gens[k]) for k in active]).to(dev)
+        totals = [0.0] * len(active)
+        for i in range(0, n, batch):
+            idx = perms[:, i : i + batch]
+            if noise_gens is not None:
+                xb = torch.stack(
+                    [torch.randn((idx.shape[1], *shape), generator=noise_gens[k], device=dev) for k in active]
+                )
+            else:
+                xb = xt[idx]
+            per = _member_loss(net.forward(xb, [gens[k] for k in active]), yt[idx])
+            for p in net.params.values():
+                p.grad = None
+            per.sum().backward()
+            lrs = [lr[k] * (min(1.0, (step[k] + 1) / warmup_steps) if warmup_steps else 1.0) for k in active]
+            for k in active:
+                step[k] += 1
+            _adam_step(net.params, m1, m2, lrs, [step[k] for k in active], cfg.weight_decay)
+            for j, v in enumerate(per.detach().tolist()):
+                totals[j] += v * idx.shape[1]
+        val = [0.0] * len(active)
+
+        def add_val(start: int, out: torch.Tensor, val: list[float] = val) -> None:
+            c = out.shape[1]
+            for j, v in enumerate(_member_loss(out, yv[start : start + c].expand(out.shape)).tolist()):
+                val[j] += v * c
+
+        vseeds = [int(seeds[k]) + 2 for k in active] if cfg.random_inputs else None
+        _group_outputs(net, xv, dev, vseeds, add_val)
+        val = [v / max(int(yv.shape[0]), 1) for v in val]
+        keep: list[int] = []
+        for j, k in enumerate(active):
+            r = res[k]
+            r.samples_seen += n
+            train_loss = totals[j] / max(n, 1)
+            diverged = not np.isfinite(train_loss) or (cfg.robust and train_loss > diverged_above)
+            if diverged and init is not None and len(r.restarts) < cfg.max_restarts:
+                lr[k] *= 0.5
+                r.restarts.append({"epoch": len(r.train_loss), "train_loss": train_loss, "lr": lr[k]})
+                log.info(
+                    "member %d (seed %s): epoch %d diverged; restarting at lr %.3g",
+                    k,
+                    seeds[k],
+                    epoch[k],
+                    lr[k],
+                )
+                with torch.no_grad():
+                    for nm, p in net.params.items():
+                        p[j].copy_(init[nm][k])
+                        m1[nm][j].zero_()
+                        m2[nm][j].zero_()
+                r.train_loss.clear()
+                r.val_loss.clear()
+                r.criterion.clear()
+                best[k], best_state[k], smooth[k] = float("inf"), None, None
+                bad[k] = step[k] = epoch[k] = 0
+                keep.append(j)
+                continue
+            r.train_loss.append(train_loss)
+            v = val[j]
+            r.val_loss.append(v)
+            if not np.isfinite(train_loss):
+                log.warning(
+                    "member %d (seed %s) diverged at epoch %d; keeping its best epoch", k, seeds[k], epoch[k]
+                )
+                r.criterion.append(float("nan"))
+                r.stopped = "diverged"
+                finish(k, j)
+                continue
+            a = cfg.smoothing if cfg.robust else 0.0
+            s_prev = smooth[k]
+            smooth[k] = v if s_prev is None or not np.isfinite(s_prev) else a * s_prev + (1 - a) * v
+            r.criterion.append(smooth[k])
+            if smooth[k] < best[k]:
+                best[k], bad[k], r.best_epoch = smooth[k], 0, epoch[k]
+                best_state[k] = net.state_dict(j)
+            else:
+                bad[k] += 1
+                if bad[k] >= patience and epoch[k] + 1 >= min_epochs:
+                    r.stopped = "early"
+                    finish(k, j)
+                    continue
+            epoch[k] += 1
+            if epoch[k] >= cfg.max_epochs:
+                r.stopped = "max_epochs"
+                finish(k, j)
+                continue
+            keep.append(j)
+        if len(keep) < len(active):
+            if keep:
+                net.keep(keep)
+                m1 = {nm: t[keep].clone() for nm, t in m1.items()}
+                m2 = {nm: t[keep].clone() for nm, t in m2.items()}
+            active = [active[j] for j in keep]
+    for r in res:
+        if not r.stopped:  # max_epochs == 0
+            r.stopped = "max_epochs"
+            r.model.to(dev)
+    return res
+
+
+def predict_group(
+    models: list[nn.Module],
+    x: np.ndarray,
+    device: str = "cpu",
+    random_seeds: list[int] | None = None,
+) -> np.ndarray:
+    """Outputs float32 ``[K, N, 2]`` of K networks of one architecture on the same inputs ``[N, C, 39, 4]``
+    (one batched program in inference mode; member ``k`` as :func:`predict` of ``models[k]``).
+    ``random_seeds``: the random-input baseline, member ``k`` on N(0, 1) inputs drawn as :func:`predict`
+    with ``seed=random_seeds[k]`` draws them."""
+    from opencsi.localization.models import GroupedNetworks
+
+    dev = resolve_device(device)
+    net = GroupedNetworks(models, dev)
+    out = np.zeros((len(models), int(x.shape[0]), 2), np.float32)
+
+    def put(start: int, o: torch.Tensor) -> None:
+        out[:, start : start + o.shape[1]] = o.cpu().numpy()
+
+    _group_outputs(net, x, dev, random_seeds, put)
+    return out
+
+
 def predict(
     model: nn.Module,
     x: np.ndarray,
@@ -319,7 +613,7 @@ def predict(
     model = model.to(dev).eval()
     out = []
     gen = torch.Generator(device=dev).manual_seed(seed) if random_inputs else None
-    with torch.no_grad():
+    with torch.inference_mode():
         for i in range(0, x.shape[0], batch):
             xb = torch.from_numpy(np.ascontiguousarray(x[i : i + batch], np.float32)).to(dev)
             if random_inputs:

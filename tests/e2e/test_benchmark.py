@@ -184,7 +184,9 @@ def test_in_each_cell_the_seeded_methods_start_before_the_deterministic_ones(set
     real = sweep.run_sweep
 
     def recording(tasks, **kw):
-        seen.extend((t["benchmark_split"], t["map"], t["method"]) for t in tasks)
+        # a sweep item is a group of tasks that differ only by seed (trained as one) or a task
+        members = [m for t in tasks for m in t.get("tasks", [t])]
+        seen.extend((t["benchmark_split"], t["map"], t["method"]) for t in members)
         return real(tasks, **kw)
 
     monkeypatch.setattr(sweep, "run_sweep", recording)
