@@ -181,11 +181,15 @@ class GroupedNetworks:
         )
         return h * masks.div_(1 - p)
 
-    def forward(self, x: torch.Tensor, generators: list[torch.Generator] | None = None) -> torch.Tensor:
+    def forward(
+        self, x: torch.Tensor, generators: list[torch.Generator] | None = None, member: int | None = None
+    ) -> torch.Tensor:
         """Outputs ``[K, B, 2]`` for inputs ``[K, B, C, P, ports]`` (each member its own rows) or
         ``[B, C, P, ports]`` (the same rows for every member). ``generators``: one per member, dropout
-        on (training); ``None``: dropout off (evaluation)."""
-        p = self.params
+        on (training); ``None``: dropout off (evaluation). ``member``: that member alone (output
+        ``[1, B, 2]``; evaluation goes member by member, which keeps one member's weights and activations
+        in cache: on one CPU core ~1.5x faster than all members' at once)."""
+        p = self.params if member is None else {n: t[member : member + 1] for n, t in self.params.items()}
         if self.kind is MLPNet:
             h = torch.flatten(x, -3)
             di = 0
@@ -198,7 +202,7 @@ class GroupedNetworks:
         c, pts, q = x.shape[-3:]
         lead = x.shape[:-3]
         xr = x.reshape(*lead, c * pts, q).transpose(-1, -2).reshape(*lead[:-1], lead[-1] * q, c * pts)
-        k = len(self)
+        k = p["conv1.weight"].shape[0]
         h = torch.relu(self._linear(xr, p["conv1.weight"].reshape(k, -1, c * pts), p["conv1.bias"]))
         h = torch.relu(self._linear(h, p["conv2.weight"].reshape(k, -1, h.shape[-1]), p["conv2.bias"]))
         b = lead[-1]

@@ -311,8 +311,12 @@ def fit(
     return res
 
 
-#: float32 elements the widest activation of one grouped evaluation chunk may hold (128 MiB)
+#: float32 elements the widest activation of one grouped evaluation chunk may hold on a GPU (128 MiB)
 EVAL_ELEMENTS = 1 << 25
+#: rows of a grouped evaluation chunk on CPU, evaluated member by member: one member's activations of
+#: the paper CNN (4000 floats a row) stay within a few MiB of cache (measured on this project's 2-core
+#: machine: 23.5 k rows in ~1.3 s at 256-512 rows against ~2.2 s in chunks of 4096)
+EVAL_ROWS = 512
 #: rows of a lone run's evaluation / prediction batch; the random-input baseline's N(0, 1) inputs are drawn
 #: in chunks of this many rows, so a grouped member draws the same numbers
 EVAL_BATCH = 4096
@@ -375,20 +379,33 @@ def _member_loss(out: torch.Tensor, y: torch.Tensor) -> torch.Tensor:
 
 
 def _group_outputs(net, x, dev, random_seeds: list[int] | None, each) -> None:
-    """Evaluation of every member of ``net`` over the rows of ``x`` (a tensor on ``dev`` or a numpy array),
-    in inference mode and chunks as large as :data:`EVAL_ELEMENTS` allows; ``each(start, out [K, c, 2])``
-    is called per chunk. ``random_seeds``: N(0, 1) inputs instead, member ``j`` drawing them from a
-    generator seeded ``random_seeds[j]`` in chunks of :data:`EVAL_BATCH` rows as a lone run does."""
+    """Evaluation of every member of ``net`` over the rows of ``x`` (a tensor on ``dev`` or a numpy array)
+    in inference mode, chunk by chunk of :data:`EVAL_ROWS` rows and, on CPU, member by member in a chunk
+    (the chunk's input prepared once); ``each(start, out [K, c, 2])`` is called per chunk.
+    ``random_seeds``: N(0, 1) inputs instead, member ``j`` drawing them from a generator seeded
+    ``random_seeds[j]`` in chunks of :data:`EVAL_BATCH` rows as a lone run does."""
     k = len(net)
-    rows = int(max(1, min(EVAL_BATCH, EVAL_ELEMENTS // max(1, k * net.row_width))))
     n = int(x.shape[0])
+    per_member = dev.type == "cpu"
+    # on a GPU all members at once, as many rows as EVAL_ELEMENTS allows
+    rows = (
+        EVAL_ROWS if per_member else int(max(1, min(EVAL_BATCH, EVAL_ELEMENTS // max(1, k * net.row_width))))
+    )
+
+    def run(xb: torch.Tensor) -> torch.Tensor:
+        if not per_member:
+            return net.forward(xb)
+        if xb.dim() == 4:
+            return torch.cat([net.forward(xb, member=j) for j in range(k)])
+        return torch.cat([net.forward(xb[j], member=j) for j in range(k)])
+
     with torch.inference_mode():
         if random_seeds is None:
             for i in range(0, n, rows):
                 xb = x[i : i + rows]
                 if not isinstance(xb, torch.Tensor):
                     xb = torch.from_numpy(np.ascontiguousarray(xb, np.float32))
-                each(i, net.forward(xb.to(dev)))
+                each(i, run(xb.to(dev)))
             return
         gens = [torch.Generator(device=dev).manual_seed(int(s)) for s in random_seeds]
         shape = tuple(x.shape[1:])
@@ -396,7 +413,7 @@ def _group_outputs(net, x, dev, random_seeds: list[int] | None, each) -> None:
             c = min(EVAL_BATCH, n - i)
             noise = torch.stack([torch.randn((c, *shape), generator=g, device=dev) for g in gens])
             for j in range(0, c, rows):
-                each(i + j, net.forward(noise[:, j : j + rows]))
+                each(i + j, run(noise[:, j : j + rows]))
 
 
 def fit_group(

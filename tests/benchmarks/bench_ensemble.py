@@ -1,0 +1,150 @@
+"""Seeds trained as one: per-model training throughput of K batched networks against K separate runs.
+
+    OMP_NUM_THREADS=1 python -m tests.benchmarks.bench_ensemble [--ks 1,5,10,30] [--epochs 2]
+        [--groups coarse,random-tp] [--device cpu|cuda] [--separate-runs 3]
+
+Two groups, each the paper's CNN and recipe (faithful mode, batch 512) on inputs of the features' shape:
+
+- ``coarse``: a coarse-spacing split of the paper layout at 24 subframes a stop: 1060 training rows and
+  23,500 validation rows (spacing 50 cm: 88 training locations; the validation set is most of the map),
+  so most of a lone fit is its validation pass;
+- ``random-tp``: the random-TP proportions (90 / 5 / 5 % of the locations): 4000 training rows and 220
+  validation rows (a tenth of the 24-subframe map's training set, to keep the benchmark minutes long;
+  the rate per sample does not depend on the number of batches an epoch).
+
+A model's throughput is its training samples per second of wall time, validation included:
+``epochs * n_train / (wall / K)`` for K members trained together by :func:`~opencsi.localization.train.
+fit_group`, ``epochs * n_train / wall`` for one :func:`~opencsi.localization.train.fit` (K separate runs
+go one after another, so their per-model rate is one run's: the median of ``--separate-runs`` lone fits
+measured in the same run). Patience is above the epochs, so every model trains every epoch. Targets at
+K = 10: >= 1.5x per model on CPU for the coarse group, >= 5x on a GPU against one model at a time there.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+
+GROUPS = {
+    # name: (training rows, validation rows)
+    "coarse": (1060, 23_500),
+    "random-tp": (4000, 220),
+}
+
+
+def _data(n_train: int, n_val: int, seed: int = 0):
+    import numpy as np
+
+    rng = np.random.default_rng(seed)
+    x = rng.standard_normal((n_train + n_val, 2, 39, 4)).astype(np.float32)
+    y = rng.standard_normal((n_train + n_val, 2)).astype(np.float32)
+    return x[:n_train], y[:n_train], x[n_train:], y[n_train:]
+
+
+def _sync(device: str) -> None:
+    if device == "cuda":
+        import torch
+
+        torch.cuda.synchronize()
+
+
+def separate_rate(data, cfg, runs: int) -> float:
+    """Median per-model samples/s of ``runs`` lone fits (seeds 0, 1, ...)."""
+    import torch
+
+    from opencsi.localization.models import PaperCNN
+    from opencsi.localization.train import fit
+
+    rates = []
+    for s in range(runs):
+        torch.manual_seed(s)
+        model = PaperCNN(2)
+        _sync(cfg.device)
+        t = time.perf_counter()
+        fit(model, *data, cfg, s)
+        _sync(cfg.device)
+        rates.append(cfg.max_epochs * len(data[0]) / (time.perf_counter() - t))
+    return statistics.median(rates)
+
+
+def batched_rate(data, cfg, k: int) -> float:
+    """Per-model samples/s of K members trained together."""
+    from opencsi.localization.models import PaperCNN
+    from opencsi.localization.train import fit_group, seeded_networks
+
+    seeds = list(range(k))
+    models, gens = seeded_networks(lambda: PaperCNN(2), seeds, cfg.device)
+    _sync(cfg.device)
+    t = time.perf_counter()
+    fit_group(models, *data, cfg, seeds, gens)
+    _sync(cfg.device)
+    return k * cfg.max_epochs * len(data[0]) / (time.perf_counter() - t)
+
+
+def run(
+    ks: list[int], epochs: int, groups: list[str], device: str, separate_runs: int
+) -> list[dict[str, float | str]]:
+    from tqdm import tqdm
+
+    from opencsi.localization.train import TrainConfig
+
+    cfg = TrainConfig(lr=1e-4, weight_decay=1e-3, max_epochs=epochs, patience=epochs + 1, device=device)
+    rows = []
+    bar = tqdm(total=len(groups) * (1 + len(ks)), desc="bench_ensemble", unit="fit", leave=False)
+    for g in groups:
+        n_train, n_val = GROUPS[g]
+        data = _data(n_train, n_val)
+        sep = separate_rate(data, cfg, separate_runs)
+        bar.update(1)
+        for k in ks:
+            b = batched_rate(data, cfg, k)
+            bar.update(1)
+            rows.append({"group": g, "k": k, "separate": sep, "batched": b, "ratio": b / sep})
+    bar.close()
+    return rows
+
+
+def main(argv: list[str] | None = None) -> int:
+    import torch
+
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--ks", default="1,5,10,30", help="group sizes, comma-separated")
+    p.add_argument("--epochs", type=int, default=2)
+    p.add_argument("--groups", default=",".join(GROUPS), help=f"of {', '.join(GROUPS)}")
+    p.add_argument("--device", default=None, help="cpu or cuda (default: cpu, and cuda too when present)")
+    p.add_argument("--separate-runs", type=int, default=3, help="lone fits timed for the separate rate")
+    a = p.parse_args(argv)
+    ks = [int(v) for v in a.ks.split(",") if v]
+    groups = [g for g in a.groups.split(",") if g]
+    unknown = sorted(set(groups) - set(GROUPS))
+    if unknown:
+        p.error(f"--groups: unknown {unknown}; known: {', '.join(GROUPS)}")
+    devices = [a.device] if a.device else ["cpu", *(["cuda"] if torch.cuda.is_available() else [])]
+    for dev in devices:
+        rows = run(ks, a.epochs, groups, dev, a.separate_runs)
+        print(
+            f"seeds trained as one, paper CNN, batch 512, {a.epochs} epochs, device {dev}, "
+            f"{torch.get_num_threads()} torch threads (shared machine: other jobs may be running)"
+        )
+        print(
+            f"  {'group':10} {'K':>3} {'separate/model':>15} {'batched/model':>14} {'ratio':>6}  (samples/s)"
+        )
+        for r in rows:
+            n_train, n_val = GROUPS[str(r["group"])]
+            print(
+                f"  {r['group']:10} {r['k']:3d} {r['separate']:15.0f} {r['batched']:14.0f} "
+                f"{r['ratio']:5.2f}x  ({n_train} training, {n_val} validation rows)"
+            )
+        target = 5.0 if dev == "cuda" else 1.5
+        at10 = [r for r in rows if r["k"] == 10 and r["group"] == "coarse"]
+        if at10:
+            print(
+                f"  coarse group at K = 10: {at10[0]['ratio']:.2f}x per model "
+                f"(target >= {target:g}x on {dev})"
+            )
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
