@@ -16,8 +16,11 @@ A model's throughput is its training samples per second of wall time, validation
 ``epochs * n_train / (wall / K)`` for K members trained together by :func:`~opencsi.localization.train.
 fit_group`, ``epochs * n_train / wall`` for one :func:`~opencsi.localization.train.fit` (K separate runs
 go one after another, so their per-model rate is one run's: the median of ``--separate-runs`` lone fits
-measured in the same run). Patience is above the epochs, so every model trains every epoch. Targets at
-K = 10: >= 1.5x per model on CPU for the coarse group, >= 5x on a GPU against one model at a time there.
+timed just before each batched one, in the same run). Patience is above the epochs, so every model
+trains every epoch. Targets at K = 10: >= 1.5x per model on CPU for the coarse group, >= 5x on a GPU
+against one model at a time there. Rates are given per second of wall time and per second of the
+process's CPU time: on a shared machine the second is the steadier (another job's share of the core is
+not counted), the first is what a quiet machine would see.
 """
 
 from __future__ import annotations
@@ -49,8 +52,18 @@ def _sync(device: str) -> None:
         torch.cuda.synchronize()
 
 
-def separate_rate(data, cfg, runs: int) -> float:
-    """Median per-model samples/s of ``runs`` lone fits (seeds 0, 1, ...)."""
+def _clocks() -> tuple[float, float]:
+    return time.perf_counter(), time.process_time()
+
+
+def _rates(samples: float, t0: tuple[float, float]) -> tuple[float, float]:
+    """Samples per second of wall time and of this process's CPU time since ``t0``."""
+    w, c = _clocks()
+    return samples / (w - t0[0]), samples / max(c - t0[1], 1e-9)
+
+
+def separate_rate(data, cfg, runs: int) -> tuple[float, float]:
+    """Median per-model samples/s (wall, CPU) of ``runs`` lone fits (seeds 0, 1, ...)."""
     import torch
 
     from opencsi.localization.models import PaperCNN
@@ -61,25 +74,25 @@ def separate_rate(data, cfg, runs: int) -> float:
         torch.manual_seed(s)
         model = PaperCNN(2)
         _sync(cfg.device)
-        t = time.perf_counter()
+        t = _clocks()
         fit(model, *data, cfg, s)
         _sync(cfg.device)
-        rates.append(cfg.max_epochs * len(data[0]) / (time.perf_counter() - t))
-    return statistics.median(rates)
+        rates.append(_rates(cfg.max_epochs * len(data[0]), t))
+    return statistics.median(r[0] for r in rates), statistics.median(r[1] for r in rates)
 
 
-def batched_rate(data, cfg, k: int) -> float:
-    """Per-model samples/s of K members trained together."""
+def batched_rate(data, cfg, k: int) -> tuple[float, float]:
+    """Per-model samples/s (wall, CPU) of K members trained together."""
     from opencsi.localization.models import PaperCNN
     from opencsi.localization.train import fit_group, seeded_networks
 
     seeds = list(range(k))
     models, gens = seeded_networks(lambda: PaperCNN(2), seeds, cfg.device)
     _sync(cfg.device)
-    t = time.perf_counter()
+    t = _clocks()
     fit_group(models, *data, cfg, seeds, gens)
     _sync(cfg.device)
-    return k * cfg.max_epochs * len(data[0]) / (time.perf_counter() - t)
+    return _rates(k * cfg.max_epochs * len(data[0]), t)
 
 
 def run(
@@ -91,16 +104,28 @@ def run(
 
     cfg = TrainConfig(lr=1e-4, weight_decay=1e-3, max_epochs=epochs, patience=epochs + 1, device=device)
     rows = []
-    bar = tqdm(total=len(groups) * (1 + len(ks)), desc="bench_ensemble", unit="fit", leave=False)
+    bar = tqdm(total=len(groups) * len(ks) * 2, desc="bench_ensemble", unit="fit", leave=False)
     for g in groups:
         n_train, n_val = GROUPS[g]
         data = _data(n_train, n_val)
-        sep = separate_rate(data, cfg, separate_runs)
-        bar.update(1)
         for k in ks:
+            # lone fits timed next to each batched one: the machine's load drifts over minutes
+            sep = separate_rate(data, cfg, separate_runs)
+            bar.update(1)
             b = batched_rate(data, cfg, k)
             bar.update(1)
-            rows.append({"group": g, "k": k, "separate": sep, "batched": b, "ratio": b / sep})
+            rows.append(
+                {
+                    "group": g,
+                    "k": k,
+                    "separate": sep[0],
+                    "batched": b[0],
+                    "ratio": b[0] / sep[0],
+                    "separate_cpu": sep[1],
+                    "batched_cpu": b[1],
+                    "ratio_cpu": b[1] / sep[1],
+                }
+            )
     bar.close()
     return rows
 
@@ -128,20 +153,23 @@ def main(argv: list[str] | None = None) -> int:
             f"{torch.get_num_threads()} torch threads (shared machine: other jobs may be running)"
         )
         print(
-            f"  {'group':10} {'K':>3} {'separate/model':>15} {'batched/model':>14} {'ratio':>6}  (samples/s)"
+            f"  {'group':10} {'K':>3} {'separate/model':>15} {'batched/model':>14} {'ratio':>6}"
+            f" | {'per CPU s: separate':>20} {'batched':>8} {'ratio':>6}  (training samples/s)"
         )
         for r in rows:
-            n_train, n_val = GROUPS[str(r["group"])]
             print(
-                f"  {r['group']:10} {r['k']:3d} {r['separate']:15.0f} {r['batched']:14.0f} "
-                f"{r['ratio']:5.2f}x  ({n_train} training, {n_val} validation rows)"
+                f"  {r['group']:10} {r['k']:3d} {r['separate']:15.0f} {r['batched']:14.0f} {r['ratio']:5.2f}x"
+                f" | {r['separate_cpu']:20.0f} {r['batched_cpu']:8.0f} {r['ratio_cpu']:5.2f}x"
             )
+        for g in groups:
+            n_train, n_val = GROUPS[g]
+            print(f"  {g}: {n_train} training, {n_val} validation rows")
         target = 5.0 if dev == "cuda" else 1.5
         at10 = [r for r in rows if r["k"] == 10 and r["group"] == "coarse"]
         if at10:
             print(
-                f"  coarse group at K = 10: {at10[0]['ratio']:.2f}x per model "
-                f"(target >= {target:g}x on {dev})"
+                f"  coarse group at K = 10: {at10[0]['ratio']:.2f}x per model in wall time, "
+                f"{at10[0]['ratio_cpu']:.2f}x in CPU time (target >= {target:g}x on {dev})"
             )
     return 0
 
