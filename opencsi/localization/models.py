@@ -182,14 +182,21 @@ class GroupedNetworks:
         return h * masks.div_(1 - p)
 
     def forward(
-        self, x: torch.Tensor, generators: list[torch.Generator] | None = None, member: int | None = None
+        self,
+        x: torch.Tensor,
+        generators: list[torch.Generator] | None = None,
+        member: int | None = None,
+        params: dict[str, torch.Tensor] | None = None,
     ) -> torch.Tensor:
         """Outputs ``[K, B, 2]`` for inputs ``[K, B, C, P, ports]`` (each member its own rows) or
         ``[B, C, P, ports]`` (the same rows for every member). ``generators``: one per member, dropout
         on (training); ``None``: dropout off (evaluation). ``member``: that member alone (output
         ``[1, B, 2]``; evaluation goes member by member, which keeps one member's weights and activations
-        in cache: on one CPU core ~1.5x faster than all members' at once)."""
-        p = self.params if member is None else {n: t[member : member + 1] for n, t in self.params.items()}
+        in cache: on one CPU core ~1.5x faster than all members' at once). ``params``: these stacked
+        weights instead of :attr:`params` (a slice of the members, as training takes them)."""
+        p = self.params if params is None else params
+        if member is not None:
+            p = {n: t[member : member + 1] for n, t in p.items()}
         if self.kind is MLPNet:
             h = torch.flatten(x, -3)
             di = 0

@@ -317,6 +317,12 @@ EVAL_ELEMENTS = 1 << 25
 #: the paper CNN (4000 floats a row) stay within a few MiB of cache (measured on this project's 2-core
 #: machine: 23.5 k rows in ~1.3 s at 256-512 rows against ~2.2 s in chunks of 4096)
 EVAL_ROWS = 512
+#: members one CPU training step computes at once (see :func:`fit_group`). Measured on this project's
+#: 2-core machine, one thread, 10 members, per-model training samples per CPU second: 4000 training rows
+#: 4742 / 4623 / 3809 / 3160 at 1 / 2 / 5 / 10 members a step (lone fit 3511); 1060 training + 23.5 k
+#: validation rows 661 / 669 / 645 / 628 (lone 541). One core gains nothing from computing members
+#: together (a step is already a large product); a GPU does, and there a step takes every member.
+TRAIN_MEMBERS = 1
 #: rows of a lone run's evaluation / prediction batch; the random-input baseline's N(0, 1) inputs are drawn
 #: in chunks of this many rows, so a grouped member draws the same numbers
 EVAL_BATCH = 4096
@@ -425,6 +431,7 @@ def fit_group(
     cfg: TrainConfig,
     seeds: list[int],
     dropout_generators: list[Any] | None = None,
+    train_members: int | None = None,
 ) -> list[TrainResult]:
     """Train K networks of one architecture on the same data as one batched program, each as :func:`fit`
     would train it alone with its seed.
@@ -437,6 +444,8 @@ def fit_group(
         seeds: member ``k``'s seed: its batch order, random inputs and validation noise as in :func:`fit`.
         dropout_generators: member ``k``'s dropout masks come from ``dropout_generators[k]``
             (:func:`seeded_networks` gives the lone runs' ones); ``None``: generators seeded by the seeds.
+        train_members: members a training step computes at once (default :data:`TRAIN_MEMBERS` on CPU,
+            all of them on a GPU).
     Returns:
         One :class:`TrainResult` per member, its ``model`` (the member's own module) holding its best
         epoch's weights. A member that stops (early, diverged, at ``max_epochs``) is frozen and leaves the
@@ -462,6 +471,9 @@ def fit_group(
     patience = cfg.effective_patience()
     min_epochs = cfg.min_epochs if cfg.robust else 0
     net = GroupedNetworks(models, dev)
+    if train_members is None:
+        train_members = TRAIN_MEMBERS if dev.type == "cpu" else k_all
+    train_members = max(1, int(train_members))
     gens = dropout_generators or [torch.Generator(device=dev).manual_seed(int(s)) for s in seeds]
     perm_gens = [torch.Generator(device="cpu").manual_seed(int(s)) for s in seeds]
     noise_gens = (
@@ -497,22 +509,38 @@ def fit_group(
         totals = [0.0] * len(active)
         for i in range(0, n, batch):
             idx = perms[:, i : i + batch]
-            if noise_gens is not None:
-                xb = torch.stack(
-                    [torch.randn((idx.shape[1], *shape), generator=noise_gens[k], device=dev) for k in active]
-                )
-            else:
-                xb = xt[idx]
-            per = _member_loss(net.forward(xb, [gens[k] for k in active]), yt[idx])
-            for p in net.params.values():
-                p.grad = None
-            per.sum().backward()
             lrs = [lr[k] * (min(1.0, (step[k] + 1) / warmup_steps) if warmup_steps else 1.0) for k in active]
             for k in active:
                 step[k] += 1
-            _adam_step(net.params, m1, m2, lrs, [step[k] for k in active], cfg.weight_decay)
-            for j, v in enumerate(per.detach().tolist()):
-                totals[j] += v * idx.shape[1]
+            steps = [step[k] for k in active]
+            # train_members members at a time, each slice its own leaf tensors: one slice's weights,
+            # activations, gradients and Adam moments stay within cache (all 10 at once ran at 0.6x a lone
+            # run's rate on CPU); Adam updates the slice in place
+            for a in range(0, len(active), train_members):
+                b = min(len(active), a + train_members)
+                sub = {nm: p.detach()[a:b].requires_grad_(True) for nm, p in net.params.items()}
+                if noise_gens is not None:
+                    xb = torch.stack(
+                        [
+                            torch.randn((idx.shape[1], *shape), generator=noise_gens[k], device=dev)
+                            for k in active[a:b]
+                        ]
+                    )
+                else:
+                    xb = xt[idx[a:b]]
+                out = net.forward(xb, [gens[k] for k in active[a:b]], params=sub)
+                per = _member_loss(out, yt[idx[a:b]])
+                per.sum().backward()
+                _adam_step(
+                    sub,
+                    {nm: t[a:b] for nm, t in m1.items()},
+                    {nm: t[a:b] for nm, t in m2.items()},
+                    lrs[a:b],
+                    steps[a:b],
+                    cfg.weight_decay,
+                )
+                for j, v in enumerate(per.detach().tolist()):
+                    totals[a + j] += v * idx.shape[1]
         val = [0.0] * len(active)
 
         def add_val(start: int, out: torch.Tensor, val: list[float] = val) -> None:

@@ -112,17 +112,18 @@ def _assert_members_match(lone, grouped, x_val, random_inputs, seeds):
     np.testing.assert_allclose(pg, pl, atol=PRED_ATOL)
 
 
-@pytest.mark.parametrize("random_inputs", [False, True])
-def test_members_of_a_group_train_as_they_would_alone(data, random_inputs):
+@pytest.mark.parametrize(("random_inputs", "train_members"), [(False, 1), (False, 3), (True, 2)])
+def test_members_of_a_group_train_as_they_would_alone(data, random_inputs, train_members):
     """The paper's recipe (batch 64 here, patience 2): the three seeds stop at different epochs, so the
-    group shrinks as they stop; each member keeps its best epoch."""
+    group shrinks as they stop; each member keeps its best epoch. A step computes one member at a time
+    (the CPU default), all three (a GPU's) or two and one."""
     cfg = TrainConfig(
         lr=1e-3, weight_decay=1e-3, batch_size=64, max_epochs=10, patience=2, random_inputs=random_inputs
     )
     seeds = [0, 1, 2]
     lone = _lone(seeds, cfg, data, lambda: PaperCNN(2))
     models, gens = seeded_networks(lambda: PaperCNN(2), seeds)
-    grouped = fit_group(models, *data, cfg, seeds, gens)
+    grouped = fit_group(models, *data, cfg, seeds, gens, train_members=train_members)
     _assert_members_match(lone, grouped, data[2], random_inputs, seeds)
     if not random_inputs:
         assert len({len(r.train_loss) for r in lone}) > 1, "the members should stop at different epochs"
@@ -136,7 +137,7 @@ def test_robust_members_restart_and_stop_as_they_would_alone(data):
     lone = _lone(seeds, cfg, data, lambda: MLPNet(2))
     assert [len(r.restarts) for r in lone] == [2, 0]
     models, gens = seeded_networks(lambda: MLPNet(2), seeds)
-    grouped = fit_group(models, *data, cfg, seeds, gens)
+    grouped = fit_group(models, *data, cfg, seeds, gens, train_members=2)
     _assert_members_match(lone, grouped, data[2], False, seeds)
     assert [r.lr for r in grouped] == [r.lr for r in lone]
 
