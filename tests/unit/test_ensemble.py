@@ -210,3 +210,15 @@ def test_no_batch_seeds_runs_every_task_alone(sweep):
     tasks = sweep["tasks"][:2]
     res = sweep_tasks(tasks, batch_seeds=False, workers=1)
     assert all("batched" not in r and "error" not in r for r in res)
+
+
+def test_a_batched_sweep_on_local_ray_matches_the_process_pool(sweep):
+    pytest.importorskip("ray", reason="ray is not installed (pip install 'opencsi-twin[distributed]')")
+    tasks = sweep["tasks"][:3]  # one group of three seeds
+    local = sweep_tasks(tasks, workers=1)
+    ray_res = sweep_tasks(tasks, executor="ray", workers=2)
+    for a, b in zip(local, ray_res, strict=True):
+        assert "error" not in b, b.get("error")
+        assert b["task_id"] == a["task_id"] and b["batched"]["members"] == 3
+        assert b["history"]["best_epoch"] == a["history"]["best_epoch"]
+        np.testing.assert_allclose(b["test"]["pred_mean_m"], a["test"]["pred_mean_m"], atol=1e-6)
