@@ -221,8 +221,19 @@ _MEMBER_KEYS = ("seed", "task_id")
 
 def group_key(task: dict[str, Any]) -> str | None:
     """Tasks with the same key differ only by seed and train as one batched program (:func:`run_group`);
-    ``None`` for a task that trains alone (one with a time budget: its budget is its own)."""
+    ``None`` for a task that trains alone: one with a time budget (its budget is its own) or whose method
+    cannot join a group (:func:`opencsi.localization.methods.groupable_class`: the built-in networks can, a
+    plugin or ``knn-cnn`` trains task by task, spread over the workers as before)."""
     if task.get("budget_s") is not None:
+        return None
+    from opencsi.localization.methods import groupable_class
+    from opencsi.localization.seam import load_localizer
+
+    try:
+        cls = load_localizer(task.get("method_spec") or task["method"])
+    except Exception:
+        return None  # the worker reports it, naming the method
+    if not groupable_class(cls):
         return None
     return json.dumps({k: v for k, v in task.items() if k not in _MEMBER_KEYS}, sort_keys=True, default=str)
 

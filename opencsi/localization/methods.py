@@ -333,11 +333,21 @@ def group_key(loc: Any) -> tuple | None:
     from opencsi.localization.models import MODEL_BUILDERS
 
     cls = type(loc)
-    if not isinstance(loc, Network) or cls.fit is not Network.fit or cls.predict is not Network.predict:
-        return None
-    if cls.predict_network is not Network.predict_network or loc.arch not in MODEL_BUILDERS:
+    if not groupable_class(cls) or loc.arch not in MODEL_BUILDERS:
         return None
     return (cls, loc.arch, loc.inputs, loc.cfg)
+
+
+def groupable_class(cls: Any) -> bool:
+    """Whether instances of ``cls`` can train in a batched group: a :class:`Network` subclass that keeps
+    :class:`Network`'s ``fit``, ``predict`` and ``predict_network``."""
+    return (
+        isinstance(cls, type)
+        and issubclass(cls, Network)
+        and cls.fit is Network.fit
+        and cls.predict is Network.predict
+        and cls.predict_network is Network.predict_network
+    )
 
 
 def fit_networks(nets: list[Network], train: Snapshots, validation: Snapshots) -> list[Network]:

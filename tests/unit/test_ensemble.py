@@ -176,6 +176,8 @@ def test_tasks_that_differ_only_by_seed_form_one_group(sweep):
     tasks = sweep["tasks"]
     groups = group_tasks(tasks)
     assert [[t["method"] for t in g] for g in groups] == [["paper-cnn"] * 3, ["random-input"] * 3, ["knn"]]
+    knn_cnn = [dict(t, method="knn-cnn", method_spec="knn-cnn") for t in tasks[:2]]
+    assert [len(g) for g in group_tasks(knn_cnn)] == [1, 1]  # its own fit: task by task, over the workers
     assert [len(g) for g in group_tasks(tasks, max_size=2)] == [2, 1, 2, 1, 1]
     budget = [dict(t, budget_s=60.0) for t in tasks[:3]]
     assert [len(g) for g in group_tasks(budget)] == [1, 1, 1]  # a task with its own budget runs alone
