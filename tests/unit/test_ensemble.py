@@ -224,3 +224,17 @@ def test_a_batched_sweep_on_local_ray_matches_the_process_pool(sweep):
         assert b["task_id"] == a["task_id"] and b["batched"]["members"] == 3
         assert b["history"]["best_epoch"] == a["history"]["best_epoch"]
         np.testing.assert_allclose(b["test"]["pred_mean_m"], a["test"]["pred_mean_m"], atol=1e-6)
+
+
+@pytest.mark.parametrize("flag", [[], ["--no-batch-seeds"]])
+def test_the_experiment_command_batches_seeds_unless_told_not_to(sweep, tmp_path, flag):
+    from opencsi.commands.cli import main
+
+    features = sweep["tasks"][0]["features"]
+    argv = ["experiment", "random-tp", "--features", features, "--out", str(tmp_path), "--scale", "smoke"]
+    argv += ["--model", "paper-cnn", "--seeds", "2", "--epochs", "2", "--workers", "1", "--no-plots", *flag]
+    assert main(argv) == 0
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["run"]["batch_seeds"] is (not flag)
+    res = [json.loads(p.read_text()) for p in sorted((tmp_path / "results").glob("*paper-cnn*.json"))]
+    assert len(res) == 2 and all(("batched" in r) is (not flag) for r in res)
