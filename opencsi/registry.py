@@ -19,7 +19,7 @@ from typing import Any
 from urllib.parse import urlsplit
 
 from opencsi.config import Config
-from opencsi.core import plugins
+from opencsi.core import parts, plugins
 from opencsi.core.plugins import PIP_HINTS, PluginError
 from opencsi.core.rig import BuildContext, Radio, Rig, Robot, WallClock, WorldClock
 from opencsi.errors import ConfigError
@@ -28,85 +28,31 @@ __all__ = [
     "PIP_HINTS",
     "SCHEMES",
     "build_follower",
+    "check_follower",
     "follower_params",
     "check_config",
     "is_builtin",
     "load",
+    "load_class",
     "make_channel",
     "make_channel_model",
     "make_rig",
-    "robot_backend",
+    "make_split",
     "robot_spec",
 ]
 
-ROBOTS = plugins.define(
-    "robot",
-    "opencsi.robots",
-    {
-        "pybullet": "opencsi.twin.robot:PyBulletRobot",
-        "ideal": "opencsi.twin.ideal:IdealRobot",
-        "thymio": "opencsi.hardware.thymio:ThymioRobot",
-    },
-    "an opencsi.core.rig.Robot subclass",
-)
-RADIOS = plugins.define(
-    "radio",
-    "opencsi.radios",
-    {"sim": "opencsi.twin.radio:SimRadio", "srsue": "opencsi.hardware.srsue:SrsueRadio", "none": ""},
-    "an opencsi.core.rig.Radio subclass",
-)
-FOLLOWERS = plugins.define(
-    "follower",
-    "opencsi.followers",
-    {
-        "pid": "opencsi.acquisition.follower:PidFollower",
-        "original": "opencsi.acquisition.original:OriginalFollower",
-    },
-    "a class with reset(calibration) and step(reading) -> (left, right)",
-)
+ROBOTS = plugins.kind("robot")
+RADIOS = plugins.kind("radio")
+FOLLOWERS = plugins.kind("follower")
 #: the built-in localizers (:mod:`opencsi.localization.methods`, :mod:`opencsi.localization.literature`);
 #: the order is the order of method lists (CLI, reports, leaderboards)
-LOCALIZERS = plugins.define(
-    "localizer",
-    "opencsi.localizers",
-    {
-        "centroid": "opencsi.localization.methods:Centroid",
-        "random-input": "opencsi.localization.methods:RandomInput",
-        "paper-cnn": "opencsi.localization.methods:PaperCNN",
-        "knn": "opencsi.localization.methods:KNN",
-        "inv-cnn": "opencsi.localization.methods:InvCNN",
-        "inv-mlp": "opencsi.localization.methods:InvMLP",
-        "large-scale": "opencsi.localization.methods:LargeScale",
-        "gated-knn": "opencsi.localization.methods:GatedKNNLocalizer",
-        "knn-cnn": "opencsi.localization.methods:KnnCNN",
-        "horus": "opencsi.localization.literature:Horus",
-        "confi": "opencsi.localization.literature:ConFi",
-        "deepfi": "opencsi.localization.literature:DeepFi",
-        "wknn": "opencsi.localization.literature:WeightedKNN",
-        "gp": "opencsi.localization.literature:GaussianProcess",
-    },
-    "a class with fit(train, validation) and predict(features) -> [N, 2] metres",
-)
-CHANNELS = plugins.define(
-    "channel",
-    "opencsi.channels",
-    {
-        "image-source": "opencsi.twin.channel.model:ImageSourceModel",
-        "sionna-rt": "opencsi.twin.channel.sionna_rt:SionnaRtModel",
-    },
-    "a channel model: antenna positions -> per-port frequency responses",
-)
-
-#: URL scheme -> built-in robot; ``sim://`` picks a twin by its host part (:data:`SIM_ROBOTS`). A scheme
-#: not here names a robot (an installed plugin's, or one given to :func:`opencsi.core.plugins.register`).
-SCHEMES: dict[str, str] = {
-    "serial": "thymio",
-    "socket": "thymio",
-    "loop": "thymio",
-    "rfc2217": "thymio",
-}
-#: ``sim://`` (PyBullet) and ``sim://ideal`` (kinematic)
-SIM_ROBOTS = {"": "pybullet", "pybullet": "pybullet", "ideal": "ideal"}
+LOCALIZERS = plugins.kind("localizer")
+CHANNELS = plugins.kind("channel")
+#: the split protocols (:mod:`opencsi.experiments.splits`), in the order `opencsi experiment` lists them
+SPLITS = plugins.kind("split")
+SCHEMES = parts.SCHEMES
+SIM_ROBOTS = parts.SIM_ROBOTS
+robot_is_plugin = parts.robot_is_plugin
 
 
 def is_builtin(kind_name: str, spec: str) -> bool:
@@ -127,23 +73,15 @@ def _base_dir(config: Config) -> Path | None:
     return Path(config.source).resolve().parent if config.source else None
 
 
-def robot_is_plugin(kind: str, url: str) -> bool:
-    """Whether a ``[robot]`` table names a robot that is not built in (its extra keys are parameters)."""
-    if kind:
-        return not plugins.is_builtin("robot", kind)
-    scheme = urlsplit(url).scheme
-    return scheme not in SCHEMES and scheme != "sim"
-
-
 def robot_spec(config: Config) -> str:
     """The robot spec a config asks for (a built-in name or a plugin's), with the URL checked against the
     config's ``backend`` for the built-in schemes."""
     url = config.robot.url
     if config.robot.kind:
         return config.robot.kind
-    parts = urlsplit(url)
-    if parts.scheme == "sim":
-        where = (parts.netloc + parts.path).strip("/")
+    u = urlsplit(url)
+    if u.scheme == "sim":
+        where = (u.netloc + u.path).strip("/")
         if where not in SIM_ROBOTS:
             raise ConfigError(
                 f"{_where(config, 'robot.url')}: unknown sim robot {url!r}; known: sim://, sim://ideal"
@@ -154,15 +92,15 @@ def robot_spec(config: Config) -> str:
                 f"(serial:///dev/ttyACM0 or socket://HOST:PORT), got {url!r}"
             )
         return SIM_ROBOTS[where]
-    if parts.scheme in SCHEMES:
+    if u.scheme in SCHEMES:
         if config.backend != "hardware":
             raise ConfigError(
                 f"{_where(config, 'robot.url')}: {url!r} is a real robot; set backend = "
                 f'"hardware" (or --backend hardware / OPENCSI_BACKEND=hardware)'
             )
-        return SCHEMES[parts.scheme]
-    if parts.scheme and parts.scheme in plugins.known_names("robot"):
-        return parts.scheme
+        return SCHEMES[u.scheme]
+    if u.scheme and u.scheme in plugins.known_names("robot"):
+        return u.scheme
     known = ", ".join(
         ["sim://", "sim://ideal", *(f"{s}://" for s in SCHEMES)]
         + [f"{s}://" for s in plugins.known_names("robot") if s not in ROBOTS.builtins]
@@ -173,27 +111,22 @@ def robot_spec(config: Config) -> str:
     )
 
 
-def robot_backend(config: Config) -> str:
-    """The robot a config asks for (:func:`robot_spec`); kept for callers of the first version."""
-    return robot_spec(config)
+def load_class(kind_name: str, spec: str, *, base_dir: Path | str | None = None, where: str = "") -> type:
+    """The class a spec names, checked to be a part of the kind before anything calls it; see
+    :func:`opencsi.core.plugins.load_class`."""
+    return plugins.load_class(kind_name, spec, base_dir=base_dir, where=where)
 
 
 def _robot_class(config: Config) -> type[Robot]:
     key = "robot.kind" if config.robot.kind else "robot.url"
-    cls = load("robot", robot_spec(config), base_dir=_base_dir(config), where=_where(config, key))
-    if not (isinstance(cls, type) and issubclass(cls, Robot)):
-        raise PluginError(f"{_where(config, key)}: {cls!r} is not {ROBOTS.what}")
-    return cls
+    return load_class("robot", robot_spec(config), base_dir=_base_dir(config), where=_where(config, key))
 
 
 def _radio_class(config: Config) -> type[Radio] | None:
     if config.radio.kind == "none":
         return None
     where = _where(config, "radio.kind")
-    cls = load("radio", config.radio.kind, base_dir=_base_dir(config), where=where)
-    if not (isinstance(cls, type) and issubclass(cls, Radio)):
-        raise PluginError(f"{where}: {cls!r} is not {RADIOS.what}")
-    return cls
+    return load_class("radio", config.radio.kind, base_dir=_base_dir(config), where=where)
 
 
 def _check_from_config_params(cls: type, base: type, params: dict, where: str) -> None:
@@ -219,11 +152,21 @@ def follower_params(config: Config, kind: str | None = None, params: dict | None
     return own
 
 
+def check_follower(config: Config, kind: str | None = None, params: dict | None = None) -> type:
+    """The follower class a config (or ``kind``) names, its parameters' names and types checked against
+    its constructor: everything :func:`build_follower` checks before it builds one, building nothing."""
+    where = _where(config, "follower")
+    spec = config.follower.kind if kind is None else kind
+    cls = load_class("follower", spec, base_dir=_base_dir(config), where=f"{where}.kind")
+    plugins.check_params(cls, follower_params(config, spec, params), where=where)
+    return cls
+
+
 def build_follower(config: Config, kind: str | None = None, params: dict | None = None) -> Any:
     """The configured line follower (or the one ``kind`` names), built with :func:`follower_params`."""
     where = _where(config, "follower")
     spec = config.follower.kind if kind is None else kind
-    cls = load("follower", spec, base_dir=_base_dir(config), where=f"{where}.kind")
+    cls = check_follower(config, kind, params)
     follower = plugins.construct(cls, follower_params(config, spec, params), where=where)
     for method in ("reset", "step"):
         if not callable(getattr(follower, method, None)):
@@ -243,7 +186,7 @@ def make_channel_model(channel: Any, *, base_dir: Path | str | None = None, sour
     from opencsi.twin.channel.twin import room_for_config
 
     where = f"{source or '<config>'}: channel"
-    cls = load("channel", channel.model, base_dir=base_dir, where=f"{where}.model")
+    cls = load_class("channel", channel.model, base_dir=base_dir, where=f"{where}.model")
     room = room_for_config(channel, base_dir)
     model = plugins.construct(cls, dict(channel.params), where=where, room=room, channel=channel)
     for attr in ("room", "frequency_response"):
@@ -266,7 +209,8 @@ def make_channel(config: Config, seed: int | None = None) -> Any:
 
 def check_config(config: Config) -> None:
     """Everything a run checks about its parts before it starts them: the robot URL against the
-    backend, every spec importable, every table's parameters taken by its part. Builds nothing."""
+    backend, every spec a class of its kind (:func:`opencsi.core.plugins.check_class`), every table's
+    parameters taken by its part, with values of the annotated types. Builds nothing."""
     robot_cls = _robot_class(config)
     _check_from_config_params(robot_cls, Robot, dict(config.robot.params), _where(config, "robot"))
     _check_part(robot_cls, config)
@@ -274,9 +218,9 @@ def check_config(config: Config) -> None:
     if radio_cls is not None:
         _check_from_config_params(radio_cls, Radio, dict(config.radio.params), _where(config, "radio"))
         _check_part(radio_cls, config)
-    build_follower(config)
+    check_follower(config)
     where = _where(config, "channel.model")
-    channel_cls = load("channel", config.channel.model, base_dir=_base_dir(config), where=where)
+    channel_cls = load_class("channel", config.channel.model, base_dir=_base_dir(config), where=where)
     plugins.check_params(
         channel_cls,
         dict(config.channel.params),
@@ -296,15 +240,35 @@ def _check_part(cls: type, config: Config) -> None:
 
 def _check_room(config: Config) -> None:
     """The built-in channel twin's room: the file exists and holds one Dot per ``channel.dots``
-    position, each inside the room (what the twin checks when a run builds it)."""
+    position, each inside the room (what the twin checks when a run builds it); with the sim radio,
+    every taped line inside the room (the run's channel model refuses a position outside it)."""
+    import numpy as np
+
     from opencsi.twin.channel.twin import room_for_config
 
     try:
-        room_for_config(config.channel, _base_dir(config))
+        room = room_for_config(config.channel, _base_dir(config))
     except ConfigError as exc:
         text = str(exc)
         key = "" if text.startswith("channel.") else "channel.room: "
         raise ConfigError(f"{_where(config, key + text)}") from None
+    if config.radio.kind != "sim":
+        return
+    # the sim radio measures at the antenna, on the robot driving the lines: every line inside the room,
+    # by the antenna's reach from the robot's reference point and the model's 1 cm
+    reach_m = float(np.hypot(*config.channel.antenna_offset_m[:2])) + 0.01
+    lo, hi = room.box_min_m[:2] + reach_m, room.box_max_m[:2] - reach_m
+    for i, line in enumerate(config.floor.lines):
+        p = np.asarray(line.points, dtype=np.float64)
+        out = ~((p >= lo) & (p <= hi)).all(axis=1)
+        if out.any():
+            k = int(np.flatnonzero(out)[0])
+            raise ConfigError(
+                f"{_where(config, f'floor.lines[{i}].points[{k}]')}: {p[k].tolist()} is outside room "
+                f"{room.name!r} ({room.source}): its floor is {room.box_min_m[:2].tolist()} .. "
+                f"{room.box_max_m[:2].tolist()} m, less a margin of {reach_m:.2f} m for the antenna the sim "
+                "radio measures at; move the line or choose a larger room"
+            )
 
 
 def make_rig(config: Config) -> Rig:
@@ -323,7 +287,12 @@ def make_rig(config: Config) -> Rig:
         ctx = BuildContext(clock=clock, world=world, params=dict(config.robot.params))
         robot = robot_cls.from_config(config, ctx)
         if radio_cls is not None:
-            ctx = dataclasses.replace(ctx, robot=robot, params=dict(config.radio.params))
+            channel = None
+            if radio_cls.USES_CHANNEL or "channel" in radio_cls.FROM_CONFIG_GIVES:
+                channel = make_channel_model(
+                    config.channel, base_dir=_base_dir(config), source=config.source or ""
+                )
+            ctx = dataclasses.replace(ctx, robot=robot, params=dict(config.radio.params), channel=channel)
             radio = radio_cls.from_config(config, ctx)
     except BaseException:
         for part in (robot, world):
@@ -331,3 +300,33 @@ def make_rig(config: Config) -> Rig:
                 part.close()
         raise
     return Rig(robot=robot, radio=radio, clock=clock, world=world)
+
+
+def split_spec(text: str) -> tuple[str, str | None]:
+    """``NAME[:ARG]`` -> (the protocol's spec, its argument or None). A spec holding a colon of its own
+    (``package.module:Name``, ``file.py:Name``) takes its argument after a second colon."""
+    text = text.strip()
+    head, sep, tail = text.partition(":")
+    if not sep:
+        return text, None
+    if plugins.is_path_spec(text) or "." in head or "/" in head:  # module or file spec: NAME is "a:b"
+        left, sep2, arg = text.partition(":")[2].partition(":")
+        return f"{head}:{left}", (arg if sep2 else None)
+    return head, tail
+
+
+def make_split(text: str, *, base_dir: Path | str | None = None) -> Any:
+    """The split protocol ``NAME[:ARG]`` names, built with its argument: a built-in (``random-tp``,
+    ``holes``, ``spacing:CM``, ``line-out``, ``buffer:CM``), an installed plugin's, ``package.module:Name``
+    or ``path/to/file.py:Name`` (each ``[:ARG]``). The class is checked to be a
+    :class:`~opencsi.core.split.SplitProtocol` before it is built."""
+    spec, arg = split_spec(text)
+    where = f"--split {text!r}"
+    cls = load_class("split", spec, base_dir=base_dir, where=where)
+    try:
+        protocol = cls(arg) if arg is not None else cls()
+    except (TypeError, ValueError) as exc:
+        raise PluginError(f"{where}: {exc}") from None
+    if not protocol.name:
+        protocol.name = spec.rpartition(":")[2] or spec  # a plugin's short name, else its class name
+    return protocol

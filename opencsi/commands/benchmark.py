@@ -4,8 +4,18 @@
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 
+from opencsi.commands.argtypes import int_at_least
 from opencsi.commands.experiment import add_method_arguments, method_choices
+
+#: the arguments that name the command's inputs and outputs (argparse dests): an output that is, or
+#: lies inside, an input is refused before any work (:func:`opencsi.core.outputs.check_outputs`), as
+#: is a file output that is a folder, a folder output that is a file, or one that cannot be written
+INPUTS = ("maps", "compare", "localizer_config")
+OUTPUTS = ("out", "compare_out")
+FILE_OUTPUTS = ("compare_out",)
+DIR_OUTPUTS = ("out",)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -32,23 +42,29 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="random-tp, holes, spacing:CM, line-out, buffer:CM (repeatable)",
     )
     add_method_arguments(parser)
-    parser.add_argument("--seeds", type=int, default=None, help="seeds per split (default: the scale's)")
+    parser.add_argument(
+        "--seeds", type=int_at_least(1), default=None, help="seeds per split (default: the scale's)"
+    )
     parser.add_argument(
         "--scale", choices=("paper", "medium", "smoke"), default="smoke", help="as `experiment`"
     )
     parser.add_argument(
         "--out", default=None, help="output folder (results/, splits/, plots/, leaderboard.*)"
     )
-    parser.add_argument("--epochs", type=int, default=None, help="maximum epochs (default: the scale's)")
+    parser.add_argument(
+        "--epochs", type=int_at_least(1), default=None, help="maximum epochs (default: the scale's)"
+    )
     parser.add_argument(
         "--snapshots-per-location",
-        type=int,
+        type=int_at_least(0),
         default=-1,
         help="as `experiment` (default: the scale's; 0 = all)",
     )
     parser.add_argument("--executor", choices=("local", "ray"), default="local", help="local pool or Ray")
     parser.add_argument("--address", default=None, help="Ray cluster address (with --executor ray)")
-    parser.add_argument("--workers", type=int, default=None, help="parallel workers (default: CPU count)")
+    parser.add_argument(
+        "--workers", type=int_at_least(1), default=None, help="parallel workers (default: CPU count)"
+    )
     parser.add_argument("--device", choices=("cpu", "cuda"), default="cpu", help="torch device")
     parser.add_argument(
         "--resume", action="store_true", default=True, help="skip tasks already done (default)"
@@ -58,11 +74,16 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--report-only", action="store_true", help="write the leaderboard from the results saved so far"
     )
+    parser.add_argument(
+        "--reference",
+        default=None,
+        metavar="NAME",
+        help="the method the Δ column compares against (default: paper-cnn when it runs, else the first)",
+    )
     parser.add_argument("--compare-out", default=None, help="with compare: also write the table to this file")
 
 
 def run(args: argparse.Namespace) -> int:
-    from pathlib import Path
 
     from opencsi.errors import ConfigError
 
@@ -70,9 +91,15 @@ def run(args: argparse.Namespace) -> int:
         if args.compare[0] != "compare" or len(args.compare) != 3:
             raise ConfigError(f"expected `benchmark compare A B`, got {' '.join(args.compare)!r}")
         from opencsi.experiments.leaderboard import compare, load_leaderboard
+        from opencsi.experiments.tables import read_errors
 
         a, b = args.compare[1:]
-        text = compare(load_leaderboard(a), load_leaderboard(b), a, b)
+
+        def errors_beside(board_path: str):
+            p = Path(board_path).parent / "errors.csv"
+            return read_errors(p) if p.exists() else None
+
+        text = compare(load_leaderboard(a), load_leaderboard(b), a, b, errors_beside(a), errors_beside(b))
         print(text)
         if args.compare_out:
             Path(args.compare_out).write_text(text)
@@ -109,8 +136,9 @@ def run(args: argparse.Namespace) -> int:
         resume=not args.fresh,
         plots=not args.no_plots,
         report_only=args.report_only,
+        reference=args.reference,
         batch_seeds=not args.no_batch_seeds,
     )
     print(write_markdown(board))
-    print(f"leaderboard in {args.out}/leaderboard.{{json,md,html}}")
+    print(f"leaderboard in {args.out}/leaderboard.{{json,md,html,csv}}, per-location errors in errors.csv")
     return 0

@@ -2,7 +2,7 @@
 
 Each subcommand lives in its own module under :mod:`opencsi.commands` with two functions:
 ``add_arguments(parser)`` (light: no heavy imports) and ``run(args) -> int`` (imports what it needs).
-A subcommand whose module is not there yet says so plainly and exits 2.
+The commands parse arguments, call the library and print; the work is the library's.
 """
 
 from __future__ import annotations
@@ -10,8 +10,11 @@ from __future__ import annotations
 import argparse
 import importlib
 import logging
+import os
+import re
 import sys
 from collections.abc import Sequence
+from pathlib import Path
 
 from opencsi._version import code_version
 from opencsi.errors import OpenCSIError
@@ -26,7 +29,8 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "preprocess": ("preprocess", "run the paper's preprocessing: store -> features [N, 2, 39, 4]"),
     "experiment": (
         "experiment",
-        "run a localization experiment (random-tp, holes, spacing, line-out, buffer)",
+        "run a localization experiment on a split protocol (random-tp, holes, spacing, line-out, buffer, "
+        "or yours)",
     ),
     "benchmark": ("benchmark", "compare localization methods over named maps, splits and seeds"),
     "generate": ("generate", "generate a synthetic radio map from the channel twin, no robot"),
@@ -39,15 +43,6 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
 EXIT_USAGE = 2
 
 
-def _load(module: str):
-    try:
-        return importlib.import_module(f"opencsi.commands.{module}")
-    except ModuleNotFoundError as exc:
-        if exc.name == f"opencsi.commands.{module}":
-            return None
-        raise
-
-
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="opencsi",
@@ -57,15 +52,85 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("-v", "--verbose", action="count", default=0, help="more logging (-vv for debug)")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name, (module, help_text) in SUBCOMMANDS.items():
-        mod = _load(module)
+        mod = importlib.import_module(f"opencsi.commands.{module}")
         p = sub.add_parser(name, help=help_text, description=help_text)
-        if mod is None:
-            p.add_argument("rest", nargs=argparse.REMAINDER, help=argparse.SUPPRESS)
-            p.set_defaults(_module=None)
-        else:
-            mod.add_arguments(p)
-            p.set_defaults(_module=mod)
+        mod.add_arguments(p)
+        p.set_defaults(_module=mod, _parser=p)
     return parser
+
+
+#: the fields of HDF5's error trace that name the file and the system's reason
+_H5_FILENAME = re.compile(r"filename = '([^']*)'")
+_H5_REASON = re.compile(r"error message = '([^']*)'")
+_H5_ERRNO = re.compile(r"errno = (\d+)")
+
+
+def _user_path(path: str) -> str:
+    """The path a user asked for: a crash-safe writer's ``.<name>.partial`` named as ``<name>``."""
+    p = Path(path)
+    if p.name.startswith(".") and p.name.endswith(".partial"):
+        return str(p.with_name(p.name[1 : -len(".partial")]))
+    return str(p)
+
+
+def _hdf5_os_fault(exc: BaseException) -> OSError | None:
+    """An OSError for an HDF5 error that PyTables raises as its own ``HDF5ExtError`` (not an OSError)
+    when the cause is the system's (its trace names an ``errno``: a full disk), else None."""
+    if type(exc).__name__ != "HDF5ExtError":
+        return None
+    text = str(exc)
+    m = _H5_ERRNO.search(text)
+    if not m or int(m.group(1)) == 0:
+        return None
+    f = _H5_FILENAME.search(text)
+    return OSError(int(m.group(1)), os.strerror(int(m.group(1))), f.group(1) if f else None)
+
+
+def describe_os_error(exc: OSError, written: str | None = None) -> str:
+    """One line for a fault of the operating system (disk full, read-only, a missing or wrong-type path):
+    the path and the reason, from the exception's fields or, for HDF5's errors, from its message; a
+    write to an open file names no path, and then ``written`` (the command's output) is named."""
+    text = str(exc)
+    path = exc.filename or (m.group(1) if (m := _H5_FILENAME.search(text)) else None)
+    if exc.errno:
+        reason = os.strerror(exc.errno)
+    elif m := _H5_REASON.search(text):
+        reason = m.group(1)
+    else:
+        reason = text.splitlines()[0] if text else type(exc).__name__
+    extra = f" -> {exc.filename2}" if exc.filename2 else ""
+    if path:
+        return f"{_user_path(path)}{extra}: {reason}"
+    return f"{written}: {reason} (while writing it)" if written else reason
+
+
+def _label(parser: argparse.ArgumentParser, dest: str) -> str:
+    """How the user wrote an argument: its longest option string, or the positional's metavar/dest."""
+    for action in parser._actions:
+        if action.dest == dest:
+            return max(action.option_strings, key=len) if action.option_strings else dest.upper()
+    return dest
+
+
+def _check_outputs(args: argparse.Namespace) -> dict[str, list[Path]]:
+    """Refuse an output that is, or lies inside, one of the command's inputs (the module's ``INPUTS`` and
+    ``OUTPUTS``), or that cannot be written (``FILE_OUTPUTS``, ``DIR_OUTPUTS``), before the command does
+    any work. Returns the outputs, label -> paths."""
+    from opencsi.core.outputs import check_output_paths, check_outputs, paths_of
+
+    mod, parser = args._module, args._parser
+
+    def named(dests):
+        return {_label(parser, d): paths_of(getattr(args, d, None)) for d in dests}
+
+    outputs = named(getattr(mod, "OUTPUTS", ()))
+    check_outputs(outputs, named(getattr(mod, "INPUTS", ())))
+    kinds = {
+        **{_label(parser, d): "file" for d in getattr(mod, "FILE_OUTPUTS", ())},
+        **{_label(parser, d): "dir" for d in getattr(mod, "DIR_OUTPUTS", ())},
+    }
+    check_output_paths(outputs, kinds)
+    return outputs
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -78,10 +143,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.command is None:
         parser.print_help()
         return EXIT_USAGE
-    if args._module is None:
-        print(f"opencsi {args.command}: not built yet in this version ({code_version()}).", file=sys.stderr)
-        return EXIT_USAGE
+    outputs: dict[str, list[Path]] = {}
     try:
+        outputs = _check_outputs(args)
         return int(args._module.run(args) or 0)
     except OpenCSIError as exc:
         print(f"opencsi {args.command}: error: {exc}", file=sys.stderr)
@@ -89,6 +153,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f"opencsi {args.command}: interrupted", file=sys.stderr)
         return 130
+    except Exception as exc:  # a fault of the system: one line, exit 2 (the traceback with -vv)
+        fault = exc if isinstance(exc, OSError) else _hdf5_os_fault(exc)
+        if fault is None:
+            raise
+        logging.getLogger(__name__).debug("the fault's traceback", exc_info=True)
+        written = next((f"{name} {ps[0]}" for name, ps in outputs.items() if ps), None)
+        print(f"opencsi {args.command}: error: {describe_os_error(fault, written)}", file=sys.stderr)
+        return EXIT_USAGE
 
 
 if __name__ == "__main__":

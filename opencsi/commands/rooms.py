@@ -12,9 +12,13 @@ port; two: the engines side by side). Listing reads them and says when a room ch
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import hashlib
 import json
+import tomllib
 from pathlib import Path
+
+from opencsi.commands.argtypes import int_at_least
 
 STATS_FILE = "stats.json"
 #: the built-in engines a room's statistics are measured with, in the README's column order
@@ -35,11 +39,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="the channel engine measured (default image-source); the other engine's stored statistics stay",
     )
     parser.add_argument(
-        "--positions", type=int, default=None, help="random positions measured (default 200; sionna-rt 50)"
+        "--positions",
+        type=int_at_least(1),
+        default=None,
+        help="random positions measured (default 200; sionna-rt 50)",
     )
     parser.add_argument(
         "--per-patch",
-        type=int,
+        type=int_at_least(1),
         default=None,
         help="points per 50 cm patch for the band-power statistics (default 12; sionna-rt 4)",
     )
@@ -49,8 +56,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def room_hash(room_file: Path) -> str:
     """A hash of what a room is, not how its file is written: the parsed TOML (comments and layout do not
     count) and, for a mesh room, the scene's bytes."""
-    import json
-    import tomllib
 
     doc = tomllib.loads(room_file.read_text(encoding="utf-8"))
     h = hashlib.sha256(json.dumps(doc, sort_keys=True, separators=(",", ":")).encode())
@@ -62,7 +67,6 @@ def room_hash(room_file: Path) -> str:
 
 def measure(name: str, positions: int, model: str = "image-source", per_patch: int = 12) -> dict:
     """Measure one library room's statistics with a channel engine (default ``[channel]`` otherwise)."""
-    import dataclasses
 
     from opencsi._version import code_version
     from opencsi.config import ChannelConfig

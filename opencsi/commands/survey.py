@@ -10,8 +10,17 @@ from __future__ import annotations
 
 import argparse
 import logging
+from pathlib import Path
 
 log = logging.getLogger(__name__)
+
+
+#: the arguments that name the command's inputs and outputs (argparse dests): an output that is, or
+#: lies inside, an input is refused before any work (:func:`opencsi.core.outputs.check_outputs`), as
+#: is a file output that is a folder, a folder output that is a file, or one that cannot be written
+INPUTS = ("config", "floor")
+OUTPUTS = ("out",)
+DIR_OUTPUTS = ("out",)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -35,7 +44,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from pathlib import Path
 
     from opencsi._version import code_version
     from opencsi.acquisition.survey import Survey, operator_prompt

@@ -26,6 +26,7 @@ from __future__ import annotations
 import signal
 import threading
 import time
+import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -94,14 +95,11 @@ class Snapshots:
         return locs.line[locs.row_index]
 
 
-def load_localizer(spec: str, *, base_dir: Path | str | None = None, where: str = "") -> Any:
-    """The class (or factory) a localizer spec names; a :class:`~opencsi.core.plugins.PluginError` if none."""
-    obj = plugins.load(KIND, spec, base_dir=base_dir, where=where)
-    if not callable(obj):
-        raise plugins.PluginError(
-            f"{where + ': ' if where else ''}localizer {spec!r}: {obj!r} is not a class"
-        )
-    return obj
+def load_localizer(spec: str, *, base_dir: Path | str | None = None, where: str = "") -> type:
+    """The class a localizer spec names, checked to have ``fit(train, validation)`` and
+    ``predict(features)`` before anything calls it; a :class:`~opencsi.core.plugins.PluginError` naming the
+    spec and what it is otherwise (a function such as ``os:system`` is never called)."""
+    return plugins.load_class(KIND, spec, base_dir=base_dir, where=where)
 
 
 def resolve_spec(spec: str, base_dir: Path | str | None = None) -> str:
@@ -267,7 +265,6 @@ def parse_method(text: str, base_dir: Path | str | None = None) -> tuple[str, st
 def parse_param(text: str) -> tuple[str, str, Any]:
     """``NAME.key=value`` -> (name, key, value); the value is read as a TOML value (``3``, ``1e-3``,
     ``true``, ``[1, 3]``, ``"x"``) and taken as a plain string when it is not one."""
-    import tomllib
 
     left, sep, raw = text.partition("=")
     name, dot, key = left.strip().rpartition(".")
@@ -289,9 +286,13 @@ def localizer_tables(path: str | Path) -> dict[str, MethodChoice]:
 
     path = Path(path)
     try:
-        raw = tomllib.loads(path.read_text())
+        raw = tomllib.loads(path.read_text(encoding="utf-8"))
     except FileNotFoundError:
         raise plugins.PluginError(f"{path}: no such file") from None
+    except UnicodeDecodeError as exc:
+        raise plugins.PluginError(
+            f"{path}: not UTF-8 text (offset {exc.start}); a TOML file is UTF-8"
+        ) from None
     except tomllib.TOMLDecodeError as exc:
         raise plugins.PluginError(f"{path}: not valid TOML: {exc}") from None
     tables = raw.get("localizer", {})
