@@ -253,9 +253,15 @@ def run_task(task: dict[str, Any]) -> dict[str, Any]:
 
 # ----------------------------------------------------------------------------- seeds trained as one
 
-#: most members one batched training holds (memory: the paper CNN's weights, gradients, Adam moments
-#: and best weights are ~34 MB a member; activations at batch 512 ~16 MB a member)
+#: most members one batched training holds on a GPU (memory: the paper CNN's weights, gradients, Adam
+#: moments and best weights are ~34 MB a member; activations at batch 512 ~16 MB a member)
 MAX_GROUP = 30
+#: most members of a group on CPU. There a step computes one member at a time and the per-model rate is
+#: the same at K = 1 ... 30 within the machine's noise (tests/benchmarks/bench_ensemble.py: coarse group
+#: 646 / 700 / 689 / 689 samples per CPU second at K = 1 / 5 / 10 / 30), so smaller groups cost nothing
+#: and keep the workers evenly loaded at a sweep's end and the work an interruption loses (a group's
+#: results are saved when it finishes) to a few models
+CPU_MAX_GROUP = 5
 #: what members of a batched group may differ by
 _MEMBER_KEYS = ("seed", "task_id")
 
@@ -279,15 +285,19 @@ def group_key(task: dict[str, Any]) -> str | None:
     return json.dumps({k: v for k, v in task.items() if k not in _MEMBER_KEYS}, sort_keys=True, default=str)
 
 
-def group_tasks(tasks: list[dict[str, Any]], max_size: int = MAX_GROUP) -> list[list[dict[str, Any]]]:
-    """Tasks gathered into groups of one :func:`group_key` (at most ``max_size`` each), in the order of
-    each group's first task; a task without a key is a group of its own."""
+def group_tasks(tasks: list[dict[str, Any]], max_size: int | None = None) -> list[list[dict[str, Any]]]:
+    """Tasks gathered into groups of one :func:`group_key` (at most ``max_size`` each; default
+    :data:`MAX_GROUP` for tasks that train on a GPU, :data:`CPU_MAX_GROUP` on CPU), in the order of each
+    group's first task; a task without a key is a group of its own."""
     groups: list[list[dict[str, Any]]] = []
     open_: dict[str, list[dict[str, Any]]] = {}
     for t in tasks:
         key = group_key(t)
         g = open_.get(key) if key is not None else None
-        if g is None or len(g) >= max_size:
+        limit = max_size
+        if limit is None:
+            limit = MAX_GROUP if (t.get("train") or {}).get("device") == "cuda" else CPU_MAX_GROUP
+        if g is None or len(g) >= limit:
             g = []
             groups.append(g)
             if key is not None:

@@ -179,6 +179,10 @@ def test_tasks_that_differ_only_by_seed_form_one_group(sweep):
     knn_cnn = [dict(t, method="knn-cnn", method_spec="knn-cnn") for t in tasks[:2]]
     assert [len(g) for g in group_tasks(knn_cnn)] == [1, 1]  # its own fit: task by task, over the workers
     assert [len(g) for g in group_tasks(tasks, max_size=2)] == [2, 1, 2, 1, 1]
+    many = [dict(tasks[0], seed=s, task_id=f"t{s}") for s in range(12)]
+    assert [len(g) for g in group_tasks(many)] == [5, 5, 2]  # CPU: small groups
+    gpu = [dict(t, train=dict(t["train"], device="cuda")) for t in many]
+    assert [len(g) for g in group_tasks(gpu)] == [12]
     budget = [dict(t, budget_s=60.0) for t in tasks[:3]]
     assert [len(g) for g in group_tasks(budget)] == [1, 1, 1]  # a task with its own budget runs alone
 
