@@ -137,6 +137,7 @@ def run(args: argparse.Namespace) -> int:
         plots=not args.no_plots,
         report_only=args.report_only,
         reference=args.reference,
+        batch_seeds=not args.no_batch_seeds,
     )
     print(write_markdown(board))
     print(f"leaderboard in {args.out}/leaderboard.{{json,md,html,csv}}, per-location errors in errors.csv")
