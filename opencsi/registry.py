@@ -14,6 +14,7 @@ the known ones; a backend whose optional package is missing raises
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 from urllib.parse import urlsplit
@@ -36,6 +37,7 @@ __all__ = [
     "load_class",
     "make_channel",
     "make_channel_model",
+    "make_localizer",
     "make_rig",
     "make_split",
     "robot_spec",
@@ -172,6 +174,41 @@ def build_follower(config: Config, kind: str | None = None, params: dict | None 
         if not callable(getattr(follower, method, None)):
             raise PluginError(f"{where}.kind: {spec!r} has no {method}(); a follower is {FOLLOWERS.what}")
     return follower
+
+
+def make_localizer(
+    spec: str,
+    params: Mapping[str, Any] | None = None,
+    *,
+    seed: int = 0,
+    train: Any = None,
+    name: str | None = None,
+    base_dir: Path | str | None = None,
+) -> Any:
+    """Build a localizer (:mod:`opencsi.core.localizer`): load its spec and check its class, check
+    ``params`` against its constructor and pass ``seed`` and ``train`` (a
+    :class:`~opencsi.core.localizer.TrainConfig`; default one) where it takes them. Errors name the method
+    (``name``, default the spec)."""
+    name = name or spec
+    cls = load_class("localizer", spec, base_dir=base_dir, where=f"method {name}")
+    accepted, var_kw = plugins.parameters_of(cls)
+    given: dict[str, Any] = {}
+    if "seed" in accepted:
+        given["seed"] = int(seed)
+    if "train" in accepted:
+        if train is None:
+            from opencsi.core.localizer import TrainConfig
+
+            train = TrainConfig()
+        given["train"] = train
+    loc = plugins.construct(cls, dict(params or {}), where=f"localizer.{name}", **given)
+    for m in ("fit", "predict"):
+        if not callable(getattr(loc, m, None)):
+            raise PluginError(
+                f"method {name!r}: {type(loc).__name__} has no {m}(); a localizer is {LOCALIZERS.what}"
+            )
+    return loc
+
 
 
 def make_channel_model(channel: Any, *, base_dir: Path | str | None = None, source: str = "") -> Any:

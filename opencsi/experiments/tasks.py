@@ -142,8 +142,8 @@ def _task_rows(task: dict[str, Any]):
 
 
 def _make(task: dict[str, Any]):
-    from opencsi.localization.seam import make_localizer
     from opencsi.localization.train import TrainConfig
+    from opencsi.registry import make_localizer
 
     return make_localizer(
         task.get("method_spec") or task["method"],

@@ -17,7 +17,8 @@ experiment's learning rate, epochs, patience and device).
 
 A localizer is named like every part (:mod:`opencsi.core.plugins`): a built-in short name (``paper-cnn``), an
 installed plugin (entry-point group ``opencsi.localizers``), ``package.module:Name`` or
-``path/to/file.py:Name``. :func:`run_localizer` fits and predicts with a time budget and checks the output;
+``path/to/file.py:Name``; :func:`opencsi.registry.make_localizer` builds it, as every part is built.
+:func:`run_localizer` fits and predicts with a time budget and checks the output;
 a localizer that breaks the contract raises :class:`LocalizerError` naming it.
 """
 
@@ -113,39 +114,6 @@ def resolve_spec(spec: str, base_dir: Path | str | None = None) -> str:
         cands = [*([Path(base_dir) / p] if base_dir else []), Path.cwd() / p]
         p = next((c for c in cands if c.is_file()), cands[-1])
     return f"{p.resolve()}:{attr}"
-
-
-def make_localizer(
-    spec: str,
-    params: Mapping[str, Any] | None = None,
-    *,
-    seed: int = 0,
-    train: Any = None,
-    name: str | None = None,
-    base_dir: Path | str | None = None,
-) -> Any:
-    """Build a localizer: load its spec, check ``params`` against its constructor and pass ``seed`` and
-    ``train`` where it takes them. Errors name the method (``name``, default the spec)."""
-    name = name or spec
-    cls = load_localizer(spec, base_dir=base_dir, where=f"method {name}")
-    accepted, var_kw = plugins.parameters_of(cls)
-    given: dict[str, Any] = {}
-    if "seed" in accepted:
-        given["seed"] = int(seed)
-    if "train" in accepted:
-        if train is None:
-            from opencsi.localization.train import TrainConfig
-
-            train = TrainConfig()
-        given["train"] = train
-    loc = plugins.construct(cls, dict(params or {}), where=f"localizer.{name}", **given)
-    for m in ("fit", "predict"):
-        if not callable(getattr(loc, m, None)):
-            raise LocalizerError(
-                f"method {name!r}: {type(loc).__name__} has no {m}(); a localizer is "
-                f"{plugins.kind(KIND).what}"
-            )
-    return loc
 
 
 class _OverBudget(BaseException):

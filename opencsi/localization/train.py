@@ -41,76 +41,10 @@ import numpy as np
 import torch
 from torch import nn
 
+from opencsi.core.localizer import TrainConfig
 from opencsi.localization.models import paper_loss
 
 log = logging.getLogger(__name__)
-
-
-#: smallest batch the robust mode shrinks to (keeps the per-step noise of Adam moderate)
-MIN_BATCH = 32
-
-
-@dataclass(frozen=True)
-class TrainConfig:
-    """Hyper-parameters of one training run (see the module docstring for the two modes).
-
-    Attributes:
-        lr: Adam learning rate (the peak one, after the warm-up of the robust mode).
-        weight_decay: Adam weight decay (L2, as ``torch.optim.Adam``).
-        batch_size: samples per step (512); the robust mode may use fewer (``min_steps_per_epoch``).
-        max_epochs: upper bound on epochs.
-        patience: stop after this many epochs without a better validation loss (smoothed in the robust
-            mode); the best epoch's weights are restored.
-        random_inputs: train (and validate) on fresh N(0, 1) inputs of the same shape instead of the
-            features: the paper's no-information baseline.
-        device: ``cpu`` or ``cuda``.
-        mode: ``faithful`` (the paper's recipe; every field below is ignored) or ``robust``.
-        min_epochs: no early stop before this many epochs.
-        patience_fraction: patience is at least this share of ``max_epochs`` (rounded up).
-        smoothing: weight of the past in the moving average of the validation loss (0 = raw loss).
-        warmup_epochs: epochs of linear learning-rate warm-up.
-        min_steps_per_epoch: the batch shrinks so that an epoch has at least this many steps.
-        max_restarts: restarts after a divergent epoch, each at half the learning rate.
-        divergence_factor: an epoch diverged when its training loss exceeds this many times the loss of
-            predicting the training centroid.
-    """
-
-    lr: float = 1e-3
-    weight_decay: float = 1e-3
-    batch_size: int = 512
-    max_epochs: int = 100
-    patience: int = 10
-    random_inputs: bool = False
-    device: str = "cpu"
-    mode: str = "faithful"
-    min_epochs: int = 0
-    patience_fraction: float = 0.0
-    smoothing: float = 0.0
-    warmup_epochs: float = 0.0
-    min_steps_per_epoch: int = 1
-    max_restarts: int = 0
-    divergence_factor: float = 10.0
-
-    def __post_init__(self) -> None:
-        if self.mode not in ("faithful", "robust"):
-            raise ValueError(f"training mode {self.mode!r}: known are 'faithful' and 'robust'")
-        if not 0.0 <= self.smoothing < 1.0:
-            raise ValueError(f"smoothing must be in [0, 1), got {self.smoothing}")
-
-    @property
-    def robust(self) -> bool:
-        return self.mode == "robust"
-
-    def effective_patience(self) -> int:
-        if not self.robust:
-            return self.patience
-        return max(self.patience, int(np.ceil(self.patience_fraction * self.max_epochs)))
-
-    def effective_batch(self, n_train: int) -> int:
-        if not self.robust:
-            return self.batch_size
-        want = int(np.ceil(n_train / max(self.min_steps_per_epoch, 1)))
-        return int(min(self.batch_size, max(MIN_BATCH, want)))
 
 
 def robust_config(**kw: Any) -> TrainConfig:

@@ -66,8 +66,9 @@ def check_localizer(
     (``median_error_m`` on the small map, ``fit_s``, ``predict_s``).
     """
     from opencsi.errors import OpenCSIError
-    from opencsi.localization.seam import Snapshots, make_localizer, run_localizer
+    from opencsi.localization.seam import Snapshots, run_localizer
     from opencsi.localization.train import TrainConfig
+    from opencsi.registry import make_localizer
 
     cfg = train or TrainConfig(lr=1e-3, batch_size=64, max_epochs=3, patience=2)
     label = name or (localizer if isinstance(localizer, str) else getattr(localizer, "__name__", None))

@@ -30,8 +30,9 @@ def run(
     from opencsi.experiments import ALL_METHODS
     from opencsi.experiments.splits import random_tp
     from opencsi.experiments.tasks import subsample_rows
-    from opencsi.localization.seam import Snapshots, make_localizer, run_localizer
+    from opencsi.localization.seam import Snapshots, run_localizer
     from opencsi.localization.train import TrainConfig
+    from opencsi.registry import make_localizer
 
     if features:
         from opencsi.localization.data import load_features

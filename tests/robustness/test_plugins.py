@@ -100,7 +100,7 @@ def test_a_follower_that_is_not_a_follower_class_is_named_for_what_it_is(tmp_pat
 
 
 def test_a_localizer_spec_naming_a_module_function_is_refused_before_it_is_called():
-    from opencsi.localization.seam import make_localizer
+    from opencsi.registry import make_localizer
 
     with pytest.raises(PluginError, match="the function .*shutil.rmtree.*not a class"):
         make_localizer("shutil:rmtree", {"path": "/nonexistent"})

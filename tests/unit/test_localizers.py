@@ -14,10 +14,10 @@ from opencsi.localization.seam import (
     LocalizerError,
     Snapshots,
     choose_methods,
-    make_localizer,
     parse_param,
     run_localizer,
 )
+from opencsi.registry import make_localizer
 from opencsi.testing import ContractError, check_localizer
 
 

@@ -252,7 +252,8 @@ def test_a_missing_features_file_is_a_format_error_that_names_it(tmp_path):
 
 def test_knn_cnn_keeps_the_cnn_where_knn_has_no_close_match_and_improves_on_it_between_points(small_map):
     from opencsi.experiments.splits import random_tp
-    from opencsi.localization.seam import Snapshots, make_localizer, run_localizer
+    from opencsi.localization.seam import Snapshots, run_localizer
+    from opencsi.registry import make_localizer
 
     sp = random_tp(small_map.locations(), 0)
     tr, va, te = (Snapshots.of(small_map, r) for r in sp.rows(small_map.location_id))
