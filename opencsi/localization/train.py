@@ -16,8 +16,9 @@ Two modes (:attr:`TrainConfig.mode`):
 - ``robust`` (``--scale smoke`` and ``medium``): the same loss, optimiser, learning rate and weight decay,
   made to survive small maps and small validation sets:
 
-  * batches shrink (never below :data:`MIN_BATCH`) so an epoch has at least ``min_steps_per_epoch`` steps
-    (a 100-location map at 5 snapshots a location is one batch of 512: one step an epoch);
+  * batches shrink (never below :data:`opencsi.core.localizer.MIN_BATCH`) so an epoch has at least
+    ``min_steps_per_epoch`` steps (a 100-location map at 5 snapshots a location is one batch of 512: one
+    step an epoch);
   * the learning rate warms up linearly over the first ``warmup_epochs`` (Adam's first steps at the
     paper's 1e-2 otherwise throw the network far off: a first-epoch loss of 27 against ~1 afterwards);
   * an epoch whose training loss is not finite or above ``divergence_factor`` times the loss of

@@ -16,7 +16,8 @@ from opencsi.formats.locations import Locations
 from opencsi.localization.data import Standardizer, TargetScaler, save_features
 from opencsi.localization.models import MLPNet
 from opencsi.localization.synthetic import grid_positions, synthetic_feature_set
-from opencsi.localization.train import MIN_BATCH, TrainConfig, fit, robust_config
+from opencsi.core.localizer import MIN_BATCH
+from opencsi.localization.train import TrainConfig, fit, robust_config
 
 
 @pytest.fixture(scope="module")
