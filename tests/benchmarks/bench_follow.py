@@ -11,6 +11,10 @@ Figures, each beside its anchor measured in the same run (medians of ``--repeats
   steps of the Thymio driving, as simulated seconds per wall second (the ceiling the host loop eats
   into), and the share of the suite's wall time spent in PyBullet's ``stepSimulation`` itself (one more
   run, the step timed);
+- the suite's rate on one worker (the calibrations and the lines) over bare PyBullet stepping of the same
+  Thymio (its body with both wheels at a constant speed, ``stepSimulation`` alone in the loop: no
+  follower, no sensors, no motor model, no bookkeeping), each suite run paired with a bare run straight
+  after it in this process, the median of the pairs' ratios (target >= 0.8);
 - the same suite on 2 workers (``opencsi follow --suite --workers 2``: this process and a fork of it,
   started afresh for every run as a user's command does, worker start-up included): its aggregate rate
   over one worker's (target >= 1.8), the median of each repeat's pair (the 2-worker run straight after
@@ -61,6 +65,8 @@ except ImportError:  # a version that sweeps before every floor
 RATE_TARGET = 150.0
 SCALING_TARGET = 1.8
 VIDEO_TARGET = 3.0
+#: the suite's rate on one worker over bare PyBullet stepping of the same Thymio (:func:`bare_rate`)
+BARE_TARGET = 0.8
 
 
 def _cpu_s() -> float:
@@ -145,6 +151,39 @@ def physics_rate(floor, steps: int) -> float:
         rig.close()
 
 
+def bare_rate(floor, steps: int) -> float:
+    """Simulated seconds per wall second of ``steps`` bare PyBullet steps of the same Thymio: its body on
+    ``floor``'s world, both wheels held at the follower's base speed by PyBullet's velocity motors (set
+    once), and ``stepSimulation`` alone in the loop: no follower, no sensors, no motor model, no
+    bookkeeping (the anchor of the suite's ratio)."""
+    import dataclasses
+
+    from opencsi.config import load_config
+    from opencsi.registry import make_rig
+    from opencsi.twin.robot import WHEEL_RADIUS_M
+    from opencsi.workbench.drive import driving_config
+
+    config = load_config(None, environ={})
+    config = dataclasses.replace(config, floor=load_config(str(floor.path), environ={}).floor)
+    rig = make_rig(driving_config(config))
+    try:
+        body, p = rig.robot.body, rig.world.p
+        # the follower's base speed ([survey] speed) at the twin's true scale: PyBullet's step costs more
+        # the faster the body moves (about 24 us at 33 mm/s, 58 us at 100 mm/s on the shared machine)
+        speed_rad_s = config.survey.speed * rig.robot.speed_scale_mm_s_per_unit / 1000.0 / WHEEL_RADIUS_M
+        for j in body.wheel_joints:
+            p.setJointMotorControl2(
+                body.body_id, j, p.VELOCITY_CONTROL, targetVelocity=speed_rad_s, force=body.max_torque_nm
+            )
+        step = p.stepSimulation
+        t0 = time.perf_counter()
+        for _ in range(steps):
+            step()
+        return steps * rig.world.time_step_s / (time.perf_counter() - t0)
+    finally:
+        rig.close()
+
+
 def video_cost(floor, renderer: str | None) -> float:
     with tempfile.TemporaryDirectory() as out:
         task = {
@@ -173,9 +212,10 @@ def main(argv: list[str] | None = None) -> int:
         floors = floors[:4]
     follow_task({"config": None, "floor_config": str(floors[0].path), "follower": "pid"})  # warm imports
     for followers in workloads:
-        one, two, phys = [], [], []
+        one, two, phys, bare = [], [], [], []
         for _ in range(reps):
             one.append(suite_rate(1, floors, followers))
+            bare.append(bare_rate(floors[0], 3000))  # straight after its suite run: a pair
             two.append(suite_rate(2, floors, followers))
             phys.append(physics_rate(floors[0], 3000))
         r1 = statistics.median(r[2] for r in one)  # the lines alone
@@ -193,6 +233,15 @@ def main(argv: list[str] | None = None) -> int:
             f"{r1 / RATE_TARGET:.2f} x the target ({c1:.0f} x per CPU second); physics alone {rp:.0f} x, "
             f"the lines at {r1 / rp:.2f} of it; stepSimulation {share * 100:.0f} % of the wall time "
             f"({step_us:.0f} us a step)"
+        )
+        ratio = statistics.median(a[5] / b for a, b in zip(one, bare, strict=True))
+        ratio_lines = statistics.median(a[2] / b for a, b in zip(one, bare, strict=True))
+        print(
+            f"{what}: 1 worker at {ratio:.2f} of bare PyBullet stepping of the same Thymio "
+            f"({statistics.median(bare):.0f} x real time: stepSimulation alone, wheels at the base "
+            f"speed, no follower, sensors, motor model or bookkeeping; target >= {BARE_TARGET}), the "
+            f"median of {reps} pairs (the suite run, then the bare steps, in this process); the lines "
+            f"alone at {ratio_lines:.2f}"
         )
         c2 = statistics.median(r[3] for r in two)
         n1, n2 = statistics.median(r[4] for r in one), statistics.median(r[4] for r in two)
