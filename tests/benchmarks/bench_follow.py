@@ -13,8 +13,8 @@ Figures, each beside its anchor measured in the same run (medians of ``--repeats
   run, the step timed);
 - the suite's rate on one worker (the calibrations and the lines) over bare PyBullet stepping of the same
   Thymio (its body with both wheels at a constant speed, ``stepSimulation`` alone in the loop: no
-  follower, no sensors, no motor model, no bookkeeping), each suite run paired with a bare run straight
-  after it in this process, the median of the pairs' ratios (target >= 0.8);
+  follower, no sensors, no motor model, no bookkeeping), each suite run paired with bare runs straight
+  before and after it in this process, the median of the pairs' ratios (target >= 0.8);
 - the same suite on 2 workers (``opencsi follow --suite --workers 2``: this process and a fork of it,
   started afresh for every run as a user's command does, worker start-up included): its aggregate rate
   over one worker's (target >= 1.8), the median of each repeat's pair (the 2-worker run straight after
@@ -214,8 +214,10 @@ def main(argv: list[str] | None = None) -> int:
     for followers in workloads:
         one, two, phys, bare = [], [], [], []
         for _ in range(reps):
+            # a pair: bare steps on each side of the suite run (the machine's speed drifts within a minute)
+            before = bare_rate(floors[0], 5000)
             one.append(suite_rate(1, floors, followers))
-            bare.append(bare_rate(floors[0], 3000))  # straight after its suite run: a pair
+            bare.append(2.0 / (1.0 / before + 1.0 / bare_rate(floors[0], 5000)))  # their joint rate
             two.append(suite_rate(2, floors, followers))
             phys.append(physics_rate(floors[0], 3000))
         r1 = statistics.median(r[2] for r in one)  # the lines alone
@@ -240,7 +242,7 @@ def main(argv: list[str] | None = None) -> int:
             f"{what}: 1 worker at {ratio:.2f} of bare PyBullet stepping of the same Thymio "
             f"({statistics.median(bare):.0f} x real time: stepSimulation alone, wheels at the base "
             f"speed, no follower, sensors, motor model or bookkeeping; target >= {BARE_TARGET}), the "
-            f"median of {reps} pairs (the suite run, then the bare steps, in this process); the lines "
+            f"median of {reps} pairs (the suite run between two bare runs, in this process); the lines "
             f"alone at {ratio_lines:.2f}"
         )
         c2 = statistics.median(r[3] for r in two)
