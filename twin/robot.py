@@ -23,7 +23,15 @@ import numpy as np
 
 from opencsi.config import Config
 from opencsi.core.paths import asset
-from opencsi.core.rig import BuildContext, Clock, GroundReading, Pose2D, Robot, WheelSpeeds
+from opencsi.core.rig import (
+    MOTOR_TARGET_LIMIT,
+    BuildContext,
+    Clock,
+    GroundReading,
+    Pose2D,
+    Robot,
+    WheelSpeeds,
+)
 from opencsi.core.thymio import GEOMETRY
 from opencsi.twin.sensors import GroundSensorModel, GroundSensorParams, blur_reflectance
 from opencsi.twin.world import PyBulletWorld
@@ -458,6 +466,22 @@ class PyBulletRobot(Robot):
             self._check_open("ground")
         left, right = self.body.ground_value
         return GroundReading(int(left), int(right), self.clock.now())
+
+    def set_targets(self, left: float, right: float) -> None:
+        """:meth:`Robot.set_targets` in one call for two in-range ints (what the guard lets through, set
+        every loop step): the motor's targets written as :meth:`MotorModel.set_targets` writes them;
+        anything else takes the general path (its checks and errors)."""
+        if (
+            type(left) is int
+            and type(right) is int
+            and -MOTOR_TARGET_LIMIT <= left <= MOTOR_TARGET_LIMIT
+            and -MOTOR_TARGET_LIMIT <= right <= MOTOR_TARGET_LIMIT
+            and not self._closed
+        ):
+            self.body.motor.targets = [float(left), float(right)]
+            self._targets = (left, right)
+        else:
+            super().set_targets(left, right)
 
     def speeds(self) -> WheelSpeeds:
         """:meth:`Robot.speeds` in one call (read every loop step)."""

@@ -45,7 +45,7 @@ from opencsi.acquisition.guard import GuardedFollower
 from opencsi.acquisition.odometry import Odometry
 from opencsi.acquisition.survey import TapeOdometry, line_start_pose
 from opencsi.config import Config
-from opencsi.core.rig import Pose2D, Rig
+from opencsi.core.rig import Pose2D, Rig, WorldClock
 from opencsi.errors import FollowerError
 
 #: the sensor point this far from the tape's centreline has left the line (a Thymio's half width)
@@ -251,11 +251,15 @@ def drive_line(
     along = 0.0
     # the loop runs once per physics step: everything it calls is bound once here, and the tape test is
     # a function of the reading's two values (the calibration is fixed for the line)
+    period, sensor_x, off_tape_m = s.loop_period_s, r.ground_sensor_x_m, s.off_tape_m
     now, sleep, speeds, ground, true_pose = clock.now, clock.sleep, robot.speeds, robot.ground, robot.truth
+    if type(clock) is WorldClock and period > 0.0:
+        # a twin's clock: its sleep is the world's advance behind two calls and checks of a period that
+        # the config has checked already (> 0, finite) on a rig that is open throughout the line
+        sleep = clock.world.advance
     odo_update, project, step, set_targets = odo.update, proj.project, follower.step, robot.set_targets
     append, sees_no_tape = rows.append, calibration.sees_no_tape
     no_tape_of: dict[tuple[int, int], bool] = {}
-    period, sensor_x, off_tape_m = s.loop_period_s, r.ground_sensor_x_m, s.off_tape_m
     end_m = length - s.end_tolerance_m
     nan = math.nan
     try:
