@@ -243,7 +243,8 @@ def main(argv: list[str] | None = None) -> int:
             f"({statistics.median(bare):.0f} x real time: stepSimulation alone, wheels at the base "
             f"speed, no follower, sensors, motor model or bookkeeping; target >= {BARE_TARGET}), the "
             f"median of {reps} pairs (the suite run between two bare runs, in this process); the lines "
-            f"alone at {ratio_lines:.2f}"
+            f"alone at {ratio_lines:.2f}; with no host work between the steps (stepSimulation "
+            f"{share * 100:.0f} % of the wall time) it would be about {ratio / share:.2f}"
         )
         c2 = statistics.median(r[3] for r in two)
         n1, n2 = statistics.median(r[4] for r in one), statistics.median(r[4] for r in two)
