@@ -94,6 +94,7 @@ class MotorModel:
     """
 
     BLOCK = 4096
+    CONVERT = 256
 
     def __init__(
         self, table: dict[str, Any], rng: np.random.Generator, slip_rng: np.random.Generator | None = None
@@ -131,11 +132,27 @@ class MotorModel:
         self.measured_units = (0, 0)
         self._noise: list[tuple[float, float, float, float]] = []
         self._next = 0
+        self._block = np.zeros((0, 4))  # drawn at the first tick
+        self._block_row = 0
 
     def _draw_block(self) -> None:
+        """The next :data:`BLOCK` ticks' noise drawn, and its first rows made plain floats."""
         u = self.rng.uniform(-self.noise_uniform, self.noise_uniform, size=(self.BLOCK, 2))
         n = self.rng.normal(0.0, self.measure_noise_units, size=(self.BLOCK, 2))
-        self._noise = np.concatenate([u, n], axis=1).tolist()
+        self._block = np.concatenate([u, n], axis=1)
+        self._block_row = 0
+        self._convert_noise()
+
+    def _convert_noise(self) -> None:
+        """The block's next :data:`CONVERT` rows as plain floats for :meth:`tick` (a line drives a few
+        hundred ticks between placements, and a placement draws a fresh block: converting all of it
+        would cost more than drawing it)."""
+        if self._block_row >= len(self._block):
+            self._draw_block()
+            return
+        r = self._block_row
+        self._noise = self._block[r : r + self.CONVERT].tolist()
+        self._block_row = r + self.CONVERT
         self._next = 0
 
     def set_targets(self, left: float, right: float) -> None:
@@ -161,7 +178,7 @@ class MotorModel:
         step, and the same operations in the same order give the same floats as the loop did.
         """
         if self._next >= len(self._noise):
-            self._draw_block()
+            self._convert_noise()
         nu0, nu1, nm0, nm1 = self._noise[self._next]
         self._next += 1
         sat = self.saturation_units
