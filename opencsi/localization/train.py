@@ -48,6 +48,19 @@ from opencsi.localization.models import paper_loss
 log = logging.getLogger(__name__)
 
 
+def _on_device(cfg: TrainConfig, dev, x_train, y_train, x_val, y_val) -> tuple:
+    """The training and validation arrays as float32 tensors on ``dev``, and the run's schedule: batch
+    size, steps per epoch, warm-up steps and patience (one lone fit and a group share it)."""
+    xt = torch.from_numpy(np.ascontiguousarray(x_train, np.float32)).to(dev)
+    yt = torch.from_numpy(np.ascontiguousarray(y_train, np.float32)).to(dev)
+    xv = torch.from_numpy(np.ascontiguousarray(x_val, np.float32)).to(dev)
+    yv = torch.from_numpy(np.ascontiguousarray(y_val, np.float32)).to(dev)
+    batch = cfg.effective_batch(xt.shape[0])
+    steps_per_epoch = max(1, -(-xt.shape[0] // batch))
+    warmup_steps = int(round(cfg.warmup_epochs * steps_per_epoch)) if cfg.robust else 0
+    return xt, yt, xv, yv, batch, steps_per_epoch, warmup_steps, cfg.effective_patience()
+
+
 def robust_config(**kw: Any) -> TrainConfig:
     """The robust mode with the settings ``--scale smoke`` and ``medium`` use; ``kw`` overrides any field."""
     base = {
@@ -164,15 +177,10 @@ def fit(
     """
     dev = resolve_device(cfg.device)
     model = model.to(dev)
-    xt = torch.from_numpy(np.ascontiguousarray(x_train, np.float32)).to(dev)
-    yt = torch.from_numpy(np.ascontiguousarray(y_train, np.float32)).to(dev)
-    xv = torch.from_numpy(np.ascontiguousarray(x_val, np.float32)).to(dev)
-    yv = torch.from_numpy(np.ascontiguousarray(y_val, np.float32)).to(dev)
+    xt, yt, xv, yv, batch, steps_per_epoch, warmup_steps, patience = _on_device(
+        cfg, dev, x_train, y_train, x_val, y_val
+    )
     n = xt.shape[0]
-    batch = cfg.effective_batch(n)
-    steps_per_epoch = max(1, -(-n // batch))
-    warmup_steps = int(round(cfg.warmup_epochs * steps_per_epoch)) if cfg.robust else 0
-    patience = cfg.effective_patience()
     res = TrainResult(model=model, batch_size=batch, lr=cfg.lr)
     res.centroid_train_loss = _centroid_loss(yt)
     res.centroid_val_loss = _centroid_loss(yv)
@@ -395,15 +403,10 @@ def fit_group(
     if len(seeds) != k_all:
         raise ValueError(f"fit_group: {len(seeds)} seeds for {k_all} networks")
     dev = resolve_device(cfg.device)
-    xt = torch.from_numpy(np.ascontiguousarray(x_train, np.float32)).to(dev)
-    yt = torch.from_numpy(np.ascontiguousarray(y_train, np.float32)).to(dev)
-    xv = torch.from_numpy(np.ascontiguousarray(x_val, np.float32)).to(dev)
-    yv = torch.from_numpy(np.ascontiguousarray(y_val, np.float32)).to(dev)
+    xt, yt, xv, yv, batch, steps_per_epoch, warmup_steps, patience = _on_device(
+        cfg, dev, x_train, y_train, x_val, y_val
+    )
     n = xt.shape[0]
-    batch = cfg.effective_batch(n)
-    steps_per_epoch = max(1, -(-n // batch))
-    warmup_steps = int(round(cfg.warmup_epochs * steps_per_epoch)) if cfg.robust else 0
-    patience = cfg.effective_patience()
     min_epochs = cfg.min_epochs if cfg.robust else 0
     net = GroupedNetworks(models, dev)
     if train_members is None:
