@@ -30,7 +30,7 @@ demo: install
 test: install system-deps
 	$(PY) -m pytest $(PYTEST_ARGS)
 
-# the quick loop: unit and contract tests without the slow ones (about 2 minutes on 2 cores)
+# the quick loop: unit and contract tests without the slow ones (about 4 minutes on 2 cores)
 test-fast: install
 	$(PY) -m pytest -m "not slow" tests/unit tests/contract $(PYTEST_ARGS)
 
