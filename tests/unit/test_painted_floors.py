@@ -12,6 +12,7 @@ from opencsi.commands.cli import main
 from opencsi.config import load_config
 from opencsi.core.painted import read_reflectance, trace_lines
 from opencsi.errors import ConfigError
+from tests.unit.test_follow_cli import USER  # the follow tests' user follower (a proportional one)
 
 PIL = pytest.importorskip("PIL")
 from PIL import Image, ImageDraw  # noqa: E402
@@ -199,21 +200,6 @@ def test_a_turned_image_is_placed_turned_about_its_origin(tmp_path):
     # the bar runs along the image's width, 5 cm below its top edge: turned 90°, along +y at x = 1 - 0.05
     assert pts[:, 0] == pytest.approx(0.95, abs=0.001) and pts[0, 1] < pts[-1, 1]
     assert pts[0, 1] == pytest.approx(1.06, abs=0.01)
-
-
-USER = """
-class Mine:
-    def __init__(self, speed=90, turn=60.0):
-        self.speed, self.turn = speed, turn
-
-    def reset(self, calibration):
-        self.cal = calibration
-
-    def step(self, reading):
-        left, right = self.cal.normalise(reading)
-        u = round(self.turn * (left - right))
-        return self.speed + u, self.speed - u
-"""
 
 
 def test_pid_original_and_a_users_follower_drive_and_score_the_figure_eight_and_film_it(painted):
