@@ -235,8 +235,11 @@ class AsebaPeer(Closeable):
             self._reply(conn, Msg.VARIABLES, encode_words([offset, *values]))
         elif t == Msg.SET_VARIABLES:
             words = frame.words(signed=False)
-            dest, offset, values = words[0], words[1], [struct.unpack("<h", struct.pack("<H", w))[0]
-                                                         for w in words[2:]]
+            dest, offset, values = (
+                words[0],
+                words[1],
+                [struct.unpack("<h", struct.pack("<H", w))[0] for w in words[2:]],
+            )
             if dest != self.node_id or offset + len(values) > self.variables_size:
                 return
             with self.lock:
@@ -259,8 +262,15 @@ class AsebaPeer(Closeable):
             self._reply(conn, Msg.NAMED_VARIABLE_DESCRIPTION, encode_words([size]) + encode_string(var_name))
         for ev, doc in LOCAL_EVENTS:
             self._reply(conn, Msg.LOCAL_EVENT_DESCRIPTION, encode_string(ev) + encode_string(doc))
-        native = encode_string("math.fill") + encode_string("fills dest with constant value") + encode_words(
-            [2]) + encode_words([-1]) + encode_string("dest") + encode_words([1]) + encode_string("value")
+        native = (
+            encode_string("math.fill")
+            + encode_string("fills dest with constant value")
+            + encode_words([2])
+            + encode_words([-1])
+            + encode_string("dest")
+            + encode_words([1])
+            + encode_string("value")
+        )
         self._reply(conn, Msg.NATIVE_FUNCTION_DESCRIPTION, native)
 
     # ------------------------------------------------------------------------------------ faults

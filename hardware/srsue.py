@@ -1,4 +1,5 @@
-"""The real SDR as a :class:`~opencsi.core.rig.Radio`: run the modified srsLTE UE, stop it, collect its files.
+"""The real SDR as a :class:`~opencsi.parts.rig.Radio`: run the modified srsLTE UE, stop it, collect
+its files.
 
 What the original rig did per stop (docs/reference.md §1): start ``srsue ue.conf``, wait until ``ce.txt``
 exceeds 20 MB (about 1.1 s of subframes), stop it with SIGINT, give up after a 30 s timeout and 10 tries;
@@ -30,9 +31,9 @@ from pathlib import Path
 import numpy as np
 
 from opencsi.config import Config, RadioConfig
-from opencsi.core.rig import BuildContext, Clock, Radio
 from opencsi.errors import ConfigError, RadioError
 from opencsi.formats.srsfiles import CE_RECORD_FLOATS, CE_STOP, TTI_MODULO
+from opencsi.parts.rig import BuildContext, Clock, Radio
 
 log = logging.getLogger(__name__)
 
@@ -173,11 +174,18 @@ class SrsueRadio(Radio):
                     log.warning("recorded %s on try %d of %d", out_dir, attempt, self.cfg.tries)
                 return
             reasons.append(f"try {attempt}: {result.reason}")
-            log.warning("srsue try %d/%d for %s failed: %s (kept %s)", attempt, self.cfg.tries, out_dir,
-                        result.reason, work)
+            log.warning(
+                "srsue try %d/%d for %s failed: %s (kept %s)",
+                attempt,
+                self.cfg.tries,
+                out_dir,
+                result.reason,
+                work,
+            )
         raise RadioError(
             f"srsue did not record {n_subframes} subframes into {out_dir} in {self.cfg.tries} tries "
-            f"(timeout_s={self.cfg.timeout_s:g}): " + "; ".join(reasons[-3:])
+            f"(timeout_s={self.cfg.timeout_s:g}): "
+            + "; ".join(reasons[-3:])
             + ". Check the SDR (uhd_find_devices), the cell, and ue.conf; logs in the .srsue-* folders."
         )
 
@@ -192,15 +200,25 @@ class SrsueRadio(Radio):
         keep = None
         try:
             try:
-                proc = subprocess.Popen(cmd, cwd=work, stdout=logf, stderr=subprocess.STDOUT,
-                                        stdin=subprocess.DEVNULL, start_new_session=True)
+                proc = subprocess.Popen(
+                    cmd,
+                    cwd=work,
+                    stdout=logf,
+                    stderr=subprocess.STDOUT,
+                    stdin=subprocess.DEVNULL,
+                    start_new_session=True,
+                )
             except OSError as exc:
                 return TryResult(False, f"cannot start {cmd[0]}: {exc}", work)
             if self.cfg.keepalive_command:
                 try:
-                    keep = subprocess.Popen(list(self.cfg.keepalive_command), cwd=work,
-                                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                                            start_new_session=True)
+                    keep = subprocess.Popen(
+                        list(self.cfg.keepalive_command),
+                        cwd=work,
+                        stdout=subprocess.DEVNULL,
+                        stderr=subprocess.DEVNULL,
+                        start_new_session=True,
+                    )
                 except OSError as exc:
                     log.warning("keep-alive command %s did not start: %s", self.cfg.keepalive_command, exc)
             progress = CeProgress(work / "ce.txt")
@@ -213,16 +231,20 @@ class SrsueRadio(Radio):
                     reason = f"srsue exited with {proc.returncode} after {progress.size_bytes} B of ce.txt"
                     break
                 if time.monotonic() > deadline:
-                    reason = (f"timeout: {progress.subframes} of {n_subframes} subframes "
-                              f"({progress.size_bytes} B of ce.txt) after {self.cfg.timeout_s:g} s")
+                    reason = (
+                        f"timeout: {progress.subframes} of {n_subframes} subframes "
+                        f"({progress.size_bytes} B of ce.txt) after {self.cfg.timeout_s:g} s"
+                    )
                     break
                 time.sleep(POLL_S)
             stopped_ok = _stop(proc, self.cfg.stop_grace_s)
             if reason:
                 return TryResult(False, reason, work)
             if not stopped_ok:
-                log.warning("srsue ignored SIGINT for %g s and was killed; its files may be cut short",
-                            self.cfg.stop_grace_s)
+                log.warning(
+                    "srsue ignored SIGINT for %g s and was killed; its files may be cut short",
+                    self.cfg.stop_grace_s,
+                )
             missing = [n for n in FILES if not (work / n).is_file()]
             if missing:
                 return TryResult(False, f"srsue wrote no {', '.join(missing)}", work)

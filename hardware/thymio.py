@@ -1,4 +1,4 @@
-"""The real Thymio II as a :class:`~opencsi.core.rig.Robot`, over USB serial or any Aseba TCP endpoint.
+"""The real Thymio II as a :class:`~opencsi.parts.rig.Robot`, over USB serial or any Aseba TCP endpoint.
 
 ``url = "serial:///dev/ttyACM0"`` (a robot on USB or its Wireless dongle) or ``"socket://HOST:PORT"``
 (a robot in Aseba Playground, behind ``asebaswitch``, ...). Driver options ride in the URL's query, so
@@ -48,9 +48,9 @@ from dataclasses import dataclass, fields
 from urllib.parse import parse_qsl, urlsplit
 
 from opencsi.config import Config
-from opencsi.core.rig import BuildContext, Clock, Pose2D, Robot
 from opencsi.errors import ConfigError, RobotError, RobotTimeout
 from opencsi.hardware.aseba import AsebaLink, AsebaNode, Frame, Msg, NodeDescription, encode_words
+from opencsi.parts.rig import BuildContext, Clock, Pose2D, Robot
 
 log = logging.getLogger(__name__)
 
@@ -151,12 +151,26 @@ def lease_program(desc: NodeDescription) -> tuple[list[int], int]:
         return (code << 12) | (arg & 0x0FFF)
 
     motor = [
-        op(_BC_LOAD, lease), op(_BC_SMALL_IMM, 0), op(_BC_COND_BRANCH, _OP_BIGGER_THAN), 14,
-        op(_BC_LOAD, lease), op(_BC_SMALL_IMM, 1), op(_BC_BINARY, _OP_SUB), op(_BC_STORE, lease),
-        op(_BC_LOAD, lease), op(_BC_SMALL_IMM, 0), op(_BC_COND_BRANCH, _OP_EQUAL), 6,
-        op(_BC_SMALL_IMM, 0), op(_BC_STORE, left), op(_BC_SMALL_IMM, 0), op(_BC_STORE, right),
+        op(_BC_LOAD, lease),
+        op(_BC_SMALL_IMM, 0),
+        op(_BC_COND_BRANCH, _OP_BIGGER_THAN),
+        14,
+        op(_BC_LOAD, lease),
+        op(_BC_SMALL_IMM, 1),
+        op(_BC_BINARY, _OP_SUB),
+        op(_BC_STORE, lease),
+        op(_BC_LOAD, lease),
+        op(_BC_SMALL_IMM, 0),
+        op(_BC_COND_BRANCH, _OP_EQUAL),
+        6,
+        op(_BC_SMALL_IMM, 0),
+        op(_BC_STORE, left),
+        op(_BC_SMALL_IMM, 0),
+        op(_BC_STORE, right),
         # both branches above land here: the measured speeds go out on every motor event
-        op(_BC_EMIT, SPEEDS_EVENT_ID), speeds_at, 2,
+        op(_BC_EMIT, SPEEDS_EVENT_ID),
+        speeds_at,
+        2,
         op(_BC_STOP),
     ]
     prox = [op(_BC_EMIT, GROUND_EVENT_ID), ground.offset, ground.size, op(_BC_STOP)]
@@ -217,8 +231,9 @@ class ThymioRobot(Robot):
         except BaseException:
             self._close_truth()
             raise
-        self._guard = threading.Thread(target=self._guard_loop, name=f"thymio-guard {self.transport}",
-                                       daemon=True)
+        self._guard = threading.Thread(
+            target=self._guard_loop, name=f"thymio-guard {self.transport}", daemon=True
+        )
         self._guard.start()
 
     @classmethod
@@ -239,8 +254,9 @@ class ThymioRobot(Robot):
         opts = self.options
         link = AsebaLink(self.transport, timeout_s=opts.timeout_s, keepalive_s=opts.keepalive_s)
         try:
-            node = AsebaNode(link, None if opts.node < 0 else opts.node, timeout_s=opts.timeout_s,
-                             tries=opts.tries)
+            node = AsebaNode(
+                link, None if opts.node < 0 else opts.node, timeout_s=opts.timeout_s, tries=opts.tries
+            )
             for name in ("prox.ground.delta", "motor.left.target", "motor.left.speed"):
                 node.description.variable(name)
             node.description.span(["motor.left.target", "motor.right.target"])
@@ -259,9 +275,14 @@ class ThymioRobot(Robot):
             link.close()
             raise
         self._link, self._node = link, node
-        log.info("Thymio %r (node %d) on %s: %d named variables, lease program %s",
-                 node.description.name, node.node_id, self.transport, len(node.description.variables),
-                 "loaded" if self._lease_offset is not None else "off")
+        log.info(
+            "Thymio %r (node %d) on %s: %d named variables, lease program %s",
+            node.description.name,
+            node.node_id,
+            self.transport,
+            len(node.description.variables),
+            "loaded" if self._lease_offset is not None else "off",
+        )
 
     def _on_frame(self, frame: Frame) -> None:
         if self._node is None or frame.source != self._node.node_id:
@@ -292,8 +313,11 @@ class ThymioRobot(Robot):
             try:
                 self._connect()
                 self.reconnects += 1
-                log.warning("Thymio link %s re-established after %d attempt(s); motors stopped",
-                            self.transport, attempt)
+                log.warning(
+                    "Thymio link %s re-established after %d attempt(s); motors stopped",
+                    self.transport,
+                    attempt,
+                )
                 return
             except RobotError as exc:
                 last = exc
@@ -362,8 +386,11 @@ class ThymioRobot(Robot):
                         self._host_stopped = True
                         self._moving = False
                         self.watchdog_stops += 1
-                    log.warning("the host has not called the Thymio for %.2f s (watchdog_s=%g): motors "
-                                "stopped", silent_s, self.options.watchdog_s)
+                    log.warning(
+                        "the host has not called the Thymio for %.2f s (watchdog_s=%g): motors stopped",
+                        silent_s,
+                        self.options.watchdog_s,
+                    )
             except RobotError as exc:
                 log.debug("guard: %s", exc)
 
@@ -372,8 +399,12 @@ class ThymioRobot(Robot):
         pushed, age_s = self._ground, time.monotonic() - self._ground_at_s
         with self._lock:
             self._last_call_s = time.monotonic()
-        if pushed is not None and age_s < GROUND_STALE_S and self._link is not None \
-                and self._link.lost is None:
+        if (
+            pushed is not None
+            and age_s < GROUND_STALE_S
+            and self._link is not None
+            and self._link.lost is None
+        ):
             return pushed
         values = self._io("reading prox.ground.delta", lambda: self._node.get("prox.ground.delta"))
         return values[0], values[1]
@@ -389,11 +420,16 @@ class ThymioRobot(Robot):
         pushed, age_s = self._speeds, time.monotonic() - self._speeds_at_s
         with self._lock:
             self._last_call_s = time.monotonic()
-        if pushed is not None and age_s < SPEEDS_STALE_S and self._link is not None \
-                and self._link.lost is None:
+        if (
+            pushed is not None
+            and age_s < SPEEDS_STALE_S
+            and self._link is not None
+            and self._link.lost is None
+        ):
             return pushed
-        values = self._io("reading motor.left/right.speed",
-                          lambda: self._node.get("motor.left.speed", "motor.right.speed"))
+        values = self._io(
+            "reading motor.left/right.speed", lambda: self._node.get("motor.left.speed", "motor.right.speed")
+        )
         return values[0], values[1]
 
     @property
@@ -423,8 +459,10 @@ class ThymioRobot(Robot):
             return
         self._closing = True
         if self._link is not None and self._link.lost is not None:
-            log.warning("closing the Thymio with its link down (%s); the robot's lease stops the motors",
-                        self._link.lost)
+            log.warning(
+                "closing the Thymio with its link down (%s); the robot's lease stops the motors",
+                self._link.lost,
+            )
         super().close()
 
     def _close(self) -> None:

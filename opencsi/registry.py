@@ -1,12 +1,12 @@
 """The parts of a run, by name: robots, radios, followers, localizers and channel models; ``make_rig``.
 
 Every kind has a table of built-in short names (``name -> "module:Name"``, imported only when chosen) and
-takes the specs of :mod:`opencsi.core.plugins` (``package.module:Name``, ``path/to/file.py:Name``, installed
+takes the specs of :mod:`opencsi.parts.plugins` (``package.module:Name``, ``path/to/file.py:Name``, installed
 plugins' entry points). Robots are chosen by the ``[robot] url`` scheme through :data:`SCHEMES`, which a
 plugin extends by registering a robot under the scheme's name; ``[robot] kind`` names a robot directly.
 
 ``make_rig(config)`` builds the world (in a twin), the clock, the robot and the radio, each through its
-class's ``from_config(config, ctx)``. An unknown name is a :class:`~opencsi.core.plugins.PluginError` listing
+class's ``from_config(config, ctx)``. An unknown name is a :class:`~opencsi.parts.plugins.PluginError` listing
 the known ones; a backend whose optional package is missing raises
 :class:`~opencsi.errors.DependencyNotInstalled` naming the ``pip install`` that fixes it.
 """
@@ -20,10 +20,10 @@ from typing import Any
 from urllib.parse import urlsplit
 
 from opencsi.config import Config
-from opencsi.core import parts, plugins
-from opencsi.core.plugins import PIP_HINTS, PluginError
-from opencsi.core.rig import BuildContext, Radio, Rig, Robot, WallClock, WorldClock
 from opencsi.errors import ConfigError
+from opencsi.parts import kinds, plugins
+from opencsi.parts.plugins import PIP_HINTS, PluginError
+from opencsi.parts.rig import BuildContext, Radio, Rig, Robot, WallClock, WorldClock
 
 __all__ = [
     "PIP_HINTS",
@@ -52,9 +52,9 @@ LOCALIZERS = plugins.kind("localizer")
 CHANNELS = plugins.kind("channel")
 #: the split protocols (:mod:`opencsi.experiments.splits`), in the order `opencsi experiment` lists them
 SPLITS = plugins.kind("split")
-SCHEMES = parts.SCHEMES
-SIM_ROBOTS = parts.SIM_ROBOTS
-robot_is_plugin = parts.robot_is_plugin
+SCHEMES = kinds.SCHEMES
+SIM_ROBOTS = kinds.SIM_ROBOTS
+robot_is_plugin = kinds.robot_is_plugin
 
 
 def is_builtin(kind_name: str, spec: str) -> bool:
@@ -63,7 +63,7 @@ def is_builtin(kind_name: str, spec: str) -> bool:
 
 
 def load(kind_name: str, spec: str, *, base_dir: Path | str | None = None, where: str = "") -> Any:
-    """The class (or factory) a spec names; see :func:`opencsi.core.plugins.load`."""
+    """The class (or factory) a spec names; see :func:`opencsi.parts.plugins.load`."""
     return plugins.load(kind_name, spec, base_dir=base_dir, where=where)
 
 
@@ -115,7 +115,7 @@ def robot_spec(config: Config) -> str:
 
 def load_class(kind_name: str, spec: str, *, base_dir: Path | str | None = None, where: str = "") -> type:
     """The class a spec names, checked to be a part of the kind before anything calls it; see
-    :func:`opencsi.core.plugins.load_class`."""
+    :func:`opencsi.parts.plugins.load_class`."""
     return plugins.load_class(kind_name, spec, base_dir=base_dir, where=where)
 
 
@@ -185,9 +185,9 @@ def make_localizer(
     name: str | None = None,
     base_dir: Path | str | None = None,
 ) -> Any:
-    """Build a localizer (:mod:`opencsi.core.localizer`): load its spec and check its class, check
+    """Build a localizer (:mod:`opencsi.parts.localizer`): load its spec and check its class, check
     ``params`` against its constructor and pass ``seed`` and ``train`` (a
-    :class:`~opencsi.core.localizer.TrainConfig`; default one) where it takes them. Errors name the method
+    :class:`~opencsi.parts.localizer.TrainConfig`; default one) where it takes them. Errors name the method
     (``name``, default the spec)."""
     name = name or spec
     cls = load_class("localizer", spec, base_dir=base_dir, where=f"method {name}")
@@ -197,7 +197,7 @@ def make_localizer(
         given["seed"] = int(seed)
     if "train" in accepted:
         if train is None:
-            from opencsi.core.localizer import TrainConfig
+            from opencsi.parts.localizer import TrainConfig
 
             train = TrainConfig()
         given["train"] = train
@@ -208,7 +208,6 @@ def make_localizer(
                 f"method {name!r}: {type(loc).__name__} has no {m}(); a localizer is {LOCALIZERS.what}"
             )
     return loc
-
 
 
 def make_channel_model(channel: Any, *, base_dir: Path | str | None = None, source: str = "") -> Any:
@@ -246,7 +245,7 @@ def make_channel(config: Config, seed: int | None = None) -> Any:
 
 def check_config(config: Config) -> None:
     """Everything a run checks about its parts before it starts them: the robot URL against the
-    backend, every spec a class of its kind (:func:`opencsi.core.plugins.check_class`), every table's
+    backend, every spec a class of its kind (:func:`opencsi.parts.plugins.check_class`), every table's
     parameters taken by its part, with values of the annotated types. Builds nothing."""
     robot_cls = _robot_class(config)
     _check_from_config_params(robot_cls, Robot, dict(config.robot.params), _where(config, "robot"))
@@ -356,7 +355,7 @@ def make_split(text: str, *, base_dir: Path | str | None = None) -> Any:
     """The split protocol ``NAME[:ARG]`` names, built with its argument: a built-in (``random-tp``,
     ``holes``, ``spacing:CM``, ``line-out``, ``buffer:CM``), an installed plugin's, ``package.module:Name``
     or ``path/to/file.py:Name`` (each ``[:ARG]``). The class is checked to be a
-    :class:`~opencsi.core.split.SplitProtocol` before it is built."""
+    :class:`~opencsi.parts.split.SplitProtocol` before it is built."""
     spec, arg = split_spec(text)
     where = f"--split {text!r}"
     cls = load_class("split", spec, base_dir=base_dir, where=where)

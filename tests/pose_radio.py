@@ -12,7 +12,6 @@ from pathlib import Path
 
 import numpy as np
 
-from opencsi.core.rig import BuildContext, Clock, Radio, Robot
 from opencsi.formats.srsfiles import (
     CE_RECORD_FLOATS,
     ELSE_RECORD_FLOATS,
@@ -21,6 +20,7 @@ from opencsi.formats.srsfiles import (
     encode_else,
     encode_info,
 )
+from opencsi.parts.rig import BuildContext, Clock, Radio, Robot
 
 N_SUBCARRIERS = 12
 #: added to (x_m, y_m, yaw_rad, 1) so that every amplitude is positive

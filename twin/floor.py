@@ -280,7 +280,7 @@ class Floor:
         resolution_m: float = 0.001,
         margin_m: float = 0.3,
     ) -> Floor:
-        """A painted floor: the image's reflectance (:func:`opencsi.core.painted.reflectance_of`) placed
+        """A painted floor: the image's reflectance (:func:`opencsi.floors.painted.reflectance_of`) placed
         in the world (``pixel_m`` per pixel, its lower-left corner at ``origin_m``, turned by
         ``rotation_deg``) and resampled (bilinear) into the raster the sensors see, ``resolution_m`` per
         pixel with ``margin_m`` of white floor around the image; ``lines`` are its centrelines (the
@@ -288,7 +288,7 @@ class Floor:
         raster."""
         import cv2
 
-        from opencsi.core.painted import image_to_world, reflectance_of, world_to_image_affine
+        from opencsi.floors.painted import image_to_world, reflectance_of, world_to_image_affine
 
         if not 0 < resolution_m <= 0.001:
             raise ValueError(f"resolution_m must be in (0, 0.001] (≤ 1 mm per pixel), got {resolution_m}")

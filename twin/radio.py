@@ -16,8 +16,8 @@ from pathlib import Path
 import numpy as np
 
 from opencsi.config import ChannelConfig, Config
-from opencsi.core.rig import BuildContext, Clock, Pose2D, Radio, Robot
 from opencsi.errors import RadioError
+from opencsi.parts.rig import BuildContext, Clock, Pose2D, Radio, Robot
 from opencsi.twin.channel.lte import SUBFRAME_S
 
 log = logging.getLogger(__name__)
@@ -45,7 +45,7 @@ class RecordingTruth:
 
 
 class SimRadio(Radio):
-    """The channel twin as a :class:`~opencsi.core.rig.Radio`.
+    """The channel twin as a :class:`~opencsi.parts.rig.Radio`.
 
     Args:
         clock: the rig's clock (recording sleeps ``n_subframes`` ms on it).

@@ -1,4 +1,4 @@
-"""The PyBullet Thymio II as a :class:`~opencsi.core.rig.Robot` (``url = "sim://"``).
+"""The PyBullet Thymio II as a :class:`~opencsi.parts.rig.Robot` (``url = "sim://"``).
 
 The body is ``assets/thymio/thymio.urdf`` (two velocity-driven wheels, a frictionless caster) on the
 world's floor. Parameters come from ``assets/thymio/twin.toml`` (each with its source; several fitted to
@@ -23,7 +23,8 @@ import numpy as np
 
 from opencsi.config import Config
 from opencsi.core.paths import asset
-from opencsi.core.rig import (
+from opencsi.core.thymio import GEOMETRY
+from opencsi.parts.rig import (
     MOTOR_TARGET_LIMIT,
     BuildContext,
     Clock,
@@ -32,7 +33,6 @@ from opencsi.core.rig import (
     Robot,
     WheelSpeeds,
 )
-from opencsi.core.thymio import GEOMETRY
 from opencsi.twin.sensors import GroundSensorModel, GroundSensorParams, blur_reflectance
 from opencsi.twin.world import PyBulletWorld
 
@@ -445,7 +445,7 @@ class ThymioBody:
 
 
 class PyBulletRobot(Robot):
-    """The PyBullet Thymio behind the :class:`~opencsi.core.rig.Robot` seam.
+    """The PyBullet Thymio behind the :class:`~opencsi.parts.rig.Robot` seam.
 
     ``speed_scale_mm_s_per_unit`` is the twin's true scale (what the contract suite checks motion
     against); the host's odometry uses its own configured scale, as on a real robot.

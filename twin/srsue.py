@@ -95,8 +95,8 @@ def main(argv: list[str] | None = None) -> int:
     s = _settings(conf, overrides)
 
     from opencsi.config import load_config
-    from opencsi.core.rig import WallClock
     from opencsi.formats.srsfiles import ELSE_FIELDS, TTI_MODULO
+    from opencsi.parts.rig import WallClock
     from opencsi.registry import make_channel
 
     fail_first = int(s.get("fail_first", 0))

@@ -2,7 +2,7 @@
 
 The world owns simulated time. :meth:`PyBulletWorld.advance` runs fixed physics steps (the Thymio's
 100 Hz motor tick, ``assets/thymio/twin.toml``) and calls each actor's ``before_step`` / ``after_step``
-around every step; the foundation's :class:`~opencsi.core.rig.WorldClock` calls it from ``sleep``. When every
+around every step; the foundation's :class:`~opencsi.parts.rig.WorldClock` calls it from ``sleep``. When every
 actor is at rest (motors stopped, body still), time jumps forward without physics steps: a survey that
 records for seconds at each stop costs no simulation.
 """

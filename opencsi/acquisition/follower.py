@@ -10,63 +10,13 @@ from __future__ import annotations
 
 import dataclasses
 
-from opencsi.core.rig import GroundReading
+from opencsi.parts.follower import Calibration
+from opencsi.parts.rig import GroundReading
 
 #: a reading this long after the last one follows a pause (a survey stop): :class:`PidFollower`'s derivative
 #: starts afresh instead of kicking on the error's change over the pause (longer than 2.5 ``prox`` periods of
 #: 100 ms, shorter than the survey's 0.3 s settle)
 PAUSE_S = 0.25
-#: bounds of the "no tape" level: never below 0.6 (a centred reading that dark is a calibration off the
-#: tape's centre) nor above 0.97 (the noise of white readings)
-GONE_LEVEL_MIN = 0.6
-GONE_LEVEL_MAX = 0.97
-
-
-@dataclasses.dataclass(frozen=True)
-class Calibration:
-    """White and black ``prox.ground.delta`` per sensor, ``(left, right)``, from the start-up calibration.
-
-    ``centred`` is each sensor's normalised reading with the robot centred on the tape: how much of the tape
-    a sensor sees there depends on the tape's width and the sensor's patch (0.6 in the twin with 19 mm
-    tape, 0.9 in Aseba Playground's narrower patch), so the level at which "both white" means the tape is
-    gone sits half way between it and white (:meth:`gone_level`), never at a fixed value.
-    """
-
-    white: tuple[float, float]
-    black: tuple[float, float]
-    centred: tuple[float, float] = (0.5, 0.5)
-
-    def __post_init__(self) -> None:
-        for i, side in enumerate(("left", "right")):
-            if not self.white[i] - self.black[i] > 1.0:
-                from opencsi.errors import SurveyError
-
-                raise SurveyError(
-                    f"{side} ground sensor calibration has white {self.white[i]} not above black "
-                    f"{self.black[i]}: the sweep did not cross the tape; place the robot on it"
-                )
-
-    def gone_level(self) -> tuple[float, float]:
-        """Per sensor, the normalised level above which it sees no tape (half way from centred to white)."""
-        lv = [min(max(c + 0.5 * (1.0 - c), GONE_LEVEL_MIN), GONE_LEVEL_MAX) for c in self.centred]
-        return lv[0], lv[1]
-
-    def sees_no_tape(self, reading: GroundReading) -> bool:
-        """Both sensors above their :meth:`gone_level`."""
-        n = self.normalise(reading)
-        g = self.gone_level()
-        return n[0] > g[0] and n[1] > g[1]
-
-    def normalise(self, reading: GroundReading) -> tuple[float, float]:
-        """Readings as 0 (black) .. 1 (white) per sensor, clipped."""
-        (b0, b1), (w0, w1) = self.black, self.white
-        x0 = (reading.left - b0) / (w0 - b0)
-        x1 = (reading.right - b1) / (w1 - b1)
-        # (clamps as comparisons, not min/max calls: a follower normalises every 10 ms)
-        return (
-            1.0 if x0 > 1.0 else 0.0 if x0 < 0.0 else x0,
-            1.0 if x1 > 1.0 else 0.0 if x1 < 0.0 else x1,
-        )
 
 
 @dataclasses.dataclass(frozen=True)

@@ -20,8 +20,8 @@ from pathlib import Path
 from typing import Any
 
 from opencsi.acquisition.follower import Calibration
-from opencsi.core.rig import MOTOR_TARGET_LIMIT, GroundReading
 from opencsi.errors import FollowerError
+from opencsi.parts.rig import MOTOR_TARGET_LIMIT, GroundReading
 
 
 def check_targets(value: Any) -> tuple[int, int] | str:

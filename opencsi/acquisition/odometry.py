@@ -5,7 +5,7 @@ from __future__ import annotations
 import logging
 import math
 
-from opencsi.core.rig import Pose2D, WheelSpeeds
+from opencsi.parts.rig import Pose2D, WheelSpeeds
 
 log = logging.getLogger(__name__)
 
@@ -51,8 +51,12 @@ class Odometry:
         if dt <= 0:
             return self.pose
         if self.max_hold_s is not None and dt > self.max_hold_s:
-            log.warning("no wheel speeds for %.2f s: the last ones held for %.2f s only (the robot stops "
-                        "itself then)", dt, self.max_hold_s)
+            log.warning(
+                "no wheel speeds for %.2f s: the last ones held for %.2f s only (the robot stops "
+                "itself then)",
+                dt,
+                self.max_hold_s,
+            )
             self.gaps.append((last.t_s, dt))
             dt = self.max_hold_s
         vl, vr = last.left * self.scale_m_s, last.right * self.scale_m_s

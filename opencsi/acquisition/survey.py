@@ -1,7 +1,7 @@
 """The survey loop: follow each taped line, stop every ``step_m`` of odometric distance, record, save.
 
-Uses only the :class:`~opencsi.core.rig.Robot`, :class:`~opencsi.core.rig.Radio` and
-:class:`~opencsi.core.rig.Clock` seams, and the clock for all timing, so it runs unchanged in the twin
+Uses only the :class:`~opencsi.parts.rig.Robot`, :class:`~opencsi.parts.rig.Radio` and
+:class:`~opencsi.parts.rig.Clock` seams, and the clock for all timing, so it runs unchanged in the twin
 and on a real Thymio.
 
 Per line: the robot is placed at the line's start (``place_prompt`` is called first: on a real floor it
@@ -39,8 +39,8 @@ from opencsi.acquisition.follower import Calibration, LineWatch, watch
 from opencsi.acquisition.guard import GuardedFollower
 from opencsi.acquisition.odometry import Odometry
 from opencsi.config import Config, config_to_dict
-from opencsi.core.rig import Clock, Pose2D, Radio, Robot
 from opencsi.errors import SurveyError
+from opencsi.parts.rig import Clock, Pose2D, Radio, Robot
 
 log = logging.getLogger(__name__)
 

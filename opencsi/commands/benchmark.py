@@ -10,7 +10,7 @@ from opencsi.commands.argtypes import int_at_least
 from opencsi.commands.experiment import add_method_arguments, method_choices
 
 #: the arguments that name the command's inputs and outputs (argparse dests): an output that is, or
-#: lies inside, an input is refused before any work (:func:`opencsi.core.outputs.check_outputs`), as
+#: lies inside, an input is refused before any work (:func:`opencsi.commands.outputs.check_outputs`), as
 #: is a file output that is a folder, a folder output that is a file, or one that cannot be written
 INPUTS = ("maps", "compare", "localizer_config")
 OUTPUTS = ("out", "compare_out")

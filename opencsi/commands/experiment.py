@@ -67,7 +67,7 @@ def method_choices(args: argparse.Namespace, default: tuple[str, ...] | None = N
 
 
 #: the arguments that name the command's inputs and outputs (argparse dests): an output that is, or
-#: lies inside, an input is refused before any work (:func:`opencsi.core.outputs.check_outputs`), as
+#: lies inside, an input is refused before any work (:func:`opencsi.commands.outputs.check_outputs`), as
 #: is a file output that is a folder, a folder output that is a file, or one that cannot be written
 INPUTS = ("features", "localizer_config")
 OUTPUTS = ("out",)

@@ -35,7 +35,7 @@ EXIT_FOLLOWER = 2
 
 
 #: the arguments that name the command's inputs and outputs (argparse dests): an output that is, or
-#: lies inside, an input is refused before any work (:func:`opencsi.core.outputs.check_outputs`), as
+#: lies inside, an input is refused before any work (:func:`opencsi.commands.outputs.check_outputs`), as
 #: is a file output that is a folder, a folder output that is a file, or one that cannot be written
 INPUTS = ("config", "follower", "suite_index")
 OUTPUTS = ("out",)
@@ -135,8 +135,8 @@ def _followers(args: argparse.Namespace, config) -> list[FollowerChoice]:
     anything drives)."""
     import tomllib
 
-    from opencsi.core import plugins
     from opencsi.errors import ConfigError
+    from opencsi.parts import plugins
     from opencsi.registry import build_follower
 
     out = []

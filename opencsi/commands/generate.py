@@ -13,7 +13,7 @@ from pathlib import Path
 from opencsi.commands.argtypes import int_at_least
 
 #: the arguments that name the command's inputs and outputs (argparse dests): an output that is, or
-#: lies inside, an input is refused before any work (:func:`opencsi.core.outputs.check_outputs`), as
+#: lies inside, an input is refused before any work (:func:`opencsi.commands.outputs.check_outputs`), as
 #: is a file output that is a folder, a folder output that is a file, or one that cannot be written
 INPUTS = ("config", "room")
 OUTPUTS = ("out",)

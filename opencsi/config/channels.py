@@ -1,7 +1,7 @@
 """The declared keyword parameters of the built-in channel models: more keys of ``[channel]``.
 
 They live in the config layer so that reading a config checks them (type, range, a typo named with the
-keys accepted) without importing the model (:data:`opencsi.core.parts.TABLES` names them); each model class
+keys accepted) without importing the model (:data:`opencsi.parts.kinds.TABLES` names them); each model class
 points at its own as ``Params``.
 """
 
@@ -33,7 +33,6 @@ class ImageSourceParams(Table):
     #: 0: the people keep walking; above 0 they walk from spot to spot and stay at each for an exponential
     #: time of this mean (an office in use: twin/channel/people.py, ``DwellingPeople``)
     dwell_s: float = key(0.0, unit="s", ge=0.0, le=86_400.0)
-
 
 
 @dataclasses.dataclass(frozen=True)

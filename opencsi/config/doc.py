@@ -22,7 +22,7 @@ from typing import Any
 from opencsi.config import tables as cfg
 from opencsi.config.schema import key_range, key_unit
 from opencsi.config.toml_io import toml_value
-from opencsi.core import parts
+from opencsi.parts import kinds
 
 DOC_PATH = Path(__file__).resolve().parents[2] / "docs" / "config.md"
 
@@ -155,7 +155,7 @@ def _section(title: str, cls: type) -> list[str]:
 def _model_sections() -> list[str]:
     """One section per built-in channel model with declared parameters (:mod:`opencsi.config.channels`)."""
     out = []
-    for name in parts.TABLES["channel"].builtins:
+    for name in kinds.TABLES["channel"].builtins:
         params = cfg.ChannelConfig.params_schema({"model": name})
         if params is None:
             continue

@@ -26,10 +26,10 @@ from pathlib import Path
 from typing import Any, Literal
 
 from opencsi.config.schema import KeyRangeError, Table, key
-from opencsi.core import parts
-from opencsi.core.rig import MOTOR_TARGET_LIMIT
 from opencsi.core.thymio import GEOMETRY
 from opencsi.errors import ConfigError
+from opencsi.parts import kinds
+from opencsi.parts.rig import MOTOR_TARGET_LIMIT
 
 BACKENDS = ("sim", "hardware")
 ENV_BACKEND = "OPENCSI_BACKEND"
@@ -82,7 +82,7 @@ class RobotConfig(Table):
 
     @classmethod
     def accepts_params(cls, raw: Mapping[str, Any]) -> bool:
-        return parts.robot_is_plugin(str(raw.get("kind", "")), str(raw.get("url", cls.url)))
+        return kinds.robot_is_plugin(str(raw.get("kind", "")), str(raw.get("url", cls.url)))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -172,7 +172,7 @@ class FloorConfig(Table):
     #: raster: the start-up sweep saw no tape)
     margin_m: float = key(0.3, unit="m", ge=0.0, le=10.0)
     #: the taped lines, surveyed in this order; on a painted floor (``image``) the centrelines to follow
-    #: and score, traced from the image when not given (opencsi.core.painted)
+    #: and score, traced from the image when not given (opencsi.floors.painted)
     lines: tuple[LineConfig, ...] = key(_DEMO_LINES, min_len=1)
     #: a painted floor: an 8-bit image (PNG; grey, or RGB through its BT.601 luminance) read as the floor's
     #: reflectance (255 = white, 0 = black), instead of tape drawn from ``lines``; a relative path is
@@ -207,7 +207,7 @@ class FloorConfig(Table):
     def __post_init__(self) -> None:
         super().__post_init__()
         if self.image and self.lines is _DEMO_LINES:  # a painted floor without lines: trace them
-            from opencsi.core.painted import traced_lines
+            from opencsi.floors.painted import traced_lines
 
             try:
                 traced = traced_lines(self.image, self.pixel_m, self.origin_m, self.rotation_deg)
@@ -297,7 +297,7 @@ class RadioConfig(Table):
 
     @classmethod
     def accepts_params(cls, raw: Mapping[str, Any]) -> bool:
-        return not parts.is_builtin("radio", str(raw.get("kind", cls.kind)))
+        return not kinds.is_builtin("radio", str(raw.get("kind", cls.kind)))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -389,7 +389,7 @@ class ChannelConfig(Table):
         for a plugin, whose keys are checked against its signature when it is resolved. The model itself
         is not imported."""
         model = raw.get("model", cls.model)
-        declared = parts.TABLES["channel"].params.get(model) if isinstance(model, str) else None
+        declared = kinds.TABLES["channel"].params.get(model) if isinstance(model, str) else None
         if declared is None:
             return None
         module, _, name = declared.partition(":")

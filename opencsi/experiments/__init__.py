@@ -4,10 +4,10 @@ the benchmark and its leaderboard.
 It stands on localization, preprocessing, formats, the registry (parts by name) and the core; the
 workbench, the checkers, the demo and the commands stand on it. The names below are light constants (the
 CLI offers them without importing numpy or torch), read from the part-name tables of
-:mod:`opencsi.core.parts`.
+:mod:`opencsi.parts.kinds`.
 """
 
-from opencsi.core.parts import TABLES as _TABLES
+from opencsi.parts.kinds import TABLES as _TABLES
 
 #: the built-in split protocols ``opencsi experiment`` and ``opencsi benchmark --split`` run
 EXPERIMENTS = tuple(_TABLES["split"].builtins)

@@ -31,6 +31,7 @@ from opencsi.errors import ConfigError, OpenCSIError
 
 log = logging.getLogger(__name__)
 
+
 @dataclass(frozen=True)
 class SplitChoice:
     """One split of a benchmark: its ``label`` (``spacing:50``), experiment name and protocol."""

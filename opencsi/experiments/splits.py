@@ -28,116 +28,20 @@ the five above are the built-in protocols (:class:`RandomTP`, :class:`Holes`, :c
 
 from __future__ import annotations
 
-import hashlib
-import json
 import logging
 import math
-import os
-from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any, ClassVar
 
 import numpy as np
 
-from opencsi.core.split import SPLIT_DEFAULT_LR, SplitProtocol
-from opencsi.formats.locations import Locations
+from opencsi.parts.locations import Locations
+from opencsi.parts.split import SPLIT_DEFAULT_LR, Split, SplitProtocol
 
 log = logging.getLogger(__name__)
 
 #: (line as a fraction of the line count, x centre as a fraction of the line length) of the three holes
 HOLE_PLACES: tuple[tuple[float, float], ...] = ((0.15, 0.25), (0.5, 0.5), (0.85, 0.75))
 HOLE_SIZE_M = 0.5
-
-
-@dataclass(frozen=True)
-class Split:
-    """One split of a map's locations.
-
-    Attributes:
-        experiment: random-tp | holes | spacing | line-out | buffer.
-        name: unique within the experiment, e.g. ``spacing-0.05m-d1``.
-        group: the value the experiment varies (``"all"``, ``"hole-0"``, ``"0.05"``, ``"line-3"``, ...).
-        disposition: index of the disposition within the group.
-        params: what built it (JSON-serialisable).
-        train, val, test: int64 location ids, sorted.
-        features_sha256: the features file the ids refer to.
-    """
-
-    experiment: str
-    name: str
-    group: str
-    disposition: int
-    params: dict[str, Any]
-    train: np.ndarray
-    val: np.ndarray
-    test: np.ndarray
-    features_sha256: str = ""
-    hash: str = field(default="", compare=False)
-
-    def __post_init__(self) -> None:
-        for k in ("train", "val", "test"):
-            object.__setattr__(self, k, np.sort(np.asarray(getattr(self, k), dtype=np.int64)))
-        if (
-            np.intersect1d(self.train, self.test).size
-            or np.intersect1d(self.train, self.val).size
-            or np.intersect1d(self.val, self.test).size
-        ):
-            raise ValueError(f"split {self.name}: train, validation and test share locations")
-        object.__setattr__(self, "hash", self.content_hash())
-
-    def _content(self) -> dict[str, Any]:
-        """Everything the hash covers: the split's identity and its location ids."""
-        return {
-            "experiment": self.experiment,
-            "name": self.name,
-            "group": self.group,
-            "disposition": self.disposition,
-            "params": self.params,
-            "train": self.train.tolist(),
-            "val": self.val.tolist(),
-            "test": self.test.tolist(),
-            "features_sha256": self.features_sha256,
-        }
-
-    def content_hash(self) -> str:
-        """First 16 hex digits of SHA-256 over the canonical JSON of everything but the hash."""
-        blob = json.dumps(self._content(), sort_keys=True, separators=(",", ":"))
-        return hashlib.sha256(blob.encode()).hexdigest()[:16]
-
-    def to_json(self) -> dict[str, Any]:
-        return {**self._content(), "hash": self.hash}
-
-    @classmethod
-    def from_json(cls, d: dict[str, Any]) -> Split:
-        s = cls(
-            experiment=d["experiment"],
-            name=d["name"],
-            group=d["group"],
-            disposition=int(d["disposition"]),
-            params=d["params"],
-            train=np.asarray(d["train"]),
-            val=np.asarray(d["val"]),
-            test=np.asarray(d["test"]),
-            features_sha256=d.get("features_sha256", ""),
-        )
-        if d.get("hash") and d["hash"] != s.hash:
-            raise ValueError(f"split {s.name}: stored hash {d['hash']} does not match its content ({s.hash})")
-        return s
-
-    def save(self, directory: str | os.PathLike) -> Path:
-        p = Path(directory) / f"{self.name}.json"
-        p.parent.mkdir(parents=True, exist_ok=True)
-        p.write_text(json.dumps(self.to_json()))
-        return p
-
-    @classmethod
-    def load(cls, path: str | os.PathLike) -> Split:
-        return cls.from_json(json.loads(Path(path).read_text()))
-
-    def rows(self, location_id: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Snapshot row indices (int64) of train, validation and test in a feature set's ``location_id``."""
-        loc = np.asarray(location_id)
-        return tuple(np.flatnonzero(np.isin(loc, s)) for s in (self.train, self.val, self.test))
 
 
 def _ids(locs: Locations, mask: np.ndarray) -> np.ndarray:

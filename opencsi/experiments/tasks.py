@@ -29,7 +29,7 @@ def method_source(spec: str) -> str | None:
     import importlib.util
     from importlib.metadata import PackageNotFoundError, packages_distributions, version
 
-    from opencsi.core import plugins
+    from opencsi.parts import plugins
 
     if plugins.is_builtin("localizer", spec):
         return None

@@ -32,7 +32,7 @@ import numpy as np
 from opencsi.core.lifecycle import Closeable
 from opencsi.errors import FormatError
 from opencsi.formats._io import PartialH5Writer, check_finite, dumps, partial_path
-from opencsi.formats.locations import Locations
+from opencsi.parts.locations import Locations
 
 log = logging.getLogger(__name__)
 
@@ -80,7 +80,7 @@ class Features:
 
     def locations(self):
         """The distinct locations (sorted by id) with their positions, lines and snapshot rows
-        (:class:`opencsi.formats.locations.Locations`)."""
+        (:class:`opencsi.parts.locations.Locations`)."""
         return Locations.from_rows(self.location_id, self.position_m)
 
 
@@ -143,26 +143,42 @@ class FeaturesWriter(PartialH5Writer):
         self._open_partial(path)
         self._f.attrs["schema"] = SCHEMA
         self._f.attrs["provenance"] = dumps(self._provenance)
-        kw = dict(compression=compression, compression_opts=compression_opts if compression else None,
-                  shuffle=compression is not None)
+        kw = dict(
+            compression=compression,
+            compression_opts=compression_opts if compression else None,
+            shuffle=compression is not None,
+        )
         self._ds = {
             "features": self._f.create_dataset(
-                "features", shape=(0, *FEATURE_SHAPE), maxshape=(None, *FEATURE_SHAPE), dtype="<f4",
-                chunks=(CHUNK_ROWS, *FEATURE_SHAPE), **kw),
+                "features",
+                shape=(0, *FEATURE_SHAPE),
+                maxshape=(None, *FEATURE_SHAPE),
+                dtype="<f4",
+                chunks=(CHUNK_ROWS, *FEATURE_SHAPE),
+                **kw,
+            ),
             "position_m": self._f.create_dataset(
-                "position_m", shape=(0, 2), maxshape=(None, 2), dtype="<f8",
-                chunks=(CHUNK_ROWS * 8, 2), **kw),
+                "position_m", shape=(0, 2), maxshape=(None, 2), dtype="<f8", chunks=(CHUNK_ROWS * 8, 2), **kw
+            ),
             "location_id": self._f.create_dataset(
-                "location_id", shape=(0,), maxshape=(None,), dtype="<i8", chunks=(CHUNK_ROWS * 8,), **kw),
+                "location_id", shape=(0,), maxshape=(None,), dtype="<i8", chunks=(CHUNK_ROWS * 8,), **kw
+            ),
             "snapshot_id": self._f.create_dataset(
-                "snapshot_id", shape=(0,), maxshape=(None,), dtype="<i8", chunks=(CHUNK_ROWS * 8,), **kw),
+                "snapshot_id", shape=(0,), maxshape=(None,), dtype="<i8", chunks=(CHUNK_ROWS * 8,), **kw
+            ),
         }
         if with_true_position:
             self._ds["true_position_m"] = self._f.create_dataset(
-                "true_position_m", shape=(0, 2), maxshape=(None, 2), dtype="<f8",
-                chunks=(CHUNK_ROWS * 8, 2), **kw)
+                "true_position_m",
+                shape=(0, 2),
+                maxshape=(None, 2),
+                dtype="<f8",
+                chunks=(CHUNK_ROWS * 8, 2),
+                **kw,
+            )
         self._ds["features"].attrs["axes"] = (
-            "snapshot, channel (0 amplitude linear, 1 phase rad), point, port")
+            "snapshot, channel (0 amplitude linear, 1 phase rad), point, port"
+        )
         self._ds["position_m"].attrs["units"] = "m"
 
     def __len__(self) -> int:
@@ -184,13 +200,19 @@ class FeaturesWriter(PartialH5Writer):
         """Append a batch of rows (shapes as in :class:`Features`)."""
         if (true_position_m is not None) != self._with_true:
             raise ValueError(
-                "true_position_m must be given for every batch iff the writer was opened with_true_position")
+                "true_position_m must be given for every batch iff the writer was opened with_true_position"
+            )
         f, p, loc, snap, t = _check_arrays(features, position_m, location_id, snapshot_id, true_position_m)
         n = f.shape[0]
         if n == 0:
             return
-        for name, a in (("features", f), ("position_m", p), ("location_id", loc), ("snapshot_id", snap),
-                        ("true_position_m", t)):
+        for name, a in (
+            ("features", f),
+            ("position_m", p),
+            ("location_id", loc),
+            ("snapshot_id", snap),
+            ("true_position_m", t),
+        ):
             if a is None:
                 continue
             self._append(self._ds[name], a)
@@ -241,14 +263,19 @@ class FeaturesFile(Closeable):
         self.path = Path(path)
         if not self.path.exists():
             partial = partial_path(self.path)
-            hint = f" (an unfinished {partial.name} is there: the run that wrote it was interrupted)" \
-                if partial.exists() else ""
+            hint = (
+                f" (an unfinished {partial.name} is there: the run that wrote it was interrupted)"
+                if partial.exists()
+                else ""
+            )
             raise FormatError(f"{self.path}: no such features file{hint}")
         try:
             self._f = h5py.File(self.path, "r")
         except OSError as exc:
-            raise FormatError(f"{self.path}: not a readable HDF5 file,"
-                              f" truncated or of another kind ({exc}); expected a features.h5") from exc
+            raise FormatError(
+                f"{self.path}: not a readable HDF5 file,"
+                f" truncated or of another kind ({exc}); expected a features.h5"
+            ) from exc
         try:
             self._check()
         except Exception:
@@ -259,17 +286,26 @@ class FeaturesFile(Closeable):
         f = self._f
         missing = [k for k in _REQUIRED if k not in f]
         if missing:
-            raise FormatError(f"{self.path}: not a features file, missing datasets {missing} "
-                              f"(has {sorted(f.keys())})")
+            raise FormatError(
+                f"{self.path}: not a features file, missing datasets {missing} (has {sorted(f.keys())})"
+            )
         if int(f.attrs.get("complete", 1)) != 1:
-            raise FormatError(f"{self.path}: incomplete features file (attribute complete=0): "
-                              "the run that wrote it did not finish; run it again")
+            raise FormatError(
+                f"{self.path}: incomplete features file (attribute complete=0): "
+                "the run that wrote it did not finish; run it again"
+            )
         n = f["features"].shape[0]
         if f["features"].shape[1:] != FEATURE_SHAPE:
-            raise FormatError(f"{self.path}: /features has shape {f['features'].shape}, "
-                              f"expected [N, {N_CHANNELS}, {N_POINTS}, {N_PORTS}]")
-        for k, shape in (("position_m", (n, 2)), ("location_id", (n,)), ("snapshot_id", (n,)),
-                         ("true_position_m", (n, 2))):
+            raise FormatError(
+                f"{self.path}: /features has shape {f['features'].shape}, "
+                f"expected [N, {N_CHANNELS}, {N_POINTS}, {N_PORTS}]"
+            )
+        for k, shape in (
+            ("position_m", (n, 2)),
+            ("location_id", (n,)),
+            ("snapshot_id", (n,)),
+            ("true_position_m", (n, 2)),
+        ):
             if k in f and f[k].shape != shape:
                 raise FormatError(f"{self.path}: /{k} has shape {f[k].shape}, expected {list(shape)}")
         self.n = n
@@ -291,8 +327,10 @@ class FeaturesFile(Closeable):
         try:
             return self._read(start, stop)
         except OSError as exc:
-            raise FormatError(f"{self.path}: cannot read rows {start}..{stop - 1} ({exc}); the file is "
-                              "damaged: run the preprocessing again") from exc
+            raise FormatError(
+                f"{self.path}: cannot read rows {start}..{stop - 1} ({exc}); the file is "
+                "damaged: run the preprocessing again"
+            ) from exc
 
     def _read(self, start: int, stop: int) -> Features:
         from opencsi.formats.h5chunks import read_rows_checked

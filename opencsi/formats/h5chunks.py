@@ -71,8 +71,16 @@ def _row_layout(ds) -> tuple[int, int, tuple[int, ...]]:
 
 
 # ---------------------------------------------------------------------------------------------- read
-def _decode(raw: bytes, deflate_on: bool, shuffle_on: bool, nbytes: int, itemsize: int, out: np.ndarray,
-            first_row: int, finite: bool = False) -> bool:
+def _decode(
+    raw: bytes,
+    deflate_on: bool,
+    shuffle_on: bool,
+    nbytes: int,
+    itemsize: int,
+    out: np.ndarray,
+    first_row: int,
+    finite: bool = False,
+) -> bool:
     """Inflate and unshuffle one chunk into ``out`` (a C-contiguous view of the chunk's first rows).
 
     With ``finite`` (a float dataset), returns whether every value is surely finite, else True. With the
@@ -89,8 +97,15 @@ def _decode(raw: bytes, deflate_on: bool, shuffle_on: bool, nbytes: int, itemsiz
     return bool(np.isfinite(np.add.reduce(out, axis=None)))
 
 
-def _decode_into(raw: bytes, deflate_on: bool, shuffle_on: bool, nbytes: int, itemsize: int,
-                 out: np.ndarray, first_row: int) -> np.ndarray | None:
+def _decode_into(
+    raw: bytes,
+    deflate_on: bool,
+    shuffle_on: bool,
+    nbytes: int,
+    itemsize: int,
+    out: np.ndarray,
+    first_row: int,
+) -> np.ndarray | None:
     """The filters of one chunk into ``out``; returns the most significant bytes' plane of the elements
     in ``out`` where the shuffle filter gave it, else None."""
     import deflate
@@ -153,9 +168,10 @@ def read_rows_checked(ds, start: int, stop: int, *, finite: bool = True) -> tupl
             jobs.append((raw, tmp, c0))
             partial.append((tmp, lo - c0, hi - c0, lo - start))
     pool = _executor()
-    futures = [pool.submit(_decode, raw, deflate_on, shuffle_on, chunk_bytes, ds.dtype.itemsize, target, c0,
-                           finite)
-               for raw, target, c0 in jobs]
+    futures = [
+        pool.submit(_decode, raw, deflate_on, shuffle_on, chunk_bytes, ds.dtype.itemsize, target, c0, finite)
+        for raw, target, c0 in jobs
+    ]
     ok = all([f.result() for f in futures])
     for tmp, a, b, o in partial:
         out[o : o + (b - a)] = tmp[a:b]

@@ -125,19 +125,30 @@ class RadioMapFolder:
                 continue
             lacking = sorted(set(locations) - set(files[k]))
             if lacking:
-                problems.append(f"{len(lacking)} location(s) in {LOCATIONS_FILE} have no {k}/ file: ids "
-                                f"{_abbrev(lacking)}")
+                problems.append(
+                    f"{len(lacking)} location(s) in {LOCATIONS_FILE} have no {k}/ file: ids "
+                    f"{_abbrev(lacking)}"
+                )
         if problems:
-            raise FormatError(f"{root}: {LOCATIONS_FILE} disagrees with the folders: " + "; ".join(problems)
-                              + ". Re-record those stops or remove them from " + LOCATIONS_FILE)
+            raise FormatError(
+                f"{root}: {LOCATIONS_FILE} disagrees with the folders: "
+                + "; ".join(problems)
+                + ". Re-record those stops or remove them from "
+                + LOCATIONS_FILE
+            )
         leftovers: dict[int, list[Path]] = {}
         for k in KINDS:
             for i, p in files[k].items():
                 if i not in locations:
                     leftovers.setdefault(i, []).append(p)
         if leftovers:
-            log.warning("%s: files of %d id(s) not in %s (an interrupted stop; will be overwritten): ids %s",
-                        root, len(leftovers), LOCATIONS_FILE, _abbrev(sorted(leftovers)))
+            log.warning(
+                "%s: files of %d id(s) not in %s (an interrupted stop; will be overwritten): ids %s",
+                root,
+                len(leftovers),
+                LOCATIONS_FILE,
+                _abbrev(sorted(leftovers)),
+            )
         if stray:
             log.warning("%s: ignoring files that do not follow the layout: %s", root, _abbrev(stray))
         return cls(root, locations, leftovers)
@@ -208,8 +219,10 @@ class RadioMapFolder:
         """
         loc_id = _check_id(loc_id)
         if loc_id in self._locations:
-            raise FormatError(f"{self.root}: location {loc_id} is already in {LOCATIONS_FILE}; "
-                              "use a new id (RadioMapFolder.next_id())")
+            raise FormatError(
+                f"{self.root}: location {loc_id} is already in {LOCATIONS_FILE}; "
+                "use a new id (RadioMapFolder.next_id())"
+            )
         x, y = (float(v) for v in position_cm)
         srcs = {"ce": Path(ce_path), "else": Path(else_path), "info": Path(info_path)}
         for k, s in srcs.items():
@@ -264,8 +277,9 @@ def _check_id(loc_id: Any) -> int:
 
 def _read_locations(path: Path) -> dict[int, tuple[float, float]]:
     if not path.exists():
-        raise FormatError(f"{path}: missing; a radio map folder needs {LOCATIONS_FILE} "
-                          '({"<id>": [x_cm, y_cm], ...})')
+        raise FormatError(
+            f'{path}: missing; a radio map folder needs {LOCATIONS_FILE} ({{"<id>": [x_cm, y_cm], ...}})'
+        )
     try:
         raw = json.loads(path.read_text(encoding="utf-8"))
     except (json.JSONDecodeError, UnicodeDecodeError) as exc:
@@ -289,7 +303,7 @@ def _read_locations(path: Path) -> dict[int, tuple[float, float]]:
             continue
         out[i] = (x, y)
     if bad:
-        raise FormatError(f"{path}: entries not of the form \"<id>\": [x_cm, y_cm] (finite): {_abbrev(bad)}")
+        raise FormatError(f'{path}: entries not of the form "<id>": [x_cm, y_cm] (finite): {_abbrev(bad)}')
     return out
 
 

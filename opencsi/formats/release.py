@@ -112,8 +112,10 @@ def _open_tables(path: Path):
     try:
         return tables.open_file(str(path), "r")
     except (OSError, tables.HDF5ExtError, ValueError) as exc:
-        raise FormatError(f"{path}: not a readable HDF5 file,"
-                          f" truncated or of another kind ({exc}); expected the OpenCSI data.h5") from exc
+        raise FormatError(
+            f"{path}: not a readable HDF5 file,"
+            f" truncated or of another kind ({exc}); expected the OpenCSI data.h5"
+        ) from exc
 
 
 def _find_layout(path: Path, h5) -> tuple[Any, Any, ReleaseColumns]:
@@ -274,8 +276,10 @@ class ReleaseReader(Closeable):
                 rows = self._X.read(a * P, b * P)
                 yv = self._y.read(a, b)
             except Exception as exc:  # PyTables raises HDF5ExtError and others on damaged chunks
-                raise FormatError(f"{self.path}: cannot read snapshots {a}..{b - 1} (/X rows {a * P}.."
-                                  f"{b * P - 1}): {exc}; the file is damaged") from exc
+                raise FormatError(
+                    f"{self.path}: cannot read snapshots {a}..{b - 1} (/X rows {a * P}.."
+                    f"{b * P - 1}): {exc}; the file is damaged"
+                ) from exc
             k = b - a
             idx = rows[self.cols.index_field].reshape(k, P)
             bad = np.flatnonzero((idx != expect_index).any(axis=1))
@@ -343,7 +347,11 @@ def import_release(
             "source_sha256": sha256_file(path) if hash_source else None,
         }
         writer = StoreWriter(
-            out, n_subcarriers=rd.n_points, provenance=prov, stage="preprocessed", compression=compression,
+            out,
+            n_subcarriers=rd.n_points,
+            provenance=prov,
+            stage="preprocessed",
+            compression=compression,
             buffer_bytes=buffer_bytes,
         )
         try:
@@ -422,8 +430,12 @@ def import_release(
             raise
         writer.close()
     if rep.problems:
-        log.warning("%s: %d problem(s) with the layout's promises, first: %s", path, len(rep.problems),
-                    rep.problems[0])
+        log.warning(
+            "%s: %d problem(s) with the layout's promises, first: %s",
+            path,
+            len(rep.problems),
+            rep.problems[0],
+        )
     return rep
 
 

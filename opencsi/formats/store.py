@@ -129,26 +129,41 @@ class StoreWriter(PartialH5Writer):
         big = (CHUNK_SNAPSHOTS, N_PORTS, max(self.n_sc, 1))
         self._ds = {}
         for name, dt in (("amplitude", "<f4"), ("phase", "<f4"), ("repaired", "u1")):
-            self._ds[name] = f.create_dataset(name, shape=(0, N_PORTS, self.n_sc),
-                                              maxshape=(None, N_PORTS, self.n_sc), dtype=dt, chunks=big, **kw)
+            self._ds[name] = f.create_dataset(
+                name,
+                shape=(0, N_PORTS, self.n_sc),
+                maxshape=(None, N_PORTS, self.n_sc),
+                dtype=dt,
+                chunks=big,
+                **kw,
+            )
         small = (CHUNK_SNAPSHOTS * 64,)
-        for name, dt in (("tti", "<i4"), ("tti_unwrapped", "<i8"), ("location_id", "<i8"),
-                         ("snapshot_id", "<i8")):
-            self._ds[name] = f.create_dataset(name, shape=(0,), maxshape=(None,), dtype=dt, chunks=small,
-                                              **kw)
+        for name, dt in (
+            ("tti", "<i4"),
+            ("tti_unwrapped", "<i8"),
+            ("location_id", "<i8"),
+            ("snapshot_id", "<i8"),
+        ):
+            self._ds[name] = f.create_dataset(
+                name, shape=(0,), maxshape=(None,), dtype=dt, chunks=small, **kw
+            )
         pos_names = ["position_m"] + (["true_position_m"] if with_true_position else [])
         for name in pos_names:
-            self._ds[name] = f.create_dataset(name, shape=(0, 2), maxshape=(None, 2), dtype="<f8",
-                                              chunks=(CHUNK_SNAPSHOTS * 64, 2), **kw)
+            self._ds[name] = f.create_dataset(
+                name, shape=(0, 2), maxshape=(None, 2), dtype="<f8", chunks=(CHUNK_SNAPSHOTS * 64, 2), **kw
+            )
             self._ds[name].attrs["units"] = "m"
         self._ds["amplitude"].attrs["axes"] = "snapshot, port, subcarrier"
         self._ds["amplitude"].attrs["units"] = "linear"
         self._ds["phase"].attrs["units"] = "rad"
-        for grp, nf, fields in (("else", ELSE_RECORD_FLOATS, ELSE_FIELDS), ("info", INFO_RECORD_FLOATS,
-                                                                             INFO_FIELDS)):
+        for grp, nf, fields in (
+            ("else", ELSE_RECORD_FLOATS, ELSE_FIELDS),
+            ("info", INFO_RECORD_FLOATS, INFO_FIELDS),
+        ):
             g = f.create_group(grp)
-            v = g.create_dataset("values", shape=(0, nf), maxshape=(None, nf), dtype="<f4",
-                                 chunks=(4096, nf), **kw)
+            v = g.create_dataset(
+                "values", shape=(0, nf), maxshape=(None, nf), dtype="<f4", chunks=(4096, nf), **kw
+            )
             v.attrs["fields"] = ",".join(fields)
             g.create_dataset("location_id", shape=(0,), maxshape=(None,), dtype="<i8", chunks=(4096,), **kw)
 
@@ -185,11 +200,13 @@ class StoreWriter(PartialH5Writer):
         amp = np.asarray(amplitude, dtype=np.float32)
         ph = np.asarray(phase, dtype=np.float32)
         if amp.ndim != 3 or amp.shape[1:] != (N_PORTS, self.n_sc) or ph.shape != amp.shape:
-            raise ValueError(f"amplitude and phase must be [n, {N_PORTS}, {self.n_sc}], got {amp.shape} "
-                             f"and {ph.shape}")
+            raise ValueError(
+                f"amplitude and phase must be [n, {N_PORTS}, {self.n_sc}], got {amp.shape} and {ph.shape}"
+            )
         if (true_position_m is None) == self._with_true:
-            raise ValueError("true_position_m must be given for every location iff the writer has "
-                             "with_true_position")
+            raise ValueError(
+                "true_position_m must be given for every location iff the writer has with_true_position"
+            )
         n = amp.shape[0]
         rep = np.zeros(amp.shape, np.uint8) if repaired is None else np.asarray(repaired).astype(np.uint8)
         t = np.full(n, -1, np.int32) if tti is None else np.asarray(tti, np.int32)
@@ -208,10 +225,13 @@ class StoreWriter(PartialH5Writer):
             self._append(self._ds["location_id"], np.full(n, loc_id, np.int64))
             self._append(self._ds["position_m"], np.tile(np.asarray(position_m, np.float64), (n, 1)))
             if self._with_true:
-                self._append(self._ds["true_position_m"],
-                             np.tile(np.asarray(true_position_m, np.float64), (n, 1)))
-        for grp, vals, nf in (("else", else_values, ELSE_RECORD_FLOATS), ("info", info_values,
-                                                                         INFO_RECORD_FLOATS)):
+                self._append(
+                    self._ds["true_position_m"], np.tile(np.asarray(true_position_m, np.float64), (n, 1))
+                )
+        for grp, vals, nf in (
+            ("else", else_values, ELSE_RECORD_FLOATS),
+            ("info", info_values, INFO_RECORD_FLOATS),
+        ):
             if vals is None:
                 continue
             v = np.asarray(vals, np.float32).reshape(-1, nf)
@@ -276,14 +296,18 @@ class RadioMapStore(Closeable):
         path = Path(path)
         if not path.exists():
             partial = partial_path(path)
-            hint = (f" (an unfinished {partial.name} is there: the conversion was interrupted; run it "
-                    "again)") if partial.exists() else ""
+            hint = (
+                (f" (an unfinished {partial.name} is there: the conversion was interrupted; run it again)")
+                if partial.exists()
+                else ""
+            )
             raise FormatError(f"{path}: no such radio map store{hint}")
         try:
             f = h5py.File(path, "r")
         except OSError as exc:
-            raise FormatError(f"{path}: not a readable HDF5 file,"
-                              f" truncated or of another kind ({exc})") from exc
+            raise FormatError(
+                f"{path}: not a readable HDF5 file, truncated or of another kind ({exc})"
+            ) from exc
         try:
             cls._check(path, f)
         except Exception:
@@ -296,13 +320,19 @@ class RadioMapStore(Closeable):
         schema = f.attrs.get("schema")
         if schema != SCHEMA:
             keys = sorted(f.keys())
-            hint = " (this looks like the published OpenCSI data.h5: use `opencsi import-release`)" \
-                if {"X", "y"} <= set(keys) else ""
-            raise FormatError(f"{path}: not an OpenCSI radio map store (schema {schema!r}, expected "
-                              f"{SCHEMA!r}; top-level keys {keys}){hint}")
+            hint = (
+                " (this looks like the published OpenCSI data.h5: use `opencsi import-release`)"
+                if {"X", "y"} <= set(keys)
+                else ""
+            )
+            raise FormatError(
+                f"{path}: not an OpenCSI radio map store (schema {schema!r}, expected "
+                f"{SCHEMA!r}; top-level keys {keys}){hint}"
+            )
         if int(f.attrs.get("complete", 0)) != 1:
-            raise FormatError(f"{path}: incomplete store (complete=0): the conversion did not finish; "
-                              "run it again")
+            raise FormatError(
+                f"{path}: incomplete store (complete=0): the conversion did not finish; run it again"
+            )
         need = ["amplitude", "phase", "repaired", *_SNAPSHOT_1D, "position_m", "locations"]
         missing = [k for k in need if k not in f]
         if missing:
@@ -320,8 +350,9 @@ class RadioMapStore(Closeable):
         check_finite(path, "locations/position_m", f["locations/position_m"][:])
         cnt = f["locations/count"][:]
         if int(cnt.sum()) != n:
-            raise FormatError(f"{path}: /locations/count sums to {int(cnt.sum())}, but there are {n} "
-                              "snapshots")
+            raise FormatError(
+                f"{path}: /locations/count sums to {int(cnt.sum())}, but there are {n} snapshots"
+            )
 
     # ---------------------------------------------------------------------------------------------- info
     def __len__(self) -> int:
@@ -346,8 +377,13 @@ class RadioMapStore(Closeable):
     def locations(self) -> LocationTable:
         g = self._f["locations"]
         reports = [json.loads(r.decode() if isinstance(r, bytes) else r) for r in g["report"][:]]
-        return LocationTable(id=g["id"][:], position_m=g["position_m"][:], first=g["first"][:],
-                             count=g["count"][:], report=reports)
+        return LocationTable(
+            id=g["id"][:],
+            position_m=g["position_m"][:],
+            first=g["first"][:],
+            count=g["count"][:],
+            report=reports,
+        )
 
     def column(self, name: str) -> np.ndarray:
         """A whole per-snapshot 1-D or 2-D column (``location_id``, ``position_m``, ``tti``, ...)."""
@@ -374,8 +410,10 @@ class RadioMapStore(Closeable):
         try:
             return self._read(f, sl)
         except OSError as exc:  # a damaged chunk (bit rot, a file cut and patched): say where
-            raise FormatError(f"{self.path}: cannot read snapshots {start}..{stop - 1} ({exc}); the file is "
-                              "damaged: convert or import it again") from exc
+            raise FormatError(
+                f"{self.path}: cannot read snapshots {start}..{stop - 1} ({exc}); the file is "
+                "damaged: convert or import it again"
+            ) from exc
 
     def _read(self, f, sl: slice) -> Snapshots:
         from opencsi.formats.h5chunks import read_rows
@@ -384,9 +422,14 @@ class RadioMapStore(Closeable):
             return read_rows(f[name], sl.start, sl.stop)
 
         out = Snapshots(
-            amplitude=rows("amplitude"), phase=rows("phase"), repaired=rows("repaired").astype(bool),
-            tti=rows("tti"), tti_unwrapped=rows("tti_unwrapped"), location_id=rows("location_id"),
-            snapshot_id=rows("snapshot_id"), position_m=rows("position_m"),
+            amplitude=rows("amplitude"),
+            phase=rows("phase"),
+            repaired=rows("repaired").astype(bool),
+            tti=rows("tti"),
+            tti_unwrapped=rows("tti_unwrapped"),
+            location_id=rows("location_id"),
+            snapshot_id=rows("snapshot_id"),
+            position_m=rows("position_m"),
             true_position_m=rows("true_position_m") if self.has_true_position else None,
         )
         # positions are checked at the door; the CSI may hold NaN (subcarriers a record did not fill),

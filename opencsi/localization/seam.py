@@ -15,7 +15,7 @@ or a ``[localizer.NAME]`` table; two are supplied by the project when the constr
 ``seed`` (int, the task's seed) and ``train`` (a :class:`~opencsi.localization.train.TrainConfig` with the
 experiment's learning rate, epochs, patience and device).
 
-A localizer is named like every part (:mod:`opencsi.core.plugins`): a built-in short name (``paper-cnn``), an
+A localizer is named like every part (:mod:`opencsi.parts.plugins`): a built-in short name (``paper-cnn``), an
 installed plugin (entry-point group ``opencsi.localizers``), ``package.module:Name`` or
 ``path/to/file.py:Name``; :func:`opencsi.registry.make_localizer` builds it, as every part is built.
 :func:`run_localizer` fits and predicts with a time budget and checks the output;
@@ -35,70 +35,18 @@ from typing import Any
 
 import numpy as np
 
-from opencsi.core import plugins
 from opencsi.errors import OpenCSIError
+from opencsi.parts import plugins
+from opencsi.parts.localizer import LocalizerError, Snapshots
 
 KIND = "localizer"
 #: parameters the project passes to a localizer's constructor when it takes them
 GIVEN = ("seed", "train")
 
 
-class LocalizerError(OpenCSIError):
-    """A localizer broke its contract (wrong shape, NaN, over its time budget, no fit/predict)."""
-
-
-@dataclass(frozen=True)
-class Snapshots:
-    """Snapshots handed to a localizer.
-
-    Attributes:
-        features: float32 ``[N, 2, 39, 4]`` preprocessed features (channel 0 amplitude, linear; channel 1
-            phase, rad, sanitised; 39 points; 4 ports).
-        location_id: int64 ``[N]`` the radio map location (stop) each snapshot was recorded at; snapshots
-            with one id were recorded together, at one place.
-        snapshot_id: int64 ``[N]`` the snapshot's index within its location (its order in time).
-        position_m: float64 ``[N, 2]`` (x, y) of the stop, metres, on training and validation sets;
-            ``None`` on the set a localizer predicts.
-        meta: other per-snapshot columns of the features file, name -> ``[N, ...]`` array.
-    """
-
-    features: np.ndarray
-    location_id: np.ndarray
-    snapshot_id: np.ndarray
-    position_m: np.ndarray | None = None
-    meta: Mapping[str, np.ndarray] = field(default_factory=dict)
-
-    def __len__(self) -> int:
-        return int(self.features.shape[0])
-
-    @classmethod
-    def of(cls, fs, rows: np.ndarray, labelled: bool = True) -> Snapshots:
-        """The chosen rows of a :class:`~opencsi.localization.data.FeatureSet`, with positions or not."""
-        rows = np.asarray(rows, dtype=np.int64)
-        return cls(
-            features=fs.features[rows],
-            location_id=fs.location_id[rows],
-            snapshot_id=fs.snapshot_id[rows],
-            position_m=fs.position_m[rows] if labelled else None,
-        )
-
-    def labels(self) -> np.ndarray:
-        """``position_m``, or a :class:`LocalizerError` on a set without positions."""
-        if self.position_m is None:
-            raise LocalizerError("these snapshots carry no positions (a query set)")
-        return self.position_m
-
-    def lines(self) -> np.ndarray:
-        """int64 ``[N]`` the taped line of each row's location (from the positions' y)."""
-        from opencsi.formats.locations import Locations
-
-        locs = Locations.from_rows(self.location_id, self.labels())
-        return locs.line[locs.row_index]
-
-
 def load_localizer(spec: str, *, base_dir: Path | str | None = None, where: str = "") -> type:
     """The class a localizer spec names, checked to have ``fit(train, validation)`` and
-    ``predict(features)`` before anything calls it; a :class:`~opencsi.core.plugins.PluginError` naming the
+    ``predict(features)`` before anything calls it; a :class:`~opencsi.parts.plugins.PluginError` naming the
     spec and what it is otherwise (a function such as ``os:system`` is never called)."""
     return plugins.load_class(KIND, spec, base_dir=base_dir, where=where)
 

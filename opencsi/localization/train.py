@@ -16,7 +16,7 @@ Two modes (:attr:`TrainConfig.mode`):
 - ``robust`` (``--scale smoke`` and ``medium``): the same loss, optimiser, learning rate and weight decay,
   made to survive small maps and small validation sets:
 
-  * batches shrink (never below :data:`opencsi.core.localizer.MIN_BATCH`) so an epoch has at least
+  * batches shrink (never below :data:`opencsi.parts.localizer.MIN_BATCH`) so an epoch has at least
     ``min_steps_per_epoch`` steps (a 100-location map at 5 snapshots a location is one batch of 512: one
     step an epoch);
   * the learning rate warms up linearly over the first ``warmup_epochs`` (Adam's first steps at the
@@ -42,8 +42,8 @@ import numpy as np
 import torch
 from torch import nn
 
-from opencsi.core.localizer import TrainConfig
 from opencsi.localization.models import paper_loss
+from opencsi.parts.localizer import TrainConfig
 
 log = logging.getLogger(__name__)
 

@@ -35,7 +35,7 @@ def _as_model(model: Any) -> Any:
     ``[channel]`` table's room, as ``[channel] model`` builds it; a built model is taken as it is."""
     if isinstance(model, str | type):
         from opencsi.config import ChannelConfig
-        from opencsi.core import plugins
+        from opencsi.parts import plugins
         from opencsi.registry import make_channel_model
 
         if isinstance(model, str):

@@ -21,7 +21,7 @@ from typing import Any
 
 from opencsi.acquisition.follower import Calibration
 from opencsi.acquisition.guard import check_targets
-from opencsi.core.rig import GroundReading
+from opencsi.parts.rig import GroundReading
 from opencsi.testing import ContractError
 
 #: a calibration like the twin's start-up one (white and black per sensor, docs/reference.md §2 levels)

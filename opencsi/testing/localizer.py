@@ -78,8 +78,8 @@ def check_localizer(
         if isinstance(localizer, str):
             return make_localizer(localizer, params, seed=seed, train=cfg, name=label)
         if isinstance(localizer, type) or (callable(localizer) and not hasattr(localizer, "fit")):
-            from opencsi.core import plugins
             from opencsi.localization.seam import GIVEN
+            from opencsi.parts import plugins
 
             accepted, _ = plugins.parameters_of(localizer)
             given = {k: v for k, v in (("seed", seed), ("train", cfg)) if k in accepted and k in GIVEN}

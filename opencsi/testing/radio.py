@@ -1,11 +1,11 @@
-"""``check_radio``: does a :class:`~opencsi.core.rig.Radio` keep the contract the survey relies on?
+"""``check_radio``: does a :class:`~opencsi.parts.rig.Radio` keep the contract the survey relies on?
 
 The contract (``docs/extending.md``, "The radio contract"):
 
 - ``record(n, folder)`` writes ``ce.txt``, ``else.txt`` and ``info.txt`` into ``folder`` in the modified
   srsLTE's format (``docs/formats.md``; faults such as torn records are allowed, the project's reader
-  resynchronises) and returns a :class:`~opencsi.core.rig.Recording` of those paths, ``n`` and the rig clock's
-  times; the files hold at least ``min_fraction`` of the ``n`` subframes asked for;
+  resynchronises) and returns a :class:`~opencsi.parts.rig.Recording` of those paths, ``n`` and the rig
+  clock's times; the files hold at least ``min_fraction`` of the ``n`` subframes asked for;
 - files of those names already in the folder are replaced, not appended to;
 - ``n`` must be a positive integer: 0, -1, 1.5 or True raise ``ValueError``;
 - ``close()`` is safe twice and a closed radio refuses ``record`` with
@@ -22,8 +22,8 @@ from typing import Any
 
 import numpy as np
 
-from opencsi.core.rig import Radio, Recording, Rig
 from opencsi.errors import LifecycleError
+from opencsi.parts.rig import Radio, Recording, Rig
 from opencsi.testing import ContractError
 
 #: a subframe lasts 1 ms (TS 36.211 §4.1; docs/reference.md §3)
@@ -38,7 +38,7 @@ def _check_files(radio: Radio, call: str, rec: Any, out: Path, n: int, min_fract
     from opencsi.formats.srsfiles import parse_ce, parse_else, parse_info
 
     if not isinstance(rec, Recording):
-        raise _fail(radio, call, f"returned {rec!r}, not an opencsi.core.rig.Recording")
+        raise _fail(radio, call, f"returned {rec!r}, not an opencsi.parts.rig.Recording")
     for name, path in (("ce", rec.ce_path), ("else", rec.else_path), ("info", rec.info_path)):
         if Path(path) != out / f"{name}.txt":
             raise _fail(radio, call, f"{name}_path = {path}, not {out / f'{name}.txt'}")
@@ -69,7 +69,7 @@ def check_radio(
     """Exercise a radio's contract; raise :class:`~opencsi.testing.ContractError` on the first breach.
 
     Args:
-        rig_or_radio: a :class:`~opencsi.core.rig.Rig` with a radio, or a :class:`~opencsi.core.rig.Radio`.
+        rig_or_radio: a :class:`~opencsi.parts.rig.Rig` with a radio, or a :class:`~opencsi.parts.rig.Radio`.
         n_subframes: how many subframes to record in each of the two recordings.
         out_dir: where to record (a temporary folder by default, removed after).
         min_fraction: the share of the asked subframes the files must hold at least (a radio with faults
@@ -78,7 +78,7 @@ def check_radio(
     """
     radio = rig_or_radio.radio if isinstance(rig_or_radio, Rig) else rig_or_radio
     if not isinstance(radio, Radio):
-        raise ContractError(f"check_radio: {radio!r} is not an opencsi.core.rig.Radio subclass")
+        raise ContractError(f"check_radio: {radio!r} is not an opencsi.parts.rig.Radio subclass")
     if radio.closed:
         raise _fail(radio, "closed", "the radio is closed before the check")
     if out_dir is None:

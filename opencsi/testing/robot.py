@@ -1,16 +1,16 @@
-"""``check_robot``: does a :class:`~opencsi.core.rig.Robot` keep the contract the survey relies on?
+"""``check_robot``: does a :class:`~opencsi.parts.rig.Robot` keep the contract the survey relies on?
 
 The contract (``docs/extending.md``, "The robot contract"):
 
-- ``ground()`` returns a :class:`~opencsi.core.rig.GroundReading` of two ``prox.ground.delta`` values in
+- ``ground()`` returns a :class:`~opencsi.parts.rig.GroundReading` of two ``prox.ground.delta`` values in
   0..1023, stamped by the rig's clock (a later reading after ``clock.sleep(dt)`` is at least ``dt`` later);
-- ``speeds()`` returns :class:`~opencsi.core.rig.WheelSpeeds` stamped the same way;
+- ``speeds()`` returns :class:`~opencsi.parts.rig.WheelSpeeds` stamped the same way;
 - ``set_targets`` rejects a non-finite or out-of-int16 target with ``ValueError``, clips to ±500 and
   remembers what it set; ``stop()`` sets (0, 0);
 - with ``drive=True``: the measured speeds follow the targets within ``speed_tolerance`` units;
 - where the robot knows its true pose: ``place(pose)`` puts it there, and driving straight at 100 units
   moves it forward (by ``speed_scale_mm_s_per_unit`` within 5 % where the robot declares a scale);
-- where the robot claims to be :attr:`~opencsi.core.rig.Robot.repeatable`: placed at the same pose and given
+- where the robot claims to be :attr:`~opencsi.parts.rig.Robot.repeatable`: placed at the same pose and given
   the same commands again, later, it reads and moves exactly as the first time;
 - ``close()`` writes zero targets to the backend (the motors stop), is safe twice, and a closed robot
   refuses work with :class:`~opencsi.errors.LifecycleError`.
@@ -23,7 +23,8 @@ from __future__ import annotations
 import math
 from typing import Any
 
-from opencsi.core.rig import (
+from opencsi.errors import LifecycleError
+from opencsi.parts.rig import (
     GROUND_DELTA_MAX,
     MOTOR_TARGET_LIMIT,
     Clock,
@@ -33,7 +34,6 @@ from opencsi.core.rig import (
     Robot,
     WheelSpeeds,
 )
-from opencsi.errors import LifecycleError
 from opencsi.testing import ContractError
 
 #: slack on time stamps: a clock's float arithmetic, not a tolerance on behaviour
@@ -49,8 +49,8 @@ def _rig_parts(rig_or_robot: Rig | Robot, clock: Clock | None) -> tuple[Robot, C
         return rig_or_robot.robot, clock or rig_or_robot.clock, rig_or_robot
     if not isinstance(rig_or_robot, Robot):
         raise ContractError(
-            f"check_robot: {rig_or_robot!r} is neither an opencsi.core.rig.Rig nor an "
-            "opencsi.core.rig.Robot subclass"
+            f"check_robot: {rig_or_robot!r} is neither an opencsi.parts.rig.Rig nor an "
+            "opencsi.parts.rig.Robot subclass"
         )
     return rig_or_robot, clock or rig_or_robot.clock, None
 
@@ -242,8 +242,8 @@ def check_robot(
     """Exercise a robot's contract; raise :class:`~opencsi.testing.ContractError` on the first breach.
 
     Args:
-        rig_or_robot: a :class:`~opencsi.core.rig.Rig` (its robot and clock are checked, and closing the rig
-            must stop the motors) or a :class:`~opencsi.core.rig.Robot` (its own ``clock``).
+        rig_or_robot: a :class:`~opencsi.parts.rig.Rig` (its robot and clock are checked, and closing the rig
+            must stop the motors) or a :class:`~opencsi.parts.rig.Robot` (its own ``clock``).
         clock: the clock the readings are stamped by, if not the rig's or robot's.
         drive: drive the wheels (150 / -150 units for ``settle_s``: the robot turns on the spot; with a
             true pose also 1 s straight ahead at 100 units). Leave False for a robot on a desk.

@@ -1,4 +1,4 @@
-"""``check_split``: the split seam of :mod:`opencsi.core.split`, exercised on two small maps (a grid of
+"""``check_split``: the split seam of :mod:`opencsi.parts.split`, exercised on two small maps (a grid of
 lines at 1 cm and one at 5 cm, :func:`opencsi.localization.synthetic.synthetic_feature_set`).
 
 ::
@@ -31,14 +31,16 @@ def _maps() -> list[tuple[str, Any]]:
 
 
 def _protocol(split: Any) -> Any:
-    from opencsi.core.split import SplitProtocol
+    from opencsi.parts.split import SplitProtocol
     from opencsi.registry import make_split
 
     if isinstance(split, str):
         return make_split(split)
     if isinstance(split, type):
         if not issubclass(split, SplitProtocol):
-            raise ContractError(f"check_split: {split!r} is not an opencsi.core.split.SplitProtocol subclass")
+            raise ContractError(
+                f"check_split: {split!r} is not an opencsi.parts.split.SplitProtocol subclass"
+            )
         return split()
     if not isinstance(split, SplitProtocol):
         raise ContractError(f"check_split: {split!r} is neither a spec, a SplitProtocol subclass nor one")

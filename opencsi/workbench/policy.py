@@ -17,8 +17,8 @@ from typing import Any
 
 import numpy as np
 
-from opencsi.core.rig import MOTOR_TARGET_LIMIT, GroundReading
 from opencsi.errors import ConfigError, DependencyNotInstalled
+from opencsi.parts.rig import MOTOR_TARGET_LIMIT, GroundReading
 
 #: the algorithms whose model files the follower loads by name (Stable-Baselines3's own)
 ALGORITHMS = ("PPO", "A2C", "SAC", "TD3", "DDPG")

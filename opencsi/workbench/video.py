@@ -19,8 +19,8 @@ from typing import Any
 
 import numpy as np
 
-from opencsi.core.rig import Rig
 from opencsi.errors import ConfigError, DependencyNotInstalled
+from opencsi.parts.rig import Rig
 
 RENDERERS = ("raster", "tinyrenderer")
 CAMERAS = ("top", "chase")

@@ -63,7 +63,7 @@ def load_map_raster(data_dir: Path) -> np.ndarray:
     The original code indexes ``map[int(x_cm), int(y_cm)]``, so the raster is the transposed image,
     each 1 cm pixel repeated 10 x 10.
     """
-    from opencsi.core.painted import read_reflectance  # a painted floor's reading: 8-bit, 255 = white
+    from opencsi.floors.painted import read_reflectance  # a painted floor's reading: 8-bit, 255 = white
 
     grey = read_reflectance(Path(data_dir) / "map.png")
     rep = int(round(MAP_PX_M / RASTER_PX_M))

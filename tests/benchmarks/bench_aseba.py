@@ -76,14 +76,20 @@ class Medulla:
 
         self.dbus = subprocess.Popen(
             ["dbus-daemon", "--session", "--nofork", "--print-address=1"],
-            stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True, start_new_session=True,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.DEVNULL,
+            text=True,
+            start_new_session=True,
         )
         self.bus = self.dbus.stdout.readline().strip()
         env = dict(os.environ, DBUS_SESSION_BUS_ADDRESS=self.bus)
         # -p: medulla would also bind 33333 (docs/reference.md, "Aseba Playground")
         self.proc = subprocess.Popen(
             ["asebamedulla", "-p", str(free_tcp_port()), f"tcp:127.0.0.1;{target_port}"],
-            env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True,
+            env=env,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+            start_new_session=True,
         )
         self.conn = open_dbus_connection(bus=self.bus)
         self.addr = DBusAddress("/", bus_name=MEDULLA_SERVICE, interface=MEDULLA_IFACE)
@@ -133,9 +139,9 @@ class Medulla:
 
 
 def _socket_round(url: str, n: int, loop_s: float) -> dict[str, float]:
-    from opencsi.core.rig import WallClock
     from opencsi.hardware.aseba import AsebaLink, AsebaNode
     from opencsi.hardware.thymio import ThymioRobot
+    from opencsi.parts.rig import WallClock
 
     res: dict[str, float] = {}
     link = AsebaLink(url, timeout_s=1.0)
@@ -153,6 +159,7 @@ def _socket_round(url: str, n: int, loop_s: float) -> dict[str, float]:
         link.close()
     robot = ThymioRobot(url + "?watchdog_s=5", clock=WallClock())
     try:
+
         def robot_step() -> None:
             robot.ground()
             robot.set_targets(0, 0)
@@ -184,8 +191,7 @@ def _medulla_round(port: int, n: int, loop_s: float) -> dict[str, float]:
     return res
 
 
-def measure(name: str, port: int, n: int, loop_s: float, with_medulla: bool, rounds: int = 3
-            ) -> dict:
+def measure(name: str, port: int, n: int, loop_s: float, with_medulla: bool, rounds: int = 3) -> dict:
     """All figures for one node on ``127.0.0.1:port``: medians over ``rounds`` alternating rounds.
 
     The two paths take turns (the node serves one TCP client at a time, like the playground), so that a
@@ -206,21 +212,32 @@ def measure(name: str, port: int, n: int, loop_s: float, with_medulla: bool, rou
 
 def report(name: str, res: dict) -> list[str]:
     lines = [f"[{name}]"]
-    rounds = ", ".join(f"{k.split('_')[0]} " + "/".join(f"{v:.3g}" for v in res[k + "_rounds"])
-                       for k in ("socket_rtt_ms", "medulla_rtt_ms") if k + "_rounds" in res)
+    rounds = ", ".join(
+        f"{k.split('_')[0]} " + "/".join(f"{v:.3g}" for v in res[k + "_rounds"])
+        for k in ("socket_rtt_ms", "medulla_rtt_ms")
+        if k + "_rounds" in res
+    )
     lines.append(f"  GetVariables round trip, median: socket {res['socket_rtt_ms']:.3f} ms")
     if "medulla_rtt_ms" in res:
-        lines[-1] += (f"  |  asebamedulla D-Bus {res['medulla_rtt_ms']:.3f} ms"
-                      f"  |  socket/medulla = {res['socket_rtt_ms'] / res['medulla_rtt_ms']:.3g}")
+        lines[-1] += (
+            f"  |  asebamedulla D-Bus {res['medulla_rtt_ms']:.3f} ms"
+            f"  |  socket/medulla = {res['socket_rtt_ms'] / res['medulla_rtt_ms']:.3g}"
+        )
     if rounds:
         lines.append(f"  round trips per round (ms): {rounds}")
-    lines.append(f"  control loop, back to back (read ground + set both targets): socket "
-                 f"{res['socket_loop_hz']:.0f} Hz")
+    lines.append(
+        f"  control loop, back to back (read ground + set both targets): socket "
+        f"{res['socket_loop_hz']:.0f} Hz"
+    )
     if "medulla_loop_hz" in res:
-        lines[-1] += (f"  |  asebamedulla D-Bus {res['medulla_loop_hz']:.0f} Hz"
-                      f"  |  socket/medulla = {res['socket_loop_hz'] / res['medulla_loop_hz']:.3g}")
-    lines.append(f"  ThymioRobot loop (ground pushed by the robot, no round trip; host-bound): "
-                 f"{res['robot_loop_hz']:.0f} Hz")
+        lines[-1] += (
+            f"  |  asebamedulla D-Bus {res['medulla_loop_hz']:.0f} Hz"
+            f"  |  socket/medulla = {res['socket_loop_hz'] / res['medulla_loop_hz']:.3g}"
+        )
+    lines.append(
+        f"  ThymioRobot loop (ground pushed by the robot, no round trip; host-bound): "
+        f"{res['robot_loop_hz']:.0f} Hz"
+    )
     if "medulla_loop_hz" in res:
         lines[-1] += f"  |  ThymioRobot/medulla = {res['robot_loop_hz'] / res['medulla_loop_hz']:.1f}"
     return lines
@@ -238,16 +255,20 @@ def main(argv: list[str] | None = None) -> int:
     with_medulla = shutil.which("asebamedulla") is not None and shutil.which("dbus-daemon") is not None
     if not with_medulla:
         print("asebamedulla or dbus-daemon missing (Debian aseba, dbus): socket figures only")
-    from opencsi.core.rig import Pose2D
     from opencsi.hardware.aseba_peer import AsebaPeer
     from opencsi.hardware.playground import Playground, PlaygroundRobot, playground_missing_reason
+    from opencsi.parts.rig import Pose2D
 
-    out: list[str] = [f"bench_aseba: n={n} round trips, {loop_s:g} s per loop rate, medians of {rounds} "
-                      f"alternating rounds; load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs"]
+    out: list[str] = [
+        f"bench_aseba: n={n} round trips, {loop_s:g} s per loop rate, medians of {rounds} "
+        f"alternating rounds; load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs"
+    ]
     with ExitStack() as stack:
         peer = stack.enter_context(AsebaPeer())
-        out += report("in-process Aseba peer (transport cost)", measure("peer", peer.port, n, loop_s,
-                                                                          with_medulla, rounds))
+        out += report(
+            "in-process Aseba peer (transport cost)",
+            measure("peer", peer.port, n, loop_s, with_medulla, rounds),
+        )
         reason = playground_missing_reason()
         if args.quick:
             pass
@@ -255,8 +276,10 @@ def main(argv: list[str] | None = None) -> int:
             out.append(f"[Aseba Playground] skipped: {reason}")
         else:
             pg = stack.enter_context(Playground([PlaygroundRobot(Pose2D(1.0, 1.0, 0.0), 0)]))
-            out += report("Thymio in Aseba Playground",
-                          measure("playground", pg.robots[0].port, n, loop_s, with_medulla, rounds))
+            out += report(
+                "Thymio in Aseba Playground",
+                measure("playground", pg.robots[0].port, n, loop_s, with_medulla, rounds),
+            )
     print("\n".join(out))
     sys.stdout.flush()
     return 0

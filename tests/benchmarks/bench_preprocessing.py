@@ -57,23 +57,25 @@ def _interleaved(fns: dict, repeats: int) -> dict[str, float]:
     return {k: statistics.median(v) for k, v in ts.items()}
 
 
-def run(snapshots: int = 20000, batch: int = 512, repeats: int = 5, loop_snapshots: int = 300,
-        store: bool = False) -> dict[str, float]:
+def run(
+    snapshots: int = 20000, batch: int = 512, repeats: int = 5, loop_snapshots: int = 300, store: bool = False
+) -> dict[str, float]:
     a, p = make_raw(snapshots)
     cfg = PipelineConfig()
 
     def batched(fast: bool) -> None:
         for i in range(0, snapshots, batch):
-            run_batch(a[i:i + batch], p[i:i + batch], cfg, fast=fast)
+            run_batch(a[i : i + batch], p[i : i + batch], cfg, fast=fast)
 
     def per_snapshot() -> None:
         for i in range(loop_snapshots):
-            run_batch(a[i:i + 1], p[i:i + 1], cfg, fast=False)
+            run_batch(a[i : i + 1], p[i : i + 1], cfg, fast=False)
 
     r: dict[str, float] = {"snapshots": snapshots, "batch": batch}
     # interleaved: each repeat times all three in turn, so they see the same load on a shared machine
-    t = _interleaved({"fused": lambda: batched(True), "steps": lambda: batched(False), "loop": per_snapshot},
-                     repeats)
+    t = _interleaved(
+        {"fused": lambda: batched(True), "steps": lambda: batched(False), "loop": per_snapshot}, repeats
+    )
     r["fused_per_s"] = snapshots / t["fused"]
     r["steps_per_s"] = snapshots / t["steps"]
     r["loop_per_s"] = loop_snapshots / t["loop"]
@@ -84,13 +86,13 @@ def run(snapshots: int = 20000, batch: int = 512, repeats: int = 5, loop_snapsho
             sp = Path(d) / "map.h5"
             with StoreWriter(sp, n_subcarriers=400, provenance={}) as w:
                 for i in range(0, snapshots, 1000):
-                    w.add_location(i // 1000, (0.01 * i, 0.5), a[i:i + 1000], p[i:i + 1000])
+                    w.add_location(i // 1000, (0.01 * i, 0.5), a[i : i + 1000], p[i : i + 1000])
             import h5py
 
             def h5py_read() -> None:  # the anchor: h5py alone reading the two big datasets, in one thread
                 with h5py.File(sp, "r") as f:
                     for i in range(0, snapshots, 4096):
-                        f["amplitude"][i:i + 4096], f["phase"][i:i + 4096]
+                        f["amplitude"][i : i + 4096], f["phase"][i : i + 4096]
 
             def store_run() -> None:
                 preprocess_store(sp, Path(d) / "f.h5", cfg, chunk_rows=4096, hash_source=False)
@@ -111,16 +113,22 @@ def main(argv: list[str] | None = None) -> int:
     a = ap.parse_args(argv)
     r = run(a.snapshots, a.batch, a.repeats, a.loop_snapshots, a.store)
     loop, steps, fused = r["loop_per_s"], r["steps_per_s"], r["fused_per_s"]
-    print(f"{a.snapshots} snapshots (4 x 400 in, 2 x 39 x 4 out), batches of {a.batch}, medians of "
-          f"{a.repeats} (shared CPU: compare the ratios)")
+    print(
+        f"{a.snapshots} snapshots (4 x 400 in, 2 x 39 x 4 out), batches of {a.batch}, medians of "
+        f"{a.repeats} (shared CPU: compare the ratios)"
+    )
     print(f"  per-snapshot loop of the steps (anchor, {a.loop_snapshots} snapshots) {loop:10.0f} /s")
     print(f"  step functions over batches   {steps:10.0f} /s = {steps / loop:6.1f} x loop")
-    print(f"  fused path over batches       {fused:10.0f} /s = {fused / loop:6.1f} x loop "
-          f"(target 50000 /s: {fused / 50000:.2f} x)")
+    print(
+        f"  fused path over batches       {fused:10.0f} /s = {fused / loop:6.1f} x loop "
+        f"(target 50000 /s: {fused / 50000:.2f} x)"
+    )
     if "store_per_s" in r:
         print(f"  h5py reading amplitude and phase of the store (anchor) {r['h5py_read_per_s']:10.0f} /s")
-        print(f"  preprocess_store (HDF5 in and out, gzip) {r['store_per_s']:10.0f} /s = "
-              f"{r['store_per_s'] / r['h5py_read_per_s']:5.2f} x h5py's read alone")
+        print(
+            f"  preprocess_store (HDF5 in and out, gzip) {r['store_per_s']:10.0f} /s = "
+            f"{r['store_per_s'] / r['h5py_read_per_s']:5.2f} x h5py's read alone"
+        )
     return 0
 
 

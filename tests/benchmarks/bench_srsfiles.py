@@ -70,9 +70,13 @@ def run(subframes: int = 1100, repeats: int = 7, loop_bytes: int = 400_000) -> d
     np.copyto(dst, src)  # touch the pages once: the anchor is memory bandwidth, not page faults
     # interleaved: each repeat times all of them in turn, so they see the same load on a shared machine
     ts: dict[str, list[float]] = {}
-    fns = {"copy": lambda: np.copyto(dst, src), "copy_fresh": lambda: bytearray(clean),
-           "clean": lambda: parse_ce(clean), "torn": lambda: parse_ce(torn),
-           "loop": lambda: original_cleaner_loop(loop_slice)}
+    fns = {
+        "copy": lambda: np.copyto(dst, src),
+        "copy_fresh": lambda: bytearray(clean),
+        "clean": lambda: parse_ce(clean),
+        "torn": lambda: parse_ce(torn),
+        "loop": lambda: original_cleaner_loop(loop_slice),
+    }
     for _ in range(repeats):
         for k, fn in fns.items():
             t0 = time.perf_counter()
@@ -95,26 +99,40 @@ def run(subframes: int = 1100, repeats: int = 7, loop_bytes: int = 400_000) -> d
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--subframes", type=int, default=1100,
-                    help="subframes of 400 records (1100 = 19.4 MB: one stop's ce.txt, cut at 20 MB)")
+    ap.add_argument(
+        "--subframes",
+        type=int,
+        default=1100,
+        help="subframes of 400 records (1100 = 19.4 MB: one stop's ce.txt, cut at 20 MB)",
+    )
     ap.add_argument("--repeats", type=int, default=7)
     ap.add_argument("--loop-bytes", type=int, default=400_000, help="slice timed with the Python loop")
     a = ap.parse_args(argv)
     r = run(a.subframes, a.repeats, a.loop_bytes)
     copy, clean, torn, loop = r["copy_GBps"], r["clean_GBps"], r["torn_GBps"], r["loop_MBps"] / 1e3
     intact = r["records_clean"] - r["torn_records"]
-    print(f"ce.txt of {r['bytes_clean'] / 1e6:.1f} MB ({r['records_clean']} records), "
-          f"medians of {a.repeats} runs (shared CPU: compare the ratios)")
-    print(f"  in-memory copy (anchor)      {copy:8.2f} GB/s into a reused buffer, "
-          f"{r['copy_fresh_GBps']:.2f} GB/s into a fresh one (page faults)")
-    print(f"  parse, clean                 {clean:8.2f} GB/s = {clean / copy:.3f} x copy, "
-          f"{clean / loop:.0f} x loop")
-    print(f"  parse, 1 % torn records      {torn:8.2f} GB/s = {torn / copy:.3f} x copy, "
-          f"{torn / loop:.0f} x loop;"
-          f" kept {r['records_torn']} records, {intact} intact")
-    print(f"  original cleaner as a per-float Python loop (anchor, {a.loop_bytes / 1e3:.0f} kB slice) "
-          f"{loop * 1e3:.1f} MB/s; it kept {r['loop_records_kept_of_slice']} of the slice's "
-          f"{r['slice_records']} records")
+    print(
+        f"ce.txt of {r['bytes_clean'] / 1e6:.1f} MB ({r['records_clean']} records), "
+        f"medians of {a.repeats} runs (shared CPU: compare the ratios)"
+    )
+    print(
+        f"  in-memory copy (anchor)      {copy:8.2f} GB/s into a reused buffer, "
+        f"{r['copy_fresh_GBps']:.2f} GB/s into a fresh one (page faults)"
+    )
+    print(
+        f"  parse, clean                 {clean:8.2f} GB/s = {clean / copy:.3f} x copy, "
+        f"{clean / loop:.0f} x loop"
+    )
+    print(
+        f"  parse, 1 % torn records      {torn:8.2f} GB/s = {torn / copy:.3f} x copy, "
+        f"{torn / loop:.0f} x loop;"
+        f" kept {r['records_torn']} records, {intact} intact"
+    )
+    print(
+        f"  original cleaner as a per-float Python loop (anchor, {a.loop_bytes / 1e3:.0f} kB slice) "
+        f"{loop * 1e3:.1f} MB/s; it kept {r['loop_records_kept_of_slice']} of the slice's "
+        f"{r['slice_records']} records"
+    )
     return 0
 
 

@@ -1,7 +1,7 @@
 """The radio contract: the same assertions for every radio (the channel twin's, the srsue driver, ...).
 
 A radio's test file subclasses :class:`RadioContract` and provides a ``radio`` fixture: an open
-:class:`~opencsi.core.rig.Radio` ready to record (a twin's radio standing on the contract floor).
+:class:`~opencsi.parts.rig.Radio` ready to record (a twin's radio standing on the contract floor).
 """
 
 from __future__ import annotations
@@ -9,8 +9,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from opencsi.core.rig import Radio
 from opencsi.errors import LifecycleError
+from opencsi.parts.rig import Radio
 from opencsi.testing import check_radio
 
 #: subframes per recording in these cases: a few tens of ms of a real UE

@@ -1,7 +1,7 @@
 """The robot contract: the same assertions for every backend (ideal, PyBullet, Aseba Playground, ...).
 
 A backend's test file subclasses :class:`RobotContract` and provides the ``rig`` fixture: a
-:class:`~opencsi.core.rig.Rig` (robot + clock) on :data:`CONTRACT_FLOOR` — one straight 19 mm tape from
+:class:`~opencsi.parts.rig.Rig` (robot + clock) on :data:`CONTRACT_FLOOR` — one straight 19 mm tape from
 (0.5, 1.0) to (2.5, 1.0) m. Backends that cannot teleport or know no truth skip the cases that need it.
 """
 
@@ -14,8 +14,8 @@ from collections.abc import Callable
 import pytest
 
 from opencsi.config import Config, FloorConfig, LineConfig, RadioConfig, RobotConfig
-from opencsi.core.rig import GroundReading, Pose2D, Rig, WheelSpeeds
 from opencsi.errors import LifecycleError
+from opencsi.parts.rig import GroundReading, Pose2D, Rig, WheelSpeeds
 from opencsi.testing import check_robot
 
 CONTRACT_FLOOR = FloorConfig(lines=(LineConfig(points=((0.5, 1.0), (2.5, 1.0)), name="contract"),))

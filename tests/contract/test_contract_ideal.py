@@ -2,7 +2,7 @@
 
 import pytest
 
-from opencsi.core.rig import Rig
+from opencsi.parts.rig import Rig
 from tests.contract.robot_contract import RobotContract, twin_rig
 
 

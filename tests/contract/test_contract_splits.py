@@ -6,8 +6,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from opencsi.core.parts import TABLES
 from opencsi.experiments.splits import RandomTP, Split
+from opencsi.parts.kinds import TABLES
 from opencsi.testing import ContractError, check_split
 
 
@@ -49,5 +49,5 @@ def test_a_split_cannot_share_locations_between_train_and_test():
 
 
 def test_the_checker_refuses_what_is_not_a_protocol():
-    with pytest.raises(ContractError, match="not an opencsi.core.split.SplitProtocol subclass"):
+    with pytest.raises(ContractError, match="not an opencsi.parts.split.SplitProtocol subclass"):
         check_split(dict)

@@ -8,7 +8,7 @@ import sys
 import pytest
 
 from opencsi.config import Config, RadioConfig
-from opencsi.core.rig import BuildContext, Radio, WallClock
+from opencsi.parts.rig import BuildContext, Radio, WallClock
 from tests.contract.radio_contract import RadioContract
 from tests.repo import REPO_ROOT
 

@@ -21,8 +21,16 @@ def demo(tmp_path_factory):
 def test_the_demo_runs_every_stage_and_writes_both_reports(demo):
     out, info = demo
     assert list(info["stage_times_s"]) == ["survey", "convert", "preprocess", "localize", "figures", "report"]
-    for name in ("map/locations.json", "map/survey.png", "map.h5", "features.h5", "report.md", "report.html",
-                 "demo.json", "localize/random-tp/summary.json"):
+    for name in (
+        "map/locations.json",
+        "map/survey.png",
+        "map.h5",
+        "features.h5",
+        "report.md",
+        "report.html",
+        "demo.json",
+        "localize/random-tp/summary.json",
+    ):
         assert (out / name).is_file(), name
     stored = json.loads((out / "demo.json").read_text())
     assert stored["code_version"] and stored["seed"] == 0 and stored["config"]["survey"]["step_m"] == 0.02

@@ -4,7 +4,7 @@ It does what the original host loop did (docs/reference.md §1): every ``period_
 steer with a P controller around a base speed, integrate the commanded wheel speeds for odometry, and
 stop every ``step_m`` to record (with the rig's radio when it has one). Progress goes to a JSON state
 file after every stop, so a run that fails (a robot link lost) can be resumed without losing or repeating
-a stop. Only the :class:`~opencsi.core.rig.Rig` seams are used, so it runs unchanged on the twin and on Aseba
+a stop. Only the :class:`~opencsi.parts.rig.Rig` seams are used, so it runs unchanged on the twin and on Aseba
 Playground.
 
 Run: ``python -m tests.hil.drive_along_tape CONFIG.toml STATE.json --stops 5``.
@@ -19,8 +19,8 @@ import math
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
-from opencsi.core.rig import Rig
 from opencsi.errors import OpenCSIError
+from opencsi.parts.rig import Rig
 
 log = logging.getLogger(__name__)
 
@@ -126,10 +126,15 @@ def _stop_here(rig, state, state_path, dist, black, white, subframes, record_dir
     truth = rig.robot.truth()
     if subframes and rig.radio is not None and record_dir is not None:
         rig.radio.record(subframes, record_dir / f"stop_{stop_id}")
-    state.stops.append({
-        "id": stop_id, "distance_m": dist, "black": black, "white": white,
-        "true_pose": None if truth is None else [truth.x_m, truth.y_m, truth.yaw_rad],
-    })
+    state.stops.append(
+        {
+            "id": stop_id,
+            "distance_m": dist,
+            "black": black,
+            "white": white,
+            "true_pose": None if truth is None else [truth.x_m, truth.y_m, truth.yaw_rad],
+        }
+    )
     state.distance_m = dist
     state.save(state_path)
     log.info("stop %d at %.3f m%s", stop_id, dist, "" if truth is None else f", true {truth}")
@@ -155,8 +160,9 @@ def main(argv: list[str] | None = None) -> int:
     logging.basicConfig(level=logging.INFO)
     config = load_config(args.config)
     with make_rig(config) as rig:
-        drive(rig, Path(args.state), n_stops=args.stops, step_m=config.survey.step_m,
-              speed=config.survey.speed)
+        drive(
+            rig, Path(args.state), n_stops=args.stops, step_m=config.survey.step_m, speed=config.survey.speed
+        )
     return 0
 
 

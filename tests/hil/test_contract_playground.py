@@ -7,8 +7,8 @@ import time
 
 import pytest
 
-from opencsi.core.rig import Pose2D, Rig, WallClock
 from opencsi.hardware.thymio import ThymioRobot
+from opencsi.parts.rig import Pose2D, Rig, WallClock
 from tests.contract.robot_contract import OFF_TAPE, RobotContract
 
 pytestmark = [pytest.mark.hil, pytest.mark.slow]

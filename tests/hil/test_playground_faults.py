@@ -8,10 +8,10 @@ import time
 
 import pytest
 
-from opencsi.core.rig import Pose2D, WallClock
 from opencsi.errors import RobotTimeout
 from opencsi.hardware.aseba_peer import FaultProxy
 from opencsi.hardware.thymio import ThymioRobot
+from opencsi.parts.rig import Pose2D, WallClock
 
 pytestmark = [pytest.mark.hil, pytest.mark.slow]
 
@@ -29,8 +29,9 @@ def test_garbage_injected_on_the_link_is_skipped_and_every_read_still_succeeds(p
     """Polled: every read is a GetVariables answered through the garbage. Pushed: the lease program's
     events come through it."""
     with FaultProxy(playground.robots[0].port) as proxy:
-        robot = ThymioRobot(proxy.url + f"?tries=3&program={program}", clock=WallClock(),
-                            truth=playground.truth())
+        robot = ThymioRobot(
+            proxy.url + f"?tries=3&program={program}", clock=WallClock(), truth=playground.truth()
+        )
         try:
             robot.place(Pose2D(1.5, 1.5, 0.0))
             robot.set_targets(120, -120)
@@ -58,8 +59,9 @@ def test_garbage_injected_on_the_link_is_skipped_and_every_read_still_succeeds(p
 def test_a_request_with_no_answer_times_out_naming_the_variable_and_stops_the_motors(playground) -> None:
     with FaultProxy(playground.robots[0].port) as proxy:
         # program=0: no pushed speeds, so speeds() is a GetVariables that the blackhole leaves unanswered
-        robot = ThymioRobot(proxy.url + "?timeout_s=0.3&tries=2&program=0", clock=WallClock(),
-                            truth=playground.truth())
+        robot = ThymioRobot(
+            proxy.url + "?timeout_s=0.3&tries=2&program=0", clock=WallClock(), truth=playground.truth()
+        )
         try:
             robot.place(Pose2D(1.5, 1.5, 0.0))
             robot.set_targets(150, 150)

@@ -10,8 +10,8 @@ import threading
 import pytest
 
 import opencsi.hardware.playground as playground_mod
-from opencsi.core.rig import Pose2D, WallClock
 from opencsi.errors import BackendError
+from opencsi.parts.rig import Pose2D, WallClock
 from tests.hil.conftest import TAPE, TAPE_START
 
 pytestmark = [pytest.mark.hil, pytest.mark.slow]

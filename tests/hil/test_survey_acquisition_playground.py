@@ -17,7 +17,7 @@ from pathlib import Path
 import pytest
 
 from opencsi.config import Config, FloorConfig, LineConfig, RadioConfig, RobotConfig, SurveyConfig
-from opencsi.core.rig import BuildContext, Pose2D
+from opencsi.parts.rig import BuildContext, Pose2D
 from opencsi.registry import load, make_rig
 from tests.hil.conftest import check_true_gaps
 
@@ -35,6 +35,7 @@ def test_the_survey_loop_runs_unchanged_on_the_playground_and_stops_every_step(
     playground_factory, tmp_path, monkeypatch, tape_width_m
 ) -> None:
     import opencsi.acquisition.survey as survey_mod
+
     pg = playground_factory(pose=Pose2D(0.4, 1.0, 0.0), tape_width_m=tape_width_m)
     monkeypatch.setenv("DBUS_SESSION_BUS_ADDRESS", pg.bus_address)
     conf = tmp_path / "ue.conf"
@@ -44,8 +45,9 @@ def test_the_survey_loop_runs_unchanged_on_the_playground_and_stops_every_step(
         robot=RobotConfig(url=pg.url() + "?truth=playground"),
         floor=FloorConfig(tape_width_m=tape_width_m, lines=(LineConfig(points=TAPE, name="tape"),)),
         survey=SurveyConfig(step_m=STEP_M, subframes_per_stop=20, speed=100),
-        radio=RadioConfig(kind="srsue", srsue_command=(sys.executable, *STANDIN), ue_conf=str(conf),
-                          timeout_s=5.0, tries=2),
+        radio=RadioConfig(
+            kind="srsue", srsue_command=(sys.executable, *STANDIN), ue_conf=str(conf), timeout_s=5.0, tries=2
+        ),
     )
     out = tmp_path / "map"
     with make_rig(config) as rig:
@@ -71,8 +73,9 @@ def survey_config(url: str, tmp_path: Path, tape_width_m: float = 0.019) -> Conf
         robot=RobotConfig(url=url),
         floor=FloorConfig(tape_width_m=tape_width_m, lines=(LineConfig(points=TAPE, name="tape"),)),
         survey=SurveyConfig(step_m=STEP_M, subframes_per_stop=20, speed=100),
-        radio=RadioConfig(kind="srsue", srsue_command=(sys.executable, *STANDIN), ue_conf=str(conf),
-                          timeout_s=5.0, tries=2),
+        radio=RadioConfig(
+            kind="srsue", srsue_command=(sys.executable, *STANDIN), ue_conf=str(conf), timeout_s=5.0, tries=2
+        ),
     )
 
 
@@ -83,6 +86,7 @@ def test_the_playground_killed_mid_survey_stops_it_and_the_resumed_survey_loses_
 
     import opencsi.acquisition.survey as survey_mod
     from opencsi.errors import RobotError
+
     pg = playground_factory(pose=Pose2D(0.4, 1.0, 0.0), tape_width_m=0.019)
     port = pg.robots[0].port
     monkeypatch.setenv("DBUS_SESSION_BUS_ADDRESS", pg.bus_address)
@@ -119,8 +123,8 @@ def test_an_unplug_within_reconnect_s_is_ridden_out_by_the_survey_loop(
     import time
 
     import opencsi.acquisition.survey as survey_mod
-    from opencsi.core.rig import Rig, WallClock
     from opencsi.hardware.thymio import ThymioRobot
+    from opencsi.parts.rig import Rig, WallClock
 
     pg = playground_factory(pose=Pose2D(0.4, 1.0, 0.0), tape_width_m=0.019)
     port = pg.robots[0].port

@@ -16,8 +16,8 @@ from pathlib import Path
 import pytest
 
 from opencsi.config import Config, FloorConfig, LineConfig, RadioConfig, RobotConfig, SurveyConfig
-from opencsi.core.rig import Pose2D
 from opencsi.errors import RobotError
+from opencsi.parts.rig import Pose2D
 from opencsi.registry import make_rig
 from tests.hil.conftest import TAPE, check_true_gaps
 from tests.hil.drive_along_tape import DriveState, drive, spacing_m
@@ -37,8 +37,9 @@ def hardware_config(url: str, tmp_path: Path) -> Config:
         robot=RobotConfig(url=url),
         floor=FloorConfig(lines=(LineConfig(points=TAPE, name="tape"),)),
         survey=SurveyConfig(step_m=STEP_M, subframes_per_stop=20, speed=100),
-        radio=RadioConfig(kind="srsue", srsue_command=(sys.executable, *STANDIN), ue_conf=str(conf),
-                          timeout_s=5.0, tries=2),
+        radio=RadioConfig(
+            kind="srsue", srsue_command=(sys.executable, *STANDIN), ue_conf=str(conf), timeout_s=5.0, tries=2
+        ),
     )
 
 
@@ -56,8 +57,14 @@ def test_a_short_survey_with_the_hardware_backend_stops_every_step_on_the_tape(
     monkeypatch.setenv("DBUS_SESSION_BUS_ADDRESS", playground.bus_address)
     config = hardware_config(playground.url() + "?truth=playground", tmp_path)
     with make_rig(config) as rig:
-        state = drive(rig, tmp_path / "state.json", n_stops=6, step_m=STEP_M,
-                      subframes=config.survey.subframes_per_stop, record_dir=tmp_path / "map")
+        state = drive(
+            rig,
+            tmp_path / "state.json",
+            n_stops=6,
+            step_m=STEP_M,
+            subframes=config.survey.subframes_per_stop,
+            record_dir=tmp_path / "map",
+        )
     assert [s["id"] for s in state.stops] == list(range(6))
     check_spacing(state)
     for i in range(6):
@@ -111,8 +118,8 @@ class FollowingTruth:
 def test_an_unplug_within_the_reconnect_window_is_ridden_out_and_no_stop_is_lost(
     playground_factory, tmp_path
 ) -> None:
-    from opencsi.core.rig import Rig, WallClock
     from opencsi.hardware.thymio import ThymioRobot
+    from opencsi.parts.rig import Rig, WallClock
 
     pg = playground_factory()
     port = pg.robots[0].port

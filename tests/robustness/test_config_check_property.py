@@ -75,7 +75,7 @@ def _write(d: dict, folder) -> str:
     kind, params = d["follower"]
     follower = f'[follower]\nkind = "{kind}"\n' + "".join(f"{k} = {v}\n" for k, v in params.items())
     text = (
-        f'[floor]\nmargin_m = {d["margin_m"]}\n'
+        f"[floor]\nmargin_m = {d['margin_m']}\n"
         "[survey]\nstep_m = 0.05\nsubframes_per_stop = 1\n"
         '[channel]\nroom = "room.toml"\n'
         f"{follower}"

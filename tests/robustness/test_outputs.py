@@ -7,7 +7,7 @@ import os
 
 import pytest
 
-from opencsi.core.outputs import OutputOnInputError, check_outputs
+from opencsi.commands.outputs import OutputOnInputError, check_outputs
 
 from .conftest import assert_clean_error, run_cli, tree_digest
 

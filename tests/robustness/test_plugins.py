@@ -7,7 +7,7 @@ from __future__ import annotations
 import pytest
 
 from opencsi import registry
-from opencsi.core.plugins import PluginError
+from opencsi.parts.plugins import PluginError
 
 from .conftest import assert_clean_error, run_cli
 

@@ -159,6 +159,7 @@ def test_the_link_talks_over_a_real_tty_with_the_serial_scheme() -> None:
     path = os.ttyname(slave)
     link = AsebaLink(f"serial://{path}", timeout_s=1.0, keepalive_s=0)
     try:
+
         def answer() -> None:
             data = b""
             while len(data) < 12:

@@ -7,11 +7,11 @@ import time
 import pytest
 
 from opencsi.config import Config, RobotConfig
-from opencsi.core.rig import Rig, WallClock
 from opencsi.errors import ConfigError, RobotError, RobotTimeout
 from opencsi.hardware.aseba import Msg
 from opencsi.hardware.aseba_peer import AsebaPeer
 from opencsi.hardware.thymio import ThymioRobot, lease_program, parse_robot_url
+from opencsi.parts.rig import Rig, WallClock
 from tests.contract.robot_contract import RobotContract
 
 
@@ -56,7 +56,7 @@ def test_the_url_carries_driver_options_and_rejects_unknown_ones() -> None:
 
 
 def test_the_registry_builds_a_thymio_rig_from_a_hardware_config(peer) -> None:
-    from opencsi.core.rig import BuildContext
+    from opencsi.parts.rig import BuildContext
     from opencsi.registry import load, robot_spec
 
     config = Config(backend="hardware", robot=RobotConfig(url=peer.url))
@@ -90,8 +90,14 @@ def test_the_lease_program_is_loaded_and_renewed_while_the_host_talks(rig, peer)
 def test_the_lease_program_follows_the_node_description() -> None:
     from opencsi.hardware.aseba import NodeDescription, Variable
 
-    names = [("a", 3), ("prox.ground.delta", 2), ("motor.left.target", 1), ("motor.right.target", 1),
-             ("motor.left.speed", 1), ("motor.right.speed", 1)]
+    names = [
+        ("a", 3),
+        ("prox.ground.delta", 2),
+        ("motor.left.target", 1),
+        ("motor.right.target", 1),
+        ("motor.left.speed", 1),
+        ("motor.right.speed", 1),
+    ]
     offset, variables = 0, {}
     for name, size in names:
         variables[name] = Variable(name, offset, size)

@@ -43,7 +43,9 @@ def test_without_drift_the_csi_is_unchanged_and_the_seed_stream_of_the_rest_too(
     cfg = ChannelConfig()
     assert ChannelTwin(cfg).drift is None
     pos = np.array([[1.0, 1.0], [3.0, 2.0]])
-    np.testing.assert_array_equal(ChannelTwin(cfg).simulate(pos, np.array([5, 6]), 4).csi,
-                                  ChannelTwin(cfg).simulate(pos, np.array([5, 6]), 4).csi)
+    np.testing.assert_array_equal(
+        ChannelTwin(cfg).simulate(pos, np.array([5, 6]), 4).csi,
+        ChannelTwin(cfg).simulate(pos, np.array([5, 6]), 4).csi,
+    )
     with pytest.raises(ValueError, match="port_gain_drift_db"):
         replace(cfg, port_gain_drift_db=-1.0)

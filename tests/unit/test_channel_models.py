@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 from opencsi.config import ChannelConfig, Config, FloorConfig, LineConfig, SurveyConfig, load_config
-from opencsi.core.plugins import PluginError
 from opencsi.errors import ConfigError
+from opencsi.parts.plugins import PluginError
 from opencsi.registry import make_channel, make_channel_model
 from opencsi.testing import ContractError, check_channel
 from opencsi.twin.channel.geometry import library_rooms

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from opencsi.config import RadioConfig
-from opencsi.core.rig import Radio
+from opencsi.parts.rig import Radio
 from opencsi.testing import ContractError, check_radio, check_robot
 from opencsi.twin.ideal import IdealRobot
 from opencsi.twin.radio import SimRadio
@@ -18,7 +18,7 @@ from tests.contract.robot_contract import OFF_TAPE, contract_config
 
 
 def ideal_rig(robot_cls=IdealRobot):
-    from opencsi.core.rig import Rig, WorldClock
+    from opencsi.parts.rig import Rig, WorldClock
     from opencsi.twin.ideal import IdealWorld
 
     world = IdealWorld.from_config(contract_config("sim://ideal"))
@@ -103,7 +103,9 @@ def test_check_robot_passes_the_kinematic_twin_without_driving_and_leaves_it_ope
 
 
 def test_check_robot_refuses_what_is_not_a_robot():
-    with pytest.raises(ContractError, match="neither an opencsi.core.rig.Rig nor an opencsi.core.rig.Robot"):
+    with pytest.raises(
+        ContractError, match="neither an opencsi.parts.rig.Rig nor an opencsi.parts.rig.Robot"
+    ):
         check_robot(object())
 
 

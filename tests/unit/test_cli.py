@@ -29,5 +29,3 @@ def test_config_check_on_a_typo_prints_file_key_and_known_keys_and_exits_2(tmp_p
 def test_config_show_prints_the_resolved_config(capsys):
     assert main(["config", "show", "--backend", "sim"]) == 0
     assert 'backend = "sim"' in capsys.readouterr().out
-
-

@@ -12,8 +12,8 @@ from opencsi.acquisition.follower import (
     follow,
     watch,
 )
-from opencsi.core.rig import GroundReading
 from opencsi.errors import SurveyError
+from opencsi.parts.rig import GroundReading
 
 CAL = Calibration(white=(800.0, 900.0), black=(80.0, 100.0))
 

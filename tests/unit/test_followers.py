@@ -10,8 +10,8 @@ from opencsi.acquisition.follower import Calibration, PidFollower
 from opencsi.acquisition.guard import GuardedFollower
 from opencsi.acquisition.original import OriginalFollower
 from opencsi.config import Config, FloorConfig, FollowerConfig, LineConfig, SurveyConfig, parse_config
-from opencsi.core.rig import GroundReading
 from opencsi.errors import FollowerError
+from opencsi.parts.rig import GroundReading
 from opencsi.registry import build_follower, follower_params
 from opencsi.testing import ContractError, check_follower
 
@@ -135,7 +135,7 @@ def test_the_guard_names_the_follower_the_step_and_the_value():
 
 
 def test_the_guards_time_counts_from_the_reset_and_a_raise_names_the_users_file_and_line(tmp_path):
-    from opencsi.core import plugins
+    from opencsi.parts import plugins
 
     src = tmp_path / "users_follower.py"
     src.write_text(
@@ -175,7 +175,7 @@ def test_pid_takes_the_survey_gains_unless_the_follower_table_gives_them():
 
 
 def test_a_parameter_the_follower_does_not_take_is_named_with_the_ones_it_does():
-    from opencsi.core.plugins import PluginError
+    from opencsi.parts.plugins import PluginError
 
     cfg = parse_config({"follower": {"kind": "original", "kp": 3.0}})
     msg = r"follower\.kp: not a parameter of OriginalFollower.*threshold_left"

@@ -25,8 +25,13 @@ def _file(tmp_path, **kw):
 
 @pytest.mark.parametrize(
     "filters",
-    [dict(compression="gzip", compression_opts=1, shuffle=True), dict(compression="gzip", compression_opts=6),
-     dict(), dict(compression="lzf", shuffle=True), dict(shuffle=True)],
+    [
+        dict(compression="gzip", compression_opts=1, shuffle=True),
+        dict(compression="gzip", compression_opts=6),
+        dict(),
+        dict(compression="lzf", shuffle=True),
+        dict(shuffle=True),
+    ],
     ids=["gzip+shuffle", "gzip", "none", "lzf (h5py reads it)", "shuffle only (h5py reads it)"],
 )
 def test_every_row_range_equals_what_h5py_reads(tmp_path, filters):
@@ -51,8 +56,9 @@ def test_the_fast_path_is_taken_for_our_filters_and_not_for_others(tmp_path):
 
 def test_chunks_never_written_read_as_the_fill_value(tmp_path):
     with h5py.File(tmp_path / "c.h5", "w") as f:
-        ds = f.create_dataset("x", shape=(256, 3), dtype="<f4", chunks=(64, 3), compression="gzip",
-                              shuffle=True, fillvalue=-1.5)
+        ds = f.create_dataset(
+            "x", shape=(256, 3), dtype="<f4", chunks=(64, 3), compression="gzip", shuffle=True, fillvalue=-1.5
+        )
         ds[64:128] = 2.0
         np.testing.assert_array_equal(read_rows(ds, 0, 256), ds[:])
         assert read_rows(ds, 0, 10).tolist() == [[-1.5] * 3] * 10
@@ -71,17 +77,24 @@ def test_a_chunk_that_will_not_inflate_raises_oserror_naming_its_first_row(tmp_p
             read_rows(f["f4"], 100, 200)
 
 
-@pytest.mark.parametrize("filters", [dict(compression="gzip", compression_opts=1, shuffle=True),
-                                     dict(compression="gzip", compression_opts=4), dict(),
-                                     dict(compression="lzf", shuffle=True)],
-                         ids=["gzip+shuffle", "gzip", "none", "lzf (h5py writes it)"])
+@pytest.mark.parametrize(
+    "filters",
+    [
+        dict(compression="gzip", compression_opts=1, shuffle=True),
+        dict(compression="gzip", compression_opts=4),
+        dict(),
+        dict(compression="lzf", shuffle=True),
+    ],
+    ids=["gzip+shuffle", "gzip", "none", "lzf (h5py writes it)"],
+)
 def test_appended_rows_read_back_the_same_through_h5py(tmp_path, filters):
     rng = np.random.default_rng(1)
     parts = [rng.normal(size=(k, 4, 7)).astype("<f4") for k in (128, 64, 5, 59, 200, 1)]  # on and off chunks
     path = tmp_path / "w.h5"
     with h5py.File(path, "w") as f:
-        ds = f.create_dataset("x", shape=(0, 4, 7), maxshape=(None, 4, 7), dtype="<f4", chunks=(64, 4, 7),
-                              **filters)
+        ds = f.create_dataset(
+            "x", shape=(0, 4, 7), maxshape=(None, 4, 7), dtype="<f4", chunks=(64, 4, 7), **filters
+        )
         for p in parts:
             append_rows(ds, p)
     want = np.concatenate(parts)

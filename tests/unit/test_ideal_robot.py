@@ -5,7 +5,7 @@ import math
 import pytest
 
 from opencsi.config import Config, FloorConfig, LineConfig, RobotConfig
-from opencsi.core.rig import Pose2D, WorldClock
+from opencsi.parts.rig import Pose2D, WorldClock
 from opencsi.registry import make_rig
 from opencsi.twin.floor import Floor
 from opencsi.twin.ideal import IdealRobot, IdealWorld

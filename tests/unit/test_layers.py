@@ -16,7 +16,8 @@ ROOT = Path(__file__).resolve().parents[2]
 #: bottom to top; each layer is a tuple of module prefixes (a module belongs to its longest match)
 LAYERS: tuple[tuple[str, ...], ...] = (
     ("opencsi", "opencsi._version", "opencsi.errors"),  # the package, its version, the exception tree
-    ("opencsi.core",),  # the seams, lifecycle, part-name tables, plugin specs, geometry, executors
+    ("opencsi.core",),  # lifecycle, geometry, paths, progress, executors, statistics
+    ("opencsi.parts", "opencsi.floors"),  # the seams, part-name tables and plugin specs; floor images
     ("opencsi.config",),  # TOML tables and parser (below every part: parts are chosen by config)
     ("opencsi.formats",),  # srsLTE files, radio-map folders, HDF5 stores, features, the release
     ("opencsi.twin", "opencsi.hardware"),  # the backends: simulated and real

@@ -16,6 +16,10 @@ def test_ruff_finds_nothing_in_the_packages_and_tests():
         ruff = Path(shutil.which("ruff") or "ruff")
     if not ruff.exists():
         pytest.skip("ruff is not installed (it is in the test extra)")
-    out = subprocess.run([ruff, "check", "opencsi", "twin", "hardware", "studies", "tests"], cwd=REPO_ROOT,
-                         capture_output=True, text=True)
+    out = subprocess.run(
+        [ruff, "check", "opencsi", "twin", "hardware", "studies", "tests"],
+        cwd=REPO_ROOT,
+        capture_output=True,
+        text=True,
+    )
     assert out.returncode == 0, out.stdout[-4000:]

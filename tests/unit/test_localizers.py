@@ -8,7 +8,6 @@ import textwrap
 import numpy as np
 import pytest
 
-from opencsi.core.plugins import PluginError
 from opencsi.experiments import ALL_METHODS, LITERATURE_METHODS
 from opencsi.localization.seam import (
     LocalizerError,
@@ -17,6 +16,7 @@ from opencsi.localization.seam import (
     parse_param,
     run_localizer,
 )
+from opencsi.parts.plugins import PluginError
 from opencsi.registry import make_localizer
 from opencsi.testing import ContractError, check_localizer
 

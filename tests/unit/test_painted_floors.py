@@ -10,8 +10,8 @@ import pytest
 
 from opencsi.commands.cli import main
 from opencsi.config import load_config
-from opencsi.core.painted import read_reflectance, trace_lines
 from opencsi.errors import ConfigError
+from opencsi.floors.painted import read_reflectance, trace_lines
 from tests.unit.test_follow_cli import USER  # the follow tests' user follower (a proportional one)
 
 PIL = pytest.importorskip("PIL")

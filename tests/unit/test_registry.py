@@ -9,9 +9,9 @@ import textwrap
 import pytest
 
 from opencsi.config import Config, RadioConfig, RobotConfig, load_config
-from opencsi.core import plugins
-from opencsi.core.plugins import PIP_HINTS, PluginError
 from opencsi.errors import ConfigError, DependencyNotInstalled
+from opencsi.parts import plugins
+from opencsi.parts.plugins import PIP_HINTS, PluginError
 from opencsi.registry import check_config, load, make_rig, robot_spec
 
 HEAVY = [
@@ -29,7 +29,7 @@ HEAVY = [
 ]
 
 ROBOT_FILE = '''
-from opencsi.core.rig import Pose2D, Robot
+from opencsi.parts.rig import Pose2D, Robot
 
 
 class FloorRobot(Robot):
@@ -58,7 +58,7 @@ class FloorRobot(Robot):
 
 def test_importing_opencsi_loads_none_of_the_heavy_modules():
     code = (
-        "import sys, opencsi, opencsi.config, opencsi.registry, opencsi.core.plugins, opencsi.core.rig,"
+        "import sys, opencsi, opencsi.config, opencsi.registry, opencsi.parts.plugins, opencsi.parts.rig,"
         " opencsi.commands.cli;"
         "opencsi.commands.cli.build_parser();"
         f"print(','.join(m for m in {HEAVY!r} if m in sys.modules))"
@@ -223,7 +223,7 @@ def test_installed_plugins_are_found_through_entry_points(tmp_path):
     code = textwrap.dedent(
         """
         import dataclasses
-        from opencsi.core import plugins
+        from opencsi.parts import plugins
         from opencsi.config import Config, RadioConfig, RobotConfig
         from opencsi.registry import make_rig
         print(plugins.known_names("robot"))

@@ -2,8 +2,8 @@
 
 import pytest
 
-from opencsi.core.rig import Clock, Pose2D, Radio
 from opencsi.errors import LifecycleError, RadioError
+from opencsi.parts.rig import Clock, Pose2D, Radio
 
 
 class ManualClock(Clock):
@@ -52,11 +52,11 @@ def test_pose_offset_rotates_into_the_floor_frame():
 
 def test_every_resource_holder_shares_one_lifecycle():
     from opencsi.core.lifecycle import Closeable
-    from opencsi.core.rig import Clock, Radio, Rig, Robot
     from opencsi.formats.features import FeaturesFile
     from opencsi.formats.release import ReleaseReader
     from opencsi.formats.store import RadioMapStore
     from opencsi.hardware.aseba_peer import AsebaPeer, FaultProxy
+    from opencsi.parts.rig import Clock, Radio, Rig, Robot
 
     for cls in (Clock, Robot, Radio, Rig, RadioMapStore, FeaturesFile, ReleaseReader, AsebaPeer, FaultProxy):
         assert issubclass(cls, Closeable), cls

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from opencsi.experiments import splits as S
-from opencsi.formats.locations import Locations, assign_lines
 from opencsi.localization.synthetic import grid_positions
+from opencsi.parts.locations import Locations, assign_lines
 
 
 @pytest.fixture(scope="module")

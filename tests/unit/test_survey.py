@@ -10,8 +10,8 @@ import pytest
 from opencsi.acquisition.survey import Survey, plan, polyline_point, polyline_project
 from opencsi.config import Config, FloorConfig, LineConfig, SurveyConfig, load_config
 from opencsi.core.paths import asset
-from opencsi.core.rig import BuildContext, Rig, WorldClock
 from opencsi.errors import SurveyError
+from opencsi.parts.rig import BuildContext, Rig, WorldClock
 from tests.pose_radio import PoseRadio, decode_pose
 
 STRAIGHT = Config(

@@ -8,16 +8,16 @@ import pytest
 import torch
 
 from opencsi.commands.cli import main
-from opencsi.core.localizer import MIN_BATCH
 from opencsi.errors import OpenCSIError
 from opencsi.experiments import splits as S
 from opencsi.experiments.report import summarize_experiment, write_markdown
 from opencsi.experiments.runner import SCALES, plan_splits
-from opencsi.formats.locations import Locations
 from opencsi.localization.data import Standardizer, TargetScaler, save_features
 from opencsi.localization.models import MLPNet
 from opencsi.localization.synthetic import grid_positions, synthetic_feature_set
 from opencsi.localization.train import TrainConfig, fit, robust_config
+from opencsi.parts.localizer import MIN_BATCH
+from opencsi.parts.locations import Locations
 
 
 @pytest.fixture(scope="module")

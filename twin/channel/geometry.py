@@ -40,8 +40,17 @@ CELL_PORTS = 4
 #: the keys a room file may hold, per table (a typo such as ``colour`` or ``postion_m`` is an error that
 #: names it, as in the config files)
 ROOM_KEYS: dict[str, tuple[str, ...]] = {
-    "": ("description", "box", "materials", "dots", "furniture", "scatterers", "survey_area", "mesh",
-         "mesh_materials"),
+    "": (
+        "description",
+        "box",
+        "materials",
+        "dots",
+        "furniture",
+        "scatterers",
+        "survey_area",
+        "mesh",
+        "mesh_materials",
+    ),
     "box": ("min_m", "max_m"),
     "materials": BOX_SIDES,
     "dots": ("name", "position_m", "polarization_deg", "front_to_back_db"),

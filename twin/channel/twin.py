@@ -136,9 +136,14 @@ class ChannelTwin:
         )
         #: slow transmit-gain drift of each port over the survey (None when ``port_gain_drift_db`` is 0)
         self.drift = (
-            GainDrift.draw(np.random.default_rng(np.random.SeedSequence([self.seed, 2])), lte.N_PORTS,
-                           cfg.port_gain_drift_db, cfg.port_gain_drift_tau_s)
-            if cfg.port_gain_drift_db > 0 else None
+            GainDrift.draw(
+                np.random.default_rng(np.random.SeedSequence([self.seed, 2])),
+                lte.N_PORTS,
+                cfg.port_gain_drift_db,
+                cfg.port_gain_drift_tau_s,
+            )
+            if cfg.port_gain_drift_db > 0
+            else None
         )
         self.f_pilot_hz = lte.subcarrier_offsets_hz()[lte.pilot_indices(cfg.pci)]
         centre = np.r_[(self.room.survey_min_m + self.room.survey_max_m) / 2, cfg.antenna_offset_m[2]]

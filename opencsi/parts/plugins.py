@@ -36,8 +36,8 @@ from functools import cache
 from pathlib import Path
 from typing import Any
 
-from opencsi.core import parts
 from opencsi.errors import ConfigError, DependencyNotInstalled
+from opencsi.parts import kinds
 
 log = logging.getLogger(__name__)
 
@@ -85,12 +85,12 @@ class Kind:
     init_takes: tuple[str, ...] = ()
 
 
-#: every kind of part, from the part-name tables (:mod:`opencsi.core.parts`); :func:`define` adds one
+#: every kind of part, from the part-name tables (:mod:`opencsi.parts.kinds`); :func:`define` adds one
 KINDS: dict[str, Kind] = {
     t.name: Kind(
         t.name, t.group, dict(t.builtins), t.what, base=t.base, methods=t.methods, init_takes=t.init_takes
     )
-    for t in parts.TABLES.values()
+    for t in kinds.TABLES.values()
 }
 
 
@@ -105,7 +105,7 @@ def define(
     init_takes: tuple[str, ...] = (),
 ) -> Kind:
     """Declare a kind of part beyond the project's own (a study's or a test's; the project's are the
-    tables of :mod:`opencsi.core.parts`): its built-in names, its entry-point group and what a class must
+    tables of :mod:`opencsi.parts.kinds`): its built-in names, its entry-point group and what a class must
     be to serve as one (``base``, ``methods``, ``init_takes``; see :func:`check_class`)."""
     kind = Kind(name, group, dict(builtins), what, base=base, methods=methods, init_takes=init_takes)
     KINDS[name] = kind

@@ -1,6 +1,6 @@
 """The part-name tables: every kind of part that plugs in, its entry-point group and its built-ins.
 
-Pure data, imported by :mod:`opencsi.core.plugins` (which resolves specs against it) and by the config
+Pure data, imported by :mod:`opencsi.parts.plugins` (which resolves specs against it) and by the config
 parser (which decides from it which tables take extra keys, and which declared schema a built-in's keys
 follow) without importing any backend. :mod:`opencsi.registry` builds the parts.
 
@@ -69,14 +69,14 @@ TABLES: Mapping[str, PartTable] = MappingProxyType(
                 "ideal": "opencsi.twin.ideal:IdealRobot",
                 "thymio": "opencsi.hardware.thymio:ThymioRobot",
             },
-            "an opencsi.core.rig.Robot subclass",
-            base="opencsi.core.rig:Robot",
+            "an opencsi.parts.rig.Robot subclass",
+            base="opencsi.parts.rig:Robot",
         ),
         "radio": _table(
             "radio",
             {"sim": "opencsi.twin.radio:SimRadio", "srsue": "opencsi.hardware.srsue:SrsueRadio", "none": ""},
-            "an opencsi.core.rig.Radio subclass",
-            base="opencsi.core.rig:Radio",
+            "an opencsi.parts.rig.Radio subclass",
+            base="opencsi.parts.rig:Radio",
         ),
         "follower": _table(
             "follower",
@@ -134,14 +134,14 @@ TABLES: Mapping[str, PartTable] = MappingProxyType(
                 "line-out": "opencsi.experiments.splits:LineOut",
                 "buffer": "opencsi.experiments.splits:Buffer",
             },
-            "an opencsi.core.split.SplitProtocol subclass: splits(locations, scale, sha) -> [Split]",
-            base="opencsi.core.split:SplitProtocol",
+            "an opencsi.parts.split.SplitProtocol subclass: splits(locations, scale, sha) -> [Split]",
+            base="opencsi.parts.split:SplitProtocol",
         ),
     }
 )
 
 #: URL scheme -> built-in robot; ``sim://`` picks a twin by its host part (:data:`SIM_ROBOTS`). A scheme
-#: not here names a robot (an installed plugin's, or one given to :func:`opencsi.core.plugins.register`).
+#: not here names a robot (an installed plugin's, or one given to :func:`opencsi.parts.plugins.register`).
 SCHEMES: Mapping[str, str] = MappingProxyType(
     {"serial": "thymio", "socket": "thymio", "loop": "thymio", "rfc2217": "thymio"}
 )

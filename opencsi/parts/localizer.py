@@ -17,8 +17,66 @@ rate, epochs, patience and device); :mod:`opencsi.localization.train` trains by 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from collections.abc import Mapping
+from dataclasses import dataclass, field
 from typing import Any, Protocol, runtime_checkable
+
+import numpy as np
+
+from opencsi.errors import OpenCSIError
+
+
+class LocalizerError(OpenCSIError):
+    """A localizer broke its contract (wrong shape, NaN, over its time budget, no fit/predict)."""
+
+
+@dataclass(frozen=True)
+class Snapshots:
+    """Snapshots handed to a localizer.
+
+    Attributes:
+        features: float32 ``[N, 2, 39, 4]`` preprocessed features (channel 0 amplitude, linear; channel 1
+            phase, rad, sanitised; 39 points; 4 ports).
+        location_id: int64 ``[N]`` the radio map location (stop) each snapshot was recorded at; snapshots
+            with one id were recorded together, at one place.
+        snapshot_id: int64 ``[N]`` the snapshot's index within its location (its order in time).
+        position_m: float64 ``[N, 2]`` (x, y) of the stop, metres, on training and validation sets;
+            ``None`` on the set a localizer predicts.
+        meta: other per-snapshot columns of the features file, name -> ``[N, ...]`` array.
+    """
+
+    features: np.ndarray
+    location_id: np.ndarray
+    snapshot_id: np.ndarray
+    position_m: np.ndarray | None = None
+    meta: Mapping[str, np.ndarray] = field(default_factory=dict)
+
+    def __len__(self) -> int:
+        return int(self.features.shape[0])
+
+    @classmethod
+    def of(cls, fs, rows: np.ndarray, labelled: bool = True) -> Snapshots:
+        """The chosen rows of a :class:`~opencsi.localization.data.FeatureSet`, with positions or not."""
+        rows = np.asarray(rows, dtype=np.int64)
+        return cls(
+            features=fs.features[rows],
+            location_id=fs.location_id[rows],
+            snapshot_id=fs.snapshot_id[rows],
+            position_m=fs.position_m[rows] if labelled else None,
+        )
+
+    def labels(self) -> np.ndarray:
+        """``position_m``, or a :class:`LocalizerError` on a set without positions."""
+        if self.position_m is None:
+            raise LocalizerError("these snapshots carry no positions (a query set)")
+        return self.position_m
+
+    def lines(self) -> np.ndarray:
+        """int64 ``[N]`` the taped line of each row's location (from the positions' y)."""
+        from opencsi.parts.locations import Locations
+
+        locs = Locations.from_rows(self.location_id, self.labels())
+        return locs.line[locs.row_index]
 
 
 @runtime_checkable

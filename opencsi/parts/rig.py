@@ -74,7 +74,6 @@ class Recording:
     t_end_s: float
 
 
-
 # --------------------------------------------------------------------------------------------- clocks
 
 
@@ -160,7 +159,7 @@ class BuildContext:
 def _construct_from_context(cls: type, config: Any, ctx: BuildContext, table: str) -> Any:
     """``cls(**given, **ctx.params)``: ``given`` the context's parts the class names in
     ``FROM_CONFIG_GIVES``, the parameters checked against the constructor first."""
-    from opencsi.core.plugins import PluginError, construct
+    from opencsi.parts.plugins import PluginError, construct
 
     where = f"{config.source or '<config>'}: {table}"
     parts = {"clock": ctx.clock, "world": ctx.world, "robot": ctx.robot, "channel": ctx.channel}
