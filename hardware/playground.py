@@ -37,7 +37,7 @@ import numpy as np
 from opencsi.core.paths import asset
 from opencsi.errors import BackendError, DependencyNotInstalled, RobotError
 from opencsi.hardware.tcp_ports import free_tcp_port, port_bindable, port_listening, tcp_sockets
-from opencsi.parts.rig import Pose2D
+from opencsi.parts.robot import Pose2D
 
 log = logging.getLogger(__name__)
 

@@ -1,4 +1,4 @@
-"""The real SDR as a :class:`~opencsi.parts.rig.Radio`: run the modified srsLTE UE, stop it, collect
+"""The real SDR as a :class:`~opencsi.parts.radio.Radio`: run the modified srsLTE UE, stop it, collect
 its files.
 
 What the original rig did per stop (docs/reference.md §1): start ``srsue ue.conf``, wait until ``ce.txt``
@@ -33,7 +33,8 @@ import numpy as np
 from opencsi.config import Config, RadioConfig
 from opencsi.errors import ConfigError, RadioError
 from opencsi.formats.srsfiles import CE_RECORD_FLOATS, CE_STOP, TTI_MODULO
-from opencsi.parts.rig import BuildContext, Clock, Radio
+from opencsi.parts.clock import BuildContext, Clock
+from opencsi.parts.radio import Radio
 
 log = logging.getLogger(__name__)
 

@@ -1,4 +1,4 @@
-"""The real Thymio II as a :class:`~opencsi.parts.rig.Robot`, over USB serial or any Aseba TCP endpoint.
+"""The real Thymio II as a :class:`~opencsi.parts.robot.Robot`, over USB serial or any Aseba TCP endpoint.
 
 ``url = "serial:///dev/ttyACM0"`` (a robot on USB or its Wireless dongle) or ``"socket://HOST:PORT"``
 (a robot in Aseba Playground, behind ``asebaswitch``, ...). Driver options ride in the URL's query, so
@@ -50,7 +50,8 @@ from urllib.parse import parse_qsl, urlsplit
 from opencsi.config import Config
 from opencsi.errors import ConfigError, RobotError, RobotTimeout
 from opencsi.hardware.aseba import AsebaLink, AsebaNode, Frame, Msg, NodeDescription, encode_words
-from opencsi.parts.rig import BuildContext, Clock, Pose2D, Robot
+from opencsi.parts.clock import BuildContext, Clock
+from opencsi.parts.robot import Pose2D, Robot
 
 log = logging.getLogger(__name__)
 

@@ -1,8 +1,9 @@
-"""The parts of a run, by name: robots, radios, followers, localizers and channel models; ``make_rig``.
+"""The parts of a run, by name: every kind of part built the one way, :func:`make`; ``make_rig``.
 
-Every kind has a table of built-in short names (``name -> "module:Name"``, imported only when chosen) and
-takes the specs of :mod:`opencsi.parts.plugins` (``package.module:Name``, ``path/to/file.py:Name``, installed
-plugins' entry points). Robots are chosen by the ``[robot] url`` scheme through :data:`SCHEMES`, which a
+Every kind (:data:`opencsi.parts.kinds.TABLES`: robot, radio, follower, localizer, channel, split) has
+built-in short names (``name -> "module:Name"``, imported only when chosen) and takes the specs of
+:mod:`opencsi.parts.plugins` (``package.module:Name``, ``path/to/file.py:Name``, installed plugins' entry
+points). Robots are chosen by the ``[robot] url`` scheme through :data:`SCHEMES`, which a
 plugin extends by registering a robot under the scheme's name; ``[robot] kind`` names a robot directly.
 
 ``make_rig(config)`` builds the world (in a twin), the clock, the robot and the radio, each through its
@@ -22,36 +23,35 @@ from urllib.parse import urlsplit
 from opencsi.config import Config
 from opencsi.errors import ConfigError
 from opencsi.parts import kinds, plugins
+from opencsi.parts.clock import BuildContext, WallClock, WorldClock
+from opencsi.parts.localizer import TrainConfig
 from opencsi.parts.plugins import PIP_HINTS, PluginError
-from opencsi.parts.rig import BuildContext, Radio, Rig, Robot, WallClock, WorldClock
+from opencsi.parts.radio import Radio
+from opencsi.parts.rig import Rig
+from opencsi.parts.robot import Robot
 
 __all__ = [
     "PIP_HINTS",
     "SCHEMES",
     "build_follower",
-    "check_follower",
-    "follower_params",
     "check_config",
+    "follower_class",
+    "follower_params",
     "is_builtin",
     "load",
     "load_class",
+    "make",
     "make_channel",
     "make_channel_model",
     "make_localizer",
     "make_rig",
     "make_split",
+    "PartChoice",
     "robot_spec",
 ]
 
-ROBOTS = plugins.kind("robot")
-RADIOS = plugins.kind("radio")
+#: the follower kind's declaration (its built-ins: the contract tests' list)
 FOLLOWERS = plugins.kind("follower")
-#: the built-in localizers (:mod:`opencsi.localization.methods`, :mod:`opencsi.localization.literature`);
-#: the order is the order of method lists (CLI, reports, leaderboards)
-LOCALIZERS = plugins.kind("localizer")
-CHANNELS = plugins.kind("channel")
-#: the split protocols (:mod:`opencsi.experiments.splits`), in the order `opencsi experiment` lists them
-SPLITS = plugins.kind("split")
 SCHEMES = kinds.SCHEMES
 SIM_ROBOTS = kinds.SIM_ROBOTS
 robot_is_plugin = kinds.robot_is_plugin
@@ -65,6 +65,58 @@ def is_builtin(kind_name: str, spec: str) -> bool:
 def load(kind_name: str, spec: str, *, base_dir: Path | str | None = None, where: str = "") -> Any:
     """The class (or factory) a spec names; see :func:`opencsi.parts.plugins.load`."""
     return plugins.load(kind_name, spec, base_dir=base_dir, where=where)
+
+
+def make(
+    kind_name: str,
+    spec: str | type,
+    params: Mapping[str, Any] | None = None,
+    *,
+    base_dir: Path | str | None = None,
+    where: str = "",
+    spec_where: str = "",
+    **given: Any,
+) -> Any:
+    """Build a part of any kind: the one way every part is built.
+
+    ``spec`` (a built-in name, ``package.module:Name``, ``path/to/file.py:Name``, an entry point, or the
+    class itself) is resolved and its class checked to be a part of the kind before anything is called.
+    A kind built by its base's ``from_config`` (robot, radio) gets ``given["config"]`` and
+    ``given["ctx"]``; any other is called with ``params`` (checked against its constructor by name and
+    annotated type) and each of ``given`` (``seed``, ``train``, ``room``, ``arg``, ...) that the
+    constructor takes (a value of None is not passed: the constructor's default applies). The part is
+    then checked to have the kind's methods.
+
+    Args:
+        kind_name: the kind (``"follower"``, ...; :data:`opencsi.parts.kinds.TABLES`).
+        spec: what names the part, or its class.
+        params: the keyword parameters from its config table.
+        base_dir: where a relative file spec is taken from first (the config file's folder).
+        where: the config table its parameters come from, for messages (``"sim.toml: follower"``).
+        spec_where: the key that names the spec, for messages (default ``where``).
+    """
+    declared = plugins.kind(kind_name)
+    where = where or kind_name
+    spec_where = spec_where or where
+    if isinstance(spec, type):
+        cls = plugins.check_class(kind_name, spec, spec.__qualname__, where=spec_where)
+        label = spec.__qualname__
+    else:
+        cls = load_class(kind_name, spec, base_dir=base_dir, where=spec_where)
+        label = spec
+    if declared.from_config:
+        return cls.from_config(given["config"], given["ctx"])
+    accepted, var_kw = plugins.parameters_of(cls)
+    passed = {
+        k: v
+        for k, v in given.items()
+        if v is not None and (k in declared.init_takes or k in accepted or var_kw)
+    }
+    part = plugins.construct(cls, dict(params or {}), where=where, **passed)
+    for method in declared.methods or ():
+        if not callable(getattr(part, method, None)):
+            raise PluginError(f"{spec_where}: {label!r} has no {method}(); a {kind_name} is {declared.what}")
+    return part
 
 
 def _where(config: Config, key: str) -> str:
@@ -105,7 +157,7 @@ def robot_spec(config: Config) -> str:
         return u.scheme
     known = ", ".join(
         ["sim://", "sim://ideal", *(f"{s}://" for s in SCHEMES)]
-        + [f"{s}://" for s in plugins.known_names("robot") if s not in ROBOTS.builtins]
+        + [f"{s}://" for s in plugins.known_names("robot") if s not in kinds.TABLES["robot"].builtins]
     )
     raise ConfigError(
         f"{_where(config, 'robot.url')}: unknown scheme in {url!r}; known: {known} "
@@ -154,7 +206,7 @@ def follower_params(config: Config, kind: str | None = None, params: dict | None
     return own
 
 
-def check_follower(config: Config, kind: str | None = None, params: dict | None = None) -> type:
+def follower_class(config: Config, kind: str | None = None, params: dict | None = None) -> type:
     """The follower class a config (or ``kind``) names, its parameters' names and types checked against
     its constructor: everything :func:`build_follower` checks before it builds one, building nothing."""
     where = _where(config, "follower")
@@ -168,12 +220,14 @@ def build_follower(config: Config, kind: str | None = None, params: dict | None 
     """The configured line follower (or the one ``kind`` names), built with :func:`follower_params`."""
     where = _where(config, "follower")
     spec = config.follower.kind if kind is None else kind
-    cls = check_follower(config, kind, params)
-    follower = plugins.construct(cls, follower_params(config, spec, params), where=where)
-    for method in ("reset", "step"):
-        if not callable(getattr(follower, method, None)):
-            raise PluginError(f"{where}.kind: {spec!r} has no {method}(); a follower is {FOLLOWERS.what}")
-    return follower
+    return make(
+        "follower",
+        spec,
+        follower_params(config, spec, params),
+        base_dir=_base_dir(config),
+        where=where,
+        spec_where=f"{where}.kind",
+    )
 
 
 def make_localizer(
@@ -190,24 +244,16 @@ def make_localizer(
     :class:`~opencsi.parts.localizer.TrainConfig`; default one) where it takes them. Errors name the method
     (``name``, default the spec)."""
     name = name or spec
-    cls = load_class("localizer", spec, base_dir=base_dir, where=f"method {name}")
-    accepted, var_kw = plugins.parameters_of(cls)
-    given: dict[str, Any] = {}
-    if "seed" in accepted:
-        given["seed"] = int(seed)
-    if "train" in accepted:
-        if train is None:
-            from opencsi.parts.localizer import TrainConfig
-
-            train = TrainConfig()
-        given["train"] = train
-    loc = plugins.construct(cls, dict(params or {}), where=f"localizer.{name}", **given)
-    for m in ("fit", "predict"):
-        if not callable(getattr(loc, m, None)):
-            raise PluginError(
-                f"method {name!r}: {type(loc).__name__} has no {m}(); a localizer is {LOCALIZERS.what}"
-            )
-    return loc
+    return make(
+        "localizer",
+        spec,
+        params,
+        base_dir=base_dir,
+        where=f"localizer.{name}",
+        spec_where=f"method {name}",
+        seed=int(seed),
+        train=TrainConfig() if train is None else train,
+    )
 
 
 def make_channel_model(channel: Any, *, base_dir: Path | str | None = None, source: str = "") -> Any:
@@ -222,14 +268,22 @@ def make_channel_model(channel: Any, *, base_dir: Path | str | None = None, sour
     from opencsi.twin.channel.twin import room_for_config
 
     where = f"{source or '<config>'}: channel"
-    cls = load_class("channel", channel.model, base_dir=base_dir, where=f"{where}.model")
+    load_class("channel", channel.model, base_dir=base_dir, where=f"{where}.model")  # before the room
     room = room_for_config(channel, base_dir)
-    model = plugins.construct(cls, dict(channel.params), where=where, room=room, channel=channel)
-    for attr in ("room", "frequency_response"):
-        if not hasattr(model, attr):
-            raise PluginError(
-                f"{where}.model: {channel.model!r} has no {attr}; a channel model is {CHANNELS.what}"
-            )
+    model = make(
+        "channel",
+        channel.model,
+        channel.params,
+        base_dir=base_dir,
+        where=where,
+        spec_where=f"{where}.model",
+        room=room,
+        channel=channel,
+    )
+    if not hasattr(model, "room"):
+        raise PluginError(
+            f"{where}.model: {channel.model!r} has no room; a channel model is {plugins.kind('channel').what}"
+        )
     return model
 
 
@@ -243,10 +297,27 @@ def make_channel(config: Config, seed: int | None = None) -> Any:
     return ChannelTwin(config.channel, seed, model=model)
 
 
-def check_config(config: Config) -> None:
+@dataclasses.dataclass(frozen=True)
+class PartChoice:
+    """A part a config will build: its kind, the spec as the config names it, and the class it resolves
+    to (``None`` for the radio ``none``)."""
+
+    kind: str
+    spec: str
+    cls: type | None
+
+    def describe(self) -> str:
+        """``robot 'slipbot.py:SlipRobot' (SlipRobot)``, ``radio none``."""
+        if self.cls is None:
+            return f"{self.kind} {self.spec}"
+        return f"{self.kind} {self.spec!r} ({self.cls.__module__}.{self.cls.__qualname__})"
+
+
+def check_config(config: Config) -> list[PartChoice]:
     """Everything a run checks about its parts before it starts them: the robot URL against the
     backend, every spec a class of its kind (:func:`opencsi.parts.plugins.check_class`), every table's
-    parameters taken by its part, with values of the annotated types. Builds nothing."""
+    parameters taken by its part, with values of the annotated types. Builds nothing; returns the parts
+    a run would build, plug-ins included."""
     robot_cls = _robot_class(config)
     _check_from_config_params(robot_cls, Robot, dict(config.robot.params), _where(config, "robot"))
     _check_part(robot_cls, config)
@@ -254,7 +325,7 @@ def check_config(config: Config) -> None:
     if radio_cls is not None:
         _check_from_config_params(radio_cls, Radio, dict(config.radio.params), _where(config, "radio"))
         _check_part(radio_cls, config)
-    check_follower(config)
+    follower_cls = follower_class(config)
     where = _where(config, "channel.model")
     channel_cls = load_class("channel", config.channel.model, base_dir=_base_dir(config), where=where)
     plugins.check_params(
@@ -264,6 +335,12 @@ def check_config(config: Config) -> None:
         reserved=("room", "channel"),
     )
     _check_room(config)
+    return [
+        PartChoice("robot", robot_spec(config), robot_cls),
+        PartChoice("radio", config.radio.kind, radio_cls),
+        PartChoice("follower", config.follower.kind, follower_cls),
+        PartChoice("channel", config.channel.model, channel_cls),
+    ]
 
 
 def _check_part(cls: type, config: Config) -> None:
@@ -321,7 +398,7 @@ def make_rig(config: Config) -> Rig:
     robot = radio = None
     try:
         ctx = BuildContext(clock=clock, world=world, params=dict(config.robot.params))
-        robot = robot_cls.from_config(config, ctx)
+        robot = make("robot", robot_cls, config=config, ctx=ctx)
         if radio_cls is not None:
             channel = None
             if radio_cls.USES_CHANNEL or "channel" in radio_cls.FROM_CONFIG_GIVES:
@@ -329,7 +406,7 @@ def make_rig(config: Config) -> Rig:
                     config.channel, base_dir=_base_dir(config), source=config.source or ""
                 )
             ctx = dataclasses.replace(ctx, robot=robot, params=dict(config.radio.params), channel=channel)
-            radio = radio_cls.from_config(config, ctx)
+            radio = make("radio", radio_cls, config=config, ctx=ctx)
     except BaseException:
         for part in (robot, world):
             if part is not None and hasattr(part, "close"):
@@ -360,9 +437,12 @@ def make_split(text: str, *, base_dir: Path | str | None = None) -> Any:
     where = f"--split {text!r}"
     cls = load_class("split", spec, base_dir=base_dir, where=where)
     try:
-        protocol = cls(arg) if arg is not None else cls()
-    except (TypeError, ValueError) as exc:
-        raise PluginError(f"{where}: {exc}") from None
+        protocol = make("split", cls, where=where, arg=arg)
+    except PluginError as exc:
+        cause = exc.__cause__
+        if isinstance(cause, (TypeError, ValueError)) and not isinstance(cause, PluginError):
+            raise PluginError(f"{where}: {cause}") from None  # the protocol's own words on its argument
+        raise
     if not protocol.name:
         protocol.name = spec.rpartition(":")[2] or spec  # a plugin's short name, else its class name
     return protocol

@@ -20,7 +20,9 @@ from opencsi.formats.srsfiles import (
     encode_else,
     encode_info,
 )
-from opencsi.parts.rig import BuildContext, Clock, Radio, Robot
+from opencsi.parts.clock import BuildContext, Clock
+from opencsi.parts.radio import Radio
+from opencsi.parts.robot import Robot
 
 N_SUBCARRIERS = 12
 #: added to (x_m, y_m, yaw_rad, 1) so that every amplitude is positive

@@ -1,7 +1,7 @@
 """The ideal kinematic Thymio: exact differential drive over the floor's tape raster, no physics, no noise.
 
 A real backend (real ground-sensor readings computed from the tape layout), fast enough for unit tests of
-everything above the :class:`~opencsi.parts.rig.Robot` seam. The wheels follow their targets instantly; the
+everything above the :class:`~opencsi.parts.robot.Robot` seam. The wheels follow their targets instantly; the
 measured speeds are the targets; the pose integrates the exact arc of a differential drive.
 """
 
@@ -13,7 +13,8 @@ import numpy as np
 
 from opencsi.config import Config
 from opencsi.core.thymio import GEOMETRY
-from opencsi.parts.rig import BuildContext, Clock, Pose2D, Robot
+from opencsi.parts.clock import BuildContext, Clock
+from opencsi.parts.robot import Pose2D, Robot
 from opencsi.twin.floor import Floor
 from opencsi.twin.sensors import subtract_ambient
 
@@ -93,7 +94,7 @@ class IdealWorld:
 
 
 class IdealRobot(Robot):
-    """The kinematic Thymio as a :class:`~opencsi.parts.rig.Robot` (``url = "sim://ideal"``)."""
+    """The kinematic Thymio as a :class:`~opencsi.parts.robot.Robot` (``url = "sim://ideal"``)."""
 
     def __init__(self, clock: Clock, world: IdealWorld) -> None:
         super().__init__(clock)

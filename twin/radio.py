@@ -17,7 +17,9 @@ import numpy as np
 
 from opencsi.config import ChannelConfig, Config
 from opencsi.errors import RadioError
-from opencsi.parts.rig import BuildContext, Clock, Pose2D, Radio, Robot
+from opencsi.parts.clock import BuildContext, Clock
+from opencsi.parts.radio import Radio
+from opencsi.parts.robot import Pose2D, Robot
 from opencsi.twin.channel.lte import SUBFRAME_S
 
 log = logging.getLogger(__name__)
@@ -45,7 +47,7 @@ class RecordingTruth:
 
 
 class SimRadio(Radio):
-    """The channel twin as a :class:`~opencsi.parts.rig.Radio`.
+    """The channel twin as a :class:`~opencsi.parts.radio.Radio`.
 
     Args:
         clock: the rig's clock (recording sleeps ``n_subframes`` ms on it).

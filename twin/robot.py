@@ -1,4 +1,4 @@
-"""The PyBullet Thymio II as a :class:`~opencsi.parts.rig.Robot` (``url = "sim://"``).
+"""The PyBullet Thymio II as a :class:`~opencsi.parts.robot.Robot` (``url = "sim://"``).
 
 The body is ``assets/thymio/thymio.urdf`` (two velocity-driven wheels, a frictionless caster) on the
 world's floor. Parameters come from ``assets/thymio/twin.toml`` (each with its source; several fitted to
@@ -24,15 +24,8 @@ import numpy as np
 from opencsi.config import Config
 from opencsi.core.paths import asset
 from opencsi.core.thymio import GEOMETRY
-from opencsi.parts.rig import (
-    MOTOR_TARGET_LIMIT,
-    BuildContext,
-    Clock,
-    GroundReading,
-    Pose2D,
-    Robot,
-    WheelSpeeds,
-)
+from opencsi.parts.clock import BuildContext, Clock
+from opencsi.parts.robot import MOTOR_TARGET_LIMIT, GroundReading, Pose2D, Robot, WheelSpeeds
 from opencsi.twin.sensors import GroundSensorModel, GroundSensorParams, blur_reflectance
 from opencsi.twin.world import PyBulletWorld
 
@@ -445,7 +438,7 @@ class ThymioBody:
 
 
 class PyBulletRobot(Robot):
-    """The PyBullet Thymio behind the :class:`~opencsi.parts.rig.Robot` seam.
+    """The PyBullet Thymio behind the :class:`~opencsi.parts.robot.Robot` seam.
 
     ``speed_scale_mm_s_per_unit`` is the twin's true scale (what the contract suite checks motion
     against); the host's odometry uses its own configured scale, as on a real robot.

@@ -96,7 +96,7 @@ def main(argv: list[str] | None = None) -> int:
 
     from opencsi.config import load_config
     from opencsi.formats.srsfiles import ELSE_FIELDS, TTI_MODULO
-    from opencsi.parts.rig import WallClock
+    from opencsi.parts.clock import WallClock
     from opencsi.registry import make_channel
 
     fail_first = int(s.get("fail_first", 0))

@@ -2,9 +2,9 @@
 
 The world owns simulated time. :meth:`PyBulletWorld.advance` runs fixed physics steps (the Thymio's
 100 Hz motor tick, ``assets/thymio/twin.toml``) and calls each actor's ``before_step`` / ``after_step``
-around every step; the foundation's :class:`~opencsi.parts.rig.WorldClock` calls it from ``sleep``. When every
-actor is at rest (motors stopped, body still), time jumps forward without physics steps: a survey that
-records for seconds at each stop costs no simulation.
+around every step; the foundation's :class:`~opencsi.parts.clock.WorldClock` calls it from ``sleep``. When
+every actor is at rest (motors stopped, body still), time jumps forward without physics steps: a survey
+that records for seconds at each stop costs no simulation.
 """
 
 from __future__ import annotations

@@ -18,7 +18,8 @@ import numpy as np
 from opencsi.acquisition.follower import Calibration
 from opencsi.acquisition.odometry import Odometry
 from opencsi.errors import SurveyError
-from opencsi.parts.rig import Clock, Pose2D, Robot
+from opencsi.parts.clock import Clock
+from opencsi.parts.robot import Pose2D, Robot
 
 #: the least tape contrast ``(white - black) / white`` per sensor a start-up sweep must see. Black tape
 #: on a white floor gives 0.88 on a real Thymio (black 84-94, white 728-827: docs/reference.md §2), 0.92

@@ -11,7 +11,7 @@ from __future__ import annotations
 import dataclasses
 
 from opencsi.parts.follower import Calibration
-from opencsi.parts.rig import GroundReading
+from opencsi.parts.robot import GroundReading
 
 #: a reading this long after the last one follows a pause (a survey stop): :class:`PidFollower`'s derivative
 #: starts afresh instead of kicking on the error's change over the pause (longer than 2.5 ``prox`` periods of

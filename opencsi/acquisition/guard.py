@@ -21,7 +21,7 @@ from typing import Any
 
 from opencsi.acquisition.follower import Calibration
 from opencsi.errors import FollowerError
-from opencsi.parts.rig import MOTOR_TARGET_LIMIT, GroundReading
+from opencsi.parts.robot import MOTOR_TARGET_LIMIT, GroundReading
 
 
 def check_targets(value: Any) -> tuple[int, int] | str:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import logging
 import math
 
-from opencsi.parts.rig import Pose2D, WheelSpeeds
+from opencsi.parts.robot import Pose2D, WheelSpeeds
 
 log = logging.getLogger(__name__)
 

@@ -23,7 +23,7 @@ from __future__ import annotations
 import math
 
 from opencsi.acquisition.follower import Calibration
-from opencsi.parts.rig import GroundReading
+from opencsi.parts.robot import GroundReading
 
 #: the original host loop's period (thymio.py ``TIMESTEP = 10`` ms)
 TIMESTEP_S = 0.010

@@ -1,7 +1,7 @@
 """The survey loop: follow each taped line, stop every ``step_m`` of odometric distance, record, save.
 
-Uses only the :class:`~opencsi.parts.rig.Robot`, :class:`~opencsi.parts.rig.Radio` and
-:class:`~opencsi.parts.rig.Clock` seams, and the clock for all timing, so it runs unchanged in the twin
+Uses only the :class:`~opencsi.parts.robot.Robot`, :class:`~opencsi.parts.radio.Radio` and
+:class:`~opencsi.parts.clock.Clock` seams, and the clock for all timing, so it runs unchanged in the twin
 and on a real Thymio.
 
 Per line: the robot is placed at the line's start (``place_prompt`` is called first: on a real floor it
@@ -40,7 +40,9 @@ from opencsi.acquisition.guard import GuardedFollower
 from opencsi.acquisition.odometry import Odometry
 from opencsi.config import Config, config_to_dict
 from opencsi.errors import SurveyError
-from opencsi.parts.rig import Clock, Pose2D, Radio, Robot
+from opencsi.parts.clock import Clock
+from opencsi.parts.radio import Radio
+from opencsi.parts.robot import Pose2D, Robot
 
 log = logging.getLogger(__name__)
 

@@ -43,7 +43,7 @@ def run(args: argparse.Namespace) -> int:
     from opencsi.registry import check_config
 
     config = load_config(args.file, floor=args.floor, backend=args.backend)
-    check_config(config)  # what a run checks before it starts: URL and backend, every part and its keys
+    parts = check_config(config)  # what a run checks before it starts: URL and backend, every part, its keys
     if args.action == "show":
         rows = origins(config)
         width = max(len(part) for part, _ in rows)
@@ -54,4 +54,6 @@ def run(args: argparse.Namespace) -> int:
         print(
             f"{config.source or 'built-in defaults'}: ok (backend {config.backend}, robot {config.robot.url})"
         )
+        for part in parts:
+            print(f"  {part.describe()}")
     return 0

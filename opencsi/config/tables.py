@@ -29,7 +29,7 @@ from opencsi.config.schema import KeyRangeError, Table, key
 from opencsi.core.thymio import GEOMETRY
 from opencsi.errors import ConfigError
 from opencsi.parts import kinds
-from opencsi.parts.rig import MOTOR_TARGET_LIMIT
+from opencsi.parts.robot import MOTOR_TARGET_LIMIT
 
 BACKENDS = ("sim", "hardware")
 ENV_BACKEND = "OPENCSI_BACKEND"

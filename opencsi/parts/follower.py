@@ -3,7 +3,7 @@
 What it must do: ``reset(calibration)`` once per line, with the start-up calibration's white and black
 level per sensor (:class:`opencsi.acquisition.follower.Calibration`, ``prox.ground.delta`` units, 0..1023);
 then ``step(reading) -> (left, right)`` every control period with a
-:class:`~opencsi.parts.rig.GroundReading` (stamped by the rig's clock, seconds), returning two integer
+:class:`~opencsi.parts.robot.GroundReading` (stamped by the rig's clock, seconds), returning two integer
 Thymio motor targets within ±500 (≈0.33 mm/s per unit, docs/reference.md "Thymio II"). It only maps
 readings to targets: the survey, the odometry's stops and the line watch stay around it
 (:mod:`opencsi.acquisition.guard` checks each answer). Who calls it: the survey
@@ -14,10 +14,12 @@ readings to targets: the survey, the odometry's stops and the line watch stay ar
 
 from __future__ import annotations
 
+import abc
 import dataclasses
-from typing import Any, Protocol, runtime_checkable
+from typing import Any
 
-from opencsi.parts.rig import GroundReading
+from opencsi.parts.declaration import Declaration, has_methods
+from opencsi.parts.robot import GroundReading
 
 #: bounds of the "no tape" level: never below 0.6 (a centred reading that dark is a calibration off the
 #: tape's centre) nor above 0.97 (the noise of white readings)
@@ -72,12 +74,32 @@ class Calibration:
         )
 
 
-@runtime_checkable
-class Follower(Protocol):
-    """A line follower (see the module's doc); any class with these two methods is one."""
+class Follower(abc.ABC):
+    """A line follower (see the module's doc). A class with ``reset`` and ``step`` is one without
+    inheriting from it (``issubclass`` says so, as :mod:`collections.abc` does for ``Iterable``)."""
 
-    def reset(self, calibration: Any) -> None:
+    @abc.abstractmethod
+    def reset(self, calibration: Calibration) -> None:
         """Start a line with the start-up calibration (white and black per sensor)."""
 
+    @abc.abstractmethod
     def step(self, reading: GroundReading) -> tuple[int, int]:
         """Both wheel targets, integer Thymio units within ±500, for the latest ground reading."""
+
+    @classmethod
+    def __subclasshook__(cls, other: type) -> Any:
+        return has_methods(other, ("reset", "step")) if cls is Follower else NotImplemented
+
+
+#: the follower kind: chosen by ``[follower] kind``, entry-point group ``opencsi.followers``
+KIND = Declaration(
+    "follower",
+    {
+        "pid": "opencsi.acquisition.follower:PidFollower",
+        "original": "opencsi.acquisition.original:OriginalFollower",
+    },
+    "a class with reset(calibration) and step(reading) -> (left, right)",
+    base="opencsi.parts.follower:Follower",
+    checker="opencsi.testing.follower:check_follower",
+    methods={"reset": ("calibration",), "step": ("reading",)},
+)

@@ -16,14 +16,16 @@ rate, epochs, patience and device); :mod:`opencsi.localization.train` trains by 
 
 from __future__ import annotations
 
+import abc
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Any, Protocol, runtime_checkable
+from typing import Any
 
 import numpy as np
 
 from opencsi.errors import OpenCSIError
+from opencsi.parts.declaration import Declaration, has_methods
 
 
 class LocalizerError(OpenCSIError):
@@ -79,15 +81,21 @@ class Snapshots:
         return locs.line[locs.row_index]
 
 
-@runtime_checkable
-class Localizer(Protocol):
-    """A localization method (see the module's doc); any class with these two methods is one."""
+class Localizer(abc.ABC):
+    """A localization method (see the module's doc). A class with ``fit`` and ``predict`` is one without
+    inheriting from it (``issubclass`` says so)."""
 
-    def fit(self, train: Any, validation: Any) -> Any:
+    @abc.abstractmethod
+    def fit(self, train: Snapshots, validation: Snapshots) -> Any:
         """Learn from the training snapshots (positions known), stopping early on the validation ones."""
 
-    def predict(self, features: Any) -> Any:
+    @abc.abstractmethod
+    def predict(self, features: Snapshots) -> np.ndarray:
         """``[N, 2]`` float positions in metres for snapshots without positions."""
+
+    @classmethod
+    def __subclasshook__(cls, other: type) -> Any:
+        return has_methods(other, ("fit", "predict")) if cls is Localizer else NotImplemented
 
 
 #: smallest batch the robust mode shrinks to (keeps the per-step noise of Adam moderate)
@@ -155,3 +163,31 @@ class TrainConfig:
             return self.batch_size
         want = int(math.ceil(n_train / max(self.min_steps_per_epoch, 1)))
         return int(min(self.batch_size, max(MIN_BATCH, want)))
+
+
+#: the localizer kind: chosen by ``--model``, entry-point group ``opencsi.localizers``; the built-ins'
+#: order is the order of method lists (CLI, reports, leaderboards)
+KIND = Declaration(
+    "localizer",
+    {
+        "centroid": "opencsi.localization.methods:Centroid",
+        "random-input": "opencsi.localization.methods:RandomInput",
+        "paper-cnn": "opencsi.localization.methods:PaperCNN",
+        "knn": "opencsi.localization.methods:KNN",
+        "inv-cnn": "opencsi.localization.methods:InvCNN",
+        "inv-mlp": "opencsi.localization.methods:InvMLP",
+        "large-scale": "opencsi.localization.methods:LargeScale",
+        "gated-knn": "opencsi.localization.methods:GatedKNNLocalizer",
+        "knn-cnn": "opencsi.localization.methods:KnnCNN",
+        "horus": "opencsi.localization.literature:Horus",
+        "confi": "opencsi.localization.literature:ConFi",
+        "deepfi": "opencsi.localization.literature:DeepFi",
+        "wknn": "opencsi.localization.literature:WeightedKNN",
+        "gp": "opencsi.localization.literature:GaussianProcess",
+    },
+    "a class with fit(train, validation) and predict(features) -> [N, 2] metres",
+    base="opencsi.parts.localizer:Localizer",
+    checker="opencsi.testing.localizer:check_localizer",
+    methods={"fit": ("train", "validation"), "predict": ("features",)},
+    given=("seed", "train"),
+)

@@ -1,11 +1,11 @@
-"""Parts that plug in: one mechanism for robots, radios, followers, localizers and channel models.
+"""Part specs: one mechanism for every kind of part (:data:`opencsi.parts.kinds.TABLES`).
 
 A part is named by a *spec*, one of
 
 - a built-in short name (``"pid"``, ``"paper-cnn"``, ``"image-source"``),
 - the name of an installed plugin, registered by its distribution under the entry-point group of its kind
   (``opencsi.robots``, ``opencsi.radios``, ``opencsi.followers``, ``opencsi.localizers``,
-  ``opencsi.channels``) as ``name = "package.module:Name"``,
+  ``opencsi.channels``, ``opencsi.splits``) as ``name = "package.module:Name"``,
 - ``"package.module:Name"``, an importable object,
 - ``"path/to/file.py:Name"``, an object in a Python file (a relative path is taken from the config file's
   folder first, then from the working directory).
@@ -19,9 +19,6 @@ See ``docs/extending.md`` for a worked example of each kind.
 
 from __future__ import annotations
 
-import builtins
-import collections.abc
-import dataclasses
 import difflib
 import hashlib
 import importlib
@@ -29,15 +26,22 @@ import importlib.util
 import inspect
 import logging
 import sys
-import types
-import typing
-from collections.abc import Callable, Mapping
+from collections.abc import Mapping
 from functools import cache
 from pathlib import Path
 from typing import Any
 
-from opencsi.errors import ConfigError, DependencyNotInstalled
+from opencsi.errors import DependencyNotInstalled
 from opencsi.parts import kinds
+from opencsi.parts.declaration import Declaration
+from opencsi.parts.params import (  # noqa: F401 (the parameter checks, named here as before)
+    PluginError,
+    _qualname,
+    check_param_types,
+    check_params,
+    construct,
+    parameters_of,
+)
 
 log = logging.getLogger(__name__)
 
@@ -60,59 +64,28 @@ PIP_HINTS: dict[str, str] = {
 }
 
 
-class PluginError(ConfigError):
-    """A part's spec cannot be resolved or its parameters do not fit; the message says which and why."""
+#: a kind of part (the name kept for plugins that declare one with :func:`define`)
+Kind = Declaration
 
-
-@dataclasses.dataclass
-class Kind:
-    """One kind of part: its built-in names (name -> ``"module:Name"``) and its entry-point group."""
-
-    name: str
-    group: str
-    builtins: dict[str, str]
-    #: what a part of this kind is, for messages ("a Robot subclass", ...)
-    what: str = ""
-    #: names registered at run time by :func:`register` (tests, notebooks, a plugin's own set-up)
-    registered: dict[str, str | object] = dataclasses.field(default_factory=dict)
-    #: the seam's base class (``"module:Name"``, imported only when a spec is checked): a subclass is a
-    #: part of this kind
-    base: str = ""
-    #: the methods a class that is not a subclass of ``base`` must have: name -> the positional
-    #: parameters it is called with (after ``self``); ``None``: only subclasses of ``base`` serve
-    methods: Mapping[str, tuple[str, ...]] | None = None
-    #: keyword parameters the constructor must take (after ``self``), the project's own (``room``)
-    init_takes: tuple[str, ...] = ()
-
-
-#: every kind of part, from the part-name tables (:mod:`opencsi.parts.kinds`); :func:`define` adds one
-KINDS: dict[str, Kind] = {
-    t.name: Kind(
-        t.name, t.group, dict(t.builtins), t.what, base=t.base, methods=t.methods, init_takes=t.init_takes
-    )
-    for t in kinds.TABLES.values()
-}
+#: every kind of part: the project's six (:data:`opencsi.parts.kinds.TABLES`) and any :func:`define` adds
+KINDS: dict[str, Declaration] = dict(kinds.TABLES)
 
 
 def define(
     name: str,
-    group: str,
     builtins: Mapping[str, str],
     what: str = "",
-    *,
-    base: str = "",
-    methods: Mapping[str, tuple[str, ...]] | None = None,
-    init_takes: tuple[str, ...] = (),
-) -> Kind:
-    """Declare a kind of part beyond the project's own (a study's or a test's; the project's are the
-    tables of :mod:`opencsi.parts.kinds`): its built-in names, its entry-point group and what a class must
-    be to serve as one (``base``, ``methods``, ``init_takes``; see :func:`check_class`)."""
-    kind = Kind(name, group, dict(builtins), what, base=base, methods=methods, init_takes=init_takes)
-    KINDS[name] = kind
-    return kind
+    **fields: Any,
+) -> Declaration:
+    """Declare a kind of part beyond the project's own (a study's or a test's): its built-in names, what
+    a part of it is and the :class:`~opencsi.parts.declaration.Declaration`'s other fields (``base``,
+    ``methods``, ``init_takes``, ``checker``, ...; see :func:`check_class`)."""
+    declared = Declaration(name, builtins, what, **fields)
+    KINDS[name] = declared
+    return declared
 
 
-def kind(name: str) -> Kind:
+def kind(name: str) -> Declaration:
     try:
         return KINDS[name]
     except KeyError:
@@ -322,7 +295,7 @@ def check_class(kind_name: str, obj: Any, spec: str, *, where: str = "") -> type
             f"{prefix}{kind_name} {spec!r} is {_describe(obj)}, not a class; a {kind_name} is {what}"
         )
     base = load_object(k.base) if k.base else None
-    if base is not None and issubclass(obj, base):
+    if base is not None and issubclass(obj, base) and k.methods is None:
         return obj
     if k.methods is None:
         raise PluginError(f"{prefix}{kind_name} {spec!r} is {_describe(obj)}, not {what}")
@@ -363,175 +336,3 @@ def load_object(target: str) -> Any:
     for part in attr.split("."):
         obj = getattr(obj, part)
     return obj
-
-
-# ------------------------------------------------------------------------------------------- params
-
-
-def parameters_of(factory: Callable) -> tuple[dict[str, inspect.Parameter], bool]:
-    """The keyword parameters ``factory`` takes (name -> Parameter), and whether it takes ``**kwargs``."""
-    try:
-        sig = inspect.signature(factory)
-    except (TypeError, ValueError):  # pragma: no cover - builtins without signatures
-        return {}, True
-    params: dict[str, inspect.Parameter] = {}
-    var_kw = False
-    for name, p in sig.parameters.items():
-        if p.kind is p.VAR_KEYWORD:
-            var_kw = True
-        elif p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY):
-            params[name] = p
-    return params, var_kw
-
-
-def check_params(
-    factory: Callable,
-    params: Mapping[str, Any],
-    *,
-    where: str,
-    reserved: tuple[str, ...] = (),
-) -> None:
-    """Raise a :class:`PluginError` naming the first key of ``params`` that ``factory`` does not take.
-
-    ``where`` is the config table the keys come from (``"sim.toml: follower"``); ``reserved`` are
-    parameters the project passes itself (a clock, a world), which a config may not set.
-    """
-    accepted, var_kw = parameters_of(factory)
-    names = [n for n in accepted if n not in reserved and n != "self"]
-    for key in params:
-        if key in reserved:
-            raise PluginError(f"{where}.{key}: set by the project, not by the config")
-        if key not in accepted and not var_kw:
-            close = difflib.get_close_matches(key, names, n=1)
-            hint = f" (did you mean {close[0]!r}?)" if close else ""
-            raise PluginError(
-                f"{where}.{key}: not a parameter of {_qualname(factory)}{hint}; "
-                f"its parameters: {', '.join(names) or '(none)'}"
-            )
-    missing = [
-        n
-        for n, p in accepted.items()
-        if p.default is p.empty and n not in params and n not in reserved and n != "self"
-    ]
-    if missing:
-        raise PluginError(f"{where}.{missing[0]}: missing required parameter of {_qualname(factory)}")
-    check_param_types(factory, params, where=where, reserved=reserved)
-
-
-def _annotations(factory: Callable) -> dict[str, Any]:
-    """The constructor's (or function's) resolved annotations (``typing.get_type_hints``); where one of
-    them does not resolve (a plugin's annotation may name a type it imports only for type checkers), the
-    plain names among them are looked up and the rest left out."""
-    target = factory.__init__ if isinstance(factory, type) else factory
-    try:
-        return typing.get_type_hints(target)
-    except Exception:
-        raw = getattr(target, "__annotations__", {}) or {}
-        out = {}
-        glb = getattr(target, "__globals__", {})
-        for name, ann in raw.items():
-            if isinstance(ann, str):  # only a plain name is looked up (nothing is evaluated)
-                if not ann.isidentifier():
-                    continue
-                if ann in glb:
-                    ann = glb[ann]
-                elif hasattr(builtins, ann):
-                    ann = getattr(builtins, ann)
-                else:
-                    continue
-            out[name] = ann
-        return out
-
-
-def _fits(value: Any, tp: Any) -> bool | None:
-    """Whether a config value (a TOML value: bool, int, float, str, list, table) fits an annotation:
-    True, False, or None where the annotation is not one a config value can be judged against (a class of
-    the part's own, which it may build from the value)."""
-    if tp is Any or tp is inspect.Parameter.empty:
-        return True
-    if tp is None or tp is type(None):
-        return value is None
-    origin = typing.get_origin(tp)
-    args = typing.get_args(tp)
-    if origin is typing.Union or origin is types.UnionType:
-        verdicts = [_fits(value, a) for a in args]
-        return True if any(v is True for v in verdicts) else None if None in verdicts else False
-    if origin is typing.Literal:
-        return value in args
-    if origin is typing.Annotated:
-        return _fits(value, args[0])
-    if tp is bool:
-        return isinstance(value, bool)
-    if tp is int:
-        return isinstance(value, int) and not isinstance(value, bool)
-    if tp is float:
-        return isinstance(value, (int, float)) and not isinstance(value, bool)
-    if tp is str:
-        return isinstance(value, str)
-    if tp in (list, tuple) or origin in (list, tuple, collections.abc.Sequence):
-        if not isinstance(value, (list, tuple)):
-            return False
-        item = args[0] if args and (origin is not tuple or (len(args) == 2 and args[1] is Ellipsis)) else None
-        if item is not None:
-            verdicts = [_fits(v, item) for v in value]
-            return False if False in verdicts else True if all(verdicts) else None
-        return True
-    if tp is dict or origin in (dict, collections.abc.Mapping):
-        return isinstance(value, dict)
-    return None
-
-
-def _type_name(tp: Any) -> str:
-    return tp.__name__ if isinstance(tp, type) else str(tp).replace("typing.", "")
-
-
-def check_param_types(
-    factory: Callable, params: Mapping[str, Any], *, where: str, reserved: tuple[str, ...] = ()
-) -> None:
-    """Raise a :class:`PluginError` naming the first parameter whose value does not fit its type: the
-    type of the part's declared schema (a dataclass ``Params`` on the class, whose fields are the
-    parameters; a :class:`~opencsi.config.schema.Table` also checks its ranges) or else the constructor's
-    annotation. Builds no part; a parameter whose annotation is a class of the part's own is not judged."""
-    schema = getattr(factory, "Params", None) if isinstance(factory, type) else None
-    if dataclasses.is_dataclass(schema) and isinstance(schema, type):
-        try:
-            hints = typing.get_type_hints(schema)
-        except Exception:
-            hints = {}
-        fields = {f.name for f in dataclasses.fields(schema)}
-    else:
-        schema, hints, fields = None, _annotations(factory), set()
-    for key, value in params.items():
-        if key in reserved or key not in hints:
-            continue
-        if _fits(value, hints[key]) is False:
-            raise PluginError(
-                f"{where}.{key}: expected {_type_name(hints[key])} (a parameter of {_qualname(factory)}), "
-                f"got {type(value).__name__} {value!r}"
-            )
-    # a Table (opencsi.config.schema, above this layer: named, not imported) checks its ranges when built
-    is_table = schema is not None and any(
-        c.__module__ == "opencsi.config.schema" and c.__name__ == "Table" for c in schema.__mro__
-    )
-    if is_table and all(k in fields for k in params if k not in reserved):
-        try:
-            schema(**{k: v for k, v in params.items() if k not in reserved})
-        except (TypeError, ValueError) as exc:
-            sep = "." if hasattr(exc, "key") else ": "
-            raise PluginError(f"{where}{sep}{exc}") from None
-
-
-def construct(factory: Callable, params: Mapping[str, Any], *, where: str, **given: Any) -> Any:
-    """``factory(**given, **params)`` with the parameters checked first; a ``ValueError`` or
-    ``TypeError`` the factory raises on a value becomes a :class:`PluginError` naming the table."""
-    check_params(factory, params, where=where, reserved=tuple(given))
-    try:
-        return factory(**given, **params)
-    except (TypeError, ValueError) as exc:
-        if isinstance(exc, ConfigError):
-            raise
-        raise PluginError(f"{where}: {_qualname(factory)} rejected its parameters: {exc}") from exc
-
-
-def _qualname(obj: Any) -> str:
-    return getattr(obj, "__qualname__", None) or type(obj).__name__

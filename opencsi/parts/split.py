@@ -18,6 +18,8 @@ from typing import Any, ClassVar
 
 import numpy as np
 
+from opencsi.parts.declaration import Declaration
+
 #: the learning rate of the paper's networks on a split its protocol says nothing about: the paper's
 #: random TP's (docs/reference.md §1.4)
 SPLIT_DEFAULT_LR = 1e-2
@@ -158,3 +160,21 @@ class Split:
         """Snapshot row indices (int64) of train, validation and test in a feature set's ``location_id``."""
         loc = np.asarray(location_id)
         return tuple(np.flatnonzero(np.isin(loc, s)) for s in (self.train, self.val, self.test))
+
+
+#: the split kind: chosen by ``opencsi experiment NAME[:ARG]`` and ``--split``, entry-point group
+#: ``opencsi.splits``; the built-ins' order is the order of ``opencsi experiment``'s list
+KIND = Declaration(
+    "split",
+    {
+        "random-tp": "opencsi.experiments.splits:RandomTP",
+        "holes": "opencsi.experiments.splits:Holes",
+        "spacing": "opencsi.experiments.splits:Spacing",
+        "line-out": "opencsi.experiments.splits:LineOut",
+        "buffer": "opencsi.experiments.splits:Buffer",
+    },
+    "an opencsi.parts.split.SplitProtocol subclass: splits(locations, scale, sha) -> [Split]",
+    base="opencsi.parts.split:SplitProtocol",
+    checker="opencsi.testing.split:check_split",
+    given=("arg",),
+)

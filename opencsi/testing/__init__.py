@@ -5,8 +5,10 @@ A part written by a user is done when its checker passes::
     from opencsi.testing import check_follower
     check_follower(MyFollower())
 
-Each ``check_*`` exercises the part's contract and raises :class:`ContractError` with a message that names
-the part, the call and what was wrong. The project's own contract tests run them on every built-in.
+Each ``check_*`` takes a built-in name, a spec (``"myrobot.py:MyRobot"``), a class or an instance
+(:mod:`opencsi.testing.door`), exercises the part's contract and raises :class:`ContractError` with a
+message that names the part as it was given, the call and what was wrong. The project's own contract
+tests run them on every built-in.
 Imported lazily: ``import opencsi.testing`` loads no backend.
 """
 
@@ -16,27 +18,21 @@ import importlib
 from typing import Any
 
 from opencsi.errors import OpenCSIError
+from opencsi.parts.kinds import TABLES
 
 
 class ContractError(OpenCSIError, AssertionError):
     """A part broke its kind's contract; the message names the part, the call and the value."""
 
 
-#: checker -> the module under opencsi.testing that defines it
-_CHECKERS = {
-    "check_robot": "robot",
-    "check_radio": "radio",
-    "check_follower": "follower",
-    "check_localizer": "localizer",
-    "check_channel": "channel",
-    "check_split": "split",
-}
+#: checker -> ``"module:function"``, from each kind's declaration (:data:`opencsi.parts.kinds.TABLES`)
+_CHECKERS = {target.rpartition(":")[2]: target for target in (d.checker for d in TABLES.values()) if target}
 
 __all__ = ["ContractError", *_CHECKERS]
 
 
 def __getattr__(name: str) -> Any:
     if name in _CHECKERS:
-        module = importlib.import_module(f"opencsi.testing.{_CHECKERS[name]}")
-        return getattr(module, name)
+        module, _, attr = _CHECKERS[name].partition(":")
+        return getattr(importlib.import_module(module), attr)
     raise AttributeError(f"module 'opencsi.testing' has no attribute {name!r}")

@@ -20,7 +20,9 @@ from typing import Any
 
 import numpy as np
 
-from opencsi.testing import ContractError
+from opencsi.config import ChannelConfig
+from opencsi.registry import make_channel_model
+from opencsi.testing import ContractError, door
 
 #: subcarrier offsets the checker asks for: a few pilots across the 18 MHz band (TS 36.211 numerology)
 _OFFSETS_HZ = np.array([-9e6, -4.5e6, -45e3, 45e3, 4.5e6, 9e6])
@@ -30,23 +32,11 @@ def _fail(name: str, call: str, what: str) -> ContractError:
     return ContractError(f"channel model {name}: {call}: {what}")
 
 
-def _as_model(model: Any) -> Any:
-    """A built model: a spec (``"image-source"``, ``"file.py:Name"``) or a class is built on the default
-    ``[channel]`` table's room, as ``[channel] model`` builds it; a built model is taken as it is."""
-    if isinstance(model, str | type):
-        from opencsi.config import ChannelConfig
-        from opencsi.parts import plugins
-        from opencsi.registry import make_channel_model
-
-        if isinstance(model, str):
-            return make_channel_model(ChannelConfig(model=model))
-        name = f"check-channel-{model.__module__}.{model.__qualname__}"
-        plugins.register("channel", name, model)
-        try:
-            return make_channel_model(ChannelConfig(model=name))
-        finally:
-            plugins.unregister("channel", name)
-    return model
+def _build(model: str | type) -> Any:
+    """A model from a spec (``"image-source"``, ``"file.py:Name"``) or a class, built on the default
+    ``[channel]`` table's room as ``[channel] model`` builds it."""
+    with door.spec_for("channel", model) as spec:
+        return make_channel_model(ChannelConfig(model=spec))
 
 
 def check_channel(model: Any, *, n_positions: int = 4, antenna_height_m: float = 0.15) -> None:
@@ -59,7 +49,7 @@ def check_channel(model: Any, *, n_positions: int = 4, antenna_height_m: float =
         n_positions: survey positions tried.
         antenna_height_m: height of the positions above the floor.
     """
-    model = _as_model(model)
+    model = door.build("channel", "check_channel", model, _build)
     name = type(model).__name__
     room = getattr(model, "room", None)
     if room is None or not hasattr(room, "survey_min_m") or not hasattr(room, "contains"):

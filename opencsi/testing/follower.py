@@ -21,8 +21,10 @@ from typing import Any
 
 from opencsi.acquisition.follower import Calibration
 from opencsi.acquisition.guard import check_targets
-from opencsi.parts.rig import GroundReading
-from opencsi.testing import ContractError
+from opencsi.config import Config
+from opencsi.parts.robot import GroundReading
+from opencsi.registry import build_follower, make
+from opencsi.testing import ContractError, door
 
 #: a calibration like the twin's start-up one (white and black per sensor, docs/reference.md §2 levels)
 CALIBRATION = Calibration(white=(760.0, 830.0), black=(80.0, 95.0), centred=(0.6, 0.6))
@@ -75,28 +77,19 @@ def _run(
     return out
 
 
-def _as_follower(follower: Any) -> Any:
-    """A built follower: a spec (``"pid"``, ``"file.py:Name"``) is built as ``[follower] kind`` builds it
-    (on the default config), a class with no parameters; an instance is taken as it is."""
+def _build(follower: str | type) -> Any:
+    """A follower from a spec (built as ``[follower] kind`` builds it, on the default config) or a class
+    (built with its defaults)."""
     if isinstance(follower, str):
-        from opencsi.config import Config
-        from opencsi.registry import build_follower
-
         return build_follower(Config(), kind=follower)
-    return follower() if isinstance(follower, type) else follower
+    return make("follower", follower, where="check_follower")
 
 
 def check_follower(follower: Any, calibration: Calibration | None = None, repeat: int = 10) -> None:
     """Check a follower (a spec, a class or a built one) against its kind's contract (see the module);
     returns ``None`` or raises :class:`ContractError`. ``repeat``: steps per reading (the sensors update
     every 10th host step)."""
-    follower = _as_follower(follower)
-    for method in ("reset", "step"):
-        if not callable(getattr(follower, method, None)):
-            raise ContractError(
-                f"{_name(follower)} has no {method}(); a follower has reset(calibration) and "
-                "step(reading) -> (left, right)"
-            )
+    follower = door.build("follower", "check_follower", follower, _build)
     cal = calibration or CALIBRATION
     seq = _readings(cal)
     first = _run(follower, cal, seq, repeat)

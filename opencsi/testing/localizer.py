@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from opencsi.testing import ContractError
+from opencsi.testing import ContractError, door
 
 
 def _small_map(seed: int):
@@ -68,31 +68,18 @@ def check_localizer(
     from opencsi.errors import OpenCSIError
     from opencsi.localization.seam import Snapshots, run_localizer
     from opencsi.localization.train import TrainConfig
-    from opencsi.registry import make_localizer
+    from opencsi.registry import make, make_localizer
 
     cfg = train or TrainConfig(lr=1e-3, batch_size=64, max_epochs=3, patience=2)
     label = name or (localizer if isinstance(localizer, str) else getattr(localizer, "__name__", None))
     label = label or type(localizer).__name__
 
-    def build():
-        if isinstance(localizer, str):
-            return make_localizer(localizer, params, seed=seed, train=cfg, name=label)
-        if isinstance(localizer, type) or (callable(localizer) and not hasattr(localizer, "fit")):
-            from opencsi.localization.seam import GIVEN
-            from opencsi.parts import plugins
+    def build(spec: str | type) -> Any:
+        if isinstance(spec, str):
+            return make_localizer(spec, params, seed=seed, train=cfg, name=label)
+        return make("localizer", spec, params, where=f"localizer.{label}", seed=seed, train=cfg)
 
-            accepted, _ = plugins.parameters_of(localizer)
-            given = {k: v for k, v in (("seed", seed), ("train", cfg)) if k in accepted and k in GIVEN}
-            return plugins.construct(localizer, dict(params or {}), where=f"localizer.{label}", **given)
-        return localizer
-
-    try:
-        loc = build()
-    except OpenCSIError as exc:
-        raise ContractError(f"localizer {label!r}: cannot be built: {exc}") from exc
-    for m in ("fit", "predict"):
-        if not callable(getattr(loc, m, None)):
-            raise ContractError(f"localizer {label!r}: has no {m}() method")
+    loc = door.build("localizer", "check_localizer", localizer, build)
     fs = _small_map(seed)
     tr, va, te, true_m = _split(fs, seed)
     copies = [a.copy() for a in (tr.features, tr.position_m, va.features, te.features)]
@@ -120,7 +107,12 @@ def check_localizer(
     except LocalizerError as exc:
         raise ContractError(f"localizer {label!r}: a single snapshot: {exc}") from exc
     if getattr(loc, "deterministic", False):
-        again = run_localizer(build() if not hasattr(localizer, "fit") else loc, label, tr, va, te)
+        fresh = (
+            door.build("localizer", "check_localizer", localizer, build)
+            if isinstance(localizer, str | type)
+            else loc
+        )
+        again = run_localizer(fresh, label, tr, va, te)
         if not np.allclose(again.pred_m, out.pred_m):
             raise ContractError(
                 f"localizer {label!r}: declares deterministic = True but a second fit predicts "

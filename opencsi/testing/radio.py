@@ -1,10 +1,10 @@
-"""``check_radio``: does a :class:`~opencsi.parts.rig.Radio` keep the contract the survey relies on?
+"""``check_radio``: does a :class:`~opencsi.parts.radio.Radio` keep the contract the survey relies on?
 
 The contract (``docs/extending.md``, "The radio contract"):
 
 - ``record(n, folder)`` writes ``ce.txt``, ``else.txt`` and ``info.txt`` into ``folder`` in the modified
   srsLTE's format (``docs/formats.md``; faults such as torn records are allowed, the project's reader
-  resynchronises) and returns a :class:`~opencsi.parts.rig.Recording` of those paths, ``n`` and the rig
+  resynchronises) and returns a :class:`~opencsi.parts.radio.Recording` of those paths, ``n`` and the rig
   clock's times; the files hold at least ``min_fraction`` of the ``n`` subframes asked for;
 - files of those names already in the folder are replaced, not appended to;
 - ``n`` must be a positive integer: 0, -1, 1.5 or True raise ``ValueError``;
@@ -23,8 +23,9 @@ from typing import Any
 import numpy as np
 
 from opencsi.errors import LifecycleError
-from opencsi.parts.rig import Radio, Recording, Rig
-from opencsi.testing import ContractError
+from opencsi.parts.radio import Radio, Recording
+from opencsi.parts.rig import Rig
+from opencsi.testing import ContractError, door
 
 #: a subframe lasts 1 ms (TS 36.211 §4.1; docs/reference.md §3)
 SUBFRAME_S = 1e-3
@@ -38,7 +39,7 @@ def _check_files(radio: Radio, call: str, rec: Any, out: Path, n: int, min_fract
     from opencsi.formats.srsfiles import parse_ce, parse_else, parse_info
 
     if not isinstance(rec, Recording):
-        raise _fail(radio, call, f"returned {rec!r}, not an opencsi.parts.rig.Recording")
+        raise _fail(radio, call, f"returned {rec!r}, not an opencsi.parts.radio.Recording")
     for name, path in (("ce", rec.ce_path), ("else", rec.else_path), ("info", rec.info_path)):
         if Path(path) != out / f"{name}.txt":
             raise _fail(radio, call, f"{name}_path = {path}, not {out / f'{name}.txt'}")
@@ -59,7 +60,7 @@ def _check_files(radio: Radio, call: str, rec: Any, out: Path, n: int, min_fract
 
 
 def check_radio(
-    rig_or_radio: Rig | Radio,
+    rig_or_radio: Rig | Radio | str | type,
     *,
     n_subframes: int = 20,
     out_dir: Path | str | None = None,
@@ -69,16 +70,27 @@ def check_radio(
     """Exercise a radio's contract; raise :class:`~opencsi.testing.ContractError` on the first breach.
 
     Args:
-        rig_or_radio: a :class:`~opencsi.parts.rig.Rig` with a radio, or a :class:`~opencsi.parts.rig.Radio`.
+        rig_or_radio: a :class:`~opencsi.parts.rig.Rig` with a radio, a :class:`~opencsi.parts.radio.Radio`,
+            or a built-in name, a spec (``"myradio.py:MyRadio"``) or a Radio class, built into a rig on the
+            default config (the PyBullet twin's robot and clock).
         n_subframes: how many subframes to record in each of the two recordings.
         out_dir: where to record (a temporary folder by default, removed after).
         min_fraction: the share of the asked subframes the files must hold at least (a radio with faults
             loses some to torn records; a real srsue hands over more than asked).
         close: finish by closing the radio (it is unusable after).
     """
+    if isinstance(rig_or_radio, str | type):
+        with door.default_rig("radio", rig_or_radio, "check_radio") as built:
+            check_radio(
+                built, n_subframes=n_subframes, out_dir=out_dir, min_fraction=min_fraction, close=close
+            )
+        return
     radio = rig_or_radio.radio if isinstance(rig_or_radio, Rig) else rig_or_radio
     if not isinstance(radio, Radio):
-        raise ContractError(f"check_radio: {radio!r} is not an opencsi.parts.rig.Radio subclass")
+        raise ContractError(
+            f"check_radio: {radio!r} is neither a Rig with a radio, a Radio, a radio spec nor a Radio "
+            "class (opencsi.parts.radio.Radio)"
+        )
     if radio.closed:
         raise _fail(radio, "closed", "the radio is closed before the check")
     if out_dir is None:

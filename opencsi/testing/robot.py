@@ -1,17 +1,17 @@
-"""``check_robot``: does a :class:`~opencsi.parts.rig.Robot` keep the contract the survey relies on?
+"""``check_robot``: does a :class:`~opencsi.parts.robot.Robot` keep the contract the survey relies on?
 
 The contract (``docs/extending.md``, "The robot contract"):
 
-- ``ground()`` returns a :class:`~opencsi.parts.rig.GroundReading` of two ``prox.ground.delta`` values in
+- ``ground()`` returns a :class:`~opencsi.parts.robot.GroundReading` of two ``prox.ground.delta`` values in
   0..1023, stamped by the rig's clock (a later reading after ``clock.sleep(dt)`` is at least ``dt`` later);
-- ``speeds()`` returns :class:`~opencsi.parts.rig.WheelSpeeds` stamped the same way;
+- ``speeds()`` returns :class:`~opencsi.parts.robot.WheelSpeeds` stamped the same way;
 - ``set_targets`` rejects a non-finite or out-of-int16 target with ``ValueError``, clips to ±500 and
   remembers what it set; ``stop()`` sets (0, 0);
 - with ``drive=True``: the measured speeds follow the targets within ``speed_tolerance`` units;
 - where the robot knows its true pose: ``place(pose)`` puts it there, and driving straight at 100 units
   moves it forward (by ``speed_scale_mm_s_per_unit`` within 5 % where the robot declares a scale);
-- where the robot claims to be :attr:`~opencsi.parts.rig.Robot.repeatable`: placed at the same pose and given
-  the same commands again, later, it reads and moves exactly as the first time;
+- where the robot claims to be :attr:`~opencsi.parts.robot.Robot.repeatable`: placed at the same pose and
+  given the same commands again, later, it reads and moves exactly as the first time;
 - ``close()`` writes zero targets to the backend (the motors stop), is safe twice, and a closed robot
   refuses work with :class:`~opencsi.errors.LifecycleError`.
 
@@ -24,17 +24,17 @@ import math
 from typing import Any
 
 from opencsi.errors import LifecycleError
-from opencsi.parts.rig import (
+from opencsi.parts.clock import Clock
+from opencsi.parts.rig import Rig
+from opencsi.parts.robot import (
     GROUND_DELTA_MAX,
     MOTOR_TARGET_LIMIT,
-    Clock,
     GroundReading,
     Pose2D,
-    Rig,
     Robot,
     WheelSpeeds,
 )
-from opencsi.testing import ContractError
+from opencsi.testing import ContractError, door
 
 #: slack on time stamps: a clock's float arithmetic, not a tolerance on behaviour
 _TIME_EPS_S = 1e-6
@@ -49,8 +49,8 @@ def _rig_parts(rig_or_robot: Rig | Robot, clock: Clock | None) -> tuple[Robot, C
         return rig_or_robot.robot, clock or rig_or_robot.clock, rig_or_robot
     if not isinstance(rig_or_robot, Robot):
         raise ContractError(
-            f"check_robot: {rig_or_robot!r} is neither an opencsi.parts.rig.Rig nor an "
-            "opencsi.parts.rig.Robot subclass"
+            f"check_robot: {rig_or_robot!r} is neither a Rig, a Robot, a robot spec nor a Robot class "
+            "(opencsi.parts.robot.Robot)"
         )
     return rig_or_robot, clock or rig_or_robot.clock, None
 
@@ -230,7 +230,7 @@ def _check_close(robot: Robot, rig: Rig | None) -> None:
 
 
 def check_robot(
-    rig_or_robot: Rig | Robot,
+    rig_or_robot: Rig | Robot | str | type,
     *,
     clock: Clock | None = None,
     drive: bool = True,
@@ -243,7 +243,9 @@ def check_robot(
 
     Args:
         rig_or_robot: a :class:`~opencsi.parts.rig.Rig` (its robot and clock are checked, and closing the rig
-            must stop the motors) or a :class:`~opencsi.parts.rig.Robot` (its own ``clock``).
+            must stop the motors), a :class:`~opencsi.parts.robot.Robot` (its own ``clock``), or a
+            built-in name, a spec (``"myrobot.py:MyRobot"``) or a Robot class, built into a rig on the
+            default config (the PyBullet twin's world and clock, no radio).
         clock: the clock the readings are stamped by, if not the rig's or robot's.
         drive: drive the wheels (150 / -150 units for ``settle_s``: the robot turns on the spot; with a
             true pose also 1 s straight ahead at 100 units). Leave False for a robot on a desk.
@@ -253,6 +255,18 @@ def check_robot(
         settle_s: how long the wheels get to reach a target (the Thymio's speed loop: about 0.5 s).
         close: finish by closing it (checks that closing stops the motors; the robot is unusable after).
     """
+    if isinstance(rig_or_robot, str | type):
+        with door.default_rig("robot", rig_or_robot, "check_robot") as built:
+            check_robot(
+                built,
+                clock=clock,
+                drive=drive,
+                start=start,
+                speed_tolerance=speed_tolerance,
+                settle_s=settle_s,
+                close=close,
+            )
+        return
     robot, clock, rig = _rig_parts(rig_or_robot, clock)
     if robot.closed:
         raise _fail(robot, "closed", "the robot is closed before the check")

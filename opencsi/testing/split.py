@@ -13,7 +13,8 @@ from typing import Any
 
 import numpy as np
 
-from opencsi.testing import ContractError
+from opencsi.registry import make, make_split
+from opencsi.testing import ContractError, door
 
 
 def _maps() -> list[tuple[str, Any]]:
@@ -30,21 +31,15 @@ def _maps() -> list[tuple[str, Any]]:
     ]
 
 
-def _protocol(split: Any) -> Any:
-    from opencsi.parts.split import SplitProtocol
-    from opencsi.registry import make_split
-
+def _build(split: str | type) -> Any:
+    """A protocol from a spec (``NAME[:ARG]``) or a class (built with no argument)."""
     if isinstance(split, str):
         return make_split(split)
-    if isinstance(split, type):
-        if not issubclass(split, SplitProtocol):
-            raise ContractError(
-                f"check_split: {split!r} is not an opencsi.parts.split.SplitProtocol subclass"
-            )
-        return split()
-    if not isinstance(split, SplitProtocol):
-        raise ContractError(f"check_split: {split!r} is neither a spec, a SplitProtocol subclass nor one")
-    return split
+    return make("split", split, where="check_split")
+
+
+def _protocol(split: Any) -> Any:
+    return door.build("split", "check_split", split, _build)
 
 
 def _rebuilt(split: Any, protocol: Any) -> Any:

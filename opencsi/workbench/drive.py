@@ -46,7 +46,9 @@ from opencsi.acquisition.odometry import Odometry
 from opencsi.acquisition.survey import TapeOdometry, line_start_pose
 from opencsi.config import Config
 from opencsi.errors import FollowerError
-from opencsi.parts.rig import Pose2D, Rig, WorldClock
+from opencsi.parts.clock import WorldClock
+from opencsi.parts.rig import Rig
+from opencsi.parts.robot import Pose2D
 
 #: the sensor point this far from the tape's centreline has left the line (a Thymio's half width)
 LOST_M = 0.06
@@ -79,7 +81,7 @@ METRICS = (
 
 #: called every loop step with (rig, line index, the row just recorded); a video or GUI hooks in here
 OnStep = Callable[[Rig, int, tuple[float, ...]], None]
-#: the start-up calibrations of repeatable rigs (:attr:`opencsi.parts.rig.Robot.repeatable`: a seeded twin)
+#: the start-up calibrations of repeatable rigs (:attr:`opencsi.parts.robot.Robot.repeatable`: a seeded twin)
 #: this process keeps, least recently used first out: a workbench run drives each floor once per
 #: follower and a tuning run once per trial, and on a fresh twin rig the sweep before the lines is the
 #: same every time (the suite sweeps 70 s of its 460 s simulated on one follower)
@@ -195,7 +197,7 @@ def calibrate(rig: Rig, config: Config, place_prompt: PlacePrompt | None = None)
 
 def calibration_key(rig: Rig, config: Config) -> Any | None:
     """What a fresh rig's start-up calibration is a function of, or None where it is not a function of
-    anything kept (a robot that is not :attr:`~opencsi.parts.rig.Robot.repeatable`: real, or real time)."""
+    anything kept (a robot that is not :attr:`~opencsi.parts.robot.Robot.repeatable`: real, or real time)."""
     robot = rig.robot
     if not robot.repeatable:
         return None

@@ -149,7 +149,9 @@ class GuiView:
 def run_gui(config, followers, floors, args) -> int:
     import dataclasses
 
-    from opencsi.parts.rig import Pose2D, Rig, WallClock, WorldClock
+    from opencsi.parts.clock import WallClock, WorldClock
+    from opencsi.parts.rig import Rig
+    from opencsi.parts.robot import Pose2D
     from opencsi.registry import build_follower, robot_spec
     from opencsi.workbench.drive import drive_floor, summarize
     from opencsi.workbench.suite import lay_floor

@@ -35,7 +35,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from opencsi.parts.rig import MOTOR_TARGET_LIMIT
+from opencsi.parts.robot import MOTOR_TARGET_LIMIT
 from opencsi.workbench.drive import LOST_M, Projector, calibrate, driving_config, on_line
 
 ENV_ID = "opencsi/LineFollow-v0"

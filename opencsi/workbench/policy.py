@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 
 from opencsi.errors import ConfigError, DependencyNotInstalled
-from opencsi.parts.rig import MOTOR_TARGET_LIMIT, GroundReading
+from opencsi.parts.robot import MOTOR_TARGET_LIMIT, GroundReading
 
 #: the algorithms whose model files the follower loads by name (Stable-Baselines3's own)
 ALGORITHMS = ("PPO", "A2C", "SAC", "TD3", "DDPG")

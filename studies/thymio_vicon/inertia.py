@@ -31,7 +31,7 @@ class InertiaRow:
 def _drive(gt: np.ndarray, use_urdf_inertia: bool) -> np.ndarray:
     import opencsi.twin.robot as twin_robot
     from opencsi.config import Config, FloorConfig, LineConfig, RadioConfig, RobotConfig
-    from opencsi.parts.rig import Pose2D
+    from opencsi.parts.robot import Pose2D
     from opencsi.registry import make_rig
 
     saved = twin_robot.USE_URDF_INERTIA

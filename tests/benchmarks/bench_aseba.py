@@ -141,7 +141,7 @@ class Medulla:
 def _socket_round(url: str, n: int, loop_s: float) -> dict[str, float]:
     from opencsi.hardware.aseba import AsebaLink, AsebaNode
     from opencsi.hardware.thymio import ThymioRobot
-    from opencsi.parts.rig import WallClock
+    from opencsi.parts.clock import WallClock
 
     res: dict[str, float] = {}
     link = AsebaLink(url, timeout_s=1.0)
@@ -257,7 +257,7 @@ def main(argv: list[str] | None = None) -> int:
         print("asebamedulla or dbus-daemon missing (Debian aseba, dbus): socket figures only")
     from opencsi.hardware.aseba_peer import AsebaPeer
     from opencsi.hardware.playground import Playground, PlaygroundRobot, playground_missing_reason
-    from opencsi.parts.rig import Pose2D
+    from opencsi.parts.robot import Pose2D
 
     out: list[str] = [
         f"bench_aseba: n={n} round trips, {loop_s:g} s per loop rate, medians of {rounds} "

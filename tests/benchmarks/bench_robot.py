@@ -29,7 +29,7 @@ from opencsi.acquisition.follower import FollowerParams, FollowerState, follow
 from opencsi.acquisition.survey import Survey, line_start_pose, polyline_project
 from opencsi.config import Config, FloorConfig, LineConfig, SurveyConfig, load_config
 from opencsi.core.paths import asset
-from opencsi.parts.rig import BuildContext, WorldClock
+from opencsi.parts.clock import BuildContext, WorldClock
 
 #: targets from the issue
 RTF_TARGET = 100.0

@@ -1,7 +1,7 @@
 """The radio contract: the same assertions for every radio (the channel twin's, the srsue driver, ...).
 
 A radio's test file subclasses :class:`RadioContract` and provides a ``radio`` fixture: an open
-:class:`~opencsi.parts.rig.Radio` ready to record (a twin's radio standing on the contract floor).
+:class:`~opencsi.parts.radio.Radio` ready to record (a twin's radio standing on the contract floor).
 """
 
 from __future__ import annotations
@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from opencsi.errors import LifecycleError
-from opencsi.parts.rig import Radio
+from opencsi.parts.radio import Radio
 from opencsi.testing import check_radio
 
 #: subframes per recording in these cases: a few tens of ms of a real UE

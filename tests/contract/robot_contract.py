@@ -15,7 +15,8 @@ import pytest
 
 from opencsi.config import Config, FloorConfig, LineConfig, RadioConfig, RobotConfig
 from opencsi.errors import LifecycleError
-from opencsi.parts.rig import GroundReading, Pose2D, Rig, WheelSpeeds
+from opencsi.parts.rig import Rig
+from opencsi.parts.robot import GroundReading, Pose2D, WheelSpeeds
 from opencsi.testing import check_robot
 
 CONTRACT_FLOOR = FloorConfig(lines=(LineConfig(points=((0.5, 1.0), (2.5, 1.0)), name="contract"),))

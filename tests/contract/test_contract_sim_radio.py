@@ -5,7 +5,7 @@ import dataclasses
 import pytest
 
 from opencsi.config import RadioConfig
-from opencsi.parts.rig import Radio
+from opencsi.parts.radio import Radio
 from tests.contract.radio_contract import RadioContract
 from tests.contract.robot_contract import OFF_TAPE, contract_config
 

@@ -8,7 +8,8 @@ import sys
 import pytest
 
 from opencsi.config import Config, RadioConfig
-from opencsi.parts.rig import BuildContext, Radio, WallClock
+from opencsi.parts.clock import BuildContext, WallClock
+from opencsi.parts.radio import Radio
 from tests.contract.radio_contract import RadioContract
 from tests.repo import REPO_ROOT
 

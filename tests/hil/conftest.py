@@ -9,7 +9,7 @@ import statistics
 
 import pytest
 
-from opencsi.parts.rig import Pose2D
+from opencsi.parts.robot import Pose2D
 from tests.repo import REPO_ROOT
 
 #: the contract floor's tape (tests/contract/robot_contract.py), inside a 3 m x 2 m world

@@ -8,7 +8,9 @@ import time
 import pytest
 
 from opencsi.hardware.thymio import ThymioRobot
-from opencsi.parts.rig import Pose2D, Rig, WallClock
+from opencsi.parts.clock import WallClock
+from opencsi.parts.rig import Rig
+from opencsi.parts.robot import Pose2D
 from tests.contract.robot_contract import OFF_TAPE, RobotContract
 
 pytestmark = [pytest.mark.hil, pytest.mark.slow]

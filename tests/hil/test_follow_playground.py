@@ -10,7 +10,7 @@ import dataclasses
 import pytest
 
 from opencsi.config import Config, FloorConfig, LineConfig, RadioConfig, RobotConfig, SurveyConfig
-from opencsi.parts.rig import Pose2D
+from opencsi.parts.robot import Pose2D
 from opencsi.registry import build_follower, make_rig
 from opencsi.workbench.drive import drive_floor
 

@@ -11,7 +11,8 @@ import pytest
 from opencsi.errors import RobotTimeout
 from opencsi.hardware.aseba_peer import FaultProxy
 from opencsi.hardware.thymio import ThymioRobot
-from opencsi.parts.rig import Pose2D, WallClock
+from opencsi.parts.clock import WallClock
+from opencsi.parts.robot import Pose2D
 
 pytestmark = [pytest.mark.hil, pytest.mark.slow]
 

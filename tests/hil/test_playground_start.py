@@ -11,7 +11,8 @@ import pytest
 
 import opencsi.hardware.playground as playground_mod
 from opencsi.errors import BackendError
-from opencsi.parts.rig import Pose2D, WallClock
+from opencsi.parts.clock import WallClock
+from opencsi.parts.robot import Pose2D
 from tests.hil.conftest import TAPE, TAPE_START
 
 pytestmark = [pytest.mark.hil, pytest.mark.slow]

@@ -14,7 +14,7 @@ from opencsi.config import Config, RadioConfig
 from opencsi.errors import ConfigError, RadioError
 from opencsi.formats.srsfiles import CE_RECORD_BYTES, encode_ce
 from opencsi.hardware.srsue import CeProgress, SrsueRadio
-from opencsi.parts.rig import WallClock
+from opencsi.parts.clock import WallClock
 
 #: the channel twin's stand-in srsue (twin/srsue.py), as the driver runs srsue
 STANDIN = ("-m", "opencsi.twin.srsue")
@@ -106,7 +106,7 @@ def test_a_missing_binary_or_ue_conf_is_a_config_error_naming_it(tmp_path) -> No
 
 
 def test_the_registry_builds_the_srsue_radio_from_config(tmp_path) -> None:
-    from opencsi.parts.rig import BuildContext
+    from opencsi.parts.clock import BuildContext
     from opencsi.registry import load
 
     cfg = Config(radio=radio_config(tmp_path, "rate_hz = 1000\n", tries=2, timeout_s=4.0))

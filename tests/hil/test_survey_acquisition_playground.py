@@ -17,7 +17,8 @@ from pathlib import Path
 import pytest
 
 from opencsi.config import Config, FloorConfig, LineConfig, RadioConfig, RobotConfig, SurveyConfig
-from opencsi.parts.rig import BuildContext, Pose2D
+from opencsi.parts.clock import BuildContext
+from opencsi.parts.robot import Pose2D
 from opencsi.registry import load, make_rig
 from tests.hil.conftest import check_true_gaps
 
@@ -124,7 +125,8 @@ def test_an_unplug_within_reconnect_s_is_ridden_out_by_the_survey_loop(
 
     import opencsi.acquisition.survey as survey_mod
     from opencsi.hardware.thymio import ThymioRobot
-    from opencsi.parts.rig import Rig, WallClock
+    from opencsi.parts.clock import WallClock
+    from opencsi.parts.rig import Rig
 
     pg = playground_factory(pose=Pose2D(0.4, 1.0, 0.0), tape_width_m=0.019)
     port = pg.robots[0].port

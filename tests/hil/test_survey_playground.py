@@ -17,7 +17,7 @@ import pytest
 
 from opencsi.config import Config, FloorConfig, LineConfig, RadioConfig, RobotConfig, SurveyConfig
 from opencsi.errors import RobotError
-from opencsi.parts.rig import Pose2D
+from opencsi.parts.robot import Pose2D
 from opencsi.registry import make_rig
 from tests.hil.conftest import TAPE, check_true_gaps
 from tests.hil.drive_along_tape import DriveState, drive, spacing_m
@@ -119,7 +119,8 @@ def test_an_unplug_within_the_reconnect_window_is_ridden_out_and_no_stop_is_lost
     playground_factory, tmp_path
 ) -> None:
     from opencsi.hardware.thymio import ThymioRobot
-    from opencsi.parts.rig import Rig, WallClock
+    from opencsi.parts.clock import WallClock
+    from opencsi.parts.rig import Rig
 
     pg = playground_factory()
     port = pg.robots[0].port

@@ -11,7 +11,8 @@ from opencsi.errors import ConfigError, RobotError, RobotTimeout
 from opencsi.hardware.aseba import Msg
 from opencsi.hardware.aseba_peer import AsebaPeer
 from opencsi.hardware.thymio import ThymioRobot, lease_program, parse_robot_url
-from opencsi.parts.rig import Rig, WallClock
+from opencsi.parts.clock import WallClock
+from opencsi.parts.rig import Rig
 from tests.contract.robot_contract import RobotContract
 
 
@@ -56,7 +57,7 @@ def test_the_url_carries_driver_options_and_rejects_unknown_ones() -> None:
 
 
 def test_the_registry_builds_a_thymio_rig_from_a_hardware_config(peer) -> None:
-    from opencsi.parts.rig import BuildContext
+    from opencsi.parts.clock import BuildContext
     from opencsi.registry import load, robot_spec
 
     config = Config(backend="hardware", robot=RobotConfig(url=peer.url))

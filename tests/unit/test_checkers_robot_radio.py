@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from opencsi.config import RadioConfig
-from opencsi.parts.rig import Radio
+from opencsi.parts.radio import Radio
 from opencsi.testing import ContractError, check_radio, check_robot
 from opencsi.twin.ideal import IdealRobot
 from opencsi.twin.radio import SimRadio
@@ -18,7 +18,8 @@ from tests.contract.robot_contract import OFF_TAPE, contract_config
 
 
 def ideal_rig(robot_cls=IdealRobot):
-    from opencsi.parts.rig import Rig, WorldClock
+    from opencsi.parts.clock import WorldClock
+    from opencsi.parts.rig import Rig
     from opencsi.twin.ideal import IdealWorld
 
     world = IdealWorld.from_config(contract_config("sim://ideal"))
@@ -103,10 +104,25 @@ def test_check_robot_passes_the_kinematic_twin_without_driving_and_leaves_it_ope
 
 
 def test_check_robot_refuses_what_is_not_a_robot():
-    with pytest.raises(
-        ContractError, match="neither an opencsi.parts.rig.Rig nor an opencsi.parts.rig.Robot"
-    ):
+    with pytest.raises(ContractError, match="neither a Rig, a Robot, a robot spec nor a Robot class"):
         check_robot(object())
+
+
+def test_check_robot_and_check_radio_take_a_name_or_a_class_and_build_a_default_rig():
+    from opencsi.twin.ideal import IdealRobot
+
+    check_robot("ideal")
+    check_robot(IdealRobot, drive=False)
+    check_radio("sim", n_subframes=5)
+    check_radio(SimRadio, n_subframes=5)
+
+
+@pytest.mark.parametrize("check", [check_robot, check_radio])
+def test_a_bad_spec_is_a_contract_error_naming_the_spec_as_written(check, tmp_path):
+    with pytest.raises(ContractError, match=r"'nowhere\.py:Mine' cannot be built: .*no such file"):
+        check("nowhere.py:Mine")
+    with pytest.raises(ContractError, match=r"'os:system' cannot be built: .*the built-in function"):
+        check("os:system")
 
 
 def sim_radio(cls=SimRadio) -> Radio:

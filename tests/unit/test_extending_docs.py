@@ -124,6 +124,16 @@ def test_every_checker_works_from_a_fresh_interpreter_with_a_name_a_spec_or_a_cl
         "from opencsi.experiments.splits import Spacing\n"
         "check_split(Spacing); print('split class ok')\n"
         "check_channel('image-source'); print('channel name ok')\n"
+        "from opencsi.testing import ContractError, check_radio, check_robot\n"
+        "for check in (check_robot, check_radio, check_follower, check_localizer, check_channel,\n"
+        "              check_split):\n"
+        "    try:\n"
+        "        check('nowhere.py:Mine')\n"
+        "    except ContractError as exc:\n"
+        "        assert \"'nowhere.py:Mine' cannot be built\" in str(exc), exc\n"
+        "    else:\n"
+        "        raise SystemExit(f'{check.__name__} passed a spec naming no file')\n"
+        "print('bad specs are contract errors ok')\n"
     )
     r = run(lab, "-c", code)
     assert r.returncode == 0, r.stderr
@@ -133,6 +143,7 @@ def test_every_checker_works_from_a_fresh_interpreter_with_a_name_a_spec_or_a_cl
         "follower names",
         "follower class",
         "split name and spec",
+        "bad specs are contract errors",
         "split class",
         "channel name",
     ):

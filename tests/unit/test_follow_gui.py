@@ -17,7 +17,7 @@ SCRIPT = textwrap.dedent(
     import pybullet
     from opencsi.commands.cli import main
     from opencsi.config import load_config
-    from opencsi.parts.rig import WallClock
+    from opencsi.parts.clock import WallClock
     from opencsi.twin.floor import Floor
     from opencsi.twin.world import PyBulletWorld
     from opencsi.workbench.gui import KEY_PAUSE, KEY_STEP, GuiView

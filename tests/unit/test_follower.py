@@ -13,7 +13,7 @@ from opencsi.acquisition.follower import (
     watch,
 )
 from opencsi.errors import SurveyError
-from opencsi.parts.rig import GroundReading
+from opencsi.parts.robot import GroundReading
 
 CAL = Calibration(white=(800.0, 900.0), black=(80.0, 100.0))
 

@@ -11,7 +11,7 @@ from opencsi.acquisition.guard import GuardedFollower
 from opencsi.acquisition.original import OriginalFollower
 from opencsi.config import Config, FloorConfig, FollowerConfig, LineConfig, SurveyConfig, parse_config
 from opencsi.errors import FollowerError
-from opencsi.parts.rig import GroundReading
+from opencsi.parts.robot import GroundReading
 from opencsi.registry import build_follower, follower_params
 from opencsi.testing import ContractError, check_follower
 

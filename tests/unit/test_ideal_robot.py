@@ -5,7 +5,8 @@ import math
 import pytest
 
 from opencsi.config import Config, FloorConfig, LineConfig, RobotConfig
-from opencsi.parts.rig import Pose2D, WorldClock
+from opencsi.parts.clock import WorldClock
+from opencsi.parts.robot import Pose2D
 from opencsi.registry import make_rig
 from opencsi.twin.floor import Floor
 from opencsi.twin.ideal import IdealRobot, IdealWorld

@@ -5,7 +5,7 @@ import math
 import pytest
 
 from opencsi.acquisition.odometry import Odometry
-from opencsi.parts.rig import Pose2D, WheelSpeeds
+from opencsi.parts.robot import Pose2D, WheelSpeeds
 
 
 def _run(odo, left, right, seconds, dt=0.01, t0=0.0):

@@ -29,7 +29,7 @@ HEAVY = [
 ]
 
 ROBOT_FILE = '''
-from opencsi.parts.rig import Pose2D, Robot
+from opencsi.parts.robot import Pose2D, Robot
 
 
 class FloorRobot(Robot):

@@ -3,7 +3,9 @@
 import pytest
 
 from opencsi.errors import LifecycleError, RadioError
-from opencsi.parts.rig import Clock, Pose2D, Radio
+from opencsi.parts.clock import Clock
+from opencsi.parts.radio import Radio
+from opencsi.parts.robot import Pose2D
 
 
 class ManualClock(Clock):
@@ -56,7 +58,10 @@ def test_every_resource_holder_shares_one_lifecycle():
     from opencsi.formats.release import ReleaseReader
     from opencsi.formats.store import RadioMapStore
     from opencsi.hardware.aseba_peer import AsebaPeer, FaultProxy
-    from opencsi.parts.rig import Clock, Radio, Rig, Robot
+    from opencsi.parts.clock import Clock
+    from opencsi.parts.radio import Radio
+    from opencsi.parts.rig import Rig
+    from opencsi.parts.robot import Robot
 
     for cls in (Clock, Robot, Radio, Rig, RadioMapStore, FeaturesFile, ReleaseReader, AsebaPeer, FaultProxy):
         assert issubclass(cls, Closeable), cls

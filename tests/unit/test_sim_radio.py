@@ -11,7 +11,8 @@ import pytest
 from opencsi.config import ChannelConfig, Config, FloorConfig, LineConfig, RobotConfig
 from opencsi.errors import LifecycleError, RadioError
 from opencsi.formats.srsfiles import CE_RECORD_BYTES
-from opencsi.parts.rig import Pose2D, WorldClock
+from opencsi.parts.clock import WorldClock
+from opencsi.parts.robot import Pose2D
 from opencsi.registry import make_rig
 from opencsi.twin.channel.twin import generate_snapshots
 from opencsi.twin.ideal import IdealRobot, IdealWorld

@@ -51,7 +51,7 @@ def test_ambient_light_squeezes_the_delta_only_where_the_reflected_reading_satur
 
 
 def test_the_pybullet_twin_reads_less_white_in_the_ambient_patch():
-    from opencsi.parts.rig import Pose2D
+    from opencsi.parts.robot import Pose2D
     from opencsi.registry import make_rig
 
     cfg = parse_config(

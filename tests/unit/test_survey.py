@@ -11,7 +11,8 @@ from opencsi.acquisition.survey import Survey, plan, polyline_point, polyline_pr
 from opencsi.config import Config, FloorConfig, LineConfig, SurveyConfig, load_config
 from opencsi.core.paths import asset
 from opencsi.errors import SurveyError
-from opencsi.parts.rig import BuildContext, Rig, WorldClock
+from opencsi.parts.clock import BuildContext, WorldClock
+from opencsi.parts.rig import Rig
 from tests.pose_radio import PoseRadio, decode_pose
 
 STRAIGHT = Config(

@@ -8,7 +8,7 @@ import pytest
 
 import opencsi.twin.floor as floor_module
 from opencsi.config import parse_config
-from opencsi.parts.rig import Pose2D
+from opencsi.parts.robot import Pose2D
 from opencsi.twin.floor import Floor, clear_render_cache
 from opencsi.twin.robot import ThymioBody
 from opencsi.twin.world import PyBulletWorld

@@ -23,20 +23,19 @@ without it is measured from its frequency responses). :func:`opencsi.testing.che
 
 from __future__ import annotations
 
-import abc
-
 import numpy as np
 
 from opencsi.config import ChannelConfig
 from opencsi.config.channels import ImageSourceParams
+from opencsi.parts import channel as seam
 from opencsi.twin.channel import lte
 from opencsi.twin.channel.geometry import Room
 from opencsi.twin.channel.paths import Paths, cfr, compute_paths
 
 
-class ChannelModel(abc.ABC):
-    """Base class of channel models (optional: any object with the attributes above serves); a subclass
-    implements :meth:`frequency_response`.
+class ChannelModel(seam.ChannelModel):
+    """Base class of the built-in channel models (:class:`opencsi.parts.channel.ChannelModel` at the
+    twin's carrier); a subclass implements :meth:`frequency_response`.
 
     Args:
         room: the room, Dots at their configured positions.
@@ -44,33 +43,7 @@ class ChannelModel(abc.ABC):
     """
 
     def __init__(self, room: Room, channel: ChannelConfig) -> None:
-        self.room = room
-        self.channel = channel
-        self.fc_hz = lte.FC_HZ
-
-    @property
-    def n_ports(self) -> int:
-        return self.room.n_ports
-
-    def check_positions(self, positions_m: np.ndarray) -> np.ndarray:
-        """``[L, 3]`` float64 positions, or a ``ValueError`` naming the first one outside the room."""
-        p = np.asarray(positions_m, dtype=np.float64)
-        if p.ndim != 2 or p.shape[1] != 3:
-            raise ValueError(f"positions_m must be [L, 3], got shape {p.shape}")
-        inside = self.room.contains(p, margin_m=0.01)
-        if not inside.all():
-            raise ValueError(
-                f"position {p[~inside][0].tolist()} is outside room {self.room.name!r} ({self.room.source})"
-            )
-        return p
-
-    @abc.abstractmethod
-    def frequency_response(
-        self, positions_m: np.ndarray, f_offset_hz: np.ndarray, times_s: np.ndarray | None = None
-    ) -> np.ndarray:
-        """``[L, n_ports, K]`` complex64: the true channel at ``positions_m`` ``[L, 3]`` metres and
-        ``f_offset_hz`` ``[K]`` from the carrier, at ``times_s`` ``[L]`` seconds (None: a static model's
-        any time); deterministic for given arguments."""
+        super().__init__(room, channel, lte.FC_HZ)
 
 
 class ImageSourceModel(ChannelModel):
