@@ -10,7 +10,7 @@ import functools
 import subprocess
 from pathlib import Path
 
-__version__ = "0.1.0"
+__version__ = "0.2.0"
 
 #: the folder of this package (git finds the checkout around it, if there is one)
 _PACKAGE_DIR = Path(__file__).resolve().parent

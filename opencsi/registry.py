@@ -37,7 +37,6 @@ __all__ = [
     "check_config",
     "follower_class",
     "follower_params",
-    "is_builtin",
     "load",
     "load_class",
     "make",
@@ -55,11 +54,6 @@ FOLLOWERS = plugins.kind("follower")
 SCHEMES = kinds.SCHEMES
 SIM_ROBOTS = kinds.SIM_ROBOTS
 robot_is_plugin = kinds.robot_is_plugin
-
-
-def is_builtin(kind_name: str, spec: str) -> bool:
-    """Whether ``spec`` is one of the kind's built-in short names."""
-    return plugins.is_builtin(kind_name, spec)
 
 
 def load(kind_name: str, spec: str, *, base_dir: Path | str | None = None, where: str = "") -> Any:
@@ -428,13 +422,13 @@ def split_spec(text: str) -> tuple[str, str | None]:
     return head, tail
 
 
-def make_split(text: str, *, base_dir: Path | str | None = None) -> Any:
+def make_split(text: str, *, base_dir: Path | str | None = None, where: str = "") -> Any:
     """The split protocol ``NAME[:ARG]`` names, built with its argument: a built-in (``random-tp``,
     ``holes``, ``spacing:CM``, ``line-out``, ``buffer:CM``), an installed plugin's, ``package.module:Name``
     or ``path/to/file.py:Name`` (each ``[:ARG]``). The class is checked to be a
     :class:`~opencsi.parts.split.SplitProtocol` before it is built."""
     spec, arg = split_spec(text)
-    where = f"--split {text!r}"
+    where = where or f"--split {text!r}"  # what names it in a message: the flag, or a caller's own
     cls = load_class("split", spec, base_dir=base_dir, where=where)
     try:
         protocol = make("split", cls, where=where, arg=arg)

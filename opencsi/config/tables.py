@@ -297,7 +297,7 @@ class RadioConfig(Table):
 
     @classmethod
     def accepts_params(cls, raw: Mapping[str, Any]) -> bool:
-        return not kinds.is_builtin("radio", str(raw.get("kind", cls.kind)))
+        return str(raw.get("kind", cls.kind)) not in kinds.TABLES["radio"].builtins
 
 
 @dataclasses.dataclass(frozen=True)

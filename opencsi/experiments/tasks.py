@@ -274,10 +274,10 @@ def group_key(task: dict[str, Any]) -> str | None:
     if task.get("budget_s") is not None:
         return None
     from opencsi.localization.methods import groupable_class
-    from opencsi.localization.seam import load_localizer
+    from opencsi.parts import plugins
 
     try:
-        cls = load_localizer(task.get("method_spec") or task["method"])
+        cls = plugins.load_class("localizer", task.get("method_spec") or task["method"])
     except Exception:
         return None  # the worker reports it, naming the method
     if not groupable_class(cls):

@@ -1,6 +1,7 @@
-"""The localizer seam: what a localization method is, how one is named and built, and how it is run.
+"""Running a localizer: how a method is named on the command line and run with a time budget.
 
-A localizer is any class with
+The interface itself is :mod:`opencsi.parts.localizer` (its declaration, :class:`Snapshots` and
+:class:`~opencsi.parts.localizer.TrainConfig`). A localizer is any class with
 
 - ``fit(train, validation)``: learn from two :class:`Snapshots` with positions (``validation`` is for
   early stopping and picking hyper-parameters; it holds locations that are in neither train nor test);
@@ -39,22 +40,11 @@ from opencsi.errors import OpenCSIError
 from opencsi.parts import plugins
 from opencsi.parts.localizer import LocalizerError, Snapshots
 
-KIND = "localizer"
-#: parameters the project passes to a localizer's constructor when it takes them
-GIVEN = ("seed", "train")
-
-
-def load_localizer(spec: str, *, base_dir: Path | str | None = None, where: str = "") -> type:
-    """The class a localizer spec names, checked to have ``fit(train, validation)`` and
-    ``predict(features)`` before anything calls it; a :class:`~opencsi.parts.plugins.PluginError` naming the
-    spec and what it is otherwise (a function such as ``os:system`` is never called)."""
-    return plugins.load_class(KIND, spec, base_dir=base_dir, where=where)
-
 
 def resolve_spec(spec: str, base_dir: Path | str | None = None) -> str:
     """A spec that loads the same object from any working directory and in a fresh process: a file spec
     with its path made absolute (a sweep's spawned workers load it again from the spec)."""
-    if not plugins.is_path_spec(spec) or plugins.target_of(KIND, spec) != spec:
+    if not plugins.is_path_spec(spec) or plugins.target_of("localizer", spec) != spec:
         return spec
     file, _, attr = spec.rpartition(":")
     p = Path(file)
@@ -258,10 +248,11 @@ def choose_methods(
 def is_deterministic(spec: str) -> bool:
     """Whether a localizer says it gives the same answer for every seed (class attribute
     ``deterministic = True``): a run then trains it once per split, not once per seed."""
-    return bool(getattr(load_localizer(spec), "deterministic", False))
+    return bool(getattr(plugins.load_class("localizer", spec), "deterministic", False))
 
 
 def check_method(choice: MethodChoice) -> None:
     """Load a method's spec and check its parameters against its constructor (builds nothing)."""
-    cls = load_localizer(choice.spec, where=f"method {choice.name}")
-    plugins.check_params(cls, dict(choice.params), where=f"localizer.{choice.name}", reserved=GIVEN)
+    cls = plugins.load_class("localizer", choice.spec, where=f"method {choice.name}")
+    given = plugins.kind("localizer").given
+    plugins.check_params(cls, dict(choice.params), where=f"localizer.{choice.name}", reserved=given)

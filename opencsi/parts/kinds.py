@@ -20,7 +20,7 @@ from types import MappingProxyType
 from opencsi.parts.declaration import Declaration
 from opencsi.parts.robot import SCHEMES, SIM_ROBOTS, robot_is_plugin
 
-__all__ = ["SCHEMES", "SEAMS", "SIM_ROBOTS", "TABLES", "Declaration", "is_builtin", "robot_is_plugin"]
+__all__ = ["SCHEMES", "SEAMS", "SIM_ROBOTS", "TABLES", "Declaration", "robot_is_plugin"]
 
 #: the seam modules of :mod:`opencsi.parts`, one per kind, in the order the docs list the kinds
 SEAMS: tuple[str, ...] = ("robot", "radio", "follower", "localizer", "channel", "split")
@@ -29,8 +29,3 @@ SEAMS: tuple[str, ...] = ("robot", "radio", "follower", "localizer", "channel", 
 TABLES: Mapping[str, Declaration] = MappingProxyType(
     {d.name: d for d in (importlib.import_module(f"opencsi.parts.{m}").KIND for m in SEAMS)}
 )
-
-
-def is_builtin(kind_name: str, spec: str) -> bool:
-    """Whether ``spec`` is one of the kind's built-in short names."""
-    return spec in TABLES[kind_name].builtins

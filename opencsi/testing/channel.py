@@ -51,6 +51,20 @@ def check_channel(model: Any, *, n_positions: int = 4, antenna_height_m: float =
     """
     model = door.build("channel", "check_channel", model, _build)
     name = type(model).__name__
+    _check_members(model, name)
+    pos = _positions(model.room, name, n_positions, antenna_height_m)
+    call = f"frequency_response([{n_positions}, 3], [{len(_OFFSETS_HZ)}])"
+    h = _check_response(model, name, call, pos)
+    _check_repeatable(model, name, call, pos, h)
+    _check_times(model, name, call, pos, h.shape)
+    _check_continuous(model, name, call, pos, h)
+    _check_outside(model, name)
+    if hasattr(model, "paths"):
+        _check_paths(model, name, pos)
+
+
+def _check_members(model: Any, name: str) -> None:
+    """A room with Radio Dots, 4 ports and a positive carrier."""
     room = getattr(model, "room", None)
     if room is None or not hasattr(room, "survey_min_m") or not hasattr(room, "contains"):
         raise _fail(name, "room", f"needs a opencsi.twin.channel.geometry.Room, got {room!r}")
@@ -62,18 +76,26 @@ def check_channel(model: Any, *, n_positions: int = 4, antenna_height_m: float =
     fc = getattr(model, "fc_hz", None)
     if not isinstance(fc, (int, float)) or not fc > 0:
         raise _fail(name, "fc_hz", f"a positive carrier frequency in Hz, got {fc!r}")
+
+
+def _positions(room: Any, name: str, n_positions: int, antenna_height_m: float) -> np.ndarray:
+    """``[n, 3]`` seeded positions inside the survey area, at the antenna height (metres)."""
     lo, hi = np.asarray(room.survey_min_m, float), np.asarray(room.survey_max_m, float)
     rng = np.random.default_rng(0)
     xy = rng.uniform(lo + 0.1 * (hi - lo), hi - 0.1 * (hi - lo), (n_positions, 2))
     pos = np.c_[xy, np.full(n_positions, antenna_height_m)]
     if not room.contains(pos).all():
         raise _fail(name, "room", f"the survey area {lo.tolist()} .. {hi.tolist()} is not inside the room")
-    call = f"frequency_response([{n_positions}, 3], [{len(_OFFSETS_HZ)}])"
+    return pos
+
+
+def _check_response(model: Any, name: str, call: str, pos: np.ndarray) -> np.ndarray:
+    """One call's response: ``[L, 4, K]``, complex, finite, no port all zero."""
     try:
         h = np.asarray(model.frequency_response(pos, _OFFSETS_HZ, None))
     except Exception as exc:  # noqa: BLE001 - any failure is the contract's
         raise _fail(name, call, f"raised {type(exc).__name__}: {exc}") from exc
-    want = (n_positions, 4, len(_OFFSETS_HZ))
+    want = (len(pos), 4, len(_OFFSETS_HZ))
     if h.shape != want:
         raise _fail(name, call, f"shape {h.shape}, want {want}")
     if not np.iscomplexobj(h):
@@ -83,42 +105,62 @@ def check_channel(model: Any, *, n_positions: int = 4, antenna_height_m: float =
     dead = np.argwhere(np.all(h == 0, axis=-1))
     if len(dead):
         raise _fail(name, call, f"position {dead[0][0]}, port {dead[0][1]} is all zero")
+    return h
+
+
+def _check_repeatable(model: Any, name: str, call: str, pos: np.ndarray, h: np.ndarray) -> None:
+    """The same answer a second time, and one position at a time."""
     again = np.asarray(model.frequency_response(pos, _OFFSETS_HZ, None))
     if not np.allclose(again, h, rtol=0, atol=1e-5 * np.abs(h).max()):  # float32 summation order aside
         raise _fail(name, call, "is not deterministic: a second call differs")
     one = np.concatenate(
-        [np.asarray(model.frequency_response(pos[i : i + 1], _OFFSETS_HZ, None)) for i in range(n_positions)]
+        [np.asarray(model.frequency_response(pos[i : i + 1], _OFFSETS_HZ, None)) for i in range(len(pos))]
     )
     if not np.allclose(one, h, rtol=1e-4, atol=1e-4 * np.abs(h).max()):
         raise _fail(name, call, "depends on how positions are batched (one at a time differs)")
+
+
+def _check_times(model: Any, name: str, call: str, pos: np.ndarray, want: tuple[int, ...]) -> None:
+    """Times given: the same shape, finite."""
     try:
-        ht = np.asarray(model.frequency_response(pos, _OFFSETS_HZ, np.arange(n_positions, dtype=float)))
+        ht = np.asarray(model.frequency_response(pos, _OFFSETS_HZ, np.arange(len(pos), dtype=float)))
     except Exception as exc:  # noqa: BLE001
         raise _fail(name, f"{call} with times_s", f"raised {type(exc).__name__}: {exc}") from exc
     if ht.shape != want or not np.isfinite(ht).all():
         raise _fail(name, f"{call} with times_s", f"shape {ht.shape} or non-finite values")
+
+
+def _check_continuous(model: Any, name: str, call: str, pos: np.ndarray, h: np.ndarray) -> None:
+    """1 mm apart, the responses correlate at least 0.9."""
     near = np.asarray(model.frequency_response(pos + np.array([1e-3, 0, 0]), _OFFSETS_HZ, None))
-    a, b = h.reshape(n_positions, -1), near.reshape(n_positions, -1)
+    a, b = h.reshape(len(pos), -1), near.reshape(len(pos), -1)
     rho = np.abs((a * b.conj()).sum(1)) / np.sqrt((np.abs(a) ** 2).sum(1) * (np.abs(b) ** 2).sum(1))
     if rho.min() < 0.9:
         raise _fail(
             name, call, f"not spatially continuous: 1 mm apart the responses correlate {rho.min():.2f}"
         )
-    outside = np.asarray(room.box_max_m, float) + 1.0
+
+
+def _check_outside(model: Any, name: str) -> None:
+    """A position outside the room is a ``ValueError``."""
+    outside = np.asarray(model.room.box_max_m, float) + 1.0
     try:
         model.frequency_response(outside[None], _OFFSETS_HZ, None)
     except ValueError:
-        pass
+        return
     except Exception as exc:  # noqa: BLE001
         raise _fail(
             name, "frequency_response(outside the room)", f"raised {type(exc).__name__}, want ValueError"
         ) from exc
-    else:
-        raise _fail(name, "frequency_response(outside the room)", f"accepted {outside.tolist()}")
-    if hasattr(model, "paths"):
-        paths = model.paths(pos)
-        delay, gain = np.asarray(paths.delay_s), np.asarray(paths.gain)
-        if delay.ndim != 2 or delay.shape[0] != n_positions or not (delay > 0).all():
-            raise _fail(name, "paths", f"delay_s must be positive [L, n_paths], got shape {delay.shape}")
-        if gain.shape != (n_positions, 4, delay.shape[1]):
-            raise _fail(name, "paths", f"gain shape {gain.shape}, want {(n_positions, 4, delay.shape[1])}")
+    raise _fail(name, "frequency_response(outside the room)", f"accepted {outside.tolist()}")
+
+
+def _check_paths(model: Any, name: str, pos: np.ndarray) -> None:
+    """The optional ``paths``: positive delays ``[L, n_paths]``, gains ``[L, 4, n_paths]``."""
+    n_positions = len(pos)
+    paths = model.paths(pos)
+    delay, gain = np.asarray(paths.delay_s), np.asarray(paths.gain)
+    if delay.ndim != 2 or delay.shape[0] != n_positions or not (delay > 0).all():
+        raise _fail(name, "paths", f"delay_s must be positive [L, n_paths], got shape {delay.shape}")
+    if gain.shape != (n_positions, 4, delay.shape[1]):
+        raise _fail(name, "paths", f"gain shape {gain.shape}, want {(n_positions, 4, delay.shape[1])}")

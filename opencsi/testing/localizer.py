@@ -13,6 +13,10 @@ from typing import Any
 
 import numpy as np
 
+from opencsi.errors import OpenCSIError
+from opencsi.localization.seam import check_predictions, run_localizer
+from opencsi.parts.localizer import LocalizerError, Snapshots, TrainConfig
+from opencsi.registry import make, make_localizer
 from opencsi.testing import ContractError, door
 
 
@@ -23,7 +27,6 @@ def _small_map(seed: int):
 
 
 def _split(fs, seed: int):
-    from opencsi.localization.seam import Snapshots
 
     locs = fs.locations()
     rng = np.random.default_rng(seed)
@@ -65,54 +68,25 @@ def check_localizer(
     ``deterministic = True`` gives the same predictions after a second fit. Returns what it measured
     (``median_error_m`` on the small map, ``fit_s``, ``predict_s``).
     """
-    from opencsi.errors import OpenCSIError
-    from opencsi.localization.seam import Snapshots, run_localizer
-    from opencsi.localization.train import TrainConfig
-    from opencsi.registry import make, make_localizer
-
     cfg = train or TrainConfig(lr=1e-3, batch_size=64, max_epochs=3, patience=2)
     label = name or (localizer if isinstance(localizer, str) else getattr(localizer, "__name__", None))
     label = label or type(localizer).__name__
 
-    def build(spec: str | type) -> Any:
-        if isinstance(spec, str):
-            return make_localizer(spec, params, seed=seed, train=cfg, name=label)
-        return make("localizer", spec, params, where=f"localizer.{label}", seed=seed, train=cfg)
+    def build() -> Any:
+        def make_one(spec: str | type) -> Any:
+            if isinstance(spec, str):
+                return make_localizer(spec, params, seed=seed, train=cfg, name=label)
+            return make("localizer", spec, params, where=f"localizer.{label}", seed=seed, train=cfg)
 
-    loc = door.build("localizer", "check_localizer", localizer, build)
+        return door.build("localizer", "check_localizer", localizer, make_one)
+
+    loc = build()
     fs = _small_map(seed)
     tr, va, te, true_m = _split(fs, seed)
-    copies = [a.copy() for a in (tr.features, tr.position_m, va.features, te.features)]
-    try:
-        out = run_localizer(loc, label, tr, va, te, budget_s=budget_s)
-    except OpenCSIError as exc:
-        raise ContractError(f"localizer {label!r}: {exc}") from exc
-    for a, b, what in zip(
-        copies,
-        (tr.features, tr.position_m, va.features, te.features),
-        ("training features", "training positions", "validation features", "query features"),
-        strict=True,
-    ):
-        if not np.array_equal(a, b):
-            raise ContractError(f"localizer {label!r}: fit/predict wrote into the {what} it was given")
-    one = Snapshots(te.features[:1], te.location_id[:1], te.snapshot_id[:1])
-    try:
-        p1 = loc.predict(one)
-    except Exception as exc:
-        raise ContractError(f"localizer {label!r}: predict of a single snapshot raised {exc!r}") from exc
-    from opencsi.localization.seam import LocalizerError, check_predictions
-
-    try:
-        check_predictions(label, p1, 1)
-    except LocalizerError as exc:
-        raise ContractError(f"localizer {label!r}: a single snapshot: {exc}") from exc
+    out = _check_fit_predict(loc, label, tr, va, te, budget_s)
+    _check_single(loc, label, te)
     if getattr(loc, "deterministic", False):
-        fresh = (
-            door.build("localizer", "check_localizer", localizer, build)
-            if isinstance(localizer, str | type)
-            else loc
-        )
-        again = run_localizer(fresh, label, tr, va, te)
+        again = run_localizer(build() if isinstance(localizer, str | type) else loc, label, tr, va, te)
         if not np.allclose(again.pred_m, out.pred_m):
             raise ContractError(
                 f"localizer {label!r}: declares deterministic = True but a second fit predicts "
@@ -120,3 +94,31 @@ def check_localizer(
             )
     err = np.linalg.norm(out.pred_m - true_m, axis=1)
     return {"median_error_m": float(np.median(err)), "fit_s": out.fit_s, "predict_s": out.predict_s}
+
+
+def _check_fit_predict(loc: Any, label: str, tr: Any, va: Any, te: Any, budget_s: float | None) -> Any:
+    """Fit and predict within the budget (the seam's own checks of the output), writing into nothing."""
+    given = (tr.features, tr.position_m, va.features, te.features)
+    copies = [a.copy() for a in given]
+    try:
+        out = run_localizer(loc, label, tr, va, te, budget_s=budget_s)
+    except OpenCSIError as exc:
+        raise ContractError(f"localizer {label!r}: {exc}") from exc
+    names = ("training features", "training positions", "validation features", "query features")
+    for a, b, what in zip(copies, given, names, strict=True):
+        if not np.array_equal(a, b):
+            raise ContractError(f"localizer {label!r}: fit/predict wrote into the {what} it was given")
+    return out
+
+
+def _check_single(loc: Any, label: str, te: Any) -> None:
+    """A query of one snapshot gives one finite position."""
+    one = Snapshots(te.features[:1], te.location_id[:1], te.snapshot_id[:1])
+    try:
+        p1 = loc.predict(one)
+    except Exception as exc:
+        raise ContractError(f"localizer {label!r}: predict of a single snapshot raised {exc!r}") from exc
+    try:
+        check_predictions(label, p1, 1)
+    except LocalizerError as exc:
+        raise ContractError(f"localizer {label!r}: a single snapshot: {exc}") from exc

@@ -101,6 +101,17 @@ def check_radio(
 
 
 def _check(radio: Radio, base: Path, n: int, min_fraction: float, close: bool) -> None:
+    _check_bad_counts(radio, base)
+    first = base / "first"
+    rec = radio.record(n, first, recording_id=0)
+    _check_files(radio, f"record({n}, {first})", rec, first, n, min_fraction)
+    _check_replaces(radio, first, rec, n, min_fraction)
+    if close:
+        _check_closing(radio, base, n)
+
+
+def _check_bad_counts(radio: Radio, base: Path) -> None:
+    """0, -1, 1.5 and True subframes are each a ``ValueError``."""
     for bad in (0, -1, 1.5, True):
         try:
             radio.record(bad, base / "bad")
@@ -112,22 +123,22 @@ def _check(radio: Radio, base: Path, n: int, min_fraction: float, close: bool) -
             ) from exc
         raise _fail(radio, f"record({bad!r}, ...)", "accepted it; n_subframes must be a positive integer")
 
-    first = base / "first"
-    call = f"record({n}, {first})"
-    rec = radio.record(n, first, recording_id=0)
-    _check_files(radio, call, rec, first, n, min_fraction)
 
-    # a second recording into the same folder replaces the three files: mark them first, so that a radio
-    # that appends (or leaves a file alone) shows the mark. Sizes prove nothing: a real-time radio such as
-    # srsue records what arrives until it is stopped, and a deterministic one repeats its first subframes
+def _check_replaces(radio: Radio, folder: Path, rec: Any, n: int, min_fraction: float) -> None:
+    """A second recording into the same folder replaces the three files.
+
+    They are marked first, so that a radio that appends (or leaves a file alone) shows the mark. Sizes
+    prove nothing: a real-time radio such as srsue records what arrives until it is stopped, and a
+    deterministic one repeats its first subframes.
+    """
     sentinel = b"check_radio: left over from before this recording\n"
     firsts = {}
     for p in (rec.ce_path, rec.else_path, rec.info_path):
         firsts[p.name] = p.read_bytes()
         p.write_bytes(sentinel)
-    call = f"record({n}, {first}) again"
-    rec2 = radio.record(n, first, recording_id=1)
-    _check_files(radio, call, rec2, first, n, min_fraction)
+    call = f"record({n}, {folder}) again"
+    rec2 = radio.record(n, folder, recording_id=1)
+    _check_files(radio, call, rec2, folder, n, min_fraction)
     for p in (rec2.ce_path, rec2.else_path, rec2.info_path):
         with p.open("rb") as fh:
             if fh.read(len(sentinel)) == sentinel:
@@ -150,20 +161,22 @@ def _check(radio: Radio, base: Path, n: int, min_fraction: float, close: bool) -
                     "recording replaces the files of a folder, it does not append",
                 )
 
-    if close:
+
+def _check_closing(radio: Radio, base: Path, n: int) -> None:
+    """``close()`` is safe twice and a closed radio refuses ``record`` with ``LifecycleError``."""
+    radio.close()
+    if not radio.closed:
+        raise _fail(radio, "close()", "radio.closed is False after close()")
+    try:
         radio.close()
-        if not radio.closed:
-            raise _fail(radio, "close()", "radio.closed is False after close()")
-        try:
-            radio.close()
-        except Exception as exc:
-            raise _fail(radio, "close() twice", f"raised {type(exc).__name__}: {exc}") from exc
-        try:
-            radio.record(n, base / "closed")
-        except LifecycleError:
-            return
-        except Exception as exc:
-            raise _fail(
-                radio, "record() after close()", f"raised {type(exc).__name__}, not LifecycleError"
-            ) from exc
-        raise _fail(radio, "record() after close()", "worked; a closed radio must refuse work")
+    except Exception as exc:
+        raise _fail(radio, "close() twice", f"raised {type(exc).__name__}: {exc}") from exc
+    try:
+        radio.record(n, base / "closed")
+    except LifecycleError:
+        return
+    except Exception as exc:
+        raise _fail(
+            radio, "record() after close()", f"raised {type(exc).__name__}, not LifecycleError"
+        ) from exc
+    raise _fail(radio, "record() after close()", "worked; a closed radio must refuse work")

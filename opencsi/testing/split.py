@@ -13,6 +13,7 @@ from typing import Any
 
 import numpy as np
 
+from opencsi.parts.split import Split
 from opencsi.registry import make, make_split
 from opencsi.testing import ContractError, door
 
@@ -34,7 +35,7 @@ def _maps() -> list[tuple[str, Any]]:
 def _build(split: str | type) -> Any:
     """A protocol from a spec (``NAME[:ARG]``) or a class (built with no argument)."""
     if isinstance(split, str):
-        return make_split(split)
+        return make_split(split, where="check_split")
     return make("split", split, where="check_split")
 
 
@@ -63,8 +64,7 @@ def check_split(split: Any, *, scale: str = "smoke") -> dict[str, Any]:
     scale and their dispositions, never on global random state), and a hash must survive a JSON round trip.
     Returns what it saw per map (split names and test counts).
     """
-    from opencsi.experiments.runner import SCALES
-    from opencsi.experiments.splits import Split
+    from opencsi.experiments.runner import SCALES  # the experiments layer: only when a split is checked
 
     protocol = _protocol(split)
     label = getattr(protocol, "label", repr(protocol))
@@ -75,51 +75,57 @@ def check_split(split: Any, *, scale: str = "smoke") -> dict[str, Any]:
         if not isinstance(got, list) or not all(isinstance(s, Split) for s in got):
             raise ContractError(
                 f"check_split({label}): splits() on {what} returned {type(got).__name__}, "
-                "not a list of opencsi.experiments.splits.Split"
+                "not a list of opencsi.parts.split.Split"
             )
-        if not got:
-            seen[what] = []
-            continue
-        names = [s.name for s in got]
-        if len(set(names)) != len(names):
-            raise ContractError(f"check_split({label}): on {what} two splits share a name: {names}")
-        for s in got:
-            for part in ("train", "val", "test"):
-                ids = getattr(s, part)
-                stray = np.setdiff1d(ids, locs.ids)
-                if stray.size:
-                    raise ContractError(
-                        f"check_split({label}): split {s.name} on {what}: {part} holds "
-                        f"{stray.size} ids that are not locations of the map, e.g. {stray[0]}"
-                    )
-            if not (s.train.size and s.test.size):
-                raise ContractError(
-                    f"check_split({label}): split {s.name} on {what} has an empty "
-                    f"{'train' if not s.train.size else 'test'} set"
-                )
-            lr = protocol.lr(s)
-            if not (isinstance(lr, float | int) and np.isfinite(lr) and lr > 0):
-                raise ContractError(f"check_split({label}): lr({s.name}) = {lr!r}, not a positive number")
-            if Split.from_json(s.to_json()).hash != s.hash:
-                raise ContractError(
-                    f"check_split({label}): split {s.name}'s hash changes in a JSON round trip"
-                )
-        # global random state must not matter: the second call runs after numpy's legacy generator moved
-        state = np.random.get_state()  # noqa: NPY002 - the legacy global state is what is tested
-        np.random.seed(12345)  # noqa: NPY002
-        try:
-            again = protocol.splits(locs, sc, sha="check")
-        finally:
-            np.random.set_state(state)  # noqa: NPY002
-        fresh = _rebuilt(split, protocol).splits(locs, sc, sha="check")
-        for other, how in ((again, "a second call"), (fresh, "a freshly built protocol")):
-            if [s.hash for s in other] != [s.hash for s in got]:
-                raise ContractError(
-                    f"check_split({label}): {how} on {what} gives other splits (hashes "
-                    f"{[s.hash for s in other]} != {[s.hash for s in got]}): draw only from "
-                    "generators seeded by the disposition"
-                )
+        if got:
+            _check_splits(protocol, label, what, locs, got)
+            _check_reproducible(split, protocol, label, what, locs, sc, got)
         seen[what] = [(s.name, int(s.test.size)) for s in got]
     if not any(seen.values()):
         raise ContractError(f"check_split({label}): no split on either small map ({', '.join(seen)})")
     return seen
+
+
+def _check_splits(protocol: Any, label: str, what: str, locs: Any, got: list[Split]) -> None:
+    """Unique names; the map's own ids; non-empty train and test; a positive lr; a stable hash."""
+    names = [s.name for s in got]
+    if len(set(names)) != len(names):
+        raise ContractError(f"check_split({label}): on {what} two splits share a name: {names}")
+    for s in got:
+        for part in ("train", "val", "test"):
+            stray = np.setdiff1d(getattr(s, part), locs.ids)
+            if stray.size:
+                raise ContractError(
+                    f"check_split({label}): split {s.name} on {what}: {part} holds "
+                    f"{stray.size} ids that are not locations of the map, e.g. {stray[0]}"
+                )
+        if not (s.train.size and s.test.size):
+            raise ContractError(
+                f"check_split({label}): split {s.name} on {what} has an empty "
+                f"{'train' if not s.train.size else 'test'} set"
+            )
+        lr = protocol.lr(s)
+        if not (isinstance(lr, float | int) and np.isfinite(lr) and lr > 0):
+            raise ContractError(f"check_split({label}): lr({s.name}) = {lr!r}, not a positive number")
+        if Split.from_json(s.to_json()).hash != s.hash:
+            raise ContractError(f"check_split({label}): split {s.name}'s hash changes in a JSON round trip")
+
+
+def _check_reproducible(
+    split: Any, protocol: Any, label: str, what: str, locs: Any, sc: Any, got: list[Split]
+) -> None:
+    """A second call (after numpy's global state moved) and a fresh protocol give the same hashes."""
+    state = np.random.get_state()  # noqa: NPY002 - the legacy global state is what is tested
+    np.random.seed(12345)  # noqa: NPY002
+    try:
+        again = protocol.splits(locs, sc, sha="check")
+    finally:
+        np.random.set_state(state)  # noqa: NPY002
+    fresh = _rebuilt(split, protocol).splits(locs, sc, sha="check")
+    for other, how in ((again, "a second call"), (fresh, "a freshly built protocol")):
+        if [s.hash for s in other] != [s.hash for s in got]:
+            raise ContractError(
+                f"check_split({label}): {how} on {what} gives other splits (hashes "
+                f"{[s.hash for s in other]} != {[s.hash for s in got]}): draw only from "
+                "generators seeded by the disposition"
+            )

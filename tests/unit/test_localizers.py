@@ -27,10 +27,10 @@ def test_every_built_in_method_passes_the_localizer_contract(name):
     assert np.isfinite(got["median_error_m"])
 
 
-def test_the_method_lists_come_from_the_registry():
-    from opencsi.registry import LOCALIZERS
+def test_the_method_lists_come_from_the_localizer_declaration():
+    from opencsi.parts.kinds import TABLES
 
-    assert ALL_METHODS == tuple(LOCALIZERS.builtins)
+    assert ALL_METHODS == tuple(TABLES["localizer"].builtins)
     assert set(LITERATURE_METHODS) <= set(ALL_METHODS)
     assert {"paper-cnn", "knn", "gated-knn", "knn-cnn", "inv-cnn"} <= set(ALL_METHODS)
 
