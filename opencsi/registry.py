@@ -304,7 +304,9 @@ class PartChoice:
         """``robot 'slipbot.py:SlipRobot' (SlipRobot)``, ``radio none``."""
         if self.cls is None:
             return f"{self.kind} {self.spec}"
-        return f"{self.kind} {self.spec!r} ({self.cls.__module__}.{self.cls.__qualname__})"
+        return (
+            f"{self.kind} {self.spec!r} ({plugins.module_label(self.cls.__module__)}:{self.cls.__qualname__})"
+        )
 
 
 def check_config(config: Config) -> list[PartChoice]:

@@ -51,9 +51,7 @@ def run(args: argparse.Namespace) -> int:
             sys.stdout.write(f"# {part + ':':<{width + 1}} {where}\n")
         sys.stdout.write(dumps_toml(config))
     else:
-        print(
-            f"{config.source or 'built-in defaults'}: ok (backend {config.backend}, robot {config.robot.url})"
-        )
+        print(f"{config.source or 'built-in defaults'}: ok (backend {config.backend}); a run builds:")
         for part in parts:
             print(f"  {part.describe()}")
     return 0

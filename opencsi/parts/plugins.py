@@ -260,15 +260,15 @@ def _describe(obj: Any) -> str:
     if inspect.isbuiltin(obj):
         return f"the built-in function {getattr(obj, '__module__', None) or '?'}.{_qualname(obj)}"
     if inspect.isfunction(obj):
-        return f"the function {_home(obj.__module__)}.{obj.__qualname__}"
+        return f"the function {module_label(obj.__module__)}.{obj.__qualname__}"
     if inspect.ismodule(obj):
-        return f"the module {_home(obj.__name__)}"
+        return f"the module {module_label(obj.__name__)}"
     if isinstance(obj, type):
-        return f"the class {_home(obj.__module__)}.{obj.__qualname__}"
+        return f"the class {module_label(obj.__module__)}.{obj.__qualname__}"
     return f"a {type(obj).__name__} object"
 
 
-def _home(module_name: str) -> str:
+def module_label(module_name: str) -> str:
     """A module as a user knows it: a plugin file by its path, not the name it was loaded under."""
     module = sys.modules.get(module_name)
     if module_name.startswith("opencsi_plugin_") and getattr(module, "__file__", None):

@@ -67,7 +67,8 @@ def test_the_example_radio_passes_check_radio(lab):
 
 def test_config_check_names_a_misspelt_parameter_and_a_run_a_bad_value(lab):
     r = run(lab, "-m", "opencsi", "config", "check", "lab.toml")
-    assert r.returncode == 0 and ": ok (backend sim" in r.stdout, r.stderr
+    assert r.returncode == 0 and ": ok (backend sim); a run builds:" in r.stdout, r.stderr
+    assert "radio 'losradio.py:LosRadio' (" in r.stdout and "LosRadio)" in r.stdout, r.stdout
     text = (lab / "slip.toml").read_text()
     (lab / "typo.toml").write_text(text.replace("slip = 0.03", "slp = 0.03"))
     r = run(lab, "-m", "opencsi", "config", "check", "typo.toml")
