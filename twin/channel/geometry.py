@@ -27,6 +27,7 @@ import numpy as np
 from opencsi.core.paths import asset, builtin_names, is_name, resolve
 from opencsi.errors import ConfigError
 from opencsi.twin.channel.materials import relative_permittivity
+from opencsi.twin.channel.mesh import load_mesh_scene
 from opencsi.twin.channel.obstacles import Obstacle, sample_surfaces
 
 #: the room library (``assets/rooms/<name>/room.toml``, each with its README and measured statistics)
@@ -311,41 +312,74 @@ def load_room(name_or_path: str | Path, base_dir: Path | str | None = None) -> R
         ConfigError: the file is missing or a key is wrong; the message names the file and key.
     """
     path = room_path(name_or_path, base_dir)
-    with path.open("rb") as fh:
-        try:
-            doc = tomllib.load(fh)
-        except tomllib.TOMLDecodeError as exc:
-            raise ConfigError(f"{path}: not valid TOML: {exc}") from None
-        except UnicodeDecodeError as exc:
-            raise ConfigError(f"{path}: not UTF-8 text (offset {exc.start}); a TOML file is UTF-8") from None
+    doc = _read_room_file(path)
     where = str(path)
     _check_room_keys(doc, where)
     try:
-        if "mesh" in doc:
-            from opencsi.twin.channel.mesh import load_mesh_scene
-
-            scene = load_mesh_scene(path.parent / str(doc["mesh"]), doc.get("mesh_materials", {}), where)
-            box_min, box_max, materials = scene.box_min_m, scene.box_max_m, scene.materials
-            furniture: tuple[Box, ...] = ()
-            obstacles = scene.obstacles
-        else:
-            box_min, box_max, materials, furniture = _box_room(doc, where)
-            obstacles = tuple(b.obstacle() for b in furniture)
-        dots = tuple(
-            Dot(
-                name=str(d.get("name", f"dot{i}")),
-                position_m=_vec(d, "position_m", 3, f"{where} [[dots]] #{i}"),
-                polarization_deg=tuple(float(x) for x in d.get("polarization_deg", (45.0, -45.0))),
-                front_to_back_db=float(d.get("front_to_back_db", 20.0)),
-            )
-            for i, d in enumerate(doc["dots"])
-        )
+        box_min, box_max, materials, furniture, obstacles = _room_body(doc, path, where)
+        dots = _room_dots(doc, where)
         sc = doc.get("scatterers", {})  # a room without scatterers is a sensible default
         survey = doc["survey_area"]
         survey_min = _vec(survey, "min_m", 2, f"{where} [survey_area]")
         survey_max = _vec(survey, "max_m", 2, f"{where} [survey_area]")
     except KeyError as exc:
         raise ConfigError(f"{where}: missing key {exc.args[0]!r}") from None
+    _check_dots(dots, box_min, box_max, where)
+    _check_survey_area(survey_min, survey_max, box_min, box_max, where)
+    return Room(
+        name=path.parent.name if path.name == "room.toml" else path.stem,
+        box_min_m=box_min,
+        box_max_m=box_max,
+        materials=materials,
+        dots=dots,
+        furniture=furniture,
+        scatterers=_room_scatterers(sc, furniture, obstacles, box_min, box_max),
+        survey_min_m=survey_min,
+        survey_max_m=survey_max,
+        source=str(path),
+        obstacles=obstacles,
+        mesh=str(path.parent / str(doc["mesh"])) if "mesh" in doc else "",
+        description=str(doc.get("description", "")),
+    )
+
+
+def _read_room_file(path: Path) -> dict:
+    """The parsed TOML of a room file; a ConfigError naming the file when it is not TOML or not UTF-8."""
+    with path.open("rb") as fh:
+        try:
+            return tomllib.load(fh)
+        except tomllib.TOMLDecodeError as exc:
+            raise ConfigError(f"{path}: not valid TOML: {exc}") from None
+        except UnicodeDecodeError as exc:
+            raise ConfigError(f"{path}: not UTF-8 text (offset {exc.start}); a TOML file is UTF-8") from None
+
+
+def _room_body(
+    doc: dict, path: Path, where: str
+) -> tuple[np.ndarray, np.ndarray, tuple[str, ...], tuple[Box, ...], tuple[Obstacle, ...]]:
+    """The room's box, wall materials, furniture and obstacles, from its mesh scene or its own boxes."""
+    if "mesh" in doc:
+        scene = load_mesh_scene(path.parent / str(doc["mesh"]), doc.get("mesh_materials", {}), where)
+        return scene.box_min_m, scene.box_max_m, scene.materials, (), scene.obstacles
+    box_min, box_max, materials, furniture = _box_room(doc, where)
+    return box_min, box_max, materials, furniture, tuple(b.obstacle() for b in furniture)
+
+
+def _room_dots(doc: dict, where: str) -> tuple[Dot, ...]:
+    """The room's ``[[dots]]`` as :class:`Dot` values (a KeyError for a missing key)."""
+    return tuple(
+        Dot(
+            name=str(d.get("name", f"dot{i}")),
+            position_m=_vec(d, "position_m", 3, f"{where} [[dots]] #{i}"),
+            polarization_deg=tuple(float(x) for x in d.get("polarization_deg", (45.0, -45.0))),
+            front_to_back_db=float(d.get("front_to_back_db", 20.0)),
+        )
+        for i, d in enumerate(doc["dots"])
+    )
+
+
+def _check_dots(dots: tuple[Dot, ...], box_min: np.ndarray, box_max: np.ndarray, where: str) -> None:
+    """Refuse a room whose Dots do not give the cell's ports or sit outside its box."""
     if not dots:
         raise ConfigError(f"{where}: no [[dots]]: a room needs at least one Radio Dot")
     n_ports = sum(len(d.polarization_deg) for d in dots)
@@ -361,6 +395,12 @@ def load_room(name_or_path: str | Path, base_dir: Path | str | None = None) -> R
                 f"{where}: dot {d.name!r} at {d.position_m.tolist()} is outside the room "
                 f"{box_min.tolist()} .. {box_max.tolist()}"
             )
+
+
+def _check_survey_area(
+    survey_min: np.ndarray, survey_max: np.ndarray, box_min: np.ndarray, box_max: np.ndarray, where: str
+) -> None:
+    """Refuse an empty survey area or one outside the room's floor."""
     if np.any(survey_max <= survey_min):
         raise ConfigError(
             f"{where} [survey_area]: max_m must exceed min_m, got {survey_min.tolist()} .. "
@@ -372,6 +412,15 @@ def load_room(name_or_path: str | Path, base_dir: Path | str | None = None) -> R
             f"floor {box_min[:2].tolist()} .. {box_max[:2].tolist()}"
         )
 
+
+def _room_scatterers(
+    sc: dict,
+    furniture: tuple[Box, ...],
+    obstacles: tuple[Obstacle, ...],
+    box_min: np.ndarray,
+    box_max: np.ndarray,
+) -> Scatterers:
+    """The room's fixed point scatterers, drawn from its ``[scatterers]`` table's own seed."""
     rng = np.random.default_rng(int(sc.get("seed", 0)))
     n_furn = int(sc.get("on_furniture", 0))
     n_wall = int(sc.get("on_walls", 0))
@@ -397,22 +446,7 @@ def load_room(name_or_path: str | Path, base_dir: Path | str | None = None) -> R
     phases = np.exp(2j * np.pi * rng.random((n_sc, 2, 2)))
     mag = np.ones((n_sc, 2, 2))
     mag[:, 0, 1] = mag[:, 1, 0] = 10 ** (-xpr_db / 20)
-    jones = mag * phases
-    return Room(
-        name=path.parent.name if path.name == "room.toml" else path.stem,
-        box_min_m=box_min,
-        box_max_m=box_max,
-        materials=materials,
-        dots=dots,
-        furniture=furniture,
-        scatterers=Scatterers(position_m=position, amplitude_m=amplitude, jones=jones),
-        survey_min_m=survey_min,
-        survey_max_m=survey_max,
-        source=str(path),
-        obstacles=obstacles,
-        mesh=str(path.parent / str(doc["mesh"])) if "mesh" in doc else "",
-        description=str(doc.get("description", "")),
-    )
+    return Scatterers(position_m=position, amplitude_m=amplitude, jones=mag * phases)
 
 
 def survey_grid(

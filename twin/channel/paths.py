@@ -32,7 +32,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from opencsi.twin.channel.bounces import bounce_sequence, image_path_jones, image_path_vertices
-from opencsi.twin.channel.geometry import Room, relative_permittivity
+from opencsi.twin.channel.geometry import Dot, Room, relative_permittivity
 from opencsi.twin.channel.obstacles import moving_box_loss_db, segment_loss_db
 
 C_M_S = 299_792_458.0
@@ -156,67 +156,18 @@ def compute_paths(
     rx = np.asarray(positions_m, dtype=np.float64)
     if rx.ndim != 2 or rx.shape[1] != 3:
         raise ValueError(f"positions_m must be [L, 3], got shape {rx.shape}")
-    lam = C_M_S / fc_hz
     eta = np.array([relative_permittivity(m, fc_hz) for m in room.materials])  # [6]
     r_vec = _pol_vector(rx_polarization_deg)  # [2]
-    L = len(rx)
     delays, gains, path_dot, is_los = [], [], [], []
     port_dot = np.concatenate([np.full(len(d.polarization_deg), i) for i, d in enumerate(room.dots)])
-    n_ports = len(port_dot)
-    sc = room.scatterers
     for di, dot in enumerate(room.dots):
-        t_vec = _pol_vector(np.asarray(dot.polarization_deg))  # [n_dot_ports, 2]
-        ports = np.flatnonzero(port_dot == di)
-        img = image_sources(dot.position_m, room.box_min_m, room.box_max_m, max_order)
-        d = rx[:, None, :] - img.position_m[None, :, :]  # [L, n_img, 3]
-        dist = np.linalg.norm(d, axis=-1)  # [L, n_img]
-        t_hit, axis_hit = bounce_sequence(img, rx, room.box_min_m, room.box_max_m, max_order)
-        jones = image_path_jones(d / dist[..., None], img.parity, axis_hit, eta)  # [L, n_img, 2, 2]
-        dep_z = d[..., 2] / dist * img.parity[None, :, 2]
-        spread = lam / (4 * np.pi * dist) * dot_pattern(dep_z, dot.front_to_back_db)
-        # gain per port: r^T M t, M the path's Jones matrix (theta, phi components at both ends)
-        g_img = spread[:, None, :] * np.einsum("a,lnab,pb->lpn", r_vec, jones, t_vec)
-        if blocking and room.obstacles:
-            verts = image_path_vertices(img, rx, t_hit, room.box_min_m, room.box_max_m)
-            loss = segment_loss_db(verts[:, :, :-1], verts[:, :, 1:], room.obstacles, fc_hz).sum(axis=-1)
-            g_img = g_img * (10 ** (-loss / 20))[:, None, :]
-        if moving:
-            verts = image_path_vertices(img, rx, t_hit, room.box_min_m, room.box_max_m)
-            loss = moving_box_loss_db(verts[:, :, :-1], verts[:, :, 1:], moving).sum(axis=-1)
-            g_img = g_img * (10 ** (-loss / 20))[:, None, :]
-        blocks_delay = [dist / C_M_S]
-        blocks_gain = [g_img]
-        n_img = len(img.position_m)
-        if scatterers and len(sc.position_m):
-            d1 = np.linalg.norm(sc.position_m - dot.position_m, axis=-1)  # [S]
-            d2 = np.linalg.norm(rx[:, None, :] - sc.position_m[None], axis=-1)  # [L, S]
-            dep_z = (sc.position_m[:, 2] - dot.position_m[2]) / d1
-            amp = lam / (4 * np.pi) * sc.amplitude_m * dot_pattern(dep_z, dot.front_to_back_db) / (d1 * d2)
-            if blocking and room.obstacles:
-                leg1 = segment_loss_db(dot.position_m[None], sc.position_m, room.obstacles, fc_hz)  # [S]
-                leg2 = segment_loss_db(
-                    np.broadcast_to(sc.position_m[None], (L, *sc.position_m.shape)),
-                    np.broadcast_to(rx[:, None, :], (L, *sc.position_m.shape)),
-                    room.obstacles,
-                    fc_hz,
-                )
-                amp = amp * 10 ** (-(leg1[None] + leg2) / 20)
-            if moving:
-                shape = (L, *sc.position_m.shape)
-                leg1 = moving_box_loss_db(
-                    np.broadcast_to(dot.position_m, shape), np.broadcast_to(sc.position_m, shape), moving
-                )
-                leg2 = moving_box_loss_db(
-                    np.broadcast_to(sc.position_m, shape), np.broadcast_to(rx[:, None], shape), moving
-                )
-                amp = amp * 10 ** (-(leg1 + leg2) / 20)
-            pol = np.einsum("a,sab,pb->ps", r_vec, sc.jones, t_vec)  # [n_dot_ports, S]
-            blocks_delay.append((d1 + d2) / C_M_S)
-            blocks_gain.append(amp[:, None, :] * pol[None])
-        n_block = n_img + (len(sc.position_m) if scatterers else 0)
-        g_full = np.zeros((L, n_ports, n_block), dtype=np.complex128)
-        g_full[:, ports, :] = np.concatenate(blocks_gain, axis=-1)
-        delays.append(np.concatenate(blocks_delay, axis=-1))
+        blocks = [_image_paths(room, dot, rx, r_vec, eta, fc_hz, max_order, blocking, moving)]
+        if scatterers and len(room.scatterers.position_m):
+            blocks.append(_scatterer_paths(room, dot, rx, r_vec, fc_hz, blocking, moving))
+        n_block = blocks[0][1].shape[-1] + (len(room.scatterers.position_m) if scatterers else 0)
+        g_full = np.zeros((len(rx), len(port_dot), n_block), dtype=np.complex128)
+        g_full[:, np.flatnonzero(port_dot == di), :] = np.concatenate([g for _, g in blocks], axis=-1)
+        delays.append(np.concatenate([t for t, _ in blocks], axis=-1))
         gains.append(g_full)
         path_dot.append(np.full(n_block, di))
         los = np.zeros(n_block, dtype=bool)
@@ -230,6 +181,74 @@ def compute_paths(
         is_los=np.concatenate(is_los),
         fc_hz=fc_hz,
     )
+
+
+def _image_paths(
+    room: Room,
+    dot: Dot,
+    rx: np.ndarray,
+    r_vec: np.ndarray,
+    eta: np.ndarray,
+    fc_hz: float,
+    max_order: int,
+    blocking: bool,
+    moving: tuple,
+) -> tuple[np.ndarray, np.ndarray]:
+    """One Dot's image paths: delays ``[L, n_img]`` s and gains ``[L, n_dot_ports, n_img]``."""
+    lam = C_M_S / fc_hz
+    t_vec = _pol_vector(np.asarray(dot.polarization_deg))  # [n_dot_ports, 2]
+    img = image_sources(dot.position_m, room.box_min_m, room.box_max_m, max_order)
+    d = rx[:, None, :] - img.position_m[None, :, :]  # [L, n_img, 3]
+    dist = np.linalg.norm(d, axis=-1)  # [L, n_img]
+    t_hit, axis_hit = bounce_sequence(img, rx, room.box_min_m, room.box_max_m, max_order)
+    jones = image_path_jones(d / dist[..., None], img.parity, axis_hit, eta)  # [L, n_img, 2, 2]
+    dep_z = d[..., 2] / dist * img.parity[None, :, 2]
+    spread = lam / (4 * np.pi * dist) * dot_pattern(dep_z, dot.front_to_back_db)
+    # gain per port: r^T M t, M the path's Jones matrix (theta, phi components at both ends)
+    g_img = spread[:, None, :] * np.einsum("a,lnab,pb->lpn", r_vec, jones, t_vec)
+    if blocking and room.obstacles:
+        verts = image_path_vertices(img, rx, t_hit, room.box_min_m, room.box_max_m)
+        loss = segment_loss_db(verts[:, :, :-1], verts[:, :, 1:], room.obstacles, fc_hz).sum(axis=-1)
+        g_img = g_img * (10 ** (-loss / 20))[:, None, :]
+    if moving:
+        verts = image_path_vertices(img, rx, t_hit, room.box_min_m, room.box_max_m)
+        loss = moving_box_loss_db(verts[:, :, :-1], verts[:, :, 1:], moving).sum(axis=-1)
+        g_img = g_img * (10 ** (-loss / 20))[:, None, :]
+    return dist / C_M_S, g_img
+
+
+def _scatterer_paths(
+    room: Room, dot: Dot, rx: np.ndarray, r_vec: np.ndarray, fc_hz: float, blocking: bool, moving: tuple
+) -> tuple[np.ndarray, np.ndarray]:
+    """One Dot's single-bounce scatterer paths: delays ``[L, S]`` s and gains ``[L, n_dot_ports, S]``."""
+    lam = C_M_S / fc_hz
+    sc = room.scatterers
+    L = len(rx)
+    t_vec = _pol_vector(np.asarray(dot.polarization_deg))  # [n_dot_ports, 2]
+    d1 = np.linalg.norm(sc.position_m - dot.position_m, axis=-1)  # [S]
+    d2 = np.linalg.norm(rx[:, None, :] - sc.position_m[None], axis=-1)  # [L, S]
+    dep_z = (sc.position_m[:, 2] - dot.position_m[2]) / d1
+    amp = lam / (4 * np.pi) * sc.amplitude_m * dot_pattern(dep_z, dot.front_to_back_db) / (d1 * d2)
+    if blocking and room.obstacles:
+        leg1 = segment_loss_db(dot.position_m[None], sc.position_m, room.obstacles, fc_hz)  # [S]
+        leg2 = segment_loss_db(
+            np.broadcast_to(sc.position_m[None], (L, *sc.position_m.shape)),
+            np.broadcast_to(rx[:, None, :], (L, *sc.position_m.shape)),
+            room.obstacles,
+            fc_hz,
+        )
+        amp = amp * 10 ** (-(leg1[None] + leg2) / 20)
+    if moving:
+        shape = (L, *sc.position_m.shape)
+        leg1 = moving_box_loss_db(
+            np.broadcast_to(dot.position_m, shape), np.broadcast_to(sc.position_m, shape), moving
+        )
+        leg2 = moving_box_loss_db(
+            np.broadcast_to(sc.position_m, shape), np.broadcast_to(rx[:, None], shape), moving
+        )
+        amp = amp * 10 ** (-(leg1 + leg2) / 20)
+    pol = np.einsum("a,sab,pb->ps", r_vec, sc.jones, t_vec)  # [n_dot_ports, S]
+    return (d1 + d2) / C_M_S, amp[:, None, :] * pol[None]
 
 
 def _uniform_runs(f: np.ndarray) -> list[tuple[int, int]]:
