@@ -170,71 +170,27 @@ def assemble_csi(
     ut, rep.n_tti_wraps = unwrap_tti(records.tti)
     inr = sc < n_sc
     rep.n_out_of_range = int(inr.shape[0] - np.count_nonzero(inr))
-    amp, ph, flagged = records.amplitude, records.phase, records.flagged
-    # a record directly followed (no gap) by a record of another TTI, other than the normal step from
-    # the last subcarrier to subcarrier 0, may be half of one record and half of another: two writer
-    # threads' buffers interleaved and their cuts lined up. It is re-estimated from its neighbours.
-    if sc.shape[0] > 1:
-        contiguous = np.diff(records.offset) == CE_RECORD_BYTES
-        switch = records.tti[1:] != records.tti[:-1]
-        normal = (sc[:-1] == n_sc - 1) & (sc[1:] == 0)
-        suspect = np.zeros(sc.shape[0], dtype=bool)
-        suspect[:-1] = contiguous & switch & ~normal
-        rep.n_suspect = int(np.count_nonzero(suspect))
-        if rep.n_suspect:
-            flagged = flagged | suspect[:, None]
+    amp, ph, flagged = (
+        records.amplitude,
+        records.phase,
+        records.flagged | _suspect_records(records, n_sc, rep),
+    )
     if rep.n_out_of_range:
         ut, sc, amp, ph, flagged = ut[inr], sc[inr], amp[inr], ph[inr], flagged[inr]
-    empty = np.zeros((0, N_PORTS, n_sc), np.float32)
     if ut.shape[0] == 0 or n_sc == 0:
-        return Measurements(
-            np.zeros(0, np.int32),
-            np.zeros(0, np.int64),
-            empty,
-            empty.copy(),
-            np.zeros((0, N_PORTS, n_sc), bool),
-            rep,
-        )
-    # dense subframe index: TTIs span a small range, so a lookup table beats sorting
-    t0 = int(ut.min())
-    span = int(ut.max()) - t0 + 1
-    present = np.zeros(span, dtype=bool)
-    present[ut - t0] = True
-    sf_of = np.cumsum(present) - 1
-    inv = sf_of[ut - t0]
-    sf_tti = np.flatnonzero(present) + t0
+        return _no_measurements(n_sc, rep)
+    inv, sf_tti = _subframe_index(ut)
+    inv, sc, amp, ph, flagged = _first_of_duplicates(inv, sc, amp, ph, flagged, n_sc, rep)
     n_sf = sf_tti.shape[0]
-    flat = inv * n_sc + sc
-    first = None
-    if flat.shape[0] > 1 and not np.all(np.diff(flat) > 0):
-        _, first = np.unique(flat, return_index=True)
-        rep.n_duplicates = int(flat.shape[0] - first.shape[0])
-        if rep.n_duplicates:
-            first.sort()
-            inv, sc, amp, ph, flagged = inv[first], sc[first], amp[first], ph[first], flagged[first]
-    A = np.full((n_sf, N_PORTS, n_sc), np.nan, dtype=np.float32)
-    P = np.full((n_sf, N_PORTS, n_sc), np.nan, dtype=np.float32)
-    A[inv, :, sc] = amp
-    P[inv, :, sc] = ph
-    bad = np.ones((n_sf, N_PORTS, n_sc), dtype=bool)
-    bad[inv, :, sc] = flagged
+    A, P, bad = _grid(inv, sc, amp, ph, flagged, n_sf, n_sc)
     frac = bad.sum(axis=2).max(axis=1) / n_sc  # [n_sf] worst port
     keep = frac <= max_repair_fraction
     rep.n_dropped_incomplete = int(n_sf - np.count_nonzero(keep))
     rep.dropped_tti = sf_tti[~keep]
     if rep.n_dropped_incomplete:
         A, P, bad, sf_tti = A[keep], P[keep], bad[keep], sf_tti[keep]
-    need = np.flatnonzero(bad.any(axis=(1, 2)))
-    if need.shape[0]:
-        b = bad[need]
-        a_fix = interpolate_bad(np.where(b, 0, A[need]), b)
-        # phase through the complex value, so that interpolation across a +-pi wrap is right
-        c = np.exp(1j * np.where(b, 0, P[need]).astype(np.float64))
-        p_fix = np.angle(interpolate_bad(c, b)).astype(np.float32)
-        A[need] = np.where(b, a_fix, A[need])
-        P[need] = np.where(b, p_fix, P[need])
     rep.n_measurements = int(A.shape[0])
-    rep.n_repaired = int(need.shape[0])
+    rep.n_repaired = _repair(A, P, bad)
     rep.n_repaired_values = int(np.count_nonzero(bad))
     return Measurements(
         tti=(sf_tti % TTI_MODULO).astype(np.int32),
@@ -244,3 +200,96 @@ def assemble_csi(
         repaired=bad,
         report=rep,
     )
+
+
+def _no_measurements(n_sc: int, rep: AssembleReport) -> Measurements:
+    """The measurements of a file with no record to place: zero of each, ``n_sc`` subcarriers wide."""
+    empty = np.zeros((0, N_PORTS, n_sc), np.float32)
+    return Measurements(
+        np.zeros(0, np.int32),
+        np.zeros(0, np.int64),
+        empty,
+        empty.copy(),
+        np.zeros((0, N_PORTS, n_sc), bool),
+        rep,
+    )
+
+
+def _suspect_records(records: CeRecords, n_sc: int, rep: AssembleReport) -> np.ndarray:
+    """``[n_records, 1]`` bool: records that may be torn halves of two (counted in ``rep.n_suspect``)."""
+    # a record directly followed (no gap) by a record of another TTI, other than the normal step from
+    # the last subcarrier to subcarrier 0, may be half of one record and half of another: two writer
+    # threads' buffers interleaved and their cuts lined up. It is re-estimated from its neighbours.
+    sc = records.sc
+    suspect = np.zeros(sc.shape[0], dtype=bool)
+    if sc.shape[0] > 1:
+        contiguous = np.diff(records.offset) == CE_RECORD_BYTES
+        switch = records.tti[1:] != records.tti[:-1]
+        normal = (sc[:-1] == n_sc - 1) & (sc[1:] == 0)
+        suspect[:-1] = contiguous & switch & ~normal
+        rep.n_suspect = int(np.count_nonzero(suspect))
+    return suspect[:, None]
+
+
+def _subframe_index(ut: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Each record's dense subframe index and each subframe's unwrapped TTI."""
+    # dense subframe index: TTIs span a small range, so a lookup table beats sorting
+    t0 = int(ut.min())
+    span = int(ut.max()) - t0 + 1
+    present = np.zeros(span, dtype=bool)
+    present[ut - t0] = True
+    sf_of = np.cumsum(present) - 1
+    return sf_of[ut - t0], np.flatnonzero(present) + t0
+
+
+def _first_of_duplicates(
+    inv: np.ndarray,
+    sc: np.ndarray,
+    amp: np.ndarray,
+    ph: np.ndarray,
+    flagged: np.ndarray,
+    n_sc: int,
+    rep: AssembleReport,
+) -> tuple[np.ndarray, ...]:
+    """The records with the first of every duplicated (subframe, SC_ID) kept (counted in ``rep``)."""
+    flat = inv * n_sc + sc
+    if flat.shape[0] > 1 and not np.all(np.diff(flat) > 0):
+        _, first = np.unique(flat, return_index=True)
+        rep.n_duplicates = int(flat.shape[0] - first.shape[0])
+        if rep.n_duplicates:
+            first.sort()
+            return inv[first], sc[first], amp[first], ph[first], flagged[first]
+    return inv, sc, amp, ph, flagged
+
+
+def _grid(
+    inv: np.ndarray,
+    sc: np.ndarray,
+    amp: np.ndarray,
+    ph: np.ndarray,
+    flagged: np.ndarray,
+    n_sf: int,
+    n_sc: int,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Amplitude, phase (NaN where absent) and to-repair mask, each ``[n_sf, 4, n_sc]``, from the records."""
+    A = np.full((n_sf, N_PORTS, n_sc), np.nan, dtype=np.float32)
+    P = np.full((n_sf, N_PORTS, n_sc), np.nan, dtype=np.float32)
+    A[inv, :, sc] = amp
+    P[inv, :, sc] = ph
+    bad = np.ones((n_sf, N_PORTS, n_sc), dtype=bool)
+    bad[inv, :, sc] = flagged
+    return A, P, bad
+
+
+def _repair(A: np.ndarray, P: np.ndarray, bad: np.ndarray) -> int:
+    """Interpolate the ``bad`` values of amplitude ``A`` and phase ``P`` in place; the measurements fixed."""
+    need = np.flatnonzero(bad.any(axis=(1, 2)))
+    if need.shape[0]:
+        b = bad[need]
+        a_fix = interpolate_bad(np.where(b, 0, A[need]), b)
+        # phase through the complex value, so that interpolation across a +-pi wrap is right
+        c = np.exp(1j * np.where(b, 0, P[need]).astype(np.float64))
+        p_fix = np.angle(interpolate_bad(c, b)).astype(np.float32)
+        A[need] = np.where(b, a_fix, A[need])
+        P[need] = np.where(b, p_fix, P[need])
+    return int(need.shape[0])
