@@ -142,11 +142,47 @@ def buffer_table(summary: dict[str, Any]) -> Table:
 def build_report(
     out: Path, info: dict[str, Any], summary: dict[str, Any], figures: dict[str, list[tuple[Path, str]]]
 ) -> tuple[Path, Path]:
+    """Write the demo's report page under ``out``: the run, the survey, the CSI, the pipeline, the errors."""
+    sections = [
+        _overview_section(info),
+        _survey_section(out, info["survey"]),
+        Section(
+            "CSI as recorded",
+            "Raw amplitude and phase across subcarriers, as the paper's figures show them.",
+            figures=[Figure(p, c) for p, c in figures.get("csi", [])],
+        ),
+        Section(
+            "Preprocessing",
+            "What the file reader repaired or dropped, then what each step of the paper's pipeline dropped.",
+            code="\n".join(info["convert"]) + "\n\n" + "\n".join(info["preprocess"]),
+            figures=[Figure(p, c) for p, c in figures.get("pipeline", [])],
+        ),
+        _random_tp_section(out, summary["random-tp"]),
+    ]
+    buf = summary.get("buffer")
+    if buf:
+        sections.append(
+            Section(
+                "Localization: distance buffer (honest)",
+                "The same test blocks, with every training location closer than b to a test location "
+                "removed: what is left is extrapolation, the error a new place would see.",
+                code=warnings_text(buf),
+                tables=[buffer_table(buf)],
+                figures=_experiment_figures(out, "buffer"),
+            )
+        )
+    prov = {k: info[k] for k in ("code_version", "seed", "config_source", "size")}
+    prov["config"] = info["config"]
+    return write_report(out, "OpenCSI Twin — demo report", sections, provenance=prov)
+
+
+def _overview_section(info: dict[str, Any]) -> Section:
+    """The report's first section: what the run did, with the wall time of each stage."""
     cfg = info["config"]
     times = info["stage_times_s"]
     survey = info["survey"]
     n_lines = len(cfg["floor"]["lines"])
-    overview = Section(
+    return Section(
         "What this is",
         f"The OpenCSI mission run end to end in the twin: a PyBullet Thymio followed {n_lines} taped lines "
         f"and stopped every {100 * cfg['survey']['step_m']:.0f} cm by dead reckoning "
@@ -164,73 +200,46 @@ def build_report(
             )
         ],
     )
-    sections = [overview]
+
+
+def _survey_section(out: Path, survey: dict[str, Any]) -> Section:
+    """The survey section: each line's odometry error at its last stop and the survey figure."""
     errs = survey.get("line_end_error_cm", {})
-    sections.append(
-        Section(
-            "Survey",
-            "The floor, the tape, the true path of the point between the ground sensors, the recorded stops.",
-            tables=[
-                Table(
-                    ["line", "odometry error at its last stop cm"],
-                    [[k, v] for k, v in sorted(errs.items()) if v == v],
-                )
-            ]
-            if errs
-            else [],
-            figures=[Figure(out / "map" / "survey.png", "survey: tape, true path, stops")]
-            if (out / "map" / "survey.png").exists()
-            else [],
-        )
-    )
-    sections.append(
-        Section(
-            "CSI as recorded",
-            "Raw amplitude and phase across subcarriers, as the paper's figures show them.",
-            figures=[Figure(p, c) for p, c in figures.get("csi", [])],
-        )
-    )
-    sections.append(
-        Section(
-            "Preprocessing",
-            "What the file reader repaired or dropped, then what each step of the paper's pipeline dropped.",
-            code="\n".join(info["convert"]) + "\n\n" + "\n".join(info["preprocess"]),
-            figures=[Figure(p, c) for p, c in figures.get("pipeline", [])],
-        )
-    )
-
-    def figs(experiment: str) -> list[Figure]:
-        plots = out / "localize" / experiment / "plots"
-        return [Figure(p, f"{experiment}: {p.stem.replace('_', ' ')}") for p in sorted(plots.glob("*.png"))]
-
-    rtp = summary["random-tp"]
-    notes = "; ".join(f"{k}: {v}" for k, v in METHOD_NOTES.items())
-    sections.append(
-        Section(
-            "Localization: random test points",
-            "The paper's split: 10 % of the locations are test and validation points, the rest train; on a "
-            "map this small at least 20 test and 20 validation locations, so that an interval can tell a "
-            "method from the centroid. On a fine grid this is interpolation between neighbours, which is "
-            "why kNN is nearly exact here. "
-            f"Best of our methods that learned: {rtp.get('best_method') or 'n/a'}. {verdict_text(rtp)} "
-            f"{notes}.",
-            code=warnings_text(rtp),
-            tables=[error_table(rtp)],
-            figures=figs("random-tp"),
-        )
-    )
-    buf = summary.get("buffer")
-    if buf:
-        sections.append(
-            Section(
-                "Localization: distance buffer (honest)",
-                "The same test blocks, with every training location closer than b to a test location "
-                "removed: what is left is extrapolation, the error a new place would see.",
-                code=warnings_text(buf),
-                tables=[buffer_table(buf)],
-                figures=figs("buffer"),
+    return Section(
+        "Survey",
+        "The floor, the tape, the true path of the point between the ground sensors, the recorded stops.",
+        tables=[
+            Table(
+                ["line", "odometry error at its last stop cm"],
+                [[k, v] for k, v in sorted(errs.items()) if v == v],
             )
-        )
-    prov = {k: info[k] for k in ("code_version", "seed", "config_source", "size")}
-    prov["config"] = cfg
-    return write_report(out, "OpenCSI Twin — demo report", sections, provenance=prov)
+        ]
+        if errs
+        else [],
+        figures=[Figure(out / "map" / "survey.png", "survey: tape, true path, stops")]
+        if (out / "map" / "survey.png").exists()
+        else [],
+    )
+
+
+def _experiment_figures(out: Path, experiment: str) -> list[Figure]:
+    """The figures an experiment of the demo drew, under ``localize/<experiment>/plots``."""
+    plots = out / "localize" / experiment / "plots"
+    return [Figure(p, f"{experiment}: {p.stem.replace('_', ' ')}") for p in sorted(plots.glob("*.png"))]
+
+
+def _random_tp_section(out: Path, rtp: dict[str, Any]) -> Section:
+    """The section of the paper's random-test-points split: the verdict, the error table, the figures."""
+    notes = "; ".join(f"{k}: {v}" for k, v in METHOD_NOTES.items())
+    return Section(
+        "Localization: random test points",
+        "The paper's split: 10 % of the locations are test and validation points, the rest train; on a "
+        "map this small at least 20 test and 20 validation locations, so that an interval can tell a "
+        "method from the centroid. On a fine grid this is interpolation between neighbours, which is "
+        "why kNN is nearly exact here. "
+        f"Best of our methods that learned: {rtp.get('best_method') or 'n/a'}. {verdict_text(rtp)} "
+        f"{notes}.",
+        code=warnings_text(rtp),
+        tables=[error_table(rtp)],
+        figures=_experiment_figures(out, "random-tp"),
+    )
