@@ -13,18 +13,27 @@ collects their figures into ``DIR/report.html`` and ``DIR/report.md``. Outputs::
 from __future__ import annotations
 
 import dataclasses
-import importlib
 import json
 import logging
 import sys
 import time
 from collections.abc import Callable
-from importlib.util import find_spec
 from pathlib import Path
 from typing import Any
 
 from opencsi._version import code_version
+from opencsi.acquisition.survey import Survey
 from opencsi.config import Config, config_to_dict
+from opencsi.core.progress import progress_bar
+from opencsi.experiments.runner import run_experiment
+from opencsi.formats.convert import convert_folder
+from opencsi.formats.radiomap import RadioMapFolder
+from opencsi.mission.page import build_report
+from opencsi.plots import csi as csi_plots
+from opencsi.plots import pipeline as pipeline_plots
+from opencsi.plots.survey import plot_survey
+from opencsi.preprocessing import preprocess_store
+from opencsi.registry import make_rig
 
 log = logging.getLogger(__name__)
 
@@ -98,70 +107,16 @@ def run_demo(
     workers: int | None = None,
 ) -> dict[str, Any]:
     """Run the whole mission into ``out_dir``; return the summary written to ``out_dir/demo.json``."""
-    from opencsi.acquisition.survey import Survey
-    from opencsi.core.progress import progress_bar
-    from opencsi.experiments.runner import run_experiment
-    from opencsi.formats.convert import convert_folder
-    from opencsi.preprocessing import preprocess_store
-    from opencsi.registry import make_rig
-
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     cfg = demo_config(config, size)
-    sz = SIZES[size]
     stages = StageTimes()
     t_start = time.perf_counter()
-
-    def survey() -> dict[str, Any]:
-        map_dir = out / "map"
-        with make_rig(cfg) as rig:
-            resume = (map_dir / "locations.json").exists()
-            s = Survey(
-                rig.robot, rig.radio, rig.clock, cfg, map_dir, resume=resume, code_version=code_version()
-            )
-            with progress_bar(
-                "survey", "stop", total=s.n_planned, initial=len(s.folder.locations()), enabled=progress
-            ) as bar:
-                s.on_stop = bar.on_stop
-                sim_t0 = rig.clock.now()
-                result = s.run()
-            sim_s = rig.clock.now() - sim_t0
-        from opencsi.plots.survey import plot_survey
-
-        plot_survey(map_dir, map_dir / "survey.png")
-        return {
-            "stops": len(s.folder.locations()),
-            "simulated_s": sim_s,
-            "line_end_error_cm": {k: 100 * v for k, v in result.line_end_error_m.items()},
-        }
-
-    survey_info = stages.run("survey", survey)
+    survey_info = stages.run("survey", lambda: _survey_stage(cfg, out / "map", progress))
     convert = stages.run("convert", lambda: convert_folder(out / "map", out / "map.h5"))
     prep = stages.run("preprocess", lambda: preprocess_store(out / "map.h5", out / "features.h5"))
-
-    def localize() -> dict[str, dict[str, Any]]:
-        runs = {"random-tp": sz["methods"] or DEMO_METHODS, "buffer": sz["buffer_methods"] or BUFFER_METHODS}
-        return {
-            experiment: run_experiment(
-                experiment,
-                out / "features.h5",
-                out / "localize" / experiment,
-                scale="smoke",
-                methods=tuple(methods),
-                workers=workers,
-                snapshots_per_location=sz["snapshots_per_location"] or -1,
-                max_epochs=sz["epochs"],
-                checkpoints=False,
-                plots=True,
-                resume=False,
-            )
-            for experiment, methods in runs.items()
-        }
-
-    summary = stages.run("localize", localize)
+    summary = stages.run("localize", lambda: _localize_stage(out, SIZES[size], workers))
     figures = stages.run("figures", lambda: _figures(out, cfg))
-    from opencsi.mission.page import build_report
-
     total_s = time.perf_counter() - t_start
     info = {
         "size": size,
@@ -183,26 +138,59 @@ def run_demo(
     return info
 
 
+def _survey_stage(cfg: Config, map_dir: Path, progress: bool) -> dict[str, Any]:
+    """Survey the floor into ``map_dir`` (resuming a folder already there) and draw its figure."""
+    with make_rig(cfg) as rig:
+        resume = (map_dir / "locations.json").exists()
+        s = Survey(rig.robot, rig.radio, rig.clock, cfg, map_dir, resume=resume, code_version=code_version())
+        with progress_bar(
+            "survey", "stop", total=s.n_planned, initial=len(s.folder.locations()), enabled=progress
+        ) as bar:
+            s.on_stop = bar.on_stop
+            sim_t0 = rig.clock.now()
+            result = s.run()
+        sim_s = rig.clock.now() - sim_t0
+    plot_survey(map_dir, map_dir / "survey.png")
+    return {
+        "stops": len(s.folder.locations()),
+        "simulated_s": sim_s,
+        "line_end_error_cm": {k: 100 * v for k, v in result.line_end_error_m.items()},
+    }
+
+
+def _localize_stage(out: Path, sz: dict[str, Any], workers: int | None) -> dict[str, dict[str, Any]]:
+    """Run the demo's two experiments (random test points, distance buffer) on its features."""
+    runs = {"random-tp": sz["methods"] or DEMO_METHODS, "buffer": sz["buffer_methods"] or BUFFER_METHODS}
+    return {
+        experiment: run_experiment(
+            experiment,
+            out / "features.h5",
+            out / "localize" / experiment,
+            scale="smoke",
+            methods=tuple(methods),
+            workers=workers,
+            snapshots_per_location=sz["snapshots_per_location"] or -1,
+            max_epochs=sz["epochs"],
+            checkpoints=False,
+            plots=True,
+            resume=False,
+        )
+        for experiment, methods in runs.items()
+    }
+
+
 def survey_grid_ids(out: Path) -> list[int]:
     """Location ids of the surveyed map in ``out/map``."""
-    from opencsi.formats.radiomap import RadioMapFolder
-
     return sorted(RadioMapFolder.open(out / "map").locations())
 
 
 def _figures(out: Path, cfg: Config) -> dict[str, list[tuple[Path, str]]]:
-    """CSI and pipeline figures of the surveyed map (those whose plotting code this version has)."""
+    """CSI and pipeline figures of the surveyed map."""
     figs: dict[str, list[tuple[Path, str]]] = {"csi": [], "pipeline": []}
     fdir = out / "figures"
     fdir.mkdir(exist_ok=True)
-    csi_plots = importlib.import_module("opencsi.plots.csi") if find_spec("opencsi.plots.csi") else None
-    pipeline_plots = (
-        importlib.import_module("opencsi.plots.pipeline") if find_spec("opencsi.plots.pipeline") else None
-    )
-    if csi_plots is not None:
-        figs["csi"] = csi_plots.demo_figures(out / "map.h5", fdir, cfg)
-    if pipeline_plots is not None:
-        mid = len(survey_grid_ids(out)) // 2
-        paths = pipeline_plots.plot_store_location(out / "map.h5", mid, fdir)
-        figs["pipeline"] = [(p, f"pipeline, {p.stem.split('_')[-1]}: location {mid}") for p in paths]
+    figs["csi"] = csi_plots.demo_figures(out / "map.h5", fdir, cfg)
+    mid = len(survey_grid_ids(out)) // 2
+    paths = pipeline_plots.plot_store_location(out / "map.h5", mid, fdir)
+    figs["pipeline"] = [(p, f"pipeline, {p.stem.split('_')[-1]}: location {mid}") for p in paths]
     return figs
