@@ -18,9 +18,14 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from tqdm import tqdm
 
 from opencsi._version import code_version
+from opencsi.acquisition.survey import plan, polyline_point
 from opencsi.config import Config, config_to_dict, load_config
+from opencsi.formats.store import StoreWriter
+from opencsi.registry import make_channel
+from opencsi.twin.channel.twin import Chunk, generate_snapshots
 
 log = logging.getLogger(__name__)
 
@@ -37,8 +42,6 @@ class Grid:
 
 def survey_grid(config: Config) -> Grid:
     """The stop positions a survey of ``config`` plans (ideal odometry: exactly ``k * step_m`` along)."""
-    from opencsi.acquisition.survey import plan, polyline_point
-
     ids, pos, line = [], [], []
     for pl in plan(config):
         for k in range(pl.n_stops):
@@ -66,24 +69,11 @@ def generate_map(
         n_subframes: subframes per location; default ``config.survey.subframes_per_stop``.
         chunk_locations: locations generated and written at a time.
     """
-    from tqdm import tqdm
-
-    from opencsi.formats.store import StoreWriter
-    from opencsi.registry import make_channel
-    from opencsi.twin.channel.twin import generate_snapshots
-
     seed = config.channel.seed if seed is None else int(seed)
     n_sf = config.survey.subframes_per_stop if n_subframes is None else int(n_subframes)
     grid = survey_grid(config)
     twin = make_channel(config, seed)
-    provenance = {
-        "kind": "opencsi generate",
-        "config": config_to_dict(config),
-        "config_source": config.source,
-        "seed": seed,
-        "subframes_per_location": n_sf,
-        "code_version": code_version(),
-    }
+    provenance = _provenance(config, seed, n_sf)
     n_reduced = 0
     writer = None
     try:
@@ -103,22 +93,7 @@ def generate_map(
                     provenance=provenance,
                     with_true_position=True,
                 )
-            for c, li in enumerate(chunk.location_index):
-                csi = chunk.csi[c]
-                pos = tuple(grid.position_m[li])
-                reduced = int(chunk.reduced[c].sum())
-                n_reduced += reduced
-                writer.add_location(
-                    int(grid.location_id[li]),
-                    pos,
-                    np.abs(csi),
-                    np.angle(csi),
-                    tti=chunk.tti[c],
-                    else_values=chunk.metrics[c],
-                    info_values=chunk.info[c],
-                    true_position_m=pos,
-                    report={"generated": True, "reduced_crs_subframes": reduced},
-                )
+            n_reduced += _write_chunk(writer, grid, chunk)
             bar.update(len(chunk.location_index))
         bar.close()
         if writer is None:
@@ -138,6 +113,40 @@ def generate_map(
         "seed": seed,
         "reduced_crs_fraction": n_reduced / max(n_loc * n_sf, 1),
     }
+
+
+def _provenance(config: Config, seed: int, n_sf: int) -> dict[str, Any]:
+    """What a generated store records of how it was made: config, seed, subframes, code version."""
+    return {
+        "kind": "opencsi generate",
+        "config": config_to_dict(config),
+        "config_source": config.source,
+        "seed": seed,
+        "subframes_per_location": n_sf,
+        "code_version": code_version(),
+    }
+
+
+def _write_chunk(writer: StoreWriter, grid: Grid, chunk: Chunk) -> int:
+    """Write one chunk of generated locations; return how many of its subframes had reduced CRS."""
+    n_reduced = 0
+    for c, li in enumerate(chunk.location_index):
+        csi = chunk.csi[c]
+        pos = tuple(grid.position_m[li])
+        reduced = int(chunk.reduced[c].sum())
+        n_reduced += reduced
+        writer.add_location(
+            int(grid.location_id[li]),
+            pos,
+            np.abs(csi),
+            np.angle(csi),
+            tti=chunk.tti[c],
+            else_values=chunk.metrics[c],
+            info_values=chunk.info[c],
+            true_position_m=pos,
+            report={"generated": True, "reduced_crs_subframes": reduced},
+        )
+    return n_reduced
 
 
 def with_room(config: Config, room: str | None) -> Config:
