@@ -22,12 +22,13 @@ from __future__ import annotations
 import logging
 import math
 import os
+import selectors
 import shutil
 import signal
 import subprocess
 import tempfile
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from xml.sax.saxutils import quoteattr
@@ -38,6 +39,7 @@ from opencsi.core.paths import asset
 from opencsi.errors import BackendError, DependencyNotInstalled, RobotError
 from opencsi.hardware.tcp_ports import free_tcp_port, port_bindable, port_listening, tcp_sockets
 from opencsi.parts.rig import Pose2D
+from opencsi.twin.floor import tape_coverage  # the twin's rasteriser: one for both floors
 
 log = logging.getLogger(__name__)
 
@@ -58,7 +60,7 @@ def playground_missing_reason() -> str | None:
         if shutil.which(tool) is None:
             return f"{tool} not found: install the Debian package {pkg!r} (.ci/system-deps does)"
     try:
-        import jeepney  # noqa: F401
+        import jeepney  # noqa: F401 - optional (the playground extra): only whether it is there
     except ImportError:
         return "the Python package jeepney is missing: pip install 'opencsi-twin[playground]' (or jeepney)"
     return None
@@ -89,8 +91,6 @@ def tape_texture(
         ``uint8 [rows, cols, 3]`` RGB image, light floor ``floor_level``, tape ``tape_level``,
         antialiased over one pixel at the tape edges.
     """
-    from opencsi.twin.floor import tape_coverage  # the twin's rasteriser: one for both floors
-
     cols = max(1, int(round(world_w_m / pixel_m)))
     rows = max(1, int(round(world_h_m / pixel_m)))
     px_w, px_h = world_w_m / cols, world_h_m / rows
@@ -129,7 +129,7 @@ def floor_texture(floor, *, world_w_m: float, world_h_m: float, pixel_m: float =
 
 def write_png(path: Path, rgb: np.ndarray) -> None:
     """Write an RGB ``uint8`` image as PNG (OpenCV, BGR order on disk)."""
-    import cv2
+    import cv2  # heavy (OpenCV): only a playground with a ground texture pays for it
 
     if not cv2.imwrite(str(path), rgb[:, :, ::-1]):
         raise BackendError(f"could not write the ground texture {path}")
@@ -189,8 +189,9 @@ class PlaygroundDBus:
         self._paths: dict[str, str] = {}
 
     def _call(self, path: str, iface: str, method: str, sig: str = "", args: tuple = ()):
+        # jeepney is optional (the playground extra): imported where the D-Bus is spoken
         from jeepney import DBusAddress, new_method_call
-        from jeepney.wrappers import DBusErrorResponse
+        from jeepney.low_level import MessageType
 
         addr = DBusAddress(path, bus_name=SERVICE, interface=iface)
         msg = new_method_call(addr, method, sig, args) if sig else new_method_call(addr, method)
@@ -198,16 +199,13 @@ class PlaygroundDBus:
             reply = self._conn.send_and_get_reply(msg, timeout=self.timeout_s)
         except (TimeoutError, OSError, ConnectionError) as exc:
             raise RobotError(f"no answer from the playground's D-Bus {iface}.{method}: {exc}") from exc
-        from jeepney.low_level import MessageType
-
         if reply.header.message_type == MessageType.error:
             raise RobotError(f"playground D-Bus {iface}.{method} failed: {reply.body}")
-        del DBusErrorResponse
         return reply.body
 
     def bus_names(self) -> list[str]:
         """The names on the bus (``ListNames``); the unique ``:1.N`` ones are connections."""
-        from jeepney import DBusAddress, new_method_call
+        from jeepney import DBusAddress, new_method_call  # optional, as in _call
 
         addr = DBusAddress(
             "/org/freedesktop/DBus", bus_name="org.freedesktop.DBus", interface="org.freedesktop.DBus"
@@ -293,8 +291,6 @@ class PlaygroundStartFailed(BackendError):
 
 def _read_line(stream, deadline: float) -> str:
     """One line from a child's pipe, or ``""`` if none came by ``deadline`` (monotonic s)."""
-    import selectors
-
     with selectors.DefaultSelector() as sel:
         sel.register(stream, selectors.EVENT_READ)
         if not sel.select(max(0.0, deadline - time.monotonic())):
@@ -431,6 +427,7 @@ class Playground:
             log.info("robot port(s) bindable after %.2f s", time.monotonic() - t0)
 
     def _start_once(self, attempt: int, timeout_s: float) -> None:
+        """One start try: the bus, the playground, its ports, its Thymios on D-Bus; PlaygroundStartFailed."""
         t0 = time.monotonic()
         deadline = t0 + timeout_s
         phases: list[str] = []
@@ -438,21 +435,47 @@ class Playground:
         play_log = self.workdir / f"playground-{attempt}.log"
 
         def failed(reason: str) -> PlaygroundStartFailed:
-            alive = self.proc is not None and self.proc.poll() is None
-            names = "?"
-            if self._dbus is not None:
-                try:
-                    names = ", ".join(self._dbus.bus_names())
-                except Exception as exc:  # noqa: BLE001 - a diagnosis only
-                    names = f"({exc})"
-            return PlaygroundStartFailed(
-                f"try {attempt}: {reason} ({', '.join(phases) or 'no phase done'}; playground "
-                f"{'alive' if alive else 'exited'}; bus names {names}; sockets "
-                f"{ {r.port: tcp_sockets(r.port) for r in self.robots} })\n"
-                f"asebaplayground output ({play_log}):\n{_tail(play_log)}\n"
-                f"dbus-daemon output ({dbus_log}):\n{_tail(dbus_log)}"
-            )
+            return self._start_failed(attempt, reason, phases, play_log, dbus_log)
 
+        self._start_bus(dbus_log, deadline)
+        if not self.bus_address:
+            raise failed(f"dbus-daemon printed no bus address in {timeout_s:.1f} s")
+        phases.append(f"bus {time.monotonic() - t0:.2f} s")
+        self._start_playground(play_log)
+        self._wait_listening(deadline, timeout_s, failed)
+        phases.append(f"ports {time.monotonic() - t0:.2f} s")
+        self._wait_thymios(deadline, timeout_s, failed)
+        phases.append(f"D-Bus {time.monotonic() - t0:.2f} s")
+        self.start_report.append(f"try {attempt}: up ({', '.join(phases)})")
+        log.info(
+            "asebaplayground up on try %d: ports %s, D-Bus %s (%s)",
+            attempt,
+            [r.port for r in self.robots],
+            self.bus_address,
+            ", ".join(phases),
+        )
+
+    def _start_failed(
+        self, attempt: int, reason: str, phases: list[str], play_log: Path, dbus_log: Path
+    ) -> PlaygroundStartFailed:
+        """The failure of a start try, with its phases, the processes' state and both programs' output."""
+        alive = self.proc is not None and self.proc.poll() is None
+        names = "?"
+        if self._dbus is not None:
+            try:
+                names = ", ".join(self._dbus.bus_names())
+            except Exception as exc:  # noqa: BLE001 - a diagnosis only
+                names = f"({exc})"
+        return PlaygroundStartFailed(
+            f"try {attempt}: {reason} ({', '.join(phases) or 'no phase done'}; playground "
+            f"{'alive' if alive else 'exited'}; bus names {names}; sockets "
+            f"{ {r.port: tcp_sockets(r.port) for r in self.robots} })\n"
+            f"asebaplayground output ({play_log}):\n{_tail(play_log)}\n"
+            f"dbus-daemon output ({dbus_log}):\n{_tail(dbus_log)}"
+        )
+
+    def _start_bus(self, dbus_log: Path, deadline: float) -> None:
+        """Start a session ``dbus-daemon`` and read its address into :attr:`bus_address` ("" if none)."""
         with open(dbus_log, "wb") as err:
             self._dbus_proc = subprocess.Popen(
                 [DBUS_DAEMON_BIN, "--session", "--nofork", "--print-address=1"],
@@ -462,9 +485,9 @@ class Playground:
                 start_new_session=True,
             )
         self.bus_address = _read_line(self._dbus_proc.stdout, deadline)
-        if not self.bus_address:
-            raise failed(f"dbus-daemon printed no bus address in {timeout_s:.1f} s")
-        phases.append(f"bus {time.monotonic() - t0:.2f} s")
+
+    def _start_playground(self, play_log: Path) -> None:
+        """Start ``asebaplayground`` headless on the bus, its output to ``play_log``."""
         env = dict(os.environ, QT_QPA_PLATFORM="offscreen", DBUS_SESSION_BUS_ADDRESS=self.bus_address)
         env.setdefault("XDG_RUNTIME_DIR", str(self.workdir))
         self._log = open(play_log, "wb")  # noqa: SIM115 - closed in _stop_processes()
@@ -478,6 +501,11 @@ class Playground:
             start_new_session=True,
         )
         self._dbus = PlaygroundDBus(self.bus_address)
+
+    def _wait_listening(
+        self, deadline: float, timeout_s: float, failed: Callable[[str], PlaygroundStartFailed]
+    ) -> None:
+        """Wait until the playground listens on every robot port."""
         pending = {r.port for r in self.robots}
         while pending:
             if self.proc.poll() is not None:
@@ -487,14 +515,18 @@ class Playground:
             pending = {p for p in pending if not port_listening(p)}
             if pending:
                 time.sleep(0.02)
-        phases.append(f"ports {time.monotonic() - t0:.2f} s")
+
+    def _wait_thymios(
+        self, deadline: float, timeout_s: float, failed: Callable[[str], PlaygroundStartFailed]
+    ) -> None:
+        """Wait until the playground's D-Bus service shows every robot."""
         world_error = ""
         while True:
             if self.proc.poll() is not None:
                 raise failed(f"asebaplayground exited with {self.proc.returncode}")
             try:
                 if self._dbus.has_service() and len(self._dbus.thymios()) >= len(self.robots):
-                    break
+                    return
             except RobotError as exc:  # the name is there but the world does not answer yet
                 world_error = f" (last answer: {exc})"
             if time.monotonic() >= deadline:
@@ -503,15 +535,6 @@ class Playground:
                     f"did not appear in {timeout_s:.1f} s{world_error}"
                 )
             time.sleep(0.02)
-        phases.append(f"D-Bus {time.monotonic() - t0:.2f} s")
-        self.start_report.append(f"try {attempt}: up ({', '.join(phases)})")
-        log.info(
-            "asebaplayground up on try %d: ports %s, D-Bus %s (%s)",
-            attempt,
-            [r.port for r in self.robots],
-            self.bus_address,
-            ", ".join(phases),
-        )
 
     @property
     def dbus(self) -> PlaygroundDBus:
