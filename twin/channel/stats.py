@@ -21,10 +21,13 @@ For a channel twin (any model) over its room's survey area, antenna at the confi
 from __future__ import annotations
 
 import warnings
+from collections.abc import Callable
 
 import numpy as np
 
+from opencsi.twin.channel import lte
 from opencsi.twin.channel.geometry import centroid_errors_m, survey_grid
+from opencsi.twin.channel.paths import delay_spread_s, k_factor_db
 
 #: side of the square patches that separate large-scale level from small-scale spread: several
 #: wavelengths (14.07 cm at 2.13 GHz) so a patch averages the fading
@@ -65,15 +68,11 @@ def room_statistics(
     ``batch``: positions per model call (default :data:`BATCH` of the model, else 256); the values do
     not depend on it for a model whose response at a position does not depend on the others'.
     """
-    from opencsi.twin.channel import lte
-    from opencsi.twin.channel.paths import delay_spread_s, k_factor_db
-
     room = twin.room
     lo, hi = room.survey_min_m, room.survey_max_m
     rng = np.random.default_rng(seed)
     margin = np.minimum(0.2, (hi - lo) / 4)
     pos = rng.uniform(lo + margin, hi - margin, (n_positions, 2))
-    n_ports = twin.model.n_ports
     model_name = type(twin.model).__name__
     step = int(batch or BATCH.get(model_name, 256))
 
@@ -81,26 +80,52 @@ def room_statistics(
         return np.concatenate([twin.pilot_channel(p[i : i + step]) for i in range(0, len(p), step)])
 
     out: dict = {"room": room.name, "model": model_name, "positions": n_positions, "per_patch": per_patch}
-    if hasattr(twin.model, "paths"):
-        ds, kf = [], []
-        for i in range(0, n_positions, step):
-            paths = twin.paths(pos[i : i + step])
-            with np.errstate(divide="ignore", invalid="ignore"):  # a position no path reaches: NaN
-                ds.append([delay_spread_s(paths, p) for p in range(n_ports)])
-                kf.append([k_factor_db(paths, p) for p in range(n_ports)])
-        out["delay_spread_ns"] = [
-            float(np.nanmedian(np.concatenate([d[p] for d in ds])) * 1e9) for p in range(n_ports)
-        ]
-        out["k_factor_db"] = [float(np.nanmedian(np.concatenate([k[p] for k in kf]))) for p in range(n_ports)]
-    else:
+    out.update(_delay_statistics(twin, pos, step))
+    out.update(_fingerprint_statistics(pos, rng, pilots))
+    out.update(_patch_statistics(lo, hi, rng, per_patch, twin.model.n_ports, pilots))
+    grid = survey_grid(room)
+    out["centroid_median_cm"] = float(np.median(centroid_errors_m(grid)) * 100)
+    out["grid_inside_obstacles"] = int(
+        sum(
+            ob.contains(np.c_[grid, np.full(len(grid), twin.cfg.antenna_offset_m[2])]).sum()
+            for ob in room.obstacles
+        )
+    )
+    return out
+
+
+def _delay_statistics(twin, pos: np.ndarray, step: int) -> dict:
+    """Median RMS delay spread (ns) and K-factor (dB, for a path model) per port over ``pos``."""
+    n_ports = twin.model.n_ports
+    n_positions = len(pos)
+    if not hasattr(twin.model, "paths"):
         h = np.concatenate([twin.full_channel(pos[i : i + step]) for i in range(0, n_positions, step)])
         with np.errstate(invalid="ignore"):
             ds_ns = _pdp_delay_spread_ns(h, lte.SUBCARRIER_SPACING_HZ)
-        out["delay_spread_ns"] = np.nanmedian(ds_ns, axis=0).tolist()
-        out["k_factor_db"] = None
+        return {"delay_spread_ns": np.nanmedian(ds_ns, axis=0).tolist(), "k_factor_db": None}
+    ds, kf = [], []
+    for i in range(0, n_positions, step):
+        paths = twin.paths(pos[i : i + step])
+        with np.errstate(divide="ignore", invalid="ignore"):  # a position no path reaches: NaN
+            ds.append([delay_spread_s(paths, p) for p in range(n_ports)])
+            kf.append([k_factor_db(paths, p) for p in range(n_ports)])
+    return {
+        "delay_spread_ns": [
+            float(np.nanmedian(np.concatenate([d[p] for d in ds])) * 1e9) for p in range(n_ports)
+        ],
+        "k_factor_db": [float(np.nanmedian(np.concatenate([k[p] for k in kf]))) for p in range(n_ports)],
+    }
+
+
+def _fingerprint_statistics(
+    pos: np.ndarray, rng: np.random.Generator, pilots: Callable[[np.ndarray], np.ndarray]
+) -> dict:
+    """Fingerprint correlation a step of each of :data:`DISTANCES_CM` away; positions no path reaches."""
+    n_positions = len(pos)
     ang = rng.uniform(0, 2 * np.pi, n_positions)
     u = np.c_[np.cos(ang), np.sin(ang)]
     a0 = np.abs(pilots(pos))
+    out: dict = {}
     # a position no path reaches (inside a solid obstacle for Sionna RT, which does not refract) has no
     # fingerprint, delay spread or level: left out of every statistic, and counted
     out["positions_without_path"] = int((a0.reshape(len(a0), -1).max(axis=1) == 0).sum())
@@ -109,6 +134,19 @@ def room_statistics(
             str(d): float(np.nanmean(fingerprint_correlation(a0, np.abs(pilots(pos + d / 100 * u)))))
             for d in DISTANCES_CM
         }
+    return out
+
+
+def _patch_statistics(
+    lo: np.ndarray,
+    hi: np.ndarray,
+    rng: np.random.Generator,
+    per_patch: int,
+    n_ports: int,
+    pilots: Callable[[np.ndarray], np.ndarray],
+) -> dict:
+    """Band power spread across :data:`PATCH_M` patches and the small-scale spread within them (dB)."""
+    out: dict = {}
     nx = max(1, int(np.floor((hi[0] - lo[0]) / PATCH_M)))
     ny = max(1, int(np.floor((hi[1] - lo[1]) / PATCH_M)))
     cx = lo[0] + PATCH_M * (np.arange(nx) + 0.5)
@@ -127,14 +165,6 @@ def room_statistics(
             np.nanpercentile(level, 95, axis=0) - np.nanpercentile(level, 5, axis=0)
         ).tolist()
         out["small_scale_sd_db"] = np.nanmedian(np.nanstd(band_db, axis=1), axis=0).tolist()
-    grid = survey_grid(room)
-    out["centroid_median_cm"] = float(np.median(centroid_errors_m(grid)) * 100)
-    out["grid_inside_obstacles"] = int(
-        sum(
-            ob.contains(np.c_[grid, np.full(len(grid), twin.cfg.antenna_offset_m[2])]).sum()
-            for ob in room.obstacles
-        )
-    )
     return out
 
 
