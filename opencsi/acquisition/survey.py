@@ -40,7 +40,9 @@ from opencsi.acquisition.guard import GuardedFollower
 from opencsi.acquisition.odometry import Odometry
 from opencsi.config import Config, config_to_dict
 from opencsi.errors import SurveyError
+from opencsi.formats.radiomap import RadioMapFolder
 from opencsi.parts.rig import Clock, Pose2D, Radio, Robot
+from opencsi.registry import build_follower
 
 log = logging.getLogger(__name__)
 
@@ -260,9 +262,6 @@ class Survey:
         code_version: str = "",
         follower: Any = None,
     ) -> None:
-        from opencsi.formats.radiomap import RadioMapFolder
-        from opencsi.registry import build_follower
-
         if radio is None:
             raise SurveyError(
                 f"{config.source or '<config>'}: radio.kind: a survey records CSI at every stop and needs a "
@@ -401,6 +400,7 @@ class Survey:
         stops: dict[int, dict[str, Any]],
         recorded: list[int],
     ) -> float:
+        """Follow one line, recording at every planned stop; the odometry error at its last stop (m)."""
         s = self.config.survey
         self._place("line start", line.index, line.start)
         first = line.points[0]
@@ -427,25 +427,9 @@ class Survey:
                 continue
             if odo.along_m > line.length_m + s.end_tolerance_m:
                 break
-            self.clock.sleep(s.loop_period_s)
-            odo.update(self.robot.speeds())
-            g = self.robot.ground()
-            gone, lwatch = watch(cal.sees_no_tape(g), odo.along_m, lwatch, s.off_tape_m)
+            gone, lwatch = self._follow_step(line, cal, odo, lwatch, k)
             if gone:
-                if odo.along_m < line.length_m - s.end_tolerance_m:
-                    self.robot.stop()
-                    raise SurveyError(
-                        f"lost the tape of line {line.index} after {odo.along_m:.3f} m of "
-                        f"{line.length_m:.3f} m (stop {k} of {line.n_stops}); put the robot back on the line "
-                        f"and resume with --resume"
-                    )
                 break
-            try:
-                targets = self.follower.step(g)
-            except SurveyError:
-                self.robot.stop()
-                raise
-            self.robot.set_targets(*targets)
             if self.clock.now() > t_limit:
                 self.robot.stop()
                 raise SurveyError(
@@ -459,12 +443,33 @@ class Survey:
                 f"{odo.along_m:.3f} m odometric of {line.length_m:.3f} m: the tape is shorter "
                 "than the config says; fix [[floor.lines]] and resume"
             )
-        last = stops.get(line.first_id + line.n_stops - 1, {})
-        return (
-            float("nan")
-            if last.get("true_position_cm") is None
-            else float(math.hypot(*np.subtract(last["position_cm"], last["true_position_cm"])) / 100.0)
-        )
+        return _line_end_error_m(stops.get(line.first_id + line.n_stops - 1, {}))
+
+    def _follow_step(
+        self, line: PlannedLine, cal: Calibration, odo: TapeOdometry, lwatch: LineWatch, k: int
+    ) -> tuple[bool, LineWatch]:
+        """One control period along the line: whether the tape ended (a loss short of its end raises)."""
+        s = self.config.survey
+        self.clock.sleep(s.loop_period_s)
+        odo.update(self.robot.speeds())
+        g = self.robot.ground()
+        gone, lwatch = watch(cal.sees_no_tape(g), odo.along_m, lwatch, s.off_tape_m)
+        if gone:
+            if odo.along_m < line.length_m - s.end_tolerance_m:
+                self.robot.stop()
+                raise SurveyError(
+                    f"lost the tape of line {line.index} after {odo.along_m:.3f} m of "
+                    f"{line.length_m:.3f} m (stop {k} of {line.n_stops}); put the robot back on the line "
+                    f"and resume with --resume"
+                )
+            return True, lwatch
+        try:
+            targets = self.follower.step(g)
+        except SurveyError:
+            self.robot.stop()
+            raise
+        self.robot.set_targets(*targets)
+        return False, lwatch
 
     def _stop(
         self,
@@ -521,6 +526,15 @@ class Survey:
         if len(recorded) % 50 == 0:
             self._write_logs(stops)
         self.on_stop(loc_id, self.n_planned)
+
+
+def _line_end_error_m(last: dict[str, Any]) -> float:
+    """The odometry error (m) at a line's last stop record; NaN without the true position."""
+    return (
+        float("nan")
+        if last.get("true_position_cm") is None
+        else float(math.hypot(*np.subtract(last["position_cm"], last["true_position_cm"])) / 100.0)
+    )
 
 
 def operator_prompt(what: str, line: int, pose) -> None:
