@@ -11,14 +11,21 @@ from __future__ import annotations
 import logging
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
+
+from opencsi import registry
+from opencsi.formats.store import RadioMapStore
+from opencsi.twin.channel.geometry import load_room
+from opencsi.twin.channel.twin import ChannelTwin
 
 log = logging.getLogger(__name__)
 
 
 def _plt():
-    import matplotlib
+    """``matplotlib.pyplot`` on the Agg backend."""
+    import matplotlib  # heavy: only a command that draws pays for it
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -162,13 +169,9 @@ def plot_twin_amplitude_map(
         port: which antenna port.
         subcarrier: one pilot subcarrier index (0..399), or None for the mean power over all pilots.
     """
-    from opencsi import registry
-
     if config is not None:
         tw = registry.make_channel(config)
     else:
-        from opencsi.twin.channel.twin import ChannelTwin
-
         tw = ChannelTwin(channel, model=registry.make_channel_model(channel))
     lo, hi = tw.room.survey_min_m, tw.room.survey_max_m
     xs = np.arange(lo[0], hi[0] + 1e-9, step_m)
@@ -198,56 +201,22 @@ def demo_figures(store_path: Path | str, out_dir: Path | str, config=None) -> li
         out_dir: where the images go.
         config: the run's :class:`opencsi.config.Config` (Dot positions for the map), or None.
     """
-    from opencsi.formats.store import RadioMapStore
-
     out = Path(out_dir)
     figs: list[tuple[Path, str]] = []
     with RadioMapStore.open(store_path) as store:
         locs = store.locations()
         if len(locs) == 0:
             return figs
-        mid = int(locs.id[len(locs) // 2])
-        snaps = store.location(mid)
-        csi = snaps.csi()
-        full = np.count_nonzero(snaps.amplitude[:, 0] > 0, axis=-1) > 0.5 * csi.shape[-1]
-        pick = list(np.flatnonzero(full)[:3]) + list(np.flatnonzero(~full)[:1])
-        p = plot_csi_subframes(
-            csi,
-            out / "csi_subframes.png",
-            subframes=sorted(pick),
-            tti=snaps.tti,
-            title=f"stop {mid}: raw estimates",
-        )
-        figs.append(
-            (
-                p,
-                f"Raw CSI of stop {mid} as recorded: amplitude (dB) and phase (rad, unsanitised) "
-                f"across the {csi.shape[-1]} subcarriers for a few subframes, one with the "
-                "reduced-CRS fault (only the central subcarriers valid) where there is one.",
-            )
-        )
-        level = np.full(len(locs), np.nan)
-        for i, loc in enumerate(locs.id):
-            a = store.location(int(loc)).amplitude[:, 0]  # [n, S]
-            ok = np.count_nonzero(a > 0, axis=-1) > 0.5 * a.shape[-1]
-            if ok.any():
-                level[i] = 20 * np.log10(np.mean(a[ok]))
+        figs.append(_middle_stop_figure(store, locs, out))
+        level = _stop_levels_db(store, locs)
         keep = np.isfinite(level)
         if keep.any():
-            dots = None
-            if config is not None and getattr(config, "channel", None) is not None:
-                if config.channel.dots:
-                    dots = np.asarray(config.channel.dots, dtype=np.float64)
-                else:
-                    from opencsi.twin.channel.geometry import load_room
-
-                    dots = np.array([d.position_m for d in load_room(config.channel.room).dots])
             p = plot_amplitude_map(
                 locs.position_m[keep],
                 level[keep],
                 out / "csi_amplitude_map.png",
                 title="mean port-0 amplitude per stop",
-                dots_m=dots,
+                dots_m=_dot_positions(config),
             )
             figs.append(
                 (
@@ -257,3 +226,45 @@ def demo_figures(store_path: Path | str, out_dir: Path | str, config=None) -> li
                 )
             )
     return figs
+
+
+def _middle_stop_figure(store: RadioMapStore, locs: Any, out: Path) -> tuple[Path, str]:
+    """Raw amplitude and phase of a few subframes of the map's middle stop, one reduced-CRS where any."""
+    mid = int(locs.id[len(locs) // 2])
+    snaps = store.location(mid)
+    csi = snaps.csi()
+    full = np.count_nonzero(snaps.amplitude[:, 0] > 0, axis=-1) > 0.5 * csi.shape[-1]
+    pick = list(np.flatnonzero(full)[:3]) + list(np.flatnonzero(~full)[:1])
+    p = plot_csi_subframes(
+        csi,
+        out / "csi_subframes.png",
+        subframes=sorted(pick),
+        tti=snaps.tti,
+        title=f"stop {mid}: raw estimates",
+    )
+    return (
+        p,
+        f"Raw CSI of stop {mid} as recorded: amplitude (dB) and phase (rad, unsanitised) "
+        f"across the {csi.shape[-1]} subcarriers for a few subframes, one with the "
+        "reduced-CRS fault (only the central subcarriers valid) where there is one.",
+    )
+
+
+def _stop_levels_db(store: RadioMapStore, locs: Any) -> np.ndarray:
+    """``[n_locations]`` mean port-0 amplitude (dB) of each stop's full-band subframes; NaN without any."""
+    level = np.full(len(locs), np.nan)
+    for i, loc in enumerate(locs.id):
+        a = store.location(int(loc)).amplitude[:, 0]  # [n, S]
+        ok = np.count_nonzero(a > 0, axis=-1) > 0.5 * a.shape[-1]
+        if ok.any():
+            level[i] = 20 * np.log10(np.mean(a[ok]))
+    return level
+
+
+def _dot_positions(config: Any) -> np.ndarray | None:
+    """``[n_dots, 3]`` Dot positions (m) of the run's channel (its own list, else its room's), or None."""
+    if config is None or getattr(config, "channel", None) is None:
+        return None
+    if config.channel.dots:
+        return np.asarray(config.channel.dots, dtype=np.float64)
+    return np.array([d.position_m for d in load_room(config.channel.room).dots])
