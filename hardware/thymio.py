@@ -147,33 +147,8 @@ def lease_program(desc: NodeDescription) -> tuple[list[int], int]:
     if max(lease, left, right, ground.offset) >= 0x1000 or lease >= desc.variables_size:
         raise RobotError(f"node {desc.node_id}: variables beyond the 12-bit address range of LOAD/STORE")
 
-    def op(code: int, arg: int = 0) -> int:
-        return (code << 12) | (arg & 0x0FFF)
-
-    motor = [
-        op(_BC_LOAD, lease),
-        op(_BC_SMALL_IMM, 0),
-        op(_BC_COND_BRANCH, _OP_BIGGER_THAN),
-        14,
-        op(_BC_LOAD, lease),
-        op(_BC_SMALL_IMM, 1),
-        op(_BC_BINARY, _OP_SUB),
-        op(_BC_STORE, lease),
-        op(_BC_LOAD, lease),
-        op(_BC_SMALL_IMM, 0),
-        op(_BC_COND_BRANCH, _OP_EQUAL),
-        6,
-        op(_BC_SMALL_IMM, 0),
-        op(_BC_STORE, left),
-        op(_BC_SMALL_IMM, 0),
-        op(_BC_STORE, right),
-        # both branches above land here: the measured speeds go out on every motor event
-        op(_BC_EMIT, SPEEDS_EVENT_ID),
-        speeds_at,
-        2,
-        op(_BC_STOP),
-    ]
-    prox = [op(_BC_EMIT, GROUND_EVENT_ID), ground.offset, ground.size, op(_BC_STOP)]
+    motor = _motor_handler(lease, left, right, speeds_at)
+    prox = [_op(_BC_EMIT, GROUND_EVENT_ID), ground.offset, ground.size, _op(_BC_STOP)]
     vector_size = 1 + 2 * 2
     motor_at = vector_size
     prox_at = motor_at + len(motor)
@@ -181,6 +156,38 @@ def lease_program(desc: NodeDescription) -> tuple[list[int], int]:
     if len(code) > desc.bytecode_size:
         raise RobotError(f"node {desc.node_id}: the lease program needs {len(code)} words of bytecode")
     return code, lease
+
+
+def _op(code: int, arg: int = 0) -> int:
+    """One bytecode word: the opcode in the top 4 bits, a 12-bit argument below."""
+    return (code << 12) | (arg & 0x0FFF)
+
+
+def _motor_handler(lease: int, left: int, right: int, speeds_at: int) -> list[int]:
+    """The ``motor`` event's bytecode: count the lease down, stop the wheels at 0, emit the speeds."""
+    return [
+        _op(_BC_LOAD, lease),
+        _op(_BC_SMALL_IMM, 0),
+        _op(_BC_COND_BRANCH, _OP_BIGGER_THAN),
+        14,
+        _op(_BC_LOAD, lease),
+        _op(_BC_SMALL_IMM, 1),
+        _op(_BC_BINARY, _OP_SUB),
+        _op(_BC_STORE, lease),
+        _op(_BC_LOAD, lease),
+        _op(_BC_SMALL_IMM, 0),
+        _op(_BC_COND_BRANCH, _OP_EQUAL),
+        6,
+        _op(_BC_SMALL_IMM, 0),
+        _op(_BC_STORE, left),
+        _op(_BC_SMALL_IMM, 0),
+        _op(_BC_STORE, right),
+        # both branches above land here: the measured speeds go out on every motor event
+        _op(_BC_EMIT, SPEEDS_EVENT_ID),
+        speeds_at,
+        2,
+        _op(_BC_STOP),
+    ]
 
 
 class ThymioRobot(Robot):
