@@ -22,7 +22,8 @@ import argparse
 
 import numpy as np
 
-from opencsi.localization.data import FeatureSet
+from opencsi._version import code_version
+from opencsi.localization.data import FeatureSet, save_features
 
 #: EARFCN 203 downlink carrier (docs/reference.md, "LTE downlink and srsLTE's channel estimate").
 CARRIER_HZ = 2130.3e6
@@ -131,18 +132,8 @@ def synthetic_feature_set(
     rng = np.random.default_rng(seed)
     pos = grid_positions(n_lines, n_points, step_m, line_spacing_m)
     h0 = channel_response(pos, rng, k_factor_db=k_factor_db)  # [L, 4, 39]
-    port_phase = rng.uniform(0, 2 * np.pi, size=4)
     n_loc = pos.shape[0]
-    rows = n_loc * snapshots
-    h = np.repeat(h0, snapshots, axis=0) * np.exp(1j * port_phase)[None, :, None]
-    phi0 = rng.uniform(0, 2 * np.pi, size=rows)
-    tau0 = rng.uniform(-timing_jitter_s, timing_jitter_s, size=rows)
-    h = h * np.exp(
-        1j * (phi0[:, None, None] - 2 * np.pi * POINT_OFFSETS_HZ[None, None, :] * tau0[:, None, None])
-    )
-    power = (np.abs(h) ** 2).mean(axis=(1, 2), keepdims=True)
-    sigma = np.sqrt(power / 10 ** (snr_db / 10) / 2)
-    h = h + sigma * (rng.normal(size=h.shape) + 1j * rng.normal(size=h.shape))
+    h = _noisy_snapshots(h0, rng, snapshots, snr_db, timing_jitter_s)
     feats = np.stack([np.abs(h), sanitise_phase(h)], axis=1)  # [N, 2, 4, 39]
     feats = np.ascontiguousarray(feats.transpose(0, 1, 3, 2), dtype=np.float32)  # [N, 2, 39, 4]
     loc = np.repeat(np.arange(n_loc, dtype=np.int64), snapshots)
@@ -159,10 +150,8 @@ def synthetic_feature_set(
         "snr_db": snr_db,
         "timing_jitter_s": timing_jitter_s,
         "k_factor_db": k_factor_db,
+        "code_version": code_version(),
     }
-    from opencsi import code_version
-
-    prov["code_version"] = code_version()
     return FeatureSet(
         features=feats,
         position_m=position,
@@ -173,11 +162,26 @@ def synthetic_feature_set(
     )
 
 
+def _noisy_snapshots(
+    h0: np.ndarray, rng: np.random.Generator, snapshots: int, snr_db: float, timing_jitter_s: float
+) -> np.ndarray:
+    """``[L * snapshots, 4, 39]`` snapshots of the field ``h0``: port phases, per-snapshot phase and timing
+    offsets, complex Gaussian noise at ``snr_db``."""
+    port_phase = rng.uniform(0, 2 * np.pi, size=4)
+    rows = h0.shape[0] * snapshots
+    h = np.repeat(h0, snapshots, axis=0) * np.exp(1j * port_phase)[None, :, None]
+    phi0 = rng.uniform(0, 2 * np.pi, size=rows)
+    tau0 = rng.uniform(-timing_jitter_s, timing_jitter_s, size=rows)
+    h = h * np.exp(
+        1j * (phi0[:, None, None] - 2 * np.pi * POINT_OFFSETS_HZ[None, None, :] * tau0[:, None, None])
+    )
+    power = (np.abs(h) ** 2).mean(axis=(1, 2), keepdims=True)
+    sigma = np.sqrt(power / 10 ** (snr_db / 10) / 2)
+    return h + sigma * (rng.normal(size=h.shape) + 1j * rng.normal(size=h.shape))
+
+
 def main(argv: list[str] | None = None) -> int:
     """``python -m opencsi.localization.synthetic OUT.h5 [--lines 8 --points 500 --step-m 0.01 ...]``"""
-
-    from opencsi.localization.data import save_features
-
     p = argparse.ArgumentParser(description="write a synthetic features.h5 (spherical-wave field)")
     p.add_argument("out")
     p.add_argument("--lines", type=int, default=4)
