@@ -107,6 +107,34 @@ def tape_coverage(lines_px: Sequence[np.ndarray], shape: tuple[int, int], half_w
     return np.clip(half_width_px + 0.5 - dist, 0.0, 1.0)
 
 
+def _lay_tape(base: np.ndarray, pp: np.ndarray, tape: TapeLine, px: float) -> None:
+    """Lay one tape polyline ``pp`` (pixels) over the reflectance raster ``base``, in place."""
+    shape = base.shape
+    half_px = 0.5 * tape.width_m / px
+    reach = half_px + 2.0
+    c0 = max(int(math.floor(pp[:, 0].min() - reach)), 0)
+    c1 = min(int(math.ceil(pp[:, 0].max() + reach)) + 1, shape[1])
+    r0 = max(int(math.floor(pp[:, 1].min() - reach)), 0)
+    r1 = min(int(math.ceil(pp[:, 1].max() + reach)) + 1, shape[0])
+    if c0 >= c1 or r0 >= r1:
+        return
+    win = (slice(r0, r1), slice(c0, c1))
+    dist = np.full((r1 - r0, c1 - c0), np.inf, dtype=np.float32)
+    arc = np.zeros_like(dist)
+    s_px = 0.0
+    for a, b in zip(pp[:-1], pp[1:], strict=True):
+        off = np.array([c0, r0], dtype=np.float64)
+        _segment_distance_px(dist, arc, a - off, b - off, s_px, reach)
+        s_px += float(np.linalg.norm(b - a))
+    # exact tape edges, antialiased over one pixel: coverage of the pixel by the tape
+    coverage = np.clip(half_px + 0.5 - dist, 0.0, 1.0)
+    s_m = arc * np.float32(px)
+    for g0, g1 in tape.gaps_m:
+        coverage[(s_m >= g0) & (s_m < g1)] = 0.0
+    level = tape.level(s_m)
+    base[win] = base[win] * (1.0 - coverage) + level * coverage
+
+
 @dataclasses.dataclass(frozen=True)
 class Floor:
     """A rendered tape layout.
@@ -240,30 +268,7 @@ class Floor:
         if tapes is None:
             tapes = [TapeLine(tape_width_m)] * len(polys)
         for poly, tape in zip(polys, tapes, strict=True):
-            half_px = 0.5 * tape.width_m / px
-            reach = half_px + 2.0
-            pp = (poly - lo) / px
-            c0 = max(int(math.floor(pp[:, 0].min() - reach)), 0)
-            c1 = min(int(math.ceil(pp[:, 0].max() + reach)) + 1, shape[1])
-            r0 = max(int(math.floor(pp[:, 1].min() - reach)), 0)
-            r1 = min(int(math.ceil(pp[:, 1].max() + reach)) + 1, shape[0])
-            if c0 >= c1 or r0 >= r1:
-                continue
-            win = (slice(r0, r1), slice(c0, c1))
-            dist = np.full((r1 - r0, c1 - c0), np.inf, dtype=np.float32)
-            arc = np.zeros_like(dist)
-            s_px = 0.0
-            for a, b in zip(pp[:-1], pp[1:], strict=True):
-                off = np.array([c0, r0], dtype=np.float64)
-                _segment_distance_px(dist, arc, a - off, b - off, s_px, reach)
-                s_px += float(np.linalg.norm(b - a))
-            # exact tape edges, antialiased over one pixel: coverage of the pixel by the tape
-            coverage = np.clip(half_px + 0.5 - dist, 0.0, 1.0)
-            s_m = arc * np.float32(px)
-            for g0, g1 in tape.gaps_m:
-                coverage[(s_m >= g0) & (s_m < g1)] = 0.0
-            level = tape.level(s_m)
-            base[win] = base[win] * (1.0 - coverage) + level * coverage
+            _lay_tape(base, (poly - lo) / px, tape, px)
         raster = np.round(FLOOR_LEVEL * base).astype(np.uint8)
         return cls(polys, float(tape_width_m), float(resolution_m), (float(lo[0]), float(lo[1])), raster)
 
