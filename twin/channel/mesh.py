@@ -17,8 +17,10 @@ How the image-source engine reads the scene:
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -57,7 +59,8 @@ def material_of(mesh_name: str, mapping: dict, where: str) -> str:
 
 
 def _named_meshes(path: Path, where: str) -> list[tuple[str, object]]:
-    import trimesh
+    """The named meshes of a scene file (each with faces), a ConfigError naming ``where`` if unreadable."""
+    import trimesh  # heavy: only a room with a mesh scene pays for it
 
     try:
         extra = (
@@ -87,8 +90,6 @@ def _named_meshes(path: Path, where: str) -> list[tuple[str, object]]:
 
 def load_mesh_scene(path: Path, mapping: dict, where: str) -> MeshScene:
     """Read a mesh scene into a room's box, side materials and obstacles (see the module's doc)."""
-    import trimesh
-
     if not path.is_file():
         raise ConfigError(f"{where}: mesh: no file {path}")
     meshes = _named_meshes(path, f"{where}: mesh {path.name}")
@@ -103,39 +104,13 @@ def load_mesh_scene(path: Path, mapping: dict, where: str) -> MeshScene:
     side_area = np.zeros((6, len(named)))
     obstacles = []
     for j, (name, material, mesh) in enumerate(named):
-        mesh.merge_vertices()
-        comps = trimesh.graph.connected_components(
-            mesh.face_adjacency, nodes=np.arange(len(mesh.faces)), min_len=1
-        )
-        # (not Trimesh.split: it closes open parts)
-        for k, part in enumerate(mesh.submesh([np.sort(c)], append=True) for c in comps):
+        for k, part in enumerate(_connected_parts(mesh)):
             label = name if k == 0 else f"{name}#{k}"
-            tri = np.asarray(part.triangles)
-            area = np.asarray(part.area_faces)
-            on_side = np.zeros((6, len(tri)), dtype=bool)
-            for s in range(6):
-                axis, value = s // 2, (lo, hi)[s % 2][s // 2]
-                on_side[s] = np.all(np.abs(tri[:, :, axis] - value) <= PLANE_TOL_M, axis=1)
-            if part.is_watertight and not on_side.any(axis=0).all():
-                if part.volume <= 0:
-                    raise ConfigError(f"{where_mesh}: mesh {label!r} encloses no volume (inverted normals?)")
-                obstacles.append(
-                    Obstacle(
-                        label,
-                        material,
-                        part.bounds[0].copy(),
-                        part.bounds[1].copy(),
-                        np.asarray(part.triangles, dtype=np.float64),
-                    )
-                )
-                continue
-            if not on_side.any(axis=0).all():
-                raise ConfigError(
-                    f"{where_mesh}: mesh {label!r} is not watertight (an open surface inside the room): "
-                    "obstacles must be closed solids; walls, floor and ceiling must lie on the scene's "
-                    "bounding box"
-                )
-            side_area[:, j] += (on_side * area[None]).sum(axis=1)
+            obstacle, area = _scene_part(label, material, part, lo, hi, where_mesh)
+            if obstacle is not None:
+                obstacles.append(obstacle)
+            else:
+                side_area[:, j] += area
     materials = []
     for s in range(6):
         if side_area[s].max() <= 0:
@@ -148,10 +123,52 @@ def load_mesh_scene(path: Path, mapping: dict, where: str) -> MeshScene:
     return MeshScene(lo, hi, tuple(materials), tuple(obstacles))
 
 
+def _connected_parts(mesh: Any) -> Iterator[Any]:
+    """The connected parts of a mesh, each as it is (not Trimesh.split: it closes open parts)."""
+    import trimesh  # heavy: only a room with a mesh scene pays for it
+
+    mesh.merge_vertices()
+    comps = trimesh.graph.connected_components(
+        mesh.face_adjacency, nodes=np.arange(len(mesh.faces)), min_len=1
+    )
+    return (mesh.submesh([np.sort(c)], append=True) for c in comps)
+
+
+def _scene_part(
+    label: str, material: str, part: Any, lo: np.ndarray, hi: np.ndarray, where_mesh: str
+) -> tuple[Obstacle | None, np.ndarray | None]:
+    """A part of the scene as an obstacle (a closed solid inside the box) or its ``[6]`` area (m^2) on the
+    box's sides (walls, floor, ceiling); any other part is a ConfigError."""
+    tri = np.asarray(part.triangles)
+    area = np.asarray(part.area_faces)
+    on_side = np.zeros((6, len(tri)), dtype=bool)
+    for s in range(6):
+        axis, value = s // 2, (lo, hi)[s % 2][s // 2]
+        on_side[s] = np.all(np.abs(tri[:, :, axis] - value) <= PLANE_TOL_M, axis=1)
+    if part.is_watertight and not on_side.any(axis=0).all():
+        if part.volume <= 0:
+            raise ConfigError(f"{where_mesh}: mesh {label!r} encloses no volume (inverted normals?)")
+        obstacle = Obstacle(
+            label,
+            material,
+            part.bounds[0].copy(),
+            part.bounds[1].copy(),
+            np.asarray(part.triangles, dtype=np.float64),
+        )
+        return obstacle, None
+    if not on_side.any(axis=0).all():
+        raise ConfigError(
+            f"{where_mesh}: mesh {label!r} is not watertight (an open surface inside the room): "
+            "obstacles must be closed solids; walls, floor and ceiling must lie on the scene's "
+            "bounding box"
+        )
+    return None, (on_side * area[None]).sum(axis=1)
+
+
 def room_scene(room) -> list[tuple[str, str, object]]:
     """A room as named meshes ``[(name, material, trimesh.Trimesh), ...]``: one quad per wall, floor and
     ceiling (normals into the room), one mesh per obstacle. For exports (Sionna RT, ``.obj`` files)."""
-    import trimesh
+    import trimesh  # heavy: only an export pays for it
 
     lo, hi = room.box_min_m, room.box_max_m
     out = []
