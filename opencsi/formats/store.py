@@ -121,13 +121,23 @@ class StoreWriter(PartialH5Writer):
         f = self._open_partial(path)
         f.attrs.update(schema=SCHEMA, n_subcarriers=self.n_sc, n_ports=N_PORTS, stage=stage)
         f.attrs["provenance"] = dumps(provenance)
-        kw: dict[str, Any] = {}
-        if compression == "gzip":
-            kw = dict(compression="gzip", compression_opts=1, shuffle=True)
-        elif compression == "lzf":
-            kw = dict(compression="lzf", shuffle=True)
-        big = (CHUNK_SNAPSHOTS, N_PORTS, max(self.n_sc, 1))
+        kw = _compression_options(compression)
         self._ds = {}
+        self._create_snapshot_datasets(f, kw)
+        for grp, nf, fields in (
+            ("else", ELSE_RECORD_FLOATS, ELSE_FIELDS),
+            ("info", INFO_RECORD_FLOATS, INFO_FIELDS),
+        ):
+            g = f.create_group(grp)
+            v = g.create_dataset(
+                "values", shape=(0, nf), maxshape=(None, nf), dtype="<f4", chunks=(4096, nf), **kw
+            )
+            v.attrs["fields"] = ",".join(fields)
+            g.create_dataset("location_id", shape=(0,), maxshape=(None,), dtype="<i8", chunks=(4096,), **kw)
+
+    def _create_snapshot_datasets(self, f: Any, kw: dict[str, Any]) -> None:
+        """Create the per-snapshot datasets (CSI, ids, TTIs, positions), empty and growable, with units."""
+        big = (CHUNK_SNAPSHOTS, N_PORTS, max(self.n_sc, 1))
         for name, dt in (("amplitude", "<f4"), ("phase", "<f4"), ("repaired", "u1")):
             self._ds[name] = f.create_dataset(
                 name,
@@ -147,7 +157,7 @@ class StoreWriter(PartialH5Writer):
             self._ds[name] = f.create_dataset(
                 name, shape=(0,), maxshape=(None,), dtype=dt, chunks=small, **kw
             )
-        pos_names = ["position_m"] + (["true_position_m"] if with_true_position else [])
+        pos_names = ["position_m"] + (["true_position_m"] if self._with_true else [])
         for name in pos_names:
             self._ds[name] = f.create_dataset(
                 name, shape=(0, 2), maxshape=(None, 2), dtype="<f8", chunks=(CHUNK_SNAPSHOTS * 64, 2), **kw
@@ -156,16 +166,6 @@ class StoreWriter(PartialH5Writer):
         self._ds["amplitude"].attrs["axes"] = "snapshot, port, subcarrier"
         self._ds["amplitude"].attrs["units"] = "linear"
         self._ds["phase"].attrs["units"] = "rad"
-        for grp, nf, fields in (
-            ("else", ELSE_RECORD_FLOATS, ELSE_FIELDS),
-            ("info", INFO_RECORD_FLOATS, INFO_FIELDS),
-        ):
-            g = f.create_group(grp)
-            v = g.create_dataset(
-                "values", shape=(0, nf), maxshape=(None, nf), dtype="<f4", chunks=(4096, nf), **kw
-            )
-            v.attrs["fields"] = ",".join(fields)
-            g.create_dataset("location_id", shape=(0,), maxshape=(None,), dtype="<i8", chunks=(4096,), **kw)
 
     def __len__(self) -> int:
         return self._n
@@ -216,18 +216,38 @@ class StoreWriter(PartialH5Writer):
             if a.shape[0] != n:
                 raise ValueError(f"{name} must have {n} rows, got {a.shape[0]}")
         if n:
-            self._append(self._ds["amplitude"], amp)
-            self._append(self._ds["phase"], ph)
-            self._append(self._ds["repaired"], rep)
-            self._append(self._ds["tti"], t)
-            self._append(self._ds["tti_unwrapped"], tu)
-            self._append(self._ds["snapshot_id"], sid)
-            self._append(self._ds["location_id"], np.full(n, loc_id, np.int64))
-            self._append(self._ds["position_m"], np.tile(np.asarray(position_m, np.float64), (n, 1)))
-            if self._with_true:
-                self._append(
-                    self._ds["true_position_m"], np.tile(np.asarray(true_position_m, np.float64), (n, 1))
-                )
+            rows = {"amplitude": amp, "phase": ph, "repaired": rep, "tti": t, "tti_unwrapped": tu}
+            self._append_snapshots(loc_id, rows, sid, position_m, true_position_m)
+        self._append_metrics(loc_id, else_values, info_values)
+        x, y = (float(c) for c in position_m)
+        self._loc_rows.append((loc_id, x, y, self._n, n, dumps(report or {})))
+        self._seen.add(loc_id)
+        self._n += n
+
+    def _append_snapshots(
+        self,
+        loc_id: int,
+        rows: dict[str, np.ndarray],
+        sid: np.ndarray,
+        position_m: tuple[float, float],
+        true_position_m: tuple[float, float] | None,
+    ) -> None:
+        """Append one location's ``n`` snapshot rows: CSI, flags, TTIs, ids and its positions repeated."""
+        n = sid.shape[0]
+        for name, a in rows.items():
+            self._append(self._ds[name], a)
+        self._append(self._ds["snapshot_id"], sid)
+        self._append(self._ds["location_id"], np.full(n, loc_id, np.int64))
+        self._append(self._ds["position_m"], np.tile(np.asarray(position_m, np.float64), (n, 1)))
+        if self._with_true:
+            self._append(
+                self._ds["true_position_m"], np.tile(np.asarray(true_position_m, np.float64), (n, 1))
+            )
+
+    def _append_metrics(
+        self, loc_id: int, else_values: np.ndarray | None, info_values: np.ndarray | None
+    ) -> None:
+        """Append one location's ``else``/``info`` metric records (either may be None)."""
         for grp, vals, nf in (
             ("else", else_values, ELSE_RECORD_FLOATS),
             ("info", info_values, INFO_RECORD_FLOATS),
@@ -238,10 +258,6 @@ class StoreWriter(PartialH5Writer):
             if v.shape[0]:
                 self._append(self._f[grp]["values"], v)
                 self._append(self._f[grp]["location_id"], np.full(v.shape[0], loc_id, np.int64))
-        x, y = (float(c) for c in position_m)
-        self._loc_rows.append((loc_id, x, y, self._n, n, dumps(report or {})))
-        self._seen.add(loc_id)
-        self._n += n
 
     def close(self) -> Path:
         """Write the location table, mark complete, flush, rename onto ``path``. Returns ``path``."""
@@ -261,6 +277,15 @@ class StoreWriter(PartialH5Writer):
         self._commit()
         log.info("wrote %d snapshots of %d locations to %s", self._n, len(rows), self.path)
         return self.path
+
+
+def _compression_options(compression: str | None) -> dict[str, Any]:
+    """h5py ``create_dataset`` options of a compression name (gzip level 1 or lzf, with shuffle; or none)."""
+    if compression == "gzip":
+        return dict(compression="gzip", compression_opts=1, shuffle=True)
+    if compression == "lzf":
+        return dict(compression="lzf", shuffle=True)
+    return {}
 
 
 @dataclasses.dataclass(frozen=True)
