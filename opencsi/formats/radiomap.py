@@ -103,39 +103,8 @@ class RadioMapFolder:
         if not root.is_dir():
             raise FormatError(f"{root}: no such radio map folder")
         locations = _read_locations(root / LOCATIONS_FILE)
-        files: dict[str, dict[int, Path]] = {}
-        stray: list[str] = []
-        for k in KINDS:
-            files[k] = {}
-            d = root / k
-            if not d.is_dir():
-                continue
-            for p in d.iterdir():
-                m = _NAME_RE[k].match(p.name)
-                if m is None:
-                    stray.append(f"{k}/{p.name}")
-                    continue
-                files[k][int(m.group(1))] = p
-        problems = []
-        missing_dirs = [k for k in KINDS if not (root / k).is_dir()]
-        if missing_dirs and locations:
-            problems.append(f"folders {missing_dirs} are missing")
-        for k in KINDS:
-            if k in missing_dirs:
-                continue
-            lacking = sorted(set(locations) - set(files[k]))
-            if lacking:
-                problems.append(
-                    f"{len(lacking)} location(s) in {LOCATIONS_FILE} have no {k}/ file: ids "
-                    f"{_abbrev(lacking)}"
-                )
-        if problems:
-            raise FormatError(
-                f"{root}: {LOCATIONS_FILE} disagrees with the folders: "
-                + "; ".join(problems)
-                + ". Re-record those stops or remove them from "
-                + LOCATIONS_FILE
-            )
+        files, stray = _scan_files(root)
+        _check_files(root, locations, files)
         leftovers: dict[int, list[Path]] = {}
         for k in KINDS:
             for i, p in files[k].items():
@@ -251,6 +220,49 @@ class RadioMapFolder:
     def _write_locations(self) -> None:
         data = {str(i): [x, y] for i, (x, y) in sorted(self._locations.items())}
         atomic_write_json(self.root / LOCATIONS_FILE, data)
+
+
+def _scan_files(root: Path) -> tuple[dict[str, dict[int, Path]], list[str]]:
+    """The files of each kind's folder by location id, and those that do not follow the layout."""
+    files: dict[str, dict[int, Path]] = {}
+    stray: list[str] = []
+    for k in KINDS:
+        files[k] = {}
+        d = root / k
+        if not d.is_dir():
+            continue
+        for p in d.iterdir():
+            m = _NAME_RE[k].match(p.name)
+            if m is None:
+                stray.append(f"{k}/{p.name}")
+                continue
+            files[k][int(m.group(1))] = p
+    return files, stray
+
+
+def _check_files(
+    root: Path, locations: dict[int, tuple[float, float]], files: dict[str, dict[int, Path]]
+) -> None:
+    """Refuse a folder where a listed location lacks a file of some kind (naming every disagreement)."""
+    problems = []
+    missing_dirs = [k for k in KINDS if not (root / k).is_dir()]
+    if missing_dirs and locations:
+        problems.append(f"folders {missing_dirs} are missing")
+    for k in KINDS:
+        if k in missing_dirs:
+            continue
+        lacking = sorted(set(locations) - set(files[k]))
+        if lacking:
+            problems.append(
+                f"{len(lacking)} location(s) in {LOCATIONS_FILE} have no {k}/ file: ids {_abbrev(lacking)}"
+            )
+    if problems:
+        raise FormatError(
+            f"{root}: {LOCATIONS_FILE} disagrees with the folders: "
+            + "; ".join(problems)
+            + ". Re-record those stops or remove them from "
+            + LOCATIONS_FILE
+        )
 
 
 def _move(src: Path, dst: Path) -> None:
