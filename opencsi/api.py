@@ -5,8 +5,8 @@
 >>> board.to_pandas()                               # one row per (map, split, method)   # doctest: +SKIP
 >>> board.errors()                                  # one row per (run, test location)   # doctest: +SKIP
 
-Nothing heavy is imported until a function runs; pandas is needed only by the ``to_pandas`` /
-``errors`` methods.
+Importing it loads no heavy module (the benchmark's own imports wait until it runs); pandas is needed
+only by the ``to_pandas`` / ``errors`` methods.
 """
 
 from __future__ import annotations
@@ -17,15 +17,20 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from opencsi.errors import DependencyNotInstalled, FormatError
+from opencsi.experiments import ALL_METHODS
+from opencsi.experiments.benchmark import run_benchmark
+from opencsi.experiments.leaderboard import LEADERBOARD_CSV, leaderboard_rows, load_leaderboard
+from opencsi.localization.seam import MethodChoice, check_method, parse_method
+
 __all__ = ["Leaderboard", "benchmark", "load"]
 
 
 def _pandas():
+    """The pandas module, or DependencyNotInstalled naming the method that needs it."""
     try:
-        import pandas
+        import pandas  # optional: only the DataFrame methods need it
     except ImportError:
-        from opencsi.errors import DependencyNotInstalled
-
         raise DependencyNotInstalled("Leaderboard.to_pandas needs pandas: pip install pandas") from None
     return pandas
 
@@ -59,21 +64,15 @@ class Leaderboard:
 
     def rows(self) -> list[dict[str, Any]]:
         """One dict per (map, split, method): the columns of ``leaderboard.csv``."""
-        from opencsi.experiments.leaderboard import leaderboard_rows
-
         return leaderboard_rows(self.board)
 
     def to_pandas(self):
         """:meth:`rows` as a pandas DataFrame (errors in metres, p-values, ranks, roles)."""
-        from opencsi.experiments.leaderboard import LEADERBOARD_CSV
-
         return _pandas().DataFrame(self.rows(), columns=LEADERBOARD_CSV)
 
     def errors(self):
         """The per-location table (``errors.csv``) as a pandas DataFrame."""
         if self.out is None or not (self.out / "errors.csv").exists():
-            from opencsi.errors import FormatError
-
             raise FormatError(f"{self.out}: no errors.csv beside this leaderboard")
         return _pandas().read_csv(self.out / "errors.csv")
 
@@ -106,10 +105,6 @@ def benchmark(
         kwargs: the rest of :func:`opencsi.experiments.benchmark.run_benchmark` (``max_epochs``,
             ``snapshots_per_location``, ``executor``, ...).
     """
-    from opencsi.experiments import ALL_METHODS
-    from opencsi.experiments.benchmark import run_benchmark
-    from opencsi.localization.seam import MethodChoice, check_method, parse_method
-
     choices = []
     for text in models or ALL_METHODS:
         name, spec = parse_method(text)
@@ -132,8 +127,6 @@ def benchmark(
 
 def load(path: str | os.PathLike) -> Leaderboard:
     """The :class:`Leaderboard` in a benchmark's folder (or its ``leaderboard.json``)."""
-    from opencsi.experiments.leaderboard import load_leaderboard
-
     p = Path(path)
     p = p / "leaderboard.json" if p.is_dir() else p
     return Leaderboard(load_leaderboard(p), p.parent)

@@ -17,6 +17,13 @@ from pathlib import Path
 import numpy as np
 
 from opencsi.errors import FormatError
+from opencsi.formats.features import read_features
+from opencsi.formats.radiomap import RadioMapFolder
+from opencsi.formats.srsfiles import assemble_csi, parse_ce
+from opencsi.formats.store import RadioMapStore
+from opencsi.plots.csi import demo_figures, plot_amplitude_map, plot_csi_subframes
+from opencsi.plots.pipeline import plot_pipeline, plot_store_location
+from opencsi.plots.survey import plot_survey
 
 Figures = list[tuple[Path, str]]
 
@@ -30,7 +37,7 @@ def kind_of(path: Path | str) -> str:
         return "map"
     if not path.is_file():
         raise FormatError(f"{path}: no such file or folder")
-    import h5py
+    import h5py  # heavy: loaded only when a file must be told apart
 
     try:
         with h5py.File(path, "r") as f:
@@ -53,12 +60,6 @@ def _pick(ids: list[int], location: int | None, path: Path) -> int:
 
 def map_figures(map_dir: Path | str, out_dir: Path | str, *, location: int | None = None) -> Figures:
     """The survey, one stop's raw CSI and the pipeline figures of that stop."""
-    from opencsi.formats.radiomap import RadioMapFolder
-    from opencsi.formats.srsfiles import assemble_csi, parse_ce
-    from opencsi.plots.csi import plot_csi_subframes
-    from opencsi.plots.pipeline import plot_pipeline
-    from opencsi.plots.survey import plot_survey
-
     map_dir, out = Path(map_dir), Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     folder = RadioMapFolder.open(map_dir)
@@ -87,10 +88,6 @@ def map_figures(map_dir: Path | str, out_dir: Path | str, *, location: int | Non
 
 def store_figures(store_path: Path | str, out_dir: Path | str, *, location: int | None = None) -> Figures:
     """One location's raw CSI, the amplitude map and (raw stores) the pipeline figures."""
-    from opencsi.formats.store import RadioMapStore
-    from opencsi.plots.csi import demo_figures, plot_csi_subframes
-    from opencsi.plots.pipeline import plot_store_location
-
     store_path, out = Path(store_path), Path(out_dir)
     with RadioMapStore.open(store_path) as store:
         ids = [int(i) for i in store.locations().id]
@@ -115,9 +112,6 @@ def store_figures(store_path: Path | str, out_dir: Path | str, *, location: int 
 
 def features_figures(path: Path | str, out_dir: Path | str, *, location: int | None = None) -> Figures:
     """One location's features and the map of each location's mean port-0 feature amplitude."""
-    from opencsi.formats.features import read_features
-    from opencsi.plots.csi import plot_amplitude_map, plot_csi_subframes
-
     path, out = Path(path), Path(out_dir)
     f = read_features(path)
     ids, first = np.unique(f.location_id, return_index=True)

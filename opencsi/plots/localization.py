@@ -17,7 +17,8 @@ log = logging.getLogger(__name__)
 
 
 def _plt():
-    import matplotlib
+    """``matplotlib.pyplot`` on the Agg backend."""
+    import matplotlib  # heavy: only a run that draws pays for it
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt

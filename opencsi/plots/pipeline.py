@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
+from opencsi.formats.store import RadioMapStore
 from opencsi.preprocessing import (
     PAPER,
     Batch,
@@ -90,7 +91,7 @@ def plot_pipeline(
         title: put above both figures (e.g. the map and location).
         ports: which ports to draw, each in its colour.
     """
-    from matplotlib.figure import Figure
+    from matplotlib.figure import Figure  # heavy: only a command that draws pays for it
 
     st = pipeline_stages(amplitude, phase, cfg)
     out_dir = Path(out_dir)
@@ -140,8 +141,6 @@ def plot_store_location(
     cfg: PipelineConfig = PAPER,
 ) -> list[Path]:
     """:func:`plot_pipeline` of the first ``n_snapshots`` of one location of a raw store."""
-    from opencsi.formats.store import RadioMapStore
-
     with RadioMapStore.open(store_path) as s:
         if s.stage != "raw":
             raise ValueError(
