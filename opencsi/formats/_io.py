@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 import logging
@@ -11,6 +12,9 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from opencsi.errors import FormatError
+from opencsi.formats.h5chunks import append_rows
 
 log = logging.getLogger(__name__)
 
@@ -130,8 +134,6 @@ def check_finite(
     """Raise :class:`~opencsi.errors.FormatError` naming the file, the dataset and the first row when
     ``a`` (rows ``first_row...`` of ``dataset``) holds NaN or infinity. ``exact=False``: the reader has
     already found every row finite (:func:`opencsi.formats.h5chunks.read_rows_checked`), nothing to do."""
-    from opencsi.errors import FormatError
-
     if not exact:
         return
     r = first_nonfinite_row(a)
@@ -180,8 +182,6 @@ class PartialH5Writer:
         tables and committing), else the whole chunks only, the rest staying queued, so that every write
         starts on a chunk boundary and its chunks are compressed in parallel
         (:func:`opencsi.formats.h5chunks.append_rows`)."""
-        from opencsi.formats.h5chunks import append_rows
-
         self._pending_bytes = 0
         for ds, q in (self._pending or {}).values():
             if not q:
@@ -199,7 +199,8 @@ class PartialH5Writer:
                 append_rows(ds, a[:n])
 
     def _open_partial(self, path: str | os.PathLike):
-        import h5py
+        """Open a new HDF5 file at ``path``'s partial name (the ``.partial`` beside it) for writing."""
+        import h5py  # heavy: loaded when a file is opened, not when the package is
 
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
@@ -250,8 +251,6 @@ class PartialH5Writer:
 
 
 def _aborting(close):
-    import functools
-
     @functools.wraps(close)
     def wrapper(self, *args, **kwargs):
         try:

@@ -32,6 +32,7 @@ import numpy as np
 from opencsi.core.lifecycle import Closeable
 from opencsi.errors import FormatError
 from opencsi.formats._io import PartialH5Writer, check_finite, dumps, partial_path
+from opencsi.formats.h5chunks import read_rows, read_rows_checked
 from opencsi.parts.locations import Locations
 
 log = logging.getLogger(__name__)
@@ -258,7 +259,7 @@ class FeaturesFile(Closeable):
     """An open features file for row-range reads. ``len()`` is the row count; use as a context manager."""
 
     def __init__(self, path: str | os.PathLike) -> None:
-        import h5py
+        import h5py  # heavy: loaded when a file is opened, not when the package is
 
         self.path = Path(path)
         if not self.path.exists():
@@ -333,8 +334,6 @@ class FeaturesFile(Closeable):
             ) from exc
 
     def _read(self, start: int, stop: int) -> Features:
-        from opencsi.formats.h5chunks import read_rows_checked
-
         f = self._f
         doubt: dict[str, bool] = {}
 
@@ -363,8 +362,6 @@ class FeaturesFile(Closeable):
         """One whole small dataset (``position_m``, ``location_id``, ``snapshot_id``, ``true_position_m``)."""
         if name == "features":
             raise ValueError("read /features in row chunks with read() or iter_features()")
-        from opencsi.formats.h5chunks import read_rows
-
         a = read_rows(self._f[name], 0, self.n)
         check_finite(self.path, name, a)
         return a

@@ -20,6 +20,7 @@ import os
 import threading
 from concurrent.futures import ThreadPoolExecutor
 
+import deflate
 import numpy as np
 
 #: HDF5 filter ids (H5Zpublic.h)
@@ -108,8 +109,6 @@ def _decode_into(
 ) -> np.ndarray | None:
     """The filters of one chunk into ``out``; returns the most significant bytes' plane of the elements
     in ``out`` where the shuffle filter gave it, else None."""
-    import deflate
-
     if deflate_on:
         try:
             raw = deflate.zlib_decompress(raw, nbytes)
@@ -182,8 +181,6 @@ def read_rows_checked(ds, start: int, stop: int, *, finite: bool = True) -> tupl
 def _encode(rows: np.ndarray, ch: int, deflate_on: bool, shuffle_on: bool, level: int) -> bytes | bytearray:
     """One chunk's stored bytes from up to ``ch`` rows (a short last chunk is padded with zeros, as HDF5
     stores every chunk whole)."""
-    import deflate
-
     if rows.shape[0] < ch:
         full = np.zeros((ch, *rows.shape[1:]), dtype=rows.dtype)
         full[: rows.shape[0]] = rows

@@ -36,6 +36,7 @@ import json
 import logging
 import os
 from collections.abc import Iterator
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
 
@@ -44,6 +45,7 @@ import numpy as np
 from opencsi.core.lifecycle import Closeable
 from opencsi.errors import FormatError
 from opencsi.formats._io import PartialH5Writer, check_finite, dumps, partial_path
+from opencsi.formats.h5chunks import read_rows
 from opencsi.formats.srsfiles import ELSE_FIELDS, ELSE_RECORD_FLOATS, INFO_FIELDS, INFO_RECORD_FLOATS, N_PORTS
 
 log = logging.getLogger(__name__)
@@ -261,7 +263,7 @@ class StoreWriter(PartialH5Writer):
 
     def close(self) -> Path:
         """Write the location table, mark complete, flush, rename onto ``path``. Returns ``path``."""
-        import h5py
+        import h5py  # heavy: loaded when a file is written, not when the package is
 
         if self._f is None:
             return self.path
@@ -316,7 +318,7 @@ class RadioMapStore(Closeable):
         Raises:
             FormatError: missing, not HDF5, another schema, incomplete, or datasets of the wrong shape.
         """
-        import h5py
+        import h5py  # heavy: loaded when a file is opened, not when the package is
 
         path = Path(path)
         if not path.exists():
@@ -441,8 +443,6 @@ class RadioMapStore(Closeable):
             ) from exc
 
     def _read(self, f, sl: slice) -> Snapshots:
-        from opencsi.formats.h5chunks import read_rows
-
         def rows(name: str) -> np.ndarray:
             return read_rows(f[name], sl.start, sl.stop)
 
@@ -479,8 +479,6 @@ class RadioMapStore(Closeable):
         The next chunk is read in a background thread while the caller works on this one (reading is
         decompression, which releases the GIL: see :mod:`opencsi.formats.h5chunks`).
         """
-        from concurrent.futures import ThreadPoolExecutor
-
         if chunk_rows <= 0:
             raise ValueError(f"chunk_rows must be positive, got {chunk_rows}")
         n = len(self)

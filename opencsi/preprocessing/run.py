@@ -7,18 +7,17 @@ import os
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
-from typing import Any
-
-from threadpoolctl import threadpool_limits
+from typing import TYPE_CHECKING, Any
 
 from opencsi._version import code_version
 from opencsi.errors import FormatError
-from opencsi.formats._io import sha256_file
-from opencsi.formats.features import FeaturesWriter
-from opencsi.formats.store import RadioMapStore, Snapshots
 from opencsi.preprocessing.batch import OUT_POINTS
 from opencsi.preprocessing.pipeline import DropReport, run_batch, to_features
 from opencsi.preprocessing.steps import PAPER, PipelineConfig
+
+if TYPE_CHECKING:
+    from opencsi.formats.features import FeaturesWriter
+    from opencsi.formats.store import RadioMapStore, Snapshots
 
 #: measurements per batch inside a chunk read from disk: small enough for the passes to stay in cache
 BATCH_ROWS = 512
@@ -39,6 +38,14 @@ def preprocess_store(
         FormatError: the store is unreadable, or the result does not have 39 points per port (the
             configuration and the store's subcarrier count do not fit).
     """
+    # the stores and threadpoolctl load when a store is processed: the CLI's parser imports this package
+    # (its step names) on every command
+    from threadpoolctl import threadpool_limits
+
+    from opencsi.formats._io import sha256_file
+    from opencsi.formats.features import FeaturesWriter
+    from opencsi.formats.store import RadioMapStore
+
     store_path = Path(store_path)
     report = DropReport()
     with (
