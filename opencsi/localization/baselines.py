@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from opencsi.localization.sanitise import knn_vectors
+from opencsi.localization.sanitise import knn_vectors, large_scale_features
 
 
 def centroid_predict(train_position_m: np.ndarray, n_test: int) -> np.ndarray:
@@ -114,8 +114,6 @@ class LargeScaleRidge:
 
     def fit(self, x: np.ndarray, position_m: np.ndarray, line: np.ndarray) -> LargeScaleRidge:
         """Args: x float ``[N, 2, 39, 4]``; position_m ``[N, 2]``; line int ``[N]`` line of each row."""
-        from opencsi.localization.sanitise import large_scale_features
-
         f = large_scale_features(x)
         self.mean_, self.std_ = f.mean(0), np.maximum(f.std(0), 1e-9)
         a = (f - self.mean_) / self.std_
@@ -137,8 +135,6 @@ class LargeScaleRidge:
         return self
 
     def predict(self, x: np.ndarray) -> np.ndarray:
-        from opencsi.localization.sanitise import large_scale_features
-
         a = (large_scale_features(x) - self.mean_) / self.std_
         return _quadratic_design(a) @ self.w_
 

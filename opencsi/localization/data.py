@@ -21,6 +21,7 @@ import numpy as np
 
 #: a features file's rows: one container for the reader and the localization (it has ``locations()``)
 from opencsi.formats.features import Features as FeatureSet
+from opencsi.formats.features import read_features, write_features
 
 log = logging.getLogger(__name__)
 
@@ -43,9 +44,6 @@ def load_features(path: str | os.PathLike) -> FeatureSet:
     Raises:
         FormatError: missing file, missing dataset, wrong shape or an unfinished file.
     """
-
-    from opencsi.formats.features import read_features
-
     path = Path(path)
     f = read_features(path)
     return replace(
@@ -63,8 +61,6 @@ def load_features(path: str | os.PathLike) -> FeatureSet:
 
 def save_features(path: str | os.PathLike, fs: FeatureSet) -> Path:
     """Write a :class:`FeatureSet` with :func:`opencsi.formats.features.write_features`."""
-    from opencsi.formats.features import write_features
-
     return write_features(
         path,
         fs.features,
@@ -148,6 +144,7 @@ class CSIDataset:
     """
 
     def __init__(self, x: np.ndarray, y: np.ndarray | None = None) -> None:
+        # torch: only the tensor conversion needs it
         import torch
 
         self.x = torch.from_numpy(np.ascontiguousarray(x, dtype=np.float32))

@@ -25,7 +25,8 @@ from typing import Any
 
 import numpy as np
 
-from opencsi.localization.sanitise import AMPLITUDE_FLOOR
+from opencsi.localization.data import Standardizer, TargetScaler
+from opencsi.localization.sanitise import AMPLITUDE_FLOOR, knn_vectors
 from opencsi.localization.seam import Snapshots
 
 K_CANDIDATES = (1, 3, 5, 10, 20)
@@ -147,14 +148,11 @@ class WeightedKNN:
         self.k_candidates, self.metrics = tuple(int(k) for k in k_candidates), tuple(metrics)
 
     def _vectors(self, x: np.ndarray) -> np.ndarray:
-        from opencsi.localization.sanitise import knn_vectors
-
         return (knn_vectors(x).astype(np.float64) - self.mu_) / self.sd_
 
     def fit(self, train: Snapshots, validation: Snapshots) -> WeightedKNN:
+        # scikit-learn/SciPy: only the method that uses it loads it
         from sklearn.neighbors import NearestNeighbors
-
-        from opencsi.localization.sanitise import knn_vectors
 
         v = knn_vectors(train.features).astype(np.float64)
         self.mu_, self.sd_ = v.mean(0), np.maximum(v.std(0), 1e-8)
@@ -218,6 +216,7 @@ class GaussianProcess:
         self.k_candidates, self.seed = tuple(k_candidates), int(seed)
 
     def fit(self, train: Snapshots, validation: Snapshots) -> GaussianProcess:
+        # scikit-learn/SciPy: only the method that uses it loads it
         from sklearn.gaussian_process import GaussianProcessRegressor
         from sklearn.gaussian_process.kernels import RBF, ConstantKernel, WhiteKernel
 
@@ -293,6 +292,7 @@ def confi_images(x: np.ndarray, location_id, snapshot_id, window: int) -> np.nda
 
 
 def _confi_net(window: int):
+    # torch: loaded when a network method builds or trains
     from torch import nn
 
     # widths 16-32-32: about 4 MFLOP forward per sample at window 5, the paper CNN's cost order
@@ -322,6 +322,7 @@ class ConFi:
     with early stopping on the validation set (:func:`opencsi.localization.train.fit`)."""
 
     def __init__(self, seed: int = 0, train: Any = None, window: int = 5, lr: float = 1e-3) -> None:
+        # torch: loaded when a network method builds or trains
         from opencsi.localization.train import TrainConfig
 
         if window < 1:
@@ -333,9 +334,9 @@ class ConFi:
         return self.std_(confi_images(s.features, s.location_id, s.snapshot_id, self.window))
 
     def fit(self, train: Snapshots, validation: Snapshots) -> ConFi:
+        # torch: loaded when a network method builds or trains
         import torch
 
-        from opencsi.localization.data import Standardizer, TargetScaler
         from opencsi.localization.train import fit
 
         raw = confi_images(train.features, train.location_id, train.snapshot_id, self.window)
@@ -356,6 +357,7 @@ class ConFi:
         return self
 
     def predict(self, features: Snapshots) -> np.ndarray:
+        # torch: loaded when a network method builds or trains
         from opencsi.localization.train import predict
 
         return self.scaler_.inverse(predict(self.model_, self._images(features), device=self.cfg.device))
@@ -392,6 +394,7 @@ class DeepFi:
         return ((a - self.mu_) / self.sd_).astype(np.float32)
 
     def fit(self, train: Snapshots, validation: Snapshots) -> DeepFi:
+        # torch: loaded when a network method builds or trains
         import torch
 
         a = 20.0 * np.log10(np.maximum(train.features[:, 0], AMPLITUDE_FLOOR)).reshape(len(train), -1)
@@ -401,6 +404,7 @@ class DeepFi:
         if len(pos) <= self.n_clusters:
             cluster_of_rp = np.arange(len(pos))
         else:
+            # scikit-learn/SciPy: only the method that uses it loads it
             from scipy.cluster.vq import kmeans2
 
             _, cluster_of_rp = kmeans2(pos, self.n_clusters, minit="++", seed=self.seed)
@@ -440,6 +444,7 @@ class DeepFi:
         return self
 
     def _forward(self, xb):
+        # torch: loaded when a network method builds or trains
         import torch
 
         h = xb
@@ -451,6 +456,7 @@ class DeepFi:
 
     def score(self, x: np.ndarray, chunk: int = 512) -> np.ndarray:
         """float64 ``[N, C]`` log-probability (up to a constant) of each query under each autoencoder."""
+        # torch: loaded when a network method builds or trains
         import torch
 
         q = self._amp(x)

@@ -33,7 +33,9 @@ from typing import Any
 
 import numpy as np
 
+from opencsi.localization.baselines import GatedKNN, KNNLocalizer, LargeScaleRidge
 from opencsi.localization.data import Standardizer, TargetScaler
+from opencsi.localization.sanitise import invariant_features
 from opencsi.localization.seam import Snapshots
 
 log = logging.getLogger(__name__)
@@ -48,8 +50,6 @@ def _inputs(x: np.ndarray, kind: str) -> np.ndarray:
     if kind == "paper":
         return x
     if kind == "invariant":
-        from opencsi.localization.sanitise import invariant_features
-
         return invariant_features(x)
     raise ValueError(f"unknown input kind {kind!r}")
 
@@ -84,8 +84,6 @@ class KNN:
         self.k_candidates = tuple(int(k) for k in k_candidates)
 
     def fit(self, train: Snapshots, validation: Snapshots) -> KNN:
-        from opencsi.localization.baselines import KNNLocalizer
-
         self.knn_ = KNNLocalizer().fit(train.features, train.location_id, train.labels())
         best_k, best_err = self.k_candidates[0], float("inf")
         if len(validation):
@@ -108,8 +106,6 @@ class LargeScale:
     deterministic = True
 
     def fit(self, train: Snapshots, validation: Snapshots) -> LargeScale:
-        from opencsi.localization.baselines import LargeScaleRidge
-
         self.ridge_ = LargeScaleRidge().fit(train.features, train.labels(), train.lines())
         self.chosen_ = {"lam": self.ridge_.lam_, "cv_mse_m2": self.ridge_.cv_mse_}
         return self
@@ -126,8 +122,6 @@ class GatedKNNLocalizer:
         self.seed, self.blend = seed, blend
 
     def fit(self, train: Snapshots, validation: Snapshots) -> GatedKNNLocalizer:
-        from opencsi.localization.baselines import GatedKNN
-
         g = GatedKNN(seed=self.seed, blend=self.blend)
         self.gate_ = g.fit(train.features, train.location_id, train.labels(), train.lines())
         self.chosen_ = {
@@ -172,6 +166,7 @@ class Network:
         max_epochs: int | None = None,
         patience: int | None = None,
     ) -> None:
+        # torch: a network method loads it when it builds or trains
         from opencsi.localization.train import TrainConfig
 
         if arch not in ("paper-cnn", "mlp"):
@@ -190,6 +185,7 @@ class Network:
         return self.std_(_inputs(x, self.inputs))
 
     def fit(self, train: Snapshots, validation: Snapshots) -> Network:
+        # torch: a network method loads it when it builds or trains
         import torch
 
         from opencsi.localization.models import build_network
@@ -216,6 +212,7 @@ class Network:
         return self
 
     def predict_network(self, features: Snapshots, seed: int | None = None) -> np.ndarray:
+        # torch: a network method loads it when it builds or trains
         from opencsi.localization.train import predict
 
         random = self.cfg.random_inputs and seed is not None
@@ -233,6 +230,7 @@ class Network:
 
     def checkpoint(self) -> tuple[Any, dict[str, Any]]:
         """The trained module and what :func:`load_model` needs to rebuild its input pipeline."""
+        # torch: a network method loads it when it builds or trains
         from opencsi.localization.train import config_dict
 
         return self.model_, {
@@ -309,8 +307,6 @@ class KnnCNN(PaperCNN):
     method_name = "knn-cnn"
 
     def fit(self, train: Snapshots, validation: Snapshots) -> KnnCNN:
-        from opencsi.localization.baselines import GatedKNN
-
         super().fit(train, validation)
         val_pred = self.predict_network(validation)
         val_mse = float(((val_pred - validation.labels()) ** 2).sum(1).mean())
@@ -330,6 +326,7 @@ def group_key(loc: Any) -> tuple | None:
     """What members of one batched training must share (:func:`fit_networks`), or ``None`` when ``loc``
     cannot join one: a :class:`Network` whose ``fit`` and ``predict`` are :class:`Network`'s own (a
     subclass that adds to them, such as :class:`KnnCNN`, trains alone)."""
+    # torch: a network method loads it when it builds or trains
     from opencsi.localization.models import MODEL_BUILDERS
 
     cls = type(loc)
@@ -355,6 +352,7 @@ def fit_networks(nets: list[Network], train: Snapshots, validation: Snapshots) -
     (:func:`opencsi.localization.train.fit_group`): the inputs are prepared and z-scored once for all
     of them, and each ends as its own :meth:`Network.fit` would leave it (weights, history, ``chosen_``).
     """
+    # torch: a network method loads it when it builds or trains
     from opencsi.localization.models import build_network
     from opencsi.localization.train import fit_group, seeded_networks
 
@@ -391,6 +389,7 @@ def predict_networks(nets: list[Network], features: Snapshots) -> list[np.ndarra
     """Each network's :meth:`Network.predict` of ``features`` (positions in metres), computed for all of
     them as one batched program on inputs prepared once (they must share a :func:`group_key` and the input
     pipeline :func:`fit_networks` gave them)."""
+    # torch: a network method loads it when it builds or trains
     from opencsi.localization.train import predict_group
 
     first = nets[0]
@@ -407,6 +406,7 @@ def load_model(path):
 
     Returns ``(model, predict_fn)`` where ``predict_fn(features [N, 2, 39, 4]) -> position_m [N, 2]``.
     """
+    # torch: a network method loads it when it builds or trains
     from opencsi.localization.models import build_network
     from opencsi.localization.train import load_checkpoint, predict
 

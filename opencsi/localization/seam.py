@@ -198,8 +198,6 @@ def parse_param(text: str) -> tuple[str, str, Any]:
 def localizer_tables(path: str | Path) -> dict[str, MethodChoice]:
     """The ``[localizer.NAME]`` tables of a TOML file: ``kind`` (optional) is the spec (default
     ``NAME``; a relative file path is taken from the file's folder), every other key a parameter."""
-    import tomllib
-
     path = Path(path)
     try:
         raw = tomllib.loads(path.read_text(encoding="utf-8"))
