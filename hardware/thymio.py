@@ -50,6 +50,7 @@ from urllib.parse import parse_qsl, urlsplit
 from opencsi.config import Config
 from opencsi.errors import ConfigError, RobotError, RobotTimeout
 from opencsi.hardware.aseba import AsebaLink, AsebaNode, Frame, Msg, NodeDescription, encode_words
+from opencsi.hardware.playground import PlaygroundTruth
 from opencsi.parts.rig import BuildContext, Clock, Pose2D, Robot
 
 log = logging.getLogger(__name__)
@@ -224,8 +225,6 @@ class ThymioRobot(Robot):
         self._stop_guard = threading.Event()
         self._truth_src = truth
         if truth is None and self.options.truth == "playground":
-            from opencsi.hardware.playground import PlaygroundTruth
-
             bus = os.environ.get("DBUS_SESSION_BUS_ADDRESS")
             if not bus:
                 raise ConfigError(

@@ -19,6 +19,8 @@ from typing import Any
 import numpy as np
 
 from opencsi.config import FloorConfig
+from opencsi.errors import FormatError
+from opencsi.floors.painted import image_to_world, reflectance_of, world_to_image_affine
 
 FLOOR_LEVEL = 255
 TAPE_LEVEL = 0
@@ -61,6 +63,7 @@ def _segment_distance_px(
 def _mottle(shape: tuple[int, int], px_m: float, scale_m: float, sd: float, seed: int) -> np.ndarray:
     """Smooth reflectance variation ``[rows, cols]`` float32 of standard deviation about ``sd``: Gaussian
     values on a grid ``scale_m`` apart, interpolated (bicubic)."""
+    # heavy (OpenCV): only the floors that resample images load it
     import cv2
 
     rng = np.random.default_rng(seed)
@@ -291,9 +294,8 @@ class Floor:
         pixel with ``margin_m`` of white floor around the image; ``lines`` are its centrelines (the
         config's, or traced), for scoring and start-up. The sensors read it exactly as a polyline floor's
         raster."""
+        # heavy (OpenCV): only the floors that resample images load it
         import cv2
-
-        from opencsi.floors.painted import image_to_world, reflectance_of, world_to_image_affine
 
         if not 0 < resolution_m <= 0.001:
             raise ValueError(f"resolution_m must be in (0, 0.001] (≤ 1 mm per pixel), got {resolution_m}")
@@ -376,6 +378,7 @@ class Floor:
 
         Downsampled by area averaging (opencv) so that neither side exceeds ``max_px`` pixels.
         """
+        # heavy (OpenCV): only the floors that resample images load it
         import cv2
 
         img = np.ascontiguousarray(self.raster[::-1])
@@ -388,9 +391,8 @@ class Floor:
 
     def write_texture(self, path, max_px: int = 4096):
         """Write :meth:`texture_image` as a PNG (PyBullet's ``loadTexture`` reads files); returns the path."""
+        # heavy (OpenCV): only the floors that resample images load it
         import cv2
-
-        from opencsi.errors import FormatError
 
         if not cv2.imwrite(str(path), self.texture_image(max_px)):
             raise FormatError(f"{path}: could not write the floor texture PNG")

@@ -19,6 +19,7 @@ from opencsi.config import ChannelConfig, Config
 from opencsi.errors import RadioError
 from opencsi.parts.rig import BuildContext, Clock, Pose2D, Radio, Robot
 from opencsi.twin.channel.lte import SUBFRAME_S
+from opencsi.twin.channel.twin import ChannelTwin
 
 log = logging.getLogger(__name__)
 
@@ -67,8 +68,6 @@ class SimRadio(Radio):
         seed: int | None = None,
         model=None,
     ) -> None:
-        from opencsi.twin.channel.twin import ChannelTwin
-
         super().__init__(clock)
         self.channel_config = channel
         self.robot = robot

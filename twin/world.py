@@ -19,6 +19,8 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import Any, Protocol
 
+import numpy as np
+
 from opencsi.config import Config
 from opencsi.core.paths import asset
 from opencsi.twin.floor import Floor
@@ -38,6 +40,7 @@ def _direct_client(BulletClient):
     """A headless BulletClient. ``BulletClient(DIRECT)`` passes ``options=''``, which makes pybullet
     print "argv[0]=" on stdout for every world; connecting without options prints nothing."""
 
+    # heavy (pybullet, cv2): loaded when a world is built, not when the package is
     import pybullet
 
     client = BulletClient.__new__(BulletClient)
@@ -70,8 +73,6 @@ def reuse_clients(keep: int = 1) -> Iterator[None]:
 def release_clients() -> None:
     """Disconnect the idle clients :func:`reuse_clients` kept (a benchmark starts each run as a fresh
     process would)."""
-    import os
-
     while _POOL:
         _, client, _ = _POOL.pop()
         if client._pid == os.getpid():
@@ -115,6 +116,7 @@ class PyBulletWorld:
         texture: bool = False,
         gui: bool = False,
     ) -> None:
+        # heavy (pybullet, cv2): loaded when a world is built, not when the package is
         import pybullet
         from pybullet_utils.bullet_client import BulletClient
 
@@ -219,6 +221,7 @@ class PyBulletWorld:
         The PNG goes to a temporary folder (PyBullet loads textures from files); returns its path.
         """
 
+        # heavy (pybullet, cv2): loaded when a world is built, not when the package is
         import cv2
 
         out = Path(tempfile.mkdtemp(prefix="opencsi-floor-")) / "floor.png"
@@ -242,8 +245,6 @@ class PyBulletWorld:
 
     def top_view(self, center_m: tuple[float, float], width_m: float, px: int = 128):
         """An orthographic-ish camera image from above: ``[px, px, 3]`` uint8 RGB (TinyRenderer)."""
-        import numpy as np
-
         height_m = 2.0
         fov = math.degrees(2 * math.atan(width_m / 2 / height_m))
         view = self.p.computeViewMatrix(
@@ -254,8 +255,6 @@ class PyBulletWorld:
         return np.asarray(rgba, dtype=np.uint8).reshape(px, px, 4)[:, :, :3]
 
     def _take_pooled(self) -> tuple[Any, int] | None:
-        import os
-
         for i, (key, client, plane_id) in enumerate(_POOL):
             if key == self._pool_key and client._pid == os.getpid():
                 del _POOL[i]
@@ -264,8 +263,6 @@ class PyBulletWorld:
 
     def _give_back(self) -> bool:
         """Hand the client to the pool (:func:`reuse_clients`): every body but the plane removed."""
-        import os
-
         if not (_REUSE and self._poolable and not self.texture_path and self.p._pid == os.getpid()):
             return False
         _POOL[:] = [e for e in _POOL if e[1]._pid == os.getpid()]  # a forked worker's copies are not its own

@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import logging
+import socket
 from collections.abc import Callable
 
 from opencsi.errors import RobotError
@@ -58,7 +59,6 @@ def _tcp_nodelay(port) -> None:
     sock = getattr(port, "_socket", None)
     if sock is None:
         return
-    import socket
 
     try:
         sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
@@ -71,8 +71,6 @@ def _quickack_setter(port) -> Callable[[], None] | None:
     kernel clears again by itself, so it is re-armed after every read). A peer that does not set
     TCP_NODELAY (Aseba Playground) otherwise holds its next reply until our delayed ACK: round trips of
     0.08 ms turned into 60 ms in some rounds of tests/benchmarks/bench_aseba.py."""
-    import socket
-
     sock = getattr(port, "_socket", None)
     flag = getattr(socket, "TCP_QUICKACK", None)
     if sock is None or flag is None:
@@ -91,6 +89,7 @@ def _quickack_setter(port) -> Callable[[], None] | None:
 def _tiocexcl(port) -> None:
     """Ask the kernel to refuse further opens of the tty (best effort; a pty or socket may refuse)."""
     try:
+        # POSIX only: a missing module is handled below
         import fcntl
         import termios
 

@@ -18,6 +18,8 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 from multiprocessing import get_context
 from typing import Any
 
+from opencsi.errors import DependencyNotInstalled
+
 log = logging.getLogger(__name__)
 
 ResultCallback = Callable[[dict[str, Any], dict[str, Any]], None]
@@ -29,6 +31,7 @@ def init_worker() -> None:
     """Process-pool initializer: one torch thread per worker (the pool supplies the parallelism)."""
     os.environ["OMP_NUM_THREADS"] = "1"
     os.environ["MKL_NUM_THREADS"] = "1"
+    # optional or heavy (ray, torch): only the executor or worker that uses it loads it
     import torch
 
     torch.set_num_threads(1)
@@ -88,10 +91,9 @@ def ray_session(address: str | None = None, workers: int | None = None) -> Itera
     batches (``opencsi follow tune``) holds one session over all of them: a local Ray takes seconds to
     start."""
     try:
+        # optional or heavy (ray, torch): only the executor or worker that uses it loads it
         import ray
     except ImportError as exc:
-        from opencsi.errors import DependencyNotInstalled
-
         raise DependencyNotInstalled(
             "--executor ray needs Ray: pip install 'opencsi-twin[distributed]' (or pip install ray)"
         ) from exc

@@ -13,6 +13,8 @@ import sys
 from collections.abc import Iterator
 from typing import Any
 
+from tqdm import tqdm
+
 __all__ = ["Progress", "progress_bar"]
 
 
@@ -41,8 +43,6 @@ def progress_bar(
     desc: str, unit: str, *, total: int | None = None, initial: int = 0, enabled: bool = True
 ) -> Iterator[Progress]:
     """A bar labelled ``desc`` counting ``unit``; ``enabled=False`` (``--no-progress``) hides it."""
-    from tqdm import tqdm
-
     bar = tqdm(
         total=total, initial=initial, unit=unit, desc=desc, file=sys.stderr, disable=None if enabled else True
     )

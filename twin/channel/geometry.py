@@ -18,6 +18,7 @@ Materials (ITU-R P.2040-1 Table 3) are :mod:`opencsi.twin.channel.materials`.
 
 from __future__ import annotations
 
+import difflib
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
@@ -63,7 +64,6 @@ ROOM_KEYS: dict[str, tuple[str, ...]] = {
 
 def _check_room_keys(doc: dict, where: str) -> None:
     """Refuse a key a room file does not have, naming the table, the key and the keys it takes."""
-    import difflib
 
     def check(table: str, t: object, label: str) -> None:
         if not isinstance(t, dict):

@@ -32,6 +32,7 @@ from opencsi.config.channels import ImageSourceParams
 from opencsi.twin.channel import lte
 from opencsi.twin.channel.geometry import Room
 from opencsi.twin.channel.paths import Paths, cfr, compute_paths
+from opencsi.twin.channel.people import DwellingPeople, People
 
 
 class ChannelModel(abc.ABC):
@@ -114,8 +115,6 @@ class ImageSourceModel(ChannelModel):
             raise ValueError("people, person_loss_db, walking_speed_m_s and dwell_s must be >= 0")
         self.people = None
         if people:
-            from opencsi.twin.channel.people import DwellingPeople, People
-
             kw = {"seed": people_seed, "speed_m_s": walking_speed_m_s, "loss_db": person_loss_db}
             if dwell_s > 0:
                 self.people = DwellingPeople.draw(room, int(people), dwell_s=dwell_s, **kw)

@@ -46,6 +46,7 @@ from opencsi.config import ChannelConfig
 from opencsi.config.channels import SionnaRtParams
 from opencsi.errors import DependencyNotInstalled
 from opencsi.twin.channel.geometry import Room
+from opencsi.twin.channel.mesh import room_scene
 from opencsi.twin.channel.model import ChannelModel
 from opencsi.twin.channel.paths import Paths, cfr, dot_pattern
 
@@ -84,6 +85,7 @@ def import_sionna():
             )
         os.environ.setdefault("DRJIT_LIBLLVM_PATH", lib)
     try:
+        # optional (the sionna extra): loaded when the engine starts
         import mitsuba as mi
     except ImportError:
         raise DependencyNotInstalled(
@@ -98,6 +100,7 @@ def import_sionna():
                 "LLVM "
                 "shared library >= 16 (Debian: apt-get install libllvm19) or set DRJIT_LIBLLVM_PATH"
             ) from None
+    # optional (the sionna extra): loaded when the engine starts
     import sionna.rt as rt
 
     return mi, rt
@@ -141,8 +144,6 @@ def probe(timeout_s: float = 120.0) -> str | None:
 
 def scene_xml(room: Room, folder: Path, thickness_m: float, scattering_coefficient: float) -> Path:
     """Write ``room`` as a Mitsuba scene for Sionna RT into ``folder``; return the XML file."""
-    from opencsi.twin.channel.mesh import room_scene
-
     mats, shapes = {}, []
     for i, (_name, material, mesh) in enumerate(room_scene(room)):
         fn = folder / f"shape{i}.ply"
@@ -228,6 +229,7 @@ class SionnaRtModel(ChannelModel):
         rt = self._rt
         name = "opencsi-" + "_".join(f"{s:+.4f}" for s in slants_deg)
         if name not in self._arrays:
+            # optional (the sionna extra): loaded when the engine starts
             from sionna.rt.antenna_pattern import polarization_registry, register_polarization
 
             if name not in polarization_registry.list():

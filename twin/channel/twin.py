@@ -30,7 +30,9 @@ from opencsi.config import ChannelConfig
 from opencsi.errors import ConfigError
 from opencsi.twin.channel import lte
 from opencsi.twin.channel.drift import GainDrift
+from opencsi.twin.channel.faults import write_recording
 from opencsi.twin.channel.geometry import Room, load_room
+from opencsi.twin.channel.model import ImageSourceModel
 from opencsi.twin.channel.paths import Paths, cfr_exact
 
 log = logging.getLogger(__name__)
@@ -101,8 +103,6 @@ class Chunk:
 def image_source_model(cfg: ChannelConfig):
     """The built-in image-source model on ``cfg``'s room (``[channel]``'s extra keys its parameters): the
     twin's own default. Any other ``model`` is a part the registry builds (``make_channel_model``)."""
-    from opencsi.twin.channel.model import ImageSourceModel
-
     if cfg.model != "image-source":
         raise ConfigError(
             f"channel.model = {cfg.model!r}: build it with opencsi.registry.make_channel_model(channel) and "
@@ -283,8 +283,6 @@ class ChannelTwin:
 
         Returns the indices of the torn subframes.
         """
-        from opencsi.twin.channel.faults import write_recording
-
         if rng is None:
             rng = self.recording_streams(int(chunk.location_index[i]))[2]
         torn = self.cfg.torn_fraction if self.cfg.torn_records else 0.0
