@@ -8,6 +8,7 @@ from pathlib import Path
 
 from opencsi.commands.argtypes import int_at_least
 from opencsi.commands.experiment import add_method_arguments, method_choices
+from opencsi.errors import ConfigError
 
 #: the arguments that name the command's inputs and outputs (argparse dests): an output that is, or
 #: lies inside, an input is refused before any work (:func:`opencsi.commands.outputs.check_outputs`), as
@@ -85,11 +86,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
 
-    from opencsi.errors import ConfigError
-
     if args.compare:
         if args.compare[0] != "compare" or len(args.compare) != 3:
             raise ConfigError(f"expected `benchmark compare A B`, got {' '.join(args.compare)!r}")
+        # the library loads when the command runs: the parser imports every command module
         from opencsi.experiments.leaderboard import compare, load_leaderboard
         from opencsi.experiments.tables import read_errors
 
@@ -106,6 +106,7 @@ def run(args: argparse.Namespace) -> int:
         return 0
     if not args.out:
         raise ConfigError("--out DIR is required")
+    # the library loads when the command runs: the parser imports every command module
     from opencsi.experiments import ALL_METHODS
     from opencsi.experiments.benchmark import parse_map, run_benchmark
     from opencsi.experiments.leaderboard import write_markdown
@@ -115,6 +116,7 @@ def run(args: argparse.Namespace) -> int:
         raise ConfigError("--map: two maps have the same name")
     choices = method_choices(args, ALL_METHODS)
     if choices is None:
+        # the library loads when the command runs: the parser imports every command module
         from opencsi.localization.seam import choose_methods
 
         choices = choose_methods(list(ALL_METHODS))

@@ -17,6 +17,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from opencsi._version import code_version
+from opencsi.commands.outputs import check_output_paths, check_outputs, paths_of
 from opencsi.errors import OpenCSIError
 
 #: name -> (module under opencsi.commands, one-line help). Order is the order of ``--help``.
@@ -116,8 +117,6 @@ def _check_outputs(args: argparse.Namespace) -> dict[str, list[Path]]:
     """Refuse an output that is, or lies inside, one of the command's inputs (the module's ``INPUTS`` and
     ``OUTPUTS``), or that cannot be written (``FILE_OUTPUTS``, ``DIR_OUTPUTS``), before the command does
     any work. Returns the outputs, label -> paths."""
-    from opencsi.commands.outputs import check_output_paths, check_outputs, paths_of
-
     mod, parser = args._module, args._parser
 
     def named(dests):

@@ -8,6 +8,10 @@ from __future__ import annotations
 import argparse
 import sys
 
+from opencsi.config import dumps_toml, load_config
+from opencsi.core.paths import asset, origin, resolve
+from opencsi.registry import check_config
+
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
@@ -26,8 +30,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def origins(config) -> list[tuple[str, str]]:
     """``(part, where it came from)`` for the config file, the floor, the room and the robot twin's files."""
-    from opencsi.core.paths import asset, origin, resolve
-
     default = f"the built-in defaults (spelled out in {origin(asset('configs/sim.toml'))})"
     rows = [("config", origin(config.source) if config.source else default)]
     rows.append(("floor", origin(config.floor_source) if config.floor_source else "the config's [floor]"))
@@ -39,9 +41,6 @@ def origins(config) -> list[tuple[str, str]]:
 
 
 def run(args: argparse.Namespace) -> int:
-    from opencsi.config import dumps_toml, load_config
-    from opencsi.registry import check_config
-
     config = load_config(args.file, floor=args.floor, backend=args.backend)
     check_config(config)  # what a run checks before it starts: URL and backend, every part and its keys
     if args.action == "show":

@@ -50,6 +50,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    # the library loads when the command runs: the parser imports every command module
     from opencsi.core.progress import progress_bar
     from opencsi.formats.convert import convert_folder
     from opencsi.formats.srsfiles import MAX_REPAIR_FRACTION

@@ -11,6 +11,7 @@ import argparse
 from pathlib import Path
 
 from opencsi.commands.argtypes import int_at_least
+from opencsi.config import load_config
 
 #: the arguments that name the command's inputs and outputs (argparse dests): an output that is, or
 #: lies inside, an input is refused before any work (:func:`opencsi.commands.outputs.check_outputs`), as
@@ -37,7 +38,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from opencsi.config import load_config
+    # the library loads when the command runs: the parser imports every command module
     from opencsi.mission.demo import run_demo
 
     config = load_config(args.config, floor=args.floor, backend=args.backend or "sim")

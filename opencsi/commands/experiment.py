@@ -53,12 +53,14 @@ def add_method_arguments(parser: argparse.ArgumentParser) -> None:
 
 def method_choices(args: argparse.Namespace, default: tuple[str, ...] | None = None):
     """The run's :class:`~opencsi.localization.seam.MethodChoice` list, or ``None`` for the scale's."""
+    # the library loads when the command runs: the parser imports every command module
     from opencsi.localization.seam import choose_methods
 
     models = list(dict.fromkeys(args.models or ()))
     if not models and not args.model_params and not args.localizer_config:
         return None
     if not models:
+        # the library loads when the command runs: the parser imports every command module
         from opencsi.localization.seam import localizer_tables
 
         tables = list(localizer_tables(args.localizer_config)) if args.localizer_config else []
@@ -128,6 +130,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    # the library loads when the command runs: the parser imports every command module
     from opencsi.experiments.report import write_markdown
     from opencsi.experiments.runner import SCALES, run_experiment
 

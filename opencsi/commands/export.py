@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 
 from opencsi.commands.argtypes import int_at_least
+from opencsi.errors import FormatError
 
 #: the arguments that name the command's inputs and outputs (argparse dests): an output that is, or
 #: lies inside, an input is refused before any work (:func:`opencsi.commands.outputs.check_outputs`), as
@@ -33,9 +34,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    # the library loads when the command runs: the parser imports every command module
     import h5py
 
-    from opencsi.errors import FormatError
     from opencsi.formats import features, release, store
 
     try:

@@ -11,6 +11,7 @@ import json
 from pathlib import Path
 
 from opencsi.commands.argtypes import int_at_least
+from opencsi.config import load_config
 
 #: the arguments that name the command's inputs and outputs (argparse dests): an output that is, or
 #: lies inside, an input is refused before any work (:func:`opencsi.commands.outputs.check_outputs`), as
@@ -58,11 +59,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    # the library loads when the command runs: the parser imports every command module
     from opencsi.acquisition.generate import generate_map, run_generate_task, with_room
-    from opencsi.config import load_config
 
     configs = args.config or [None]
     if args.room is not None:
+        # the library loads when the command runs: the parser imports every command module
         from opencsi.twin.channel.geometry import load_room
 
         load_room(args.room)  # a bad room is an error before anything starts
@@ -92,6 +94,7 @@ def run(args: argparse.Namespace) -> int:
         )
         print(json.dumps(summary, indent=2))
         return 0
+    # the library loads when the command runs: the parser imports every command module
     from opencsi.core.executors import run_sweep
 
     args.out.mkdir(parents=True, exist_ok=True)

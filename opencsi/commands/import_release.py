@@ -36,6 +36,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    # the library loads when the command runs: the parser imports every command module
     from opencsi.core.progress import progress_bar
     from opencsi.formats.release import import_release
 

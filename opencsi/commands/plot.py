@@ -27,6 +27,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    # the library loads when the command runs: the parser imports every command module
     from opencsi.plots.inputs import figures_of, kind_of
 
     kind = kind_of(args.input)

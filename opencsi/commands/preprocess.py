@@ -7,6 +7,7 @@ import json
 import sys
 
 from opencsi.commands.argtypes import finite_float, float_in, int_at_least, int_in
+from opencsi.preprocessing import STEP_NAMES, PipelineConfig, preprocess_store
 
 #: the arguments that name the command's inputs and outputs (argparse dests): an output that is, or
 #: lies inside, an input is refused before any work (:func:`opencsi.commands.outputs.check_outputs`), as
@@ -17,8 +18,6 @@ FILE_OUTPUTS = ("out", "report_json")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    from opencsi.preprocessing import STEP_NAMES, PipelineConfig
-
     d = PipelineConfig()
     parser.add_argument("store", help="HDF5 store (opencsi convert or import-release)")
     parser.add_argument("--out", required=True, help="features file to write (features.h5)")
@@ -59,8 +58,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from opencsi.preprocessing import STEP_NAMES, PipelineConfig, preprocess_store
-
     try:
         cfg = PipelineConfig(
             steps=tuple(s for s in STEP_NAMES if s not in args.skip),
@@ -76,6 +73,7 @@ def run(args: argparse.Namespace) -> int:
     except ValueError as exc:
         print(f"opencsi preprocess: error: {exc}", file=sys.stderr)
         return 2
+    # the library loads when the command runs: the parser imports every command module
     from opencsi.core.progress import progress_bar
 
     with progress_bar("preprocess", "snap", enabled=not args.no_progress) as bar:

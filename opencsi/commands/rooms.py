@@ -18,7 +18,11 @@ import json
 import tomllib
 from pathlib import Path
 
+from opencsi._version import code_version
 from opencsi.commands.argtypes import int_at_least
+from opencsi.config import ChannelConfig
+from opencsi.errors import ConfigError
+from opencsi.registry import make_channel_model
 
 STATS_FILE = "stats.json"
 #: the built-in engines a room's statistics are measured with, in the README's column order
@@ -68,9 +72,7 @@ def room_hash(room_file: Path) -> str:
 def measure(name: str, positions: int, model: str = "image-source", per_patch: int = 12) -> dict:
     """Measure one library room's statistics with a channel engine (default ``[channel]`` otherwise)."""
 
-    from opencsi._version import code_version
-    from opencsi.config import ChannelConfig
-    from opencsi.registry import make_channel_model
+    # the library loads when the command runs: the parser imports every command module
     from opencsi.twin.channel.geometry import room_path
     from opencsi.twin.channel.stats import room_statistics
     from opencsi.twin.channel.twin import ChannelTwin
@@ -103,6 +105,7 @@ def write_stats(path: Path, room: str, by_engine: dict[str, dict]) -> None:
 
 
 def write_readme_stats(readme: Path, by_engine: dict[str, dict]) -> None:
+    # the library loads when the command runs: the parser imports every command module
     from opencsi.twin.channel.stats import format_engines, format_statistics
 
     first = next(iter(by_engine.values()))
@@ -129,7 +132,7 @@ def write_readme_stats(readme: Path, by_engine: dict[str, dict]) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from opencsi.errors import ConfigError
+    # the library loads when the command runs: the parser imports every command module
     from opencsi.twin.channel.geometry import ROOMS, library_rooms, load_room, room_path
 
     names = args.names or library_rooms()
@@ -165,6 +168,7 @@ def run(args: argparse.Namespace) -> int:
                 flag = "" if engine == "image-source" else f" --model {engine}"
                 print(f"  ({engine} stale: the room changed since; opencsi rooms --measure {name}{flag})")
         if len(by_engine) > 1:
+            # the library loads when the command runs: the parser imports every command module
             from opencsi.twin.channel.stats import format_engines
 
             print("  " + format_engines(by_engine).replace("\n", "\n  "))

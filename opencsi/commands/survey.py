@@ -12,6 +12,10 @@ import argparse
 import logging
 from pathlib import Path
 
+from opencsi._version import code_version
+from opencsi.config import load_config
+from opencsi.registry import check_config, make_rig
+
 log = logging.getLogger(__name__)
 
 
@@ -46,11 +50,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
 
-    from opencsi._version import code_version
+    # the library loads when the command runs: the parser imports every command module
     from opencsi.acquisition.survey import Survey, operator_prompt
-    from opencsi.config import load_config
     from opencsi.core.progress import progress_bar
-    from opencsi.registry import check_config, make_rig
 
     config = load_config(args.config, floor=args.floor, backend=args.backend)
     check_config(config)  # everything `opencsi config check` checks, before the robot moves
@@ -83,6 +85,7 @@ def run(args: argparse.Namespace) -> int:
         if err == err:
             print(f"  line {line}: position error at its last stop {100 * err:.2f} cm (odometry vs truth)")
     if not args.no_plot:
+        # the library loads when the command runs: the parser imports every command module
         from opencsi.plots.survey import plot_survey
 
         png = plot_survey(Path(args.out), Path(args.out) / "survey.png")
