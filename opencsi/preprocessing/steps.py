@@ -67,6 +67,7 @@ def every_third(b: Batch, cfg: PipelineConfig) -> Batch:
 
 def _interp_rows(v: np.ndarray, bad: np.ndarray) -> np.ndarray:
     """Linear interpolation of ``v [m, S]`` over ``bad`` points (nearest value beyond the ends)."""
+    # the srsLTE readers load when a repair runs: the CLI parser imports this package
     from opencsi.formats.srsfiles import interpolate_bad
 
     return interpolate_bad(v, bad)

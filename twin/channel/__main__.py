@@ -13,6 +13,10 @@ import sys
 
 import numpy as np
 
+from opencsi.config import load_config
+from opencsi.twin.channel.paths import delay_spread_s, k_factor_db
+from opencsi.twin.channel.twin import ChannelTwin
+
 
 def fingerprint_correlation(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """``[L]`` Pearson correlation of amplitude fingerprints ``[L, ports, K]``, each port's mean removed."""
@@ -28,10 +32,6 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--positions", type=int, default=200, help="random survey positions (default 200)")
     ap.add_argument("--seed", type=int, default=1, help="seed of the positions drawn")
     a = ap.parse_args(argv)
-
-    from opencsi.config import load_config
-    from opencsi.twin.channel.paths import delay_spread_s, k_factor_db
-    from opencsi.twin.channel.twin import ChannelTwin
 
     cfg = load_config(a.config).channel
     tw = ChannelTwin(cfg)

@@ -30,6 +30,7 @@ import contextlib
 from dataclasses import dataclass
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 from opencsi.twin.channel.bounces import bounce_sequence, image_path_jones, image_path_vertices
 from opencsi.twin.channel.geometry import Dot, Room, relative_permittivity
@@ -297,12 +298,8 @@ def single_thread_blas() -> contextlib.AbstractContextManager:
 
     The products here are small and batched; on a shared machine OpenBLAS's threads cost 10-20x more CPU
     than they save (measured: a [8, 30, 497] x [8, 497, 15] complex64 matmul took 12 ms of CPU with the
-    default threads, 0.7 ms with one). Without threadpoolctl this does nothing.
+    default threads, 0.7 ms with one).
     """
-    try:
-        from threadpoolctl import threadpool_limits
-    except ImportError:  # pragma: no cover - threadpoolctl is a declared dependency
-        return contextlib.nullcontext()
     return threadpool_limits(1, user_api="blas")
 
 
