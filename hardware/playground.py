@@ -20,7 +20,6 @@ D-Bus is spoken with ``jeepney`` (pure Python), imported only here.
 from __future__ import annotations
 
 import logging
-import math
 import os
 import selectors
 import shutil
@@ -599,8 +598,3 @@ class Playground:
 
     def __exit__(self, *exc) -> None:
         self.close()
-
-
-def yaw_error_rad(a: float, b: float) -> float:
-    """Signed smallest angle from ``b`` to ``a``."""
-    return math.remainder(a - b, math.tau)

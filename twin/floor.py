@@ -23,7 +23,6 @@ from opencsi.errors import FormatError
 from opencsi.floors.painted import image_to_world, reflectance_of, world_to_image_affine
 
 FLOOR_LEVEL = 255
-TAPE_LEVEL = 0
 #: the rendered floors this process keeps (:meth:`Floor.from_config`), in raster bytes: the follower
 #: suite's fourteen floors take ~17 MB, and a workbench run drives each once per follower (a tuning run
 #: once per trial), so each is rendered once

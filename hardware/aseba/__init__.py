@@ -48,7 +48,6 @@ _EXPORTS = {
             "HOST_SOURCE",
             "MAX_PAYLOAD_BYTES",
             "MIN_PROTOCOL_VERSION",
-            "NODE_MESSAGE_TYPES",
             "PROTOCOL_VERSION",
             "USER_EVENT_MAX_TYPE",
             "Frame",

@@ -80,7 +80,6 @@ _MIN_NODE_PAYLOAD: dict[int, int] = {
     Msg.NODE_SPECIFIC_ERROR: 2 + 1,
     Msg.VARIABLES: 2,
 }
-NODE_MESSAGE_TYPES = frozenset(_FIXED_NODE_PAYLOAD) | frozenset(_MIN_NODE_PAYLOAD)
 HOST_MESSAGE_TYPES = frozenset(int(m) for m in Msg if 0xA000 <= m <= 0xA011)
 #: user events have ids below the system range; nodes emit them with a payload of whole words
 USER_EVENT_MAX_TYPE = 0x7FFF

@@ -126,16 +126,6 @@ class TargetScaler:
         return np.asarray(t, dtype=np.float64) * self.scale_m + self.center_m
 
 
-def make_dataset(x: np.ndarray, y: np.ndarray | None = None):
-    """A :class:`torch.utils.data.TensorDataset`-like Dataset over prepared inputs.
-
-    Args:
-        x: float32 ``[N, C, P, ports]`` network inputs (already standardised).
-        y: float32 ``[N, 2]`` targets or ``None``.
-    """
-    return CSIDataset(x, y)
-
-
 class CSIDataset:
     """A map-style PyTorch Dataset over snapshots: item ``i`` is ``(x[i], y[i])`` as float32 tensors.
 
@@ -159,10 +149,3 @@ class CSIDataset:
         if self.y is None:
             return self.x[i]
         return self.x[i], self.y[i]
-
-
-def features_from_file_dataset(
-    fs: FeatureSet, rows: np.ndarray, standardizer: Standardizer, scaler: TargetScaler
-) -> CSIDataset:
-    """The Dataset of the paper's CNN over the chosen snapshot rows of a feature set."""
-    return CSIDataset(standardizer(fs.features[rows]), scaler.forward(fs.position_m[rows]))

@@ -33,7 +33,7 @@ localization, experiments or the commands.
 """
 
 from opencsi.preprocessing.batch import N_PORTS, OUT_POINTS, TWO_PI, Batch
-from opencsi.preprocessing.pipeline import DropReport, iter_pipeline, run_batch, to_features
+from opencsi.preprocessing.pipeline import DropReport, run_batch, to_features
 from opencsi.preprocessing.run import BATCH_ROWS, preprocess_store
 from opencsi.preprocessing.steps import (
     PAPER,
@@ -65,7 +65,6 @@ __all__ = [
     "drop_jumps",
     "drop_reduced",
     "every_third",
-    "iter_pipeline",
     "linear_fit",
     "moving_average",
     "preprocess_store",

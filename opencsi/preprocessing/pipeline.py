@@ -4,7 +4,6 @@ array (:func:`to_features`) and the per-step :class:`DropReport`."""
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Iterator
 from typing import Any
 
 import numpy as np
@@ -113,11 +112,3 @@ class DropReport:
                 pct = 100.0 * st["dropped"] / st["in"] if st["in"] else 0.0
                 out.append(f"  {name:15s} dropped {st['dropped']} of {st['in']} ({pct:.2f} %)")
         return out
-
-
-def iter_pipeline(
-    chunks: Iterator[tuple[np.ndarray, np.ndarray]], cfg: PipelineConfig = PAPER
-) -> Iterator[Batch]:
-    """Run the pipeline over an iterator of (amplitude, phase) batches."""
-    for a, p in chunks:
-        yield run_batch(a, p, cfg)
