@@ -53,6 +53,8 @@ class AsebaLink:
         keepalive_s: send a keep-alive frame when nothing was written for this long.
         exclusive: lock a serial device against other programs.
         on_lost: called once, from the reader thread, with the error when the link is lost.
+        clock: the keep-alive's clock (monotonic seconds): when nothing was written for ``keepalive_s``
+            of it, the next wake of the reader thread sends one (a test drives it by hand).
     """
 
     def __init__(
@@ -64,10 +66,12 @@ class AsebaLink:
         exclusive: bool = True,
         baudrate: int = THYMIO_BAUDRATE,
         on_lost: Callable[[RobotError], None] | None = None,
+        clock: Callable[[], float] = time.monotonic,
     ) -> None:
         self.url = url
         self.timeout_s = timeout_s
         self.keepalive_s = keepalive_s
+        self._clock = clock
         self.stats = LinkStats()
         self._on_lost = on_lost
         self._port = open_port(url, baudrate=baudrate, exclusive=exclusive)
@@ -81,7 +85,7 @@ class AsebaLink:
         self._listeners: list[Callable[[Frame], None]] = []
         self._error: RobotError | None = None
         self._closing = False
-        self._last_write_s = time.monotonic()
+        self._last_write_s = clock()
         self._thread = threading.Thread(target=self._run, name=f"aseba-reader {url}", daemon=True)
         self._thread.start()
 
@@ -107,7 +111,7 @@ class AsebaLink:
         try:
             with self._write_lock:
                 self._port.write(data)
-                self._last_write_s = time.monotonic()
+                self._last_write_s = self._clock()
         except Exception as exc:  # noqa: BLE001 - pyserial raises SerialException, OSError, timeouts
             err = RobotError(f"link to {self.url} lost while writing: {exc}")
             self._lose(err)
@@ -145,7 +149,7 @@ class AsebaLink:
                 self._dispatch(frame)
             self.stats.dropped_bytes = self.decoder.dropped_bytes
             self.stats.resyncs = self.decoder.resyncs
-            if self.keepalive_s > 0 and now - self._last_write_s > self.keepalive_s:
+            if self.keepalive_s > 0 and self._clock() - self._last_write_s > self.keepalive_s:
                 try:
                     self.send(Msg.INVALID)
                     self.stats.keepalives += 1

@@ -106,11 +106,39 @@ def test_a_dropped_connection_is_detected_and_later_writes_fail(node, peer) -> N
         node.set(["motor.left.target", "motor.right.target"], [0, 0])
 
 
-def test_an_idle_link_sends_keepalives_that_the_node_ignores(node, peer) -> None:
-    time.sleep(0.45)
-    keepalives = [f for f in peer.frames if f.type == Msg.INVALID]
-    assert len(keepalives) >= 2 and all(f.payload == b"" for f in keepalives)
-    assert node.get("prox.ground.delta")
+def _keepalives(peer: AsebaPeer) -> list:
+    return [f for f in peer.frames if f.type == Msg.INVALID]
+
+
+def _wait_until(done, what: str, timeout_s: float = 10.0) -> None:
+    """Wait for an event the reader threads bring about; the bound only catches one that never comes."""
+    deadline = time.monotonic() + timeout_s
+    while not done():
+        assert time.monotonic() < deadline, f"{what} did not happen within {timeout_s} s"
+        time.sleep(0.005)
+
+
+def test_an_idle_link_sends_keepalives_by_its_clock_that_the_node_ignores(peer) -> None:
+    """The keep-alive follows the link's own clock (driven by hand here), not the wall clock: one per
+    ``keepalive_s`` of it without a write, none while it stands still."""
+    now_s = [0.0]
+    link = AsebaLink(peer.url, timeout_s=1.0, keepalive_s=0.1, clock=lambda: now_s[0])
+    try:
+        node = AsebaNode(link, tries=2)
+        assert node.get("prox.ground.delta") is not None  # a round trip: the reader thread is running
+        assert _keepalives(peer) == [] and link.stats.keepalives == 0
+        for n in (1, 2):
+            now_s[0] += 0.15  # idle for more than keepalive_s of the link's clock
+            _wait_until(
+                lambda n=n: link.stats.keepalives == n and len(_keepalives(peer)) == n, f"keepalive {n}"
+            )
+        # the clock stands still: a request and its answer (a turn of the reader loop after the last
+        # keep-alive) bring no third one, and the node ignores the two it got
+        assert node.get("prox.ground.delta") is not None
+        assert len(_keepalives(peer)) == 2 and link.stats.keepalives == 2
+        assert all(f.payload == b"" for f in _keepalives(peer))
+    finally:
+        link.close()
 
 
 def test_a_socket_with_no_listener_gives_an_error_naming_the_address() -> None:
