@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import struct
 import threading
-import time
 
 import numpy as np
 import pytest
@@ -116,20 +115,21 @@ def test_the_decoder_recovers_nearly_every_frame_from_a_stream_with_random_garba
 def test_frames_written_to_loop_url_come_back_through_the_link_reader() -> None:
     link = AsebaLink("loop://", timeout_s=0.5, keepalive_s=0)
     got: list[Frame] = []
-    done = threading.Event()
+    arrived = threading.Semaphore(0)
 
     def listen(frame: Frame) -> None:
         got.append(frame)
-        done.set()
+        arrived.release()
 
     link.add_listener(listen)
     try:
         link.send(Msg.VARIABLES, encode_words([57, -100, 100]))  # a node-shaped frame, source 0
-        assert done.wait(2.0)
+        assert arrived.acquire(timeout=2.0)
         assert got[0].type == Msg.VARIABLES and got[0].words() == [57, -100, 100]
         link.send(Msg.GET_VARIABLES, encode_words([1, 55, 2]))  # a host frame: not for the host
-        time.sleep(0.1)
-        assert len(got) == 1 and link.decoder.dropped_bytes > 0
+        link.send(Msg.VARIABLES, encode_words([58, 1, 2]))  # read after it: its arrival marks the first
+        assert arrived.acquire(timeout=2.0)
+        assert [f.words() for f in got] == [[57, -100, 100], [58, 1, 2]] and link.decoder.dropped_bytes > 0
     finally:
         link.close()
 

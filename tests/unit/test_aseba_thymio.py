@@ -83,8 +83,8 @@ def test_the_lease_program_is_loaded_and_renewed_while_the_host_talks(rig, peer)
     lease_at = sum(size for _, size in peer.layout.values())
     for _ in range(4):
         rig.robot.ground()
-        time.sleep(0.1)
-    assert peer.memory[lease_at] == round(0.8 * 100)  # watchdog_s x the 100 Hz motor event
+    # watchdog_s x the 100 Hz motor event
+    assert wait_for(lambda: peer.memory[lease_at] == round(0.8 * 100)), peer.memory[lease_at]
 
 
 def test_the_lease_program_follows_the_node_description() -> None:
