@@ -21,6 +21,7 @@ from opencsi.parts.clock import BuildContext, Clock
 from opencsi.parts.radio import Radio
 from opencsi.parts.robot import Pose2D, Robot
 from opencsi.twin.channel.lte import SUBFRAME_S
+from opencsi.twin.channel.twin import ChannelTwin
 
 log = logging.getLogger(__name__)
 
@@ -69,8 +70,6 @@ class SimRadio(Radio):
         seed: int | None = None,
         model=None,
     ) -> None:
-        from opencsi.twin.channel.twin import ChannelTwin
-
         super().__init__(clock)
         self.channel_config = channel
         self.robot = robot
