@@ -38,6 +38,7 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "plot": ("plot", "plot CSI, pipeline steps or a survey"),
     "follow": ("follow", "drive, score, film and tune line followers on a floor or the suite"),
     "demo": ("demo", "the whole mission in the twin: survey, convert, preprocess, localize, report"),
+    "srsran": ("srsran", "build srsRAN 4G with the CSI-recording patch (the real UE), or say where it is"),
 }
 
 EXIT_USAGE = 2
