@@ -116,7 +116,8 @@ def align(est: np.ndarray, ref: np.ndarray) -> np.ndarray:
 
 
 def nmse_db(est: np.ndarray, ref: np.ndarray) -> np.ndarray:
-    """``[4]`` per-port normalised squared error (dB) of ``est`` against ``ref`` aligned to it (:func:`align`)."""
+    """``[4]`` per-port normalised squared error (dB) of ``est`` against ``ref`` aligned to it by
+    :func:`align`."""
     r = align(est, ref)
     err = (np.abs(est - r) ** 2).sum(axis=(0, 2))
     return 10 * np.log10(err / (np.abs(r) ** 2).sum(axis=(0, 2)))

@@ -16,11 +16,9 @@ from pathlib import Path
 import numpy as np
 
 from opencsi._version import code_version
-from opencsi.config import load_config
 from opencsi.formats.srsfiles import ELSE_FIELDS
 from opencsi.hardware.srsran import crosscheck as xc
 from opencsi.hardware.srsran.build import Build
-from opencsi.registry import make_channel
 from opencsi.twin.channel import lte
 
 log = logging.getLogger(__name__)
@@ -52,10 +50,14 @@ class Settings:
     seed: int = 0
 
 
-def _lte_estimate(twin, h_pilot: np.ndarray, snr_db: float, T: int, index: int) -> np.ndarray:
+def _lte_estimate(twin, h_pilot: np.ndarray, snr_db: float, T: int, index: int, drift_ppm: float):
     """lte.py's ``[T, 4, 400]`` estimate of one location (no EVM floor, no faults; ``inf``: no noise)."""
     params = dataclasses.replace(
-        twin.params, evm_floor_db=300.0, reduced_crs_fraction=0.0, gain_step_rate=0.0
+        twin.params,
+        evm_floor_db=300.0,
+        reduced_crs_fraction=0.0,
+        gain_step_rate=0.0,
+        timing_drift_ppm=drift_ppm,
     )
     snr = 300.0 if np.isinf(snr_db) else snr_db
     sigma = lte.noise_sigma(h_pilot[None], twin.p_ref, snr, params)
@@ -87,7 +89,9 @@ def _location(build: Build, twin, tx, p_pilot_re, pos, li: int, s: Settings, wor
             g = rng.standard_normal((rx.shape[0], 2), dtype=np.float32).view(np.complex64)[:, 0]
             rx += np.float32(np.sqrt(var / 2)) * g
         run = xc.receive(build, rx, work / f"loc{li}-snr{si}", pci=twin.cfg.pci, cfo_ref_mask=s.cfo_ref_mask)
-        csi_lte, m_lte = _lte_estimate(twin, twin.pilot_channel(pos1)[0], snr, len(run.tti), 1000 + li)
+        csi_lte, m_lte = _lte_estimate(
+            twin, twin.pilot_channel(pos1)[0], snr, len(run.tti), 1000 + li, s.drift_ppm
+        )
         ref = np.broadcast_to(truth, run.csi.shape)
         row = _measures(run, csi_lte, m_lte, ref, snr, li)
         if np.isinf(snr):
@@ -109,6 +113,8 @@ def _measures(run: xc.SrsranRun, csi_lte, m_lte, ref, snr: float, li: int) -> di
     """Errors and else.txt fields of one run (``[4]`` lists per port)."""
     steps_srs = xc.delay_steps(run.csi, ref) / lte.SAMPLE_PERIOD_S
     jumps = np.abs(np.diff(steps_srs))
+    steps_lte = xc.delay_steps(csi_lte, np.broadcast_to(ref[0], csi_lte.shape)) / lte.SAMPLE_PERIOD_S
+    jumps_lte = np.abs(np.diff(steps_lte))
     m = run.metrics
     rsrp_rel = m[:, _COL["RSRP_DBM_0"] : _COL["RSRP_DBM_3"] + 1] - m[:, [_COL["RSRP_DBM_0"]]]
     rsrp_rel_lte = m_lte[:, _COL["RSRP_DBM_0"] : _COL["RSRP_DBM_3"] + 1] - m_lte[:, [_COL["RSRP_DBM_0"]]]
@@ -122,6 +128,10 @@ def _measures(run: xc.SrsranRun, csi_lte, m_lte, ref, snr: float, li: int) -> di
         "delay_jumps": int((jumps > 0.5).sum()),
         "delay_jump_samples": float(np.median(jumps[jumps > 0.5])) if (jumps > 0.5).any() else 0.0,
         "delay_residual_span_samples": float(np.ptp(steps_srs)),
+        "delay_jumps_lte": int((jumps_lte > 0.5).sum()),
+        "delay_jump_samples_lte": float(np.median(jumps_lte[jumps_lte > 0.5]))
+        if (jumps_lte > 0.5).any()
+        else 0.0,
         "snr_reported_srsran_db": float(np.median(m[:, _COL["SNR_DB"]])),
         "snr_reported_lte_db": float(np.median(m_lte[:, _COL["SNR_DB"]])),
         "snr_port_srsran_db": np.median(m[:, _COL["SNR_DB_0"] : _COL["SNR_DB_3"] + 1], axis=0).tolist(),
@@ -147,13 +157,12 @@ def _save_example(work: Path, run: xc.SrsranRun, csi_lte, truth) -> None:
     )
 
 
-def run(build: Build, out_dir: Path, settings: Settings = Settings(), work: Path | None = None) -> dict:
-    """Run the experiment; write ``results.json`` in ``out_dir``; return it."""
+def run(build: Build, twin, out_dir: Path, settings: Settings = Settings(), work: Path | None = None) -> dict:
+    """Run the experiment on ``twin`` (a :class:`~opencsi.twin.channel.twin.ChannelTwin` of seed
+    ``settings.seed``); write ``results.json`` in ``out_dir``; return it."""
     import tempfile
 
     out_dir.mkdir(parents=True, exist_ok=True)
-    config = load_config(None)
-    twin = make_channel(config, settings.seed)
     rng = np.random.default_rng(np.random.SeedSequence([settings.seed, 10]))
     lo, hi = twin.room.survey_min_m, twin.room.survey_max_m
     positions = lo + rng.random((settings.n_locations, 2)) * (hi - lo)
@@ -182,3 +191,128 @@ def run(build: Build, out_dir: Path, settings: Settings = Settings(), work: Path
     if example is not None:
         np.savez(out_dir / "example.npz", **example)
     return result
+
+
+# ------------------------------------------------------------------------------------------ report
+
+#: the per-port measures of a row, with their table headings
+MEASURES = (
+    ("srsran_vs_truth_db", "srsRAN vs truth"),
+    ("lte_vs_truth_db", "lte.py vs truth"),
+    ("model_vs_srsran_db", "lte.py vs srsRAN"),
+)
+
+
+def goal_rows(result: dict) -> list[dict]:
+    """Per SNR: medians over locations (with intervals, :func:`opencsi.core.stats.median_ci`) of each
+    measure and port, and the goal's pass over locations x ports (``lte.py vs srsRAN <= srsRAN vs truth``,
+    :func:`opencsi.core.stats.pass_count`)."""
+    from opencsi.core import stats
+
+    out = []
+    snrs = [r["snr_db"] for r in result["rows"] if r["location"] == 0]
+    for snr in snrs:
+        rows = [r for r in result["rows"] if r["snr_db"] == snr]
+        d = stats.design([r["location"] for r in rows])
+        entry = {"snr_db": snr}
+        for key, _ in MEASURES:
+            v = np.array([r[key] for r in rows])  # [locations, 4]
+            entry[key] = [(float(np.median(v[:, p])), stats.median_ci(v[:, p], d)) for p in range(4)]
+        ok = [
+            a <= b
+            for r in rows
+            for a, b in zip(r["model_vs_srsran_db"], r["srsran_vs_truth_db"], strict=True)
+        ]
+        entry["goal"] = stats.pass_count(ok)
+        out.append(entry)
+    return out
+
+
+def _fmt_snr(snr) -> str:
+    return "none (no noise)" if snr is None else f"{snr:g} dB"
+
+
+def report_markdown(result: dict, title: str) -> str:
+    """The tables of one result: medians per SNR and port, the goal's pass, timing and else.txt fields."""
+    lines = [
+        f"### {title}",
+        "",
+        "Median over locations (95 % interval), NMSE in dB per port 0 / 1 / 2 / 3:",
+        "",
+    ]
+    lines += [
+        "| SNR | measure | port 0 | port 1 | port 2 | port 3 | goal passed |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for g in goal_rows(result):
+        for i, (key, name) in enumerate(MEASURES):
+            cells = [f"{m:.1f} ({lo:.1f}, {hi:.1f})" for m, (lo, hi) in g[key]]
+            goal = f"{g['goal']['passed']}/{g['goal']['runs']}" if i == 2 else ""
+            lines.append(
+                f"| {_fmt_snr(g['snr_db']) if i == 0 else ''} | {name} | "
+                + " | ".join(cells)
+                + f" | {goal} |"
+            )
+    lines += [
+        "",
+        "Per location (NMSE dB, ports 0-3; srsRAN vs truth / lte.py vs truth / lte.py vs srsRAN), timing "
+        "corrections and else.txt fields (medians over the subframes):",
+        "",
+    ]
+    lines += [
+        "| loc | SNR | srsRAN vs truth | lte.py vs truth | lte.py vs srsRAN "
+        "| jumps srsRAN / lte.py (samples) | SNR_DB srsRAN / lte.py | RSRP_p - RSRP_0 srsRAN | same, lte.py "
+        "| RSRQ srsRAN / lte.py | CFO |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    lines += [_location_line(r) for r in result["rows"]]
+    return "\n".join(lines) + "\n"
+
+
+def _f(v) -> str:
+    return " ".join(f"{x:.1f}" for x in v)
+
+
+def _location_line(r: dict) -> str:
+    jumps = (
+        f"{r['delay_jumps']} ({r['delay_jump_samples']:.2f}) / "
+        f"{r.get('delay_jumps_lte', 0)} ({r.get('delay_jump_samples_lte', 0):.2f})"
+    )
+    cells = [
+        str(r["location"]),
+        _fmt_snr(r["snr_db"]),
+        _f(r["srsran_vs_truth_db"]),
+        _f(r["lte_vs_truth_db"]),
+        _f(r["model_vs_srsran_db"]),
+        jumps,
+        f"{r['snr_reported_srsran_db']:.1f} / {r['snr_reported_lte_db']:.1f}",
+        _f(r["rsrp_rel_srsran_db"]),
+        _f(r["rsrp_rel_lte_db"]),
+        f"{r['rsrq_srsran_db']:.1f} / {r['rsrq_lte_db']:.1f}",
+        f"{r['cfo_srsran']:.4f}",
+    ]
+    return "| " + " | ".join(cells) + " |"
+
+
+def plot_example(example: dict, out: Path) -> None:
+    """Amplitude (dB) and phase across the 400 pilots of one subframe: truth, srsRAN, lte.py (aligned)."""
+    import matplotlib
+
+    matplotlib.use("Agg")  # no display: a file
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(2, 4, figsize=(14, 5.5), sharex=True)
+    m = np.arange(example["srsran"].shape[-1])
+    for p in range(4):
+        for key, style in (("truth", "k-"), ("srsran", "C0-"), ("lte", "C1--")):
+            h = example[key][p]
+            axes[0, p].plot(m, 20 * np.log10(np.abs(h) + 1e-12), style, lw=1, label=key)
+            axes[1, p].plot(m, np.angle(h), style, lw=1)
+        axes[0, p].set_title(f"port {p}")
+        axes[1, p].set_xlabel("pilot (every 3rd subcarrier)")
+    axes[0, 0].set_ylabel("amplitude (dB)")
+    axes[1, 0].set_ylabel("phase (rad)")
+    axes[0, 0].legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(out, dpi=110)
+    plt.close(fig)

@@ -41,12 +41,21 @@ def test_the_vectorized_estimate_equals_the_subframe_by_subframe_reference(n_sc,
         np.testing.assert_allclose(fast.metrics[i], ref.metrics[0], atol=1e-3, equal_nan=True)
 
 
-def test_smoothing_keeps_a_straight_line_and_interpolation_is_exact_on_it_including_the_edges():
+def test_smoothing_keeps_a_straight_line_inside_and_bends_its_ends_as_srsran_does_and_interpolation_is_exact():
     m = np.arange(400, dtype=np.float32)
-    line = ((2 + 0.5j) + (0.01 - 0.02j) * m).astype(np.complex64)
+    a, d = 2 + 0.5j, 0.01 - 0.02j
+    line = (a + d * m).astype(np.complex64)
     s = lte.smooth(line[None])[0]
-    # the taps sum to 0.999, not 1: a straight line comes back scaled by 0.999
-    np.testing.assert_allclose(s, 0.999 * line, rtol=1e-5, atol=1e-5)
+    # the taps sum to 0.999, not 1: a straight line comes back scaled by 0.999 inside
+    np.testing.assert_allclose(s[2:-2], 0.999 * line[2:-2], rtol=1e-5, atol=1e-5)
+    # srsran_conv_same_cf (convolution.c) extends with the line at +4, +3 before the first sample and at
+    # +3, +4 past the last: the outer two estimates at each edge lean into the band
+    w = lte.SMOOTHING_TAPS
+    first = a + d * np.array([4, 3, 0, 1, 2, 3])
+    last = a + d * np.array([396, 397, 398, 399, 402, 403])
+    expect = [w @ first[:5], w @ first[1:], w @ last[:5], w @ last[1:]]
+    np.testing.assert_allclose(s[[0, 1, -2, -1]], expect, rtol=1e-5, atol=1e-5)
+    assert abs(s[0] - line[0]) > 0.01
     for pci in (0, 1, 2):
         n = np.arange(1200)
         v = pci % 3
@@ -100,16 +109,19 @@ def test_the_reported_metrics_follow_srslte_definitions():
     m = ch.metrics[0][~ch.reduced[0]]
     assert np.all(np.isnan(m[:, COL["SYNC_ERROR"]]))
     assert np.all(m[:, COL["RSRP_NEIGH"]] == 0)
-    np.testing.assert_array_equal(m[:, COL["RSRP_DBM"]], m[:, COL["RSRP_DBM_0"]])
+    # RSRP is the largest port's (srsRAN chest_dl.c get_rsrp), RSRQ port 0's
+    rsrp_ports = m[:, COL["RSRP_DBM_0"] : COL["RSRP_DBM_3"] + 1]
+    np.testing.assert_allclose(m[:, COL["RSRP_DBM"]], rsrp_ports.max(axis=1), atol=1e-4)
     np.testing.assert_array_equal(m[:, COL["RSRQ_DB"]], m[:, COL["RSRQ_DB_0"]])
-    # the noise estimate finds the configured SNR (25 dB per RE; port 0 averages two slots: +3 dB)
-    assert np.median(m[:, COL["SNR_DB_0"]]) == pytest.approx(28.0, abs=1.5)
-    # ports 2/3 are ~3 dB noisier: noise = RSRP / SNR per port
-    noise_db = m[:, COL["RSRP_DBM_0"] : COL["RSRP_DBM_3"] + 1] - m[:, COL["SNR_DB_0"] : COL["SNR_DB_3"] + 1]
+    # the noise srsRAN's pilot-neighbour estimator reads is 0.8 of one pilot's noise for ports 0/1 and 2/3
+    # of it for ports 2/3: at 25 dB per RE, SNR_DB_0 = 25 - 10 log10(0.8) = 26 dB
+    assert np.median(m[:, COL["SNR_DB_0"]]) == pytest.approx(26.0, abs=1.5)
+    # so ports 2/3 read 0.8 dB less noise, though their estimates carry 3 dB more (no two-slot average)
+    noise_db = rsrp_ports - m[:, COL["SNR_DB_0"] : COL["SNR_DB_3"] + 1]
     extra = np.median(noise_db[:, 2:], axis=0).mean() - np.median(noise_db[:, :2], axis=0).mean()
-    assert extra == pytest.approx(3.0, abs=1.0)
-    # RSRQ = N_PRB RSRP / RSSI
-    rsrq = 10 * np.log10(100) + m[:, COL["RSRP_DBM"]] - m[:, COL["RSSI_DBM"]]
+    assert extra == pytest.approx(10 * np.log10((2 / 3) / 0.8), abs=1.0)
+    # RSRQ = N_PRB RSRP / RSSI, both of port 0 (get_rsrq)
+    rsrq = 10 * np.log10(100) + m[:, COL["RSRP_DBM_0"]] - m[:, COL["RSSI_DBM"]]
     np.testing.assert_allclose(m[:, COL["RSRQ_DB"]], rsrq, atol=1e-3)
     tti = ch.tti[0]
     assert np.all(np.diff(tti) % TTI_MODULO == 1) and tti.max() < TTI_MODULO

@@ -14,10 +14,16 @@ The chain (docs/reference.md §3), vectorized over locations and subframes:
 4. the reduced-CRS fault: in about half of the subframes the pilots exist only in the central 6 resource
    blocks; the rest of the estimate is what smoothing and interpolation make of nothing (about 80 of 1200
    subcarriers valid);
-5. 5-tap Gaussian smoothing ``[0.054, 0.244, 0.403, 0.244, 0.054]`` across the 400 pilots with linear
-   extension at the edges, then (for 1200-subcarrier output) linear interpolation x3 with extrapolation;
-6. the reported metrics, as srsLTE defines them: RSRP = mean pilot power, RSSI = 4 sum|y|^2 / 1200,
-   RSRQ = N_PRB RSRP / RSSI, SNR = RSRP / noise, "dBm" = 10 log10(digital power) + 30, SYNC_ERROR = NaN.
+5. 5-tap Gaussian smoothing ``[0.054, 0.244, 0.403, 0.244, 0.054]`` across the 400 pilots, the two values
+   beyond each edge extrapolated as srsRAN does (:func:`smooth`), then (for 1200-subcarrier output) linear
+   interpolation x3 with extrapolation;
+6. the reported metrics, as srsRAN 4G defines them (:func:`metrics_rows`): RSRP = the largest port's mean
+   pilot power, RSSI = 4 sum|y|^2 / 1200, RSRQ = N_PRB RSRP / RSSI, noise = what its pilot-neighbour
+   estimator reads, SNR = RSRP / the ports' mean noise, "dBm" = 10 log10(digital power) + 30,
+   SYNC_ERROR = NaN.
+
+The srsRAN lines each step follows are cited where it is written; ``docs/results/srslte-crosscheck/``
+compares this model with srsRAN's own estimator run on the twin's signal.
 
 :func:`estimate` is the vectorized path; :func:`estimate_naive` is the same mathematics written one
 subframe and one port at a time, the reference the tests and the benchmark compare against.
@@ -45,6 +51,15 @@ SUBFRAME_S = 1e-3
 SMOOTHING_TAPS = np.array([0.054, 0.244, 0.403, 0.244, 0.054])
 #: E|ls - smoothed|^2 / sigma^2 for white noise in the interior: (1 - w0)^2 + sum of the other w^2
 NOISE_BIAS = float((1 - SMOOTHING_TAPS[2]) ** 2 + (SMOOTHING_TAPS**2).sum() - SMOOTHING_TAPS[2] ** 2)
+#: pilots averaged into one least-squares estimate per port: ports 0/1 two (one per slot), ports 2/3 one
+#: (srsRAN chest_dl.c average_pilots, release_23_11 lines 571-586: 2/nsymbols times the sum)
+PILOTS_AVERAGED = np.array([2.0, 2.0, 1.0, 1.0])
+#: what srsRAN's noise estimator (chest_dl.c estimate_noise_pilots, lines 325-400, ``phy.snr_estim_alg =
+#: refs``) reads for white noise of variance sigma^2 per resource element: ports 0/1 (4 pilot symbols) take a
+#: pilot minus the mean of itself and its 4 time-frequency neighbours, (4 x - sum of 4) / 5, variance
+#: (16 + 4) / 25 = 0.8 sigma^2; ports 2/3 (2 symbols) a pilot minus the mean of itself and its 2 frequency
+#: neighbours, (2 x - sum of 2) / 3, variance 6 / 9 = 2/3 sigma^2
+REFS_NOISE_FACTOR = np.array([0.8, 0.8, 2.0 / 3.0, 2.0 / 3.0])
 #: the reduced-CRS fault keeps pilots in the central 6 resource blocks (72 subcarriers around DC)
 REDUCED_CRS_PRB = 6
 
@@ -215,11 +230,28 @@ def _ramp(tau_s: np.ndarray, phi0: np.ndarray, gain_db: np.ndarray, pci: int) ->
     return (a[..., :, :, None] * b[..., None, None, :]).reshape(*tau_s.shape, N_PILOTS)
 
 
+def edge_extension(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(head [..., 6], tail [..., 6])``: the first and last six inputs of the 5-tap filter at the edges.
+
+    srsRAN's ``srsran_conv_same_cf`` (lib/src/phy/utils/convolution.c, release_23_11 lines 179-217, the
+    ``conv_same_extrapolates_extremes`` variant) puts before ``x0`` the values ``4 x1 - 3 x0`` and
+    ``3 x1 - 2 x0`` (the line through ``x0, x1`` at +4 and +3, not at -2 and -1) and after ``x[n-1]``
+    ``4 x[n-1] - 3 x[n-2]`` and ``5 x[n-1] - 4 x[n-2]`` (the line at +3 and +4 past the end, not +1
+    and +2). On a sloped channel the two outermost estimates at each edge are biased; the model does the
+    same (docs/results/srslte-crosscheck/).
+    """
+    x0, x1 = x[..., 0], x[..., 1]
+    head = np.stack([4 * x1 - 3 * x0, 3 * x1 - 2 * x0, x0, x1, x[..., 2], x[..., 3]], axis=-1)
+    xl, xl1 = x[..., -1], x[..., -2]
+    tail = np.stack([x[..., -4], x[..., -3], xl1, xl, 4 * xl - 3 * xl1, 5 * xl - 4 * xl1], axis=-1)
+    return head, tail
+
+
 def smooth(x: np.ndarray) -> np.ndarray:
-    """5-tap Gaussian smoothing along the last axis with linear extension by two samples at each end.
+    """5-tap Gaussian smoothing along the last axis, the two values beyond each edge as srsRAN extends them.
 
     ``x [..., n]`` (n >= 5) complex; returns the same shape and dtype. The interior uses the taps' symmetry
-    (3 multiplies), the two samples at each end the linearly extended signal.
+    (3 multiplies), the two samples at each end :func:`edge_extension`'s signal.
     """
     n = x.shape[-1]
     w = SMOOTHING_TAPS.astype(x.real.dtype)
@@ -232,10 +264,7 @@ def smooth(x: np.ndarray) -> np.ndarray:
     np.add(x[..., 0 : n - 4], x[..., 4:n], out=tmp)
     tmp *= w[0]
     mid += tmp
-    x0, x1, x2 = x[..., 0], x[..., 1], x[..., 2]
-    head = np.stack([2 * x0 - x2, 2 * x0 - x1, x0, x1, x2, x[..., 3]], axis=-1)
-    xl, xl1, xl2 = x[..., -1], x[..., -2], x[..., -3]
-    tail = np.stack([x[..., -4], xl2, xl1, xl, 2 * xl - xl1, 2 * xl - xl2], axis=-1)
+    head, tail = edge_extension(x)
     for k in range(2):
         out[..., k] = (head[..., k : k + 5] * w).sum(axis=-1)
         out[..., n - 2 + k] = (tail[..., k : k + 5] * w).sum(axis=-1)
@@ -273,18 +302,28 @@ def _db(x: np.ndarray) -> np.ndarray:
 
 
 def metrics_rows(y: np.ndarray, s: np.ndarray, tti: np.ndarray, cfo: np.ndarray) -> np.ndarray:
-    """``[..., 21]`` float32 else.txt rows from LS pilots ``y``, smoothed pilots ``s`` (``[..., 4, 400]``)."""
+    """``[..., 21]`` float32 else.txt rows from LS pilots ``y``, smoothed pilots ``s`` (``[..., 4, 400]``).
+
+    As srsRAN 4G's ``chest_dl.c`` (release_23_11) computes them: per port, RSRP = the mean power of one
+    received pilot (``estimate_port``, line 828: before the two-slot average, so the noise of one pilot,
+    ``PILOTS_AVERAGED`` times the averaged estimate's) and the noise its pilot-neighbour estimator reads
+    (:data:`REFS_NOISE_FACTOR` of one pilot's noise); RSRP_DBM = the largest port's RSRP (``get_rsrp``,
+    lines 928-938), SNR_DB = that over the ports' mean noise (``get_snr``, lines 940-948), RSSI and RSRQ
+    from port 0 (``get_rssi``/``get_rsrq``, lines 879-898).
+    """
     p = np.abs(y) ** 2
-    rsrp = p.mean(axis=-1)  # [..., 4]
-    noise = (np.abs(y - s) ** 2).mean(axis=-1) / NOISE_BIAS  # [..., 4]
+    var_y = (np.abs(y - s) ** 2).mean(axis=-1) / NOISE_BIAS  # [..., 4] noise of the averaged estimate
+    rsrp = p.mean(axis=-1) + (PILOTS_AVERAGED - 1) * var_y  # [..., 4] one pilot's power
+    noise = REFS_NOISE_FACTOR * PILOTS_AVERAGED * var_y  # [..., 4] what srsRAN's estimator reads
     rssi = 4 * p.sum(axis=-2).mean(axis=-1)  # 4 sum|y|^2 / 1200 with E|y|^2 = sum over ports, per RE
     out = np.empty((*y.shape[:-2], ELSE_RECORD_FLOATS), dtype=np.float32)
     noise_mean = noise.mean(axis=-1)
+    rsrp_max = rsrp.max(axis=-1)
     out[..., _COL["TTI"]] = tti
     out[..., _COL["NOISE_ESTIMATE_DBM"]] = _db(noise_mean) + 30
-    out[..., _COL["SNR_DB"]] = _db(rsrp[..., 0] / noise_mean)
+    out[..., _COL["SNR_DB"]] = _db(rsrp_max / noise_mean)
     out[..., _COL["SNR_DB_0"] : _COL["SNR_DB_3"] + 1] = _db(rsrp / noise)
-    out[..., _COL["RSRP_DBM"]] = _db(rsrp[..., 0]) + 30
+    out[..., _COL["RSRP_DBM"]] = _db(rsrp_max) + 30
     out[..., _COL["RSRP_NEIGH"]] = 0.0
     out[..., _COL["RSRP_DBM_0"] : _COL["RSRP_DBM_3"] + 1] = _db(rsrp) + 30
     rsrq = N_PRB * rsrp / rssi[..., None]
@@ -371,8 +410,10 @@ def estimate_naive(
             y = y + sigma[p] * d.noise[t, p]
             if d.reduced[t]:
                 y = np.where(inside, y, 0)
-            head = [2 * y[0] - y[2], 2 * y[0] - y[1]]
-            tail = [2 * y[-1] - y[-2], 2 * y[-1] - y[-3]]
+            # srsRAN's edge values (srsran_conv_same_cf): the line through the two end pilots, continued
+            # inwards at +4, +3 before the first and outwards at +3, +4 after the last
+            head = [4 * y[1] - 3 * y[0], 3 * y[1] - 2 * y[0]]
+            tail = [4 * y[-1] - 3 * y[-2], 5 * y[-1] - 4 * y[-2]]
             ext = np.concatenate([head, y, tail])
             s = np.convolve(ext, SMOOTHING_TAPS[::-1], mode="valid")
             if params.n_subcarriers == N_PILOTS:

@@ -1,0 +1,54 @@
+"""Fixtures of the tests that need srsRAN 4G built with the CSI patch (``opencsi srsran build``).
+
+Every test here carries the ``srsran`` marker and is skipped, with the reason saying how to build, where no
+build of this checkout's patch is found (``$OPENCSI_SRSRAN_BUILD`` or the cache,
+``opencsi.hardware.srsran.build.find_build``). The ZeroMQ cell runs at ``$OPENCSI_SRSRAN_PRB`` resource
+blocks (default :data:`ZMQ_PRB`, what 2 shared cores keep up with: docs/real-rig.md).
+"""
+
+from __future__ import annotations
+
+import os
+
+import pytest
+
+from tests.repo import REPO_ROOT
+
+#: the ZeroMQ cell's bandwidth in the tests: 6 PRB (1.4 MHz) is what srsenb and srsue both keep in real
+#: time beside other work on 2 shared cores (docs/real-rig.md, "ZeroMQ rehearsal")
+ZMQ_PRB = int(os.environ.get("OPENCSI_SRSRAN_PRB", "6"))
+
+
+@pytest.fixture(autouse=True)
+def this_checkout_on_pythonpath(monkeypatch):
+    """Programs the tests start (the stand-in srsue) run this checkout's code."""
+    monkeypatch.setenv(
+        "PYTHONPATH", os.pathsep.join(filter(None, [str(REPO_ROOT), os.environ.get("PYTHONPATH")]))
+    )
+
+
+@pytest.fixture(scope="session")
+def srsran_build():
+    """The patched build, or a skip that says how to make one."""
+    from opencsi.hardware.srsran.build import HOW_TO_BUILD, find_build
+
+    build = find_build()
+    if build is None:
+        pytest.skip(f"no srsRAN build of this patch: {HOW_TO_BUILD}")
+    return build
+
+
+def checkout_env() -> dict[str, str]:
+    """The environment with this checkout first on PYTHONPATH (for programs a module fixture starts)."""
+    path = os.pathsep.join(filter(None, [str(REPO_ROOT), os.environ.get("PYTHONPATH")]))
+    return {**os.environ, "PYTHONPATH": path}
+
+
+@pytest.fixture(scope="module")
+def zmq_cell(srsran_build, tmp_path_factory):
+    """srsenb over ZeroMQ at :data:`ZMQ_PRB` resource blocks, stopped after the module's tests."""
+    from opencsi.hardware.srsran.zmq import ZmqCell
+
+    cell = ZmqCell(srsran_build, tmp_path_factory.mktemp("enb"), n_prb=ZMQ_PRB).start()
+    yield cell
+    cell.stop()
