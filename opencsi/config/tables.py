@@ -311,6 +311,12 @@ class ChannelConfig(Table):
     #: the channel model that turns antenna positions into per-port frequency responses:
     #: ``image-source`` (twin/channel) or a channel spec; the LTE estimator layer above it is shared
     model: str = "image-source"
+    #: what makes the CSI of the channel: ``model`` (twin/channel/lte.py, srsLTE's estimator as modelled) or
+    #: ``srsran`` (srsRAN 4G's own receiver run on the twin's 4-port signal; needs ``opencsi srsran build``)
+    estimator: Literal["model", "srsran"] = "model"
+    #: with ``estimator = "srsran"``: srsue's ``phy.cfo_ref_mask`` (subframes whose reference-signal CFO
+    #: estimate feeds the CFO loop; srsue's default 1023, 0 = none: docs/results/srslte-crosscheck/)
+    srsran_cfo_ref_mask: int = key(1023, unit="1", ge=0, le=1023)
     #: a room of the library ``assets/rooms/<room>/`` (``opencsi rooms`` lists them) or a path to a room
     #: ``.toml`` (relative: from the config file's folder first)
     room: str = "default"

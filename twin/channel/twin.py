@@ -198,7 +198,15 @@ class ChannelTwin:
 
     def simulate(self, positions_m: np.ndarray, indices: np.ndarray, n_subframes: int) -> Chunk:
         """Estimate ``n_subframes`` at each position; recording ``indices[i]`` seeds position ``i`` (and,
-        with a port gain drift, is recorded ``indices[i] * recording_interval_s`` into the survey)."""
+        with a port gain drift, is recorded ``indices[i] * recording_interval_s`` into the survey).
+
+        With ``[channel] estimator = "srsran"`` the estimate is srsRAN's own receiver's
+        (:mod:`opencsi.hardware.srsran.estimator`)."""
+        if self.cfg.estimator == "srsran":
+            # the real receiver: a build outside this package, found only when asked for
+            from opencsi.hardware.srsran.estimator import simulate as srsran_simulate
+
+            return Chunk(**srsran_simulate(self, positions_m, indices, n_subframes))
         pos = self.antenna_positions(positions_m)
         times_s = np.asarray(indices, dtype=np.float64) * self.cfg.recording_interval_s
         h = self.pilot_channel(pos, times_s)
