@@ -50,6 +50,8 @@ class ConvertSummary:
     #: locations whose else.txt / info.txt holds no valid record (empty, zeros, garbage) while their
     #: ce.txt has measurements: ``"<id>: else"``
     empty_side_files: list[str] = dataclasses.field(default_factory=list)
+    #: the cell info.txt names: (PCI, NOF_PRB, NOF_PORTS) of the first location with a valid record
+    cell: tuple[int, int, int] | None = None
 
     @property
     def lossy(self) -> bool:
@@ -71,6 +73,15 @@ class ConvertSummary:
             f"{self.out}: {self.n_snapshots} snapshots of {self.n_locations} locations "
             f"from {self.n_bytes / 1e6:.1f} MB of ce.txt"
         ]
+        if self.cell is not None:
+            pci, prb, ports = self.cell
+            what = {4 * prb: "pilot positions, 4 per PRB", 12 * prb: "every subcarrier, 12 per PRB"}.get(
+                self.n_subcarriers, f"neither 4 nor 12 per PRB: {4 * prb} or {12 * prb} expected"
+            )
+            s.append(
+                f"  cell: PCI {pci}, {prb} PRB, {ports} port(s); {self.n_subcarriers} subcarriers ({what})"
+                + (f"; ports {ports}..3 are not sent and read zero" if ports < 4 else "")
+            )
         if self.n_gap_bytes:
             s.append(
                 f"  torn or unreadable: {self.n_gap_bytes} bytes skipped (per location: /locations/report)"
@@ -140,6 +151,17 @@ def _true_positions(manifest: dict[str, Any]) -> dict[int, tuple[float, float]] 
     return None
 
 
+def _cell(rm: RadioMapFolder, locs) -> tuple[int, int, int] | None:
+    """(PCI, NOF_PRB, NOF_PORTS) from the first info.txt with a valid record (any LTE bandwidth: a
+    recording holds 4 x NOF_PRB pilot positions or 12 x NOF_PRB subcarriers, not only 20 MHz's 400/1200)."""
+    for i in locs:
+        info = parse_info(rm.paths(i).info)
+        if len(info):
+            pci, prb, ports = (int(v) for v in info.values[0, :3])
+            return pci, prb, ports
+    return None
+
+
 def convert_folder(
     map_dir: str | os.PathLike,
     out: str | os.PathLike,
@@ -200,6 +222,7 @@ def convert_folder(
                 f"{len(locs)} locations); are these ce.txt files of the modified srsLTE?"
             )
     summary.n_subcarriers = int(n_subcarriers)
+    summary.cell = _cell(rm, locs)
     writer = StoreWriter(
         out,
         n_subcarriers=n_subcarriers,
