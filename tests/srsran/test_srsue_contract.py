@@ -55,8 +55,15 @@ def run_ue(cmd: list[str], work: Path, timeout_s: float = 60.0) -> UeRun:
     work.mkdir(parents=True, exist_ok=True)
     log = open(work / "srsue.log", "wb")  # noqa: SIM115 - closed below
     t0 = time.monotonic()
-    proc = subprocess.Popen(cmd, cwd=work, stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
-                            start_new_session=True, env=checkout_env())
+    proc = subprocess.Popen(
+        cmd,
+        cwd=work,
+        stdout=log,
+        stderr=subprocess.STDOUT,
+        stdin=subprocess.DEVNULL,
+        start_new_session=True,
+        env=checkout_env(),
+    )
     progress, growth, first = CeProgress(work / "ce.txt"), [], None
     try:
         while progress.update() < N_SUBFRAMES:

@@ -25,8 +25,14 @@ pytestmark = pytest.mark.srsran
 
 
 def radio_config(cell, **kw) -> RadioConfig:
-    base = dict(kind="srsue", srsue_command=tuple(cell.ue_command()), ue_conf=str(cell.ue_conf),
-                timeout_s=20.0, tries=3, stop_grace_s=5.0)
+    base = dict(
+        kind="srsue",
+        srsue_command=tuple(cell.ue_command()),
+        ue_conf=str(cell.ue_conf),
+        timeout_s=20.0,
+        tries=3,
+        stop_grace_s=5.0,
+    )
     base.update(kw)
     return RadioConfig(**base)
 
@@ -71,15 +77,30 @@ def test_a_short_survey_on_the_twin_robot_with_the_real_srsue_converts_to_the_ce
     cfg.write_text(dumps_toml(config))
     out, store = tmp_path / "map", tmp_path / "map.h5"
     t0 = time.monotonic()
-    run = [sys.executable, "-m", "opencsi", "survey", "--config", str(cfg), "--out", str(out),
-           "--no-progress", "--no-plot"]
+    run = [
+        sys.executable,
+        "-m",
+        "opencsi",
+        "survey",
+        "--config",
+        str(cfg),
+        "--out",
+        str(out),
+        "--no-progress",
+        "--no-plot",
+    ]
     r = subprocess.run(run, env=checkout_env(), capture_output=True, text=True, timeout=600)
     assert r.returncode == 0, r.stdout[-1500:] + r.stderr[-1500:]
     took_s = time.monotonic() - t0
     locations = json.loads((out / "locations.json").read_text())
     assert len(locations) >= 4, locations
-    r = subprocess.run([sys.executable, "-m", "opencsi", "convert", str(out), "--out", str(store)],
-                       env=checkout_env(), capture_output=True, text=True, timeout=300)
+    r = subprocess.run(
+        [sys.executable, "-m", "opencsi", "convert", str(out), "--out", str(store)],
+        env=checkout_env(),
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert r.returncode == 0, r.stdout[-1500:] + r.stderr[-1500:]
     assert f"{4 * ZMQ_PRB} subcarriers" in r.stdout, r.stdout
     print(f"survey of {len(locations)} stops with the real srsue in {took_s:.0f} s\n{r.stdout}")
