@@ -76,16 +76,25 @@ def test_the_reduced_crs_fault_leaves_about_80_of_1200_subcarriers_in_about_half
     assert not off.reduced.any()
 
 
-def test_the_timing_offset_is_a_sawtooth_within_one_sample_that_jumps_by_whole_samples():
+def test_the_timing_offset_is_corrected_in_whole_samples_every_50_ms_as_srsran_ue_sync_does():
     tw = _twin(timing_jitter_ns=0.0, timing_drift_ppm=2.0)
     d = tw.draws(0, 366)
-    assert np.all(np.abs(d.tau_s) <= lte.SAMPLE_PERIOD_S / 2)
+    ts = lte.SAMPLE_PERIOD_S
+    assert abs(d.tau_s[0]) <= ts / 2  # the UE starts on a PSS peak: within half a sample
     jumps = np.diff(d.tau_s)
-    big = np.abs(jumps) > lte.SAMPLE_PERIOD_S / 2
-    # 2 ppm over 0.366 s drifts 732 ns: about 17 corrections of one sample (43.4 ns)
-    assert 15 <= big.sum() <= 18
-    # each jump is one sample less the drift of that subframe (2 ppm x 1 ms = 2 ns)
-    np.testing.assert_allclose(np.abs(jumps[big]), lte.SAMPLE_PERIOD_S - 2e-9, atol=1e-12)
+    big = np.flatnonzero(np.abs(jumps) > ts / 2)
+    # corrections only at the end of a 10-peak period (a peak every 5 subframes: subframes 49, 99, ...)
+    assert set((big + 1) % 50) <= {0}, big
+    # each a whole number of samples (less the drift of that subframe, 2 ppm x 1 ms = 2 ns)
+    steps = np.abs(jumps[big]) + 2e-9
+    np.testing.assert_allclose(steps / ts, np.round(steps / ts), atol=1e-6)
+    # the EMA reaches 65 % of the offset in a period: the residual grows past one sample before a
+    # correction, and stays bounded (2 ppm is 2.3 samples per 50 ms)
+    assert 1.0 < np.ptp(d.tau_s) / ts < 5.0
+    # srsRAN measured on the twin's signal at 2 ppm: 2 jumps of 1 and 2 samples, a span of 3.3 samples
+    r = lte.timing_residual(0.3 * ts + 2e-6 * np.arange(140) * 1e-3)[12:] / ts
+    j = np.abs(np.diff(r))
+    assert (j > 0.5).sum() == 2 and np.ptp(r) == pytest.approx(3.3, abs=0.5)
 
 
 def test_the_phase_of_the_estimate_carries_the_timing_slope_and_a_fresh_common_phase_each_subframe():
@@ -120,8 +129,8 @@ def test_the_reported_metrics_follow_srslte_definitions():
     noise_db = rsrp_ports - m[:, COL["SNR_DB_0"] : COL["SNR_DB_3"] + 1]
     extra = np.median(noise_db[:, 2:], axis=0).mean() - np.median(noise_db[:, :2], axis=0).mean()
     assert extra == pytest.approx(10 * np.log10((2 / 3) / 0.8), abs=1.0)
-    # RSRQ = N_PRB RSRP / RSSI, both of port 0 (get_rsrq)
-    rsrq = 10 * np.log10(100) + m[:, COL["RSRP_DBM_0"]] - m[:, COL["RSSI_DBM"]]
+    # RSRQ = N_PRB RSRP_0 / the power summed over the 1200 REs (srsRAN get_rsrq) = RSRP_0 / (12 RSSI / 4)
+    rsrq = m[:, COL["RSRP_DBM_0"]] - m[:, COL["RSSI_DBM"]] - 10 * np.log10(12 / 4)
     np.testing.assert_allclose(m[:, COL["RSRQ_DB"]], rsrq, atol=1e-3)
     tti = ch.tti[0]
     assert np.all(np.diff(tti) % TTI_MODULO == 1) and tti.max() < TTI_MODULO

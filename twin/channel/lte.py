@@ -8,8 +8,9 @@ The chain (docs/reference.md §3), vectorized over locations and subframes:
 2. noise: a fixed thermal floor set by ``snr_db`` at the survey-area centre plus an EVM floor proportional
    to the received power (``evm_floor_db``);
 3. impairments that change from subframe to subframe: the timing offset ``tau(t)`` drifts with the sample
-   clock offset and srsLTE corrects it in whole samples of 43.4 ns (a sawtooth: the phase slope jumps by
-   4.9 rad across the band), a random common phase ``phi0(t)``, fixed per-port phase and gain offsets,
+   clock offset and srsRAN's timing loop corrects it in whole samples of 43.4 ns every 50 ms
+   (:func:`timing_residual`; each sample a jump of 4.9 rad in the phase slope across the band), a random
+   common phase ``phi0(t)``, fixed per-port phase and gain offsets,
    optional gain steps; the residual CFO is reported;
 4. the reduced-CRS fault: in about half of the subframes the pilots exist only in the central 6 resource
    blocks; the rest of the estimate is what smoothing and interpolation make of nothing (about 80 of 1200
@@ -18,9 +19,9 @@ The chain (docs/reference.md §3), vectorized over locations and subframes:
    beyond each edge extrapolated as srsRAN does (:func:`smooth`), then (for 1200-subcarrier output) linear
    interpolation x3 with extrapolation;
 6. the reported metrics, as srsRAN 4G defines them (:func:`metrics_rows`): RSRP = the largest port's mean
-   pilot power, RSSI = 4 sum|y|^2 / 1200, RSRQ = N_PRB RSRP / RSSI, noise = what its pilot-neighbour
-   estimator reads, SNR = RSRP / the ports' mean noise, "dBm" = 10 log10(digital power) + 30,
-   SYNC_ERROR = NaN.
+   pilot power, RSSI = 4 sum|y|^2 / 1200, RSRQ = N_PRB RSRP / sum|y|^2 over the 12 N_PRB resource
+   elements, noise = what its pilot-neighbour estimator reads, SNR = RSRP / the ports' mean noise,
+   "dBm" = 10 log10(digital power) + 30, SYNC_ERROR = NaN.
 
 The srsRAN lines each step follows are cited where it is written; ``docs/results/srslte-crosscheck/``
 compares this model with srsRAN's own estimator run on the twin's signal.
@@ -145,13 +146,46 @@ class Hardware:
         return cls(port_phase_rad=phase, port_gain=gain, drift_s_per_s=float(drift))
 
 
+#: srsRAN's timing loop (lib/src/phy/ue/ue_sync.c ``track_peak_ok``, release_23_11 lines 624-669): a PSS
+#: peak, a whole-sample offset, every 5 subframes (PSS in subframes 0 and 5); their EMA with coefficient
+#: DEFAULT_SFO_EMA_COEFF = 0.1 from 0, applied rounded every DEFAULT_SAMPLE_OFFSET_CORRECT_PERIOD = 10
+#: peaks (50 ms) and reset (ue_sync.h lines 59-60; srsue's phy.sfo_correct_period and phy.sfo_emma)
+PSS_PERIOD_SUBFRAMES = 5
+SFO_CORRECT_PERIOD = 10
+SFO_EMA = 0.1
+
+
+def timing_residual(tau_s: np.ndarray) -> np.ndarray:
+    """``[T]`` the timing offset left after srsRAN's corrections of a true offset ``tau_s [T]`` (s).
+
+    The UE starts on the first PSS peak (a whole sample: the residual starts within half a sample); the
+    loop above then moves its window by ``round(EMA)`` samples every 50 ms. The EMA restarts from 0 each
+    period and so reaches only 1 - 0.9^10 = 65 % of a steady offset: with a drifting clock the residual
+    grows past one sample before a correction (measured with srsRAN on the twin's signal at 2 ppm: up to
+    3.3 samples, jumps of about 1.5; docs/results/srslte-crosscheck/).
+    """
+    tau_s = np.asarray(tau_s, dtype=np.float64)
+    out = np.empty_like(tau_s)
+    corr = np.round(tau_s[0] / SAMPLE_PERIOD_S) if tau_s.size else 0.0
+    mean, peaks = 0.0, 0
+    for t in range(tau_s.shape[0]):
+        out[t] = tau_s[t] - corr * SAMPLE_PERIOD_S
+        if t % PSS_PERIOD_SUBFRAMES == PSS_PERIOD_SUBFRAMES - 1:
+            mean = SFO_EMA * np.round(out[t] / SAMPLE_PERIOD_S) + (1 - SFO_EMA) * mean
+            peaks += 1
+            if peaks % SFO_CORRECT_PERIOD == 0:
+                corr += np.round(mean)
+                mean = 0.0
+    return out
+
+
 @dataclass(frozen=True)
 class Draws:
     """The random draws of one recording of ``T`` subframes (everything that is not geometry).
 
     Attributes:
         tti: ``[T]`` int64 TTI of each subframe (wrapping at 10240).
-        tau_s: ``[T]`` float64 residual timing offset, in ``[-T_s/2, T_s/2)``.
+        tau_s: ``[T]`` float64 residual timing offset after srsRAN's timing loop (:func:`timing_residual`).
         phi0_rad: ``[T]`` float64 common phase.
         gain_db: ``[T]`` float64 receive-gain offset (steps).
         cfo: ``[T]`` float64 reported residual CFO (subcarrier spacings).
@@ -182,8 +216,7 @@ class Draws:
         tau0 = rng_imp.uniform(-SAMPLE_PERIOD_S / 2, SAMPLE_PERIOD_S / 2)
         t_s = np.arange(T) * SUBFRAME_S
         tau = tau0 + hardware.drift_s_per_s * t_s + rng_imp.normal(0.0, params.timing_jitter_s, T)
-        # srsLTE corrects the timing in whole samples: the residual is a sawtooth within one sample
-        tau = (tau + SAMPLE_PERIOD_S / 2) % SAMPLE_PERIOD_S - SAMPLE_PERIOD_S / 2
+        tau = timing_residual(tau)
         phi0 = rng_imp.uniform(-np.pi, np.pi, T)
         steps = rng_imp.random(T) < params.gain_step_rate
         gain_db = np.cumsum(np.where(steps, rng_imp.choice([-1.0, 1.0], T) * params.gain_step_db, 0.0))
@@ -309,7 +342,8 @@ def metrics_rows(y: np.ndarray, s: np.ndarray, tti: np.ndarray, cfo: np.ndarray)
     ``PILOTS_AVERAGED`` times the averaged estimate's) and the noise its pilot-neighbour estimator reads
     (:data:`REFS_NOISE_FACTOR` of one pilot's noise); RSRP_DBM = the largest port's RSRP (``get_rsrp``,
     lines 928-938), SNR_DB = that over the ports' mean noise (``get_snr``, lines 940-948), RSSI and RSRQ
-    from port 0 (``get_rssi``/``get_rsrq``, lines 879-898).
+    from port 0 (``get_rssi``/``get_rsrq``, lines 879-898), the cell taken as fully loaded (an idle cell's
+    symbols carry only the pilots: its RSSI is lower and its RSRQ higher, docs/results/srslte-crosscheck/).
     """
     p = np.abs(y) ** 2
     var_y = (np.abs(y - s) ** 2).mean(axis=-1) / NOISE_BIAS  # [..., 4] noise of the averaged estimate
@@ -326,7 +360,10 @@ def metrics_rows(y: np.ndarray, s: np.ndarray, tti: np.ndarray, cfo: np.ndarray)
     out[..., _COL["RSRP_DBM"]] = _db(rsrp_max) + 30
     out[..., _COL["RSRP_NEIGH"]] = 0.0
     out[..., _COL["RSRP_DBM_0"] : _COL["RSRP_DBM_3"] + 1] = _db(rsrp) + 30
-    rsrq = N_PRB * rsrp / rssi[..., None]
+    # srsRAN's RSRQ is N_PRB RSRP over the power summed across the 12 N_PRB resource elements of the pilot
+    # symbols (get_rsrq: q->rssi is chest_dl_rssi's sum, lines 602-613), i.e. RSRP / (12 x the mean RE
+    # power); the mean RE power here is that of a fully loaded cell, every port on every RE (rssi / 4)
+    rsrq = rsrp / (12 * (rssi / 4))[..., None]
     out[..., _COL["RSRQ_DB"]] = _db(rsrq[..., 0])
     out[..., _COL["RSRQ_DB_0"] : _COL["RSRQ_DB_3"] + 1] = _db(rsrq)
     out[..., _COL["RSSI_DBM"]] = _db(rssi) + 30
