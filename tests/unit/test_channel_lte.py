@@ -41,7 +41,7 @@ def test_the_vectorized_estimate_equals_the_subframe_by_subframe_reference(n_sc,
         np.testing.assert_allclose(fast.metrics[i], ref.metrics[0], atol=1e-3, equal_nan=True)
 
 
-def test_smoothing_keeps_a_straight_line_inside_and_bends_its_ends_as_srsran_does_and_interpolation_is_exact():
+def test_smoothing_keeps_a_line_inside_and_bends_its_ends_as_srsran_does_and_interpolation_is_exact():
     m = np.arange(400, dtype=np.float32)
     a, d = 2 + 0.5j, 0.01 - 0.02j
     line = (a + d * m).astype(np.complex64)
