@@ -61,8 +61,10 @@ def _lte_estimate(twin, h_pilot: np.ndarray, snr_db: float, T: int, index: int, 
     )
     snr = 300.0 if np.isinf(snr_db) else snr_db
     sigma = lte.noise_sigma(h_pilot[None], twin.p_ref, snr, params)
-    draws = lte.Draws.draw(*twin.recording_streams(index)[:2], T, params, twin.hardware)
-    csi, metrics = lte.estimate(h_pilot[None], sigma, [draws], twin.hardware, params)
+    # the received signal drifts by +drift_ppm: the model's clock the same (the twin's sign is drawn)
+    hardware = dataclasses.replace(twin.hardware, drift_s_per_s=drift_ppm * 1e-6)
+    draws = lte.Draws.draw(*twin.recording_streams(index)[:2], T, params, hardware)
+    csi, metrics = lte.estimate(h_pilot[None], sigma, [draws], hardware, params)
     return csi[0], metrics[0]
 
 
