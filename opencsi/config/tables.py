@@ -311,12 +311,6 @@ class ChannelConfig(Table):
     #: the channel model that turns antenna positions into per-port frequency responses:
     #: ``image-source`` (twin/channel) or a channel spec; the LTE estimator layer above it is shared
     model: str = "image-source"
-    #: what makes the CSI of the channel: ``model`` (twin/channel/lte.py, srsLTE's estimator as modelled) or
-    #: ``srsran`` (srsRAN 4G's own receiver run on the twin's 4-port signal; needs ``opencsi srsran build``)
-    estimator: Literal["model", "srsran"] = "model"
-    #: with ``estimator = "srsran"``: srsue's ``phy.cfo_ref_mask`` (subframes whose reference-signal CFO
-    #: estimate feeds the CFO loop; srsue's default 1023, 0 = none: docs/results/srslte-crosscheck/)
-    srsran_cfo_ref_mask: int = key(1023, unit="1", ge=0, le=1023)
     #: a room of the library ``assets/rooms/<room>/`` (``opencsi rooms`` lists them) or a path to a room
     #: ``.toml`` (relative: from the config file's folder first)
     room: str = "default"
@@ -378,6 +372,12 @@ class ChannelConfig(Table):
     torn_fraction: float = key(0.006, unit="1", ge=0.0, le=1.0)
     #: the writer threads' stdio buffer (whole 32-bit words)
     write_buffer_bytes: int = key(4096, unit="B", ge=4, multiple_of=4)
+    #: what makes the CSI of the channel: ``model`` (twin/channel/lte.py, srsLTE's estimator as modelled) or
+    #: ``srsran`` (srsRAN 4G's own receiver run on the twin's 4-port signal; needs ``opencsi srsran build``)
+    estimator: Literal["model", "srsran"] = "model"
+    #: with ``estimator = "srsran"``: srsue's ``phy.cfo_ref_mask`` (subframes whose reference-signal CFO
+    #: estimate feeds the CFO loop; srsue's default 1023, 0 = none: docs/results/srslte-crosscheck/)
+    srsran_cfo_ref_mask: int = key(1023, unit="1", ge=0, le=1023)
     #: the keys of this table that are not fields: the channel model's keyword parameters (a built-in
     #: model's, e.g. ``people = 3``, or a plugin's)
     params: Mapping[str, Any] = _params_field()
