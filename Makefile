@@ -11,7 +11,7 @@ PYTEST_ARGS ?=
 RUNS   ?= 10
 BURNERS ?= 0
 
-.PHONY: demo test test-fast install system-deps lint bench hil-stress clean
+.PHONY: demo test test-fast install system-deps lint bench hil-stress clean srsran test-srsran
 
 $(VENV)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -33,6 +33,15 @@ test: install system-deps
 # the quick loop: unit and contract tests without the slow ones (about 4 minutes on 2 cores)
 test-fast: install
 	$(PY) -m pytest -m "not slow" tests/unit tests/contract $(PYTEST_ARGS)
+
+# srsRAN 4G with the CSI patch (docs/real-rig.md §2): make srsran SRSRAN_SOURCE=/path/to/srsRAN_4G
+SRSRAN_SOURCE ?= ../srsRAN_4G
+srsran: install
+	$(VENV)/bin/opencsi srsran build --source $(SRSRAN_SOURCE)
+
+# the tests that need that build (skipped, saying how to build, without it)
+test-srsran: install
+	$(PY) -m pytest -m srsran tests/srsran $(PYTEST_ARGS)
 
 lint: install
 	$(VENV)/bin/ruff check opencsi twin hardware studies tests
