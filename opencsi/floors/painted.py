@@ -12,14 +12,14 @@ A ``[floor]`` table may name an image (``image = "floor.png"``) instead of, or b
   lower-left corner and ``rotation_deg`` turns the image about it, counter-clockwise (image rows run
   down, the world's y up: the image is seen from above as it is drawn).
 - **Centrelines.** The scoring and start-up lines are the ``[[floor.lines]]`` when given; otherwise they
-  are traced (:func:`trace_lines`): the dark region (reflectance below 0.5) is thinned to its skeleton
-  (Zhang and Suen, "A fast parallel algorithm for thinning digital patterns", CACM 27(3), 1984), the
-  skeleton split into branches at its junctions, and the branches chained into lines that run straight
-  through each crossing (at a junction of four branches the most nearly opposite branches are joined, as
-  the suite's x-crossing floor has its two lines); a chain that comes back to where it began is a closed
-  loop. A skeleton that cannot be read that way (a junction of three or of more than four branches, a
-  dark region wider than tape can be) is a :class:`~opencsi.errors.ConfigError` naming the place in
-  metres and in image pixels.
+  are traced (:func:`trace_lines`): the box of the image that holds the ink, averaged to
+  :data:`TRACE_PIXEL_M` where the image is finer, is thresholded (reflectance below 0.5) and thinned to
+  its skeleton, and the skeleton's branches chained into lines that run straight through each crossing
+  (:mod:`opencsi.floors.skeleton`: a crossing thinned to two 3-way junctions and a short bridge
+  included); a chain that comes back to where it began is a closed loop. A skeleton that cannot be read
+  that way (a junction of three branches that is not half a crossing, or of more than four, a dark
+  region wider than tape can be) is a :class:`~opencsi.errors.ConfigError` naming the place in metres
+  and in image pixels.
 - **Start rule** (a traced line, which has no start of its own): an open line starts at its end nearest
   the image's origin (its lower-left corner); a closed loop starts at its point nearest the origin,
   heading along the loop in the direction nearer to the world's +x. Lines are numbered by the distance of
@@ -50,6 +50,9 @@ CLOSE_M = 0.005
 MAX_WIDTH_M = 0.1
 #: the traced lines' point spacing (m): the Projector's segments; the follower suite's arcs use ~1 cm
 POINT_SPACING_M = 0.004
+#: the finest pixel the tape is thinned at: 1 mm, the twin's floor raster (``[floor] resolution_m`` is at
+#: most 1 mm), 12 pixels across the narrowest suite tape; a finer image is averaged to it first
+TRACE_PIXEL_M = 0.001
 
 
 def read_reflectance(path: str | Path) -> np.ndarray:
@@ -122,253 +125,6 @@ def world_to_image_affine(
     return np.column_stack([m, off])
 
 
-# ------------------------------------------------------------------------------------------ skeleton
-
-
-def thin(mask: np.ndarray) -> np.ndarray:
-    """Zhang-Suen thinning of a boolean mask to a one-pixel-wide 8-connected skeleton (vectorised)."""
-    img = np.pad(mask.astype(np.uint8), 1)
-    while True:
-        changed = False
-        for step in (0, 1):
-            p = img
-            n = [
-                p[:-2, 1:-1],  # P2 north
-                p[:-2, 2:],  # P3
-                p[1:-1, 2:],  # P4 east
-                p[2:, 2:],  # P5
-                p[2:, 1:-1],  # P6 south
-                p[2:, :-2],  # P7
-                p[1:-1, :-2],  # P8 west
-                p[:-2, :-2],  # P9
-            ]
-            b = sum(x.astype(np.int32) for x in n)
-            seq = n + [n[0]]
-            a = sum(((seq[i] == 0) & (seq[i + 1] == 1)).astype(np.int32) for i in range(8))
-            c = p[1:-1, 1:-1] == 1
-            if step == 0:
-                cond = (n[0] * n[2] * n[4] == 0) & (n[2] * n[4] * n[6] == 0)
-            else:
-                cond = (n[0] * n[2] * n[6] == 0) & (n[0] * n[4] * n[6] == 0)
-            kill = c & (b >= 2) & (b <= 6) & (a == 1) & cond
-            if kill.any():
-                img[1:-1, 1:-1][kill] = 0
-                changed = True
-        if not changed:
-            return img[1:-1, 1:-1].astype(bool)
-
-
-#: 4-neighbours first (a chain walked through them stays on the skeleton's staircase), then diagonals
-_NEIGHBOURS = ((-1, 0), (0, -1), (0, 1), (1, 0), (-1, -1), (-1, 1), (1, -1), (1, 1))
-
-
-def _neighbour_count(skel: np.ndarray) -> np.ndarray:
-    import cv2
-
-    k = np.ones((3, 3), np.float32)
-    k[1, 1] = 0
-    n = cv2.filter2D(skel.astype(np.float32), -1, k, borderType=cv2.BORDER_CONSTANT)
-    return np.rint(n).astype(np.int32) * skel
-
-
-def _crossing_number(skel: np.ndarray) -> np.ndarray:
-    """The 0 -> 1 transitions around each skeleton pixel's eight neighbours (Zhang and Suen's A(P)): 1 at
-    an end, 2 along a line (its staircase steps included, where a neighbour count says 3), 3 or more at a
-    junction; 0 off the skeleton."""
-    p = np.pad(skel.astype(np.uint8), 1)
-    ring = [
-        p[:-2, 1:-1],
-        p[:-2, 2:],
-        p[1:-1, 2:],
-        p[2:, 2:],
-        p[2:, 1:-1],
-        p[2:, :-2],
-        p[1:-1, :-2],
-        p[:-2, :-2],
-    ]
-    ring.append(ring[0])
-    a = sum(((ring[i] == 0) & (ring[i + 1] == 1)).astype(np.int32) for i in range(8))
-    return a * skel
-
-
-def _walk(start: tuple[int, int], free: set[tuple[int, int]]) -> list[tuple[int, int]]:
-    """An ordered chain of pixels from ``start`` through ``free`` (taken out of it as it goes)."""
-    chain = [start]
-    free.discard(start)
-    r, c = start
-    while True:
-        nxt = None
-        for dr, dc in _NEIGHBOURS:
-            q = (r + dr, c + dc)
-            if q in free:
-                nxt = q
-                break
-        if nxt is None:
-            return chain
-        free.discard(nxt)
-        chain.append(nxt)
-        r, c = nxt
-
-
-class _Trace:
-    """The skeleton of a dark region as branches between nodes (junction clusters), chained into lines."""
-
-    def __init__(self, dark: np.ndarray, pixel_m: float, where) -> None:
-        import cv2
-
-        self.where = where  # (col, row) -> "at (x, y) m, image pixel (col, row)"
-        dist = cv2.distanceTransform(dark.astype(np.uint8), cv2.DIST_L2, 5)
-        skel = thin(dark)
-        if not skel.any():
-            raise ConfigError("no dark line to trace")
-        half_px = float(np.median(dist[skel]))
-        self.width_px = max(2.0 * half_px, 2.0)
-        widest = int(np.argmax(np.where(skel, dist, 0)))
-        r, c = divmod(widest, dark.shape[1])
-        if 2.0 * dist[r, c] * pixel_m > MAX_WIDTH_M:
-            raise ConfigError(
-                f"a dark region {200 * dist[r, c] * pixel_m:.0f} cm wide {where(c, r)}: wider than tape "
-                f"can be ({100 * MAX_WIDTH_M:.0f} cm); not a line to trace"
-            )
-        junction = (_crossing_number(skel) >= 3) & skel
-        # junction pixels within a tape width of each other are one node (a crossing's skeleton forks in
-        # two or more places close together)
-        radius = max(int(round(0.75 * self.width_px)), 2)
-        disk = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * radius + 1, 2 * radius + 1))
-        region = cv2.dilate(junction.astype(np.uint8), disk) > 0
-        n_nodes, labels = cv2.connectedComponents(region.astype(np.uint8), connectivity=8)
-        self.node_of = labels  # 0: no node
-        self.nodes: dict[int, tuple[float, float]] = {}
-        for k in range(1, n_nodes):
-            rr, cc = np.nonzero((labels == k) & junction)
-            self.nodes[k] = (float(cc.mean()), float(rr.mean()))
-        rest = skel & ~region
-        free = {(int(r), int(c)) for r, c in zip(*np.nonzero(rest), strict=True)}
-        rest_count = _neighbour_count(rest)
-        # branches: chains of the skeleton outside the nodes, walked from an end (one neighbour), or
-        # anywhere on a loop without ends
-        self.branches: list[dict] = []
-        ends = sorted(zip(*np.nonzero((rest_count <= 1) & rest), strict=True))
-        for r0, c0 in ends:
-            if (int(r0), int(c0)) in free:
-                self._branch(_walk((int(r0), int(c0)), free))
-        while free:  # loops without a junction, and what a walk left beside the skeleton's staircase
-            chain = _walk(min(free), free)
-            if len(chain) < 2.0 * self.width_px:
-                continue  # a fragment
-            closes = max(abs(chain[0][0] - chain[-1][0]), abs(chain[0][1] - chain[-1][1])) <= 1
-            self._branch(chain, loop=closes)
-
-    def _touching_node(self, px: tuple[int, int]) -> int:
-        r, c = px
-        h, w = self.node_of.shape
-        for dr in (-1, 0, 1):
-            for dc in (-1, 0, 1):
-                rr, cc = r + dr, c + dc
-                if 0 <= rr < h and 0 <= cc < w and self.node_of[rr, cc]:
-                    return int(self.node_of[rr, cc])
-        return 0
-
-    def _branch(self, chain: list[tuple[int, int]], loop: bool = False) -> None:
-        pts = np.array([(c, r) for r, c in chain], dtype=np.float64)
-        if loop:
-            self.branches.append({"pts": pts, "ends": (0, 0), "loop": True})
-            return
-        ends = (self._touching_node(chain[0]), self._touching_node(chain[-1]))
-        if ends == (0, 0) and len(chain) * 1.0 < 0.5 * self.width_px:
-            return  # a speck of skeleton
-        self.branches.append({"pts": pts, "ends": ends, "loop": False})
-
-    def _prune_spurs(self) -> None:
-        """Drop short branches from a node to a free end (the skeleton's whiskers at a tape's corners)."""
-        keep = []
-        for b in self.branches:
-            a, z = b["ends"]
-            short = len(b["pts"]) < 1.5 * self.width_px
-            spur = short and (a == 0) != (z == 0)
-            knot = short and a == z != 0  # a scrap of skeleton looping inside one node
-            if not (spur or knot):
-                keep.append(b)
-        self.branches = keep
-
-    def _direction(self, b: dict, at_start: bool) -> np.ndarray:
-        """Unit vector from a branch's end into the branch (over about a tape width)."""
-        pts = b["pts"] if at_start else b["pts"][::-1]
-        k = min(len(pts) - 1, max(int(round(1.5 * self.width_px)), 1))
-        d = pts[k] - pts[0]
-        n = float(np.hypot(*d))
-        return d / n if n > 0 else np.zeros(2)
-
-    def chains(self) -> list[tuple[np.ndarray, bool]]:
-        """The lines as ``(points [n, 2] in image (col, row), closed)``."""
-        self._prune_spurs()
-        # slots: (branch index, 0 = its start, 1 = its end) at each node
-        at_node: dict[int, list[tuple[int, int]]] = {}
-        for i, b in enumerate(self.branches):
-            if b["loop"]:
-                continue
-            for side, node in enumerate(b["ends"]):
-                if node:
-                    at_node.setdefault(node, []).append((i, side))
-        partner: dict[tuple[int, int], tuple[int, int]] = {}
-        for node, slots in at_node.items():
-            if len(slots) == 1:
-                continue  # a line's end (its whiskers pruned)
-            if len(slots) == 2:
-                partner[slots[0]], partner[slots[1]] = slots[1], slots[0]
-                continue
-            if len(slots) != 4:
-                c, r = self.nodes[node]
-                raise ConfigError(
-                    f"a junction of {len(slots)} branches {self.where(c, r)}: only a crossing of two lines "
-                    "(four branches) can be traced through"
-                )
-            dirs = [self._direction(self.branches[i], side == 0) for i, side in slots]
-            pairings = [((0, 1), (2, 3)), ((0, 2), (1, 3)), ((0, 3), (1, 2))]
-            best = min(pairings, key=lambda pp: sum(float(dirs[a] @ dirs[b]) for a, b in pp))
-            for a, b in best:
-                partner[slots[a]], partner[slots[b]] = slots[b], slots[a]
-        used = [False] * len(self.branches)
-        out: list[tuple[np.ndarray, bool]] = []
-
-        def run(i: int, side: int) -> tuple[list[np.ndarray], bool]:
-            """Follow from branch i entered at ``side`` until a free end or back to the start."""
-            parts, first = [], (i, side)
-            while True:
-                used[i] = True
-                b = self.branches[i]
-                parts.append(b["pts"] if side == 0 else b["pts"][::-1])
-                exit_slot = (i, 1 - side)
-                nxt = partner.get(exit_slot)
-                if nxt is None:
-                    return parts, False
-                node = b["ends"][1 - side]
-                parts.append(np.array([self.nodes[node]]))
-                if nxt == first:
-                    return parts, True
-                i, side = nxt
-                if used[i]:
-                    return parts, False
-
-        for i, b in enumerate(self.branches):  # open lines: from each free end (or unpaired node end)
-            if used[i] or b["loop"]:
-                continue
-            for side in (0, 1):
-                if partner.get((i, side)) is None and not used[i]:
-                    parts, closed = run(i, side)
-                    out.append((np.concatenate(parts), closed))
-        for i, b in enumerate(self.branches):  # what is left are closed loops
-            if used[i]:
-                continue
-            if b["loop"]:
-                used[i] = True
-                out.append((b["pts"], True))
-                continue
-            parts, closed = run(i, 0)
-            out.append((np.concatenate(parts), closed))
-        return out
-
-
 def _smooth(pts: np.ndarray, closed: bool, window: int) -> np.ndarray:
     """A moving average of ``window`` points along a chain (wrapping round a closed one; an open one's
     ends are kept)."""
@@ -413,65 +169,144 @@ def _start_by_rule(world: np.ndarray, closed: bool, origin: np.ndarray) -> np.nd
     return np.vstack([ring, ring[:1]])
 
 
+def working_scale(pixel_m: float) -> int:
+    """How many image pixels (a whole number, each way) make one pixel of the mask that is thinned: the
+    image is traced at :data:`TRACE_PIXEL_M` or its own pixel, whichever is coarser."""
+    return max(int(TRACE_PIXEL_M / pixel_m + 1e-9), 1)
+
+
+def _ink_box(reflectance: np.ndarray, margin_px: int) -> tuple[int, int, int, int] | None:
+    """The rows ``r0:r1`` and columns ``c0:c1`` that hold every dark pixel, ``margin_px`` wider, or None
+    where nothing is dark (row and column minima: no image-sized temporary)."""
+    rows = np.flatnonzero(reflectance.min(axis=1) < DARK_BELOW)
+    if not rows.size:
+        return None
+    cols = np.flatnonzero(reflectance[rows[0] : rows[-1] + 1].min(axis=0) < DARK_BELOW)
+    h, w = reflectance.shape
+    return (
+        max(int(rows[0]) - margin_px, 0),
+        min(int(rows[-1]) + 1 + margin_px, h),
+        max(int(cols[0]) - margin_px, 0),
+        min(int(cols[-1]) + 1 + margin_px, w),
+    )
+
+
+def dark_mask(reflectance: np.ndarray, pixel_m: float, scale: int, box) -> np.ndarray:
+    """The tape of the image's ``box`` (rows r0:r1, columns c0:c1) as a bool mask at ``scale`` image
+    pixels a pixel (the mean reflectance of each block below :data:`DARK_BELOW`; a box's last rows and
+    columns short of a whole block left out: they are its white margin, or the image's edge), cleaned:
+    slits closed over :data:`CLOSE_M`, specks under :data:`SPECK_PX` dropped, holes under
+    :data:`HOLE_M2` filled."""
+    import cv2
+
+    r0, r1, c0, c1 = box
+    crop = reflectance[r0:r1, c0:c1]  # a view: OpenCV reads its strides
+    if scale > 1:
+        size = ((c1 - c0) // scale, (r1 - r0) // scale)
+        crop = cv2.resize(crop[: size[1] * scale, : size[0] * scale], size, interpolation=cv2.INTER_AREA)
+    work_m = pixel_m * scale
+    dark = (crop < DARK_BELOW).astype(np.uint8)
+    del crop
+    close_px = max(int(round(CLOSE_M / work_m)) | 1, 3)
+    kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (close_px, close_px))
+    dark = cv2.morphologyEx(dark, cv2.MORPH_CLOSE, kernel)
+    n, labels, stats, _ = cv2.connectedComponentsWithStats(dark, connectivity=8)
+    speck = stats[:, cv2.CC_STAT_AREA] < max(SPECK_PX / scale**2, 2)
+    speck[0] = False
+    dark[speck[labels]] = 0
+    n, labels, stats, _ = cv2.connectedComponentsWithStats(1 - dark, connectivity=4)
+    x, y, w, h, area = stats.T
+    hole = (
+        (x > 0) & (y > 0) & (x + w < dark.shape[1]) & (y + h < dark.shape[0]) & (area * work_m**2 < HOLE_M2)
+    )
+    hole[0] = False
+    dark[hole[labels]] = 1
+    return dark.astype(bool)
+
+
+def _skeleton_lines(dark: np.ndarray, where) -> tuple[list, float, tuple[float, int, int]]:
+    """The mask's lines as ``(points [n, 2] (col, row) of the mask, closed)``, the tape width (mask
+    pixels) and the widest place on the skeleton: ``(half width in pixels, col, row)``."""
+    import cv2
+
+    from opencsi.floors.skeleton import SkeletonGraph, thin
+
+    skel = thin(dark)
+    if not skel.any():
+        raise ConfigError("no dark line to trace")
+    dist = cv2.distanceTransform(dark.astype(np.uint8), cv2.DIST_L2, 5)
+    rows, cols = np.nonzero(skel)
+    half = dist[rows, cols]
+    del dist
+    width_px = max(2.0 * float(np.median(half)), 2.0)
+    k = int(np.argmax(half))
+    return (
+        SkeletonGraph(skel, width_px, where).chains(),
+        width_px,
+        (float(half[k]), int(cols[k]), int(rows[k])),
+    )
+
+
 def trace_lines(
     reflectance: np.ndarray, pixel_m: float, origin_m=(0.0, 0.0), rotation_deg: float = 0.0, source: str = ""
 ) -> list[np.ndarray]:
     """The centrelines of the dark lines of a floor image (see the module): world polylines ``[n, 2]``
     (x_m, y_m), each started by the start rule, nearest the origin first; a closed loop's last point is
-    its first.
+    its first. Only the box that holds the ink is read, at :func:`working_scale` image pixels a pixel.
 
     Raises:
         ConfigError: nothing dark to trace, or a drawing that cannot be traced (the message names where).
     """
-    import cv2
-
     what = f"{source}: " if source else ""
     shape = reflectance.shape
-    dark = reflectance < DARK_BELOW
-    # a drawing's slits and notches (a thick polyline's joints) closed: they would sprout whiskers
-    close_px = max(int(round(CLOSE_M / pixel_m)) | 1, 3)
-    kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (close_px, close_px))
-    dark = cv2.morphologyEx(dark.astype(np.uint8), cv2.MORPH_CLOSE, kernel) > 0
-    n, labels, stats, _ = cv2.connectedComponentsWithStats(dark.astype(np.uint8), connectivity=8)
-    for k in range(1, n):
-        if stats[k, cv2.CC_STAT_AREA] < SPECK_PX:
-            dark[labels == k] = False
-    light = (~dark).astype(np.uint8)
-    n, labels, stats, _ = cv2.connectedComponentsWithStats(light, connectivity=4)
-    for k in range(1, n):
-        x, y, w, h, area = stats[k]
-        inside = x > 0 and y > 0 and x + w < shape[1] and y + h < shape[0]
-        if inside and area * pixel_m**2 < HOLE_M2:
-            dark[labels == k] = True
-    if not dark.any():
+    scale = working_scale(pixel_m)
+    box = _ink_box(reflectance, 4 * scale + scale)
+    dark = dark_mask(reflectance, pixel_m, scale, box) if box is not None else None
+    if dark is None or not dark.any():
         raise ConfigError(f"{what}no dark region (reflectance below {DARK_BELOW}) to trace a line from")
-    rr, cc = np.nonzero(dark)
-    r0, r1, c0, c1 = max(rr.min() - 2, 0), rr.max() + 3, max(cc.min() - 2, 0), cc.max() + 3
-    crop = dark[r0:r1, c0:c1]
+    r0, c0 = box[0], box[2]
+
+    def to_image(pts: np.ndarray) -> np.ndarray:
+        """Mask pixels (col, row) to image pixels (col, row), pixel centres at whole numbers."""
+        return (np.asarray(pts, dtype=np.float64) + 0.5) * scale - 0.5 + np.array([c0, r0])
 
     def where(c: float, r: float) -> str:
-        x, y = image_to_world(np.array([c + c0, r + r0]), shape, pixel_m, origin_m, rotation_deg)
-        return f"at ({x:.3f}, {y:.3f}) m, image pixel (column {c + c0:.0f}, row {r + r0:.0f})"
+        ci, ri = to_image(np.array([c, r]))
+        x, y = image_to_world(np.array([ci, ri]), shape, pixel_m, origin_m, rotation_deg)
+        return f"at ({x:.3f}, {y:.3f}) m, image pixel (column {ci:.0f}, row {ri:.0f})"
 
     try:
-        tr = _Trace(crop, pixel_m, where)
-        chains = tr.chains()
+        chains, width_px, (half, wc, wr) = _skeleton_lines(dark, where)
+        if 2.0 * half * pixel_m * scale > MAX_WIDTH_M:
+            raise ConfigError(
+                f"a dark region {200 * half * pixel_m * scale:.0f} cm wide {where(wc, wr)}: wider than tape "
+                f"can be ({100 * MAX_WIDTH_M:.0f} cm); not a line to trace"
+            )
     except ConfigError as exc:
         raise ConfigError(f"{what}{exc}; give the centrelines as [[floor.lines]]") from None
-    origin = np.asarray(origin_m, dtype=np.float64)
-    lines = []
-    window = max(int(round(0.5 * tr.width_px)) | 1, 3)
-    for pts, closed in chains:
-        length_px = float(np.linalg.norm(np.diff(pts, axis=0), axis=1).sum())
-        if length_px < 2.0 * tr.width_px and not closed:
-            continue  # a dot, not a line
-        sm = _smooth(pts, closed, window) + np.array([c0, r0], dtype=np.float64)
-        world = image_to_world(sm, shape, pixel_m, origin_m, rotation_deg)
-        world = _resample(world, POINT_SPACING_M, closed)
-        lines.append(_start_by_rule(world, closed, origin))
+    lines = _world_lines(chains, width_px, to_image, shape, pixel_m, origin_m, rotation_deg)
     if not lines:
         raise ConfigError(f"{what}no dark line long enough to follow; give [[floor.lines]]")
+    origin = np.asarray(origin_m, dtype=np.float64)
     lines.sort(key=lambda p: float(np.linalg.norm(p[0] - origin)))
+    return lines
+
+
+def _world_lines(
+    chains, width_px: float, to_image, shape, pixel_m, origin_m, rotation_deg
+) -> list[np.ndarray]:
+    """The chains smoothed over half a tape width, in world metres every :data:`POINT_SPACING_M`, started
+    by the rule; dots (an open chain under two tape widths) left out."""
+    origin = np.asarray(origin_m, dtype=np.float64)
+    window = max(int(round(0.5 * width_px)) | 1, 3)
+    lines = []
+    for pts, closed in chains:
+        length_px = float(np.linalg.norm(np.diff(pts, axis=0), axis=1).sum())
+        if length_px < 2.0 * width_px and not closed:
+            continue  # a dot, not a line
+        world = image_to_world(to_image(_smooth(pts, closed, window)), shape, pixel_m, origin_m, rotation_deg)
+        world = _resample(world, POINT_SPACING_M, closed)
+        lines.append(_start_by_rule(world, closed, origin))
     return lines
 
 
