@@ -276,7 +276,9 @@ def run(args: argparse.Namespace) -> int:
         for fname, fc, _ in floors:
             floor_cfgs[fname] = (lay_floor(args.config, fc) if fc else config).floor
         prov = {
-            "config": args.config,
+            "config_file": args.config,
+            "config": done.metrics["config"],
+            "floors": done.metrics["floors"],
             "seed": config.seed,
             "code_version": code_version(),
             "followers": {lab: {"spec": s, "params": p} for lab, s, p in followers},

@@ -29,12 +29,15 @@ A ``[floor]`` table may name an image (``image = "floor.png"``) instead of, or b
 from __future__ import annotations
 
 import functools
+import logging
 import math
 from pathlib import Path
 
 import numpy as np
 
 from opencsi.errors import ConfigError
+
+log = logging.getLogger(__name__)
 
 #: reflectance below this is tape (the middle of white 1.0 and black 0.0)
 DARK_BELOW = 0.5
@@ -53,6 +56,10 @@ POINT_SPACING_M = 0.004
 #: the finest pixel the tape is thinned at: 1 mm, the twin's floor raster (``[floor] resolution_m`` is at
 #: most 1 mm), 12 pixels across the narrowest suite tape; a finer image is averaged to it first
 TRACE_PIXEL_M = 0.001
+#: an image pixel this much finer than :data:`TRACE_PIXEL_M` is warned of: the ground sensors see a 2 x 2 cm
+#: patch (docs/reference.md §2) and the twin samples the floor at 1 mm at the finest, so a quarter-mm pixel
+#: holds sixteen times the pixels a 1 mm one does, for nothing a sensor or the tracer sees
+FINE_PIXEL_M = TRACE_PIXEL_M / 4
 
 
 def read_reflectance(path: str | Path) -> np.ndarray:
@@ -210,11 +217,12 @@ def dark_mask(reflectance: np.ndarray, pixel_m: float, scale: int, box) -> np.nd
     close_px = max(int(round(CLOSE_M / work_m)) | 1, 3)
     kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (close_px, close_px))
     dark = cv2.morphologyEx(dark, cv2.MORPH_CLOSE, kernel)
-    n, labels, stats, _ = cv2.connectedComponentsWithStats(dark, connectivity=8)
+    labels = np.empty(dark.shape, np.int32)  # one buffer for both labellings
+    n, labels, stats, _ = cv2.connectedComponentsWithStats(dark, labels=labels, connectivity=8)
     speck = stats[:, cv2.CC_STAT_AREA] < max(SPECK_PX / scale**2, 2)
     speck[0] = False
     dark[speck[labels]] = 0
-    n, labels, stats, _ = cv2.connectedComponentsWithStats(1 - dark, connectivity=4)
+    n, labels, stats, _ = cv2.connectedComponentsWithStats(1 - dark, labels=labels, connectivity=4)
     x, y, w, h, area = stats.T
     hole = (
         (x > 0) & (y > 0) & (x + w < dark.shape[1]) & (y + h < dark.shape[0]) & (area * work_m**2 < HOLE_M2)
@@ -226,25 +234,27 @@ def dark_mask(reflectance: np.ndarray, pixel_m: float, scale: int, box) -> np.nd
 
 def _skeleton_lines(dark: np.ndarray, where) -> tuple[list, float, tuple[float, int, int]]:
     """The mask's lines as ``(points [n, 2] (col, row) of the mask, closed)``, the tape width (mask
-    pixels) and the widest place on the skeleton: ``(half width in pixels, col, row)``."""
+    pixels: twice the median distance from the skeleton to the region's edge) and the widest place on
+    the skeleton: ``(half width in pixels, col, row)``."""
     import cv2
+    from scipy.spatial import cKDTree
 
     from opencsi.floors.skeleton import SkeletonGraph, thin
 
     skel = thin(dark)
-    if not skel.any():
-        raise ConfigError("no dark line to trace")
-    dist = cv2.distanceTransform(dark.astype(np.uint8), cv2.DIST_L2, 5)
     rows, cols = np.nonzero(skel)
-    half = dist[rows, cols]
-    del dist
+    if not rows.size:
+        raise ConfigError("no dark line to trace")
+    del skel
+    # the distance to the nearest pixel outside, as cv2.distanceTransform gives it: one more than to the
+    # region's edge pixels (a tree of the edge, not a transform of the whole box)
+    edge = dark & ~(cv2.erode(dark.astype(np.uint8), np.ones((3, 3), np.uint8), borderValue=0) > 0)
+    half = cKDTree(np.column_stack(np.nonzero(edge))).query(np.column_stack([rows, cols]))[0] + 1.0
+    del edge
     width_px = max(2.0 * float(np.median(half)), 2.0)
     k = int(np.argmax(half))
-    return (
-        SkeletonGraph(skel, width_px, where).chains(),
-        width_px,
-        (float(half[k]), int(cols[k]), int(rows[k])),
-    )
+    widest = (float(half[k]), int(cols[k]), int(rows[k]))
+    return SkeletonGraph(rows, cols, width_px, where).chains(), width_px, widest
 
 
 def trace_lines(
@@ -259,6 +269,15 @@ def trace_lines(
     """
     what = f"{source}: " if source else ""
     shape = reflectance.shape
+    if pixel_m < FINE_PIXEL_M:
+        log.warning(
+            "%s%g mm pixels are far finer than the ground sensors see (a 2 cm patch; the twin samples the "
+            "floor at 1 mm): traced at %g mm; an image at 1 mm a pixel reads %d times faster",
+            what,
+            pixel_m * 1000,
+            TRACE_PIXEL_M * 1000,
+            round((TRACE_PIXEL_M / pixel_m) ** 2),
+        )
     scale = working_scale(pixel_m)
     box = _ink_box(reflectance, 4 * scale + scale)
     dark = dark_mask(reflectance, pixel_m, scale, box) if box is not None else None

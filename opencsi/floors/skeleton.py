@@ -52,6 +52,8 @@ def thin(mask: np.ndarray) -> np.ndarray:
     offs = np.array([dr * img.shape[1] + dc for dr, dc in _RING], dtype=np.int64)
     idx = np.flatnonzero(flat)
     idx = idx[flat[idx[:, None] + offs].sum(axis=1) < 8]
+    queued = np.zeros_like(flat)  # 1: tested every pass (on the border, or once was)
+    queued[idx] = 1
     changed = True
     while changed and idx.size:
         changed = False
@@ -70,7 +72,9 @@ def thin(mask: np.ndarray) -> np.ndarray:
             flat[dead] = 0
             changed = True
             near = (dead[:, None] + offs).reshape(-1)
-            idx = np.union1d(idx[~kill], near[flat[near] == 1])
+            near = np.unique(near[(flat[near] == 1) & (queued[near] == 0)])  # newly on the border
+            queued[near] = 1
+            idx = np.concatenate([idx[~kill], near])
     return img[1:-1, 1:-1].astype(bool)
 
 
@@ -87,25 +91,22 @@ def _one_group(ring: list[bool]) -> bool:
     return len(seen) == len(cells)
 
 
-def slim(skel: np.ndarray) -> np.ndarray:
-    """The skeleton with its staircase corners taken out (in raster order, one at a time): a pixel of
-    two or three neighbours that are 8-connected among themselves joins nothing they do not join already.
-    What is left has two neighbours along a line, one at an end and three or more at a junction (bool,
-    same shape)."""
-    out = np.pad(skel.astype(bool), 1)
-    rows, cols = np.nonzero(out)
-    for r, c in zip(rows.tolist(), cols.tolist(), strict=True):
-        ring = [bool(out[r + dr, c + dc]) for dr, dc in _RING]
+def slim(pixels: set[tuple[int, int]]) -> set[tuple[int, int]]:
+    """The skeleton ``pixels`` ((row, col) each) with its staircase corners taken out, in raster order,
+    one at a time: a pixel of two or three neighbours that are 8-connected among themselves joins nothing
+    they do not join already. What is left has two neighbours along a line, one at an end and three or
+    more at a junction."""
+    out = set(pixels)
+    for r, c in sorted(pixels):
+        ring = [(r + dr, c + dc) in out for dr, dc in _RING]
         if 2 <= sum(ring) <= 3 and _one_group(ring):
-            out[r, c] = False
-    return out[1:-1, 1:-1]
+            out.discard((r, c))
+    return out
 
 
-def junctions(skel: np.ndarray, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
-    """Which of the given pixels of a :func:`slim` skeleton are junctions (three or more neighbours):
-    ``[k]`` bool."""
-    p = np.pad(skel.astype(np.uint8), 1)
-    return sum(p[rows + 1 + dr, cols + 1 + dc] for dr, dc in _RING) >= 3
+def junctions(pixels: set[tuple[int, int]]) -> list[tuple[int, int]]:
+    """The pixels of a :func:`slim` skeleton that are junctions (three or more neighbours), sorted."""
+    return sorted((r, c) for r, c in pixels if sum((r + dr, c + dc) in pixels for dr, dc in _RING) >= 3)
 
 
 def bridge_max_widths(angle_deg: float) -> float:
@@ -150,12 +151,12 @@ class SkeletonGraph:
     """The skeleton of a dark region as branches between nodes, chained into lines (see the module).
 
     Args:
-        skel: the skeleton, ``[rows, cols]`` bool.
+        rows, cols: the skeleton's pixels (as ``np.nonzero`` of its mask gives them).
         width_px: the tape's width in pixels (twice the median distance of the skeleton to the edge).
         where: ``(col, row) -> text`` naming a place for messages.
     """
 
-    def __init__(self, skel: np.ndarray, width_px: float, where: Where) -> None:
+    def __init__(self, rows: np.ndarray, cols: np.ndarray, width_px: float, where: Where) -> None:
         self.width_px = float(width_px)
         self.where = where
         #: node id -> {"pos": (col, row), "of": (ids it was merged from)}
@@ -163,24 +164,22 @@ class SkeletonGraph:
         #: {"pts": [n, 2] (col, row), "ends": (node or 0, node or 0), "loop": bool}
         self.branches: list[dict] = []
         self.node_at: dict[tuple[int, int], int] = {}
-        self._find_nodes(skel)
-        self._find_branches(skel)
+        self.pixels = {(int(r), int(c)) for r, c in zip(rows, cols, strict=True)}
+        self._find_nodes(rows, cols)
+        self._find_branches()
         self._prune_spurs()
         self._merge_bridges()
 
-    def _find_nodes(self, skel: np.ndarray) -> None:
+    def _find_nodes(self, rows: np.ndarray, cols: np.ndarray) -> None:
         """Junction pixels, those within 1.5 tape widths of each other one node (a bridge too short to
         walk between two is no bridge); a node holds the skeleton within 0.75 widths of its junction
         pixels."""
         from scipy.spatial import cKDTree
 
-        rows, cols = np.nonzero(skel)
-        slimmed = slim(skel)  # junctions read where staircase corners do not blur them
-        thin_rows, thin_cols = np.nonzero(slimmed)
-        junction = junctions(slimmed, thin_rows, thin_cols)
-        if not junction.any():
+        found = junctions(slim(self.pixels))  # read where staircase corners do not blur them
+        if not found:
             return
-        jpts = np.column_stack([thin_rows[junction], thin_cols[junction]]).astype(np.float64)
+        jpts = np.array(found, dtype=np.float64)
         radius = max(round(0.75 * self.width_px), 2)
         parent = list(range(len(jpts)))
 
@@ -202,10 +201,9 @@ class SkeletonGraph:
         for r, c, j in zip(rows[inside], cols[inside], near[inside], strict=True):
             self.node_at[(int(r), int(c))] = int(label[j])
 
-    def _find_branches(self, skel: np.ndarray) -> None:
+    def _find_branches(self) -> None:
         """Chains of the skeleton outside the nodes, walked from an end, or anywhere on a loop."""
-        rows, cols = np.nonzero(skel)
-        free = {(int(r), int(c)) for r, c in zip(rows, cols, strict=True)} - self.node_at.keys()
+        free = self.pixels - self.node_at.keys()
         ends = sorted(
             px for px in free if sum((px[0] + dr, px[1] + dc) in free for dr, dc in _NEIGHBOURS) <= 1
         )

@@ -135,11 +135,62 @@ def run(
         by_seed.setdefault((r["label"], r["floor"]), []).append((r.get("seed"), r["summary"]))
     over_seeds = {k: judge_seeds(v, suite[k[1]].criteria) for k, v in by_seed.items() if k[1] in suite}
     verdicts = {k: (v["passed"], v["why"]) for k, v in over_seeds.items()}
-    metrics = follow_metrics(results, verdicts, config, config_to_dict, code_version(), bool(suite))
+    driven = floor_configs(floors, tasks[0].config if tasks else None, config)
+    one = next(iter(driven.values())) if len(driven) == 1 and not suite else config
+    metrics = follow_metrics(results, verdicts, one, config_to_dict, code_version(), bool(suite))
+    metrics["floors"] = {
+        name: floor_provenance(cfg.floor, fl.config)
+        for (name, cfg), fl in zip(driven.items(), floors, strict=True)
+    }
     metrics["seeds"] = list(seeds)
     for (label, floor), v in over_seeds.items():
         metrics["followers"][label]["floors"][floor]["seeds"] = v
     return FollowRun(list(seeds), results, all_results, over_seeds, metrics)
+
+
+def floor_configs(floors: Sequence[FloorChoice], config_path: str | None, config: Any) -> dict[str, Any]:
+    """Per floor, the config it was driven with: ``config`` with the floor's file laid over it (as each
+    task lays it, :func:`opencsi.workbench.suite.lay_floor`), the seed kept."""
+    from opencsi.workbench.suite import lay_floor
+
+    return {
+        fl.name: dataclasses.replace(lay_floor(config_path, fl.config), seed=config.seed)
+        if fl.config
+        else config
+        for fl in floors
+    }
+
+
+def file_sha256(path: str | Path) -> str:
+    """The SHA-256 of a file's bytes, hex."""
+    import hashlib
+
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def floor_provenance(floor: Any, floor_file: str | None) -> dict[str, Any]:
+    """What a driven floor was: its file (None: the config's own floor), its lines' names and, on a painted
+    floor, the image's path, SHA-256, pixel size and placement (``origin_m``, ``rotation_deg``) and
+    whether its lines were traced from it."""
+    out: dict[str, Any] = {
+        "file": str(Path(floor_file).resolve()) if floor_file else None,
+        "lines": [ln.name for ln in floor.lines],
+        "tape_width_m": floor.tape_width_m,
+    }
+    if floor.image:
+        out.update(
+            image=str(Path(floor.image).resolve()),
+            image_sha256=file_sha256(floor.image),
+            pixel_m=floor.pixel_m,
+            origin_m=list(floor.origin_m),
+            rotation_deg=floor.rotation_deg,
+            lines_traced=all(ln.name.startswith("painted-") for ln in floor.lines),
+        )
+    return out
 
 
 def write_metrics(out: Path, follow_run: FollowRun) -> Path:

@@ -3,6 +3,7 @@ X crossings at 30-90 degrees in any orientation and figure-eights are traced str
 12-25 mm wide; two T-junctions joined by a short bar are not taken for a crossing; and pid drives the
 figure-eight of a 90-degree crossing round."""
 
+import hashlib
 import json
 import math
 
@@ -113,7 +114,28 @@ def test_pid_completes_a_figure_eight_drawn_with_opencv_crossing_at_90_degrees(t
         + ["--no-progress", "--no-report"]
     )
     assert rc == 0
-    (line,) = json.loads((out / "metrics.json").read_text())["followers"]["pid"]["lines"]
+    metrics = json.loads((out / "metrics.json").read_text())
+    (line,) = metrics["followers"]["pid"]["lines"]
     assert line["completed"] and line["lost_line_events"] == 0
     assert line["distance_m"] == pytest.approx(length_m(to_world(eight(45.0, 20001), 900)), rel=0.02)
     assert line["cross_track_max_m"] <= 0.02
+    # the driven floor, named in metrics.json with its image's hash, pixel and placement
+    floor = metrics["floors"]["eight"]
+    digest = hashlib.sha256((tmp_path / "eight.png").read_bytes()).hexdigest()
+    assert floor["image"] == str((tmp_path / "eight.png").resolve()) and floor["image_sha256"] == digest
+    assert floor["pixel_m"] == 0.001 and floor["origin_m"] == [0.0, 0.0] and floor["rotation_deg"] == 0.0
+    assert floor["lines_traced"] and floor["lines"] == ["painted-0"]
+    assert metrics["config"]["floor"]["image"] == floor["image"]  # the config as driven, not the demo floor
+
+
+def test_an_image_far_finer_than_the_sensors_see_is_warned_of_and_traced_at_1_mm(caplog):
+    img = np.full((2400, 2400), 255, np.uint8)  # 48 cm at 0.2 mm a pixel
+    cv2.line(img, (200, 1200), (2200, 1200), 0, 95, cv2.LINE_AA)  # 19 mm tape
+    with caplog.at_level("WARNING", logger="opencsi.floors.painted"):
+        (line,) = trace_lines(reflectance(img), 0.0002)
+    assert "far finer than the ground sensors see" in caplog.text
+    assert np.abs(line[:, 1] - (2400 - 1200 - 0.5) * 0.0002).max() < 0.001  # on the drawn centre
+    with caplog.at_level("WARNING", logger="opencsi.floors.painted"):
+        caplog.clear()
+        trace_lines(reflectance(img[::5, ::5].copy()), 0.001)
+    assert not caplog.text
