@@ -32,6 +32,8 @@ from opencsi.commands.argtypes import finite_float, int_at_least
 from opencsi.workbench.run import FloorChoice, FollowerChoice
 
 EXIT_FOLLOWER = 2
+#: Ctrl-C (128 + SIGINT, as a shell reports it)
+EXIT_INTERRUPTED = 130
 
 
 #: the arguments that name the command's inputs and outputs (argparse dests): an output that is, or
@@ -104,6 +106,26 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--gui", action="store_true", help="PyBullet's GUI in real time (needs a display)")
     parser.add_argument(
         "--gui-speed", type=float, default=1.0, metavar="X", help="--gui at X times real time (1)"
+    )
+    parser.add_argument(
+        "--step-budget-s",
+        type=finite_float(gt=0.0),
+        default=None,
+        metavar="S",
+        help="what one follower call may take (default: the control period, [survey] loop_period_s)",
+    )
+    parser.add_argument(
+        "--real-loop",
+        action="store_true",
+        help="a call over the budget holds the previous wheel targets for the periods it overran, as the "
+        "robot's loop would (default: the simulation waits for the follower)",
+    )
+    parser.add_argument(
+        "--step-limit-s",
+        type=finite_float(gt=0.0),
+        default=5.0,
+        metavar="S",
+        help="a follower call longer than this stops the run with an error (5)",
     )
     parser.add_argument("--no-report", action="store_true", help="metrics and trajectories only")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -249,7 +271,8 @@ def run(args: argparse.Namespace) -> int:
     from opencsi.workbench import run as follow_run
     from opencsi.workbench.suite import lay_floor
 
-    tasks = follow_run.plan(args.config, followers, floors, seeds, out, video)
+    rules = {"budget_s": args.step_budget_s, "real_loop": args.real_loop, "limit_s": args.step_limit_s}
+    tasks = follow_run.plan(args.config, followers, floors, seeds, out, video, rules)
     out.mkdir(parents=True, exist_ok=True)
     bar = tqdm(total=len(tasks), unit="floor", desc="follow", disable=args.no_progress, file=sys.stderr)
     done = follow_run.run(
@@ -269,6 +292,8 @@ def run(args: argparse.Namespace) -> int:
         _print_suite(results, verdicts, list(suite), over_seeds if len(seeds) > 1 else None)
     else:
         _print_lines(results)
+    _print_calibration(results)
+    _print_step_times(done.metrics, args.real_loop)
     if not args.no_report:
         from opencsi.workbench import report
 
@@ -285,6 +310,13 @@ def run(args: argparse.Namespace) -> int:
         }
         _, html_path = report.write(out, results, floor_cfgs, config.robot.ground_sensor_x_m, verdicts, prov)
         print(f"report: {html_path}")
+    if done.interrupted:
+        print(
+            f"opencsi follow: interrupted; kept what had finished ({len(done.all_results)} of {len(tasks)} "
+            f"follower-floor runs, the last one's lines so far) in {out}",
+            file=sys.stderr,
+        )
+        return EXIT_INTERRUPTED
     errors = done.errors
     for floor, err in errors:
         print(
@@ -350,6 +382,55 @@ def _print_lines(results) -> None:
                 f"{_fmt(m['cross_track_rms_m']):>8s}{_fmt(m['cross_track_max_m']):>8s}"
                 f"{m['lost_line_events']:>6d}{m['distance_m']:>8.2f}"
             )
+            if not m["completed"] and m.get("ended") and not m.get("error"):
+                print(f"  {m['ended']}")
+
+
+def _print_calibration(results) -> None:
+    """Each floor's start-up calibration (its first follower's: they share it), with a warning under
+    :data:`~opencsi.workbench.drive.LOW_CONTRAST`."""
+    from opencsi.workbench.drive import LOW_CONTRAST
+
+    seen = set()
+    for r in results:
+        cal = r.get("calibration")
+        if not cal or r["floor"] in seen:
+            continue
+        seen.add(r["floor"])
+        sides = ", ".join(
+            f"{side} white {w:.0f} black {b:.0f} contrast {c:.2f}"
+            for side, w, b, c in zip(
+                ("left", "right"), cal["white"], cal["black"], cal["contrast"], strict=True
+            )
+        )
+        print(f"calibration on {r['floor']}: {sides}")
+        if cal["low_contrast"]:
+            print(
+                f"  warning: the tape's contrast under the {' and '.join(cal['low_contrast'])} sensor(s) is "
+                f"below {LOW_CONTRAST} (black tape on white gives about 0.9): a follower tuned on black tape "
+                "may lose it"
+            )
+
+
+def _print_step_times(metrics, real_loop: bool) -> None:
+    """Each follower's own time per call: median, p99, max against its budget."""
+    for label, f in metrics["followers"].items():
+        t = f.get("step_time_s") or {}
+        if not t.get("calls"):
+            continue
+        line = (
+            f"{label}: {t['calls']} calls, median {1000 * t['median_s']:.3f} ms, p99 {1000 * t['p99_s']:.3f} "
+            f"ms, max {1000 * t['max_s']:.1f} ms a call (budget {1000 * t['budget_s']:g} ms"
+        )
+        if t["over_budget"]:
+            line += f"; {t['over_budget']} over it"
+        if real_loop:
+            line += f"; {f['summary'].get('late_steps', 0)} late on the robot's loop)"
+        elif t["p99_s"] > t["budget_s"]:
+            line += "; too slow for the robot's loop: --real-loop scores it as that loop would)"
+        else:
+            line += ")"
+        print(line)
 
 
 def _tune(args, config, followers, floors, out: Path) -> int:

@@ -31,7 +31,9 @@ from __future__ import annotations
 import csv
 import dataclasses
 import json
+import logging
 import math
+import time
 from collections import OrderedDict
 from collections.abc import Callable
 from pathlib import Path
@@ -48,8 +50,21 @@ from opencsi.config import Config
 from opencsi.errors import FollowerError
 from opencsi.parts.rig import Pose2D, Rig, WorldClock
 
+log = logging.getLogger(__name__)
+
 #: the sensor point this far from the tape's centreline has left the line (a Thymio's half width)
 LOST_M = 0.06
+#: the longest one follower call may take (s) before the run stops it: 500 control periods of 10 ms; a
+#: follower that slow would leave the tape long before it answered on the robot
+STEP_LIMIT_S = 5.0
+#: a call this many budgets long is warned of as it happens (a loaded machine delays the odd call of any
+#: follower a few budgets: 16 ms of 10 for pid on two shared cores)
+SLOW_WARN_BUDGETS = 10.0
+#: a start-up calibration whose tape contrast ``(white - black) / white`` is under this on a sensor is
+#: warned of: black tape on white gives 0.88 on a real Thymio and 0.85-1.00 on the twin's floors
+#: (docs/reference.md §2; :data:`opencsi.acquisition.calibration.MIN_TAPE_CONTRAST` refuses under 0.5), so
+#: under 0.7 a follower tuned on black tape sees a line a fifth fainter than it expects or worse
+LOW_CONTRAST = 0.7
 #: trajectory columns (one row per loop step)
 COLUMNS = (
     "t_s",
@@ -166,12 +181,25 @@ class LineRun:
     error: str | None = None
     #: the line's length along its centreline (m): the end of the scored stretch (:func:`on_line`)
     length_m: float = math.inf
+    #: why the line ended, in words ("reached the line's end", "left the line: ...")
+    ended: str = ""
+    #: each follower call's wall time (s), ``[k]``
+    step_s: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0))
+    #: calls over the step budget in the real-loop mode (each held the previous targets while it ran)
+    late_steps: int = 0
+    #: Ctrl-C ended the line
+    interrupted: bool = False
 
     def metrics(self) -> dict[str, Any]:
         out: dict[str, Any] = {"line": self.name or str(self.line)}
         for k in METRICS:
             v = getattr(self, k)
             out[k] = None if isinstance(v, float) and not math.isfinite(v) else v
+        out["ended"] = self.ended
+        if self.late_steps:
+            out["late_steps"] = self.late_steps
+        if self.interrupted:
+            out["interrupted"] = True
         if self.error:
             out["error"] = self.error
         return out
@@ -217,6 +245,98 @@ def clear_calibrations() -> None:
     _CALIBRATIONS.clear()
 
 
+@dataclasses.dataclass(frozen=True)
+class StepRules:
+    """How a follower's own time counts (each ``step`` call's wall time, measured by ``timer``).
+
+    ``budget_s``: what one call may take (None: the control period, ``[survey] loop_period_s``); a call
+    over it is counted (``over_budget``). ``real_loop``: the robot's loop, which waits for its follower: a
+    call that took ``d`` holds the previous wheel targets for the ``ceil(d / period) - 1`` steps it overran
+    (the follower is not asked meanwhile) and its answer lands after them; off (the default), the
+    simulated world waits for the follower and stays deterministic. ``limit_s``: a call longer than this
+    is a :class:`~opencsi.errors.FollowerError` (checked as the call returns). ``timer``: seconds
+    (``time.perf_counter``; a test injects the durations).
+    """
+
+    budget_s: float | None = None
+    real_loop: bool = False
+    limit_s: float = STEP_LIMIT_S
+    timer: Callable[[], float] = time.perf_counter
+
+
+@dataclasses.dataclass
+class _Line:
+    """One line's loop state: the run's bookkeeping between :func:`drive_line`'s steps."""
+
+    rows: list = dataclasses.field(default_factory=list)
+    step_s: list = dataclasses.field(default_factory=list)
+    completed: bool = False
+    left_line: bool = False
+    lost: int = 0
+    was_gone: bool = False
+    lwatch: LineWatch = dataclasses.field(default_factory=LineWatch)
+    along: float = 0.0
+    cross: float = 0.0
+    truth: Any = None
+    hold: int = 0
+    pending: tuple[int, int] | None = None
+    late: int = 0
+    warned: bool = False
+
+
+def _ask(state: _Line, g, follower: GuardedFollower, set_targets, rules: StepRules, period_s: float) -> None:
+    """One step of the follower, timed; in the real-loop mode a late answer waits out its overrun."""
+    if state.hold:
+        state.hold -= 1
+        if not state.hold and state.pending is not None:
+            set_targets(*state.pending)
+            state.pending = None
+        return
+    t0 = rules.timer()
+    value = follower.step(g)
+    took = rules.timer() - t0
+    name = follower.name
+    state.step_s.append(took)
+    budget = period_s if rules.budget_s is None else rules.budget_s
+    if took > rules.limit_s:
+        raise FollowerError(
+            f"follower {name!r} took {took:.2f} s for step {follower.steps} (t = {g.t_s - follower.t0_s:.2f} "
+            f"s), over the {rules.limit_s:g} s a call may take (--step-limit-s); the robot's loop runs every "
+            f"{period_s * 1000:g} ms"
+        )
+    if took > SLOW_WARN_BUDGETS * budget and not state.warned:  # not the odd late call of a loaded machine
+        state.warned = True
+        log.warning(
+            "follower %r took %.3f s for one step, %.0f times its %.3f s budget: the robot would get it late "
+            "(--real-loop scores it so)",
+            name,
+            took,
+            took / budget,
+            budget,
+        )
+    if rules.real_loop and took > budget:
+        state.late += 1
+        state.hold = max(math.ceil(took / period_s) - 1, 0)
+        if state.hold:
+            state.pending = value
+            return
+    set_targets(*value)
+
+
+def _start_line(rig: Rig, config: Config, index: int, place_prompt: PlacePrompt | None):
+    """Place the robot at line ``index``'s start: its projector and the odometry started there."""
+    line = config.floor.lines[index]
+    pts = np.asarray(line.points, dtype=np.float64)
+    r = config.robot
+    start = line_start_pose(pts, r.ground_sensor_x_m)
+    if place_prompt is not None:
+        place_prompt("line start", index, start)
+    rig.robot.place(start)
+    odo0 = Odometry(start, r.speed_mm_s_per_unit, r.wheel_base_m, max_hold_s=rig.robot.coast_s)
+    odo0.update(rig.robot.speeds())
+    return line, Projector(pts), TapeOdometry(odo0, r.ground_sensor_x_m)
+
+
 def drive_line(
     rig: Rig,
     config: Config,
@@ -225,105 +345,132 @@ def drive_line(
     index: int,
     on_step: OnStep | None = None,
     place_prompt: PlacePrompt | None = None,
+    rules: StepRules | None = None,
 ) -> LineRun:
-    """Drive line ``index`` of the config's floor with ``follower`` (see the module's rules)."""
-    line = config.floor.lines[index]
-    pts = np.asarray(line.points, dtype=np.float64)
-    proj = Projector(pts)
-    length = proj.length_m
-    s, r = config.survey, config.robot
-    robot, clock = rig.robot, rig.clock
-    start = line_start_pose(pts, r.ground_sensor_x_m)
-    if place_prompt is not None:
-        place_prompt("line start", index, start)
-    robot.place(start)
-    odo0 = Odometry(start, r.speed_mm_s_per_unit, r.wheel_base_m, max_hold_s=robot.coast_s)
-    odo0.update(robot.speeds())
-    odo = TapeOdometry(odo0, r.ground_sensor_x_m)
+    """Drive line ``index`` of the config's floor with ``follower`` (see the module's rules; its own time
+    counted by ``rules``). Ctrl-C ends the line as it stands (``interrupted``)."""
+    line, proj, odo = _start_line(rig, config, index, place_prompt)
+    s, robot, clock = config.survey, rig.robot, rig.clock
+    rules = rules or StepRules()
     t0 = clock.now()
     follower.reset(calibration, t0_s=t0)  # its errors give line time, as the trajectory's t_s
-    lwatch, lost, was_gone = LineWatch(), 0, False
-    v_m_s = max(abs(s.speed), 1) * r.speed_mm_s_per_unit / 1000.0
-    t_limit = t0 + 4.0 * (length + 0.2) / v_m_s
-    rows: list[tuple[float, ...]] = []
-    completed, error = False, None
-    truth = robot.truth()
-    along = 0.0
-    # the loop runs once per physics step: everything it calls is bound once here, and the tape test is
-    # a function of the reading's two values (the calibration is fixed for the line)
-    period, sensor_x, off_tape_m = s.loop_period_s, r.ground_sensor_x_m, s.off_tape_m
+    v_m_s = max(abs(s.speed), 1) * config.robot.speed_mm_s_per_unit / 1000.0
+    t_limit = t0 + 4.0 * (proj.length_m + 0.2) / v_m_s
+    state, error, interrupted = _Line(truth=robot.truth()), None, False
+    try:
+        _loop(rig, config, follower, calibration, index, proj, odo, state, t0, t_limit, on_step, rules)
+    except FollowerError as exc:
+        error = str(exc)
+    except KeyboardInterrupt:
+        interrupted = True
+    finally:
+        robot.stop()
+    return _line_run(index, line.name, proj.length_m, odo, state, error, interrupted, clock.now() - t0)
+
+
+def _loop(rig, config, follower, calibration, index, proj, odo, state: _Line, t0, t_limit, on_step, rules):
+    """The line's control loop, once per ``[survey] loop_period_s`` until the line ends."""
+    s, robot, clock = config.survey, rig.robot, rig.clock
+    period, sensor_x, off_tape_m = s.loop_period_s, config.robot.ground_sensor_x_m, s.off_tape_m
     now, sleep, speeds, ground, true_pose = clock.now, clock.sleep, robot.speeds, robot.ground, robot.truth
     if type(clock) is WorldClock and period > 0.0:
         # a twin's clock: its sleep is the world's advance behind two calls and checks of a period that
         # the config has checked already (> 0, finite) on a rig that is open throughout the line
         sleep = clock.world.advance
-    odo_update, project, step, set_targets = odo.update, proj.project, follower.step, robot.set_targets
-    append, sees_no_tape = rows.append, calibration.sees_no_tape
+    # the tape test is a function of the reading's two values (the calibration is fixed for the line)
     no_tape_of: dict[tuple[int, int], bool] = {}
-    end_m = length - s.end_tolerance_m
-    nan = math.nan
-    try:
-        while now() < t_limit:
-            sleep(period)
-            odo_update(speeds())
-            g = ground()
-            truth = true_pose()
-            if truth is not None:
-                sx, sy = truth.offset(sensor_x)
-                along, cross = project(sx, sy)
-                tx, ty, tyaw = truth.x_m, truth.y_m, truth.yaw_rad
-            else:
-                along, cross = odo.along_m, nan
-                tx = ty = tyaw = nan
-            key = (g.left, g.right)
-            no_tape = no_tape_of.get(key)
-            if no_tape is None:
-                no_tape = no_tape_of[key] = sees_no_tape(g)
-            if no_tape or lwatch.off_since_m is not None:
-                gone, lwatch = watch(no_tape, odo.along_m, lwatch, off_tape_m)
-            else:
-                gone = False  # what watch() answers: on tape, nothing to remember
-            near_end = along >= end_m
-            if gone and not was_gone and not near_end:
-                lost += 1
-            was_gone = gone
-            left_line = truth is not None and abs(cross) > LOST_M
-            if along >= length or (gone and near_end):
-                completed = True
-            elif not left_line:
-                set_targets(*step(g))
-            p = odo.odo.pose
-            tl, tr = robot.targets
-            row = (g.t_s - t0, tx, ty, tyaw, p.x_m, p.y_m, p.yaw_rad, g.left, g.right, tl, tr, along, cross)
-            append(row)
-            if on_step is not None:
-                on_step(rig, index, row)
-            if completed or left_line:
-                break
-    except FollowerError as exc:
-        error = str(exc)
-    finally:
-        robot.stop()
-    traj = np.asarray(rows, dtype=np.float64).reshape(-1, len(COLUMNS))
+    end_m, length, nan = proj.length_m - s.end_tolerance_m, proj.length_m, math.nan
+    while now() < t_limit:
+        sleep(period)
+        odo.update(speeds())
+        g = ground()
+        state.truth = truth = true_pose()
+        if truth is not None:
+            state.along, state.cross = proj.project(*truth.offset(sensor_x))
+            tx, ty, tyaw = truth.x_m, truth.y_m, truth.yaw_rad
+        else:
+            state.along, state.cross, tx, ty, tyaw = odo.along_m, nan, nan, nan, nan
+        key = (g.left, g.right)
+        no_tape = no_tape_of.get(key)
+        if no_tape is None:
+            no_tape = no_tape_of[key] = calibration.sees_no_tape(g)
+        gone = False  # what watch() answers on tape with nothing to remember
+        if no_tape or state.lwatch.off_since_m is not None:
+            gone, state.lwatch = watch(no_tape, odo.along_m, state.lwatch, off_tape_m)
+        near_end = state.along >= end_m
+        state.lost += gone and not state.was_gone and not near_end
+        state.was_gone = gone
+        state.left_line = truth is not None and abs(state.cross) > LOST_M
+        if state.along >= length or (gone and near_end):
+            state.completed = True
+        elif not state.left_line:
+            _ask(state, g, follower, robot.set_targets, rules, period)
+        p = odo.odo.pose
+        tl, tr = robot.targets
+        row = (
+            g.t_s - t0,
+            tx,
+            ty,
+            tyaw,
+            p.x_m,
+            p.y_m,
+            p.yaw_rad,
+            g.left,
+            g.right,
+            tl,
+            tr,
+            state.along,
+            state.cross,
+        )
+        state.rows.append(row)
+        if on_step is not None:
+            on_step(rig, index, row)
+        if state.completed or state.left_line:
+            return
+
+
+def _ended(state: _Line, error: str | None, interrupted: bool, length_m: float) -> str:
+    """Why a line ended, in words (metrics' ``ended``)."""
+    if interrupted:
+        return "interrupted (Ctrl-C)"
+    if error:
+        return "the follower broke its contract"
+    if state.completed:
+        return "reached the line's end"
+    t = state.rows[-1][0] if state.rows else 0.0
+    if state.left_line:
+        return (
+            f"left the line: {100 * abs(state.cross):.1f} cm off the tape at {max(state.along, 0.0):.2f} of "
+            f"{length_m:.2f} m, t = {t:.1f} s"
+        )
+    return f"out of time at {max(state.along, 0.0):.2f} of {length_m:.2f} m, t = {t:.1f} s"
+
+
+def _line_run(index, name, length, odo, state: _Line, error, interrupted, duration_s) -> LineRun:
+    traj = np.asarray(state.rows, dtype=np.float64).reshape(-1, len(COLUMNS))
     ct = scored_cross_track(traj, length)
     if not len(ct):
         ct = np.array([math.nan])
-    end_err = math.nan
+    end_err, truth = math.nan, state.truth
     if truth is not None:
         end_err = math.hypot(odo.odo.pose.x_m - truth.x_m, odo.odo.pose.y_m - truth.y_m)
     return LineRun(
         index,
-        line.name,
-        completed and error is None,
+        name,
+        state.completed and error is None and not interrupted,
         float(np.sqrt(np.mean(ct**2))),
         float(np.max(ct)),
-        lost,
-        float(min(max(along, 0.0), length)),
-        float(clock.now() - t0),
+        state.lost,
+        float(min(max(state.along, 0.0), length)),
+        float(duration_s),
         end_err,
         traj,
         error,
         length,
+        ended=_ended(state, error, interrupted, length),
+        step_s=np.asarray(state.step_s, dtype=np.float64),
+        late_steps=state.late,
+        interrupted=interrupted,
     )
 
 
@@ -340,18 +487,21 @@ def drive_floor(
     on_step: OnStep | None = None,
     rig: Rig | None = None,
     place_prompt: PlacePrompt | None = None,
-    timing: dict[str, float] | None = None,
+    timing: dict[str, Any] | None = None,
+    rules: StepRules | None = None,
 ) -> list[LineRun]:
     """Drive the floor's lines (all, or ``lines``) with ``follower`` (a built part), on a fresh rig from
     ``config`` (radio none) or on ``rig``. A follower that breaks its contract ends that line's run with its
-    error, and the floor's: the later lines are not driven. On a floor without a true pose (a real
-    Thymio) the operator is asked to place the robot (``place_prompt``, default: the survey's prompt).
+    error, and the floor's: the later lines are not driven (nor after Ctrl-C). On a floor without a true
+    pose (a real Thymio) the operator is asked to place the robot (``place_prompt``, default: the survey's
+    prompt). ``rules``: how the follower's own time counts (:class:`StepRules`).
 
     On a fresh repeatable rig (a twin, no placement prompt, no ``on_step`` hook watching) the start-up
     calibration made before for the same config is reused: its result is the same, and its simulated
     time passes with the robot at rest (no physics steps), so that the lines run exactly as after the
     sweep. ``timing``, if given, receives ``calibration_s``, the rig's clock time the start-up
-    calibration took (the lines' times are their runs' ``duration_s``), and ``calibration_reused``."""
+    calibration took (the lines' times are their runs' ``duration_s``), ``calibration_reused`` and
+    ``calibration`` (:func:`calibration_levels`)."""
     from opencsi.registry import make_rig
 
     own = rig is None
@@ -361,32 +511,58 @@ def drive_floor(
     try:
         if place_prompt is None and rig.robot.truth() is None:
             from opencsi.acquisition.survey import operator_prompt as place_prompt
-        key = calibration_key(rig, config) if own and place_prompt is None and on_step is None else None
-        kept = _CALIBRATIONS.get(key) if key is not None else None
-        t_cal = rig.clock.now()
-        if kept is not None:
-            _CALIBRATIONS.move_to_end(key)
-            cal, cal_s = kept
-            rig.clock.sleep(cal_s)  # the sweep's time passes: the lines start at the same clock time
-        else:
-            cal = calibrate(rig, config, place_prompt)
-            cal_s = float(rig.clock.now() - t_cal)
-            if key is not None:
-                _CALIBRATIONS[key] = (cal, cal_s)
-                while len(_CALIBRATIONS) > CALIBRATIONS_KEPT:
-                    _CALIBRATIONS.popitem(last=False)
+        fresh = own and place_prompt is None and on_step is None
+        cal, cal_s, reused = _start_up_calibration(rig, config, place_prompt, fresh)
         if timing is not None:
-            timing["calibration_s"] = cal_s
-            timing["calibration_reused"] = kept is not None
+            timing.update(calibration_s=cal_s, calibration_reused=reused, calibration=calibration_levels(cal))
         for i in range(len(config.floor.lines)) if lines is None else lines:
-            run = drive_line(rig, config, guarded, cal, i, on_step, place_prompt)
+            run = drive_line(rig, config, guarded, cal, i, on_step, place_prompt, rules)
             out.append(run)
-            if run.error:
+            if run.error or run.interrupted:
                 break
     finally:
         if own:
             rig.close()
     return out
+
+
+def _start_up_calibration(
+    rig: Rig, config: Config, place_prompt: PlacePrompt | None, fresh: bool
+) -> tuple[Calibration, float, bool]:
+    """The start-up calibration, its clock time and whether it was one kept from before (a ``fresh``
+    repeatable rig: :func:`drive_floor`)."""
+    key = calibration_key(rig, config) if fresh else None
+    kept = _CALIBRATIONS.get(key) if key is not None else None
+    if kept is not None:
+        _CALIBRATIONS.move_to_end(key)
+        cal, cal_s = kept
+        rig.clock.sleep(cal_s)  # the sweep's time passes: the lines start at the same clock time
+        return cal, cal_s, True
+    t_cal = rig.clock.now()
+    cal = calibrate(rig, config, place_prompt)
+    cal_s = float(rig.clock.now() - t_cal)
+    if key is not None:
+        _CALIBRATIONS[key] = (cal, cal_s)
+        while len(_CALIBRATIONS) > CALIBRATIONS_KEPT:
+            _CALIBRATIONS.popitem(last=False)
+    return cal, cal_s, False
+
+
+def calibration_levels(cal: Calibration) -> dict[str, Any]:
+    """A start-up calibration as data: per sensor ``[left, right]`` its ``white`` and ``black`` level
+    (``prox.ground.delta``), the tape ``contrast`` ``(white - black) / white`` (the sweep's measure,
+    :mod:`opencsi.acquisition.calibration`), the ``centred`` level, and ``low_contrast``: the sensors whose
+    contrast is under :data:`LOW_CONTRAST`."""
+    contrast = [(w - b) / w if w > 0 else 0.0 for w, b in zip(cal.white, cal.black, strict=True)]
+    return {
+        "white": [round(float(v), 1) for v in cal.white],
+        "black": [round(float(v), 1) for v in cal.black],
+        "contrast": [round(c, 3) for c in contrast],
+        "centred": [round(float(v), 3) for v in cal.centred],
+        "low_contrast": [
+            side for side, c in zip(("left", "right"), contrast, strict=True) if c < LOW_CONTRAST
+        ],
+    }
 
 
 def summarize(runs: list[LineRun]) -> dict[str, Any]:
@@ -410,6 +586,29 @@ def summarize(runs: list[LineRun]) -> dict[str, Any]:
     if errors:
         out["error"] = errors[0]
     return out
+
+
+def step_times(step_s: np.ndarray, budget_s: float) -> dict[str, Any]:
+    """A follower's call times (s, ``[k]``) summed up: ``calls``, ``median_s``, ``p99_s``, ``max_s``, the
+    ``budget_s`` and how many calls went ``over_budget``."""
+    t = np.asarray(step_s, dtype=np.float64)
+    if not t.size:
+        return {
+            "calls": 0,
+            "median_s": None,
+            "p99_s": None,
+            "max_s": None,
+            "budget_s": budget_s,
+            "over_budget": 0,
+        }
+    return {
+        "calls": int(t.size),
+        "median_s": float(np.median(t)),
+        "p99_s": float(np.percentile(t, 99)),
+        "max_s": float(t.max()),
+        "budget_s": float(budget_s),
+        "over_budget": int((t > budget_s).sum()),
+    }
 
 
 def write_trajectory(path: Path, run: LineRun) -> Path:

@@ -48,6 +48,8 @@ class FollowTask:
     seed: int
     out: str | None
     video: dict[str, Any] | None
+    #: how the follower's own time counts: :class:`~opencsi.workbench.drive.StepRules`' fields but the timer
+    rules: dict[str, Any] | None = None
 
     def to_json(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
@@ -64,6 +66,8 @@ class FollowRun:
     all_results: list[dict[str, Any]]
     over_seeds: dict[tuple[str, str], dict[str, Any]]
     metrics: dict[str, Any]
+    #: Ctrl-C stopped the run: what had finished is kept (``metrics["interrupted"]``)
+    interrupted: bool = False
 
     @property
     def verdicts(self) -> dict[tuple[str, str], tuple[bool, list[str]]]:
@@ -89,8 +93,10 @@ def plan(
     seeds: Sequence[int],
     out: Path,
     video: dict[str, Any] | None = None,
+    rules: dict[str, Any] | None = None,
 ) -> list[FollowTask]:
-    """Every (seed, follower, floor) task, seeds outermost; trajectories and videos of the first seed."""
+    """Every (seed, follower, floor) task, seeds outermost; trajectories and videos of the first seed;
+    ``rules``: how the followers' own time counts (``budget_s``, ``real_loop``, ``limit_s``)."""
     return [
         FollowTask(
             config=config_path,
@@ -102,6 +108,7 @@ def plan(
             seed=seed,
             out=str(out) if seed == seeds[0] else None,
             video=video if seed == seeds[0] else None,
+            rules=rules,
         )
         for seed in seeds
         for fo in followers
@@ -122,12 +129,10 @@ def run(
     """Run the tasks, judge each suite floor over the seeds, sum up the metrics (:class:`FollowRun`)."""
     from opencsi._version import code_version
     from opencsi.config import config_to_dict
-    from opencsi.workbench.suite import judge_seeds, run_tasks
+    from opencsi.workbench.suite import judge_seeds
 
     seeds = sorted({t.seed for t in tasks}, key=[t.seed for t in tasks].index)
-    all_results = run_tasks(
-        [t.to_json() for t in tasks], workers=workers, executor=executor, address=address, on_result=on_result
-    )
+    all_results, interrupted = _run_keeping(tasks, workers, executor, address, on_result)
     results = [r for r in all_results if r.get("seed") == seeds[0]]
     suite = {f.name: f.suite for f in floors if f.suite is not None}
     by_seed: dict[tuple[str, str], list] = {}
@@ -145,7 +150,53 @@ def run(
     metrics["seeds"] = list(seeds)
     for (label, floor), v in over_seeds.items():
         metrics["followers"][label]["floors"][floor]["seeds"] = v
-    return FollowRun(list(seeds), results, all_results, over_seeds, metrics)
+    add_step_times(metrics, results)
+    if interrupted:
+        metrics["interrupted"] = True
+    return FollowRun(list(seeds), results, all_results, over_seeds, metrics, interrupted)
+
+
+class _Stop(Exception):
+    """A task came back interrupted (Ctrl-C in a worker): stop taking results."""
+
+
+def _run_keeping(tasks, workers, executor, address, on_result) -> tuple[list[dict[str, Any]], bool]:
+    """The tasks' results in task order, and whether Ctrl-C stopped the run: then the results that had
+    come back (the interrupted task's with its lines so far) and no others."""
+    from opencsi.workbench.suite import run_tasks
+
+    got: list[tuple[int, dict[str, Any]]] = []
+    jsons = [t.to_json() for t in tasks]
+    order = {id(t): i for i, t in enumerate(jsons)}
+
+    def keep(task: dict[str, Any], result: dict[str, Any]) -> None:
+        got.append((order.get(id(task), len(got)), result))
+        if on_result is not None:
+            on_result(task, result)
+        if result.get("interrupted"):
+            raise _Stop
+
+    try:
+        return run_tasks(jsons, workers=workers, executor=executor, address=address, on_result=keep), False
+    except (KeyboardInterrupt, _Stop):
+        return [r for _, r in sorted(got, key=lambda x: x[0])], True
+
+
+def add_step_times(metrics: dict[str, Any], results: list[dict[str, Any]]) -> None:
+    """Each follower's own time in ``metrics``: per floor and over its floors, ``step_time_s``
+    (:func:`~opencsi.workbench.drive.step_times`) and, in the real-loop mode, ``late_steps``."""
+    from opencsi.workbench.drive import step_times
+
+    calls: dict[str, list[float]] = {}
+    for r in results:
+        entry = metrics["followers"][r["label"]]["floors"][r["floor"]]
+        entry["step_time_s"] = step_times(r.get("step_s", []), r.get("budget_s", 0.0))
+        entry["late_steps"] = r.get("late_steps", 0)
+        calls.setdefault(r["label"], []).extend(r.get("step_s", []))
+    for label, f in metrics["followers"].items():
+        budget = next((r.get("budget_s", 0.0) for r in results if r["label"] == label), 0.0)
+        f["step_time_s"] = step_times(calls.get(label, []), budget)
+        f["summary"]["late_steps"] = sum(v.get("late_steps", 0) for v in f["floors"].values())
 
 
 def floor_configs(floors: Sequence[FloorChoice], config_path: str | None, config: Any) -> dict[str, Any]:
@@ -212,8 +263,11 @@ def follow_metrics(results, verdicts, config, to_dict, version: str, suite: bool
             "summary": r["summary"],
             "sim_s": r["sim_s"],
             "calibration_s": r.get("calibration_s", 0.0),
+            "calibration": r.get("calibration"),
             "wall_s": r["wall_s"],
         }
+        if r.get("interrupted"):
+            entry["interrupted"] = True
         if (r["label"], r["floor"]) in verdicts:
             ok, why = verdicts[(r["label"], r["floor"])]
             entry.update(passed=ok, why=why)

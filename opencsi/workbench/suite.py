@@ -136,7 +136,7 @@ def follow_task(task: dict[str, Any]) -> dict[str, Any]:
     """
     from opencsi.registry import build_follower
     from opencsi.twin.world import reuse_clients
-    from opencsi.workbench.drive import drive_floor, safe_name, summarize, write_trajectory
+    from opencsi.workbench.drive import StepRules, drive_floor, safe_name, summarize, write_trajectory
 
     t0 = time.perf_counter()
     config = lay_floor(task.get("config"), task.get("floor_config"))
@@ -156,9 +156,10 @@ def follow_task(task: dict[str, Any]) -> dict[str, Any]:
         recorder = VideoRecorder(
             out, f"{safe_name(label)}_{safe_name(floor)}", line_names=names, **task["video"]
         )
-    timing: dict[str, float] = {}
+    timing: dict[str, Any] = {}
+    rules = StepRules(**(task.get("rules") or {}))
     with reuse_clients():  # a worker connects PyBullet once, not once per floor
-        runs = drive_floor(config, follower, label, on_step=recorder, timing=timing)
+        runs = drive_floor(config, follower, label, on_step=recorder, timing=timing, rules=rules)
     files = []
     if recorder is not None:
         files += [str(p) for p in recorder.close()]
@@ -175,8 +176,14 @@ def follow_task(task: dict[str, Any]) -> dict[str, Any]:
         "sim_s": float(sum(r.duration_s for r in runs)),
         "calibration_s": timing.get("calibration_s", 0.0),
         "calibration_reused": timing.get("calibration_reused", False),
+        "calibration": timing.get("calibration"),
         "wall_s": time.perf_counter() - t0,
         "files": files,
+        # the follower's own time: every call's seconds (summed up per follower by the run)
+        "step_s": [float(v) for r in runs for v in r.step_s],
+        "budget_s": config.survey.loop_period_s if rules.budget_s is None else rules.budget_s,
+        "late_steps": sum(r.late_steps for r in runs),
+        "interrupted": any(r.interrupted for r in runs),
     }
 
 
