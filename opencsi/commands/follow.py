@@ -198,23 +198,23 @@ def _followers(args: argparse.Namespace, config) -> list[FollowerChoice]:
 
 def _floors(args: argparse.Namespace) -> list[FloorChoice]:
     """(name, floor config path or None for the config's own floor, suite floor or None)."""
-    from opencsi.core.paths import is_name, resolve
+    from opencsi.core.paths import resolve
     from opencsi.errors import ConfigError
     from opencsi.workbench.suite import SUITE_INDEX, load_suite
 
     if not args.suite:
         if not args.floor:
             return [FloorChoice(Path(args.config).stem if args.config else "default", None, None)]
-        out = []
+        paths = []
         for spec in args.floor:
             path = resolve("floor", spec)  # a name that is not built in: the error lists the built-ins
             if not path.is_file():
                 raise ConfigError(f"--floor {spec}: no such file")
-            out.append(FloorChoice(str(spec) if is_name(spec) else path.stem, str(path), None))
-        names = [n for n, *_ in out]
-        if len(set(names)) != len(names):
-            raise ConfigError(f"--floor: the same floor twice ({', '.join(names)})")
-        return out
+            paths.append((spec, path))
+        files = [p.resolve() for _, p in paths]
+        if len(set(files)) != len(files):
+            raise ConfigError(f"--floor: the same floor twice ({', '.join(str(s) for s, _ in paths)})")
+        return [FloorChoice(n, str(p), None) for n, (_, p) in zip(_floor_labels(paths), paths, strict=True)]
     floors = load_suite(args.suite_index or SUITE_INDEX)
     if args.floor:
         known = {f.name for f in floors}
@@ -223,6 +223,18 @@ def _floors(args: argparse.Namespace) -> list[FloorChoice]:
             raise ConfigError(f"--floor {bad[0]!r}: not in the suite; known: {', '.join(sorted(known))}")
         floors = [f for f in floors if f.name in args.floor]
     return [FloorChoice(f.name, str(f.path), f) for f in floors]
+
+
+def _floor_labels(paths: list[tuple[str, Path]]) -> list[str]:
+    """Each --floor's name in tables and files: a built-in's name, a file's stem, or where two files share
+    a stem (``a/track.toml``, ``b/track.toml``) their folder and stem (``a-track``, ``b-track``)."""
+    from opencsi.core.paths import is_name
+
+    stems = [str(spec) if is_name(spec) else p.stem for spec, p in paths]
+    return [
+        f"{p.resolve().parent.name}-{stem}" if stems.count(stem) > 1 and not is_name(spec) else stem
+        for stem, (spec, p) in zip(stems, paths, strict=True)
+    ]
 
 
 def _video(args: argparse.Namespace) -> dict[str, Any] | None:

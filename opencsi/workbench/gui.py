@@ -28,13 +28,54 @@ KEY_PAUSE, KEY_STEP, KEY_CAMERA = ord(" "), ord("n"), ord("c")
 REDRAW_S = 1.0 / 30.0
 #: the centreline is drawn in at most this many segments a line (the GUI draws each as one debug line)
 MAX_SEGMENTS = 400
+#: the text's colour: a saturated orange reads over the black tape and the white floor alike (black text
+#: vanished over the tape; PyBullet's debug text has no background)
+TEXT_RGB = (0.95, 0.35, 0.0)
+
+
+def x_server_answers(display: str, timeout_s: float = 1.0) -> bool:
+    """Whether the X server ``display`` names (``[host]:N[.screen]``) accepts a connection: its Unix
+    socket ``/tmp/.X11-unix/XN`` (or the abstract one of that name) for a local display, TCP port
+    ``6000 + N`` on ``host`` otherwise. PyBullet's GUI exits the process where none does, so it is asked
+    first."""
+    import socket
+
+    host, _, rest = display.rpartition(":")
+    try:
+        number = int(rest.split(".")[0])
+    except ValueError:
+        return False
+    if host in ("", "unix") or host.startswith("/"):
+        path = host if host.startswith("/") else f"/tmp/.X11-unix/X{number}"
+        for address in (path, "\0" + path):
+            with socket.socket(socket.AF_UNIX, socket.SOCK_STREAM) as sock:
+                sock.settimeout(timeout_s)
+                try:
+                    sock.connect(address)
+                    return True
+                except OSError:
+                    continue
+        return False
+    try:
+        with socket.create_connection((host, 6000 + number), timeout=timeout_s):
+            return True
+    except OSError:
+        return False
 
 
 def display_missing_reason() -> str | None:
     """Why there is no GUI here, or ``None`` where a display exists."""
-    if os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"):
+    if os.environ.get("WAYLAND_DISPLAY"):
         return None
-    return "--gui needs a display (DISPLAY is not set: no X server here); use --video for a headless film"
+    display = os.environ.get("DISPLAY")
+    if not display:
+        return "--gui needs a display (DISPLAY is not set: no X server here); use --video for a headless film"
+    if not x_server_answers(display):
+        return (
+            f"--gui needs a display: DISPLAY={display} names no X server that answers; start one (or run "
+            "under xvfb-run), or use --video for a headless film"
+        )
+    return None
 
 
 class GuiView:
@@ -111,7 +152,7 @@ class GuiView:
             pts, [[1.0, 0.1, 0.1]] * len(pts), 8.0, replaceItemUniqueId=self.spots_item
         )
         self.text_item = p.addUserDebugText(
-            self.text(index, row), [x, y, 0.09], [0.0, 0.0, 0.0], 1.1, replaceItemUniqueId=self.text_item
+            self.text(index, row), [x, y, 0.09], TEXT_RGB, 1.1, replaceItemUniqueId=self.text_item
         )
         if self.follow_camera:
             p.resetDebugVisualizerCamera(0.5, 0.0, -60.0, [x, y, 0.0])

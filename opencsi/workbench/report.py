@@ -99,7 +99,7 @@ def figures(
     for ax in list(axes.flat)[len(panels) :]:
         ax.axis("off")
     axes.flat[0].legend(fontsize=7)
-    fig.suptitle("Sensor point (between the ground sensors, true pose) over the tape")
+    _suptitle(fig, "Sensor point (between the ground sensors, true pose) over the tape")
     figs.append(
         _save(
             plt,
@@ -144,9 +144,23 @@ def figures(
             ax.set_ylabel(f"{lab}\nprox.ground.delta", fontsize=7)
             ax.legend(fontsize=7, loc="upper right")
         axes[-1, 0].set_xlabel("time (s)")
-        fig.suptitle(f"Ground sensor readings and steering on {floor} / {name}")
+        _suptitle(fig, f"Ground sensor readings and steering on {floor} / {name}")
         figs.append(_save(plt, fig, out / "figures" / "sensors.png", f"sensor traces on {floor} / {name}"))
     return figs
+
+
+#: a title's font size (points) and the width of its average character (ems): what wraps it to the figure
+TITLE_PT = 11.0
+CHAR_EM = 0.55
+
+
+def _suptitle(fig, text: str) -> None:
+    """The figure's title, wrapped to the figure's width (a one-panel figure is 4 inches wide: a long
+    title on one line ran off both sides)."""
+    import textwrap
+
+    width_pt = fig.get_figwidth() * 72.0
+    fig.suptitle(textwrap.fill(text, max(int(width_pt / (CHAR_EM * TITLE_PT)), 20)), fontsize=TITLE_PT)
 
 
 def _save(plt, fig, path: Path, caption: str) -> Figure:

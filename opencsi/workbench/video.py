@@ -241,13 +241,19 @@ class VideoRecorder:
         return np.asarray(rgba, dtype=np.uint8).reshape(self.height, self.width, 4)[:, :, :3].copy()
 
     def _overlay(self, frame: np.ndarray, t_s: float, cross_m: float) -> None:
+        """The line's time and cross-track error, dark on an opaque white box with a dark border (readable
+        over tape), its size following the frame's width (0.5 at 320 pixels)."""
         import cv2
 
         ct = "-" if not math.isfinite(cross_m) else f"{1000 * cross_m:+.1f} mm"
         text = f"t {t_s:6.2f} s  cross-track {ct}"
-        (w, h), _ = cv2.getTextSize(text, cv2.FONT_HERSHEY_SIMPLEX, 0.42, 1)
-        cv2.rectangle(frame, (2, 2), (10 + w, 10 + h), (255, 255, 255), -1)
-        cv2.putText(frame, text, (6, 6 + h), cv2.FONT_HERSHEY_SIMPLEX, 0.42, (20, 20, 20), 1, cv2.LINE_AA)
+        font, size = cv2.FONT_HERSHEY_SIMPLEX, max(0.5 * frame.shape[1] / 320, 0.4)
+        thick = max(int(round(size * 2)), 1)
+        (w, h), base = cv2.getTextSize(text, font, size, thick)
+        pad = max(int(round(4 * size)), 3)
+        cv2.rectangle(frame, (0, 0), (2 * pad + w, 2 * pad + h + base), (255, 255, 255), -1)
+        cv2.rectangle(frame, (0, 0), (2 * pad + w, 2 * pad + h + base), (40, 40, 40), 1)
+        cv2.putText(frame, text, (pad, pad + h), font, size, (10, 10, 10), thick, cv2.LINE_AA)
 
     def _close_writer(self) -> None:
         if self._gen is not None:
