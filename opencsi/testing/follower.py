@@ -13,6 +13,10 @@ follower, the call and the value when
   the left turn left; one that turns away, or never turns (a constant ``(100, 100)``), fails;
 - it is not repeatable: after ``reset`` with the same calibration, the same readings must give the same
   targets (the twin's runs are seeded; a follower that keeps hidden randomness breaks that).
+
+It calls ``step`` at least :data:`LONG_CALLS` times after one ``reset`` (the readings over and over, 10 s
+of a 10 ms loop), so a fault that comes after a thousand calls passes it; one that comes later still
+(a line runs tens of thousands of steps) is the workbench's guard's to catch.
 """
 
 from __future__ import annotations
@@ -27,6 +31,8 @@ from opencsi.testing import ContractError
 #: a calibration like the twin's start-up one (white and black per sensor, docs/reference.md §2 levels)
 CALIBRATION = Calibration(white=(760.0, 830.0), black=(80.0, 95.0), centred=(0.6, 0.6))
 PERIOD_S = 0.01
+#: the least ``step`` calls after one reset (:func:`check_follower`'s long run)
+LONG_CALLS = 1000
 
 
 def _readings(cal: Calibration) -> list[tuple[str, int, int]]:
@@ -101,6 +107,7 @@ def check_follower(follower: Any, calibration: Calibration | None = None, repeat
     seq = _readings(cal)
     first = _run(follower, cal, seq, repeat)
     again = _run(follower, cal, seq, repeat)
+    _run(follower, cal, seq * -(-LONG_CALLS // (len(seq) * repeat)), repeat)  # the long run: answers checked
     if first != again:
         k = next(i for i, (a, b) in enumerate(zip(first, again, strict=True)) if a != b)
         raise ContractError(

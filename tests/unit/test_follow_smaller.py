@@ -86,3 +86,30 @@ def test_the_videos_text_sits_on_an_opaque_box_over_tape_at_a_readable_size():
     glyphs = np.flatnonzero((inside[:, :, 0] < 60).any(axis=1))
     assert (inside == 255).all(axis=2).mean() > 0.6  # an opaque white ground under the text
     assert glyphs.max() - glyphs.min() + 1 >= 10  # glyphs at least 10 pixels tall in a 320-pixel frame
+
+
+def test_check_follower_calls_a_follower_a_thousand_times_after_one_reset():
+    from opencsi.acquisition.follower import PidFollower
+    from opencsi.testing import ContractError, check_follower
+    from opencsi.testing.follower import LONG_CALLS
+
+    class Counting(PidFollower):
+        calls = 0
+
+        def step(self, reading):
+            Counting.calls += 1
+            return super().step(reading)
+
+    class NanAt500(PidFollower):
+        def reset(self, calibration):
+            super().reset(calibration)
+            self.n = 0
+
+        def step(self, reading):
+            self.n += 1
+            return (float("nan"), 100) if self.n == 500 else super().step(reading)
+
+    check_follower(Counting())
+    assert Counting.calls >= 2 * 80 + LONG_CALLS
+    with pytest.raises(ContractError, match="step\\(\\) #500"):
+        check_follower(NanAt500())
