@@ -107,6 +107,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--gui-speed", type=float, default=1.0, metavar="X", help="--gui at X times real time (1)"
     )
+    _add_time_arguments(parser)
+    parser.add_argument("--no-report", action="store_true", help="metrics and trajectories only")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    _add_tune_arguments(parser)
+
+
+def _add_time_arguments(parser: argparse.ArgumentParser) -> None:
+    """How a follower's own time counts (:class:`opencsi.workbench.drive.StepRules`)."""
     parser.add_argument(
         "--step-budget-s",
         type=finite_float(gt=0.0),
@@ -127,8 +135,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="S",
         help="a follower call longer than this stops the run with an error (5)",
     )
-    parser.add_argument("--no-report", action="store_true", help="metrics and trajectories only")
-    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+def _add_tune_arguments(parser: argparse.ArgumentParser) -> None:
     tune = parser.add_argument_group("tune")
     tune.add_argument(
         "--param",
@@ -258,7 +267,6 @@ def _video(args: argparse.Namespace) -> dict[str, Any] | None:
 def run(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
-    from opencsi._version import code_version
     from opencsi.config import load_config
     from opencsi.errors import ConfigError
 
@@ -281,7 +289,6 @@ def run(args: argparse.Namespace) -> int:
     video = _video(args)
     seeds = _seeds(args, config)
     from opencsi.workbench import run as follow_run
-    from opencsi.workbench.suite import lay_floor
 
     rules = {"budget_s": args.step_budget_s, "real_loop": args.real_loop, "limit_s": args.step_limit_s}
     tasks = follow_run.plan(args.config, followers, floors, seeds, out, video, rules)
@@ -307,24 +314,35 @@ def run(args: argparse.Namespace) -> int:
     _print_calibration(results)
     _print_step_times(done.metrics, args.real_loop)
     if not args.no_report:
-        from opencsi.workbench import report
+        print(f"report: {_write_report(args, out, done, floors, followers, config)}")
+    return _finish(done, len(tasks), out)
 
-        floor_cfgs = {}
-        for fname, fc, _ in floors:
-            floor_cfgs[fname] = (lay_floor(args.config, fc) if fc else config).floor
-        prov = {
-            "config_file": args.config,
-            "config": done.metrics["config"],
-            "floors": done.metrics["floors"],
-            "seed": config.seed,
-            "code_version": code_version(),
-            "followers": {lab: {"spec": s, "params": p} for lab, s, p in followers},
-        }
-        _, html_path = report.write(out, results, floor_cfgs, config.robot.ground_sensor_x_m, verdicts, prov)
-        print(f"report: {html_path}")
+
+def _write_report(args, out: Path, done, floors, followers, config) -> Path:
+    """``out/report.html`` and ``report.md`` of a run, its provenance the metrics' (config, floors)."""
+    from opencsi._version import code_version
+    from opencsi.workbench import report
+    from opencsi.workbench.suite import lay_floor
+
+    floor_cfgs = {fname: (lay_floor(args.config, fc) if fc else config).floor for fname, fc, _ in floors}
+    prov = {
+        "config_file": args.config,
+        "config": done.metrics["config"],
+        "floors": done.metrics["floors"],
+        "seed": config.seed,
+        "code_version": code_version(),
+        "followers": {lab: {"spec": s, "params": p} for lab, s, p in followers},
+    }
+    sensor_x = config.robot.ground_sensor_x_m
+    _, html_path = report.write(out, done.results, floor_cfgs, sensor_x, done.verdicts, prov)
+    return html_path
+
+
+def _finish(done, n_tasks: int, out: Path) -> int:
+    """The exit code, with what went wrong on stderr: Ctrl-C, or a follower's error per floor."""
     if done.interrupted:
         print(
-            f"opencsi follow: interrupted; kept what had finished ({len(done.all_results)} of {len(tasks)} "
+            f"opencsi follow: interrupted; kept what had finished ({len(done.all_results)} of {n_tasks} "
             f"follower-floor runs, the last one's lines so far) in {out}",
             file=sys.stderr,
         )

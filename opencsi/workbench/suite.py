@@ -128,15 +128,16 @@ def follow_task(task: dict[str, Any]) -> dict[str, Any]:
     :func:`lay_floor` does, or None), ``follower`` (spec), ``params`` (dict or None: the config's),
     ``label`` (the follower's name in results), ``seed`` (or None), ``out`` (a folder for trajectories, or
     None), ``floor`` (the floor's name), ``video`` (None or ``{"width", "height", "fps", "camera"}``).
-    Returns ``{"label", "floor", "lines": [metrics...], "summary", "sim_s", "calibration_s",
-    "calibration_reused", "wall_s", "files"}``: ``sim_s`` the simulated time of the lines,
+    Returns ``{"label", "floor", "seed", "lines": [metrics...], "summary", "sim_s", "calibration_s",
+    "calibration_reused", "calibration", "wall_s", "files", "step_s", "budget_s", "late_steps",
+    "interrupted"}``: ``sim_s`` the simulated time of the lines,
     ``calibration_s`` that of the start-up calibration before them (both what a real robot would take),
     ``calibration_reused`` whether this process had made that calibration already (a twin's sweep is the
     same every time: :func:`opencsi.workbench.drive.drive_floor`), so that it was not simulated again.
     """
     from opencsi.registry import build_follower
     from opencsi.twin.world import reuse_clients
-    from opencsi.workbench.drive import StepRules, drive_floor, safe_name, summarize, write_trajectory
+    from opencsi.workbench.drive import StepRules, drive_floor, safe_name, write_trajectory
 
     t0 = time.perf_counter()
     config = lay_floor(task.get("config"), task.get("floor_config"))
@@ -167,6 +168,13 @@ def follow_task(task: dict[str, Any]) -> dict[str, Any]:
         for r in runs:
             name = f"{safe_name(label)}_{safe_name(floor)}_{safe_name(r.name or str(r.line))}.csv"
             files.append(str(write_trajectory(out / "trajectories" / name, r)))
+    return _task_result(task, label, floor, runs, timing, rules, config, files, time.perf_counter() - t0)
+
+
+def _task_result(task, label, floor, runs, timing, rules, config, files, wall_s: float) -> dict[str, Any]:
+    """:func:`follow_task`'s result (see its keys)."""
+    from opencsi.workbench.drive import summarize
+
     return {
         "label": label,
         "floor": floor,
@@ -177,7 +185,7 @@ def follow_task(task: dict[str, Any]) -> dict[str, Any]:
         "calibration_s": timing.get("calibration_s", 0.0),
         "calibration_reused": timing.get("calibration_reused", False),
         "calibration": timing.get("calibration"),
-        "wall_s": time.perf_counter() - t0,
+        "wall_s": wall_s,
         "files": files,
         # the follower's own time: every call's seconds (summed up per follower by the run)
         "step_s": [float(v) for r in runs for v in r.step_s],

@@ -85,7 +85,7 @@ def test_a_follower_from_a_file_is_scored_beside_the_builtins(setup, capsys):
             "duration_s",
             "odometry_end_error_m",
         }
-        assert line["line"] == "short" and set(f["summary"]) >= set(line) - {"line"}
+        assert line["line"] == "short" and set(f["summary"]) >= set(line) - {"line", "ended"}  # ended: words
     pid = m["followers"]["pid"]["lines"][0]
     assert (
         pid["completed"]
