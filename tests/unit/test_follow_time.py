@@ -139,3 +139,12 @@ def test_the_calibration_and_step_times_are_reported_and_low_contrast_is_warned_
     t = m["followers"]["original"]["step_time_s"]
     assert t["calls"] > 0 and t["budget_s"] == PERIOD_S and t["median_s"] <= t["p99_s"] <= t["max_s"]
     assert f"original: {t['calls']} calls, median" in text
+
+
+def test_a_two_second_a_step_follower_is_reported_and_in_the_real_loop_scored_late(cfg):
+    free = drive(cfg, StepRules(timer=Ticks(2.0)))  # reported, the world waiting for it
+    assert free.completed and step_times(free.step_s, PERIOD_S)["median_s"] == pytest.approx(2.0)
+    late = drive(cfg, StepRules(real_loop=True, timer=Ticks(2.0)))
+    # each answer lands 199 periods late: the robot drives on old targets, and is scored so
+    assert late.late_steps == len(late.step_s) and len(late.trajectory) >= 199 * (len(late.step_s) - 1)
+    assert late.cross_track_rms_m > 5 * free.cross_track_rms_m
