@@ -21,6 +21,12 @@ either end, along the end segment extended: negative before the start, more than
 end), *cross* its signed distance (+ left of the tape). A sample is scored (counts in the cross-track RMS
 and max, and in the Gym reward's cross-track term) while ``0 <= along <= length``.
 
+A follower's own time: each ``step`` call's wall time is measured (:class:`StepRules`); by default it is
+reported only and the simulated world waits for the follower (the run stays deterministic); in the
+real-loop mode a call over its budget holds the previous targets for the periods it overran, as the
+robot's loop would; a call over the hard limit is a :class:`~opencsi.errors.FollowerError`. Ctrl-C ends
+the line as it stands (``interrupted``) and the floor with it.
+
 Times are line time: the trajectory's ``t_s``, a follower error's ``t = ...`` and ``duration_s`` count
 from the line's start (the robot placed, the follower reset), not from the rig's start (the start-up
 calibration before line 0 is not in them).
