@@ -63,14 +63,15 @@ def x_server_answers(display: str, timeout_s: float = 1.0) -> bool:
         return False
 
 
-def display_missing_reason() -> str | None:
-    """Why there is no GUI here, or ``None`` where a display exists."""
+def display_missing_reason(probe: bool = True) -> str | None:
+    """Why there is no GUI here, or ``None`` where a display exists (``probe``: the X server asked too,
+    :func:`x_server_answers`)."""
     if os.environ.get("WAYLAND_DISPLAY"):
         return None
     display = os.environ.get("DISPLAY")
     if not display:
         return "--gui needs a display (DISPLAY is not set: no X server here); use --video for a headless film"
-    if not x_server_answers(display):
+    if probe and not x_server_answers(display):
         return (
             f"--gui needs a display: DISPLAY={display} names no X server that answers; start one (or run "
             "under xvfb-run), or use --video for a headless film"
@@ -195,7 +196,7 @@ def run_gui(config, followers, floors, args) -> int:
     from opencsi.workbench.drive import drive_floor, summarize
     from opencsi.workbench.suite import lay_floor
 
-    reason = display_missing_reason()
+    reason = display_missing_reason(probe=False)
     if reason:
         raise ConfigError(reason)
     if robot_spec(config) != "pybullet":
@@ -205,6 +206,9 @@ def run_gui(config, followers, floors, args) -> int:
             f"--gui shows one follower on one floor (got {len(followers)} followers x {len(floors)} floors): "
             "PyBullet's GUI opens once a process; pick them with --follower and --floor"
         )
+    reason = display_missing_reason()  # the X server asked once the arguments hold
+    if reason:
+        raise ConfigError(reason)
     speed = float(getattr(args, "gui_speed", 1.0) or 1.0)
     if not speed > 0:
         raise ConfigError(f"--gui-speed must be > 0, got {speed}")

@@ -35,7 +35,7 @@ def test_two_floor_files_of_one_name_are_two_floors_and_one_file_twice_is_refuse
 
 
 def test_gui_with_a_display_that_no_x_server_answers_is_a_one_line_error(tmp_path, monkeypatch, capsys):
-    (tmp_path / "floor.toml").write_text(FLOOR)
+    (tmp_path / "floor.toml").write_text(FLOOR.replace("sim://ideal", "sim://"))  # the PyBullet twin
     monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
     monkeypatch.setenv("DISPLAY", ":97")  # no socket /tmp/.X11-unix/X97 here
     from opencsi.workbench.gui import x_server_answers
