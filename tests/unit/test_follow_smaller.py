@@ -113,3 +113,37 @@ def test_check_follower_calls_a_follower_a_thousand_times_after_one_reset():
     assert Counting.calls >= 2 * 80 + LONG_CALLS
     with pytest.raises(ContractError, match="step\\(\\) #500"):
         check_follower(NanAt500())
+
+
+def test_the_reports_provenance_holds_the_config_as_driven_and_the_painted_floor(tmp_path):
+    import hashlib
+
+    cv2 = pytest.importorskip("cv2")
+    img = np.full((400, 700, 3), 255, np.uint8)
+    cv2.line(img, (100, 200), (600, 200), (0, 0, 0), 19, cv2.LINE_AA)
+    cv2.imwrite(str(tmp_path / "line.png"), img)
+    (tmp_path / "line.toml").write_text(
+        '[floor]\nimage = "line.png"\npixel_m = 0.001\norigin_m = [0.1, 0.2]\nrotation_deg = 10.0\n'
+    )
+    out = tmp_path / "out"
+    rc = main(
+        [
+            "follow",
+            "--floor",
+            str(tmp_path / "line.toml"),
+            "--follower",
+            "pid",
+            "--out",
+            str(out),
+            "--no-progress",
+        ]
+    )
+    assert rc == 0
+    report = (out / "report.md").read_text()
+    prov = json.loads(report.split("## Provenance")[1].split("```json")[1].split("```")[0])
+    digest = hashlib.sha256((tmp_path / "line.png").read_bytes()).hexdigest()
+    assert prov["config"]["floor"]["image"] == str((tmp_path / "line.png").resolve())
+    floor = prov["floors"]["line"]
+    assert (
+        floor["image_sha256"] == digest and floor["origin_m"] == [0.1, 0.2] and floor["rotation_deg"] == 10.0
+    )
