@@ -97,6 +97,7 @@ KIND = Declaration(
     {
         "pid": "opencsi.acquisition.follower:PidFollower",
         "original": "opencsi.acquisition.original:OriginalFollower",
+        "careful": "opencsi.acquisition.careful:CarefulFollower",
     },
     "a class with reset(calibration) and step(reading) -> (left, right)",
     base="opencsi.parts.follower:Follower",
