@@ -133,6 +133,21 @@ def _check_outputs(args: argparse.Namespace) -> dict[str, list[Path]]:
     return outputs
 
 
+def _run_locked(args: argparse.Namespace) -> int:
+    """Run the command holding the run lock of each folder it writes (its ``DIR_OUTPUTS``): a second run
+    into one of them stops before any work (:mod:`opencsi.core.folderlock`)."""
+    from contextlib import ExitStack
+
+    from opencsi.commands.outputs import paths_of
+    from opencsi.core.folderlock import folder_lock
+
+    with ExitStack() as stack:
+        for dest in getattr(args._module, "DIR_OUTPUTS", ()):
+            for p in paths_of(getattr(args, dest, None)):
+                stack.enter_context(folder_lock(p))
+        return int(args._module.run(args) or 0)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
@@ -146,7 +161,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     outputs: dict[str, list[Path]] = {}
     try:
         outputs = _check_outputs(args)
-        return int(args._module.run(args) or 0)
+        return _run_locked(args)
     except OpenCSIError as exc:
         print(f"opencsi {args.command}: error: {exc}", file=sys.stderr)
         return EXIT_USAGE

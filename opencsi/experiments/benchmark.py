@@ -19,7 +19,6 @@ its config, seed, split hash, code version and wall time); a rerun skips the tas
 
 from __future__ import annotations
 
-import json
 import logging
 import os
 import time
@@ -27,6 +26,8 @@ from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Any
 
+from opencsi.core.atomic import UnreadableFile, atomic_write_json, read_json
+from opencsi.core.folderlock import locks_folder
 from opencsi.errors import ConfigError, OpenCSIError
 
 log = logging.getLogger(__name__)
@@ -171,6 +172,7 @@ def plan_tasks(
     return tasks, plan
 
 
+@locks_folder("out_dir")
 def run_benchmark(
     maps: dict[str, str | os.PathLike],
     splits: list[str],
@@ -209,6 +211,7 @@ def run_benchmark(
 
     from opencsi import code_version
     from opencsi.experiments.leaderboard import build_leaderboard, choose_reference, write_outputs
+    from opencsi.experiments.resume import load_saved
     from opencsi.experiments.tasks import sweep_tasks
     from opencsi.localization.seam import LocalizerError, MethodChoice, is_deterministic
 
@@ -247,13 +250,10 @@ def run_benchmark(
     # short ones fill the other workers' gaps instead of leaving a long one to finish alone at the end
     seeded = {c.name: not is_deterministic(c.spec) for c in choices}
     tasks.sort(key=lambda t: (split_rank[t["benchmark_split"]], map_rank[t["map"]], not seeded[t["method"]]))
-    results, todo = [], []
-    for t in tasks:
-        p = result_path(t)
-        if resume and p.exists():
-            results.append(json.loads(p.read_text()))
-        elif not report_only:
-            todo.append(t)
+    saved = load_saved(
+        tasks, result_path, resume=resume, run=not report_only, extra=("map", "benchmark_split")
+    )
+    results, todo = saved.results, saved.todo
     log.info(
         "benchmark: %d tasks (%d already done), executor %s", len(tasks), len(tasks) - len(todo), executor
     )
@@ -270,7 +270,7 @@ def run_benchmark(
         res["map"] = task["map"]
         p = result_path(task)
         p.parent.mkdir(parents=True, exist_ok=True)
-        p.write_text(json.dumps(res))
+        atomic_write_json(p, res, indent=None)
 
     t0 = time.perf_counter()
     done = sweep_tasks(
@@ -300,6 +300,8 @@ def run_benchmark(
         "code_version": code_version(),
         "tasks": len(tasks),
         "tasks_run": len(todo),
+        "tasks_missing": saved.missing,
+        "results_set_aside": saved.set_aside,
         "tasks_failed": [
             {"task_id": f["task_id"], "method": f["method"], "error": f["error"]} for f in failed
         ],
@@ -310,8 +312,8 @@ def run_benchmark(
     prev_path = out / "leaderboard.json"
     if report_only and prev_path.exists():
         try:
-            prev = json.loads(prev_path.read_text()).get("run", {})
-        except (json.JSONDecodeError, UnicodeDecodeError):
+            prev = read_json(prev_path, "leaderboard").get("run", {})
+        except UnreadableFile:
             prev = {}
         for k in ("wall_s", "tasks_run", "tasks_failed", "executor", "workers"):
             if k in prev:

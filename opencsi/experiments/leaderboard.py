@@ -27,6 +27,7 @@ from typing import Any
 import numpy as np
 
 from opencsi.core import stats
+from opencsi.core.atomic import atomic_open, atomic_path, atomic_write_json, atomic_write_text
 from opencsi.experiments.verdict import Pooled, honest_paired, judge_group, pooled, vs_centroid
 from opencsi.localization.metrics import summarize
 from opencsi.plots.pages import md_escape
@@ -483,7 +484,7 @@ def leaderboard_rows(board: dict[str, Any]) -> list[dict[str, Any]]:
 
 def write_csv(rows: list[dict[str, Any]], columns: list[str], path: Path) -> Path:
     """``rows`` as CSV (None as an empty field)."""
-    with open(path, "w", newline="") as f:
+    with atomic_open(path, "w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=columns, extrasaction="ignore")
         w.writeheader()
         for r in rows:
@@ -531,7 +532,8 @@ def plot_cdfs(results: list[dict[str, Any]], board: dict[str, Any], out: Path) -
         ax.legend(fontsize=7, ncol=2)
         p = out / f"cdf_{map_name}_{sp.replace(':', '_')}.png"
         fig.tight_layout()
-        fig.savefig(p, dpi=90)
+        with atomic_path(p) as tmp:
+            fig.savefig(tmp, dpi=90, format="png")
         plt.close(fig)
         paths.append(p)
     return paths
@@ -560,7 +562,8 @@ def plot_ranks(board: dict[str, Any], path: Path) -> Path:
     ax.grid(alpha=0.3)
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=90)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=90, format="png")
     plt.close(fig)
     return path
 
@@ -636,8 +639,8 @@ def write_outputs(
     from opencsi.experiments.tables import write_errors
 
     out = Path(out)
-    (out / "leaderboard.json").write_text(json.dumps(board, indent=1))
-    (out / "leaderboard.md").write_text(write_markdown(board))
+    atomic_write_json(out / "leaderboard.json", board)
+    atomic_write_text(out / "leaderboard.md", write_markdown(board))
     write_csv(leaderboard_rows(board), LEADERBOARD_CSV, out / "leaderboard.csv")
     write_errors(results, out)
     figures: dict[str, Any] = {"cdf": {}}
@@ -645,7 +648,7 @@ def write_outputs(
         for p in plot_cdfs(results, board, out / "plots"):
             figures["cdf"][_cell_of(p, board)] = p
         figures["ranks"] = plot_ranks(board, out / "plots" / "ranks.png")
-    (out / "leaderboard.html").write_text(write_html(board, figures))
+    atomic_write_text(out / "leaderboard.html", write_html(board, figures))
 
 
 def _cell_of(path: Path, board: dict[str, Any]) -> tuple[str, str]:

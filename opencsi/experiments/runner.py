@@ -29,7 +29,6 @@ summary carries a "learned" verdict per method (:mod:`opencsi.experiments.verdic
 
 from __future__ import annotations
 
-import json
 import logging
 import os
 import time
@@ -37,8 +36,11 @@ from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Any
 
+from opencsi.core.atomic import atomic_write_json, atomic_write_text
+from opencsi.core.folderlock import locks_folder
 from opencsi.experiments import ALL_METHODS
 from opencsi.experiments import splits as S
+from opencsi.experiments.resume import load_saved
 
 log = logging.getLogger(__name__)
 
@@ -158,6 +160,7 @@ def seeds_for(experiment: Any, scale: Scale, seeds: int | None) -> int:
     return seeds if seeds is not None else split_protocol(experiment).seeds(scale)
 
 
+@locks_folder("out_dir")
 def run_experiment(
     experiment: str,
     features: str | os.PathLike,
@@ -267,14 +270,9 @@ def run_experiment(
                 t["task_id"] = task_id(t)
                 tasks.append(t)
     del fs
-    results: list[dict[str, Any]] = []
-    todo = []
-    for t in tasks:
-        p = out / "results" / f"{t['task_id']}.json"
-        if resume and p.exists():
-            results.append(json.loads(p.read_text()))
-        else:
-            todo.append(t)
+    saved = load_saved(tasks, lambda t: out / "results" / f"{t['task_id']}.json", resume=resume)
+    results: list[dict[str, Any]] = saved.results
+    todo = saved.todo
     log.info(
         "%s: %d splits, %d tasks (%d already done), executor %s",
         experiment,
@@ -289,7 +287,7 @@ def run_experiment(
         if "error" in res:
             log.error("failed %s: %s", task["task_id"], res["error"])
             return
-        (out / "results" / f"{task['task_id']}.json").write_text(json.dumps(res))
+        atomic_write_json(out / "results" / f"{task['task_id']}.json", res, indent=None)
         log.info("done %s (%.1f s)", task["task_id"], res["time_s"])
 
     done = sweep_tasks(
@@ -327,8 +325,8 @@ def run_experiment(
     }
     for w in summary.get("warnings", []):
         log.warning("%s", w)
-    (out / "summary.json").write_text(json.dumps(summary, indent=1))
-    (out / "summary.md").write_text(write_markdown(summary))
+    atomic_write_json(out / "summary.json", summary)
+    atomic_write_text(out / "summary.md", write_markdown(summary))
     from opencsi.experiments.tables import write_errors
 
     write_errors(results, out, map_name=Path(features).stem)

@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 
 from opencsi.core import stats
+from opencsi.core.atomic import atomic_open, atomic_path
 from opencsi.experiments.verdict import unit_kind
 
 log = logging.getLogger(__name__)
@@ -82,7 +83,7 @@ def write_errors(results: list[dict[str, Any]], out_dir: str | Path, map_name: s
     out = Path(out_dir)
     rows = error_rows(results, map_name)
     path = out / "errors.csv"
-    with open(path, "w", newline="") as f:
+    with atomic_open(path, "w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=ERRORS_COLUMNS)
         w.writeheader()
         w.writerows(rows)
@@ -92,7 +93,8 @@ def write_errors(results: list[dict[str, Any]], out_dir: str | Path, map_name: s
     except ImportError:
         return path
     table = pa.Table.from_pylist(rows) if rows else pa.table({c: [] for c in ERRORS_COLUMNS})
-    pq.write_table(table, out / "errors.parquet")
+    with atomic_path(out / "errors.parquet") as tmp:
+        pq.write_table(table, tmp)
     return path
 
 

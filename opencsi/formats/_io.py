@@ -1,4 +1,6 @@
-"""Small file helpers shared by the formats: atomic JSON writes, fsync, JSON of numpy values, hashes."""
+"""Small file helpers shared by the formats: JSON of numpy values, hashes, finite checks, and the
+crash-safe HDF5 writer's lifecycle (the commit itself is :mod:`opencsi.core.atomic`'s, the one
+mechanism every result, store and export file is written with)."""
 
 from __future__ import annotations
 
@@ -6,28 +8,38 @@ import hashlib
 import json
 import logging
 import os
-import tempfile
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from opencsi.core.atomic import atomic_write_json as _atomic_json
+from opencsi.core.atomic import (
+    atomic_write_text,
+    commit,
+    fsync_dir,
+    fsync_path,
+    json_default,
+    partial_path,
+)
+
 log = logging.getLogger(__name__)
 
-
-def json_default(o: Any) -> Any:
-    """``json.dumps(default=...)`` for numpy scalars and arrays and paths."""
-    if isinstance(o, np.integer):
-        return int(o)
-    if isinstance(o, np.floating):
-        return float(o)
-    if isinstance(o, np.bool_):
-        return bool(o)
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    if isinstance(o, Path):
-        return str(o)
-    raise TypeError(f"not JSON serialisable: {type(o).__name__}")
+__all__ = [
+    "PartialH5Writer",
+    "atomic_write_json",
+    "atomic_write_text",
+    "check_finite",
+    "check_h5_complete",
+    "commit",
+    "dumps",
+    "first_nonfinite_row",
+    "fsync_dir",
+    "fsync_path",
+    "json_default",
+    "partial_path",
+    "sha256_file",
+]
 
 
 def dumps(obj: Any, **kw: Any) -> str:
@@ -35,68 +47,9 @@ def dumps(obj: Any, **kw: Any) -> str:
     return json.dumps(obj, default=json_default, **kw)
 
 
-def fsync_path(path: str | os.PathLike) -> None:
-    """Flush a file's data to disk."""
-    fd = os.open(path, os.O_RDONLY)
-    try:
-        os.fsync(fd)
-    finally:
-        os.close(fd)
-
-
-def fsync_dir(path: str | os.PathLike) -> None:
-    """Flush a directory entry (after a rename) where the platform allows it."""
-    try:
-        fd = os.open(path, os.O_RDONLY)
-    except OSError:
-        return
-    try:
-        os.fsync(fd)
-    except OSError:
-        pass
-    finally:
-        os.close(fd)
-
-
-def atomic_write_text(path: str | os.PathLike, text: str) -> None:
-    """Write ``text`` to ``path`` so that a reader sees the old or the new file, never a torn one.
-
-    Temp file in the same directory, fsync, ``os.replace``, fsync of the directory. The file gets the
-    mode any file the process creates gets (``0666`` less the umask), not ``mkstemp``'s private ``0600``.
-    """
-    path = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        os.fchmod(fd, 0o666 & ~_umask())
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(text)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    fsync_dir(path.parent)
-
-
-def _umask() -> int:
-    """The process's umask: from ``/proc/self/status`` where Linux gives it (no side effect), else by
-    setting and restoring it (a file another thread creates in between would get mode 0666)."""
-    try:
-        with open("/proc/self/status", encoding="ascii") as fh:
-            for line in fh:
-                if line.startswith("Umask:"):
-                    return int(line.split()[1], 8)
-    except (OSError, ValueError):
-        pass
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
-
-
 def atomic_write_json(path: str | os.PathLike, obj: Any) -> None:
-    """:func:`atomic_write_text` of ``obj`` as indented JSON."""
-    atomic_write_text(path, dumps(obj, indent=1, sort_keys=False) + "\n")
+    """:func:`opencsi.core.atomic.atomic_write_json`, indented by one (the radio map's manifests)."""
+    _atomic_json(path, obj, indent=1)
 
 
 def sha256_file(path: str | os.PathLike, block_bytes: int = 1 << 22) -> str:
@@ -145,9 +98,13 @@ def check_finite(
         )
 
 
-def partial_path(path: Path) -> Path:
-    """The hidden name a crash-safe writer builds ``path`` under (``.<name>.partial`` beside it)."""
-    return path.with_name(f".{path.name}.partial")
+def check_h5_complete(path: Path) -> None:
+    """Raise unless ``path`` opens as HDF5 and says ``complete=1`` (a commit's read-back check)."""
+    import h5py
+
+    with h5py.File(path, "r") as f:
+        if int(f.attrs.get("complete", 0)) != 1:
+            raise ValueError("not marked complete")
 
 
 class PartialH5Writer:
@@ -213,9 +170,7 @@ class PartialH5Writer:
         f.attrs["complete"] = 1
         f.flush()
         f.close()
-        fsync_path(self._tmp)
-        os.replace(self._tmp, self.path)
-        return self.path
+        return commit(self._tmp, self.path, check_h5_complete)
 
     def close(self) -> Path:  # pragma: no cover - subclasses write their tables, then _commit()
         return self._commit() if self._f is not None else self.path

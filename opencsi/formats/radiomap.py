@@ -26,6 +26,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from opencsi.core.folderlock import LOCK_NAME
 from opencsi.errors import FormatError
 from opencsi.formats._io import atomic_write_json, fsync_dir, fsync_path
 
@@ -76,7 +77,7 @@ class RadioMapFolder:
         if root.exists():
             if not root.is_dir():
                 raise FormatError(f"{root}: exists and is not a directory; choose another map folder")
-            if any(root.iterdir()):
+            if any(p.name != LOCK_NAME for p in root.iterdir()):  # a run lock is not content
                 raise FormatError(
                     f"{root}: not empty; open it with RadioMapFolder.open() to resume, or choose a new folder"
                 )

@@ -31,6 +31,7 @@ from typing import Any
 import numpy as np
 
 from opencsi._version import code_version
+from opencsi.core.atomic import atomic_path
 from opencsi.core.lifecycle import Closeable
 from opencsi.errors import FormatError
 from opencsi.formats._io import sha256_file
@@ -457,8 +458,6 @@ def write_release(
     import pandas as pd
 
     out = Path(out)
-    tmp = out.with_name(f".{out.name}.partial")
-    tmp.unlink(missing_ok=True)
     names = (
         [f"{k}{p}" for p in range(N_PORTS) for k in ("amplitude_", "phase_")]
         if layout == "interleaved"
@@ -466,7 +465,7 @@ def write_release(
     )
     n = 0
     counter: dict[int, int] = {}
-    try:
+    with atomic_path(out, check=lambda tmp: _check_release(tmp, n)) as tmp:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", category=pd.errors.PerformanceWarning)
             with pd.HDFStore(tmp, mode="w") as st:
@@ -493,11 +492,20 @@ def write_release(
                     st.append("X", X, format="table", index=False)
                     st.append("y", y, format="table", index=False)
                     n += k
-        os.replace(tmp, out)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
     return n
+
+
+def _check_release(path: Path, n: int) -> None:
+    """A written release file reads back: keys ``X`` and ``y`` with ``n`` rows of ``y`` (a write that a
+    full disk cut short without an error fails here, before it replaces anything)."""
+    import pandas as pd
+
+    with pd.HDFStore(path, mode="r") as st:
+        if n and ("/X" not in st.keys() or "/y" not in st.keys()):
+            raise ValueError("keys X and y missing")
+        rows = st.get_storer("y").nrows if n else 0
+    if rows != n:
+        raise ValueError(f"{rows} of {n} rows of y")
 
 
 def _renumber(fid: np.ndarray, counter: dict[int, int]) -> np.ndarray:
