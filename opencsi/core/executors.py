@@ -21,6 +21,18 @@ from typing import Any
 log = logging.getLogger(__name__)
 
 ResultCallback = Callable[[dict[str, Any], dict[str, Any]], None]
+#: a task whose worker died or whose executor failed it (a pool broken by a killed worker, Ray's
+#: ``WorkerCrashedError``): task, exception -> the result to record for it (an error result)
+CrashCallback = Callable[[dict[str, Any], BaseException], dict[str, Any]]
+
+
+def _crashed(on_crash: CrashCallback | None, task: dict[str, Any], exc: BaseException) -> dict[str, Any]:
+    if on_crash is None:
+        raise exc
+    log.error("a worker failed its task: %s: %s", type(exc).__name__, exc)
+    return on_crash(task, exc)
+
+
 #: a task runner: JSON-able task dict -> JSON-able result dict (a module-level function, so it pickles)
 TaskFn = Callable[[dict[str, Any]], dict[str, Any]]
 
@@ -50,10 +62,12 @@ def run_local(
     fn: TaskFn,
     mp_context: Any = None,
     initializer: Any = None,
+    on_crash: CrashCallback | None = None,
 ) -> list[dict[str, Any]]:
     """Run tasks in a process pool (``spawn`` start, one torch thread per worker, unless ``mp_context`` and
     ``initializer`` say otherwise). ``workers=1`` runs them in this process, one after another. Results
-    come back in task order; ``on_result(task, result)`` is called as each finishes."""
+    come back in task order; ``on_result(task, result)`` is called as each finishes; a task whose worker
+    died (the pool broke) gets ``on_crash(task, exc)`` as its result (without one, the error is raised)."""
     workers = workers or default_workers()
     results: list[dict[str, Any] | None] = [None] * len(tasks)
     if workers == 1 or len(tasks) <= 1:
@@ -70,7 +84,10 @@ def run_local(
         futs = {pool.submit(fn, t): i for i, t in enumerate(tasks)}
         for f in as_completed(futs):
             i = futs[f]
-            results[i] = f.result()
+            try:
+                results[i] = f.result()
+            except Exception as exc:  # BrokenProcessPool: a worker was killed, the pool fails the rest
+                results[i] = _crashed(on_crash, tasks[i], exc)
             if on_result:
                 on_result(tasks[i], results[i])
     return results  # type: ignore[return-value]
@@ -118,6 +135,7 @@ def run_ray(
     on_result: ResultCallback | None = None,
     *,
     fn: TaskFn,
+    on_crash: CrashCallback | None = None,
 ) -> list[dict[str, Any]]:
     """Run tasks on a Ray cluster (``address``) or a local Ray instance (``address=None``, ``workers``
     CPUs), one CPU per task (in the caller's :func:`ray_session` if one is open). The feature file's path
@@ -131,7 +149,10 @@ def run_ray(
             done, pending = ray.wait(pending, num_returns=1)
             for r in done:
                 i = refs[r]
-                results[i] = ray.get(r)
+                try:
+                    results[i] = ray.get(r)
+                except Exception as exc:  # ray.exceptions.WorkerCrashedError, RayTaskError
+                    results[i] = _crashed(on_crash, tasks[i], exc)
                 if on_result:
                     on_result(tasks[i], results[i])
         return results  # type: ignore[return-value]
@@ -145,10 +166,12 @@ def run_sweep(
     on_result: ResultCallback | None = None,
     *,
     fn: TaskFn,
+    on_crash: CrashCallback | None = None,
 ) -> list[dict[str, Any]]:
-    """Run ``fn`` over tasks with the chosen executor (``local`` or ``ray``)."""
+    """Run ``fn`` over tasks with the chosen executor (``local`` or ``ray``); ``on_crash`` as
+    :func:`run_local` takes it."""
     if executor == "local":
-        return run_local(tasks, workers, on_result, fn=fn)
+        return run_local(tasks, workers, on_result, fn=fn, on_crash=on_crash)
     if executor == "ray":
-        return run_ray(tasks, address, workers, on_result, fn=fn)
+        return run_ray(tasks, address, workers, on_result, fn=fn, on_crash=on_crash)
     raise ValueError(f"unknown executor {executor!r}; known: local, ray")

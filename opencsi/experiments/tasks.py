@@ -15,6 +15,8 @@ from typing import Any
 
 import numpy as np
 
+from opencsi.core.sandbox import PluginFailure, limit_for, plugin_starts, run_isolated
+
 log = logging.getLogger(__name__)
 
 _CACHE: dict[str, Any] = {}
@@ -238,6 +240,7 @@ def run_task(task: dict[str, Any]) -> dict[str, Any]:
     t0 = time.perf_counter()
     fs, split, tr, va, te = _task_rows(task)
     loc = _make(task)
+    plugin_starts()  # in a plug-in's worker its time limit starts here (opencsi.core.sandbox)
     out = run_localizer(
         loc,
         task["method"],
@@ -370,7 +373,13 @@ def sweep_tasks(
 
     if not batch_seeds:
         return run_sweep(
-            tasks, executor=executor, workers=workers, address=address, on_result=on_result, fn=run_task_safe
+            tasks,
+            executor=executor,
+            workers=workers,
+            address=address,
+            on_result=on_result,
+            fn=run_task_safe,
+            on_crash=_worker_died,
         )
     groups = [{"tasks": g} for g in group_tasks(list(tasks))]
 
@@ -380,13 +389,30 @@ def sweep_tasks(
                 on_result(t, r)
 
     done = run_sweep(
-        groups, executor=executor, workers=workers, address=address, on_result=each, fn=run_group_safe
+        groups,
+        executor=executor,
+        workers=workers,
+        address=address,
+        on_result=each,
+        fn=run_group_safe,
+        on_crash=lambda g, exc: {"results": [_worker_died(t, exc) for t in g["tasks"]]},
     )
     by_id = {}
     for g, res in zip(groups, done, strict=True):
         for t, r in zip(g["tasks"], res["results"], strict=True):
             by_id[id(t)] = r
     return [by_id[id(t)] for t in tasks]
+
+
+def _worker_died(task: dict[str, Any], exc: BaseException) -> dict[str, Any]:
+    """The failure of a task whose worker died under it (the executor's error, not the method's)."""
+    from opencsi.errors import OpenCSIError
+
+    why = OpenCSIError(
+        f"method {task['method']!r}: its worker process died ({type(exc).__name__}: {exc}); run again to "
+        "retry the tasks without a result"
+    )
+    return {**_failure(task, why), "traceback": ""}
 
 
 def _failure(task: dict[str, Any], exc: BaseException | None = None) -> dict[str, Any]:
@@ -410,10 +436,36 @@ def _failure(task: dict[str, Any], exc: BaseException | None = None) -> dict[str
     }
 
 
-def run_task_safe(task: dict[str, Any]) -> dict[str, Any]:
-    """:func:`run_task`, with a failure returned as ``{"task_id", "method", "error", "traceback"}`` instead
-    of raised, so one broken method does not stop a sweep (its caller writes no result file for it)."""
+def _run_task_caught(task: dict[str, Any]) -> dict[str, Any]:
     try:
         return run_task(task)
     except Exception as exc:
+        return _failure(task, exc)
+
+
+#: what a plug-in task's worker needs, imported once by the workers' server (opencsi.core.sandbox)
+_PRELOAD = ("opencsi.experiments.tasks", "opencsi.registry", "opencsi.localization.train")
+
+
+def is_plugin_task(task: dict[str, Any]) -> bool:
+    """Whether the task's method is a user's plug-in (a file, a module or an entry point), not a built-in."""
+    from opencsi.parts import plugins
+
+    return not plugins.is_builtin("localizer", task.get("method_spec") or task["method"])
+
+
+def run_task_safe(task: dict[str, Any]) -> dict[str, Any]:
+    """:func:`run_task`, with a failure returned as ``{"task_id", "method", "error", "traceback"}`` instead
+    of raised, so one broken method does not stop a sweep (its caller writes no result file for it). A
+    plug-in's task runs in its own worker (:func:`opencsi.core.sandbox.run_isolated`, limit
+    ``budget_s`` plus a grace, or the default): its exit, crash or hang is its failure, named with its
+    spec, and the sweep goes on."""
+    if not is_plugin_task(task):
+        return _run_task_caught(task)
+    spec = task.get("method_spec") or task["method"]
+    label = f"localizer plug-in {task['method']!r} ({spec})"
+    try:
+        limit_s = limit_for(task.get("budget_s"))
+        return run_isolated(_run_task_caught, task, label=label, limit_s=limit_s, preload=_PRELOAD)
+    except PluginFailure as exc:
         return _failure(task, exc)
