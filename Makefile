@@ -11,7 +11,7 @@ PYTEST_ARGS ?=
 RUNS   ?= 10
 BURNERS ?= 0
 
-.PHONY: demo test test-fast install system-deps lint bench hil-stress clean
+.PHONY: demo test test-fast test-random install system-deps lint bench hil-stress clean
 
 $(VENV)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -33,6 +33,12 @@ test: install system-deps
 # the quick loop: unit and contract tests without the slow ones (about 4 minutes on 2 cores)
 test-fast: install
 	$(PY) -m pytest -m "not slow" tests/unit tests/contract $(PYTEST_ARGS)
+
+# by hand, not part of `make test`: the property tests with fresh random examples (CI runs them
+# derandomized, tests/conftest.py); a failure prints the seed to replay it (--hypothesis-seed=N)
+test-random: install
+	$(PY) -m pytest -p no:cacheprovider --hypothesis-profile=random tests/unit/test_srsfiles.py \
+		tests/unit/test_config_ranges.py tests/robustness/test_config_check_property.py $(PYTEST_ARGS)
 
 lint: install
 	$(VENV)/bin/ruff check opencsi twin hardware studies tests

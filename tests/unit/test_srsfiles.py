@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from opencsi.formats.srsfiles import (
@@ -217,28 +217,16 @@ def test_a_torn_info_file_resynchronises():
 
 
 # ------------------------------------------------------------------------------------ property test
-@st.composite
-def torn_recordings(draw):
-    n_sf = draw(st.integers(1, 5))
-    n_sc = draw(st.sampled_from([1, 3, 17, 130]))
-    tti0 = draw(st.sampled_from([0, 120, 10238]) | st.integers(0, 10239))
-    seed = draw(st.integers(0, 2**32 - 1))
+def torn_recording(
+    n_sf: int, n_sc: int, tti0: int, seed: int, tears: list[tuple[int, str, int, int]]
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A clean ce recording of ``n_sf`` subframes x ``n_sc`` subcarriers from TTI ``tti0``, torn: each tear
+    ``(word position, "delete" | "insert", length in words, source word)`` deletes words there or inserts
+    a fragment of the recording from ``source``. Returns (clean words, torn words, each torn word's
+    origin in the clean words, -1 for an inserted one)."""
     words = np.frombuffer(encode_ce(np.arange(tti0, tti0 + n_sf), _csi(n_sf, n_sc, seed)), "<u4")
-    n_words = words.shape[0]
-    tears = draw(
-        st.lists(
-            st.tuples(
-                st.integers(0, n_words),
-                st.sampled_from(["delete", "insert"]),
-                st.integers(1, 10),
-                st.integers(0, n_words - 1),
-            ),
-            max_size=8,
-        )
-    )
     # apply tears back to front on a list of (word, origin) so each output word knows where it came from
-    origin = np.arange(n_words)
-    out_w, out_o = words.copy(), origin.copy()
+    out_w, out_o = words.copy(), np.arange(words.shape[0])
     for pos, kind, length, src in sorted(tears, reverse=True):
         pos = min(pos, out_w.shape[0])
         if kind == "delete":
@@ -251,8 +239,53 @@ def torn_recordings(draw):
     return words, out_w, out_o
 
 
+@st.composite
+def torn_recordings(draw):
+    n_sf = draw(st.integers(1, 5))
+    n_sc = draw(st.sampled_from([1, 3, 17, 130]))
+    tti0 = draw(st.sampled_from([0, 120, 10238]) | st.integers(0, 10239))
+    seed = draw(st.integers(0, 2**32 - 1))
+    n_words = n_sf * n_sc * L
+    tears = draw(
+        st.lists(
+            st.tuples(
+                st.integers(0, n_words),
+                st.sampled_from(["delete", "insert"]),
+                st.integers(1, 10),
+                st.integers(0, n_words - 1),
+            ),
+            max_size=8,
+        )
+    )
+    return torn_recording(n_sf, n_sc, tti0, seed, tears)
+
+
+#: the case a random run once found (records TTI 120 intact, TTI 121 missing its first word, TTI 122
+#: intact: a made-up TTI-123 record starts on record 120's STOP) and its relatives: the same tear with a
+#: record before, after, at other subcarrier counts, and the TTI 123 that is real
+TEAR_EXAMPLES = [
+    (3, 1, 120, 0, [(L, "delete", 1, 0)]),
+    (4, 1, 119, 0, [(2 * L, "delete", 1, 0)]),
+    (4, 1, 120, 0, [(L, "delete", 1, 0)]),
+    (3, 3, 120, 1, [(3 * L, "delete", 1, 0)]),
+    (3, 1, 122, 2, [(L, "delete", 1, 0)]),
+]
+
+
+@pytest.mark.parametrize("case", TEAR_EXAMPLES)
+def test_the_torn_first_word_between_two_intact_records_keeps_both_of_them(case):
+    words, out_w, out_o = torn_recording(*case)
+    parsed = parse_ce(out_w.tobytes())
+    ref = np.frombuffer(words.tobytes(), "<f4").reshape(-1, L)
+    torn = {pos // L for pos, _, _, _ in case[4]}
+    intact_tti = sorted(int(ref[r, 0]) for r in range(ref.shape[0]) if r not in torn)
+    kept = sorted(int(t) for t in parsed.tti if t != 123 or 123 in intact_tti)
+    assert set(intact_tti) <= set(kept), (intact_tti, parsed.tti.tolist())
+
+
 @settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(torn_recordings())
+@example(torn_recording(*TEAR_EXAMPLES[0]))
 def test_any_recording_torn_at_4_byte_aligned_places_parses_back_to_all_its_intact_records(rec):
     words, out_w, out_o = rec
     # intact: record r's 11 words stand in order, untouched, somewhere in the output

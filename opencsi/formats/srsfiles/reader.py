@@ -53,7 +53,8 @@ _PI_BITS = np.uint32(np.frombuffer(_PI_TOL.tobytes(), dtype="<u4")[0])
 _INF_BITS = np.uint32(0x7F800000)
 _ABS_MASK = np.uint32(0x7FFFFFFF)
 #: of two records sharing a STOP/TTI word, the one whose TTI is further from its neighbours' is dropped
-#: when it is at least this many subframes away (neighbouring records are of the same or the next subframe)
+#: when it is at least this many subframes further than the other's (neighbouring records are of the same
+#: or the next subframe; a difference of one is a lost subframe, which either reading may explain)
 TTI_CONTEXT_MIN = 2
 _CONTEXT_SEARCH = 16
 #: at most this many byte spans are listed in a report's text (all are kept in the arrays)
@@ -536,8 +537,12 @@ def _tti_in_context(tti: np.ndarray, keep: np.ndarray, shared: np.ndarray) -> np
 
     Each member's TTI is compared with the TTIs of the nearest kept records before and after that share
     nothing (circular distance, the smaller of the two). The member further from its context is dropped
-    when it is at least :data:`TTI_CONTEXT_MIN` subframes away: a tear that removes one word makes up a
-    record from the STOP before it, and that record's TTI (123) rarely fits. Returns keep [n] bool.
+    when it is at least :data:`TTI_CONTEXT_MIN` subframes further than the other: a tear that removes one
+    word makes up a record from the STOP before it, and that record's TTI (123) rarely fits. Closer than
+    that the bytes cannot tell (records TTI 122 and TTI 124 with 123's first word torn away read the same
+    as a record 122 that lost its STOP before an intact 123; a lost subframe between 120 and 122 puts
+    both readings one subframe from their context), so both are kept and counted ambiguous: an intact
+    record is never dropped for its neighbour's tear. Returns keep [n] bool.
     """
     n = tti.shape[0]
     i = np.flatnonzero(shared)
@@ -566,8 +571,8 @@ def _tti_in_context(tti: np.ndarray, keep: np.ndarray, shared: np.ndarray) -> np
     i = np.flatnonzero(shared)
     a, b = dist[i], dist[i + 1]
     out = np.ones(n, dtype=bool)
-    out[i[(a > b) & (a >= TTI_CONTEXT_MIN) & (a < big)]] = False
-    out[i[(b > a) & (b >= TTI_CONTEXT_MIN) & (b < big)] + 1] = False
+    out[i[(a - b >= TTI_CONTEXT_MIN) & (a < big)]] = False
+    out[i[(b - a >= TTI_CONTEXT_MIN) & (b < big)] + 1] = False
     return out
 
 
