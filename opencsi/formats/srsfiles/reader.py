@@ -56,7 +56,9 @@ _ABS_MASK = np.uint32(0x7FFFFFFF)
 #: when it is at least this many subframes further than the other's (neighbouring records are of the same
 #: or the next subframe; a difference of one is a lost subframe, which either reading may explain)
 TTI_CONTEXT_MIN = 2
-_CONTEXT_SEARCH = 16
+#: the context of a pair sharing a word is the record next to it on each side (up to two places from a
+#: member): a neighbour further away may have lost subframes in between, so its TTI says nothing
+_CONTEXT_SEARCH = 2
 #: at most this many byte spans are listed in a report's text (all are kept in the arrays)
 _LIST_SPANS = 10
 
@@ -535,8 +537,9 @@ def _tti_circular_distance(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 def _tti_in_context(tti: np.ndarray, keep: np.ndarray, shared: np.ndarray) -> np.ndarray:
     """Settle pairs of records that share a word (``shared[i]``: record i's STOP is record i+1's TTI).
 
-    Each member's TTI is compared with the TTIs of the nearest kept records before and after that share
-    nothing (circular distance, the smaller of the two). The member further from its context is dropped
+    Each member's TTI is compared with the TTIs of the kept records right before and after the pair that
+    share nothing (:data:`_CONTEXT_SEARCH`; circular distance, the smaller of the two; none when both
+    neighbours are themselves suspects). The member further from its context is dropped
     when it is at least :data:`TTI_CONTEXT_MIN` subframes further than the other: a tear that removes one
     word makes up a record from the STOP before it, and that record's TTI (123) rarely fits. Closer than
     that the bytes cannot tell (records TTI 122 and TTI 124 with 123's first word torn away read the same
@@ -555,7 +558,7 @@ def _tti_in_context(tti: np.ndarray, keep: np.ndarray, shared: np.ndarray) -> np
     dq = np.full(cand.shape[0], big, dtype=np.int64)
     found_p = np.zeros(cand.shape[0], dtype=bool)
     found_q = np.zeros(cand.shape[0], dtype=bool)
-    for k in range(1, _CONTEXT_SEARCH + 1):  # nearest context record up to 16 records away on each side
+    for k in range(1, _CONTEXT_SEARCH + 1):  # the context record next to the pair on each side
         j = cand - k
         okp = ~found_p & (j >= 0)
         okp[okp] = ~bad[j[okp]]
