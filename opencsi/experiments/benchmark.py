@@ -40,6 +40,8 @@ class SplitChoice:
     label: str
     experiment: str
     protocol: Any = None
+    #: how the command line named it (``NAME[:ARG]``): a plug-in is called in a worker by it
+    spec: str | None = None
 
 
 def parse_split(text: str) -> SplitChoice:
@@ -52,7 +54,7 @@ def parse_split(text: str) -> SplitChoice:
         raise ConfigError(
             f"--split {text!r}: {protocol.name} needs {protocol.takes_arg}, e.g. {protocol.name}:50"
         )
-    return SplitChoice(protocol.label, protocol.name, protocol)
+    return SplitChoice(protocol.label, protocol.name, protocol, text)
 
 
 def parse_map(text: str) -> tuple[str, Path]:
@@ -137,7 +139,7 @@ def plan_tasks(
             "splits": {},
         }
         for sp in splits:
-            planned = plan_splits(sp.protocol, locs, sc, sha=fs.sha256)
+            planned = plan_splits(sp.protocol, locs, sc, sha=fs.sha256, spec=sp.spec, budget_s=budget_s)
             if not planned:
                 log.warning("map %s: split %s does not fit this map; skipped", map_name, sp.label)
                 plan["skipped"].append({"map": map_name, "split": sp.label})

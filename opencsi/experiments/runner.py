@@ -138,11 +138,26 @@ class PlannedSplit:
     lr: float
 
 
-def plan_splits(experiment: Any, locs, scale: Scale, sha: str = "") -> list[PlannedSplit]:
+def plan_splits(
+    experiment: Any,
+    locs,
+    scale: Scale,
+    sha: str = "",
+    *,
+    spec: str | None = None,
+    budget_s: float | None = None,
+) -> list[PlannedSplit]:
     """The splits of an experiment (a split spec, ``NAME[:ARG]``, or a protocol) at a scale, each with
-    the lr its protocol gives it."""
+    the lr its protocol gives it, checked at the seam; a plug-in protocol is called in a sandboxed worker
+    (:func:`opencsi.experiments.isolation.protocol_splits`; ``spec``: how the run named a protocol given
+    built, ``budget_s`` its time limit)."""
+    from opencsi.experiments.isolation import protocol_splits
+
     protocol = split_protocol(experiment)
-    return [PlannedSplit(sp, protocol.lr(sp)) for sp in protocol.splits(locs, scale, sha=sha)]
+    if spec is None and isinstance(experiment, str):
+        spec = experiment
+    got = protocol_splits(protocol, locs, scale, sha, spec=spec, budget_s=budget_s)
+    return [PlannedSplit(sp, lr) for sp, lr in got]
 
 
 def split_protocol(experiment: Any) -> S.SplitProtocol:
@@ -212,6 +227,7 @@ def run_experiment(
 
     sc = SCALES[scale]
     protocol = split_protocol(experiment)
+    split_text = experiment if isinstance(experiment, str) else None
     experiment = protocol.label
     texts = list(methods or sc.methods)
     if not any(parse_method(t)[0] == "centroid" for t in texts):
@@ -229,7 +245,7 @@ def run_experiment(
         (out / sub).mkdir(parents=True, exist_ok=True)
     fs = load_features(features)
     locs = fs.locations()
-    planned = plan_splits(protocol, locs, sc, sha=fs.sha256)
+    planned = plan_splits(protocol, locs, sc, sha=fs.sha256, spec=split_text, budget_s=budget_s)
     if not planned:
         from opencsi.errors import OpenCSIError
 

@@ -18,6 +18,8 @@ from typing import Any, ClassVar
 
 import numpy as np
 
+from opencsi.core.atomic import atomic_write_json
+
 #: the learning rate of the paper's networks on a split its protocol says nothing about: the paper's
 #: random TP's (docs/reference.md §1.4)
 SPLIT_DEFAULT_LR = 1e-2
@@ -69,6 +71,17 @@ class SplitProtocol(abc.ABC):
         return int(scale.seeds)
 
 
+def _location_ids(name: str, part: str, ids: Any) -> np.ndarray:
+    """``ids`` as int64 location ids, or a ValueError for values that are not whole numbers (a float
+    id such as 3.5 would otherwise be cut to 3 and name another location)."""
+    a = np.asarray(ids)
+    if a.size and a.dtype.kind not in "iu":
+        whole = a.dtype.kind == "f" and bool(np.all(np.isfinite(a) & (a == np.round(a))))
+        if not whole:
+            raise ValueError(f"split {name}: {part} holds {a.dtype} values that are not location ids")
+    return a.astype(np.int64).reshape(-1)
+
+
 @dataclass(frozen=True)
 class Split:
     """One split of a map's locations.
@@ -96,7 +109,7 @@ class Split:
 
     def __post_init__(self) -> None:
         for k in ("train", "val", "test"):
-            object.__setattr__(self, k, np.sort(np.asarray(getattr(self, k), dtype=np.int64)))
+            object.__setattr__(self, k, np.sort(_location_ids(self.name, k, getattr(self, k))))
         if (
             np.intersect1d(self.train, self.test).size
             or np.intersect1d(self.train, self.val).size
@@ -147,7 +160,7 @@ class Split:
     def save(self, directory: str | os.PathLike) -> Path:
         p = Path(directory) / f"{self.name}.json"
         p.parent.mkdir(parents=True, exist_ok=True)
-        p.write_text(json.dumps(self.to_json()))
+        atomic_write_json(p, self.to_json(), indent=None)
         return p
 
     @classmethod

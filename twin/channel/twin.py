@@ -111,6 +111,36 @@ def image_source_model(cfg: ChannelConfig):
     return ImageSourceModel(room_for_config(cfg), cfg, **dict(cfg.params))
 
 
+class ChannelModelError(ConfigError):
+    """A channel model's answer that is not a channel: wrong shape, real or non-numeric values, NaN or inf."""
+
+
+def _model_name(model) -> str:
+    return f"channel model {type(model).__module__}:{type(model).__qualname__}"
+
+
+def checked_response(model, h, shape: tuple[int, int, int]) -> np.ndarray:
+    """A model's ``frequency_response`` as complex64 ``shape`` (``[L, ports, K]``), or a
+    :class:`ChannelModelError` naming the model and what is wrong (a store of NaN amplitudes, or of a
+    real-valued "channel" with no phase, is never written)."""
+    name = _model_name(model)
+    a = np.asarray(h)
+    if a.dtype.kind != "c":
+        raise ChannelModelError(
+            f"{name}: frequency_response returned {a.dtype} values, not complex (a response has a phase)"
+        )
+    if a.shape != shape:
+        raise ChannelModelError(f"{name}: frequency_response returned shape {a.shape}, expected {shape}")
+    bad = ~np.isfinite(a)
+    if bad.any():
+        at = np.argwhere(bad)[0].tolist()
+        raise ChannelModelError(
+            f"{name}: frequency_response returned {int(bad.sum())} NaN or inf value(s), first at [L, port, "
+            f"K] = {at}"
+        )
+    return a.astype(np.complex64, copy=False)
+
+
 class ChannelTwin:
     """The channel of one configuration and seed.
 
@@ -175,9 +205,18 @@ class ChannelTwin:
     def response(
         self, positions_m: np.ndarray, f_offset_hz: np.ndarray, times_s: np.ndarray | None = None
     ) -> np.ndarray:
-        """``[L, ports, K]`` complex64 true channel of the model at ``[L, 2|3]`` positions."""
-        h = self.model.frequency_response(self.antenna_positions(positions_m), f_offset_hz, times_s)
-        return np.asarray(h, dtype=np.complex64)
+        """``[L, ports, K]`` complex64 true channel of the model at ``[L, 2|3]`` positions, checked at the
+        seam (:func:`checked_response`)."""
+        p = self.antenna_positions(positions_m)
+        try:
+            h = self.model.frequency_response(p, f_offset_hz, times_s)
+        except SystemExit as exc:  # a plug-in that exits must not end the run with its code and no word
+            raise ChannelModelError(
+                f"{_model_name(self.model)}: frequency_response called sys.exit({exc.code!r}); a channel "
+                "model must return or raise"
+            ) from None
+        shape = (p.shape[0], int(getattr(self.model, "n_ports", 4)), int(np.shape(f_offset_hz)[0]))
+        return checked_response(self.model, h, shape)
 
     def pilot_channel(self, positions_m: np.ndarray, times_s: np.ndarray | None = None) -> np.ndarray:
         """``[L, 4, 400]`` complex64 true channel at the pilot subcarriers (no noise, no impairments)."""
