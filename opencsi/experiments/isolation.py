@@ -18,7 +18,16 @@ import numpy as np
 from opencsi.core.sandbox import limit_for, run_isolated
 from opencsi.errors import OpenCSIError
 
-__all__ = ["SplitPluginError", "check_splits", "protocol_splits"]
+__all__ = ["PLUGIN_PRELOAD", "SplitPluginError", "check_splits", "protocol_splits"]
+
+#: what the experiments' plug-in workers need, imported once by the workers' server (the first
+#: sandboxed call of a process starts it; :func:`opencsi.core.sandbox.run_isolated`)
+PLUGIN_PRELOAD = (
+    "opencsi.registry",
+    "opencsi.experiments.splits",
+    "opencsi.experiments.tasks",
+    "opencsi.localization.train",
+)
 
 
 class SplitPluginError(OpenCSIError):
@@ -103,8 +112,9 @@ def protocol_splits(
     if spec is not None and not plugins.is_builtin("split", split_spec(spec)[0]):
         label = f"split plug-in {protocol.label!r} ({spec})"
         try:
+            job = (spec, locs, scale, sha, label)
             got = run_isolated(
-                _in_worker, (spec, locs, scale, sha, label), label=label, limit_s=limit_for(budget_s)
+                _in_worker, job, label=label, limit_s=limit_for(budget_s), preload=PLUGIN_PRELOAD
             )
         except PluginFailure as exc:
             raise SplitPluginError(str(exc)) from None

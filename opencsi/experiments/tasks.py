@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 
 from opencsi.core.sandbox import PluginFailure, limit_for, plugin_starts, run_isolated
+from opencsi.experiments.isolation import PLUGIN_PRELOAD
 
 log = logging.getLogger(__name__)
 
@@ -443,10 +444,6 @@ def _run_task_caught(task: dict[str, Any]) -> dict[str, Any]:
         return _failure(task, exc)
 
 
-#: what a plug-in task's worker needs, imported once by the workers' server (opencsi.core.sandbox)
-_PRELOAD = ("opencsi.experiments.tasks", "opencsi.registry", "opencsi.localization.train")
-
-
 def is_plugin_task(task: dict[str, Any]) -> bool:
     """Whether the task's method is a user's plug-in (a file, a module or an entry point), not a built-in."""
     from opencsi.parts import plugins
@@ -466,6 +463,6 @@ def run_task_safe(task: dict[str, Any]) -> dict[str, Any]:
     label = f"localizer plug-in {task['method']!r} ({spec})"
     try:
         limit_s = limit_for(task.get("budget_s"))
-        return run_isolated(_run_task_caught, task, label=label, limit_s=limit_s, preload=_PRELOAD)
+        return run_isolated(_run_task_caught, task, label=label, limit_s=limit_s, preload=PLUGIN_PRELOAD)
     except PluginFailure as exc:
         return _failure(task, exc)

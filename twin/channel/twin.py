@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import dataclasses
 import logging
+import sys
 from collections.abc import Iterator
 from dataclasses import dataclass
 
@@ -116,7 +117,12 @@ class ChannelModelError(ConfigError):
 
 
 def _model_name(model) -> str:
-    return f"channel model {type(model).__module__}:{type(model).__qualname__}"
+    """``channel model FILE:Class`` for a plug-in loaded from a file, ``module:Class`` otherwise."""
+    cls = type(model)
+    where = cls.__module__
+    if not where.startswith("opencsi."):
+        where = getattr(sys.modules.get(where), "__file__", None) or where
+    return f"channel model {where}:{cls.__qualname__}"
 
 
 def checked_response(model, h, shape: tuple[int, int, int]) -> np.ndarray:
