@@ -61,7 +61,7 @@ class Stubborn(Base):
                 pass
 '''
 
-SPLITS = '''
+SPLITS = """
 import ctypes, os, sys, time
 
 import numpy as np
@@ -134,9 +134,9 @@ class Foreign(Good):
 class EmptyTest(Good):
     def splits(self, locs, scale, sha=""):
         return [_split(locs, locs.ids, locs.ids[:0])]
-'''
+"""
 
-CHANNELS = '''
+CHANNELS = """
 import numpy as np
 
 from opencsi.twin.channel.model import ImageSourceModel
@@ -157,7 +157,7 @@ class Real(ImageSourceModel):
 class Exits(ImageSourceModel):
     def frequency_response(self, positions_m, f_offset_hz, times_s=None):
         raise SystemExit(0)
-'''
+"""
 
 
 def test_localizer_plugins_that_exit_crash_or_hang_fail_alone_and_the_board_keeps_the_rest(
