@@ -29,6 +29,8 @@ from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import IO, Any
 
+from opencsi.errors import OpenCSIError
+
 log = logging.getLogger(__name__)
 
 __all__ = [
@@ -51,7 +53,7 @@ __all__ = [
 Check = Callable[[Path], None]
 
 
-class UnreadableFile(ValueError):
+class UnreadableFile(OpenCSIError, ValueError):
     """A file that is missing, empty, torn or not of its schema (the message names the path and why)."""
 
 
@@ -103,8 +105,8 @@ def commit(tmp: str | os.PathLike, path: str | os.PathLike, check: Check | None 
             except Exception as exc:
                 raise UnreadableFile(
                     f"{path}: the file just written does not read back ({type(exc).__name__}: "
-                    f"{str(exc).splitlines()[0] if str(exc) else ''}); the disk may be full; "
-                    "the previous file, if any, is kept"
+                    f"{str(exc).splitlines()[0] if str(exc) else ''}; {_free(path.parent)}); the previous "
+                    "file, if any, is kept"
                 ) from None
         os.replace(tmp, path)
     except BaseException:
@@ -112,6 +114,16 @@ def commit(tmp: str | os.PathLike, path: str | os.PathLike, check: Check | None 
         raise
     fsync_dir(path.parent)
     return path
+
+
+def _free(folder: Path) -> str:
+    """How much room the folder's file system has left, in words (a check that fails on a full disk)."""
+    try:
+        st = os.statvfs(folder)
+    except OSError:
+        return "free space unknown"
+    free = st.f_bavail * st.f_frsize
+    return f"{free // 1024} KiB free on its disk: full?" if free < (1 << 20) else f"{free >> 20} MiB free"
 
 
 @contextlib.contextmanager

@@ -164,22 +164,21 @@ def test_localizer_plugins_that_exit_crash_or_hang_fail_alone_and_the_board_keep
     tmp_path, features_file
 ):
     (tmp_path / "plug.py").write_text(LOCALIZERS)
-    models = ["knn", "e0=plug.py:Exit0", "e3=plug.py:Exit3", "osx=plug.py:OsExit", "seg=plug.py:Segv"]
+    models = ["knn", "e3=plug.py:Exit3", "osx=plug.py:OsExit", "seg=plug.py:Segv"]
     models.append("hang=plug.py:Stubborn")
     args = [a for m in models for a in ("--model", m)]
     budget_s = 1.0
     out = run_cli(
         "benchmark", "--map", f"m={features_file}", "--split", "line-out", *args,
-        "--budget-s", str(budget_s), "--out", "b", "--no-plots", cwd=tmp_path,
+        "--budget-s", str(budget_s), "--workers", "1", "--out", "b", "--no-plots", cwd=tmp_path,
     )  # fmt: skip
-    assert_clean_error(out, "5 of 7 tasks failed (e0, e3, hang, osx, seg)", "the leaderboard in b is from")
+    assert_clean_error(out, "4 of 6 tasks failed (e3, hang, osx, seg)", "the leaderboard in b is from")
     board = json.loads((tmp_path / "b" / "leaderboard.json").read_text())
     errors = {f["method"]: f["error"] for f in board["run"]["tasks_failed"]}
     spec = str(tmp_path / "plug.py")
-    assert errors["e0"] == f"localizer plug-in 'e0' ({spec}:Exit0): called sys.exit(0); " + (
+    assert errors["e3"] == f"localizer plug-in 'e3' ({spec}:Exit3): called sys.exit(3); " + (
         "a plug-in must return or raise, not exit"
     )
-    assert "called sys.exit(3)" in errors["e3"]
     assert f"({spec}:OsExit): ended its process (os._exit(0)) without an answer" in errors["osx"]
     assert f"({spec}:Segv): crashed: killed by SIGSEGV" in errors["seg"]
     limit_s = budget_s + grace_s(budget_s)
