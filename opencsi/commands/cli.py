@@ -116,7 +116,7 @@ def _check_outputs(args: argparse.Namespace) -> dict[str, list[Path]]:
     """Refuse an output that is, or lies inside, one of the command's inputs (the module's ``INPUTS`` and
     ``OUTPUTS``), or that cannot be written (``FILE_OUTPUTS``, ``DIR_OUTPUTS``), before the command does
     any work. Returns the outputs, label -> paths."""
-    from opencsi.commands.outputs import check_output_paths, check_outputs, paths_of
+    from opencsi.commands.outputs import check_output_paths, check_outputs, check_special_paths, paths_of
 
     mod, parser = args._module, args._parser
 
@@ -124,7 +124,9 @@ def _check_outputs(args: argparse.Namespace) -> dict[str, list[Path]]:
         return {_label(parser, d): paths_of(getattr(args, d, None)) for d in dests}
 
     outputs = named(getattr(mod, "OUTPUTS", ()))
-    check_outputs(outputs, named(getattr(mod, "INPUTS", ())))
+    inputs = named(getattr(mod, "INPUTS", ()))
+    check_special_paths(inputs, outputs)
+    check_outputs(outputs, inputs)
     kinds = {
         **{_label(parser, d): "file" for d in getattr(mod, "FILE_OUTPUTS", ())},
         **{_label(parser, d): "dir" for d in getattr(mod, "DIR_OUTPUTS", ())},

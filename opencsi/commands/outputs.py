@@ -21,7 +21,14 @@ from typing import Any
 
 from opencsi.errors import OpenCSIError
 
-__all__ = ["OutputOnInputError", "OutputPathError", "check_output_paths", "check_outputs", "paths_of"]
+__all__ = [
+    "OutputOnInputError",
+    "OutputPathError",
+    "check_output_paths",
+    "check_outputs",
+    "check_special_paths",
+    "paths_of",
+]
 
 
 class OutputOnInputError(OpenCSIError):
@@ -89,6 +96,39 @@ def _nearest_existing(path: Path) -> Path:
     while not p.exists() and p != p.parent:
         p = p.parent
     return p
+
+
+def _special(path: Path) -> str | None:
+    """What a path that exists is when it is neither a regular file nor a folder (a FIFO, a device)."""
+    import stat
+
+    try:
+        mode = path.stat().st_mode
+    except OSError:
+        return None
+    for test, kind in (
+        (stat.S_ISFIFO, "a FIFO (named pipe)"),
+        (stat.S_ISCHR, "a character device"),
+        (stat.S_ISBLK, "a block device"),
+        (stat.S_ISSOCK, "a socket"),
+    ):
+        if test(mode):
+            return kind
+    return None
+
+
+def check_special_paths(inputs: Mapping[str, Iterable[Path]], outputs: Mapping[str, Iterable[Path]]) -> None:
+    """Raise :class:`OutputPathError` at once for an input or an output that is a FIFO, a device or a
+    socket: reading one blocks for ever or never ends (``/dev/zero``), and a file written there is
+    lost."""
+    for role, named in (("input", inputs), ("output", outputs)):
+        for name, paths in named.items():
+            for p in paths:
+                kind = _special(p)
+                if kind:
+                    raise OutputPathError(
+                        f"{name} {p}: is {kind}, not a regular file or folder; an {role} must be one"
+                    )
 
 
 def check_output_paths(outputs: Mapping[str, Iterable[Path]], kinds: Mapping[str, str]) -> None:

@@ -18,7 +18,6 @@ import difflib
 import importlib
 import math
 import os
-import tomllib
 import types
 import typing
 from collections.abc import Mapping
@@ -598,21 +597,9 @@ def parse_config(data: Mapping[str, Any], source: str = "<config>") -> Config:
 
 
 def _read_toml(path: Path) -> dict[str, Any]:
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise ConfigError(f"{path}: no such config file") from None
-    except UnicodeDecodeError as exc:
-        raise ConfigError(
-            f"{path}: not UTF-8 text (byte 0x{exc.object[exc.start]:02x} at offset {exc.start}); a TOML file "
-            "is UTF-8"
-        ) from None
-    except OSError as exc:
-        raise ConfigError(f"{path}: cannot read: {exc.strerror}") from None
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{path}: not valid TOML: {exc}") from None
+    from opencsi.core.door import loads_toml, read_text
+
+    data = loads_toml(read_text(path, "config file"), path)
     floor = data.get("floor")
     if isinstance(floor, dict) and isinstance(floor.get("image"), str) and floor["image"]:
         image = Path(floor["image"]).expanduser()

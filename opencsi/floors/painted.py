@@ -52,6 +52,39 @@ MAX_WIDTH_M = 0.1
 POINT_SPACING_M = 0.004
 
 
+#: the most pixels a floor image may have: 64 megapixels, an 8 m x 8 m floor at 1 mm a pixel (256 MB as
+#: float32 reflectance); a larger one is refused from its header, before it is decoded
+MAX_FLOOR_PIXELS = 64_000_000
+
+
+def _check_image_size(p: Path) -> None:
+    """Read the image's size from its header (Pillow opens lazily: no pixel is decoded) and refuse one of
+    more than :data:`MAX_FLOOR_PIXELS`; an image Pillow cannot size is left to OpenCV to judge."""
+    import warnings
+
+    from opencsi.core.door import check_input
+
+    check_input(p, "floor image")
+    try:
+        from PIL import Image
+    except ImportError:  # pragma: no cover - Pillow comes with matplotlib
+        return
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # Pillow's DecompressionBombWarning: the check below says it
+        try:
+            with Image.open(p) as im:
+                w, h = im.size
+        except Image.DecompressionBombError as exc:
+            raise ConfigError(f"{p}: {exc}; a floor image has at most {MAX_FLOOR_PIXELS} pixels") from None
+        except Exception:
+            return
+    if w * h > MAX_FLOOR_PIXELS:
+        raise ConfigError(
+            f"{p}: a {w} x {h} image ({w * h} pixels), more than the {MAX_FLOOR_PIXELS} a floor image may "
+            "have; scale it down"
+        )
+
+
 def read_reflectance(path: str | Path) -> np.ndarray:
     """The image at ``path`` as reflectance: ``[rows, cols]`` float32 in 0..1, row 0 the image's top.
 
@@ -63,6 +96,7 @@ def read_reflectance(path: str | Path) -> np.ndarray:
     p = Path(path)
     if not p.is_file():
         raise ConfigError(f"{p}: no such floor image")
+    _check_image_size(p)
     img = cv2.imread(str(p), cv2.IMREAD_UNCHANGED)
     if img is None:
         raise ConfigError(f"{p}: not an image OpenCV can read (a PNG, 8-bit grey or RGB)")

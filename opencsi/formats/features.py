@@ -254,6 +254,31 @@ def write_features(
     return Path(path)
 
 
+#: the largest |coordinate| a stored position may have: 1 km. A room is metres across (the paper's area is
+#: under 4 m); a larger value is a unit error or damage, and its squares overflow
+MAX_POSITION_M = 1000.0
+#: what each dataset must hold: numpy dtype kinds (float; signed or unsigned integer)
+_KINDS = {
+    "features": "f",
+    "position_m": "f",
+    "true_position_m": "f",
+    "location_id": "iu",
+    "snapshot_id": "iu",
+}
+
+
+def check_positions(path: str | os.PathLike, dataset: str, a: np.ndarray, first_row: int = 0) -> None:
+    """Raise :class:`FormatError` naming the file, dataset and row of a (finite) position beyond
+    :data:`MAX_POSITION_M`."""
+    big = ~(np.abs(a) <= MAX_POSITION_M).all(axis=1) if a.size else np.zeros(0, bool)
+    if big.any():
+        r = int(np.argmax(big))
+        raise FormatError(
+            f"{path}: /{dataset} row {first_row + r} is {a[r].tolist()} m, beyond +-{MAX_POSITION_M:g} m "
+            f"({int(big.sum())} such rows): a unit error or a damaged file"
+        )
+
+
 class FeaturesFile(Closeable):
     """An open features file for row-range reads. ``len()`` is the row count; use as a context manager."""
 
@@ -294,6 +319,17 @@ class FeaturesFile(Closeable):
                 f"{self.path}: incomplete features file (attribute complete=0): "
                 "the run that wrote it did not finish; run it again"
             )
+        schema = f.attrs.get("schema", SCHEMA)
+        schema = schema.decode() if isinstance(schema, bytes) else str(schema)
+        if schema != SCHEMA:
+            raise FormatError(
+                f"{self.path}: schema {schema!r}; this version of opencsi reads {SCHEMA!r} (a newer version "
+                "wrote it, or it is another kind of file)"
+            )
+        for k, kinds in _KINDS.items():
+            if k in f and f[k].dtype.kind not in kinds:
+                want = "floating point" if kinds == "f" else "integer"
+                raise FormatError(f"{self.path}: /{k} is stored as {f[k].dtype}, expected {want} values")
         n = f["features"].shape[0]
         if f["features"].shape[1:] != FEATURE_SHAPE:
             raise FormatError(
@@ -353,10 +389,12 @@ class FeaturesFile(Closeable):
         # numbers are checked at the door: a NaN here would surface as a method "that did not learn"
         check_finite(self.path, "features", out.features, start, exact=doubt["features"])
         check_finite(self.path, "position_m", out.position_m, start, exact=doubt["position_m"])
+        check_positions(self.path, "position_m", out.position_m, start)
         if out.true_position_m is not None:
             check_finite(
                 self.path, "true_position_m", out.true_position_m, start, exact=doubt["true_position_m"]
             )
+            check_positions(self.path, "true_position_m", out.true_position_m, start)
         return out
 
     def read_column(self, name: str) -> np.ndarray:

@@ -301,6 +301,7 @@ class ReleaseReader(Closeable):
                 )
             amp, ph = _split_values(v.reshape(k * P, 2 * N_PORTS), self.cols.layout)
             pos = _take(yv, self.cols.y_cols, np.float64)
+            _check_values(self.path, a, P, amp.reshape(k, P * N_PORTS), ph.reshape(k, P * N_PORTS), pos)
             yield ReleaseChunk(
                 amplitude=np.ascontiguousarray(amp.reshape(k, P, N_PORTS).transpose(0, 2, 1)),
                 phase=np.ascontiguousarray(ph.reshape(k, P, N_PORTS).transpose(0, 2, 1)),
@@ -311,6 +312,33 @@ class ReleaseReader(Closeable):
 
     def _close(self) -> None:
         self._h5.close()
+
+
+#: the largest |coordinate| of a release position: 1 km in the file's centimetres
+_MAX_POSITION_CM = 1e5
+#: the largest |value| of an amplitude or (sanitised, unwrapped) phase: a float32 whose square is above
+#: float32's largest (3.4e38) is infinite in every sum of powers; 1e15 keeps sums of thousands finite
+_MAX_VALUE = 1e15
+
+
+def _check_values(path: Path, first: int, P: int, amp: np.ndarray, ph: np.ndarray, pos: np.ndarray) -> None:
+    """Raise :class:`FormatError` naming the snapshot and its ``/X`` rows for a value the layout cannot
+    hold: NaN or inf, a magnitude over :data:`_MAX_VALUE`, a negative amplitude, a position that is not
+    finite or beyond 1 km."""
+    with np.errstate(invalid="ignore"):
+        huge = ~(np.abs(amp) <= _MAX_VALUE).all(axis=1) | ~(np.abs(ph) <= _MAX_VALUE).all(axis=1)
+        checks = (
+            (huge, f"an amplitude or phase that is NaN, inf or beyond {_MAX_VALUE:g}"),
+            ((amp < 0).any(axis=1), "a negative amplitude"),
+            (~(np.abs(pos) <= _MAX_POSITION_CM).all(axis=1), "a position (y) not finite or beyond 1 km"),
+        )
+    for bad, what in checks:
+        if bad.any():
+            s = first + int(np.argmax(bad))
+            raise FormatError(
+                f"{path}: snapshot {s} (/X rows {s * P}..{s * P + P - 1}, /y row {s}) holds {what} "
+                f"({int(bad.sum())} snapshots of this chunk); the file is damaged or not the release"
+            )
 
 
 def import_release(

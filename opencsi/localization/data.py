@@ -36,6 +36,31 @@ def file_sha256(path: str | os.PathLike, chunk_bytes: int = 1 << 20) -> str:
     return h.hexdigest()
 
 
+#: how far apart two rows of one location may put it: 1 mm (the rows of a stop share its position)
+POSITION_SPREAD_M = 1e-3
+
+
+def _check_one_position_per_location(path: Path, location_id: np.ndarray, position_m: np.ndarray) -> None:
+    """Raise :class:`~opencsi.errors.FormatError` when the rows of a location disagree on its position
+    (a jump: a damaged or mislabelled file), naming the location and the two extremes."""
+    from opencsi.errors import FormatError
+
+    if location_id.size == 0:
+        return
+    order = np.argsort(location_id, kind="stable")
+    loc, pos = location_id[order], position_m[order]
+    starts = np.flatnonzero(np.r_[True, loc[1:] != loc[:-1]])
+    spread = np.maximum.reduceat(pos, starts, axis=0) - np.minimum.reduceat(pos, starts, axis=0)
+    bad = np.flatnonzero(spread.max(axis=1) > POSITION_SPREAD_M)
+    if bad.size:
+        i = int(bad[0])
+        rows = pos[starts[i] : (starts[i + 1] if i + 1 < starts.size else pos.shape[0])]
+        raise FormatError(
+            f"{path}: location {int(loc[starts[i]])} has rows at {rows.min(axis=0).tolist()} and "
+            f"{rows.max(axis=0).tolist()} m ({bad.size} such locations): one location, one position"
+        )
+
+
 def load_features(path: str | os.PathLike) -> FeatureSet:
     """Read a features file with :func:`opencsi.formats.features.read_features` (the features reader: it
     checks the datasets, shapes and the ``complete`` flag) and record its path and SHA-256.
@@ -48,6 +73,7 @@ def load_features(path: str | os.PathLike) -> FeatureSet:
 
     path = Path(path)
     f = read_features(path)
+    _check_one_position_per_location(path, np.asarray(f.location_id), np.asarray(f.position_m))
     return replace(
         f,
         features=np.ascontiguousarray(f.features, dtype=np.float32),

@@ -198,19 +198,10 @@ def parse_param(text: str) -> tuple[str, str, Any]:
 def localizer_tables(path: str | Path) -> dict[str, MethodChoice]:
     """The ``[localizer.NAME]`` tables of a TOML file: ``kind`` (optional) is the spec (default
     ``NAME``; a relative file path is taken from the file's folder), every other key a parameter."""
-    import tomllib
+    from opencsi.core.door import loads_toml, read_text
 
     path = Path(path)
-    try:
-        raw = tomllib.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise plugins.PluginError(f"{path}: no such file") from None
-    except UnicodeDecodeError as exc:
-        raise plugins.PluginError(
-            f"{path}: not UTF-8 text (offset {exc.start}); a TOML file is UTF-8"
-        ) from None
-    except tomllib.TOMLDecodeError as exc:
-        raise plugins.PluginError(f"{path}: not valid TOML: {exc}") from None
+    raw = loads_toml(read_text(path, "localizer table file"), path)
     tables = raw.get("localizer", {})
     if not isinstance(tables, dict):
         raise plugins.PluginError(f"{path}: localizer: expected tables [localizer.NAME]")

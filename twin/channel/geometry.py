@@ -310,14 +310,10 @@ def load_room(name_or_path: str | Path, base_dir: Path | str | None = None) -> R
     Raises:
         ConfigError: the file is missing or a key is wrong; the message names the file and key.
     """
+    from opencsi.core.door import loads_toml, read_text
+
     path = room_path(name_or_path, base_dir)
-    with path.open("rb") as fh:
-        try:
-            doc = tomllib.load(fh)
-        except tomllib.TOMLDecodeError as exc:
-            raise ConfigError(f"{path}: not valid TOML: {exc}") from None
-        except UnicodeDecodeError as exc:
-            raise ConfigError(f"{path}: not UTF-8 text (offset {exc.start}); a TOML file is UTF-8") from None
+    doc = loads_toml(read_text(path, "room file"), path)
     where = str(path)
     _check_room_keys(doc, where)
     try:

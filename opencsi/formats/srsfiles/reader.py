@@ -10,6 +10,7 @@ from collections.abc import Callable
 
 import numpy as np
 
+from opencsi.core.door import check_input, memory_bytes
 from opencsi.errors import FormatError
 from opencsi.formats.srsfiles.layout import (
     CE_RECORD_FLOATS,
@@ -192,6 +193,8 @@ def _as_words_and_bytes(data: Source) -> tuple[np.ndarray, int, str, np.ndarray]
     """:func:`_as_words` and the input's bytes (uint8, the trailing ones included)."""
     if isinstance(data, str | os.PathLike):
         path = os.fspath(data)
+        mem = memory_bytes()
+        check_input(path, "srsLTE recording", max_bytes=mem // _MEMORY_SHARE if mem else None)
         try:
             raw = np.fromfile(path, dtype=np.uint8)
         except OSError as exc:
@@ -209,6 +212,9 @@ def _as_words_and_bytes(data: Source) -> tuple[np.ndarray, int, str, np.ndarray]
     return words, n_bytes, name, raw
 
 
+#: a recording is read whole; its parse holds about three more arrays of its size (candidate windows,
+#: checks, records), so a file over a quarter of the machine's memory is refused before it is read
+_MEMORY_SHARE = 4
 #: rows per block of the structure check: small enough for the column passes to stay in cache
 _CHECK_BLOCK = 16384
 
