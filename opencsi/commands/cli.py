@@ -13,6 +13,7 @@ import logging
 import os
 import re
 import sys
+import warnings
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -150,6 +151,23 @@ def _run_locked(args: argparse.Namespace) -> int:
         return int(args._module.run(args) or 0)
 
 
+def one_line(text: str) -> str:
+    """An error message on one line: its lines joined by "; " (a message never spans lines)."""
+    return "; ".join(part.strip() for part in text.splitlines() if part.strip())
+
+
+def _warnings_to_debug_log() -> None:
+    """Send Python warnings (numpy's "invalid value encountered", a library's deprecations) to the debug
+    log instead of the terminal: what a user must know is an error or a logged warning of this project's
+    own, one line each; ``-vv`` shows the rest."""
+    log = logging.getLogger("opencsi.warnings")
+
+    def show(message, category, filename, lineno, file=None, line=None) -> None:
+        log.debug("%s:%s: %s: %s", filename, lineno, category.__name__, message)
+
+    warnings.showwarning = show
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
@@ -161,11 +179,20 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.print_help()
         return EXIT_USAGE
     outputs: dict[str, list[Path]] = {}
+    _warnings_to_debug_log()
     try:
         outputs = _check_outputs(args)
         return _run_locked(args)
     except OpenCSIError as exc:
-        print(f"opencsi {args.command}: error: {exc}", file=sys.stderr)
+        print(f"opencsi {args.command}: error: {one_line(str(exc))}", file=sys.stderr)
+        return EXIT_USAGE
+    except MemoryError:
+        logging.getLogger(__name__).debug("the fault's traceback", exc_info=True)
+        print(
+            f"opencsi {args.command}: error: out of memory; the input is larger than this machine can hold "
+            "(a smaller input, or a machine with more memory)",
+            file=sys.stderr,
+        )
         return EXIT_USAGE
     except KeyboardInterrupt:
         print(f"opencsi {args.command}: interrupted", file=sys.stderr)
@@ -176,7 +203,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             raise
         logging.getLogger(__name__).debug("the fault's traceback", exc_info=True)
         written = next((f"{name} {ps[0]}" for name, ps in outputs.items() if ps), None)
-        print(f"opencsi {args.command}: error: {describe_os_error(fault, written)}", file=sys.stderr)
+        reason = one_line(describe_os_error(fault, written))
+        print(f"opencsi {args.command}: error: {reason}", file=sys.stderr)
         return EXIT_USAGE
 
 

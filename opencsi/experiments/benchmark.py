@@ -86,13 +86,35 @@ def features_for_map(name: str, path: Path, out: Path) -> Path:
             f"--map {name}={path}: neither a features file nor a radio map store (schema {schema!r})"
         )
     target = out / "maps" / f"{name}.features.h5"
-    if not target.exists():
+    if not _features_of_source(target, path):
         from opencsi.preprocessing import preprocess_store
 
         target.parent.mkdir(parents=True, exist_ok=True)
         log.info("map %s: preprocessing %s -> %s", name, path, target)
         preprocess_store(path, target)
     return target
+
+
+def _features_of_source(features: Path, store: Path) -> bool:
+    """Whether ``features`` exists and was made from ``store`` as it is now (the SHA-256 its provenance
+    records): a store replaced under an existing output folder is preprocessed again, never benchmarked
+    on the old store's cached features."""
+    if not features.exists():
+        return False
+    from opencsi.formats._io import sha256_file
+    from opencsi.formats.features import FeaturesFile
+
+    try:
+        with FeaturesFile(features) as ff:
+            recorded = ff.provenance.get("source_sha256")
+    except OpenCSIError:
+        recorded = None
+    if recorded and recorded == sha256_file(store):
+        return True
+    log.warning(
+        "%s: made from another version of %s (or unreadable); preprocessing the store again", features, store
+    )
+    return False
 
 
 def plan_tasks(

@@ -276,15 +276,33 @@ def _check_id(loc_id: Any) -> int:
     return i
 
 
+#: the largest |coordinate| of a location: 1 km, in the file's centimetres (a room is metres across)
+MAX_POSITION_CM = 1e5
+
+
 def _read_locations(path: Path) -> dict[int, tuple[float, float]]:
     if not path.exists():
         raise FormatError(
             f'{path}: missing; a radio map folder needs {LOCATIONS_FILE} ({{"<id>": [x_cm, y_cm], ...}})'
         )
+    from opencsi.core.door import read_text
+
+    dup: list[str] = []
+
+    def pairs(items: list[tuple[str, Any]]) -> dict[str, Any]:
+        seen: dict[str, Any] = {}
+        for k, v in items:
+            if k in seen:
+                dup.append(k)
+            seen[k] = v
+        return seen
+
     try:
-        raw = json.loads(path.read_text(encoding="utf-8"))
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise FormatError(f"{path}: not valid JSON ({exc})") from exc
+        raw = json.loads(read_text(path, LOCATIONS_FILE), object_pairs_hook=pairs)
+    except json.JSONDecodeError as exc:
+        raise FormatError(f"{path}: not valid JSON ({exc})") from None
+    if dup:
+        raise FormatError(f"{path}: location id(s) listed twice: {_abbrev(sorted(set(dup)))}")
     if not isinstance(raw, dict):
         raise FormatError(f'{path}: must be a JSON object {{"<id>": [x_cm, y_cm]}}, got {type(raw).__name__}')
     out: dict[int, tuple[float, float]] = {}
@@ -297,15 +315,32 @@ def _read_locations(path: Path) -> dict[int, tuple[float, float]]:
             if not isinstance(v, list | tuple) or len(v) != 2:
                 raise ValueError
             x, y = float(v[0]), float(v[1])
-            if not (x == x and y == y) or abs(x) == float("inf") or abs(y) == float("inf"):
+            if not (abs(x) <= MAX_POSITION_CM and abs(y) <= MAX_POSITION_CM):  # NaN, inf, absurd
                 raise ValueError
         except (ValueError, TypeError):
             bad.append(f"{k!r}: {v!r}")
             continue
         out[i] = (x, y)
     if bad:
-        raise FormatError(f'{path}: entries not of the form "<id>": [x_cm, y_cm] (finite): {_abbrev(bad)}')
+        raise FormatError(
+            f'{path}: entries not of the form "<id>": [x_cm, y_cm] (finite, within {MAX_POSITION_CM:g} cm): '
+            f"{_abbrev(bad)}"
+        )
+    _check_distinct_positions(path, out)
     return out
+
+
+def _check_distinct_positions(path: Path, locations: dict[int, tuple[float, float]]) -> None:
+    """Raise :class:`FormatError` when two ids name one position (a location recorded twice under two
+    ids would be split into train and test as two places)."""
+    at: dict[tuple[float, float], int] = {}
+    twins = []
+    for i, xy in sorted(locations.items()):
+        if xy in at:
+            twins.append(f"{at[xy]} and {i} at {list(xy)} cm")
+        at.setdefault(xy, i)
+    if twins:
+        raise FormatError(f"{path}: two location ids at one position: {_abbrev(twins)}; one id a place")
 
 
 def _abbrev(items: list[Any], n: int = 10) -> str:

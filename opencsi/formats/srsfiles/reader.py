@@ -194,7 +194,8 @@ def _as_words_and_bytes(data: Source) -> tuple[np.ndarray, int, str, np.ndarray]
     if isinstance(data, str | os.PathLike):
         path = os.fspath(data)
         mem = memory_bytes()
-        check_input(path, "srsLTE recording", max_bytes=mem // _MEMORY_SHARE if mem else None)
+        cap = min(MAX_RECORDING_BYTES, mem // _MEMORY_SHARE) if mem else MAX_RECORDING_BYTES
+        check_input(path, "srsLTE recording", max_bytes=cap)
         try:
             raw = np.fromfile(path, dtype=np.uint8)
         except OSError as exc:
@@ -212,6 +213,10 @@ def _as_words_and_bytes(data: Source) -> tuple[np.ndarray, int, str, np.ndarray]
     return words, n_bytes, name, raw
 
 
+#: the largest recording file read: 1 GiB. A ce.txt holds 44 B a subcarrier a subframe, 400 subcarriers
+#: a subframe (at most 1200) and a subframe a millisecond (docs/reference.md §1.1): 17.6 MB
+#: (52.8 MB) a second of recording, so 1 GiB is a minute (20 s), far longer than a stop records
+MAX_RECORDING_BYTES = 1 << 30
 #: a recording is read whole; its parse holds about three more arrays of its size (candidate windows,
 #: checks, records), so a file over a quarter of the machine's memory is refused before it is read
 _MEMORY_SHARE = 4
