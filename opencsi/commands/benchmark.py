@@ -102,7 +102,9 @@ def run(args: argparse.Namespace) -> int:
         text = compare(load_leaderboard(a), load_leaderboard(b), a, b, errors_beside(a), errors_beside(b))
         print(text)
         if args.compare_out:
-            Path(args.compare_out).write_text(text)
+            from opencsi.core.atomic import atomic_write_text
+
+            atomic_write_text(args.compare_out, text)
         return 0
     if not args.out:
         raise ConfigError("--out DIR is required")

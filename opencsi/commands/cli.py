@@ -151,6 +151,16 @@ def _run_locked(args: argparse.Namespace) -> int:
         return int(args._module.run(args) or 0)
 
 
+def _exit_origin(exc: SystemExit) -> str:
+    """Where a ``sys.exit`` inside a run came from: the innermost frame's file, line and function."""
+    tb = exc.__traceback__
+    while tb is not None and tb.tb_next is not None:
+        tb = tb.tb_next
+    code = tb.tb_frame.f_code if tb is not None else None
+    where = f" in {code.co_filename}:{tb.tb_lineno} ({code.co_name})" if code is not None else ""
+    return f"a part called sys.exit({exc.code!r}){where}; a part must return or raise, not exit"
+
+
 def one_line(text: str) -> str:
     """An error message on one line: its lines joined by "; " (a message never spans lines)."""
     return "; ".join(part.strip() for part in text.splitlines() if part.strip())
@@ -197,6 +207,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f"opencsi {args.command}: interrupted", file=sys.stderr)
         return 130
+    except SystemExit as exc:  # no command exits by itself: a part (a plug-in) called sys.exit
+        print(f"opencsi {args.command}: error: {_exit_origin(exc)}", file=sys.stderr)
+        return EXIT_USAGE
     except Exception as exc:  # a fault of the system: one line, exit 2 (the traceback with -vv)
         fault = exc if isinstance(exc, OSError) else _hdf5_os_fault(exc)
         if fault is None:

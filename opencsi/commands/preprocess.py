@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 
 from opencsi.commands.argtypes import finite_float, float_in, int_at_least, int_in
@@ -91,6 +90,7 @@ def run(args: argparse.Namespace) -> int:
     for line in rep.lines():
         print(f"  {line}")
     if args.report_json:
-        with open(args.report_json, "w", encoding="utf-8") as fh:
-            json.dump(rep.as_dict(), fh, indent=1)
+        from opencsi.core.atomic import atomic_write_json
+
+        atomic_write_json(args.report_json, rep.as_dict())
     return 0

@@ -25,6 +25,7 @@ from typing import Any
 
 from opencsi._version import code_version
 from opencsi.config import Config, config_to_dict
+from opencsi.core.atomic import atomic_write_text
 
 log = logging.getLogger(__name__)
 
@@ -179,7 +180,7 @@ def run_demo(
     info["stage_times_s"] = stages.times_s
     info["total_s"] = time.perf_counter() - t_start
     info["report"] = {"html": str(html), "md": str(md)}
-    (out / "demo.json").write_text(json.dumps(info, indent=2, default=str))
+    atomic_write_text(out / "demo.json", json.dumps(info, indent=2, default=str))
     return info
 
 

@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from opencsi._version import code_version
+from opencsi.core.atomic import atomic_write_text
 
 #: characters that Markdown reads as markup in a table cell or a heading
 _MD_SPECIAL = str.maketrans({c: "\\" + c for c in "\\`*_[]<>|#"})
@@ -144,12 +145,12 @@ def write_report(
         md += ["## Provenance", "", "```json", prov, "```", ""]
         body += ["<h2>Provenance</h2>", f"<pre>{html.escape(prov)}</pre>"]
     md_path, html_path = out / "report.md", out / "report.html"
-    md_path.write_text("\n".join(md), encoding="utf-8")
+    atomic_write_text(md_path, "\n".join(md))
     page = (
         '<!DOCTYPE html><html lang="en"><head><meta charset="utf-8">'
         f"<title>{html.escape(title)}</title><style>{_CSS}</style></head><body>"
         + "\n".join(body)
         + "</body></html>\n"
     )
-    html_path.write_text(page, encoding="utf-8")
+    atomic_write_text(html_path, page)
     return md_path, html_path

@@ -15,6 +15,8 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any, NamedTuple
 
+from opencsi.core.atomic import atomic_write_text
+
 
 class FollowerChoice(NamedTuple):
     """A follower to drive: its label in tables and files, its spec and its parameters (None: the
@@ -145,7 +147,7 @@ def run(
 def write_metrics(out: Path, follow_run: FollowRun) -> Path:
     """``out/metrics.json``: the run's metrics (its config, seeds and code version with them)."""
     path = Path(out) / "metrics.json"
-    path.write_text(json.dumps(follow_run.metrics, indent=2))
+    atomic_write_text(path, json.dumps(follow_run.metrics, indent=2))
     return path
 
 

@@ -28,6 +28,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+from opencsi.core.atomic import atomic_write_text
 from opencsi.errors import ConfigError, DependencyNotInstalled
 
 log = logging.getLogger(__name__)
@@ -183,10 +184,12 @@ def tune(
                         }
     out.mkdir(parents=True, exist_ok=True)
     search = {"seeds": train_seeds, "value": best.value, "worst": best_worst}
-    (out / "best.toml").write_text(
-        snippet(spec, best_params, objective, best.value, seed, len(history), search, holdout)
+    atomic_write_text(
+        out / "best.toml",
+        snippet(spec, best_params, objective, best.value, seed, len(history), search, holdout),
     )
-    (out / "trials.json").write_text(
+    atomic_write_text(
+        out / "trials.json",
         json.dumps(
             {
                 "objective": objective,
@@ -200,7 +203,7 @@ def tune(
             },
             indent=2,
             default=str,
-        )
+        ),
     )
     plot_search(history, space, objective, out / "search.png", n_seeds=len(train_seeds))
     return {

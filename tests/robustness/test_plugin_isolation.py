@@ -252,3 +252,15 @@ def test_a_channel_model_answering_no_channel_writes_no_store(tmp_path, cls, nee
     out = run_cli("generate", "--config", "c.toml", "--out", "g.h5", "--subframes", "1", cwd=tmp_path)
     assert_clean_error(out, f"channel model {tmp_path / 'ch.py'}:{cls}", needle)
     assert not (tmp_path / "g.h5").exists()
+
+
+def test_a_follower_plugin_that_calls_sys_exit_is_one_error_naming_its_file(tmp_path):
+    (tmp_path / "fol.py").write_text(
+        "import sys\n\n\nclass Exit:\n    def reset(self, calibration):\n        pass\n\n"
+        "    def step(self, reading):\n        sys.exit(0)\n"
+    )
+    out = run_cli(
+        "follow", "--floor", "small", "--follower", "fol.py:Exit", "--out", "fo", "--no-progress",
+        "--no-report", cwd=tmp_path,
+    )  # fmt: skip
+    assert_clean_error(out, f"a part called sys.exit(0) in {tmp_path / 'fol.py'}:9 (step)")
