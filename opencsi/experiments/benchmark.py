@@ -157,6 +157,8 @@ def plan_tasks(
             "source": str(path),
             "features": str(feat),
             "features_sha256": fs.sha256,
+            # the input's content: the features file itself, or the store its features were made from
+            "source_sha256": fs.sha256 if Path(feat) == path else fs.provenance.get("source_sha256"),
             "n_locations": len(locs),
             "splits": {},
         }
