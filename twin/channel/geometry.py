@@ -18,7 +18,6 @@ Materials (ITU-R P.2040-1 Table 3) are :mod:`opencsi.twin.channel.materials`.
 
 from __future__ import annotations
 
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
