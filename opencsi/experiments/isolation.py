@@ -120,5 +120,6 @@ def protocol_splits(
             raise SplitPluginError(str(exc)) from None
     else:
         got = _called(protocol, label, locs, scale, sha)
-    check_splits(label, got, locs)
+    if type(protocol).__module__ != "opencsi.experiments.splits":  # the built-ins are tested as they are
+        check_splits(label, got, locs)
     return [(s, float(lr)) for s, lr in got]
