@@ -83,6 +83,18 @@ def run(args: argparse.Namespace) -> int:
             )
     if len(tasks) == 1 and args.out.suffix == ".h5":
         t = tasks[0]
+        label = _channel_plugin(t["config"])
+        if label is not None:  # a user's channel model: in a worker of its own (opencsi.core.sandbox)
+            from opencsi.core.sandbox import limit_for, run_isolated
+
+            job = {**t, "out": str(args.out)}
+            job.pop("name")
+            print(
+                json.dumps(
+                    run_isolated(run_generate_task, job, label=label, limit_s=limit_for(None)), indent=2
+                )
+            )
+            return 0
         summary = generate_map(
             with_room(load_config(t["config"], backend="sim"), t["room"]),
             args.out,
@@ -97,13 +109,38 @@ def run(args: argparse.Namespace) -> int:
     args.out.mkdir(parents=True, exist_ok=True)
     for t in tasks:
         t["out"] = str(args.out / f"{t.pop('name')}.h5")
+
+    def crashed(task: dict, exc: BaseException) -> dict:
+        return {"error": f"{task['out']}: {type(exc).__name__}: {exc}"}
+
+    def done(task: dict, res: dict) -> None:
+        if "error" not in res:
+            print(f"wrote {res['path']} ({res['locations']} locations)")
+
     results = run_sweep(
         tasks,
         executor=args.executor,
         workers=args.workers,
         address=args.address,
         fn=run_generate_task,
-        on_result=lambda task, res: print(f"wrote {res['path']} ({res['locations']} locations)"),
+        on_result=done,
+        on_crash=crashed,
     )
     print(json.dumps(results, indent=2))
+    failed = [r["error"] for r in results if "error" in r]
+    if failed:
+        from opencsi.errors import OpenCSIError
+
+        raise OpenCSIError(
+            f"{len(failed)} of {len(results)} maps failed, the others are written; first: {failed[0]}"
+        )
     return 0
+
+
+def _channel_plugin(config_path: str | None) -> str | None:
+    """``channel plug-in SPEC`` when the config's ``[channel] model`` is a user's, else None."""
+    from opencsi.config import load_config
+    from opencsi.parts import plugins
+
+    spec = str(load_config(config_path, backend="sim").channel.model)
+    return None if plugins.is_builtin("channel", spec) else f"channel plug-in {spec!r}"

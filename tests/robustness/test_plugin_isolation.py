@@ -157,6 +157,13 @@ class Real(ImageSourceModel):
 class Exits(ImageSourceModel):
     def frequency_response(self, positions_m, f_offset_hz, times_s=None):
         raise SystemExit(0)
+
+
+class Segv(ImageSourceModel):
+    def frequency_response(self, positions_m, f_offset_hz, times_s=None):
+        import ctypes
+
+        ctypes.string_at(0)
 """
 
 
@@ -244,13 +251,15 @@ def test_an_experiment_on_a_split_plugin_that_exits_says_so_in_one_line(tmp_path
         ("NaNs", "returned 1 NaN or inf value(s), first at [L, port, K] = [0, 1, 3]"),
         ("Real", "returned float32 values, not complex"),
         ("Exits", "frequency_response called sys.exit(0)"),
+        ("Segv", "crashed: killed by SIGSEGV"),
     ],
 )
 def test_a_channel_model_answering_no_channel_writes_no_store(tmp_path, cls, needle):
     (tmp_path / "ch.py").write_text(CHANNELS)
     (tmp_path / "c.toml").write_text(f'[channel]\nmodel = "ch.py:{cls}"\n')
     out = run_cli("generate", "--config", "c.toml", "--out", "g.h5", "--subframes", "1", cwd=tmp_path)
-    assert_clean_error(out, f"channel model {tmp_path / 'ch.py'}:{cls}", needle)
+    named = f"channel plug-in 'ch.py:{cls}'" if cls == "Segv" else f"channel model {tmp_path / 'ch.py'}:{cls}"
+    assert_clean_error(out, named, needle)
     assert not (tmp_path / "g.h5").exists()
 
 
