@@ -163,8 +163,8 @@ def test_a_release_holding_nan_is_not_imported(tmp_path):
         X, y = st["X"], st["y"]
     X.iloc[40, 2] = np.nan  # snapshot 1
     with pd.HDFStore(data, "w") as st:
-        st.put("X", X, format="table")
-        st.put("y", y, format="table")
+        st.put("X", X, format="table", track_times=False)
+        st.put("y", y, format="table", track_times=False)
     out = run_cli("import-release", data, "--out", tmp_path / "s.h5", timeout_s=QUICK_S)
     assert_clean_error(out, "snapshot 1 (/X rows 39..77, /y row 1)", "NaN, inf or beyond")
     assert not (tmp_path / "s.h5").exists()
