@@ -19,7 +19,6 @@ its config, seed, split hash, code version and wall time); a rerun skips the tas
 
 from __future__ import annotations
 
-import json
 import logging
 import os
 import time
@@ -27,6 +26,8 @@ from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Any
 
+from opencsi.core.atomic import UnreadableFile, atomic_write_json, read_json
+from opencsi.core.folderlock import locks_folder
 from opencsi.errors import ConfigError, OpenCSIError
 
 log = logging.getLogger(__name__)
@@ -39,6 +40,8 @@ class SplitChoice:
     label: str
     experiment: str
     protocol: Any = None
+    #: how the command line named it (``NAME[:ARG]``): a plug-in is called in a worker by it
+    spec: str | None = None
 
 
 def parse_split(text: str) -> SplitChoice:
@@ -51,7 +54,7 @@ def parse_split(text: str) -> SplitChoice:
         raise ConfigError(
             f"--split {text!r}: {protocol.name} needs {protocol.takes_arg}, e.g. {protocol.name}:50"
         )
-    return SplitChoice(protocol.label, protocol.name, protocol)
+    return SplitChoice(protocol.label, protocol.name, protocol, text)
 
 
 def parse_map(text: str) -> tuple[str, Path]:
@@ -83,13 +86,35 @@ def features_for_map(name: str, path: Path, out: Path) -> Path:
             f"--map {name}={path}: neither a features file nor a radio map store (schema {schema!r})"
         )
     target = out / "maps" / f"{name}.features.h5"
-    if not target.exists():
+    if not _features_of_source(target, path):
         from opencsi.preprocessing import preprocess_store
 
         target.parent.mkdir(parents=True, exist_ok=True)
         log.info("map %s: preprocessing %s -> %s", name, path, target)
         preprocess_store(path, target)
     return target
+
+
+def _features_of_source(features: Path, store: Path) -> bool:
+    """Whether ``features`` exists and was made from ``store`` as it is now (the SHA-256 its provenance
+    records): a store replaced under an existing output folder is preprocessed again, never benchmarked
+    on the old store's cached features."""
+    if not features.exists():
+        return False
+    from opencsi.formats._io import sha256_file
+    from opencsi.formats.features import FeaturesFile
+
+    try:
+        with FeaturesFile(features) as ff:
+            recorded = ff.provenance.get("source_sha256")
+    except OpenCSIError:
+        recorded = None
+    if recorded and recorded == sha256_file(store):
+        return True
+    log.warning(
+        "%s: made from another version of %s (or unreadable); preprocessing the store again", features, store
+    )
+    return False
 
 
 def plan_tasks(
@@ -132,11 +157,13 @@ def plan_tasks(
             "source": str(path),
             "features": str(feat),
             "features_sha256": fs.sha256,
+            # the input's content: the features file itself, or the store its features were made from
+            "source_sha256": fs.sha256 if Path(feat) == path else fs.provenance.get("source_sha256"),
             "n_locations": len(locs),
             "splits": {},
         }
         for sp in splits:
-            planned = plan_splits(sp.protocol, locs, sc, sha=fs.sha256)
+            planned = plan_splits(sp.protocol, locs, sc, sha=fs.sha256, spec=sp.spec, budget_s=budget_s)
             if not planned:
                 log.warning("map %s: split %s does not fit this map; skipped", map_name, sp.label)
                 plan["skipped"].append({"map": map_name, "split": sp.label})
@@ -171,6 +198,7 @@ def plan_tasks(
     return tasks, plan
 
 
+@locks_folder("out_dir")
 def run_benchmark(
     maps: dict[str, str | os.PathLike],
     splits: list[str],
@@ -209,6 +237,7 @@ def run_benchmark(
 
     from opencsi import code_version
     from opencsi.experiments.leaderboard import build_leaderboard, choose_reference, write_outputs
+    from opencsi.experiments.resume import load_saved
     from opencsi.experiments.tasks import sweep_tasks
     from opencsi.localization.seam import LocalizerError, MethodChoice, is_deterministic
 
@@ -247,13 +276,10 @@ def run_benchmark(
     # short ones fill the other workers' gaps instead of leaving a long one to finish alone at the end
     seeded = {c.name: not is_deterministic(c.spec) for c in choices}
     tasks.sort(key=lambda t: (split_rank[t["benchmark_split"]], map_rank[t["map"]], not seeded[t["method"]]))
-    results, todo = [], []
-    for t in tasks:
-        p = result_path(t)
-        if resume and p.exists():
-            results.append(json.loads(p.read_text()))
-        elif not report_only:
-            todo.append(t)
+    saved = load_saved(
+        tasks, result_path, resume=resume, run=not report_only, extra=("map", "benchmark_split")
+    )
+    results, todo = saved.results, saved.todo
     log.info(
         "benchmark: %d tasks (%d already done), executor %s", len(tasks), len(tasks) - len(todo), executor
     )
@@ -270,7 +296,7 @@ def run_benchmark(
         res["map"] = task["map"]
         p = result_path(task)
         p.parent.mkdir(parents=True, exist_ok=True)
-        p.write_text(json.dumps(res))
+        atomic_write_json(p, res, indent=None)
 
     t0 = time.perf_counter()
     done = sweep_tasks(
@@ -300,6 +326,8 @@ def run_benchmark(
         "code_version": code_version(),
         "tasks": len(tasks),
         "tasks_run": len(todo),
+        "tasks_missing": saved.missing,
+        "results_set_aside": saved.set_aside,
         "tasks_failed": [
             {"task_id": f["task_id"], "method": f["method"], "error": f["error"]} for f in failed
         ],
@@ -310,8 +338,8 @@ def run_benchmark(
     prev_path = out / "leaderboard.json"
     if report_only and prev_path.exists():
         try:
-            prev = json.loads(prev_path.read_text()).get("run", {})
-        except (json.JSONDecodeError, UnicodeDecodeError):
+            prev = read_json(prev_path, "leaderboard").get("run", {})
+        except UnreadableFile:
             prev = {}
         for k in ("wall_s", "tasks_run", "tasks_failed", "executor", "workers"):
             if k in prev:

@@ -29,7 +29,6 @@ summary carries a "learned" verdict per method (:mod:`opencsi.experiments.verdic
 
 from __future__ import annotations
 
-import json
 import logging
 import os
 import time
@@ -37,8 +36,11 @@ from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Any
 
+from opencsi.core.atomic import atomic_write_json, atomic_write_text
+from opencsi.core.folderlock import locks_folder
 from opencsi.experiments import ALL_METHODS
 from opencsi.experiments import splits as S
+from opencsi.experiments.resume import load_saved
 
 log = logging.getLogger(__name__)
 
@@ -136,11 +138,26 @@ class PlannedSplit:
     lr: float
 
 
-def plan_splits(experiment: Any, locs, scale: Scale, sha: str = "") -> list[PlannedSplit]:
+def plan_splits(
+    experiment: Any,
+    locs,
+    scale: Scale,
+    sha: str = "",
+    *,
+    spec: str | None = None,
+    budget_s: float | None = None,
+) -> list[PlannedSplit]:
     """The splits of an experiment (a split spec, ``NAME[:ARG]``, or a protocol) at a scale, each with
-    the lr its protocol gives it."""
+    the lr its protocol gives it, checked at the seam; a plug-in protocol is called in a sandboxed worker
+    (:func:`opencsi.experiments.isolation.protocol_splits`; ``spec``: how the run named a protocol given
+    built, ``budget_s`` its time limit)."""
+    from opencsi.experiments.isolation import protocol_splits
+
     protocol = split_protocol(experiment)
-    return [PlannedSplit(sp, protocol.lr(sp)) for sp in protocol.splits(locs, scale, sha=sha)]
+    if spec is None and isinstance(experiment, str):
+        spec = experiment
+    got = protocol_splits(protocol, locs, scale, sha, spec=spec, budget_s=budget_s)
+    return [PlannedSplit(sp, lr) for sp, lr in got]
 
 
 def split_protocol(experiment: Any) -> S.SplitProtocol:
@@ -158,6 +175,7 @@ def seeds_for(experiment: Any, scale: Scale, seeds: int | None) -> int:
     return seeds if seeds is not None else split_protocol(experiment).seeds(scale)
 
 
+@locks_folder("out_dir")
 def run_experiment(
     experiment: str,
     features: str | os.PathLike,
@@ -209,6 +227,7 @@ def run_experiment(
 
     sc = SCALES[scale]
     protocol = split_protocol(experiment)
+    split_text = experiment if isinstance(experiment, str) else None
     experiment = protocol.label
     texts = list(methods or sc.methods)
     if not any(parse_method(t)[0] == "centroid" for t in texts):
@@ -226,7 +245,7 @@ def run_experiment(
         (out / sub).mkdir(parents=True, exist_ok=True)
     fs = load_features(features)
     locs = fs.locations()
-    planned = plan_splits(protocol, locs, sc, sha=fs.sha256)
+    planned = plan_splits(protocol, locs, sc, sha=fs.sha256, spec=split_text, budget_s=budget_s)
     if not planned:
         from opencsi.errors import OpenCSIError
 
@@ -267,14 +286,9 @@ def run_experiment(
                 t["task_id"] = task_id(t)
                 tasks.append(t)
     del fs
-    results: list[dict[str, Any]] = []
-    todo = []
-    for t in tasks:
-        p = out / "results" / f"{t['task_id']}.json"
-        if resume and p.exists():
-            results.append(json.loads(p.read_text()))
-        else:
-            todo.append(t)
+    saved = load_saved(tasks, lambda t: out / "results" / f"{t['task_id']}.json", resume=resume)
+    results: list[dict[str, Any]] = saved.results
+    todo = saved.todo
     log.info(
         "%s: %d splits, %d tasks (%d already done), executor %s",
         experiment,
@@ -289,7 +303,7 @@ def run_experiment(
         if "error" in res:
             log.error("failed %s: %s", task["task_id"], res["error"])
             return
-        (out / "results" / f"{task['task_id']}.json").write_text(json.dumps(res))
+        atomic_write_json(out / "results" / f"{task['task_id']}.json", res, indent=None)
         log.info("done %s (%.1f s)", task["task_id"], res["time_s"])
 
     done = sweep_tasks(
@@ -327,8 +341,8 @@ def run_experiment(
     }
     for w in summary.get("warnings", []):
         log.warning("%s", w)
-    (out / "summary.json").write_text(json.dumps(summary, indent=1))
-    (out / "summary.md").write_text(write_markdown(summary))
+    atomic_write_json(out / "summary.json", summary)
+    atomic_write_text(out / "summary.md", write_markdown(summary))
     from opencsi.experiments.tables import write_errors
 
     write_errors(results, out, map_name=Path(features).stem)

@@ -31,6 +31,7 @@ from typing import Any
 import numpy as np
 
 from opencsi._version import code_version
+from opencsi.core.atomic import atomic_path
 from opencsi.core.lifecycle import Closeable
 from opencsi.errors import FormatError
 from opencsi.formats._io import sha256_file
@@ -300,6 +301,7 @@ class ReleaseReader(Closeable):
                 )
             amp, ph = _split_values(v.reshape(k * P, 2 * N_PORTS), self.cols.layout)
             pos = _take(yv, self.cols.y_cols, np.float64)
+            _check_values(self.path, a, P, amp.reshape(k, P * N_PORTS), ph.reshape(k, P * N_PORTS), pos)
             yield ReleaseChunk(
                 amplitude=np.ascontiguousarray(amp.reshape(k, P, N_PORTS).transpose(0, 2, 1)),
                 phase=np.ascontiguousarray(ph.reshape(k, P, N_PORTS).transpose(0, 2, 1)),
@@ -310,6 +312,33 @@ class ReleaseReader(Closeable):
 
     def _close(self) -> None:
         self._h5.close()
+
+
+#: the largest |coordinate| of a release position: 1 km in the file's centimetres
+_MAX_POSITION_CM = 1e5
+#: the largest |value| of an amplitude or (sanitised, unwrapped) phase: a float32 whose square is above
+#: float32's largest (3.4e38) is infinite in every sum of powers; 1e15 keeps sums of thousands finite
+_MAX_VALUE = 1e15
+
+
+def _check_values(path: Path, first: int, P: int, amp: np.ndarray, ph: np.ndarray, pos: np.ndarray) -> None:
+    """Raise :class:`FormatError` naming the snapshot and its ``/X`` rows for a value the layout cannot
+    hold: NaN or inf, a magnitude over :data:`_MAX_VALUE`, a negative amplitude, a position that is not
+    finite or beyond 1 km."""
+    with np.errstate(invalid="ignore"):
+        huge = ~(np.abs(amp) <= _MAX_VALUE).all(axis=1) | ~(np.abs(ph) <= _MAX_VALUE).all(axis=1)
+        checks = (
+            (huge, f"an amplitude or phase that is NaN, inf or beyond {_MAX_VALUE:g}"),
+            ((amp < 0).any(axis=1), "a negative amplitude"),
+            (~(np.abs(pos) <= _MAX_POSITION_CM).all(axis=1), "a position (y) not finite or beyond 1 km"),
+        )
+    for bad, what in checks:
+        if bad.any():
+            s = first + int(np.argmax(bad))
+            raise FormatError(
+                f"{path}: snapshot {s} (/X rows {s * P}..{s * P + P - 1}, /y row {s}) holds {what} "
+                f"({int(bad.sum())} snapshots of this chunk); the file is damaged or not the release"
+            )
 
 
 def import_release(
@@ -457,8 +486,6 @@ def write_release(
     import pandas as pd
 
     out = Path(out)
-    tmp = out.with_name(f".{out.name}.partial")
-    tmp.unlink(missing_ok=True)
     names = (
         [f"{k}{p}" for p in range(N_PORTS) for k in ("amplitude_", "phase_")]
         if layout == "interleaved"
@@ -466,7 +493,7 @@ def write_release(
     )
     n = 0
     counter: dict[int, int] = {}
-    try:
+    with atomic_path(out, check=lambda tmp: _check_release(tmp, n)) as tmp:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", category=pd.errors.PerformanceWarning)
             with pd.HDFStore(tmp, mode="w") as st:
@@ -493,11 +520,20 @@ def write_release(
                     st.append("X", X, format="table", index=False)
                     st.append("y", y, format="table", index=False)
                     n += k
-        os.replace(tmp, out)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
     return n
+
+
+def _check_release(path: Path, n: int) -> None:
+    """A written release file reads back: keys ``X`` and ``y`` with ``n`` rows of ``y`` (a write that a
+    full disk cut short without an error fails here, before it replaces anything)."""
+    import pandas as pd
+
+    with pd.HDFStore(path, mode="r") as st:
+        if n and ("/X" not in st.keys() or "/y" not in st.keys()):
+            raise ValueError("keys X and y missing")
+        rows = st.get_storer("y").nrows if n else 0
+    if rows != n:
+        raise ValueError(f"{rows} of {n} rows of y")
 
 
 def _renumber(fid: np.ndarray, counter: dict[int, int]) -> np.ndarray:

@@ -24,6 +24,7 @@ from typing import Any
 from opencsi._version import code_version
 from opencsi.acquisition.survey import Survey
 from opencsi.config import Config, config_to_dict
+from opencsi.core.atomic import atomic_write_text
 from opencsi.core.progress import progress_bar
 from opencsi.experiments.runner import run_experiment
 from opencsi.formats.convert import convert_folder
@@ -134,7 +135,7 @@ def run_demo(
     info["stage_times_s"] = stages.times_s
     info["total_s"] = time.perf_counter() - t_start
     info["report"] = {"html": str(html), "md": str(md)}
-    (out / "demo.json").write_text(json.dumps(info, indent=2, default=str))
+    atomic_write_text(out / "demo.json", json.dumps(info, indent=2, default=str))
     return info
 
 

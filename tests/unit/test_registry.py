@@ -208,7 +208,7 @@ def test_the_cli_exits_2_naming_a_spec_that_does_not_import(tmp_path):
     )
     assert r.returncode == 2, r.stderr
     assert "no_such_package_xyz.mod:Follower" in r.stderr and "no module named" in r.stderr
-    assert "known followers: original, pid" in r.stderr and "Traceback" not in r.stderr
+    assert "known followers: careful, original, pid" in r.stderr and "Traceback" not in r.stderr
 
 
 def test_installed_plugins_are_found_through_entry_points(tmp_path):

@@ -19,12 +19,12 @@ Materials (ITU-R P.2040-1 Table 3) are :mod:`opencsi.twin.channel.materials`.
 from __future__ import annotations
 
 import difflib
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from opencsi.core.door import loads_toml, read_text
 from opencsi.core.paths import asset, builtin_names, is_name, resolve
 from opencsi.errors import ConfigError
 from opencsi.twin.channel.materials import relative_permittivity
@@ -312,7 +312,7 @@ def load_room(name_or_path: str | Path, base_dir: Path | str | None = None) -> R
         ConfigError: the file is missing or a key is wrong; the message names the file and key.
     """
     path = room_path(name_or_path, base_dir)
-    doc = _read_room_file(path)
+    doc = loads_toml(read_text(path, "room file"), path)
     where = str(path)
     _check_room_keys(doc, where)
     try:
@@ -341,17 +341,6 @@ def load_room(name_or_path: str | Path, base_dir: Path | str | None = None) -> R
         mesh=str(path.parent / str(doc["mesh"])) if "mesh" in doc else "",
         description=str(doc.get("description", "")),
     )
-
-
-def _read_room_file(path: Path) -> dict:
-    """The parsed TOML of a room file; a ConfigError naming the file when it is not TOML or not UTF-8."""
-    with path.open("rb") as fh:
-        try:
-            return tomllib.load(fh)
-        except tomllib.TOMLDecodeError as exc:
-            raise ConfigError(f"{path}: not valid TOML: {exc}") from None
-        except UnicodeDecodeError as exc:
-            raise ConfigError(f"{path}: not UTF-8 text (offset {exc.start}); a TOML file is UTF-8") from None
 
 
 def _room_body(

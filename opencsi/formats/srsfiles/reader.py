@@ -10,6 +10,7 @@ from collections.abc import Callable
 
 import numpy as np
 
+from opencsi.core.door import check_input, memory_bytes
 from opencsi.errors import FormatError
 from opencsi.formats.srsfiles.layout import (
     CE_RECORD_FLOATS,
@@ -53,9 +54,12 @@ _PI_BITS = np.uint32(np.frombuffer(_PI_TOL.tobytes(), dtype="<u4")[0])
 _INF_BITS = np.uint32(0x7F800000)
 _ABS_MASK = np.uint32(0x7FFFFFFF)
 #: of two records sharing a STOP/TTI word, the one whose TTI is further from its neighbours' is dropped
-#: when it is at least this many subframes away (neighbouring records are of the same or the next subframe)
+#: when it is at least this many subframes further than the other's (neighbouring records are of the same
+#: or the next subframe; a difference of one is a lost subframe, which either reading may explain)
 TTI_CONTEXT_MIN = 2
-_CONTEXT_SEARCH = 16
+#: the context of a pair sharing a word is the record next to it on each side (up to two places from a
+#: member): a neighbour further away may have lost subframes in between, so its TTI says nothing
+_CONTEXT_SEARCH = 2
 #: at most this many byte spans are listed in a report's text (all are kept in the arrays)
 _LIST_SPANS = 10
 
@@ -189,6 +193,9 @@ def _as_words_and_bytes(data: Source) -> tuple[np.ndarray, int, str, np.ndarray]
     """:func:`_as_words` and the input's bytes (uint8, the trailing ones included)."""
     if isinstance(data, str | os.PathLike):
         path = os.fspath(data)
+        mem = memory_bytes()
+        cap = min(MAX_RECORDING_BYTES, mem // _MEMORY_SHARE) if mem else MAX_RECORDING_BYTES
+        check_input(path, "srsLTE recording", max_bytes=cap)
         try:
             raw = np.fromfile(path, dtype=np.uint8)
         except OSError as exc:
@@ -206,6 +213,13 @@ def _as_words_and_bytes(data: Source) -> tuple[np.ndarray, int, str, np.ndarray]
     return words, n_bytes, name, raw
 
 
+#: the largest recording file read: 1 GiB. A ce.txt holds 44 B a subcarrier a subframe, 400 subcarriers
+#: a subframe (at most 1200) and a subframe a millisecond (docs/reference.md §1.1): 17.6 MB
+#: (52.8 MB) a second of recording, so 1 GiB is a minute (20 s), far longer than a stop records
+MAX_RECORDING_BYTES = 1 << 30
+#: a recording is read whole; its parse holds about three more arrays of its size (candidate windows,
+#: checks, records), so a file over a quarter of the machine's memory is refused before it is read
+_MEMORY_SHARE = 4
 #: rows per block of the structure check: small enough for the column passes to stay in cache
 _CHECK_BLOCK = 16384
 
@@ -534,10 +548,15 @@ def _tti_circular_distance(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 def _tti_in_context(tti: np.ndarray, keep: np.ndarray, shared: np.ndarray) -> np.ndarray:
     """Settle pairs of records that share a word (``shared[i]``: record i's STOP is record i+1's TTI).
 
-    Each member's TTI is compared with the TTIs of the nearest kept records before and after that share
-    nothing (circular distance, the smaller of the two). The member further from its context is dropped
-    when it is at least :data:`TTI_CONTEXT_MIN` subframes away: a tear that removes one word makes up a
-    record from the STOP before it, and that record's TTI (123) rarely fits. Returns keep [n] bool.
+    Each member's TTI is compared with the TTIs of the kept records right before and after the pair that
+    share nothing (:data:`_CONTEXT_SEARCH`; circular distance, the smaller of the two; none when both
+    neighbours are themselves suspects). The member further from its context is dropped
+    when it is at least :data:`TTI_CONTEXT_MIN` subframes further than the other: a tear that removes one
+    word makes up a record from the STOP before it, and that record's TTI (123) rarely fits. Closer than
+    that the bytes cannot tell (records TTI 122 and TTI 124 with 123's first word torn away read the same
+    as a record 122 that lost its STOP before an intact 123; a lost subframe between 120 and 122 puts
+    both readings one subframe from their context), so both are kept and counted ambiguous: an intact
+    record is never dropped for its neighbour's tear. Returns keep [n] bool.
     """
     n = tti.shape[0]
     i = np.flatnonzero(shared)
@@ -550,7 +569,7 @@ def _tti_in_context(tti: np.ndarray, keep: np.ndarray, shared: np.ndarray) -> np
     dq = np.full(cand.shape[0], big, dtype=np.int64)
     found_p = np.zeros(cand.shape[0], dtype=bool)
     found_q = np.zeros(cand.shape[0], dtype=bool)
-    for k in range(1, _CONTEXT_SEARCH + 1):  # nearest context record up to 16 records away on each side
+    for k in range(1, _CONTEXT_SEARCH + 1):  # the context record next to the pair on each side
         j = cand - k
         okp = ~found_p & (j >= 0)
         okp[okp] = ~bad[j[okp]]
@@ -566,8 +585,8 @@ def _tti_in_context(tti: np.ndarray, keep: np.ndarray, shared: np.ndarray) -> np
     i = np.flatnonzero(shared)
     a, b = dist[i], dist[i + 1]
     out = np.ones(n, dtype=bool)
-    out[i[(a > b) & (a >= TTI_CONTEXT_MIN) & (a < big)]] = False
-    out[i[(b > a) & (b >= TTI_CONTEXT_MIN) & (b < big)] + 1] = False
+    out[i[(a - b >= TTI_CONTEXT_MIN) & (a < big)]] = False
+    out[i[(b - a >= TTI_CONTEXT_MIN) & (b < big)] + 1] = False
     return out
 
 
