@@ -30,9 +30,10 @@ demo: install
 test: install system-deps
 	$(PY) -m pytest $(PYTEST_ARGS)
 
-# the quick loop: unit and contract tests without the slow ones (about 4 minutes on 2 cores)
+# the quick loop, chosen by marker over every folder: what is neither slow nor hardware-in-the-loop
+# (unit, contract and robustness tests; under 5 minutes on 2 cores)
 test-fast: install
-	$(PY) -m pytest -m "not slow" tests/unit tests/contract $(PYTEST_ARGS)
+	$(PY) -m pytest -m "not slow and not hil" $(PYTEST_ARGS)
 
 lint: install
 	$(VENV)/bin/ruff check opencsi twin hardware studies tests

@@ -14,6 +14,9 @@ from opencsi.localization.data import save_features
 from opencsi.localization.synthetic import synthetic_feature_set
 from tests import browser
 
+#: every test but one reads the module's benchmark run (two maps, three splits, a CNN, two workers)
+pytestmark = pytest.mark.slow
+
 MINE = """
 import numpy as np
 

@@ -218,6 +218,7 @@ def test_no_batch_seeds_runs_every_task_alone(sweep):
     assert all("batched" not in r and "error" not in r for r in res)
 
 
+@pytest.mark.slow  # a local Ray takes seconds to start (44 s of this test at load 15 on 2 cores)
 def test_a_batched_sweep_on_local_ray_matches_the_process_pool(sweep):
     pytest.importorskip("ray", reason="ray is not installed (pip install 'opencsi-twin[distributed]')")
     tasks = sweep["tasks"][:3]  # one group of three seeds
