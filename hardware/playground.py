@@ -177,6 +177,7 @@ class PlaygroundDBus:
 
     def __init__(self, bus_address: str, *, timeout_s: float = 2.0) -> None:
         try:
+            # optional (the playground extra): imported where the D-Bus is spoken
             from jeepney.io.blocking import open_dbus_connection
         except ImportError as exc:  # pragma: no cover - jeepney is a test dependency
             raise DependencyNotInstalled(

@@ -104,6 +104,7 @@ def blur_reflectance(
     a workbench run makes for every floor; the two differ by about 2e-7, float32's rounding, which moves
     no reading of the follower suite).
     """
+    # heavy (OpenCV): loaded when a floor is first blurred, not at import
     import cv2
 
     g = gaussian_patch_weights(px_m, params.patch_m, params.spatial_sd_m).astype(np.float32)

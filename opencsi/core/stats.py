@@ -199,6 +199,7 @@ def _bootstrap(
     drawn) under the stratified cluster bootstrap, by :func:`scipy.stats.bootstrap` with one sample of unit
     indices per stratum of two or more units (a stratum of one unit is drawn once in every resample, as a
     stratified bootstrap would)."""
+    # SciPy (heavy): loaded by the first interval or test, not by import opencsi
     from scipy.stats import bootstrap
 
     nu = d.n_units
@@ -274,6 +275,7 @@ def unit_means(values: np.ndarray, d: Design) -> np.ndarray:
 
 def wilcoxon_p(diffs: np.ndarray) -> float:
     """Two-sided Wilcoxon signed-rank p of per-unit differences (1.0 when all are zero, NaN when empty)."""
+    # SciPy (heavy): loaded by the first interval or test, not by import opencsi
     from scipy.stats import wilcoxon
 
     x = np.asarray(diffs, dtype=np.float64)

@@ -146,6 +146,7 @@ class Box:
 
     def mesh(self):
         """The box as a ``trimesh.Trimesh`` (imported here: trimesh is only needed for geometry work)."""
+        # heavy: only geometry work on meshes pays for it
         import trimesh
 
         transform = np.eye(4)

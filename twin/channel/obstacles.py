@@ -142,6 +142,7 @@ def sample_surfaces(obstacles, count: int, rng: np.random.Generator) -> np.ndarr
         if ob.triangles_m is not None:
             tris.append(ob.triangles_m)
         else:
+            # heavy (trimesh): loaded only when scatterers are drawn on a box obstacle
             import trimesh
 
             box = trimesh.creation.box(bounds=np.stack([ob.lo_m, ob.hi_m]))
