@@ -32,6 +32,10 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
         "run a localization experiment on a split protocol (random-tp, holes, spacing, line-out, buffer, "
         "or yours)",
     ),
+    "protocol": (
+        "protocol",
+        "run the paper's whole localization protocol (random TP, holes, spacing) into one results file",
+    ),
     "benchmark": ("benchmark", "compare localization methods over named maps, splits and seeds"),
     "generate": ("generate", "generate a synthetic radio map from the channel twin, no robot"),
     "rooms": ("rooms", "list the channel twin's rooms with their measured statistics"),

@@ -323,6 +323,7 @@ def run_experiment(
         "code_version": code_version(),
         "wall_s": time.perf_counter() - t0,
         "tasks": len(tasks),
+        "task_ids": [t["task_id"] for t in tasks],
         "splits": {p.split.name: p.split.hash for p in planned},
     }
     for w in summary.get("warnings", []):

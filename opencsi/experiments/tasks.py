@@ -70,6 +70,10 @@ def task_id(task: dict[str, Any]) -> str:
         "snapshots_per_location",
     )
     ident = {k: task.get(k) for k in keys}
+    train = ident.get("train")
+    if isinstance(train, dict) and train.get("precision", "fp32") == "fp32":
+        # fp32, the default: ids made before the precision was a setting stay what they were
+        ident["train"] = {k: v for k, v in train.items() if k != "precision"}
     # a plugin's spec and any parameters join the id; a built-in without parameters keeps its old id
     if task.get("method_spec", task["method"]) != task["method"]:
         ident["method_spec"] = task["method_spec"]

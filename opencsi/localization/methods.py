@@ -144,7 +144,8 @@ class GatedKNNLocalizer:
 
 
 class Network:
-    """A network trained with early stopping on the validation set (:func:`opencsi.localization.train.fit`).
+    """A network trained with early stopping on the validation set (:func:`opencsi.localization.train.
+    fit_group`, alone as a group of one).
 
     Args:
         seed: torch's seed for the weights and batches.
@@ -190,43 +191,24 @@ class Network:
         return self.std_(_inputs(x, self.inputs))
 
     def fit(self, train: Snapshots, validation: Snapshots) -> Network:
-        import torch
-
-        from opencsi.localization.models import build_network
-        from opencsi.localization.train import fit
-
-        x_train = _inputs(train.features, self.inputs)
-        self.std_ = Standardizer.fit(x_train)
-        self.scaler_ = TargetScaler.fit(train.labels())
-        torch.manual_seed(self.seed)
-        self.in_channels_ = int(x_train.shape[1])
-        model = build_network(self.arch, self.in_channels_)
-        res = fit(
-            model,
-            self.std_(x_train),
-            self.scaler_.forward(train.labels()),
-            self._x(validation.features),
-            self.scaler_.forward(validation.labels()),
-            self.cfg,
-            self.seed,
-        )
-        self.model_ = res.model
-        self.history_ = res.history()
-        self.chosen_: dict[str, Any] = {"lr": self.cfg.lr, "weight_decay": self.cfg.weight_decay}
+        """Train alone: as a group of one (:func:`fit_networks`), so that a seed's network is the same
+        whether it trains alone or batched with other seeds (bit for bit on a CPU)."""
+        _fit_stacked([self], train, validation)
         return self
 
     def predict_network(self, features: Snapshots, seed: int | None = None) -> np.ndarray:
-        from opencsi.localization.train import predict
+        """Positions in metres; ``seed`` draws the random-input baseline's N(0, 1) inputs."""
+        from opencsi.localization.train import predict_group
 
         random = self.cfg.random_inputs and seed is not None
-        out = predict(
-            self.model_,
+        out = predict_group(
+            [self.model_],
             self._x(features.features),
             device=self.cfg.device,
-            random_inputs=random,
-            seed=seed or 0,
+            random_seeds=[seed or 0] if random else None,
+            precision=self.cfg.precision,
         )
-        return self.scaler_.inverse(out)
+        return self.scaler_.inverse(out[0])
 
     def predict(self, features: Snapshots) -> np.ndarray:
         return self.predict_network(features, seed=self.seed + 3)
@@ -355,12 +337,18 @@ def fit_networks(nets: list[Network], train: Snapshots, validation: Snapshots) -
     (:func:`opencsi.localization.train.fit_group`): the inputs are prepared and z-scored once for all
     of them, and each ends as its own :meth:`Network.fit` would leave it (weights, history, ``chosen_``).
     """
-    from opencsi.localization.models import build_network
-    from opencsi.localization.train import fit_group, seeded_networks
-
     keys = {group_key(n) for n in nets}
     if len(keys) != 1 or None in keys:
         raise ValueError("fit_networks: the networks must share their class, architecture, inputs and config")
+    return _fit_stacked(nets, train, validation)
+
+
+def _fit_stacked(nets: list[Network], train: Snapshots, validation: Snapshots) -> list[Network]:
+    """:func:`fit_networks` without the check that the networks may group (a lone network of a subclass
+    that adds to :meth:`Network.fit`, such as :class:`KnnCNN`, trains as a group of one too)."""
+    from opencsi.localization.models import build_network
+    from opencsi.localization.train import fit_group, seeded_networks
+
     first = nets[0]
     x_train = _inputs(train.features, first.inputs)
     std = Standardizer.fit(x_train)
@@ -398,7 +386,13 @@ def predict_networks(nets: list[Network], features: Snapshots) -> list[np.ndarra
         raise ValueError("predict_networks: the networks were not fitted together (fit_networks)")
     x = first._x(features.features)
     seeds = [n.seed + 3 for n in nets] if first.cfg.random_inputs else None
-    out = predict_group([n.model_ for n in nets], x, device=first.cfg.device, random_seeds=seeds)
+    out = predict_group(
+        [n.model_ for n in nets],
+        x,
+        device=first.cfg.device,
+        random_seeds=seeds,
+        precision=first.cfg.precision,
+    )
     return [first.scaler_.inverse(o) for o in out]
 
 

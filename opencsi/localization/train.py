@@ -42,19 +42,19 @@ import numpy as np
 import torch
 from torch import nn
 
+from opencsi.localization.device import EVAL_BATCH, TrainDevice, resolve_device
 from opencsi.localization.models import paper_loss
 from opencsi.parts.localizer import TrainConfig
+
+__all__ = ["TrainConfig", "TrainDevice", "resolve_device", "fit", "fit_group", "predict", "predict_group"]
 
 log = logging.getLogger(__name__)
 
 
-def _on_device(cfg: TrainConfig, dev, x_train, y_train, x_val, y_val) -> tuple:
-    """The training and validation arrays as float32 tensors on ``dev``, and the run's schedule: batch
+def _on_device(cfg: TrainConfig, tdev: TrainDevice, x_train, y_train, x_val, y_val) -> tuple:
+    """The training and validation arrays as float32 tensors on the device, and the run's schedule: batch
     size, steps per epoch, warm-up steps and patience (one lone fit and a group share it)."""
-    xt = torch.from_numpy(np.ascontiguousarray(x_train, np.float32)).to(dev)
-    yt = torch.from_numpy(np.ascontiguousarray(y_train, np.float32)).to(dev)
-    xv = torch.from_numpy(np.ascontiguousarray(x_val, np.float32)).to(dev)
-    yv = torch.from_numpy(np.ascontiguousarray(y_val, np.float32)).to(dev)
+    xt, yt, xv, yv = (tdev.tensor(a) for a in (x_train, y_train, x_val, y_val))
     batch = cfg.effective_batch(xt.shape[0])
     steps_per_epoch = max(1, -(-xt.shape[0] // batch))
     warmup_steps = int(round(cfg.warmup_epochs * steps_per_epoch)) if cfg.robust else 0
@@ -115,35 +115,25 @@ class TrainResult:
         }
 
 
-def resolve_device(device: str) -> torch.device:
-    """``cuda`` only when asked for and present; otherwise an error that says so."""
-    if device == "cuda" and not torch.cuda.is_available():
-        from opencsi.errors import DependencyNotInstalled
-
-        raise DependencyNotInstalled(
-            "--device cuda: no CUDA device visible to torch (torch "
-            f"{torch.__version__}); use --device cpu or install a CUDA build"
-        )
-    return torch.device(device)
-
-
 def _evaluate_loss(
     model: nn.Module,
     x: torch.Tensor,
     y: torch.Tensor,
     batch: int,
-    random_inputs: bool,
     gen: torch.Generator | None,
+    tdev: TrainDevice,
 ) -> float:
+    """Mean loss of ``model`` over ``x`` in batches (N(0, 1) inputs from ``gen`` when given), fp32."""
     model.eval()
     total, n = 0.0, 0
     with torch.inference_mode():
         for i in range(0, x.shape[0], batch):
             xb = x[i : i + batch]
-            if random_inputs:
+            if gen is not None:
                 xb = torch.randn(xb.shape, generator=gen, device=xb.device)
-            yb = y[i : i + batch]
-            total += float(paper_loss(model(xb), yb)) * xb.shape[0]
+            with tdev.autocast():
+                out = model(xb)
+            total += float(paper_loss(out.float(), y[i : i + batch])) * xb.shape[0]
             n += xb.shape[0]
     return total / max(n, 1)
 
@@ -153,6 +143,110 @@ def _centroid_loss(y: torch.Tensor) -> float:
     if y.shape[0] == 0:
         return float("nan")
     return float(paper_loss(torch.zeros_like(y), y))
+
+
+@dataclass
+class _LoneRun:
+    """The state of one :func:`fit`: data on the device, optimiser, generators and stopping state."""
+
+    model: nn.Module
+    cfg: TrainConfig
+    tdev: TrainDevice
+    seed: int
+    data: tuple
+    res: TrainResult = field(init=False)
+
+    def __post_init__(self) -> None:
+        cfg, tdev = self.cfg, self.tdev
+        self.model = self.model.to(tdev.device)
+        self.xt, self.yt, self.xv, self.yv, batch, _, self.warmup_steps, self.patience = _on_device(
+            cfg, tdev, *self.data
+        )
+        self.batch, self.n = batch, int(self.xt.shape[0])
+        self.res = TrainResult(model=self.model, batch_size=batch, lr=cfg.lr)
+        self.res.centroid_train_loss = _centroid_loss(self.yt)
+        self.res.centroid_val_loss = _centroid_loss(self.yv)
+        self.diverged_above = cfg.divergence_factor * self.res.centroid_train_loss
+        keep_init = cfg.robust and cfg.max_restarts
+        self.init_state = copy.deepcopy(self.model.state_dict()) if keep_init else None
+        self.gen = tdev.order_generator(self.seed)
+        self.noise_gen = tdev.generator(self.seed + 1) if cfg.random_inputs else None
+        self.lr = cfg.lr
+        self.reset()
+
+    def reset(self) -> None:
+        """A fresh optimiser at the current lr and a fresh stopping state (start, or a restart)."""
+        self.opt = torch.optim.Adam(self.model.parameters(), lr=self.lr, weight_decay=self.cfg.weight_decay)
+        self.best, self.best_state, self.bad, self.smooth, self.step, self.epoch = (
+            float("inf"),
+            None,
+            0,
+            None,
+            0,
+            0,
+        )
+
+    def train_epoch(self) -> float:
+        """One epoch; its mean training loss."""
+        model, opt, dev = self.model, self.opt, self.tdev.device
+        model.train()
+        perm = torch.randperm(self.n, generator=self.gen).to(dev)
+        total = 0.0
+        for i in range(0, self.n, self.batch):
+            if self.warmup_steps:
+                for g in opt.param_groups:
+                    g["lr"] = self.lr * min(1.0, (self.step + 1) / self.warmup_steps)
+            idx = perm[i : i + self.batch]
+            xb = self.xt[idx]
+            if self.noise_gen is not None:
+                xb = torch.randn(xb.shape, generator=self.noise_gen, device=dev)
+            with self.tdev.autocast():
+                out = model(xb)
+            loss = paper_loss(out.float(), self.yt[idx])
+            opt.zero_grad(set_to_none=True)
+            loss.backward()
+            opt.step()
+            self.step += 1
+            total += float(loss.detach()) * idx.shape[0]
+        self.res.samples_seen += self.n
+        return total / max(self.n, 1)
+
+    def validate(self) -> float:
+        vgen = self.tdev.generator(self.seed + 2) if self.cfg.random_inputs else None
+        return _evaluate_loss(self.model, self.xv, self.yv, EVAL_BATCH, vgen, self.tdev)
+
+    def restart(self, train_loss: float) -> None:
+        """From the initial weights at half the learning rate (a divergent epoch in the robust mode)."""
+        res = self.res
+        self.lr *= 0.5
+        res.restarts.append({"epoch": len(res.train_loss), "train_loss": train_loss, "lr": self.lr})
+        log.info(
+            "epoch %d diverged (training loss %.3g); restarting at lr %.3g", self.epoch, train_loss, self.lr
+        )
+        self.model.load_state_dict(self.init_state)
+        res.train_loss.clear()
+        res.val_loss.clear()
+        res.criterion.clear()
+        self.reset()
+
+    def judge(self, train_loss: float, v: float) -> bool:
+        """Record the epoch's losses (``train_loss`` finite here); whether training stops."""
+        res, cfg = self.res, self.cfg
+        a = cfg.smoothing if cfg.robust else 0.0
+        self.smooth = (
+            v if self.smooth is None or not np.isfinite(self.smooth) else a * self.smooth + (1 - a) * v
+        )
+        res.criterion.append(self.smooth)
+        if self.smooth < self.best:
+            self.best, self.bad, res.best_epoch = self.smooth, 0, self.epoch
+            self.best_state = copy.deepcopy(self.model.state_dict())
+        else:
+            self.bad += 1
+            if self.bad >= self.patience and self.epoch + 1 >= (cfg.min_epochs if cfg.robust else 0):
+                res.stopped = "early"
+                return True
+        self.epoch += 1
+        return False
 
 
 def fit(
@@ -170,127 +264,64 @@ def fit(
         model: the network; its initial weights should already come from ``torch.manual_seed(seed)``.
         x_train: float32 ``[N, C, 39, 4]`` standardised inputs; y_train float32 ``[N, 2]`` scaled targets.
         x_val, y_val: the same for the validation set.
-        cfg: hyper-parameters (``cfg.mode`` picks the paper's recipe or the robust one).
+        cfg: hyper-parameters (``cfg.mode`` picks the paper's recipe or the robust one; ``cfg.device`` and
+            ``cfg.precision`` where and how: :class:`~opencsi.localization.device.TrainDevice`).
         seed: seeds the batch order and the random inputs.
     Returns:
         The model with the best validation epoch's weights, and the loss history (scaled-target units).
     """
-    dev = resolve_device(cfg.device)
-    model = model.to(dev)
-    xt, yt, xv, yv, batch, steps_per_epoch, warmup_steps, patience = _on_device(
-        cfg, dev, x_train, y_train, x_val, y_val
-    )
-    n = xt.shape[0]
-    res = TrainResult(model=model, batch_size=batch, lr=cfg.lr)
-    res.centroid_train_loss = _centroid_loss(yt)
-    res.centroid_val_loss = _centroid_loss(yv)
-    diverged_above = cfg.divergence_factor * res.centroid_train_loss
-    init_state = copy.deepcopy(model.state_dict()) if cfg.robust and cfg.max_restarts else None
-    gen = torch.Generator(device="cpu").manual_seed(seed)
-    noise_gen = torch.Generator(device=dev).manual_seed(seed + 1) if cfg.random_inputs else None
-    val_gen_seed = seed + 2
-    lr = cfg.lr
-    opt = torch.optim.Adam(model.parameters(), lr=lr, weight_decay=cfg.weight_decay)
-    best, best_state, bad, smooth, step = float("inf"), None, 0, None, 0
-    epoch = 0
-    while epoch < cfg.max_epochs:
-        model.train()
-        perm = torch.randperm(n, generator=gen).to(dev)
-        total = 0.0
-        for i in range(0, n, batch):
-            if warmup_steps:
-                for g in opt.param_groups:
-                    g["lr"] = lr * min(1.0, (step + 1) / warmup_steps)
-            idx = perm[i : i + batch]
-            xb = xt[idx]
-            if cfg.random_inputs:
-                xb = torch.randn(xb.shape, generator=noise_gen, device=dev)
-            loss = paper_loss(model(xb), yt[idx])
-            opt.zero_grad(set_to_none=True)
-            loss.backward()
-            opt.step()
-            step += 1
-            total += float(loss.detach()) * idx.shape[0]
-        res.samples_seen += n
-        train_loss = total / max(n, 1)
-        diverged = not np.isfinite(train_loss) or (cfg.robust and train_loss > diverged_above)
-        if diverged and init_state is not None and len(res.restarts) < cfg.max_restarts:
-            lr *= 0.5
-            res.restarts.append({"epoch": len(res.train_loss), "train_loss": train_loss, "lr": lr})
-            log.info("epoch %d diverged (training loss %.3g); restarting at lr %.3g", epoch, train_loss, lr)
-            model.load_state_dict(init_state)
-            opt = torch.optim.Adam(model.parameters(), lr=lr, weight_decay=cfg.weight_decay)
-            res.train_loss.clear()
-            res.val_loss.clear()
-            res.criterion.clear()
-            best, best_state, bad, smooth, step, epoch = float("inf"), None, 0, None, 0, 0
-            continue
-        res.train_loss.append(train_loss)
-        vgen = torch.Generator(device=dev).manual_seed(val_gen_seed) if cfg.random_inputs else None
-        v = _evaluate_loss(model, xv, yv, 4096, cfg.random_inputs, vgen)
-        res.val_loss.append(v)
-        if not np.isfinite(train_loss):
-            log.warning("training diverged at epoch %d (loss %s); keeping the best epoch", epoch, train_loss)
-            res.criterion.append(float("nan"))
-            res.stopped = "diverged"
-            break
-        a = cfg.smoothing if cfg.robust else 0.0
-        smooth = v if smooth is None or not np.isfinite(smooth) else a * smooth + (1 - a) * v
-        res.criterion.append(smooth)
-        if smooth < best:
-            best, bad, res.best_epoch = smooth, 0, epoch
-            best_state = copy.deepcopy(model.state_dict())
-        else:
-            bad += 1
-            if bad >= patience and epoch + 1 >= (cfg.min_epochs if cfg.robust else 0):
-                res.stopped = "early"
+    tdev = TrainDevice.for_config(cfg)
+    with tdev.session():
+        run = _LoneRun(model, cfg, tdev, int(seed), (x_train, y_train, x_val, y_val))
+        res = run.res
+        while run.epoch < cfg.max_epochs:
+            train_loss = run.train_epoch()
+            diverged = not np.isfinite(train_loss) or (cfg.robust and train_loss > run.diverged_above)
+            if diverged and run.init_state is not None and len(res.restarts) < cfg.max_restarts:
+                run.restart(train_loss)
+                continue
+            res.train_loss.append(train_loss)
+            res.val_loss.append(run.validate())
+            if not np.isfinite(train_loss):
+                log.warning(
+                    "training diverged at epoch %d (loss %s); keeping the best epoch", run.epoch, train_loss
+                )
+                res.criterion.append(float("nan"))
+                res.stopped = "diverged"
                 break
-        epoch += 1
-    if not res.stopped:
-        res.stopped = "max_epochs"
-    res.lr = lr
-    if best_state is not None:
-        model.load_state_dict(best_state)
+            if run.judge(train_loss, res.val_loss[-1]):
+                break
+    res.stopped = res.stopped or "max_epochs"
+    res.lr = run.lr
+    if run.best_state is not None:
+        run.model.load_state_dict(run.best_state)
     return res
 
 
-#: float32 elements the widest activation of one grouped evaluation chunk may hold on a GPU (128 MiB)
-EVAL_ELEMENTS = 1 << 25
-#: rows of a grouped evaluation chunk on CPU, evaluated member by member: one member's activations of
-#: the paper CNN (4000 floats a row) stay within a few MiB of cache (measured on this project's 2-core
-#: machine: 23.5 k rows in ~1.3 s at 256-512 rows against ~2.2 s in chunks of 4096)
-EVAL_ROWS = 512
-#: members one CPU training step computes at once (see :func:`fit_group`). Measured on this project's
-#: 2-core machine, one thread, 10 members, per-model training samples per CPU second: 4000 training rows
-#: 4742 / 4623 / 3809 / 3160 at 1 / 2 / 5 / 10 members a step (lone fit 3511); 1060 training + 23.5 k
-#: validation rows 661 / 669 / 645 / 628 (lone 541). One core gains nothing from computing members
-#: together (a step is already a large product); a GPU does, and there a step takes every member.
+#: members one CPU training step computes at once (:meth:`~opencsi.localization.device.TrainDevice.
+#: members_per_step`). Measured on this project's 2-core machine, one thread, 10 members, per-model
+#: training samples per CPU second: 4000 training rows 4742 / 4623 / 3809 / 3160 at 1 / 2 / 5 / 10 members
+#: a step (lone fit 3511); 1060 training + 23.5 k validation rows 661 / 669 / 645 / 628 (lone 541). One
+#: core gains nothing from computing members together (a step is already a large product); a GPU does,
+#: and there a step takes every member.
 TRAIN_MEMBERS = 1
-#: rows of a lone run's evaluation / prediction batch; the random-input baseline's N(0, 1) inputs are drawn
-#: in chunks of this many rows, so a grouped member draws the same numbers
-EVAL_BATCH = 4096
 #: Adam's defaults (torch.optim.Adam: betas, eps), which :func:`fit` uses
 ADAM_BETAS = (0.9, 0.999)
 ADAM_EPS = 1e-8
 
 
-def seeded_networks(build, seeds: list[int], device: str = "cpu") -> tuple[list[nn.Module], list[Any]]:
+def seeded_networks(
+    build, seeds: list[int], device: str | TrainDevice = "cpu"
+) -> tuple[list[nn.Module], list[Any]]:
     """One network per seed built as a lone run builds it (``torch.manual_seed(seed)``, then ``build()``),
-    and for each a dropout generator in the state the lone run's dropout draws from: on CPU the global
-    RNG state right after the build, so :func:`fit_group` gives the lone run's masks; on CUDA a generator
-    seeded with ``seed`` (the fused CUDA dropout kernel draws its masks differently, so there the members
-    match lone runs in distribution, not mask for mask)."""
-    dev = resolve_device(device)
+    and for each its dropout generator (:meth:`~opencsi.localization.device.TrainDevice.dropout_generator`:
+    in the CPU layout the lone run's masks, mask for mask)."""
+    tdev = device if isinstance(device, TrainDevice) else TrainDevice.of(device)
     models, gens = [], []
     for s in seeds:
         torch.manual_seed(int(s))
         models.append(build())
-        if dev.type == "cpu":
-            g = torch.Generator()
-            g.set_state(torch.get_rng_state())
-        else:
-            g = torch.Generator(device=dev).manual_seed(int(s))
-        gens.append(g)
+        gens.append(tdev.dropout_generator(int(s)))
     return models, gens
 
 
@@ -323,46 +354,219 @@ def _adam_step(
 
 
 def _member_loss(out: torch.Tensor, y: torch.Tensor) -> torch.Tensor:
-    """(MSE_x + MSE_y)/2 of each member: ``out``, ``y`` ``[K, B, 2]`` -> ``[K]``."""
+    """(MSE_x + MSE_y)/2 of each member in fp32: ``out``, ``y`` ``[K, B, 2]`` -> ``[K]``."""
+    out = out.float()
     return 0.5 * (((out[..., 0] - y[..., 0]) ** 2).mean(1) + ((out[..., 1] - y[..., 1]) ** 2).mean(1))
 
 
-def _group_outputs(net, x, dev, random_seeds: list[int] | None, each) -> None:
-    """Evaluation of every member of ``net`` over the rows of ``x`` (a tensor on ``dev`` or a numpy array)
-    in inference mode, chunk by chunk of :data:`EVAL_ROWS` rows and, on CPU, member by member in a chunk
-    (the chunk's input prepared once); ``each(start, out [K, c, 2])`` is called per chunk.
-    ``random_seeds``: N(0, 1) inputs instead, member ``j`` drawing them from a generator seeded
-    ``random_seeds[j]`` in chunks of :data:`EVAL_BATCH` rows as a lone run does."""
-    k = len(net)
-    n = int(x.shape[0])
-    per_member = dev.type == "cpu"
-    # on a GPU all members at once, as many rows as EVAL_ELEMENTS allows
-    rows = (
-        EVAL_ROWS if per_member else int(max(1, min(EVAL_BATCH, EVAL_ELEMENTS // max(1, k * net.row_width))))
-    )
+def _group_outputs(net, x, tdev: TrainDevice, random_seeds: list[int] | None, each) -> None:
+    """Evaluation of every member of ``net`` over the rows of ``x`` (a tensor on the device or a numpy
+    array) in inference mode, chunk by chunk (:meth:`~opencsi.localization.device.TrainDevice.eval_rows`)
+    and, in the CPU layout, member by member in a chunk (the chunk's input prepared once); ``each(start,
+    out [K, c, 2] fp32)`` is called per chunk. ``random_seeds``: N(0, 1) inputs instead, member ``j``
+    drawing them from a generator seeded ``random_seeds[j]`` in chunks of :data:`EVAL_BATCH` rows as a
+    lone run does."""
+    k, n = len(net), int(x.shape[0])
+    rows = tdev.eval_rows(k, net.row_width)
 
     def run(xb: torch.Tensor) -> torch.Tensor:
-        if not per_member:
-            return net.forward(xb)
-        if xb.dim() == 4:
-            return torch.cat([net.forward(xb, member=j) for j in range(k)])
-        return torch.cat([net.forward(xb[j], member=j) for j in range(k)])
+        with tdev.autocast():
+            if not tdev.eval_per_member:
+                return net.forward(xb).float()
+            if xb.dim() == 4:
+                return torch.cat([net.forward(xb, member=j) for j in range(k)]).float()
+            return torch.cat([net.forward(xb[j], member=j) for j in range(k)]).float()
 
     with torch.inference_mode():
         if random_seeds is None:
             for i in range(0, n, rows):
-                xb = x[i : i + rows]
-                if not isinstance(xb, torch.Tensor):
-                    xb = torch.from_numpy(np.ascontiguousarray(xb, np.float32))
-                each(i, run(xb.to(dev)))
+                each(i, run(tdev.tensor(x[i : i + rows])))
             return
-        gens = [torch.Generator(device=dev).manual_seed(int(s)) for s in random_seeds]
+        gens = [tdev.generator(s) for s in random_seeds]
         shape = tuple(x.shape[1:])
         for i in range(0, n, EVAL_BATCH):
             c = min(EVAL_BATCH, n - i)
-            noise = torch.stack([torch.randn((c, *shape), generator=g, device=dev) for g in gens])
+            noise = torch.stack([torch.randn((c, *shape), generator=g, device=tdev.device) for g in gens])
             for j in range(0, c, rows):
                 each(i + j, run(noise[:, j : j + rows]))
+
+
+@dataclass
+class _Member:
+    """One member's place in a group's training: its result so far and its stopping state."""
+
+    k: int
+    seed: int
+    result: TrainResult
+    lr: float
+    step: int = 0
+    epoch: int = 0
+    bad: int = 0
+    best: float = float("inf")
+    best_state: dict[str, torch.Tensor] | None = None
+    smooth: float | None = None
+
+
+class _GroupRun:
+    """The state of one :func:`fit_group`: the data on the device, the stacked members, their Adam
+    moments and generators, and the members still training (``active``, in the order of ``net``)."""
+
+    def __init__(self, models, data, cfg: TrainConfig, seeds, gens, per_step, tdev: TrainDevice) -> None:
+        from opencsi.localization.models import GroupedNetworks
+
+        self.cfg, self.dev = cfg, tdev
+        self.xt, self.yt, self.xv, self.yv, batch, _, self.warmup_steps, self.patience = _on_device(
+            cfg, tdev, *data
+        )
+        self.batch, self.n = batch, int(self.xt.shape[0])
+        self.net = GroupedNetworks(models, tdev.device)
+        self.per_step = tdev.members_per_step(len(models), per_step)
+        self.gens = gens or [tdev.generator(s) for s in seeds]
+        self.perm_gens = [tdev.order_generator(s) for s in seeds]
+        self.noise_gens = [tdev.generator(int(s) + 1) for s in seeds] if cfg.random_inputs else None
+        c_train, c_val = _centroid_loss(self.yt), _centroid_loss(self.yv)
+        self.members = []
+        for k, (m, s) in enumerate(zip(models, seeds, strict=True)):
+            r = TrainResult(model=m, batch_size=batch, lr=cfg.lr)
+            r.centroid_train_loss, r.centroid_val_loss = c_train, c_val
+            self.members.append(_Member(k, int(s), r, cfg.lr))
+        self.diverged_above = cfg.divergence_factor * c_train
+        self.min_epochs = cfg.min_epochs if cfg.robust else 0
+        params = self.net.params
+        keep_init = cfg.robust and cfg.max_restarts
+        self.init = {nm: p.detach().clone() for nm, p in params.items()} if keep_init else None
+        self.m1 = {nm: torch.zeros_like(p) for nm, p in params.items()}
+        self.m2 = {nm: torch.zeros_like(p) for nm, p in params.items()}
+        self.active: list[_Member] = list(self.members) if cfg.max_epochs > 0 else []
+
+    def train_epoch(self) -> list[float]:
+        """One epoch of every active member; their mean training losses."""
+        act = self.active
+        perms = torch.stack([torch.randperm(self.n, generator=self.perm_gens[m.k]) for m in act])
+        perms = perms.to(self.dev.device)
+        totals = [0.0] * len(act)
+        for i in range(0, self.n, self.batch):
+            idx = perms[:, i : i + self.batch]
+            w = self.warmup_steps
+            lrs = [m.lr * (min(1.0, (m.step + 1) / w) if w else 1.0) for m in act]
+            for m in act:
+                m.step += 1
+            steps = [m.step for m in act]
+            # per_step members at a time, each slice its own leaf tensors: one slice's weights,
+            # activations, gradients and Adam moments stay within cache on a CPU (all 10 at once ran at
+            # 0.6x a lone run's rate there); Adam updates the slice in place
+            for a in range(0, len(act), self.per_step):
+                b = min(len(act), a + self.per_step)
+                per = self._train_slice(a, b, idx[a:b], lrs[a:b], steps[a:b])
+                for j, v in enumerate(per):
+                    totals[a + j] += v * idx.shape[1]
+        return [t / max(self.n, 1) for t in totals]
+
+    def _train_slice(self, a: int, b: int, idx: torch.Tensor, lrs, steps) -> list[float]:
+        """One step of active members ``a:b`` on their rows ``idx`` ``[b - a, B]``; their losses."""
+        sub = {nm: p.detach()[a:b].requires_grad_(True) for nm, p in self.net.params.items()}
+        act = self.active[a:b]
+        if self.noise_gens is not None:
+            shape = (idx.shape[1], *self.xt.shape[1:])
+            dev = self.dev.device
+            xb = torch.stack([torch.randn(shape, generator=self.noise_gens[m.k], device=dev) for m in act])
+        else:
+            xb = self.xt[idx]
+        with self.dev.autocast():
+            out = self.net.forward(xb, [self.gens[m.k] for m in act], params=sub)
+        per = _member_loss(out, self.yt[idx])
+        per.sum().backward()
+        m1 = {nm: t[a:b] for nm, t in self.m1.items()}
+        m2 = {nm: t[a:b] for nm, t in self.m2.items()}
+        _adam_step(sub, m1, m2, lrs, steps, self.cfg.weight_decay)
+        return per.detach().tolist()
+
+    def validate(self) -> list[float]:
+        """Every active member's validation loss, each summed over the chunks alone (its sum the same in
+        a group of any size)."""
+        k = len(self.active)
+        val = [0.0] * k
+
+        def add(start: int, out: torch.Tensor) -> None:
+            c = out.shape[1]
+            y = self.yv[start : start + c][None]
+            for j in range(k):
+                val[j] += float(_member_loss(out[j : j + 1], y)) * c
+
+        vseeds = [m.seed + 2 for m in self.active] if self.cfg.random_inputs else None
+        _group_outputs(self.net, self.xv, self.dev, vseeds, add)
+        return [v / max(int(self.yv.shape[0]), 1) for v in val]
+
+    def judge(self, train_losses: list[float], val_losses: list[float]) -> None:
+        """Record the epoch of every active member; restart, stop or keep each; drop the stopped."""
+        keep = [
+            j
+            for j, (m, t, v) in enumerate(zip(self.active, train_losses, val_losses, strict=True))
+            if self._judge_one(j, m, t, v)
+        ]
+        if len(keep) < len(self.active):
+            if keep:
+                self.net.keep(keep)
+                self.m1 = {nm: t[keep].clone() for nm, t in self.m1.items()}
+                self.m2 = {nm: t[keep].clone() for nm, t in self.m2.items()}
+            self.active = [self.active[j] for j in keep]
+
+    def _judge_one(self, j: int, m: _Member, train_loss: float, v: float) -> bool:
+        """Member ``m`` (row ``j`` of the stack) after an epoch; whether it trains on."""
+        r, cfg = m.result, self.cfg
+        r.samples_seen += self.n
+        diverged = not np.isfinite(train_loss) or (cfg.robust and train_loss > self.diverged_above)
+        if diverged and self.init is not None and len(r.restarts) < cfg.max_restarts:
+            self._restart(j, m, train_loss)
+            return True
+        r.train_loss.append(train_loss)
+        r.val_loss.append(v)
+        if not np.isfinite(train_loss):
+            log.warning(
+                "member %d (seed %s) diverged at epoch %d; keeping its best epoch", m.k, m.seed, m.epoch
+            )
+            r.criterion.append(float("nan"))
+            return self._finish(j, m, "diverged")
+        a = cfg.smoothing if cfg.robust else 0.0
+        m.smooth = v if m.smooth is None or not np.isfinite(m.smooth) else a * m.smooth + (1 - a) * v
+        r.criterion.append(m.smooth)
+        if m.smooth < m.best:
+            m.best, m.bad, r.best_epoch = m.smooth, 0, m.epoch
+            m.best_state = self.dev.member_state(self.net.params, j)
+        else:
+            m.bad += 1
+            if m.bad >= self.patience and m.epoch + 1 >= self.min_epochs:
+                return self._finish(j, m, "early")
+        m.epoch += 1
+        if m.epoch >= cfg.max_epochs:
+            return self._finish(j, m, "max_epochs")
+        return True
+
+    def _restart(self, j: int, m: _Member, train_loss: float) -> None:
+        """Member ``m`` from its initial weights at half its learning rate, its Adam moments zeroed."""
+        r = m.result
+        m.lr *= 0.5
+        r.restarts.append({"epoch": len(r.train_loss), "train_loss": train_loss, "lr": m.lr})
+        log.info("member %d (seed %s): epoch %d diverged; restarting at lr %.3g", m.k, m.seed, m.epoch, m.lr)
+        with torch.no_grad():
+            for nm, p in self.net.params.items():
+                p[j].copy_(self.init[nm][m.k])
+                self.m1[nm][j].zero_()
+                self.m2[nm][j].zero_()
+        r.train_loss.clear()
+        r.val_loss.clear()
+        r.criterion.clear()
+        m.best, m.best_state, m.smooth = float("inf"), None, None
+        m.bad = m.step = m.epoch = 0
+
+    def _finish(self, j: int, m: _Member, why: str) -> bool:
+        """Member ``m`` stops: its own module gets its best epoch's weights (its last ones when it had no
+        best), on the device. Returns ``False`` (it leaves the batch)."""
+        r = m.result
+        r.stopped, r.lr = why, m.lr
+        state = m.best_state if m.best_state is not None else self.dev.member_state(self.net.params, j)
+        self.dev.restore(r.model, state)
+        return False
 
 
 def fit_group(
@@ -375,6 +579,7 @@ def fit_group(
     seeds: list[int],
     dropout_generators: list[Any] | None = None,
     train_members: int | None = None,
+    device: TrainDevice | None = None,
 ) -> list[TrainResult]:
     """Train K networks of one architecture on the same data as one batched program, each as :func:`fit`
     would train it alone with its seed.
@@ -387,221 +592,86 @@ def fit_group(
         seeds: member ``k``'s seed: its batch order, random inputs and validation noise as in :func:`fit`.
         dropout_generators: member ``k``'s dropout masks come from ``dropout_generators[k]``
             (:func:`seeded_networks` gives the lone runs' ones); ``None``: generators seeded by the seeds.
-        train_members: members a training step computes at once (default :data:`TRAIN_MEMBERS` on CPU,
-            all of them on a GPU).
+        train_members: members a training step computes at once (default: the device's layout, 1 on a
+            CPU, all of them on a GPU).
+        device: where and how to train (default :meth:`TrainDevice.for_config` of ``cfg``; a test may
+            give the CUDA layout on a CPU).
     Returns:
         One :class:`TrainResult` per member, its ``model`` (the member's own module) holding its best
         epoch's weights. A member that stops (early, diverged, at ``max_epochs``) is frozen and leaves the
         batch; the others go on.
 
-    Member ``k`` matches a lone :func:`fit` of ``models[k]`` up to floating-point summation order in the
-    batched products (relative 1e-7 a step on CPU; the test suite checks the best epochs and predictions).
+    In the CPU layout a member computes exactly what it computes in a group of one, whatever the group
+    (every step, evaluation and reduction is the member's own): a batched member's result is its lone
+    run's, bit for bit. Against :func:`fit` (``torch.nn`` layers) it matches up to floating-point
+    summation order in the batched products (relative 1e-7 a step on CPU).
     """
-    from opencsi.localization.models import GroupedNetworks
+    if len(seeds) != len(models):
+        raise ValueError(f"fit_group: {len(seeds)} seeds for {len(models)} networks")
+    tdev = device or TrainDevice.for_config(cfg)
+    data = (x_train, y_train, x_val, y_val)
+    with tdev.session():
+        run = _GroupRun(models, data, cfg, seeds, dropout_generators, train_members, tdev)
+        while run.active:
+            train_losses = run.train_epoch()
+            run.judge(train_losses, run.validate())
+    for m in run.members:
+        if not m.result.stopped:  # max_epochs == 0
+            m.result.stopped = "max_epochs"
+            m.result.model.to(tdev.device)
+    return [m.result for m in run.members]
 
-    k_all = len(models)
-    if len(seeds) != k_all:
-        raise ValueError(f"fit_group: {len(seeds)} seeds for {k_all} networks")
-    dev = resolve_device(cfg.device)
-    xt, yt, xv, yv, batch, steps_per_epoch, warmup_steps, patience = _on_device(
-        cfg, dev, x_train, y_train, x_val, y_val
-    )
-    n = xt.shape[0]
-    min_epochs = cfg.min_epochs if cfg.robust else 0
-    net = GroupedNetworks(models, dev)
-    if train_members is None:
-        train_members = TRAIN_MEMBERS if dev.type == "cpu" else k_all
-    train_members = max(1, int(train_members))
-    gens = dropout_generators or [torch.Generator(device=dev).manual_seed(int(s)) for s in seeds]
-    perm_gens = [torch.Generator(device="cpu").manual_seed(int(s)) for s in seeds]
-    noise_gens = (
-        [torch.Generator(device=dev).manual_seed(int(s) + 1) for s in seeds] if cfg.random_inputs else None
-    )
-    res = [TrainResult(model=m, batch_size=batch, lr=cfg.lr) for m in models]
-    c_train, c_val = _centroid_loss(yt), _centroid_loss(yv)
-    for r in res:
-        r.centroid_train_loss, r.centroid_val_loss = c_train, c_val
-    diverged_above = cfg.divergence_factor * c_train
-    init = (
-        {nm: p.detach().clone() for nm, p in net.params.items()} if cfg.robust and cfg.max_restarts else None
-    )
-    lr = [cfg.lr] * k_all
-    step, epoch, bad = [0] * k_all, [0] * k_all, [0] * k_all
-    best = [float("inf")] * k_all
-    best_state: list[dict[str, torch.Tensor] | None] = [None] * k_all
-    smooth: list[float | None] = [None] * k_all
-    active = list(range(k_all)) if cfg.max_epochs > 0 else []
-    m1 = {nm: torch.zeros_like(p) for nm, p in net.params.items()}
-    m2 = {nm: torch.zeros_like(p) for nm, p in net.params.items()}
-    shape = tuple(xt.shape[1:])
 
-    def finish(k: int, j: int) -> None:
-        res[k].model.load_state_dict(net.state_dict(j))
-        if best_state[k] is not None:
-            res[k].model.load_state_dict(best_state[k])
-        res[k].model.to(dev)
-        res[k].lr = lr[k]
-
-    while active:
-        perms = torch.stack([torch.randperm(n, generator=perm_gens[k]) for k in active]).to(dev)
-        totals = [0.0] * len(active)
-        for i in range(0, n, batch):
-            idx = perms[:, i : i + batch]
-            lrs = [lr[k] * (min(1.0, (step[k] + 1) / warmup_steps) if warmup_steps else 1.0) for k in active]
-            for k in active:
-                step[k] += 1
-            steps = [step[k] for k in active]
-            # train_members members at a time, each slice its own leaf tensors: one slice's weights,
-            # activations, gradients and Adam moments stay within cache (all 10 at once ran at 0.6x a lone
-            # run's rate on CPU); Adam updates the slice in place
-            for a in range(0, len(active), train_members):
-                b = min(len(active), a + train_members)
-                sub = {nm: p.detach()[a:b].requires_grad_(True) for nm, p in net.params.items()}
-                if noise_gens is not None:
-                    xb = torch.stack(
-                        [
-                            torch.randn((idx.shape[1], *shape), generator=noise_gens[k], device=dev)
-                            for k in active[a:b]
-                        ]
-                    )
-                else:
-                    xb = xt[idx[a:b]]
-                out = net.forward(xb, [gens[k] for k in active[a:b]], params=sub)
-                per = _member_loss(out, yt[idx[a:b]])
-                per.sum().backward()
-                _adam_step(
-                    sub,
-                    {nm: t[a:b] for nm, t in m1.items()},
-                    {nm: t[a:b] for nm, t in m2.items()},
-                    lrs[a:b],
-                    steps[a:b],
-                    cfg.weight_decay,
-                )
-                for j, v in enumerate(per.detach().tolist()):
-                    totals[a + j] += v * idx.shape[1]
-        val = [0.0] * len(active)
-
-        def add_val(start: int, out: torch.Tensor, val: list[float] = val) -> None:
-            c = out.shape[1]
-            for j, v in enumerate(_member_loss(out, yv[start : start + c].expand(out.shape)).tolist()):
-                val[j] += v * c
-
-        vseeds = [int(seeds[k]) + 2 for k in active] if cfg.random_inputs else None
-        _group_outputs(net, xv, dev, vseeds, add_val)
-        val = [v / max(int(yv.shape[0]), 1) for v in val]
-        keep: list[int] = []
-        for j, k in enumerate(active):
-            r = res[k]
-            r.samples_seen += n
-            train_loss = totals[j] / max(n, 1)
-            diverged = not np.isfinite(train_loss) or (cfg.robust and train_loss > diverged_above)
-            if diverged and init is not None and len(r.restarts) < cfg.max_restarts:
-                lr[k] *= 0.5
-                r.restarts.append({"epoch": len(r.train_loss), "train_loss": train_loss, "lr": lr[k]})
-                log.info(
-                    "member %d (seed %s): epoch %d diverged; restarting at lr %.3g",
-                    k,
-                    seeds[k],
-                    epoch[k],
-                    lr[k],
-                )
-                with torch.no_grad():
-                    for nm, p in net.params.items():
-                        p[j].copy_(init[nm][k])
-                        m1[nm][j].zero_()
-                        m2[nm][j].zero_()
-                r.train_loss.clear()
-                r.val_loss.clear()
-                r.criterion.clear()
-                best[k], best_state[k], smooth[k] = float("inf"), None, None
-                bad[k] = step[k] = epoch[k] = 0
-                keep.append(j)
-                continue
-            r.train_loss.append(train_loss)
-            v = val[j]
-            r.val_loss.append(v)
-            if not np.isfinite(train_loss):
-                log.warning(
-                    "member %d (seed %s) diverged at epoch %d; keeping its best epoch", k, seeds[k], epoch[k]
-                )
-                r.criterion.append(float("nan"))
-                r.stopped = "diverged"
-                finish(k, j)
-                continue
-            a = cfg.smoothing if cfg.robust else 0.0
-            s_prev = smooth[k]
-            smooth[k] = v if s_prev is None or not np.isfinite(s_prev) else a * s_prev + (1 - a) * v
-            r.criterion.append(smooth[k])
-            if smooth[k] < best[k]:
-                best[k], bad[k], r.best_epoch = smooth[k], 0, epoch[k]
-                best_state[k] = net.state_dict(j)
-            else:
-                bad[k] += 1
-                if bad[k] >= patience and epoch[k] + 1 >= min_epochs:
-                    r.stopped = "early"
-                    finish(k, j)
-                    continue
-            epoch[k] += 1
-            if epoch[k] >= cfg.max_epochs:
-                r.stopped = "max_epochs"
-                finish(k, j)
-                continue
-            keep.append(j)
-        if len(keep) < len(active):
-            if keep:
-                net.keep(keep)
-                m1 = {nm: t[keep].clone() for nm, t in m1.items()}
-                m2 = {nm: t[keep].clone() for nm, t in m2.items()}
-            active = [active[j] for j in keep]
-    for r in res:
-        if not r.stopped:  # max_epochs == 0
-            r.stopped = "max_epochs"
-            r.model.to(dev)
-    return res
+def _as_device(device: str | TrainDevice, precision: str = "fp32") -> TrainDevice:
+    return device if isinstance(device, TrainDevice) else TrainDevice.of(device, precision)
 
 
 def predict_group(
     models: list[nn.Module],
     x: np.ndarray,
-    device: str = "cpu",
+    device: str | TrainDevice = "cpu",
     random_seeds: list[int] | None = None,
+    precision: str = "fp32",
 ) -> np.ndarray:
     """Outputs float32 ``[K, N, 2]`` of K networks of one architecture on the same inputs ``[N, C, 39, 4]``
-    (one batched program in inference mode; member ``k`` as :func:`predict` of ``models[k]``).
-    ``random_seeds``: the random-input baseline, member ``k`` on N(0, 1) inputs drawn as :func:`predict`
-    with ``seed=random_seeds[k]`` draws them."""
+    (one batched program in inference mode; member ``k`` as :func:`predict` of ``models[k]``, and in the
+    CPU layout exactly what a group of one gives it). ``random_seeds``: the random-input baseline, member
+    ``k`` on N(0, 1) inputs drawn as :func:`predict` with ``seed=random_seeds[k]`` draws them."""
     from opencsi.localization.models import GroupedNetworks
 
-    dev = resolve_device(device)
-    net = GroupedNetworks(models, dev)
+    tdev = _as_device(device, precision)
+    net = GroupedNetworks(models, tdev.device)
     out = np.zeros((len(models), int(x.shape[0]), 2), np.float32)
 
     def put(start: int, o: torch.Tensor) -> None:
         out[:, start : start + o.shape[1]] = o.cpu().numpy()
 
-    _group_outputs(net, x, dev, random_seeds, put)
+    with tdev.session():
+        _group_outputs(net, x, tdev, random_seeds, put)
     return out
 
 
 def predict(
     model: nn.Module,
     x: np.ndarray,
-    device: str = "cpu",
-    batch: int = 4096,
+    device: str | TrainDevice = "cpu",
+    batch: int = EVAL_BATCH,
     random_inputs: bool = False,
     seed: int = 0,
+    precision: str = "fp32",
 ) -> np.ndarray:
     """Network outputs float32 ``[N, 2]`` (scaled-target units) for inputs ``[N, C, 39, 4]``."""
-    dev = resolve_device(device)
-    model = model.to(dev).eval()
+    tdev = _as_device(device, precision)
+    model = model.to(tdev.device).eval()
     out = []
-    gen = torch.Generator(device=dev).manual_seed(seed) if random_inputs else None
-    with torch.inference_mode():
+    gen = tdev.generator(seed) if random_inputs else None
+    with tdev.session(), torch.inference_mode():
         for i in range(0, x.shape[0], batch):
-            xb = torch.from_numpy(np.ascontiguousarray(x[i : i + batch], np.float32)).to(dev)
+            xb = tdev.tensor(x[i : i + batch])
             if random_inputs:
-                xb = torch.randn(xb.shape, generator=gen, device=dev)
-            out.append(model(xb).cpu().numpy())
+                xb = torch.randn(xb.shape, generator=gen, device=tdev.device)
+            with tdev.autocast():
+                out.append(model(xb).float().cpu().numpy())
     return np.concatenate(out) if out else np.zeros((0, 2), np.float32)
 
 

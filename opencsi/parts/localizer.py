@@ -90,6 +90,8 @@ class Localizer(Protocol):
         """``[N, 2]`` float positions in metres for snapshots without positions."""
 
 
+#: the arithmetic a network may train in (:class:`TrainConfig`'s ``precision``)
+PRECISIONS = ("fp32", "tf32", "bf16")
 #: smallest batch the robust mode shrinks to (keeps the per-step noise of Adam moderate)
 MIN_BATCH = 32
 
@@ -108,6 +110,9 @@ class TrainConfig:
         random_inputs: train (and validate) on fresh N(0, 1) inputs of the same shape instead of the
             features: the paper's no-information baseline.
         device: ``cpu`` or ``cuda``.
+        precision: ``fp32`` (the default), ``tf32`` (TF32 products on CUDA) or ``bf16`` (bfloat16
+            autocast of the forward passes; the loss, reductions and optimiser state stay fp32):
+            :class:`opencsi.localization.device.TrainDevice`.
         mode: ``faithful`` (the paper's recipe; every field below is ignored) or ``robust``.
         min_epochs: no early stop before this many epochs.
         patience_fraction: patience is at least this share of ``max_epochs`` (rounded up).
@@ -126,6 +131,7 @@ class TrainConfig:
     patience: int = 10
     random_inputs: bool = False
     device: str = "cpu"
+    precision: str = "fp32"
     mode: str = "faithful"
     min_epochs: int = 0
     patience_fraction: float = 0.0
@@ -138,6 +144,8 @@ class TrainConfig:
     def __post_init__(self) -> None:
         if self.mode not in ("faithful", "robust"):
             raise ValueError(f"training mode {self.mode!r}: known are 'faithful' and 'robust'")
+        if self.precision not in PRECISIONS:
+            raise ValueError(f"precision {self.precision!r}: known are {', '.join(PRECISIONS)}")
         if not 0.0 <= self.smoothing < 1.0:
             raise ValueError(f"smoothing must be in [0, 1), got {self.smoothing}")
 
