@@ -196,7 +196,7 @@ def run_experiment(
     """
     from opencsi import code_version
     from opencsi.experiments.report import summarize_experiment, write_markdown
-    from opencsi.experiments.tasks import sweep_tasks, task_id
+    from opencsi.experiments.tasks import pin_groups, sweep_tasks, task_id, tasks_to_run
     from opencsi.localization.data import load_features
     from opencsi.localization.seam import (
         LocalizerError,
@@ -267,14 +267,16 @@ def run_experiment(
                 t["task_id"] = task_id(t)
                 tasks.append(t)
     del fs
-    results: list[dict[str, Any]] = []
-    todo = []
-    for t in tasks:
-        p = out / "results" / f"{t['task_id']}.json"
-        if resume and p.exists():
-            results.append(json.loads(p.read_text()))
-        else:
-            todo.append(t)
+    if batch_seeds:
+        pin_groups(tasks)  # on a GPU a task's id names the group it trains in
+    done_ids = {t["task_id"] for t in tasks if resume and (out / "results" / f"{t['task_id']}.json").exists()}
+    todo = tasks_to_run(tasks, done_ids)
+    rerun = {t["task_id"] for t in todo}
+    results = [
+        json.loads((out / "results" / f"{t['task_id']}.json").read_text())
+        for t in tasks
+        if t["task_id"] not in rerun
+    ]
     log.info(
         "%s: %d splits, %d tasks (%d already done), executor %s",
         experiment,

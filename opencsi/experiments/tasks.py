@@ -81,6 +81,8 @@ def task_id(task: dict[str, Any]) -> str:
         ident["method_params"] = task["method_params"]
     if task.get("map"):
         ident["map"] = task["map"]
+    if task.get("trained_with"):
+        ident["trained_with"] = task["trained_with"]
     src = task["method_source"] if "method_source" in task else method_source(task.get("method_spec") or "")
     if src:
         ident["method_source"] = src
@@ -308,6 +310,33 @@ def group_tasks(tasks: list[dict[str, Any]], max_size: int | None = None) -> lis
                 open_[key] = g
         g.append(t)
     return groups
+
+
+def pin_groups(tasks: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Record in each task of a GPU group the seeds it trains with (``trained_with``) and re-derive its
+    id, in place. In the CPU layout a member computes what it computes alone (its result is its lone
+    run's, digit for digit), so its id needs no group; on a GPU a step computes every member at once and
+    a member's sums may depend on the group, so there the id names the group it was trained in and a
+    rerun of the id trains that same group (:func:`tasks_to_run`). Returns ``tasks``."""
+    for g in group_tasks(tasks):
+        if len(g) < 2 or (g[0].get("train") or {}).get("device") != "cuda":
+            continue
+        seeds = [int(t["seed"]) for t in g]
+        for t in g:
+            t["trained_with"] = seeds
+            t["task_id"] = task_id(t)
+    return tasks
+
+
+def tasks_to_run(tasks: list[dict[str, Any]], done: set[str]) -> list[dict[str, Any]]:
+    """The tasks whose id is not in ``done``, and every member of a pinned group (:func:`pin_groups`)
+    with a member not done: such a group trains again whole, as its ids say."""
+    open_groups = {group_key(t) for t in tasks if t.get("trained_with") and t["task_id"] not in done}
+    return [
+        t
+        for t in tasks
+        if t["task_id"] not in done or (t.get("trained_with") and group_key(t) in open_groups)
+    ]
 
 
 def run_group(group: dict[str, Any]) -> dict[str, Any]:

@@ -1,7 +1,13 @@
 """Seeds trained as one: a batched group's members against the same networks trained alone.
 
-Tolerance. A member and its lone run compute the same arithmetic except the summation order inside the
-batched products (``torch.baddbmm`` over members against ``conv2d`` / ``linear``): about 1e-7 relative a
+A task's result is the same alone, batched or rerun, digit for digit: a network method trains alone as a
+group of one, and in the CPU layout each member's steps, evaluation and sums are its own whatever the
+group (:func:`test_a_batched_sweep_gives_each_task_the_result_it_has_alone`).
+
+Tolerance, against :func:`~opencsi.localization.train.fit` (``torch.nn`` layers, what a network outside
+the grouped architectures trains with). A member and such a lone run compute the same arithmetic except
+the summation order inside the batched products (``torch.baddbmm`` over members against ``conv2d`` /
+``linear``): about 1e-7 relative a
 step. At the learning rates used here (1e-3, the paper's holes and the project's own networks; 1e-4 is
 tamer still) that stays below 1e-4 relative in every training and validation loss over the epochs of
 these tests, so the tests ask for the same epochs, stops and best epoch, losses within 1e-4 relative and
@@ -202,12 +208,17 @@ def test_a_batched_sweep_gives_each_task_the_result_it_has_alone(sweep):
             ha.get("epochs"),
             ha.get("stopped"),
         )
-        np.testing.assert_allclose(b["test"]["pred_mean_m"], a["test"]["pred_mean_m"], atol=1e-4)
+        # same task, same result: a member of a batch is its lone run, digit for digit (a lone network
+        # trains as a group of one, and a member's every step, evaluation and sum is its own)
+        assert b["test"] == a["test"] and ha.get("val_loss") == hb.get("val_loss")
+        assert ha.get("train_loss") == hb.get("train_loss")
         assert b["config"] == a["config"] and b["n_rows"] == a["n_rows"]
         assert ("batched" in b) == (t["method"] != "knn")
         if "checkpoint" in b:
             assert b["checkpoint"] == a["checkpoint"]
     json.dumps(batched)  # results stay JSON
+    again = run_task(tasks[1])  # a rerun of a task id reproduces its result
+    assert again["test"] == batched[1]["test"] and again["history"] == batched[1]["history"]
     members = {json.dumps(b["test"]["pred_mean_m"]) for b in batched if b["method"] == "paper-cnn"}
     assert len(members) == 3  # three seeds, three different networks
 
