@@ -66,6 +66,17 @@ def method_choices(args: argparse.Namespace, default: tuple[str, ...] | None = N
     return choose_methods(models, args.model_params, args.localizer_config)
 
 
+def add_precision_argument(parser: argparse.ArgumentParser) -> None:
+    """``--precision`` (experiment, protocol)."""
+    parser.add_argument(
+        "--precision",
+        choices=("fp32", "tf32", "bf16"),
+        default="fp32",
+        help="the networks' arithmetic: fp32 (the paper's, default), tf32 (TF32 products on CUDA), bf16 "
+        "(bfloat16 autocast; loss and optimiser in fp32)",
+    )
+
+
 #: the arguments that name the command's inputs and outputs (argparse dests): an output that is, or
 #: lies inside, an input is refused before any work (:func:`opencsi.commands.outputs.check_outputs`), as
 #: is a file output that is a folder, a folder output that is a file, or one that cannot be written
@@ -122,6 +133,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--workers", type=int_at_least(1), default=None, help="parallel workers (default: CPU count)"
     )
     parser.add_argument("--device", choices=("cpu", "cuda"), default="cpu", help="torch device")
+    add_precision_argument(parser)
     parser.add_argument("--no-checkpoints", action="store_true", help="do not save network checkpoints")
     parser.add_argument("--no-plots", action="store_true", help="skip the figures")
     parser.add_argument("--fresh", action="store_true", help="ignore results already in --out")
@@ -146,6 +158,7 @@ def run(args: argparse.Namespace) -> int:
         workers=args.workers,
         address=args.address,
         device=args.device,
+        precision=args.precision,
         batch_seeds=not args.no_batch_seeds,
         snapshots_per_location=None if spl == 0 else spl,
         max_epochs=args.epochs,

@@ -6,6 +6,7 @@ from __future__ import annotations
 import argparse
 
 from opencsi.commands.argtypes import int_at_least
+from opencsi.commands.experiment import add_precision_argument
 
 INPUTS = ("features",)
 OUTPUTS = ("out",)
@@ -65,6 +66,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="a further reduction to record in the results' label (repeatable)",
     )
     parser.add_argument("--device", choices=("cpu", "cuda"), default="cpu", help="torch device")
+    add_precision_argument(parser)
     parser.add_argument(
         "--workers", type=int_at_least(1), default=None, help="parallel workers (default: CPU count)"
     )
@@ -90,6 +92,7 @@ def run(args: argparse.Namespace) -> int:
         snapshots_per_location=args.snapshots_per_location or None,
         max_epochs=args.epochs,
         device=args.device,
+        precision=args.precision,
         workers=args.workers,
         experiments=tuple(args.experiments or EXPERIMENTS),
         reductions=tuple(args.reductions),

@@ -50,6 +50,7 @@ class ProtocolPlan:
     snapshots_per_location: int | None = None
     max_epochs: int | None = None
     device: str = "cpu"
+    precision: str = "fp32"
     workers: int | None = None
     experiments: tuple[str, ...] = EXPERIMENTS
     #: the reductions made and why, recorded in the results file (free text, one entry each)
@@ -64,10 +65,12 @@ def label(plan_or_meta: ProtocolPlan | dict[str, Any]) -> str:
     """``"paper protocol"`` or ``"reduced: N models a disposition"`` (with any further reductions)."""
     meta = plan_or_meta if isinstance(plan_or_meta, dict) else plan_meta(plan_or_meta)
     n = meta.get("models_per_disposition")
+    prec = meta.get("precision", "fp32")
+    arith = "" if prec == "fp32" else f" ({prec} arithmetic)"
     if n is None and not meta.get("reductions"):
-        return "paper protocol"
+        return "paper protocol" + arith
     text = f"reduced: {n} models a disposition" if n is not None else "reduced"
-    return text + "".join(f"; {r}" for r in meta.get("reductions", ()))
+    return text + "".join(f"; {r}" for r in meta.get("reductions", ())) + arith
 
 
 def plan_meta(plan: ProtocolPlan) -> dict[str, Any]:
@@ -78,6 +81,7 @@ def plan_meta(plan: ProtocolPlan) -> dict[str, Any]:
         "snapshots_per_location": plan.snapshots_per_location,
         "max_epochs": plan.max_epochs,
         "device": plan.device,
+        "precision": plan.precision,
         "experiments": list(plan.experiments),
         "reductions": list(plan.reductions),
     }
@@ -91,10 +95,12 @@ def experiment_dir(out: str | os.PathLike, experiment: str) -> Path:
 
 def run_protocol(plan: ProtocolPlan) -> dict[str, Any]:
     """Run every experiment of ``plan`` (each resumable: a task whose result file exists is skipped) and
-    rewrite ``out/protocol.npz`` after each. Returns the file's metadata."""
+    rewrite ``out/protocol.npz`` after each. Wall seconds per experiment are summed over the runs that
+    resumed it (``out/wall_s.json``). Returns the file's metadata."""
     from opencsi.experiments.runner import run_experiment
 
-    walls: dict[str, float] = {}
+    walls_path = Path(plan.out) / "wall_s.json"
+    walls: dict[str, float] = json.loads(walls_path.read_text()) if walls_path.exists() else {}
     meta: dict[str, Any] = {}
     for exp in plan.experiments:
         t0 = time.perf_counter()
@@ -108,12 +114,16 @@ def run_protocol(plan: ProtocolPlan) -> dict[str, Any]:
             seeds=plan.models_per_disposition,
             workers=plan.workers,
             device=plan.device,
+            precision=plan.precision,
             snapshots_per_location=plan.snapshots_per_location,
             max_epochs=plan.max_epochs,
             checkpoints=False,
             plots=False,
         )
-        walls[exp] = time.perf_counter() - t0
+        walls[exp] = walls.get(exp, 0.0) + time.perf_counter() - t0  # summed over resumed runs
+        tmp = walls_path.with_name(f".{walls_path.name}.partial")
+        tmp.write_text(json.dumps(walls))
+        os.replace(tmp, walls_path)
         meta = write_results(plan, walls)
     return meta
 

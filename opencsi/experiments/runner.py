@@ -172,6 +172,7 @@ def run_experiment(
     workers: int | None = None,
     address: str | None = None,
     device: str = "cpu",
+    precision: str = "fp32",
     batch_seeds: bool = True,
     snapshots_per_location: int | None = -1,
     max_epochs: int | None = None,
@@ -186,13 +187,14 @@ def run_experiment(
     (:mod:`opencsi.experiments.tables`). Returns the summary.
 
     ``snapshots_per_location=-1`` takes the scale's value; ``None`` keeps every snapshot. ``lr`` overrides
-    the paper's lr of every split (for the paper's methods). ``methods`` are localizer specs, optionally
-    ``NAME=SPEC`` (:func:`opencsi.localization.seam.parse_method`); ``method_params`` maps a name to its
-    constructor's parameters; ``budget_s`` bounds each task's fit + predict. A method that fails leaves no
-    result file; the others are saved and the run raises a :class:`~opencsi.localization.seam.
-    LocalizerError` naming the failures. ``batch_seeds`` trains the seeds of a (split, method) as one
-    batched program (:func:`opencsi.experiments.tasks.sweep_tasks`), each with the result file it would
-    have alone; ``False`` trains every task alone.
+    the paper's lr of every split (for the paper's methods). ``precision``: the networks' arithmetic
+    (``fp32``, ``tf32``, ``bf16``: :class:`~opencsi.localization.device.TrainDevice`). ``methods`` are
+    localizer specs, optionally ``NAME=SPEC`` (:func:`opencsi.localization.seam.parse_method`);
+    ``method_params`` maps a name to its constructor's parameters; ``budget_s`` bounds each task's fit +
+    predict. A method that fails leaves no result file; the others are saved and the run raises a
+    :class:`~opencsi.localization.seam.LocalizerError` naming the failures. ``batch_seeds`` trains the
+    seeds of a (split, method) as one batched program (:func:`opencsi.experiments.tasks.sweep_tasks`),
+    each with the result file it would have alone; ``False`` trains every task alone.
     """
     from opencsi import code_version
     from opencsi.experiments.report import summarize_experiment, write_markdown
@@ -239,6 +241,7 @@ def run_experiment(
         "max_epochs": max_epochs or sc.max_epochs,
         "patience": sc.patience,
         "device": device,
+        "precision": precision,
     }
     base = robust_config(**train_kw) if sc.train_mode == "robust" else TrainConfig(**train_kw)
     tasks = []
@@ -319,6 +322,7 @@ def run_experiment(
         "snapshots_per_location": spl,
         "executor": executor,
         "device": device,
+        "precision": precision,
         "batch_seeds": batch_seeds,
         "features": str(features),
         "features_sha256": results[0]["features_sha256"],
