@@ -5,9 +5,13 @@ validation loss; batch 512 here. Inputs are z-scored by the caller (:class:`~ope
 Standardizer`) and targets scaled by :class:`~opencsi.localization.data.TargetScaler`.
 
 :func:`fit_group` trains K networks that differ only by seed as one batched program
-(:class:`~opencsi.localization.models.GroupedNetworks`), each member exactly as :func:`fit` would train
-it alone: its own initial weights, batch order, dropout masks, random inputs, Adam state, early stopping
-and restarts; a stopped member leaves the batch with its best weights.
+(:class:`~opencsi.localization.models.GroupedNetworks`), each member as :func:`fit` would train it alone:
+its own initial weights, batch order, dropout masks, random inputs, Adam state, early stopping and
+restarts; a stopped member leaves the batch with its best weights. The project's networks train alone as
+a group of one (:meth:`opencsi.localization.methods.Network.fit`), so on a CPU a seed's result is the
+same, digit for digit, alone, batched or rerun. Every device-dependent choice (device, the layout of a
+group's steps, bf16 / TF32, determinism switches, members' weights on and off the device) is made by
+:class:`~opencsi.localization.device.TrainDevice`.
 
 Two modes (:attr:`TrainConfig.mode`):
 
