@@ -6,6 +6,7 @@ matplotlib is imported inside the functions (Agg), as in :mod:`opencsi.plots`.
 
 from __future__ import annotations
 
+import textwrap
 from pathlib import Path
 from typing import Any
 
@@ -53,7 +54,7 @@ def spacing_figure(a: dict[str, np.ndarray], path: Path, label: str) -> Path:
     ax.set_xticks(cms, [str(c) for c in cms])
     ax.set_xlabel("reference-point spacing (cm)")
     ax.set_ylabel("median error (cm)")
-    ax.set_title(f"Spacing: median error, mean ± 1 sd over models\n{label}", fontsize=9)
+    ax.set_title(f"Spacing: median error, mean ± 1 sd over models\n{label}", fontsize=8)
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3)
     fig.tight_layout()
@@ -84,7 +85,7 @@ def random_tp_cdf(a: dict[str, np.ndarray], path: Path, label: str) -> Path:
             ax.annotate(f"paper {m} {100 * v:.0f} cm", (100 * v, 0.5), rotation=90, fontsize=7, va="center")
     ax.set_xlabel("per-location error (cm)")
     ax.set_ylabel("share of test locations")
-    ax.set_title(f"Random TP: error CDF over every model's test locations\n{label}", fontsize=9)
+    ax.set_title(f"Random TP: error CDF over every model's test locations\n{label}", fontsize=8)
     ax.legend(fontsize=8, loc="lower right")
     ax.grid(alpha=0.3)
     fig.tight_layout()
@@ -111,7 +112,7 @@ def holes_figure(a: dict[str, np.ndarray], path: Path, label: str) -> Path:
         ax.bar(x, mean, w, yerr=sd, capsize=3, label=m, color=colours[m])
     ax.set_xticks(np.arange(len(holes)), holes)
     ax.set_ylabel("median error (cm)")
-    ax.set_title(f"Holes (50 x 50 cm, 51 test points each): mean ± 1 sd over models\n{label}", fontsize=9)
+    ax.set_title(f"Holes (50 x 50 cm, 51 test points each): mean ± 1 sd over models\n{label}", fontsize=8)
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3, axis="y")
     fig.tight_layout()
@@ -121,6 +122,8 @@ def holes_figure(a: dict[str, np.ndarray], path: Path, label: str) -> Path:
 
 
 def all_figures(a: dict[str, np.ndarray], folder: Path, label: str) -> dict[str, Any]:
+    """The three figures in ``folder``, each titled with the run's label (wrapped); their file names."""
+    label = "\n".join(textwrap.wrap(label, 100))
     return {
         "spacing": spacing_figure(a, folder / "spacing.png", label).name,
         "random_tp_cdf": random_tp_cdf(a, folder / "random_tp_cdf.png", label).name,

@@ -82,3 +82,16 @@ def test_the_results_page_pairs_every_method_with_the_baselines(run):
         v["verdict"] in ("better", "worse", "not resolved") and v["ci_m"][0] <= v["median_m"] <= v["ci_m"][1]
     )
     assert "65.0 cm" in markdown_table(s)  # the paper's number beside the twin's
+
+
+def test_a_file_over_the_return_limit_keeps_the_errors_and_drops_the_predictions(run, monkeypatch):
+    from opencsi.experiments import protocol as P
+
+    plan = P.ProtocolPlan(features="", out=str(run["out"]), models_per_disposition=3, experiments=("holes",))
+    full = P.write_results(plan)
+    assert full["predictions"] is True
+    monkeypatch.setattr(P, "MAX_BYTES", 1000)
+    meta = P.write_results(plan)
+    a, read = load_results(run["out"] / RESULTS_FILE)
+    assert meta["predictions"] is False and read["predictions"] is False
+    assert "pred_m" not in a and len(a["error_m"]) == a["count"].sum() > 0
