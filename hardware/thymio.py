@@ -1,4 +1,4 @@
-"""The real Thymio II as a :class:`~opencsi.parts.rig.Robot`, over USB serial or any Aseba TCP endpoint.
+"""The real Thymio II as a :class:`~opencsi.parts.robot.Robot`, over USB serial or any Aseba TCP endpoint.
 
 ``url = "serial:///dev/ttyACM0"`` (a robot on USB or its Wireless dongle) or ``"socket://HOST:PORT"``
 (a robot in Aseba Playground, behind ``asebaswitch``, ...). Driver options ride in the URL's query, so
@@ -50,7 +50,9 @@ from urllib.parse import parse_qsl, urlsplit
 from opencsi.config import Config
 from opencsi.errors import ConfigError, RobotError, RobotTimeout
 from opencsi.hardware.aseba import AsebaLink, AsebaNode, Frame, Msg, NodeDescription, encode_words
-from opencsi.parts.rig import BuildContext, Clock, Pose2D, Robot
+from opencsi.hardware.playground import PlaygroundTruth
+from opencsi.parts.clock import BuildContext, Clock
+from opencsi.parts.robot import Pose2D, Robot
 
 log = logging.getLogger(__name__)
 
@@ -147,33 +149,8 @@ def lease_program(desc: NodeDescription) -> tuple[list[int], int]:
     if max(lease, left, right, ground.offset) >= 0x1000 or lease >= desc.variables_size:
         raise RobotError(f"node {desc.node_id}: variables beyond the 12-bit address range of LOAD/STORE")
 
-    def op(code: int, arg: int = 0) -> int:
-        return (code << 12) | (arg & 0x0FFF)
-
-    motor = [
-        op(_BC_LOAD, lease),
-        op(_BC_SMALL_IMM, 0),
-        op(_BC_COND_BRANCH, _OP_BIGGER_THAN),
-        14,
-        op(_BC_LOAD, lease),
-        op(_BC_SMALL_IMM, 1),
-        op(_BC_BINARY, _OP_SUB),
-        op(_BC_STORE, lease),
-        op(_BC_LOAD, lease),
-        op(_BC_SMALL_IMM, 0),
-        op(_BC_COND_BRANCH, _OP_EQUAL),
-        6,
-        op(_BC_SMALL_IMM, 0),
-        op(_BC_STORE, left),
-        op(_BC_SMALL_IMM, 0),
-        op(_BC_STORE, right),
-        # both branches above land here: the measured speeds go out on every motor event
-        op(_BC_EMIT, SPEEDS_EVENT_ID),
-        speeds_at,
-        2,
-        op(_BC_STOP),
-    ]
-    prox = [op(_BC_EMIT, GROUND_EVENT_ID), ground.offset, ground.size, op(_BC_STOP)]
+    motor = _motor_handler(lease, left, right, speeds_at)
+    prox = [_op(_BC_EMIT, GROUND_EVENT_ID), ground.offset, ground.size, _op(_BC_STOP)]
     vector_size = 1 + 2 * 2
     motor_at = vector_size
     prox_at = motor_at + len(motor)
@@ -181,6 +158,38 @@ def lease_program(desc: NodeDescription) -> tuple[list[int], int]:
     if len(code) > desc.bytecode_size:
         raise RobotError(f"node {desc.node_id}: the lease program needs {len(code)} words of bytecode")
     return code, lease
+
+
+def _op(code: int, arg: int = 0) -> int:
+    """One bytecode word: the opcode in the top 4 bits, a 12-bit argument below."""
+    return (code << 12) | (arg & 0x0FFF)
+
+
+def _motor_handler(lease: int, left: int, right: int, speeds_at: int) -> list[int]:
+    """The ``motor`` event's bytecode: count the lease down, stop the wheels at 0, emit the speeds."""
+    return [
+        _op(_BC_LOAD, lease),
+        _op(_BC_SMALL_IMM, 0),
+        _op(_BC_COND_BRANCH, _OP_BIGGER_THAN),
+        14,
+        _op(_BC_LOAD, lease),
+        _op(_BC_SMALL_IMM, 1),
+        _op(_BC_BINARY, _OP_SUB),
+        _op(_BC_STORE, lease),
+        _op(_BC_LOAD, lease),
+        _op(_BC_SMALL_IMM, 0),
+        _op(_BC_COND_BRANCH, _OP_EQUAL),
+        6,
+        _op(_BC_SMALL_IMM, 0),
+        _op(_BC_STORE, left),
+        _op(_BC_SMALL_IMM, 0),
+        _op(_BC_STORE, right),
+        # both branches above land here: the measured speeds go out on every motor event
+        _op(_BC_EMIT, SPEEDS_EVENT_ID),
+        speeds_at,
+        2,
+        _op(_BC_STOP),
+    ]
 
 
 class ThymioRobot(Robot):
@@ -217,8 +226,6 @@ class ThymioRobot(Robot):
         self._stop_guard = threading.Event()
         self._truth_src = truth
         if truth is None and self.options.truth == "playground":
-            from opencsi.hardware.playground import PlaygroundTruth
-
             bus = os.environ.get("DBUS_SESSION_BUS_ADDRESS")
             if not bus:
                 raise ConfigError(

@@ -21,6 +21,7 @@ import numpy as np
 
 #: a features file's rows: one container for the reader and the localization (it has ``locations()``)
 from opencsi.formats.features import Features as FeatureSet
+from opencsi.formats.features import read_features, write_features
 
 log = logging.getLogger(__name__)
 
@@ -43,9 +44,6 @@ def load_features(path: str | os.PathLike) -> FeatureSet:
     Raises:
         FormatError: missing file, missing dataset, wrong shape or an unfinished file.
     """
-
-    from opencsi.formats.features import read_features
-
     path = Path(path)
     f = read_features(path)
     return replace(
@@ -63,8 +61,6 @@ def load_features(path: str | os.PathLike) -> FeatureSet:
 
 def save_features(path: str | os.PathLike, fs: FeatureSet) -> Path:
     """Write a :class:`FeatureSet` with :func:`opencsi.formats.features.write_features`."""
-    from opencsi.formats.features import write_features
-
     return write_features(
         path,
         fs.features,
@@ -130,16 +126,6 @@ class TargetScaler:
         return np.asarray(t, dtype=np.float64) * self.scale_m + self.center_m
 
 
-def make_dataset(x: np.ndarray, y: np.ndarray | None = None):
-    """A :class:`torch.utils.data.TensorDataset`-like Dataset over prepared inputs.
-
-    Args:
-        x: float32 ``[N, C, P, ports]`` network inputs (already standardised).
-        y: float32 ``[N, 2]`` targets or ``None``.
-    """
-    return CSIDataset(x, y)
-
-
 class CSIDataset:
     """A map-style PyTorch Dataset over snapshots: item ``i`` is ``(x[i], y[i])`` as float32 tensors.
 
@@ -148,6 +134,7 @@ class CSIDataset:
     """
 
     def __init__(self, x: np.ndarray, y: np.ndarray | None = None) -> None:
+        # torch: only the tensor conversion needs it
         import torch
 
         self.x = torch.from_numpy(np.ascontiguousarray(x, dtype=np.float32))
@@ -162,10 +149,3 @@ class CSIDataset:
         if self.y is None:
             return self.x[i]
         return self.x[i], self.y[i]
-
-
-def features_from_file_dataset(
-    fs: FeatureSet, rows: np.ndarray, standardizer: Standardizer, scaler: TargetScaler
-) -> CSIDataset:
-    """The Dataset of the paper's CNN over the chosen snapshot rows of a feature set."""
-    return CSIDataset(standardizer(fs.features[rows]), scaler.forward(fs.position_m[rows]))

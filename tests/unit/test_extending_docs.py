@@ -67,7 +67,8 @@ def test_the_example_radio_passes_check_radio(lab):
 
 def test_config_check_names_a_misspelt_parameter_and_a_run_a_bad_value(lab):
     r = run(lab, "-m", "opencsi", "config", "check", "lab.toml")
-    assert r.returncode == 0 and ": ok (backend sim" in r.stdout, r.stderr
+    assert r.returncode == 0 and ": ok (backend sim); a run builds:" in r.stdout, r.stderr
+    assert "radio 'losradio.py:LosRadio' (" in r.stdout and "LosRadio)" in r.stdout, r.stdout
     text = (lab / "slip.toml").read_text()
     (lab / "typo.toml").write_text(text.replace("slip = 0.03", "slp = 0.03"))
     r = run(lab, "-m", "opencsi", "config", "check", "typo.toml")
@@ -124,6 +125,16 @@ def test_every_checker_works_from_a_fresh_interpreter_with_a_name_a_spec_or_a_cl
         "from opencsi.experiments.splits import Spacing\n"
         "check_split(Spacing); print('split class ok')\n"
         "check_channel('image-source'); print('channel name ok')\n"
+        "from opencsi.testing import ContractError, check_radio, check_robot\n"
+        "for check in (check_robot, check_radio, check_follower, check_localizer, check_channel,\n"
+        "              check_split):\n"
+        "    try:\n"
+        "        check('nowhere.py:Mine')\n"
+        "    except ContractError as exc:\n"
+        "        assert \"'nowhere.py:Mine' cannot be built\" in str(exc), exc\n"
+        "    else:\n"
+        "        raise SystemExit(f'{check.__name__} passed a spec naming no file')\n"
+        "print('bad specs are contract errors ok')\n"
     )
     r = run(lab, "-c", code)
     assert r.returncode == 0, r.stderr
@@ -133,6 +144,7 @@ def test_every_checker_works_from_a_fresh_interpreter_with_a_name_a_spec_or_a_cl
         "follower names",
         "follower class",
         "split name and spec",
+        "bad specs are contract errors",
         "split class",
         "channel name",
     ):
