@@ -190,6 +190,7 @@ def run_experiment(
     workers: int | None = None,
     address: str | None = None,
     device: str = "cpu",
+    precision: str = "fp32",
     batch_seeds: bool = True,
     snapshots_per_location: int | None = -1,
     max_epochs: int | None = None,
@@ -204,17 +205,18 @@ def run_experiment(
     (:mod:`opencsi.experiments.tables`). Returns the summary.
 
     ``snapshots_per_location=-1`` takes the scale's value; ``None`` keeps every snapshot. ``lr`` overrides
-    the paper's lr of every split (for the paper's methods). ``methods`` are localizer specs, optionally
-    ``NAME=SPEC`` (:func:`opencsi.localization.seam.parse_method`); ``method_params`` maps a name to its
-    constructor's parameters; ``budget_s`` bounds each task's fit + predict. A method that fails leaves no
-    result file; the others are saved and the run raises a :class:`~opencsi.localization.seam.
-    LocalizerError` naming the failures. ``batch_seeds`` trains the seeds of a (split, method) as one
-    batched program (:func:`opencsi.experiments.tasks.sweep_tasks`), each with the result file it would
-    have alone; ``False`` trains every task alone.
+    the paper's lr of every split (for the paper's methods). ``precision``: the networks' arithmetic
+    (``fp32``, ``tf32``, ``bf16``: :class:`~opencsi.localization.device.TrainDevice`). ``methods`` are
+    localizer specs, optionally ``NAME=SPEC`` (:func:`opencsi.localization.seam.parse_method`);
+    ``method_params`` maps a name to its constructor's parameters; ``budget_s`` bounds each task's fit +
+    predict. A method that fails leaves no result file; the others are saved and the run raises a
+    :class:`~opencsi.localization.seam.LocalizerError` naming the failures. ``batch_seeds`` trains the
+    seeds of a (split, method) as one batched program (:func:`opencsi.experiments.tasks.sweep_tasks`),
+    each with the result file it would have alone; ``False`` trains every task alone.
     """
     from opencsi import code_version
     from opencsi.experiments.report import summarize_experiment, write_markdown
-    from opencsi.experiments.tasks import sweep_tasks, task_id
+    from opencsi.experiments.tasks import pin_groups, sweep_tasks, task_id, tasks_to_run
     from opencsi.localization.data import load_features
     from opencsi.localization.seam import (
         LocalizerError,
@@ -258,6 +260,7 @@ def run_experiment(
         "max_epochs": max_epochs or sc.max_epochs,
         "patience": sc.patience,
         "device": device,
+        "precision": precision,
     }
     base = robust_config(**train_kw) if sc.train_mode == "robust" else TrainConfig(**train_kw)
     tasks = []
@@ -286,9 +289,12 @@ def run_experiment(
                 t["task_id"] = task_id(t)
                 tasks.append(t)
     del fs
+    if batch_seeds:
+        pin_groups(tasks)  # on a GPU a task's id names the group it trains in
     saved = load_saved(tasks, lambda t: out / "results" / f"{t['task_id']}.json", resume=resume)
-    results: list[dict[str, Any]] = saved.results
-    todo = saved.todo
+    todo = tasks_to_run(tasks, {r["task_id"] for r in saved.results})  # a pinned group retrains whole
+    rerun = {t["task_id"] for t in todo}
+    results: list[dict[str, Any]] = [r for r in saved.results if r["task_id"] not in rerun]
     log.info(
         "%s: %d splits, %d tasks (%d already done), executor %s",
         experiment,
@@ -331,12 +337,14 @@ def run_experiment(
         "snapshots_per_location": spl,
         "executor": executor,
         "device": device,
+        "precision": precision,
         "batch_seeds": batch_seeds,
         "features": str(features),
         "features_sha256": results[0]["features_sha256"],
         "code_version": code_version(),
         "wall_s": time.perf_counter() - t0,
         "tasks": len(tasks),
+        "task_ids": [t["task_id"] for t in tasks],
         "splits": {p.split.name: p.split.hash for p in planned},
     }
     for w in summary.get("warnings", []):
