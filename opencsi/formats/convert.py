@@ -162,6 +162,114 @@ def _cell(rm: RadioMapFolder, locs) -> tuple[int, int, int] | None:
     return None
 
 
+def _checked_locations(rm: RadioMapFolder, map_dir: str | os.PathLike) -> tuple[dict, dict, dict | None]:
+    """The folder's locations, manifest and true positions, checked to be non-empty and complete."""
+    locs = rm.locations()
+    if not locs:
+        raise FormatError(f"{map_dir}: empty radio map (no location in locations.json); nothing to convert")
+    manifest = rm.manifest()
+    truth = _true_positions(manifest)
+    if truth is not None:
+        lacking = sorted(set(locs) - set(truth))
+        if lacking:
+            raise FormatError(f"{map_dir}/manifest.json: true positions lack location ids {_abbrev(lacking)}")
+    return locs, manifest, truth
+
+
+def _infer_n_subcarriers(
+    rm: RadioMapFolder, locs: dict, map_dir: str | os.PathLike, max_repair_fraction: float
+) -> int:
+    """Subcarriers of the first location whose ce file holds a record (one file parsed only)."""
+    for i in locs:
+        rec = parse_ce(rm.paths(i).ce)
+        if len(rec):
+            m0 = assemble_csi(rec, None, max_repair_fraction=max_repair_fraction)
+            return m0.report.n_subcarriers
+    raise FormatError(
+        f"{map_dir}: no ce file holds a single valid record (all "
+        f"{len(locs)} locations); are these ce.txt files of the modified srsLTE?"
+    )
+
+
+def _tally(summary: ConvertSummary, i: int, rec: Any, m: Any, el: Any, info: Any) -> None:
+    """Add one location's counts to the summary and mark it empty or lossy."""
+    summary.n_locations += 1
+    summary.n_snapshots += len(m)
+    summary.n_bytes += rec.report.n_bytes
+    summary.n_gap_bytes += rec.report.n_gap_bytes
+    summary.n_flagged_records += rec.report.n_flagged
+    summary.n_repaired_measurements += m.report.n_repaired
+    summary.n_dropped_measurements += m.report.n_dropped_incomplete
+    summary.n_trailing_bytes += rec.report.trailing_bytes
+    summary.n_resynced_records += rec.report.n_resynced
+    summary.n_out_of_range_records += m.report.n_out_of_range
+    summary.n_duplicate_records += m.report.n_duplicates
+    side_gaps = el.report.n_gap_bytes + el.report.trailing_bytes
+    side_gaps += info.report.n_gap_bytes + info.report.trailing_bytes
+    summary.n_side_gap_bytes += side_gaps
+    if len(m):
+        pairs = (("else", el), ("info", info))
+        summary.empty_side_files += [f"{i}: {k}" for k, r in pairs if not len(r)]
+    if len(m) == 0:
+        summary.empty_locations.append(i)
+        log.warning("location %d: no measurement (%s)", i, rec.report)
+    elif (
+        rec.report.n_gap_bytes
+        or rec.report.trailing_bytes
+        or m.report.n_dropped_incomplete
+        or m.report.n_out_of_range
+        or side_gaps
+        or not len(el)
+        or not len(info)
+    ):
+        summary.lossy_locations.append(i)
+
+
+def _convert_location(
+    writer: StoreWriter,
+    rm: RadioMapFolder,
+    i: int,
+    xy_cm: tuple[float, float],
+    *,
+    n_subcarriers: int,
+    max_repair_fraction: float,
+    truth: dict | None,
+    hash_sources: bool,
+    sources: dict[str, str],
+    summary: ConvertSummary,
+) -> None:
+    """Parse one location's three files, add it to the store, hash its sources and tally it."""
+    x_cm, y_cm = xy_cm
+    p = rm.paths(i)
+    rec = parse_ce(p.ce)
+    m = assemble_csi(rec, n_subcarriers, max_repair_fraction=max_repair_fraction)
+    el = parse_else(p.else_)
+    info = parse_info(p.info)
+    report = {
+        "ce": rec.report.summary(),
+        "assemble": m.report.summary(),
+        "else": el.report.summary(),
+        "info": info.report.summary(),
+    }
+    writer.add_location(
+        i,
+        (x_cm / 100.0, y_cm / 100.0),
+        m.amplitude,
+        m.phase,
+        repaired=m.repaired,
+        tti=m.tti,
+        tti_unwrapped=m.tti_unwrapped,
+        else_values=el.values,
+        info_values=info.values,
+        true_position_m=None if truth is None else truth[i],
+        report=report,
+    )
+    if hash_sources:
+        for kind, path in p.as_dict().items():
+            sources[f"{kind}/{path.name}"] = sha256_file(path)
+    _tally(summary, i, rec, m, el, info)
+
+
 def convert_folder(
     map_dir: str | os.PathLike,
     out: str | os.PathLike,
@@ -187,15 +295,7 @@ def convert_folder(
         FormatError: the folder is not a radio map, is empty, or no location holds a measurement.
     """
     rm = RadioMapFolder.open(map_dir)
-    locs = rm.locations()
-    if not locs:
-        raise FormatError(f"{map_dir}: empty radio map (no location in locations.json); nothing to convert")
-    manifest = rm.manifest()
-    truth = _true_positions(manifest)
-    if truth is not None:
-        lacking = sorted(set(locs) - set(truth))
-        if lacking:
-            raise FormatError(f"{map_dir}/manifest.json: true positions lack location ids {_abbrev(lacking)}")
+    locs, manifest, truth = _checked_locations(rm, map_dir)
     summary = ConvertSummary(out=Path(out), n_subcarriers=n_subcarriers or 0)
     sources: dict[str, str] = {}
     provenance: dict[str, Any] = {
@@ -208,19 +308,8 @@ def convert_folder(
         "max_repair_fraction": max_repair_fraction,
         "source_sha256": sources,
     }
-    # first pass over one file only to learn n_subcarriers
     if n_subcarriers is None:
-        for i in locs:
-            rec = parse_ce(rm.paths(i).ce)
-            if len(rec):
-                m0 = assemble_csi(rec, None, max_repair_fraction=max_repair_fraction)
-                n_subcarriers = m0.report.n_subcarriers
-                break
-        else:
-            raise FormatError(
-                f"{map_dir}: no ce file holds a single valid record (all "
-                f"{len(locs)} locations); are these ce.txt files of the modified srsLTE?"
-            )
+        n_subcarriers = _infer_n_subcarriers(rm, locs, map_dir, max_repair_fraction)
     summary.n_subcarriers = int(n_subcarriers)
     summary.cell = _cell(rm, locs)
     writer = StoreWriter(
@@ -232,64 +321,19 @@ def convert_folder(
         compression=compression,
     )
     try:
-        for k, (i, (x_cm, y_cm)) in enumerate(locs.items()):
-            p = rm.paths(i)
-            rec = parse_ce(p.ce)
-            m = assemble_csi(rec, n_subcarriers, max_repair_fraction=max_repair_fraction)
-            el = parse_else(p.else_)
-            info = parse_info(p.info)
-            report = {
-                "ce": rec.report.summary(),
-                "assemble": m.report.summary(),
-                "else": el.report.summary(),
-                "info": info.report.summary(),
-            }
-            writer.add_location(
+        for k, (i, xy_cm) in enumerate(locs.items()):
+            _convert_location(
+                writer,
+                rm,
                 i,
-                (x_cm / 100.0, y_cm / 100.0),
-                m.amplitude,
-                m.phase,
-                repaired=m.repaired,
-                tti=m.tti,
-                tti_unwrapped=m.tti_unwrapped,
-                else_values=el.values,
-                info_values=info.values,
-                true_position_m=None if truth is None else truth[i],
-                report=report,
+                xy_cm,
+                n_subcarriers=n_subcarriers,
+                max_repair_fraction=max_repair_fraction,
+                truth=truth,
+                hash_sources=hash_sources,
+                sources=sources,
+                summary=summary,
             )
-            if hash_sources:
-                for kind, path in p.as_dict().items():
-                    sources[f"{kind}/{path.name}"] = sha256_file(path)
-            summary.n_locations += 1
-            summary.n_snapshots += len(m)
-            summary.n_bytes += rec.report.n_bytes
-            summary.n_gap_bytes += rec.report.n_gap_bytes
-            summary.n_flagged_records += rec.report.n_flagged
-            summary.n_repaired_measurements += m.report.n_repaired
-            summary.n_dropped_measurements += m.report.n_dropped_incomplete
-            summary.n_trailing_bytes += rec.report.trailing_bytes
-            summary.n_resynced_records += rec.report.n_resynced
-            summary.n_out_of_range_records += m.report.n_out_of_range
-            summary.n_duplicate_records += m.report.n_duplicates
-            side_gaps = el.report.n_gap_bytes + el.report.trailing_bytes
-            side_gaps += info.report.n_gap_bytes + info.report.trailing_bytes
-            summary.n_side_gap_bytes += side_gaps
-            if len(m):
-                pairs = (("else", el), ("info", info))
-                summary.empty_side_files += [f"{i}: {k}" for k, r in pairs if not len(r)]
-            if len(m) == 0:
-                summary.empty_locations.append(i)
-                log.warning("location %d: no measurement (%s)", i, rec.report)
-            elif (
-                rec.report.n_gap_bytes
-                or rec.report.trailing_bytes
-                or m.report.n_dropped_incomplete
-                or m.report.n_out_of_range
-                or side_gaps
-                or not len(el)
-                or not len(info)
-            ):
-                summary.lossy_locations.append(i)
             if progress is not None:
                 progress(k + 1, len(locs))
         provenance["summary"] = {k: v for k, v in dataclasses.asdict(summary).items() if k != "out"}
