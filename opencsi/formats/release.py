@@ -341,6 +341,96 @@ def _check_values(path: Path, first: int, P: int, amp: np.ndarray, ph: np.ndarra
             )
 
 
+def _release_provenance(path: Path, rd: ReleaseReader, hash_source: bool) -> dict[str, Any]:
+    """The provenance of an import: tool, code version, the source file, its size, layout and hash."""
+    return {
+        "tool": "opencsi import-release",
+        "code_version": code_version(),
+        "source": str(path.resolve()),
+        "source_bytes": path.stat().st_size,
+        "layout": rd.cols.layout,
+        "source_sha256": sha256_file(path) if hash_source else None,
+    }
+
+
+def _write_fingerprint(writer: Any, rep: ReleaseReport, fp: int | None, buf: list[ReleaseChunk]) -> None:
+    """Write one fingerprint's buffered parts as a location, noting broken id or position promises."""
+    if fp is None or not buf:
+        return
+    amp = np.concatenate([c.amplitude for c in buf])
+    ph = np.concatenate([c.phase for c in buf])
+    sid = np.concatenate([c.snapshot_id for c in buf])
+    pos = np.concatenate([c.position_cm for c in buf])
+    if not np.array_equal(sid, np.arange(sid.shape[0])):
+        j = int(np.flatnonzero(sid != np.arange(sid.shape[0]))[0])
+        rep.problems.append(
+            f"fingerprint {fp}: snapshot ids are not 0..{sid.shape[0] - 1} (at position {j}: {int(sid[j])})"
+        )
+    if not (pos == pos[0]).all():
+        rep.problems.append(
+            f"fingerprint {fp}: position changes within the fingerprint "
+            f"({pos.min(axis=0).tolist()}..{pos.max(axis=0).tolist()} cm); "
+            "the first is used"
+        )
+    writer.add_location(
+        fp,
+        (pos[0, 0] / 100.0, pos[0, 1] / 100.0),
+        amp,
+        ph,
+        snapshot_id=sid,
+        report={"release": {"rows": int(sid.shape[0])}},
+    )
+    buf.clear()
+
+
+def _fingerprint_runs(ch: ReleaseChunk) -> Iterator[tuple[int, int, ReleaseChunk]]:
+    """(first row in the chunk, fingerprint id, part) for each run of one fingerprint's rows in a chunk."""
+    fid = ch.fingerprint_id
+    cuts = np.flatnonzero(np.diff(fid)) + 1
+    for lo, hi in zip(np.concatenate(([0], cuts)), np.concatenate((cuts, [len(ch)])), strict=True):
+        part = ReleaseChunk(
+            ch.amplitude[lo:hi],
+            ch.phase[lo:hi],
+            fid[lo:hi],
+            ch.snapshot_id[lo:hi],
+            ch.position_cm[lo:hi],
+        )
+        yield lo, int(fid[lo]), part
+
+
+def _import_fingerprints(
+    path: Path,
+    rd: ReleaseReader,
+    writer: Any,
+    chunk_snapshots: int,
+    progress: Callable[[int, int], None] | None,
+) -> int:
+    """Stream the chunks into the writer fingerprint by fingerprint; returns the fingerprints written."""
+    rep = rd.report
+    seen: set[int] = set()
+    buf: list[ReleaseChunk] = []
+    cur: int | None = None
+    done = 0
+    for ch in rd.chunks(chunk_snapshots):
+        for lo, f, part in _fingerprint_runs(ch):
+            if f != cur:
+                _write_fingerprint(writer, rep, cur, buf)
+                if f in seen:
+                    raise FormatError(
+                        f"{path}: fingerprint {f} appears again at snapshot {done + lo} "
+                        "after other fingerprints; the layout keeps each fingerprint's "
+                        "rows together"
+                    )
+                seen.add(f)
+                cur = f
+            buf.append(part)
+        done += len(ch)
+        if progress is not None:
+            progress(done, len(rd))
+    _write_fingerprint(writer, rep, cur, buf)
+    return len(seen)
+
+
 def import_release(
     path: str | os.PathLike,
     out: str | os.PathLike,
@@ -367,14 +457,7 @@ def import_release(
     path = Path(path)
     with ReleaseReader(path, layout=layout) as rd:
         rep = rd.report
-        prov = {
-            "tool": "opencsi import-release",
-            "code_version": code_version(),
-            "source": str(path.resolve()),
-            "source_bytes": path.stat().st_size,
-            "layout": rd.cols.layout,
-            "source_sha256": sha256_file(path) if hash_source else None,
-        }
+        prov = _release_provenance(path, rd, hash_source)
         writer = StoreWriter(
             out,
             n_subcarriers=rd.n_points,
@@ -384,70 +467,7 @@ def import_release(
             buffer_bytes=buffer_bytes,
         )
         try:
-            seen: set[int] = set()
-            buf: list[ReleaseChunk] = []
-            cur: int | None = None
-            done = 0
-
-            def flush() -> None:
-                if cur is None or not buf:
-                    return
-                amp = np.concatenate([c.amplitude for c in buf])
-                ph = np.concatenate([c.phase for c in buf])
-                sid = np.concatenate([c.snapshot_id for c in buf])
-                pos = np.concatenate([c.position_cm for c in buf])
-                if not np.array_equal(sid, np.arange(sid.shape[0])):
-                    j = int(np.flatnonzero(sid != np.arange(sid.shape[0]))[0])
-                    rep.problems.append(
-                        f"fingerprint {cur}: snapshot ids are not 0..{sid.shape[0] - 1} "
-                        f"(at position {j}: {int(sid[j])})"
-                    )
-                if not (pos == pos[0]).all():
-                    rep.problems.append(
-                        f"fingerprint {cur}: position changes within the fingerprint "
-                        f"({pos.min(axis=0).tolist()}..{pos.max(axis=0).tolist()} cm); "
-                        "the first is used"
-                    )
-                writer.add_location(
-                    cur,
-                    (pos[0, 0] / 100.0, pos[0, 1] / 100.0),
-                    amp,
-                    ph,
-                    snapshot_id=sid,
-                    report={"release": {"rows": int(sid.shape[0])}},
-                )
-                buf.clear()
-
-            for ch in rd.chunks(chunk_snapshots):
-                fid = ch.fingerprint_id
-                cuts = np.flatnonzero(np.diff(fid)) + 1
-                for lo, hi in zip(
-                    np.concatenate(([0], cuts)), np.concatenate((cuts, [len(ch)])), strict=True
-                ):
-                    f = int(fid[lo])
-                    part = ReleaseChunk(
-                        ch.amplitude[lo:hi],
-                        ch.phase[lo:hi],
-                        fid[lo:hi],
-                        ch.snapshot_id[lo:hi],
-                        ch.position_cm[lo:hi],
-                    )
-                    if f != cur:
-                        flush()
-                        if f in seen:
-                            raise FormatError(
-                                f"{path}: fingerprint {f} appears again at snapshot {done + lo} "
-                                "after other fingerprints; the layout keeps each fingerprint's "
-                                "rows together"
-                            )
-                        seen.add(f)
-                        cur = f
-                    buf.append(part)
-                done += len(ch)
-                if progress is not None:
-                    progress(done, len(rd))
-            flush()
-            rep.n_fingerprints = len(seen)
+            rep.n_fingerprints = _import_fingerprints(path, rd, writer, chunk_snapshots, progress)
             if rep.n_fingerprints != PUBLISHED["fingerprints"]:
                 rep.differences.append(
                     f"fingerprints: {rep.n_fingerprints} (published: {PUBLISHED['fingerprints']})"
