@@ -20,6 +20,7 @@ seeds each floor passed (:func:`opencsi.workbench.suite.judge_seeds`).
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import json
 import logging
 import math
@@ -80,6 +81,146 @@ def score(results: list[dict[str, Any]], objective: str) -> float:
     return sum(vals) / len(vals)
 
 
+def _suggest(
+    trial: Any, base_params: dict[str, Any], space: list[tuple[str, float, float, str]]
+) -> dict[str, Any]:
+    """The base parameters with the trial's suggestion for each searched one."""
+    p = dict(base_params)
+    for name, lo, hi, kind in space:
+        if kind == "int":
+            p[name] = trial.suggest_int(name, int(math.ceil(lo)), int(math.floor(hi)))
+        else:
+            p[name] = trial.suggest_float(name, lo, hi, log=kind == "log")
+    return p
+
+
+@dataclasses.dataclass(frozen=True)
+class _Job:
+    """What every run of a search shares: the follower, its floors, the objective and where tasks run."""
+
+    run_tasks: Callable[..., list[dict[str, Any]]]
+    config: str | None
+    spec: str
+    floors: list[tuple[str, str | None]]
+    objective: str
+    workers: int
+    executor: str
+    address: str | None
+
+    def run(self, params: dict[str, Any], seeds: list[int]) -> list[dict[str, Any]]:
+        """Run one parameter set on every (floor, seed)."""
+        return self.run_many(_tasks(self.config, self.spec, params, self.floors, seeds))
+
+    def run_many(self, tasks: list[dict[str, Any]]) -> list[dict[str, Any]]:
+        """Run tasks on the job's executor."""
+        return self.run_tasks(tasks, workers=self.workers, executor=self.executor, address=self.address)
+
+
+def _study(optuna: Any, objective: str, seed: int) -> Any:
+    """A seeded TPE study in the objective's direction, with Optuna's logging turned down to warnings."""
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    return optuna.create_study(
+        direction="maximize" if objective in MAXIMISE else "minimize",
+        sampler=optuna.samplers.TPESampler(seed=seed),
+    )
+
+
+def _search(
+    study: Any,
+    job: _Job,
+    base_params: dict[str, Any],
+    space: list[tuple[str, float, float, str]],
+    trials: int,
+    train_seeds: list[int],
+    on_trial: Callable[[int, float], None] | None,
+) -> list[dict[str, Any]]:
+    """Ask, run and tell trials in batches of ``workers`` until ``trials`` are done; returns the history."""
+    history: list[dict[str, Any]] = []
+    batch = max(1, job.workers)
+    while len(history) < trials:
+        asked = [study.ask() for _ in range(min(batch, trials - len(history)))]
+        tasks, params_of = [], []
+        for t in asked:
+            p = _suggest(t, base_params, space)
+            params_of.append(p)
+            tasks += _tasks(job.config, job.spec, p, job.floors, train_seeds)
+        results = job.run_many(tasks)
+        per_trial = len(job.floors) * len(train_seeds)
+        for k, t in enumerate(asked):
+            mine = results[k * per_trial : (k + 1) * per_trial]
+            value, worst, per_seed = seed_scores(mine, job.objective)
+            study.tell(t, value)
+            history.append(
+                {
+                    "trial": t.number,
+                    "params": {n: params_of[k][n] for n, *_ in space},
+                    "value": value,
+                    "worst": worst,
+                    "per_seed": per_seed,
+                    "floors": {r["floor"]: r["summary"] for r in mine if r.get("seed") == train_seeds[0]},
+                }
+            )
+            if on_trial:
+                on_trial(t.number, value)
+    return history
+
+
+def _holdout(
+    job: _Job, best_params: dict[str, Any], held: list[int], criteria: dict[str, dict[str, Any]] | None
+) -> dict[str, Any]:
+    """Run the best parameters on the held-out seeds: their scores and, with criteria, floor verdicts."""
+    res = job.run(best_params, held)
+    h_mean, h_worst, h_per = seed_scores(res, job.objective)
+    holdout = {"seeds": held, "value": h_mean, "worst": h_worst, "per_seed": h_per, "floors": {}}
+    if criteria:
+        from opencsi.workbench.suite import judge_seeds
+
+        for name, _ in job.floors:
+            if name in criteria:
+                runs = [(r.get("seed"), r["summary"]) for r in res if r["floor"] == name]
+                v = judge_seeds(runs, criteria[name])
+                holdout["floors"][name] = {k: v[k] for k in ("passed", "seeds_passed", "seeds", "why")}
+    return holdout
+
+
+def _write_outputs(
+    out: Path,
+    job: _Job,
+    result: dict[str, Any],
+    seed: int,
+    train_seeds: list[int],
+    space: list[tuple[str, float, float, str]],
+) -> None:
+    """Write ``best.toml``, ``trials.json`` and ``search.png`` under ``out`` for tune's result."""
+    spec, objective, history, holdout = job.spec, job.objective, result["trials"], result["holdout"]
+    out.mkdir(parents=True, exist_ok=True)
+    search = {"seeds": train_seeds, "value": result["best_value"], "worst": result["best_worst"]}
+    atomic_write_text(
+        out / "best.toml",
+        snippet(
+            spec, result["best_params"], objective, result["best_value"], seed, len(history), search, holdout
+        ),
+    )
+    atomic_write_text(
+        out / "trials.json",
+        json.dumps(
+            {
+                "objective": objective,
+                "objective_is": objective_label(objective, len(train_seeds)),
+                "seed": seed,
+                "seeds": train_seeds,
+                "spec": spec,
+                "space": space,
+                "trials": history,
+                "holdout": holdout,
+            },
+            indent=2,
+            default=str,
+        ),
+    )
+    plot_search(history, space, objective, out / "search.png", n_seeds=len(train_seeds))
+
+
 def tune(
     *,
     config: str | None,
@@ -116,103 +257,29 @@ def tune(
     if seeds < 1 or holdout_seeds < 0:
         raise ConfigError(f"--seeds must be >= 1 and --holdout-seeds >= 0, got {seeds} and {holdout_seeds}")
     train_seeds = [seed + k for k in range(seeds)]
-    optuna.logging.set_verbosity(optuna.logging.WARNING)
-    study = optuna.create_study(
-        direction="maximize" if objective in MAXIMISE else "minimize",
-        sampler=optuna.samplers.TPESampler(seed=seed),
-    )
-    history: list[dict[str, Any]] = []
-    batch = max(1, workers)
+    study = _study(optuna, objective, seed)
+    job = _Job(run_tasks, config, spec, floors, objective, workers, executor, address)
     with contextlib.ExitStack() as stack:
         if executor == "ray":  # one Ray for every batch: a local one takes seconds to start
             from opencsi.core.executors import ray_session
 
             stack.enter_context(ray_session(address, workers))
-        while len(history) < trials:
-            asked = [study.ask() for _ in range(min(batch, trials - len(history)))]
-            tasks, params_of = [], []
-            for t in asked:
-                p = dict(base_params)
-                for name, lo, hi, kind in space:
-                    if kind == "int":
-                        p[name] = t.suggest_int(name, int(math.ceil(lo)), int(math.floor(hi)))
-                    else:
-                        p[name] = t.suggest_float(name, lo, hi, log=kind == "log")
-                params_of.append(p)
-                tasks += _tasks(config, spec, p, floors, train_seeds)
-            results = run_tasks(tasks, workers=workers, executor=executor, address=address)
-            per_trial = len(floors) * len(train_seeds)
-            for k, t in enumerate(asked):
-                mine = results[k * per_trial : (k + 1) * per_trial]
-                value, worst, per_seed = seed_scores(mine, objective)
-                study.tell(t, value)
-                history.append(
-                    {
-                        "trial": t.number,
-                        "params": {n: params_of[k][n] for n, *_ in space},
-                        "value": value,
-                        "worst": worst,
-                        "per_seed": per_seed,
-                        "floors": {r["floor"]: r["summary"] for r in mine if r.get("seed") == train_seeds[0]},
-                    }
-                )
-                if on_trial:
-                    on_trial(t.number, value)
+        history = _search(study, job, base_params, space, trials, train_seeds, on_trial)
         best = study.best_trial
         best_params = {**base_params, **best.params}
         best_worst = next(h["worst"] for h in history if h["trial"] == best.number)
         holdout = None
         if holdout_seeds:
-            held = [seed + seeds + k for k in range(holdout_seeds)]
-            res = run_tasks(
-                _tasks(config, spec, best_params, floors, held),
-                workers=workers,
-                executor=executor,
-                address=address,
-            )
-            h_mean, h_worst, h_per = seed_scores(res, objective)
-            holdout = {"seeds": held, "value": h_mean, "worst": h_worst, "per_seed": h_per, "floors": {}}
-            if criteria:
-                from opencsi.workbench.suite import judge_seeds
-
-                for name, _ in floors:
-                    if name in criteria:
-                        runs = [(r.get("seed"), r["summary"]) for r in res if r["floor"] == name]
-                        v = judge_seeds(runs, criteria[name])
-                        holdout["floors"][name] = {
-                            k: v[k] for k in ("passed", "seeds_passed", "seeds", "why")
-                        }
-    out.mkdir(parents=True, exist_ok=True)
-    search = {"seeds": train_seeds, "value": best.value, "worst": best_worst}
-    atomic_write_text(
-        out / "best.toml",
-        snippet(spec, best_params, objective, best.value, seed, len(history), search, holdout),
-    )
-    atomic_write_text(
-        out / "trials.json",
-        json.dumps(
-            {
-                "objective": objective,
-                "objective_is": objective_label(objective, len(train_seeds)),
-                "seed": seed,
-                "seeds": train_seeds,
-                "spec": spec,
-                "space": space,
-                "trials": history,
-                "holdout": holdout,
-            },
-            indent=2,
-            default=str,
-        ),
-    )
-    plot_search(history, space, objective, out / "search.png", n_seeds=len(train_seeds))
-    return {
+            holdout = _holdout(job, best_params, [seed + seeds + k for k in range(holdout_seeds)], criteria)
+    result = {
         "best_params": best_params,
         "best_value": best.value,
         "best_worst": best_worst,
         "trials": history,
         "holdout": holdout,
     }
+    _write_outputs(out, job, result, seed, train_seeds, space)
+    return result
 
 
 def _tasks(config, spec, params, floors, seeds) -> list[dict[str, Any]]:
