@@ -354,6 +354,56 @@ def _gaps(starts_w: np.ndarray, length_w: int, n_words: int, step: np.ndarray | 
     return np.stack([g_start[sel] * 4, g_len[sel] * 4], axis=1).astype(np.int64)
 
 
+def _ce_grid(words: np.ndarray, f32: np.ndarray, n_words: int) -> tuple | None:
+    """The fast path: (rows, flagged, any_flag, tti, sc, starts) of a file that is records on its
+    4-byte grid only (a STOP on every 11th float and every record passing the check), else None."""
+    L = CE_RECORD_FLOATS
+    if n_words and n_words % L == 0 and np.all(words[L - 1 :: L] == CE_STOP_BITS):
+        # a STOP on every 11th float. Every window off this grid overlaps two grid records
+        # and so can never beat them; the grid is the answer if all its records pass the check.
+        rows = f32.reshape(-1, L)
+        ok, flagged, any_flag, tti, sc = _record_check_ce(rows)
+        if ok.all():
+            return rows, flagged, any_flag, tti, sc, np.arange(0, n_words, L, dtype=np.int64)
+    return None
+
+
+def _ce_scan(words: np.ndarray, f32: np.ndarray, n_words: int) -> tuple:
+    """Every window ending on a STOP, checked and its overlaps settled: (rows, flagged, any_flag, tti,
+    sc, starts [words], step, n_rejected, n_dropped, n_ambiguous)."""
+    L = CE_RECORD_FLOATS
+    n_amb = 0
+    ends = np.flatnonzero(words == CE_STOP_BITS)
+    ends = ends[np.searchsorted(ends, L - 1) :]  # a STOP needs 10 floats before it (a view)
+    m = ends.shape[0]
+    win = np.lib.stride_tricks.as_strided(
+        f32, shape=(max(n_words - L + 1, 0), L), strides=(4, 4), writeable=False
+    )
+    rows = win[ends - (L - 1)]  # every candidate window, gathered once
+    ok, flagged, any_flag, tti, sc = _record_check_ce(rows)
+    n_rejected = int(m - np.count_nonzero(ok))
+    idx = np.flatnonzero(ok)  # rows that pass, in file order
+    starts = ends[idx] - (L - 1)
+    step = np.diff(starts)
+    # conflict: starts less than 10 words apart (a shared STOP/TTI word at distance 10 is allowed)
+    keep, _ = _resolve_overlaps(starts, 2 - any_flag[idx].astype(np.int8), L - 1, step=step)
+    # a STOP shared with the next record's TTI: keep both unless one's TTI is out of context
+    shared = step == L - 1
+    if shared.any():
+        keep &= _tti_in_context(tti[idx], keep, shared)
+    n_dropped = int(keep.shape[0] - np.count_nonzero(keep))
+    if n_dropped:
+        idx, starts = idx[keep], starts[keep]
+        step = np.diff(starts)
+    if idx.shape[0] != m:
+        rows = _compact(rows, idx)
+        flagged, any_flag, tti, sc = flagged[idx], any_flag[idx], tti[idx], sc[idx]
+    overlap = step < L  # kept records that share words: the bytes cannot tell which
+    if overlap.any():
+        n_amb = int(np.count_nonzero(np.concatenate(([False], overlap)) | np.concatenate((overlap, [False]))))
+    return rows, flagged, any_flag, tti, sc, starts, step, n_rejected, n_dropped, n_amb
+
+
 def parse_ce(data: Source, *, source: str | None = None, resync: bool = True) -> CeRecords:
     """Read a ``ce.txt`` (bytes, buffer or path): every well-formed record, resynchronised after tears.
 
@@ -373,47 +423,12 @@ def parse_ce(data: Source, *, source: str | None = None, resync: bool = True) ->
     f32 = words.view("<f4")
     L = CE_RECORD_FLOATS
     n_rejected = n_dropped = n_amb = 0
-    grid = None
-    if n_words and n_words % L == 0 and np.all(words[L - 1 :: L] == CE_STOP_BITS):
-        # fast path: a STOP on every 11th float. Every window off this grid overlaps two grid records
-        # and so can never beat them; the grid is the answer if all its records pass the check.
-        rows = f32.reshape(-1, L)
-        ok, flagged, any_flag, tti, sc = _record_check_ce(rows)
-        if ok.all():
-            grid = np.arange(0, n_words, L, dtype=np.int64)
+    grid = _ce_grid(words, f32, n_words)
     if grid is not None:
-        starts = grid
+        rows, flagged, any_flag, tti, sc, starts = grid
     else:
-        ends = np.flatnonzero(words == CE_STOP_BITS)
-        ends = ends[np.searchsorted(ends, L - 1) :]  # a STOP needs 10 floats before it (a view)
-        m = ends.shape[0]
-        win = np.lib.stride_tricks.as_strided(
-            f32, shape=(max(n_words - L + 1, 0), L), strides=(4, 4), writeable=False
-        )
-        rows = win[ends - (L - 1)]  # every candidate window, gathered once
-        ok, flagged, any_flag, tti, sc = _record_check_ce(rows)
-        n_rejected = int(m - np.count_nonzero(ok))
-        idx = np.flatnonzero(ok)  # rows that pass, in file order
-        starts = ends[idx] - (L - 1)
-        step = np.diff(starts)
-        # conflict: starts less than 10 words apart (a shared STOP/TTI word at distance 10 is allowed)
-        keep, _ = _resolve_overlaps(starts, 2 - any_flag[idx].astype(np.int8), L - 1, step=step)
-        # a STOP shared with the next record's TTI: keep both unless one's TTI is out of context
-        shared = step == L - 1
-        if shared.any():
-            keep &= _tti_in_context(tti[idx], keep, shared)
-        n_dropped = int(keep.shape[0] - np.count_nonzero(keep))
-        if n_dropped:
-            idx, starts = idx[keep], starts[keep]
-            step = np.diff(starts)
-        if idx.shape[0] != m:
-            rows = _compact(rows, idx)
-            flagged, any_flag, tti, sc = flagged[idx], any_flag[idx], tti[idx], sc[idx]
-        overlap = step < L  # kept records that share words: the bytes cannot tell which
-        if overlap.any():
-            n_amb = int(
-                np.count_nonzero(np.concatenate(([False], overlap)) | np.concatenate((overlap, [False])))
-            )
+        scan = _ce_scan(words, f32, n_words)
+        rows, flagged, any_flag, tti, sc, starts, step, n_rejected, n_dropped, n_amb = scan
     report = ParseReport(
         source=source,
         kind="ce",
@@ -442,16 +457,10 @@ def parse_ce(data: Source, *, source: str | None = None, resync: bool = True) ->
     return out
 
 
-def _resync_ce(rec: CeRecords, raw: np.ndarray, n_words: int) -> CeRecords:
-    """``rec`` with the records found in its gaps at byte offsets 1, 2 and 3 off the file's grid.
-
-    Each gap of 44 bytes or more (the last one to the file's last byte) is read again from 1, 2 and 3
-    bytes past its start by the grid reader; candidates of different offsets that overlap are settled
-    as the grid reader settles its own (the larger weight of non-overlapping records wins, ties keep
-    both). The gaps are then recounted in bytes over the whole file."""
+def _gap_reads(rec: CeRecords, raw: np.ndarray, n_words: int) -> list[tuple[np.ndarray, CeRecords]]:
+    """(byte offsets in the file, records) read by the grid reader in the wide gaps, for shifts 1, 2, 3."""
     L = CE_RECORD_FLOATS * 4
-    rep = rec.report
-    gaps = rep.gaps
+    gaps = rec.report.gaps
     n_bytes = raw.shape[0]
     if len(gaps):
         ends = gaps[:, 0] + gaps[:, 1]
@@ -481,6 +490,20 @@ def _resync_ce(rec: CeRecords, raw: np.ndarray, n_words: int) -> CeRecords:
             at_file = np.array([w[1] for w in where], np.int64)
             k = np.searchsorted(at_buf, r.offset, side="right") - 1
             found.append((r.offset - at_buf[k] + at_file[k], r))
+    return found
+
+
+def _resync_ce(rec: CeRecords, raw: np.ndarray, n_words: int) -> CeRecords:
+    """``rec`` with the records found in its gaps at byte offsets 1, 2 and 3 off the file's grid.
+
+    Each gap of 44 bytes or more (the last one to the file's last byte) is read again from 1, 2 and 3
+    bytes past its start by the grid reader; candidates of different offsets that overlap are settled
+    as the grid reader settles its own (the larger weight of non-overlapping records wins, ties keep
+    both). The gaps are then recounted in bytes over the whole file."""
+    L = CE_RECORD_FLOATS * 4
+    rep = rec.report
+    n_bytes = raw.shape[0]
+    found = _gap_reads(rec, raw, n_words)
     if not found:
         return rec
     offset = np.concatenate([o for o, _ in found])
