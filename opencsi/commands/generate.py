@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import json
 from pathlib import Path
+from types import ModuleType
 
 from opencsi.commands.argtypes import int_at_least
 from opencsi.config import load_config
@@ -60,8 +61,16 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     # the library loads when the command runs: the parser imports every command module
-    from opencsi.acquisition.generate import generate_map, run_generate_task, with_room
+    from opencsi.acquisition import generate as library
 
+    tasks = _plan(args)
+    if len(tasks) == 1 and args.out.suffix == ".h5":
+        return _generate_one(args, tasks[0], library)
+    return _generate_sweep(args, tasks, library)
+
+
+def _plan(args: argparse.Namespace) -> list[dict]:
+    """One task per (config, seed), with the room and every config checked before anything starts."""
     configs = args.config or [None]
     if args.room is not None:
         # the library loads when the command runs: the parser imports every command module
@@ -83,29 +92,36 @@ def run(args: argparse.Namespace) -> int:
                     "name": f"{stem}{'-' + Path(args.room).stem if args.room else ''}-seed{base_seed + k}",
                 }
             )
-    if len(tasks) == 1 and args.out.suffix == ".h5":
-        t = tasks[0]
-        label = _channel_plugin(t["config"])
-        if label is not None:  # a user's channel model: in a worker of its own (opencsi.core.sandbox)
-            from opencsi.core.sandbox import limit_for, run_isolated
+    return tasks
 
-            job = {**t, "out": str(args.out)}
-            job.pop("name")
-            print(
-                json.dumps(
-                    run_isolated(run_generate_task, job, label=label, limit_s=limit_for(None)), indent=2
-                )
+
+def _generate_one(args: argparse.Namespace, t: dict, library: ModuleType) -> int:
+    """Write the one map to ``args.out`` (a user's channel model in a sandbox); print its summary."""
+    label = _channel_plugin(t["config"])
+    if label is not None:  # a user's channel model: in a worker of its own (opencsi.core.sandbox)
+        from opencsi.core.sandbox import limit_for, run_isolated
+
+        job = {**t, "out": str(args.out)}
+        job.pop("name")
+        print(
+            json.dumps(
+                run_isolated(library.run_generate_task, job, label=label, limit_s=limit_for(None)), indent=2
             )
-            return 0
-        summary = generate_map(
-            with_room(load_config(t["config"], backend="sim"), t["room"]),
-            args.out,
-            seed=t["seed"],
-            n_subframes=t["n_subframes"],
-            chunk_locations=t["chunk_locations"],
         )
-        print(json.dumps(summary, indent=2))
         return 0
+    summary = library.generate_map(
+        library.with_room(load_config(t["config"], backend="sim"), t["room"]),
+        args.out,
+        seed=t["seed"],
+        n_subframes=t["n_subframes"],
+        chunk_locations=t["chunk_locations"],
+    )
+    print(json.dumps(summary, indent=2))
+    return 0
+
+
+def _generate_sweep(args: argparse.Namespace, tasks: list[dict], library: ModuleType) -> int:
+    """Write every map under the folder ``args.out`` on the chosen executor; raise if any failed."""
     # the library loads when the command runs: the parser imports every command module
     from opencsi.core.executors import run_sweep
 
@@ -125,7 +141,7 @@ def run(args: argparse.Namespace) -> int:
         executor=args.executor,
         workers=args.workers,
         address=args.address,
-        fn=run_generate_task,
+        fn=library.run_generate_task,
         on_result=done,
         on_crash=crashed,
     )
