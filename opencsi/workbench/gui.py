@@ -188,15 +188,10 @@ class GuiView:
         return self.wall.now() - t0
 
 
-def run_gui(config, followers, floors, args) -> int:
-    import dataclasses
-
-    from opencsi.parts.clock import WallClock, WorldClock
-    from opencsi.parts.rig import Rig
-    from opencsi.parts.robot import Pose2D
-    from opencsi.registry import build_follower, robot_spec
-    from opencsi.workbench.drive import drive_floor, summarize
-    from opencsi.workbench.suite import lay_floor
+def _gui_speed(config, followers, floors, args) -> float:
+    """Check that the GUI can show this run (a display, the PyBullet twin, one follower on one floor);
+    return ``--gui-speed``."""
+    from opencsi.registry import robot_spec
 
     reason = display_missing_reason(probe=False)
     if reason:
@@ -214,50 +209,77 @@ def run_gui(config, followers, floors, args) -> int:
     speed = float(getattr(args, "gui_speed", 1.0) or 1.0)
     if not speed > 0:
         raise ConfigError(f"--gui-speed must be > 0, got {speed}")
-    from opencsi.core.thymio import GEOMETRY
+    return speed
+
+
+def _pacer(view: GuiView, speed: float) -> Any:
+    """The ``on_step`` callback that draws each step and paces the run at ``speed`` times real time."""
+    pacing: dict[str, Any] = {"t_wall0": view.wall.now(), "line": None}
+
+    def pace(rig: Any, index: int, row: tuple[float, ...], view=view, pacing=pacing) -> None:
+        if pacing["line"] != index:  # a line's time starts at its start: pace from there
+            pacing["line"], pacing["t_wall0"] = index, view.wall.now() - row[0] / speed
+        view.draw(index, row)
+        pacing["t_wall0"] += view.hold(index, row)
+        ahead = row[0] / speed - (view.wall.now() - pacing["t_wall0"])
+        if ahead > 0:
+            view.wall.sleep(ahead)  # the GUI shows the run at --gui-speed times real time
+
+    return pace
+
+
+def _show(cfg, label: str, spec: str, params, fname: str, sensors, speed: float) -> None:
+    """Drive one follower on one floor in PyBullet's GUI and print its summary."""
+    from opencsi.parts.clock import WallClock, WorldClock
+    from opencsi.parts.rig import Rig
+    from opencsi.parts.robot import Pose2D
+    from opencsi.registry import build_follower
     from opencsi.twin.floor import Floor
     from opencsi.twin.robot import PyBulletRobot
     from opencsi.twin.world import PyBulletWorld
+    from opencsi.workbench.drive import drive_floor, summarize
+
+    world = PyBulletWorld(Floor.from_config(cfg.floor), seed=cfg.seed, texture=True, gui=True)
+    clock = WorldClock(world)
+    first = cfg.floor.lines[0].points[0]
+    rig = Rig(
+        robot=PyBulletRobot(clock, world, Pose2D(first[0], first[1], 0.0)),
+        radio=None,
+        clock=clock,
+        world=world,
+    )
+    wall = WallClock()
+    view = GuiView(
+        world,
+        [ln.points for ln in cfg.floor.lines],
+        sensors,
+        label,
+        [ln.name or str(i) for i, ln in enumerate(cfg.floor.lines)],
+        wall,
+    )
+    pace = _pacer(view, speed)
+    with rig:
+        runs = drive_floor(cfg, build_follower(cfg, spec, params), label, on_step=pace, rig=rig)
+    s = summarize(runs)
+    print(
+        f"{label} on {fname}: completed {s['lines_completed']} / {s['lines']}, cross-track RMS "
+        f"{1000 * (s['cross_track_rms_m'] or math.nan):.1f} mm"
+    )
+
+
+def run_gui(config, followers, floors, args) -> int:
+    """Show the one follower on the one floor in PyBullet's GUI, paced at ``--gui-speed``; returns 0."""
+    import dataclasses
+
+    from opencsi.workbench.suite import lay_floor
+
+    speed = _gui_speed(config, followers, floors, args)
+    from opencsi.core.thymio import GEOMETRY
 
     sx, sy = config.robot.ground_sensor_x_m, GEOMETRY.ground_sensor_y_m
     sensors = ((sx, sy), (sx, -sy))
     for label, spec, params in followers:
         for fname, fc, _ in floors:
             cfg = config if fc is None else dataclasses.replace(lay_floor(args.config, fc), seed=config.seed)
-            world = PyBulletWorld(Floor.from_config(cfg.floor), seed=cfg.seed, texture=True, gui=True)
-            clock = WorldClock(world)
-            first = cfg.floor.lines[0].points[0]
-            rig = Rig(
-                robot=PyBulletRobot(clock, world, Pose2D(first[0], first[1], 0.0)),
-                radio=None,
-                clock=clock,
-                world=world,
-            )
-            wall = WallClock()
-            view = GuiView(
-                world,
-                [ln.points for ln in cfg.floor.lines],
-                sensors,
-                label,
-                [ln.name or str(i) for i, ln in enumerate(cfg.floor.lines)],
-                wall,
-            )
-            pacing: dict[str, Any] = {"t_wall0": wall.now(), "line": None}
-
-            def pace(rig: Any, index: int, row: tuple[float, ...], view=view, pacing=pacing) -> None:
-                if pacing["line"] != index:  # a line's time starts at its start: pace from there
-                    pacing["line"], pacing["t_wall0"] = index, view.wall.now() - row[0] / speed
-                view.draw(index, row)
-                pacing["t_wall0"] += view.hold(index, row)
-                ahead = row[0] / speed - (view.wall.now() - pacing["t_wall0"])
-                if ahead > 0:
-                    view.wall.sleep(ahead)  # the GUI shows the run at --gui-speed times real time
-
-            with rig:
-                runs = drive_floor(cfg, build_follower(cfg, spec, params), label, on_step=pace, rig=rig)
-            s = summarize(runs)
-            print(
-                f"{label} on {fname}: completed {s['lines_completed']} / {s['lines']}, cross-track RMS "
-                f"{1000 * (s['cross_track_rms_m'] or math.nan):.1f} mm"
-            )
+            _show(cfg, label, spec, params, fname, sensors, speed)
     return 0
