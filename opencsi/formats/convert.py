@@ -176,6 +176,22 @@ def _checked_locations(rm: RadioMapFolder, map_dir: str | os.PathLike) -> tuple[
     return locs, manifest, truth
 
 
+def _provenance(
+    map_dir: str | os.PathLike, manifest: dict[str, Any], max_repair_fraction: float, sources: dict[str, str]
+) -> dict[str, Any]:
+    """The store's provenance: tool, code version, source folder, its manifest, config and seed."""
+    return {
+        "tool": "opencsi convert",
+        "code_version": code_version(),
+        "source": str(Path(map_dir).resolve()),
+        "manifest": manifest,
+        "config": manifest.get("config"),
+        "seed": manifest.get("seed"),
+        "max_repair_fraction": max_repair_fraction,
+        "source_sha256": sources,
+    }
+
+
 def _infer_n_subcarriers(
     rm: RadioMapFolder, locs: dict, map_dir: str | os.PathLike, max_repair_fraction: float
 ) -> int:
@@ -230,7 +246,6 @@ def _convert_location(
     rm: RadioMapFolder,
     i: int,
     xy_cm: tuple[float, float],
-    *,
     n_subcarriers: int,
     max_repair_fraction: float,
     truth: dict | None,
@@ -298,16 +313,7 @@ def convert_folder(
     locs, manifest, truth = _checked_locations(rm, map_dir)
     summary = ConvertSummary(out=Path(out), n_subcarriers=n_subcarriers or 0)
     sources: dict[str, str] = {}
-    provenance: dict[str, Any] = {
-        "tool": "opencsi convert",
-        "code_version": code_version(),
-        "source": str(Path(map_dir).resolve()),
-        "manifest": manifest,
-        "config": manifest.get("config"),
-        "seed": manifest.get("seed"),
-        "max_repair_fraction": max_repair_fraction,
-        "source_sha256": sources,
-    }
+    provenance = _provenance(map_dir, manifest, max_repair_fraction, sources)
     if n_subcarriers is None:
         n_subcarriers = _infer_n_subcarriers(rm, locs, map_dir, max_repair_fraction)
     summary.n_subcarriers = int(n_subcarriers)
@@ -320,20 +326,10 @@ def convert_folder(
         stage="raw",
         compression=compression,
     )
+    job = (n_subcarriers, max_repair_fraction, truth, hash_sources, sources, summary)
     try:
         for k, (i, xy_cm) in enumerate(locs.items()):
-            _convert_location(
-                writer,
-                rm,
-                i,
-                xy_cm,
-                n_subcarriers=n_subcarriers,
-                max_repair_fraction=max_repair_fraction,
-                truth=truth,
-                hash_sources=hash_sources,
-                sources=sources,
-                summary=summary,
-            )
+            _convert_location(writer, rm, i, xy_cm, *job)
             if progress is not None:
                 progress(k + 1, len(locs))
         provenance["summary"] = {k: v for k, v in dataclasses.asdict(summary).items() if k != "out"}
