@@ -300,6 +300,8 @@ def run_benchmark(
         "code_version": code_version(),
         "tasks": len(tasks),
         "tasks_run": len(todo),
+        "results_read": len(results) - sum("error" not in r for r in done),
+        "results_used": len(results),
         "tasks_failed": [
             {"task_id": f["task_id"], "method": f["method"], "error": f["error"]} for f in failed
         ],
@@ -313,7 +315,7 @@ def run_benchmark(
             prev = json.loads(prev_path.read_text()).get("run", {})
         except (json.JSONDecodeError, UnicodeDecodeError):
             prev = {}
-        for k in ("wall_s", "tasks_run", "tasks_failed", "executor", "workers"):
+        for k in ("wall_s", "tasks_failed", "executor", "workers"):
             if k in prev:
                 run[k] = prev[k]
         run["report_only"] = True

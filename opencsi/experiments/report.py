@@ -15,12 +15,11 @@ from typing import Any
 import numpy as np
 
 from opencsi.core import stats
-from opencsi.experiments.verdict import Pooled, honest_paired, judge_group, learned_map, pooled, vs_centroid
-from opencsi.localization.metrics import summarize
+from opencsi.core.stats import oriented
+from opencsi.experiments.verdict import cell_data, learned_map
 
 BASELINES = ("centroid", "random-input")
 REFERENCE_METHOD = "paper-cnn"
-N_BOOT = 2000
 
 
 def _group_key(g: str) -> tuple[int, float, str]:
@@ -36,65 +35,97 @@ def _variants(method: str) -> list[tuple[str, str]]:
     return [(method, "error_m"), (f"{method}+avg", "error_avg_m")]
 
 
-def summarize_group(results: list[dict[str, Any]], seed: int = 0) -> dict[str, Any]:
-    """Statistics of one group's results (all methods)."""
+def _group_cell(results: list[dict[str, Any]], key: tuple[str, ...]):
+    """The layer's input for one group: every method and its ``+avg`` row (the mean prediction)."""
     by_method: dict[str, list[dict[str, Any]]] = defaultdict(list)
     for r in results:
         by_method[r["method"]].append(r)
-    rows: dict[str, Any] = {}
-    pools: dict[str, Pooled] = {}
-    rng = np.random.default_rng(seed)
-    for m, runs in sorted(by_method.items()):
-        for name, key in _variants(m):
-            per_run = [summarize(np.asarray(r["test"][key])) for r in runs]
-            medians = np.array([p["median_m"] for p in per_run])
-            pools[name] = pl = pooled(runs, key)
-            d = pl.design()
-            s = summarize(pl.error_m)
-            lo, hi = stats.median_ci(pl.error_m, d if d.enough else pl.design_by_location(), rng, N_BOOT)
-            row = {
-                **s,
-                "median_ci_m": [lo, hi],
-                "runs": len(runs),
-                "run_median_mean_m": float(medians.mean()),
-                "run_median_std_m": float(medians.std()),
-                "splits": sorted({r["split"] for r in runs}),
-                "n_units": d.n_units,
-                "unit": stats.unit_name(d.kind, 1),
-                "interval_unit": stats.unit_name(d.kind if d.enough else "location", 1),
-            }
-            if key == "error_m":
-                snap = [r["snapshot_errors"]["median_m"] for r in runs]
-                row["snapshot_median_mean_m"] = float(np.mean(snap))
-                hist = [r["history"] for r in runs if r.get("history")]
-                if hist:
-                    row["best_epoch_mean"] = float(np.mean([h["best_epoch"] for h in hist]))
-            rows[name] = row
-    comparisons: dict[str, Any] = {}
-    for ref in (REFERENCE_METHOD, "centroid"):
-        if ref not in pools:
-            continue
-        for name, pl in pools.items():
-            if name == ref or pl.keys != pools[ref].keys:
-                continue
-            comparisons[f"{name} vs {ref}"] = (
-                vs_centroid(pl, pools[ref])
-                if ref == "centroid"
-                else honest_paired(pl, pools[ref], rng, N_BOOT)
-            )
-    any_pool = next(iter(pools.values()), None)
-    d = any_pool.design() if any_pool else stats.design([])
-    out = {
-        "methods": rows,
-        "comparisons": comparisons,
-        "unit": stats.unit_name(d.kind, 1),
-        "n_units": d.n_units,
-        "design": d.describe(),
-        "too_few": d.too_few(),
-        "intervals_over": stats.unit_name(d.kind if d.enough else "location", 2),
+    key_err = {name: k for m in sorted(by_method) for name, k in _variants(m)}
+    return by_method, cell_data(by_method, key, key_err)
+
+
+def _group_row(
+    name: str, v: dict[str, Any], runs: list[dict[str, Any]], key: str, evidence
+) -> dict[str, Any]:
+    medians = np.array([float(np.median(r["test"][key])) for r in runs])
+    row = {
+        **{k: v[k] for k in ("median_m", "median_ci_m", "median_ci_mc_se_m", "mean_m", "p90_m", "n_units")},
+        **{k: v[k] for k in ("unit", "interval_unit", "block", "n_eff", "n_seeds", "seed_spread_m", "rank")},
+        "outcome": v["outcome"],
+        "runs": len(runs),
+        "run_median_mean_m": float(medians.mean()),
+        "run_median_std_m": float(medians.std()),
+        "seed_range_m": v["seed_spread_m"],
+        "splits": sorted({r["split"] for r in runs}),
+        "learned": v["outcome"] == "learned",
+        "verdict": {
+            **evidence,
+            "why_not": list(v["why"]),
+            "outcome": v["outcome"],
+            "vs_centroid": v.get("vs_reference"),
+            "p_holm": v.get("p_holm"),
+        },
     }
-    judge_group(results, out, _variants, seed=seed + 1)
+    if key == "error_m":
+        row["snapshot_median_mean_m"] = float(np.mean([r["snapshot_errors"]["median_m"] for r in runs]))
+        hist = [r["history"] for r in runs if r.get("history")]
+        if hist:
+            row["best_epoch_mean"] = float(np.mean([h["best_epoch"] for h in hist]))
+    return row
+
+
+def _comparisons(j: dict[str, Any]) -> dict[str, Any]:
+    """``"A vs B"`` for every row against paper-cnn and the centroid (the layer's tests, oriented)."""
+    out = {}
+    for ref in (REFERENCE_METHOD, "centroid"):
+        if ref not in j["methods"]:
+            continue
+        for name in j["methods"]:
+            t = oriented(j, name, ref) if name != ref else None
+            if t is not None:
+                out[f"{name} vs {ref}"] = t
     return out
+
+
+def _group_summary(j: dict[str, Any], by_method, evidence) -> dict[str, Any]:
+    rows = {}
+    for name, v in j["methods"].items():
+        key = "error_avg_m" if name.endswith("+avg") else "error_m"
+        rows[name] = _group_row(name, v, by_method[name.split("+")[0]], key, evidence[name])
+    return {
+        "methods": rows,
+        "comparisons": _comparisons(j),
+        "unit": j["unit"],
+        "n_units": j["n_units"],
+        "n_eff": j["n_eff"],
+        "block": j["block"],
+        "design": j["design"],
+        "too_few": j["undetermined"],
+        "intervals_over": unit_name_plural(j["interval_unit"]),
+        "warnings": list(j["warnings"]),
+        "pairs": j["pairs"],
+        "rankable": j["rankable"],
+    }
+
+
+def unit_name_plural(one: str) -> str:
+    return one + ("es" if one.endswith("h") else "s")
+
+
+def summarize_groups(groups: dict[str, list[dict[str, Any]]], experiment: str) -> dict[str, dict[str, Any]]:
+    """Each group's statistics, by one call of :func:`opencsi.core.stats.judge_cells` over all groups
+    (their verdicts Holm-corrected together)."""
+    prepared = {g: _group_cell(rs, (experiment, g)) for g, rs in groups.items()}
+    judged = stats.judge_cells([p[1][0] for p in prepared.values()])
+    return {
+        g: _group_summary(j, by, cd[2]) for (g, (by, cd)), j in zip(prepared.items(), judged, strict=True)
+    }
+
+
+def summarize_group(results: list[dict[str, Any]], seed: int = 0) -> dict[str, Any]:
+    """Statistics of one group's results (all methods; ``seed`` unused: each row has its own stream)."""
+    del seed
+    return summarize_groups({"all": results}, "group")["all"]
 
 
 def summarize_experiment(results: list[dict[str, Any]], experiment: str) -> dict[str, Any]:
@@ -103,12 +134,11 @@ def summarize_experiment(results: list[dict[str, Any]], experiment: str) -> dict
     groups: dict[str, list[dict[str, Any]]] = defaultdict(list)
     for r in results:
         groups[r["group"]].append(r)
-    out: dict[str, Any] = {"experiment": experiment, "groups": {}}
-    for g in sorted(groups, key=_group_key):
-        out["groups"][g] = summarize_group(groups[g])
+    ordered = {g: groups[g] for g in sorted(groups, key=_group_key)}
     if experiment in ("holes", "line-out") and len(groups) > 1:
-        out["groups"]["ALL"] = summarize_group(results)
-    last = out["groups"].get("ALL") or out["groups"][sorted(groups, key=_group_key)[0]]
+        ordered["ALL"] = results
+    out: dict[str, Any] = {"experiment": experiment, "groups": summarize_groups(ordered, experiment)}
+    last = out["groups"].get("ALL") or out["groups"][next(iter(ordered))]
     cands = {
         k: v["median_m"]
         for k, v in last["methods"].items()
@@ -149,7 +179,8 @@ def experiment_warnings(summary: dict[str, Any]) -> list[str]:
             if "+" in name or name in BASELINES[:1] or row.get("learned") is not False:
                 continue
             why = "; ".join((row.get("verdict") or {}).get("why_not") or [])
-            out.append(f"{label}: {name} did not learn" + (f" ({why})" if why else ""))
+            outcome = row.get("outcome", "not shown")
+            out.append(f"{label}: {name} did not learn ({outcome}" + (f": {why})" if why else ")"))
         out += [f"{label}: {w}" for w in gs.get("warnings", [])]
     return out
 
@@ -164,7 +195,7 @@ def _learned(name: str, row: dict[str, Any]) -> str:
         return ""
     if name.split("+")[0] == "centroid":
         return "ref"
-    return "yes" if row["learned"] else "**no**"
+    return "yes" if row["learned"] else f"**{row.get('outcome', 'no')}**"
 
 
 def write_markdown(summary: dict[str, Any]) -> str:
@@ -197,12 +228,14 @@ def write_markdown(summary: dict[str, Any]) -> str:
         lines += [
             f"## group {g}",
             "",
-            f"Rests on {gs.get('design', '?')}; intervals resample "
-            f"{gs.get('intervals_over', 'test locations')} (docs/methods.md, Statistics)."
+            f"Rests on {gs.get('design', '?')} ({gs.get('block', '?')}, {gs.get('n_eff', float('nan')):.1f} "
+            f"effective); intervals: hierarchical bootstrap of dispositions, "
+            f"{gs.get('intervals_over', 'units')} and seeds; p: permutation of the difference of medians on "
+            f"units, Holm over every pair (docs/methods.md, Statistics)."
             + (f" {gs['too_few']}." if gs.get("too_few") else ""),
             "",
             "| method | learned | median cm [95% CI] | mean cm | p90 cm | runs | "
-            "median over runs cm (±std) | seed range cm | Δ median vs paper-cnn cm [95% CI] | p (Wilcoxon) |",
+            "median over runs cm (±std) | seed range cm | Δ median vs paper-cnn cm [95% CI] | p (Holm) |",
             "|---|---|---|---|---|---|---|---|---|---|",
         ]
         ms = gs["methods"]
@@ -211,7 +244,7 @@ def write_markdown(summary: dict[str, Any]) -> str:
             c = gs["comparisons"].get(f"{name} vs {REFERENCE_METHOD}")
             cmp = f"{_cm(c['diff_median_m'])} [{_cm(c['ci_low_m'])}, {_cm(c['ci_high_m'])}]" if c else ""
             # with too few units a p over single locations would claim what they cannot
-            p = f"{c['wilcoxon_p']:.2g}" if c and not gs.get("too_few") else ""
+            p = f"{c['p_holm']:.2g}" if c and c.get("p_holm") is not None and not gs.get("too_few") else ""
             lines.append(
                 f"| {name} | {_learned(name, r)} | {_cm(r['median_m'])} [{_cm(r['median_ci_m'][0])}, "
                 f"{_cm(r['median_ci_m'][1])}] | {_cm(r['mean_m'])} | {_cm(r['p90_m'])} | {r['runs']} | "

@@ -43,9 +43,21 @@ ERRORS_COLUMNS = [
 ]
 
 
-def error_rows(results: list[dict[str, Any]], map_name: str | None = None) -> list[dict[str, Any]]:
+def _block(board: dict[str, Any] | None, r: dict[str, Any]) -> stats.Block | None:
+    """The block of ``r``'s method in its board cell (None without a board, or a board without blocks)."""
+    try:
+        row = board["maps"][r["map"]]["splits"][r["benchmark_split"]]["methods"][r["method"]]
+        return stats.Block(row["block_mode"], row.get("block_m"))
+    except (KeyError, TypeError):
+        return None
+
+
+def error_rows(
+    results: list[dict[str, Any]], map_name: str | None = None, board: dict[str, Any] | None = None
+) -> list[dict[str, Any]]:
     """The rows of :data:`ERRORS_COLUMNS` for ``results`` (a benchmark's: ``split`` is the benchmark's
-    split label; an experiment's: ``experiment:group``)."""
+    split label; an experiment's: ``experiment:group``); ``unit`` is the unit of the method's block on
+    ``board`` (:data:`~opencsi.core.stats.TILE_M` tiles without one)."""
     out = []
     for r in results:
         t = r["test"]
@@ -53,7 +65,7 @@ def error_rows(results: list[dict[str, Any]], map_name: str | None = None) -> li
         true = np.asarray(t.get("true_m") or np.full((n, 2), np.nan), dtype=np.float64).reshape(-1, 2)
         pred = np.asarray(t.get("pred_mean_m") or np.full((n, 2), np.nan), dtype=np.float64).reshape(-1, 2)
         kind = unit_kind(str(r.get("experiment", "")), true)
-        units = stats.units_for(kind, true, [r["split"]] * n)
+        units = stats.units_for(kind, true, [r["split"]] * n, _block(board, r))
         label = r.get("benchmark_split") or f"{r.get('experiment')}:{r.get('group')}"
         for i in range(n):
             out.append(
@@ -77,10 +89,15 @@ def error_rows(results: list[dict[str, Any]], map_name: str | None = None) -> li
     return out
 
 
-def write_errors(results: list[dict[str, Any]], out_dir: str | Path, map_name: str | None = None) -> Path:
+def write_errors(
+    results: list[dict[str, Any]],
+    out_dir: str | Path,
+    map_name: str | None = None,
+    board: dict[str, Any] | None = None,
+) -> Path:
     """``out_dir/errors.csv`` (and ``errors.parquet`` when pyarrow is installed); returns the CSV."""
     out = Path(out_dir)
-    rows = error_rows(results, map_name)
+    rows = error_rows(results, map_name, board)
     path = out / "errors.csv"
     with open(path, "w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=ERRORS_COLUMNS)
