@@ -368,6 +368,10 @@ def choose_block(
     errors on one line stay correlated beyond that. Returns the block and the correlogram it rests on
     (with ``range_m``)."""
     cg = correlogram(values, positions_m, group)
+    if not np.ptp(np.asarray(values, dtype=np.float64)) > 1e-9:
+        # values without spread (a constant difference) have no correlation to measure: any block will do
+        cg["range_m"] = 0.0
+        return Block("tile", TILE_M), cg
     rng_m = correlation_range_m(cg, rho)
     side = max(TILE_M, math.ceil(rng_m / LAG_STEP_M - 1e-9) * LAG_STEP_M)
     cg["range_m"] = rng_m
@@ -455,7 +459,9 @@ def weighted_median(values: np.ndarray, weights: np.ndarray) -> np.ndarray:
     return 0.5 * (vs[r, lo] + vs[r, hi])
 
 
-def _seed_medians(errors: np.ndarray, counts: np.ndarray, rng: np.random.Generator, n_boot: int) -> np.ndarray:
+def _seed_medians(
+    errors: np.ndarray, counts: np.ndarray, rng: np.random.Generator, n_boot: int
+) -> np.ndarray:
     """``[B]`` the median of each resample: the seeds drawn with replacement (:func:`seed_weights`), each
     location's errors averaged over them, the locations weighted by ``counts`` (``[B, L]``). The
     resamples that drew the same seeds share one sort (at most ``C(2S - 1, S)`` of them)."""
@@ -853,14 +859,20 @@ def _outcome(w: _Cell, m: str, need: int, alpha: float) -> dict[str, Any]:
     base = slot["base"]
     why = [dec.pop("why")] if dec["why"] else []
     dec.pop("why", None)
-    if dec["state"] == "decided" and dec["side"] == 0:
-        why.append(
-            f"not shown better than the centroid (Δ {100 * base['diff_median_m']:+.1f} cm, interval "
-            f"[{100 * base['ci_low_m']:+.1f}, {100 * base['ci_high_m']:+.1f}], Holm p {dec['p_holm']:.2g})"
-        )
-    if dec["side"] > 0:
-        return {"outcome": "worse than the centroid", "why": why, "vs_reference": base, **dec}
+    gap = (
+        f"(Δ {100 * base['diff_median_m']:+.1f} cm, interval [{100 * base['ci_low_m']:+.1f}, "
+        f"{100 * base['ci_high_m']:+.1f}], Holm p {dec['p_holm']:.2g})"
+    )
     extra = list(c.why_not.get(m, []))
+    if dec["state"] == "decided" and dec["side"] == 0:
+        why.append(f"not better than the centroid beyond doubt {gap}")
+    if dec["side"] > 0:
+        return {
+            "outcome": "worse than the centroid",
+            "why": [f"worse than the centroid {gap}", *extra],
+            "vs_reference": base,
+            **dec,
+        }
     if dec["side"] < 0 and not extra:
         return {"outcome": "learned", "why": [], "vs_reference": base, **dec}
     return {"outcome": "not shown", "why": why + extra, "vs_reference": base, **dec}
@@ -1032,7 +1044,12 @@ def _correlation_summary(w: _Cell) -> dict[str, Any]:
 
     def mean_r(ks):
         rs = np.array([w.block(a, b)[1]["r"] for a, b in ks], dtype=np.float64)
-        return [] if not len(rs) else [None if not np.isfinite(x) else float(x) for x in np.nanmean(rs, 0)]
+        if not rs.size:
+            return []
+        ok = np.isfinite(rs)
+        n = ok.sum(0)
+        mean = np.where(ok, rs, 0.0).sum(0) / np.maximum(n, 1)
+        return [float(x) if k else None for x, k in zip(mean, n, strict=True)]
 
     cg = next(iter(w.blocks.values()), (None, {"edges_m": []}))[1]
     return {

@@ -71,7 +71,7 @@ def unit_kind(kind: str, positions_m: np.ndarray) -> str:
 
 def pooled(runs: list[dict[str, Any]], key: str = "error_m") -> Pooled:
     """Per-seed and seed-averaged per-location errors of one method's runs (see :class:`Pooled`)."""
-    acc: dict[tuple[str, int], dict[int, float]] = defaultdict(dict)
+    acc: dict[tuple[str, int], dict[int, list[float]]] = defaultdict(lambda: defaultdict(list))
     pos: dict[tuple[str, int], Any] = {}
     disp: dict[str, int] = {}
     for r in runs:
@@ -80,11 +80,11 @@ def pooled(runs: list[dict[str, Any]], key: str = "error_m") -> Pooled:
         disp[r["split"]] = int(r.get("disposition") or 0)
         for lid, e, tr in zip(t["location_id"], t[key], true, strict=True):
             k = (r["split"], int(lid))
-            acc[k][int(r["seed"])] = float(e)
+            acc[k][int(r["seed"])].append(float(e))  # two runs of one seed: their mean
             pos[k] = tr
     keys = sorted(acc)
     seeds = sorted({s for v in acc.values() for s in v})
-    per = np.array([[acc[k].get(s, np.nan) for k in keys] for s in seeds], dtype=np.float64).reshape(
+    per = np.array([[np.mean(acc[k][s]) if s in acc[k] else np.nan for k in keys] for s in seeds]).reshape(
         len(seeds), len(keys)
     )
     fill = np.nanmean(per, axis=0) if per.size else np.zeros(0)

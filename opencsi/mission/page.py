@@ -40,7 +40,6 @@ def error_table(summary: dict[str, Any]) -> Table:
     ms, cmp = group["methods"], group["comparisons"]
     rows = []
     order = sorted(ms, key=lambda k: (not ms[k].get("learned", True), ms[k]["median_m"]))
-    rank = 0
     for name in order:
         r = ms[name]
         c = cmp.get(f"{name} vs paper-cnn")
@@ -49,11 +48,9 @@ def error_table(summary: dict[str, Any]) -> Table:
             if c
             else ""
         )
-        ranked = r.get("learned", True)
-        rank += ranked
         rows.append(
             [
-                rank if ranked else "–",
+                r["rank"] if r.get("rank") is not None else "–",  # the statistics layer's partial order
                 name,
                 _learned_cell(name, r),
                 _cm(r["median_m"]),
@@ -99,7 +96,7 @@ def verdict_text(summary: dict[str, Any]) -> str:
     if parts:
         parts.append("These rows are listed without a rank.")
     for w in group.get("warnings", []):
-        parts.append(f"Seeds: {w}.")
+        parts.append(f"Statistics: {w}.")
     return " ".join(parts)
 
 

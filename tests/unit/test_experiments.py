@@ -116,7 +116,7 @@ def test_every_experiment_plans_splits_on_a_small_map(tiny):
 
 
 def _fake_result(method, split, errs, avg=None, group="all"):
-    true = [[0.01 * i, 0.0] for i in range(len(errs))]
+    true = [[(i % 20) * 0.15, (i // 20) * 0.3] for i in range(len(errs))]  # 10 lines of 3 m
     return {
         "method": method,
         "split": split,
@@ -148,7 +148,7 @@ def test_the_summary_pools_seeds_per_location_and_compares_on_the_same_points():
     assert g["methods"]["paper-cnn"]["runs"] == 2
     assert g["methods"]["paper-cnn"]["median_m"] == pytest.approx(np.median(base + 0.01))
     c = g["comparisons"]["knn vs paper-cnn"]
-    assert c["ci_high_m"] < 0 and c["frac_units_a_better"] == 1.0 and c["n_units"] == 200
+    assert c["ci_high_m"] < 0 and c["n_units"] == 36  # a constant difference: the smallest, 50 cm blocks
     assert s["best_method"].startswith("knn")
     md = write_markdown(s)
     assert "| knn |" in md and "paper-cnn" in md

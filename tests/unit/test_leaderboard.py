@@ -247,7 +247,7 @@ def test_a_plug_in_split_kind_resamples_spatial_blocks_not_locations():
     board = _board(split="mine-d0", bench="mine", kind="my-protocol")
     cell = board["maps"]["room"]["splits"]["mine"]
     assert cell["kind"] == "tile" and 1 < cell["n_units"] < N
-    res = _results(kind="my-protocol")
+    res = _results(split="mine-d0", bench="mine", kind="my-protocol")
     assert {r["unit"].split("/")[1][:4] for r in error_rows(res)} == {"tile"}
     rows = error_rows(res, board=board)  # each method's units are those of its own block
     for m, row in cell["methods"].items():
