@@ -11,7 +11,6 @@ import pytest
 
 from opencsi.core import stats
 
-
 #: fewer resamples than a board's (the tests check decisions, not the last digit of an endpoint)
 FAST = {"n_boot": 400, "n_perm": 1999}
 
