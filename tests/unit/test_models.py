@@ -198,7 +198,7 @@ def test_bootstrap_interval_covers_the_median_and_paired_test_sees_a_shift():
     assert lo < np.median(a) < hi and hi - lo < 0.2
     b = a + 0.1 + rng.normal(0, 0.01, size=a.size)
     c = stats.paired(a, b, each, np.random.default_rng(2))
-    assert c["ci_high_m"] < 0 and c["frac_units_a_better"] > 0.95 and c["wilcoxon_p"] < 1e-6
+    assert c["ci_high_m"] < 0 and c["p"] < 1e-3  # the permutation p of the same difference of medians
     assert summarize(np.array([1.0, 2.0, 3.0]))["median_m"] == 2.0
 
 
