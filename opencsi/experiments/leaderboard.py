@@ -363,7 +363,7 @@ def _note(cell: dict[str, Any], notes: dict[str, Any] | None = None) -> str:
     mc = [x for x in mc if x is not None and np.isfinite(x)]
     rng = [x for x in (cell.get("range_m") or {}).values() if x is not None]
     corr = (
-        f"correlation of paired differences below {s['rho_max']:g} beyond {min(rng):g}–{max(rng):g} m"
+        f"paired differences correlate above {s['rho_max']:g} up to {min(rng):g}–{max(rng):g} m"
         if rng
         else "no positions"
     )
