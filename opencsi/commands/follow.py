@@ -266,9 +266,9 @@ def run(args: argparse.Namespace) -> int:
     results, verdicts, over_seeds = done.results, done.verdicts, done.over_seeds
     suite = {f.name: f for _, _, f in floors if f is not None}
     if suite:
-        _print_suite(results, verdicts, list(suite), over_seeds if len(seeds) > 1 else None)
+        _print_suite(done.all_results, verdicts, list(suite), over_seeds if len(seeds) > 1 else None)
     else:
-        _print_lines(results)
+        _print_lines(done.all_results)
     if not args.no_report:
         from opencsi.workbench import report
 
@@ -281,15 +281,33 @@ def run(args: argparse.Namespace) -> int:
             "code_version": code_version(),
             "followers": {lab: {"spec": s, "params": p} for lab, s, p in followers},
         }
-        _, html_path = report.write(out, results, floor_cfgs, config.robot.ground_sensor_x_m, verdicts, prov)
+        _, html_path = report.write(
+            out,
+            results,
+            floor_cfgs,
+            config.robot.ground_sensor_x_m,
+            verdicts,
+            prov,
+            all_results=done.all_results,
+        )
         print(f"report: {html_path}")
-    errors = done.errors
-    for floor, err in errors:
+    errors = [
+        (r["floor"], r.get("seed"), err) for r in done.all_results if (err := r["summary"].get("error"))
+    ]
+    for floor, seed, err in errors:
         print(
-            f"opencsi follow: error on floor {floor!r}: {err} (trajectory so far in {out / 'trajectories'})",
+            f"opencsi follow: FAIL on floor {floor!r} (seed {seed}): {err} "
+            f"(trajectory so far in {out / 'trajectories'})",
             file=sys.stderr,
         )
     return EXIT_FOLLOWER if errors else 0
+
+
+def _objective(name: str, value: float) -> str:
+    """``cross_track_rms = 12.3 mm``: a length objective in mm, as every other table prints it."""
+    if name.endswith("_m"):
+        return f"{name[:-2]} = {1000 * value:.1f} mm"
+    return f"{name} = {value:.6g}"
 
 
 def _fmt(v: Any) -> str:
@@ -306,27 +324,42 @@ def _seeds(args: argparse.Namespace, config) -> list[int]:
     return seeds_from(config, args.seeds)
 
 
+def _suite_cell(runs: list[dict[str, Any]], ok: bool, over: dict[str, Any] | None) -> str:
+    """A follower on a floor: pass/FAIL (a follower's error is a FAIL), the numbers in mm; over several
+    seeds the pass count, the RMS spread and the first failing seed's numbers."""
+    from opencsi.core import stats
+
+    failing = [r for r in runs if r["summary"].get("error")]
+    ok = ok and not failing
+    if over is None or len(runs) == 1:
+        s = runs[0]["summary"]
+        mark = "pass" if ok else "FAIL"
+        return f"{mark} {_fmt(s.get('cross_track_rms_m'))}/{_fmt(s.get('cross_track_max_m'))} mm"
+    bad = {p["seed"] for p in over["per_seed"] if not p["passed"]} | {r.get("seed") for r in failing}
+    spread = stats.seed_spread([r["summary"].get("cross_track_rms_m") for r in runs])
+    counts = f"{over['seeds_passed']}/{over['seeds']}"
+    cell = f"{'pass' if ok else 'FAIL'} {counts} {_fmt(spread['min'])}-{_fmt(spread['max'])} mm"
+    worst = next((r for r in runs if r.get("seed") in bad), None)
+    if worst is not None:
+        s = worst["summary"]
+        cell += (
+            f" (s{worst.get('seed')}: {_fmt(s.get('cross_track_rms_m'))}/{_fmt(s.get('cross_track_max_m'))})"
+        )
+    return cell
+
+
 def _print_suite(results, verdicts, floor_names: list[str], over_seeds=None) -> None:
+    """The suite's table over every seed's ``results``; an error is a FAIL and its message follows."""
     labels = list(dict.fromkeys(r["label"] for r in results))
-    by = {(r["label"], r["floor"]): r for r in results}
     w = max(len(n) for n in floor_names) + 2
-    cw = max(22, *(len(lab) + 2 for lab in labels))
+    cw = max(34 if over_seeds else 22, *(len(lab) + 2 for lab in labels))
     print("floor".ljust(w) + "".join(lab.ljust(cw) for lab in labels))
     for fl in floor_names:
         row = fl.ljust(w)
         for lab in labels:
-            r = by.get((lab, fl))
-            if r is None:
-                row += "".ljust(cw)
-                continue
-            ok = verdicts[(lab, fl)][0]
-            s = r["summary"]
-            cell = f"{'pass' if ok else 'FAIL'} {_fmt(s.get('cross_track_rms_m'))}"
-            if over_seeds:
-                v = over_seeds[(lab, fl)]
-                counts = f"{v['seeds_passed']}/{v['seeds']}"
-                cell = f"{'pass' if ok else 'FAIL'} {counts} {_fmt(s.get('cross_track_rms_m'))}"
-            row += f"{cell}/{_fmt(s.get('cross_track_max_m'))} mm".ljust(cw)
+            runs = [r for r in results if (r["label"], r["floor"]) == (lab, fl)]
+            over = (over_seeds or {}).get((lab, fl))
+            row += (_suite_cell(runs, verdicts[(lab, fl)][0], over) if runs else "").ljust(cw)
         print(row)
     passed = []
     for lab in labels:
@@ -336,18 +369,30 @@ def _print_suite(results, verdicts, floor_names: list[str], over_seeds=None) -> 
     print("(cross-track RMS / max of the point between the ground sensors, mm)")
     if over_seeds:
         n = next(iter(over_seeds.values()))["seeds"]
-        print(f"(k/{n}: seeds passed; a floor passes when it passes on every seed; RMS / max: the first)")
+        print(
+            f"(k/{n}: seeds passed; a floor passes when it passes on every seed; then the RMS range over the "
+            "seeds and the first failing seed's RMS / max)"
+        )
+    for r in results:
+        if r["summary"].get("error"):
+            print(f"FAIL {r['label']} on {r['floor']} (seed {r.get('seed')}): {r['summary']['error']}")
 
 
 def _print_lines(results) -> None:
-    print(f"{'follower':24s}{'line':16s}{'done':6s}{'RMS mm':>8s}{'max mm':>8s}{'lost':>6s}{'dist m':>8s}")
+    """Every seed's lines (the seed column where there are several); a follower's error is a FAIL."""
+    many = len({r.get("seed") for r in results}) > 1
+    head = f"{'follower':24s}{'seed':>5s} " if many else f"{'follower':24s}"
+    print(f"{head}{'line':16s}{'done':6s}{'RMS mm':>8s}{'max mm':>8s}{'lost':>6s}{'dist m':>8s}")
     for r in results:
+        lead = f"{r['label'][:23]:24s}" + (f"{r.get('seed')!s:>5s} " if many else "")
         for m in r["lines"]:
             print(
-                f"{r['label'][:23]:24s}{m['line'][:15]:16s}{('yes' if m['completed'] else 'no'):6s}"
+                f"{lead}{m['line'][:15]:16s}{('yes' if m['completed'] else 'no'):6s}"
                 f"{_fmt(m['cross_track_rms_m']):>8s}{_fmt(m['cross_track_max_m']):>8s}"
                 f"{m['lost_line_events']:>6d}{m['distance_m']:>8.2f}"
             )
+        if r["summary"].get("error"):
+            print(f"{lead}FAIL: {r['summary']['error']}")
 
 
 def _tune(args, config, followers, floors, out: Path) -> int:
@@ -391,18 +436,20 @@ def _tune(args, config, followers, floors, out: Path) -> int:
         criteria={f.name: f.criteria for _, _, f in floors if f is not None},
     )
     bar.close()
+    obj = args.objective
     print(
-        f"best {args.objective} = {res['best_value']:.6g} with "
+        f"best {_objective(obj, res['best_value'])} with "
         + ", ".join(
             f"{k} = {v:.4g}" if isinstance(v, float) else f"{k} = {v}" for k, v in res["best_params"].items()
         )
     )
     if len(seeds) > 1:
-        print(f"  mean over seeds {seeds[0]}-{seeds[-1]}; worst seed {res['best_worst']:.6g}")
+        print(f"  mean over seeds {seeds[0]}-{seeds[-1]}; worst seed {_objective(obj, res['best_worst'])}")
     h = res.get("holdout")
     if h:
         print(
-            f"held-out seeds {h['seeds'][0]}-{h['seeds'][-1]}: mean {h['value']:.6g}, worst {h['worst']:.6g}"
+            f"held-out seeds {h['seeds'][0]}-{h['seeds'][-1]}: mean {_objective(obj, h['value'])}, "
+            f"worst {_objective(obj, h['worst'])}"
         )
         for name, v in h["floors"].items():
             print(f"  {name}: passed {v['seeds_passed']} of {v['seeds']} held-out seeds")

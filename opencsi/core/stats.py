@@ -1168,6 +1168,15 @@ def resolution_cm(mc_se_m: float) -> float:
     return 10.0
 
 
+def seed_spread(values: Sequence[float | None]) -> dict[str, Any]:
+    """The spread of one number over seeds (a follower's RMS, a run's median): ``{"n", "min", "max",
+    "range"}`` of the finite values (None where there are none)."""
+    v = np.array([x for x in values if x is not None and np.isfinite(x)], dtype=np.float64)
+    if not v.size:
+        return {"n": 0, "min": None, "max": None, "range": None}
+    return {"n": int(v.size), "min": float(v.min()), "max": float(v.max()), "range": float(np.ptp(v))}
+
+
 def pass_count(passed: Sequence[bool], required_share: float = 1.0) -> dict[str, Any]:
     """A pass over noise seeds (the units of a follower's floor): ``{"passed": n, "runs": N, "pass": bool}``
     where ``pass`` holds when at least ``required_share`` of the seeds passed (1.0: every seed)."""

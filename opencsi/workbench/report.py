@@ -12,6 +12,7 @@ from typing import Any
 
 import numpy as np
 
+from opencsi.core import stats
 from opencsi.plots.pages import Figure, Section, Table, write_report
 from opencsi.workbench.drive import COLUMNS
 
@@ -161,64 +162,90 @@ def _mm(v: Any) -> Any:
     return "-" if v is None else round(1000 * v, 1)
 
 
-def tables(
-    results: list[dict[str, Any]], verdicts: dict[tuple[str, str], tuple[bool, list[str]]]
-) -> list[Table]:
-    """The followers side by side: a summary per follower, a line-by-line table, the suite's verdicts."""
-    labels = list(dict.fromkeys(r["label"] for r in results))
-    by = {(r["label"], r["floor"]): r for r in results}
-    floors = list(dict.fromkeys(r["floor"] for r in results))
-    out = []
+def _numbers(s: dict[str, Any]) -> str:
+    """One floor's numbers: RMS / max mm, and what went wrong (the follower's error, unfinished lines)."""
+    text = f"{_mm(s.get('cross_track_rms_m'))} / {_mm(s.get('cross_track_max_m'))}"
+    if s.get("error"):
+        return f"{text} (error: {s['error']})"
+    return text + ("" if s.get("completed") else " (not completed)")
+
+
+def _floor_cell(runs: list[dict[str, Any]], verdict: tuple[bool, list[str]] | None) -> str:
+    """One follower on one floor over its seeds: FAIL on a verdict that fails or a follower's error; with
+    several seeds, the pass count, the RMS spread over the seeds, and each failing seed's own numbers."""
+    failing = [r for r in runs if r["summary"].get("error")]
+    ok = (verdict[0] if verdict else True) and not failing
+    mark = "" if verdict is None and not failing else ("pass " if ok else "FAIL ")
+    if len(runs) == 1:
+        return mark + _numbers(runs[0]["summary"])
+    if verdict is not None and not verdict[0]:
+        bad = {w.split(":")[0] for w in verdict[1] if w.startswith("seed ")}
+        failing += [r for r in runs if f"seed {r.get('seed')}" in bad and r not in failing]
+    spread = stats.seed_spread([r["summary"].get("cross_track_rms_m") for r in runs])
+    n_ok = len(runs) - len(failing)
+    text = f"{mark}{n_ok}/{len(runs)} seeds, RMS {_mm(spread['min'])}–{_mm(spread['max'])} mm over seeds"
+    if failing:
+        text += "; " + "; ".join(f"seed {r.get('seed')}: {_numbers(r['summary'])}" for r in failing)
+    return text
+
+
+def _summary_rows(labels: list[str], results: list[dict[str, Any]]) -> list[list[Any]]:
     rows = []
     for lab in labels:
         rs = [r for r in results if r["label"] == lab]
         lines = [m for r in rs for m in r["lines"]]
         ct = [m["cross_track_rms_m"] for m in lines if m["cross_track_rms_m"] is not None]
+        errors = sum(bool(r["summary"].get("error")) for r in rs)
+        rms = _mm(float(np.sqrt(np.mean(np.square(ct))))) if ct else "-"
         rows.append(
             [
                 lab,
                 f"{sum(m['completed'] for m in lines)} / {len(lines)}",
-                _mm(float(np.sqrt(np.mean(np.square(ct))))) if ct else "-",
+                f"{rms} (before the error)" if errors else rms,
                 _mm(max((m["cross_track_max_m"] or 0) for m in lines)) if lines else "-",
                 sum(m["lost_line_events"] for m in lines),
                 round(sum(m["distance_m"] for m in lines), 2),
+                f"FAIL: {errors} floor(s) raised" if errors else "none",
             ]
         )
-    out.append(
-        Table(
-            [
-                "follower",
-                "lines completed",
-                "cross-track RMS (mm)",
-                "max (mm)",
-                "lost-line events",
-                "distance (m)",
-            ],
-            rows,
-            "All lines, every follower",
-            "{:.1f}",
-        )
-    )
+    return rows
+
+
+def tables(
+    results: list[dict[str, Any]],
+    verdicts: dict[tuple[str, str], tuple[bool, list[str]]],
+    all_results: list[dict[str, Any]] | None = None,
+) -> list[Table]:
+    """The followers side by side: a summary per follower (first seed), and per floor each follower's
+    verdict over every seed in ``all_results`` (default ``results``): a follower's error is a FAIL with its
+    message; several seeds show the pass count, the RMS spread and the failing seeds' own numbers."""
+    every = all_results or results
+    labels = list(dict.fromkeys(r["label"] for r in results))
+    floors = list(dict.fromkeys(r["floor"] for r in results))
+    head = [
+        "follower",
+        "lines completed",
+        "cross-track RMS (mm)",
+        "max (mm)",
+        "lost-line events",
+        "distance (m)",
+        "errors",
+    ]
+    out = [Table(head, _summary_rows(labels, results), "All lines, every follower (first seed)", "{:.1f}")]
     rows = []
     for floor in floors:
         row: list[Any] = [floor]
         for lab in labels:
-            r = by.get((lab, floor))
-            s = r["summary"] if r else {}
-            mark = ""
-            if (lab, floor) in verdicts:
-                mark = "pass " if verdicts[(lab, floor)][0] else "FAIL "
-            row.append(
-                f"{mark}{_mm(s.get('cross_track_rms_m'))} / {_mm(s.get('cross_track_max_m'))}"
-                + ("" if s.get("completed") else " (not completed)")
-            )
+            runs = [r for r in every if (r["label"], r["floor"]) == (lab, floor)]
+            row.append(_floor_cell(runs, verdicts.get((lab, floor))) if runs else "")
         rows.append(row)
+    n = len({r.get("seed") for r in every})
+    caption = "Cross-track RMS / max (mm) per floor and follower" + (f" over {n} seeds" if n > 1 else "")
     out.append(
         Table(
             ["floor", *labels],
             rows,
-            "Cross-track RMS / max (mm) per floor and follower"
-            + ("; pass/FAIL against the suite's criteria" if verdicts else ""),
+            caption + ("; pass/FAIL against the suite's criteria" if verdicts else ""),
         )
     )
     return out
@@ -232,10 +259,11 @@ def write(
     verdicts: dict[tuple[str, str], tuple[bool, list[str]]],
     provenance: dict[str, Any],
     text: str = "",
+    all_results: list[dict[str, Any]] | None = None,
 ) -> tuple[Path, Path]:
-    """Write ``out/report.md`` and ``out/report.html``."""
+    """Write ``out/report.md`` and ``out/report.html`` (``all_results``: every seed's, for the verdicts)."""
     sections = [
-        Section("Followers side by side", text, tables=tables(results, verdicts)),
+        Section("Followers side by side", text, tables=tables(results, verdicts, all_results)),
         Section(
             "Trajectories, cross-track error and sensors",
             "Cross-track error: the point between the ground sensors to the tape's centreline, from the "
@@ -243,6 +271,19 @@ def write(
             figures=figures(results, floors, sensor_x_m, out),
         ),
     ]
+    errors = [r for r in (all_results or results) if r["summary"].get("error")]
+    if errors:
+        sections.append(
+            Section(
+                "Follower errors (FAIL)",
+                code="\n".join(
+                    f"FAIL {r['label']} on {r['floor']}"
+                    + (f" (seed {r.get('seed')})" if r.get("seed") is not None else "")
+                    + f": {r['summary']['error']}"
+                    for r in errors
+                ),
+            )
+        )
     fails = [(lab, fl, why) for (lab, fl), (ok, why) in verdicts.items() if not ok]
     if fails:
         sections.append(

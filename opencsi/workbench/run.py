@@ -36,8 +36,8 @@ class FloorChoice(NamedTuple):
 
 @dataclasses.dataclass(frozen=True)
 class FollowTask:
-    """One follower over one floor with one noise seed; ``out`` and ``video`` only for the run's first
-    seed (the others are judged and counted, not written)."""
+    """One follower over one floor with one noise seed; trajectories of every seed (``seed_suffix``: the
+    seed in their file names, for all but the run's first), ``video`` only for the first seed."""
 
     config: str | None
     floor_config: str | None
@@ -48,6 +48,7 @@ class FollowTask:
     seed: int
     out: str | None
     video: dict[str, Any] | None
+    seed_suffix: bool = False
 
     def to_json(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
@@ -90,7 +91,8 @@ def plan(
     out: Path,
     video: dict[str, Any] | None = None,
 ) -> list[FollowTask]:
-    """Every (seed, follower, floor) task, seeds outermost; trajectories and videos of the first seed."""
+    """Every (seed, follower, floor) task, seeds outermost; trajectories of every seed (a failing seed's
+    are what a reader needs), videos of the first."""
     return [
         FollowTask(
             config=config_path,
@@ -100,8 +102,9 @@ def plan(
             label=fo.label,
             floor=fl.name,
             seed=seed,
-            out=str(out) if seed == seeds[0] else None,
+            out=str(out),
             video=video if seed == seeds[0] else None,
+            seed_suffix=seed != seeds[0],
         )
         for seed in seeds
         for fo in followers
@@ -139,6 +142,11 @@ def run(
     metrics["seeds"] = list(seeds)
     for (label, floor), v in over_seeds.items():
         metrics["followers"][label]["floors"][floor]["seeds"] = v
+    for r in all_results:  # every seed's numbers, not only the first's
+        entry = metrics["followers"][r["label"]]["floors"][r["floor"]]
+        entry.setdefault("per_seed", []).append(
+            {"seed": r.get("seed"), "summary": r["summary"], "lines": r["lines"]}
+        )
     return FollowRun(list(seeds), results, all_results, over_seeds, metrics)
 
 

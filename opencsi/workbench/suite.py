@@ -81,7 +81,7 @@ def judge(summary: dict[str, Any], criteria: dict[str, Any]) -> tuple[bool, list
     """Whether a floor's summary passes its criteria, and the reasons it does not."""
     why = []
     if summary.get("error"):
-        why.append("the follower broke its contract")
+        why.append(f"the follower raised: {summary['error']}")
     if criteria.get("completed", True) and not summary.get("completed"):
         why.append(f"{summary.get('lines_completed', 0)} of {summary.get('lines', 0)} lines completed")
     for key, metric in (
@@ -164,7 +164,8 @@ def follow_task(task: dict[str, Any]) -> dict[str, Any]:
         files += [str(p) for p in recorder.close()]
     if out is not None:
         for r in runs:
-            name = f"{safe_name(label)}_{safe_name(floor)}_{safe_name(r.name or str(r.line))}.csv"
+            tail = f"_s{task['seed']}" if task.get("seed_suffix") else ""
+            name = f"{safe_name(label)}_{safe_name(floor)}_{safe_name(r.name or str(r.line))}{tail}.csv"
             files.append(str(write_trajectory(out / "trajectories" / name, r)))
     return {
         "label": label,

@@ -483,8 +483,8 @@ def test_the_suite_on_several_seeds_counts_passes_per_floor(suite, capsys):
     }
     text = capsys.readouterr().out
     assert "pass 3/3" in text and "passes on every seed" in text
-    # trajectories of the first seed only
-    assert len(list((out / "trajectories").glob("*.csv"))) == 2
+    # trajectories of every seed (the first's under their old names)
+    assert len(list((out / "trajectories").glob("*.csv"))) == 6
 
 
 def test_tune_over_seeds_rescores_the_best_on_held_out_seeds(suite, capsys):
