@@ -64,7 +64,9 @@ class Leaderboard:
         return leaderboard_rows(self.board)
 
     def to_pandas(self):
-        """:meth:`rows` as a pandas DataFrame (errors in metres, p-values, ranks, roles)."""
+        """:meth:`rows` as a pandas DataFrame: every column of ``leaderboard.csv`` (errors in metres,
+        outcome, rank, intervals and their Monte-Carlo error, p-values, block, units, effective units,
+        units needed, seeds and their spread, interval unit)."""
         from opencsi.experiments.leaderboard import LEADERBOARD_CSV
 
         return _pandas().DataFrame(self.rows(), columns=LEADERBOARD_CSV)

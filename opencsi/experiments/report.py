@@ -260,5 +260,5 @@ def write_markdown(summary: dict[str, Any]) -> str:
         if why:
             lines += ["did not learn:", "", *why, ""]
         if gs.get("warnings"):
-            lines += ["**seed warnings**:", "", *[f"- {w}" for w in gs["warnings"]], ""]
+            lines += ["**warnings**:", "", *[f"- {w}" for w in gs["warnings"]], ""]
     return "\n".join(lines)

@@ -64,7 +64,7 @@ def setup(tmp_path_factory):
     return {"dir": d, "maps": maps, "plug": plug, "out": out, "args": args, "rc": rc}
 
 
-def test_the_benchmark_lists_a_plugin_beside_the_built_ins_and_ranks_only_what_learned(setup):
+def test_the_benchmark_lists_a_plugin_beside_the_built_ins_and_a_single_seed_ranks_nothing(setup):
     assert setup["rc"] == 0
     board = json.loads((setup["out"] / "leaderboard.json").read_text())
     assert set(board["maps"]) == {"room1", "room2"} and board["reference"] == "paper-cnn"
@@ -85,23 +85,22 @@ def test_the_benchmark_lists_a_plugin_beside_the_built_ins_and_ranks_only_what_l
             lo, hi = row["median_ci_m"]
             assert lo <= row["median_m"] <= hi
             # a constant prediction (shifted centroid) never learns; the centroid is the reference row
-            assert row["role"] == "not learned" and row["rank"] is None
+            assert row["role"] != "learned" and row["rank"] is None
             assert cell["methods"]["centroid"]["role"] == "reference"
-            for m, r in cell["methods"].items():
-                assert (r["rank"] is not None) == (r["role"] == "ranked" and cell["rankable"]), (sp, m)
-            # every warning is a Holm-corrected paired test that did not resolve, or too few units
-            unresolved = {(p["a"], p["b"]) for p in cell["pairs"] if not p["resolved"]}
-            if cell["rankable"]:
-                assert len(cell["warnings"]) == len(unresolved)
-                for w in cell["warnings"]:
-                    a, b = w.split(": not resolved")[0].split(" and ")
-                    assert (a, b) in unresolved
+            # one seed: a single training draw ranks nothing, and every cell says so
+            assert not cell["rankable"] and cell["undetermined"].startswith("undetermined: one training draw")
+            assert all(r["rank"] is None for r in cell["methods"].values())
+            assert all(
+                w == cell["undetermined"]
+                or w.startswith(("undetermined", "effective", "mine", "knn", "paper-cnn"))
+                for w in cell["warnings"]
+            )
             if sp == "line-out":
-                assert not cell["rankable"] and "too few independent units to rank" in cell["too_few"]
+                assert cell["n_units"] == 1 and {r["n_units"] for r in cell["methods"].values()} == {1}
     assert set(board["overall"]) == {"centroid", "knn", "paper-cnn", "mine"}
     assert board["overall"]["mine"]["wins"] == 0 and board["overall"]["centroid"]["wins"] == 0
     md = (setup["out"] / "leaderboard.md").read_text()
-    assert "test locations" in md and "seed(s)" in md and "too few independent units to rank" in md
+    assert "test locations" in md and "block:" in md and "undetermined: one training draw" in md
     res = json.loads(next((setup["out"] / "results" / "room1").glob("*__mine__*.json")).read_text())
     assert res["config"]["method_params"] == {"shift_m": 0.05} and res["split_hash"] and res["code_version"]
 
@@ -139,7 +138,13 @@ def test_errors_csv_reproduces_every_median_of_the_board(setup):
                 assert float(np.median(locs)) == pytest.approx(row["median_m"]), (map_name, sp, m)
     with open(setup["out"] / "leaderboard.csv") as f:
         lb = list(csv.DictReader(f))
-    assert len(lb) == 2 * 3 * 4 and {r["role"] for r in lb} == {"reference", "ranked", "not learned"}
+    assert len(lb) == 2 * 3 * 4 and {r["role"] for r in lb} <= {
+        "reference",
+        "learned",
+        "not shown",
+        "worse than the centroid",
+    }
+    assert {"block", "n_units", "n_eff", "n_seeds", "interval_unit", "outcome"} <= set(lb[0])
 
 
 def test_a_second_run_resumes_and_compare_pairs_the_same_locations(setup, capsys):
@@ -227,7 +232,7 @@ def test_the_plugin_runs_through_opencsi_experiment_too(setup):
     assert rc == 0
     summary = json.loads((out / "summary.json").read_text())
     assert "mine" in summary["groups"]["all"]["methods"]
-    assert summary["groups"]["all"]["unit"] == "50 cm x 50 cm tile"
+    assert summary["groups"]["all"]["unit"] in ("spatial block", "line")  # blocks from the data
     import csv
 
     with open(out / "errors.csv") as f:

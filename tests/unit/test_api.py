@@ -25,8 +25,19 @@ def test_the_statistics_example_of_the_docs_runs(tmp_path, monkeypatch, capsys):
     monkeypatch.chdir(tmp_path)
     exec(compile(_statistics_example(), str(DOC), "exec"), {})
     out = capsys.readouterr().out
-    assert "knn" in out and "reference" in out and "50 cm x 50 cm tile" in out
+    assert "knn" in out and "reference" in out and "blocks" in out and "n_eff" in out
     board = api.load(tmp_path / "bench")
     assert board.reference == "knn" and board.to_pandas().shape[0] == 3
+    columns = set(board.to_pandas().columns)
+    assert {
+        "block",
+        "block_m",
+        "n_units",
+        "n_eff",
+        "n_seeds",
+        "interval_unit",
+        "outcome",
+        "undetermined",
+    } <= columns
     with pytest.raises(KeyError, match="room/random-tp"):
         board.cell("room", "holes")
