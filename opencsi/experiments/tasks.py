@@ -20,9 +20,46 @@ log = logging.getLogger(__name__)
 _CACHE: dict[str, Any] = {}
 
 
+def _imported_names(path: Path) -> set[str]:
+    """The top-level names a Python file imports (``import a.b`` -> ``a``; ``from .c import d`` -> ``c``
+    and ``d``, which may be a module of the folder)."""
+    import ast
+
+    try:
+        tree = ast.parse(path.read_text(encoding="utf-8"))
+    except (SyntaxError, UnicodeDecodeError, OSError):
+        return set()
+    names: set[str] = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            names |= {a.name.split(".")[0] for a in node.names}
+        elif isinstance(node, ast.ImportFrom):
+            if node.module:
+                names.add(node.module.split(".")[0])
+            if node.level or not node.module:
+                names |= {a.name for a in node.names}
+    return names
+
+
+def local_imports(path: Path) -> list[Path]:
+    """The files of the modules a plug-in file imports from its own folder (``helper.py`` or a package
+    ``helper/``), and theirs, sorted: what its result depends on besides itself."""
+    folder = path.parent
+    seen: dict[Path, None] = {}
+    todo = [path]
+    while todo:
+        for name in sorted(_imported_names(todo.pop())):
+            for cand in (folder / f"{name}.py", *sorted((folder / name).rglob("*.py"))):
+                if cand.is_file() and cand != path and cand not in seen:
+                    seen[cand] = None
+                    todo.append(cand)
+    return sorted(seen)
+
+
 def method_source(spec: str) -> str | None:
     """A digest of the code a method spec runs, so that editing it gives its tasks a new id: for a file
-    spec the SHA-256 of the file's content; for a module spec (``package.module:Name``, or an installed
+    spec the SHA-256 of the file's content and of the modules it imports from its folder
+    (:func:`local_imports`); for a module spec (``package.module:Name``, or an installed
     plugin's entry point) the module file's content and the distribution's version. ``None`` for a
     built-in (the project's code version is recorded in every result instead) and where the source
     cannot be found (loading the method then fails with its own message)."""
@@ -39,7 +76,12 @@ def method_source(spec: str) -> str | None:
     left = target.rpartition(":")[0]
     if plugins.is_path_spec(target):
         path = Path(left)
-        return "file:" + hashlib.sha256(path.read_bytes()).hexdigest()[:16] if path.is_file() else None
+        if not path.is_file():
+            return None
+        h = hashlib.sha256(path.read_bytes())
+        for dep in local_imports(path):  # the plug-in's own modules beside it: editing one re-runs it
+            h.update(b"\x00" + dep.name.encode() + b"\x00" + dep.read_bytes())
+        return "file:" + h.hexdigest()[:16]
     try:
         found = importlib.util.find_spec(left)
     except (ImportError, ValueError):
