@@ -189,6 +189,20 @@ def _cm(x: float) -> str:
     return "–" if x is None or not np.isfinite(x) else f"{100 * x:.1f}"
 
 
+def _ci(lo: float, hi: float, mc_se_m: float | None) -> str:
+    """An interval to the digit its Monte-Carlo error allows (:func:`opencsi.core.stats.resolution_cm`)."""
+    r = stats.resolution_cm(mc_se_m if mc_se_m is not None else float("nan"))
+    digits = 1 if r < 1 else 0
+    scale = 10 if r >= 10 else 1
+
+    def one(x: float) -> str:
+        return (
+            "–" if x is None or not np.isfinite(x) else f"{round(100 * x / scale, digits) * scale:.{digits}f}"
+        )
+
+    return f"[{one(lo)}, {one(hi)}]"
+
+
 def _learned(name: str, row: dict[str, Any]) -> str:
     """The "learned" cell: yes, **no**, or ref for the centroid (the verdict's reference)."""
     if "learned" not in row:
@@ -196,6 +210,53 @@ def _learned(name: str, row: dict[str, Any]) -> str:
     if name.split("+")[0] == "centroid":
         return "ref"
     return "yes" if row["learned"] else f"**{row.get('outcome', 'no')}**"
+
+
+def _group_markdown(g: str, gs: dict[str, Any]) -> list[str]:
+    """One group's table, what it rests on, the methods not learned and the warnings."""
+    lines: list[str] = []
+    lines += [
+        f"## group {g}",
+        "",
+        f"Rests on {gs.get('design', '?')} ({gs.get('block', '?')}, {gs.get('n_eff', float('nan')):.1f} "
+        f"effective); intervals: hierarchical bootstrap of dispositions, "
+        f"{gs.get('intervals_over', 'units')} and seeds; p: permutation of the difference of medians on "
+        f"units, Holm over every pair (docs/methods.md, Statistics)."
+        + (f" {gs['too_few']}." if gs.get("too_few") else ""),
+        "",
+        "| method | learned | median cm [95% CI] | mean cm | p90 cm | runs | "
+        "median over runs cm (±std) | seed range cm | Δ median vs paper-cnn cm [95% CI] | p (Holm) |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    ms = gs["methods"]
+    for name in sorted(ms, key=lambda k: ms[k]["median_m"]):
+        r = ms[name]
+        c = gs["comparisons"].get(f"{name} vs {REFERENCE_METHOD}")
+        cmp = (
+            f"{_cm(c['diff_median_m'])} {_ci(c['ci_low_m'], c['ci_high_m'], c.get('ci_mc_se_m'))}"
+            if c
+            else ""
+        )
+        # with too few units a p over single locations would claim what they cannot
+        p = f"{c['p_holm']:.2g}" if c and c.get("p_holm") is not None and not gs.get("too_few") else ""
+        lines.append(
+            f"| {name} | {_learned(name, r)} | {_cm(r['median_m'])} "
+            f"{_ci(*r['median_ci_m'], r.get('median_ci_mc_se_m'))} | {_cm(r['mean_m'])} | "
+            f"{_cm(r['p90_m'])} | {r['runs']} | "
+            f"{_cm(r['run_median_mean_m'])} ± {_cm(r['run_median_std_m'])} | "
+            f"{_cm(r.get('seed_range_m'))} | {cmp} | {p} |"
+        )
+    lines.append("")
+    why = [
+        f"- {name}: {'; '.join(ms[name]['verdict']['why_not'])}"
+        for name in sorted(ms)
+        if ms[name].get("learned") is False and name != "centroid" and ms[name].get("verdict")
+    ]
+    if why:
+        lines += ["did not learn:", "", *why, ""]
+    if gs.get("warnings"):
+        lines += ["**warnings**:", "", *[f"- {w}" for w in gs["warnings"]], ""]
+    return lines
 
 
 def write_markdown(summary: dict[str, Any]) -> str:
@@ -225,40 +286,5 @@ def write_markdown(summary: dict[str, Any]) -> str:
     if summary.get("warnings"):
         lines += ["**warnings**:", "", *[f"- {w}" for w in summary["warnings"]], ""]
     for g, gs in summary["groups"].items():
-        lines += [
-            f"## group {g}",
-            "",
-            f"Rests on {gs.get('design', '?')} ({gs.get('block', '?')}, {gs.get('n_eff', float('nan')):.1f} "
-            f"effective); intervals: hierarchical bootstrap of dispositions, "
-            f"{gs.get('intervals_over', 'units')} and seeds; p: permutation of the difference of medians on "
-            f"units, Holm over every pair (docs/methods.md, Statistics)."
-            + (f" {gs['too_few']}." if gs.get("too_few") else ""),
-            "",
-            "| method | learned | median cm [95% CI] | mean cm | p90 cm | runs | "
-            "median over runs cm (±std) | seed range cm | Δ median vs paper-cnn cm [95% CI] | p (Holm) |",
-            "|---|---|---|---|---|---|---|---|---|---|",
-        ]
-        ms = gs["methods"]
-        for name in sorted(ms, key=lambda k: ms[k]["median_m"]):
-            r = ms[name]
-            c = gs["comparisons"].get(f"{name} vs {REFERENCE_METHOD}")
-            cmp = f"{_cm(c['diff_median_m'])} [{_cm(c['ci_low_m'])}, {_cm(c['ci_high_m'])}]" if c else ""
-            # with too few units a p over single locations would claim what they cannot
-            p = f"{c['p_holm']:.2g}" if c and c.get("p_holm") is not None and not gs.get("too_few") else ""
-            lines.append(
-                f"| {name} | {_learned(name, r)} | {_cm(r['median_m'])} [{_cm(r['median_ci_m'][0])}, "
-                f"{_cm(r['median_ci_m'][1])}] | {_cm(r['mean_m'])} | {_cm(r['p90_m'])} | {r['runs']} | "
-                f"{_cm(r['run_median_mean_m'])} ± {_cm(r['run_median_std_m'])} | "
-                f"{_cm(r.get('seed_range_m'))} | {cmp} | {p} |"
-            )
-        lines.append("")
-        why = [
-            f"- {name}: {'; '.join(ms[name]['verdict']['why_not'])}"
-            for name in sorted(ms)
-            if ms[name].get("learned") is False and name != "centroid" and ms[name].get("verdict")
-        ]
-        if why:
-            lines += ["did not learn:", "", *why, ""]
-        if gs.get("warnings"):
-            lines += ["**warnings**:", "", *[f"- {w}" for w in gs["warnings"]], ""]
+        lines += _group_markdown(g, gs)
     return "\n".join(lines)
