@@ -75,8 +75,9 @@ LAG_MAX_M = 3.0
 MIN_LAG_PAIRS = 20
 #: family-wise error rate of every Holm family
 ALPHA = 0.05
-#: hierarchical bootstrap resamples per interval
-N_BOOT = 2000
+#: hierarchical bootstrap resamples per interval (docs/methods.md, "Statistics": at 8000, 78 % of the default
+#: rooms' random-TP intervals print alike, both endpoints, when rerun with other streams; 70 % at 2000)
+N_BOOT = 8000
 #: random sign patterns of a permutation test (exact below 2**n <= N_PERM)
 N_PERM = 9999
 #: batches of the resamples for the Monte-Carlo error of an interval's endpoints
@@ -480,14 +481,16 @@ def _seed_medians(
 
 
 def interval(dist: np.ndarray, level: float = LEVEL) -> dict[str, float]:
-    """Percentile interval of a bootstrap distribution and each endpoint's Monte-Carlo standard error
-    (the spread of the endpoints of :data:`N_BATCHES` batches, over sqrt of their number)."""
+    """Percentile interval of a bootstrap distribution, each endpoint's Monte-Carlo standard error (the
+    spread of the endpoints of :data:`N_BATCHES` batches, over the square root of their number; the
+    larger of the two) and ``res_cm``, the digit it is printed to (:func:`resolution_cm`)."""
     q = [(1 - level) / 2, (1 + level) / 2]
     lo, hi = np.quantile(dist, q)
     batches = np.array_split(np.asarray(dist), N_BATCHES)
     ends = np.array([np.quantile(b, q) for b in batches if len(b) > 1])
     mc = ends.std(axis=0, ddof=1) / math.sqrt(len(ends)) if len(ends) > 1 else np.array([np.nan, np.nan])
-    return {"low_m": float(lo), "high_m": float(hi), "mc_se_m": float(np.max(mc))}
+    se = float(np.max(mc))
+    return {"low_m": float(lo), "high_m": float(hi), "mc_se_m": se, "res_cm": resolution_cm(se)}
 
 
 def median_interval(
@@ -497,7 +500,12 @@ def median_interval(
     bootstrap (:func:`hierarchical_counts`, seeds with replacement)."""
     e = np.atleast_2d(np.asarray(errors_m, dtype=np.float64))
     if e.shape[1] == 0 or d.n_units == 0:
-        return {"low_m": float("nan"), "high_m": float("nan"), "mc_se_m": float("nan")}
+        return {
+            "low_m": float("nan"),
+            "high_m": float("nan"),
+            "mc_se_m": float("nan"),
+            "res_cm": float("nan"),
+        }
     counts = hierarchical_counts(d, rng, n_boot)
     return interval(_seed_medians(e, counts[:, d.unit], rng, n_boot))
 
@@ -625,6 +633,7 @@ def paired(
             "ci_low_m": nan,
             "ci_high_m": nan,
             "ci_mc_se_m": nan,
+            "ci_res_cm": nan,
             "p": nan,
             "p_mc_se": 0.0,
             "exact": True,
@@ -638,6 +647,7 @@ def paired(
         "ci_low_m": ci["low_m"],
         "ci_high_m": ci["high_m"],
         "ci_mc_se_m": ci["mc_se_m"],
+        "ci_res_cm": ci["res_cm"],
         "p": t["p"],
         "p_mc_se": t["mc_se"],
         "exact": t["exact"],
@@ -889,6 +899,7 @@ def _method_row(w: _Cell, m: str, need: int, alpha: float, n_boot: int) -> dict[
         "median_m": float(np.median(e)),
         "median_ci_m": [ci["low_m"], ci["high_m"]],
         "median_ci_mc_se_m": ci["mc_se_m"],
+        "median_ci_res_cm": ci["res_cm"],
         "mean_m": float(np.mean(e)),
         "p90_m": float(np.percentile(e, 90)),
         "n_locations": int(e.size),
@@ -930,7 +941,10 @@ def _pair_rows(w: _Cell, need: int, alpha: float, gate: str | None) -> list[dict
             {
                 "a": a,
                 "b": b,
-                **{k: base[k] for k in ("diff_median_m", "ci_low_m", "ci_high_m", "ci_mc_se_m", "p")},
+                **{
+                    k: base[k]
+                    for k in ("diff_median_m", "ci_low_m", "ci_high_m", "ci_mc_se_m", "ci_res_cm", "p")
+                },
                 **{k: base[k] for k in ("p_mc_se", "exact", "n_units", "block", "block_m", "unit")},
                 **{k: base[k] for k in ("n_eff", "range_m", "unit_correlation")},
                 "p_holm": dec["p_holm"],
@@ -1158,14 +1172,14 @@ def judge_cell(cell: CellData, **kw: Any) -> dict[str, Any]:
 
 
 def resolution_cm(mc_se_m: float) -> float:
-    """The last printed digit of an endpoint, cm: 0.1, 1 or 10, the finest at which twice its Monte-Carlo
-    standard error stays within half a digit (so reruns with other streams print the same digits, at
-    about 95 %)."""
+    """The last printed digit of an endpoint from its Monte-Carlo standard error alone, cm: 0.1, 1, 10 or
+    100, the finest at which twice the error stays within half a digit (for results that do not carry
+    :func:`interval`'s ``res_cm``)."""
     se_cm = 100 * (mc_se_m if np.isfinite(mc_se_m) else 0.0)
     for r in (0.1, 1.0, 10.0):
         if 2 * se_cm <= r / 2:
             return r
-    return 10.0
+    return 100.0
 
 
 def seed_spread(values: Sequence[float | None]) -> dict[str, Any]:

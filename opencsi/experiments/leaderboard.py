@@ -68,6 +68,7 @@ def _row(m: str, j: dict[str, Any], runs: list[dict[str, Any]], ref: str | None)
         "delta_vs_ref_m": None if d is None else d["diff_median_m"],
         "delta_ci_m": None if d is None else [d["ci_low_m"], d["ci_high_m"]],
         "delta_ci_mc_se_m": None if d is None else d["ci_mc_se_m"],
+        "delta_ci_res_cm": None if d is None else d.get("ci_res_cm"),
         "delta_p": None if d is None else d["p"],
         "delta_p_holm": None if d is None else d.get("p_holm"),
         "delta_state": None if d is None else d.get("state"),
@@ -86,6 +87,7 @@ _METHOD_KEYS = (
     "median_m",
     "median_ci_m",
     "median_ci_mc_se_m",
+    "median_ci_res_cm",
     "mean_m",
     "p90_m",
     "n_locations",
@@ -267,15 +269,19 @@ def _cm(x: float | None, res_cm: float = 0.1) -> str:
     if x is None or not np.isfinite(x):
         return "–"
     if res_cm >= 10:
-        return f"{round(100 * x, -1):.0f}"
+        return f"{round(100 * x / res_cm) * res_cm:.0f}"
     return f"{100 * x:.{1 if res_cm < 1 else 0}f}"
 
 
-def _ci(ci: list[float] | None, mc_se_m: float | None = None) -> str:
-    """An interval printed to the digit its Monte-Carlo error supports (:func:`stats.resolution_cm`)."""
+def _ci(ci: list[float] | None, mc_se_m: float | None = None, res_cm: float | None = None) -> str:
+    """An interval printed to the digit a rerun with other streams prints alike (``res_cm``, from
+    :func:`stats.interval`; else from its Monte-Carlo error, :func:`stats.resolution_cm`)."""
     if not ci:
         return ""
-    r = stats.resolution_cm(mc_se_m if mc_se_m is not None else float("nan"))
+    if res_cm is not None and np.isfinite(res_cm):
+        r = res_cm
+    else:
+        r = stats.resolution_cm(mc_se_m if mc_se_m is not None else float("nan"))
     return f"[{_cm(ci[0], r)}, {_cm(ci[1], r)}]"
 
 
@@ -332,14 +338,14 @@ def _rows(cell: dict[str, Any]) -> list[list[str]]:
         d = (
             ""
             if r["delta_vs_ref_m"] is None or m == ref
-            else f"{_cm(r['delta_vs_ref_m'])} {_ci(r['delta_ci_m'], r.get('delta_ci_mc_se_m'))}"
+            else f"{_cm(r['delta_vs_ref_m'])} {_ci(r['delta_ci_m'], None, r.get('delta_ci_res_cm'))}"
         )
         out.append(
             [
                 _rank_cell(r, cell),
                 m,
                 _learned_cell(r),
-                f"{_cm(r['median_m'])} {_ci(r['median_ci_m'], r.get('median_ci_mc_se_m'))}",
+                f"{_cm(r['median_m'])} {_ci(r['median_ci_m'], None, r.get('median_ci_res_cm'))}",
                 _cm(r["mean_m"]),
                 _cm(r["p90_m"]),
                 _seed_cell(r),
@@ -479,6 +485,7 @@ LEADERBOARD_CSV = [
     "median_ci_low_m",
     "median_ci_high_m",
     "median_ci_mc_se_m",
+    "median_ci_res_cm",
     "mean_m",
     "p90_m",
     "reference",
@@ -486,6 +493,7 @@ LEADERBOARD_CSV = [
     "delta_ci_low_m",
     "delta_ci_high_m",
     "delta_ci_mc_se_m",
+    "delta_ci_res_cm",
     "p",
     "p_holm",
     "delta_state",
@@ -527,6 +535,8 @@ def _csv_row(map_name: str, sp: str, cell: dict[str, Any], m: str) -> dict[str, 
         "delta_ci_low_m": ci[0],
         "delta_ci_high_m": ci[1],
         "delta_ci_mc_se_m": r["delta_ci_mc_se_m"],
+        "delta_ci_res_cm": r["delta_ci_res_cm"],
+        "median_ci_res_cm": r["median_ci_res_cm"],
         "p": r["delta_p"],
         "p_holm": r["delta_p_holm"],
         **{k: r[k] for k in ("delta_state", "n_locations", "block", "block_mode", "block_m", "n_units")},
@@ -856,12 +866,16 @@ def _compare_markdown(table, only, name_a: str, name_b: str) -> str:
     for r in table:
         c = r["test"]
         diff = (
-            f"{_cm(c['diff_median_m'])} {_ci([c['ci_low_m'], c['ci_high_m']], c['ci_mc_se_m'])}"
+            f"{_cm(c['diff_median_m'])} {_ci([c['ci_low_m'], c['ci_high_m']], None, c.get('ci_res_cm'))}"
             if c
             else _cm(r["b"]["median_m"] - r["a"]["median_m"])
         )
-        a_med = f"{_cm(r['a']['median_m'])} {_ci(r['a']['median_ci_m'], r['a'].get('median_ci_mc_se_m'))}"
-        b_med = f"{_cm(r['b']['median_m'])} {_ci(r['b']['median_ci_m'], r['b'].get('median_ci_mc_se_m'))}"
+        a_med = (
+            f"{_cm(r['a']['median_m'])} {_ci(r['a']['median_ci_m'], None, r['a'].get('median_ci_res_cm'))}"
+        )
+        b_med = (
+            f"{_cm(r['b']['median_m'])} {_ci(r['b']['median_ci_m'], None, r['b'].get('median_ci_res_cm'))}"
+        )
         ok = "yes" if c and c["resolved"] else ("unstable" if c and c["unstable"] else "no")
         lines.append(
             f"| {r['map']} | {r['split']} | {r['method']} | {a_med} | {b_med} | {diff} | "

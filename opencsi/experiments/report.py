@@ -49,7 +49,8 @@ def _group_row(
 ) -> dict[str, Any]:
     medians = np.array([float(np.median(r["test"][key])) for r in runs])
     row = {
-        **{k: v[k] for k in ("median_m", "median_ci_m", "median_ci_mc_se_m", "mean_m", "p90_m", "n_units")},
+        **{k: v[k] for k in ("median_m", "median_ci_m", "median_ci_mc_se_m", "median_ci_res_cm", "mean_m")},
+        **{k: v[k] for k in ("p90_m", "n_units")},
         **{k: v[k] for k in ("unit", "interval_unit", "block", "n_eff", "n_seeds", "seed_spread_m", "rank")},
         "outcome": v["outcome"],
         "runs": len(runs),
@@ -189,9 +190,9 @@ def _cm(x: float) -> str:
     return "–" if x is None or not np.isfinite(x) else f"{100 * x:.1f}"
 
 
-def _ci(lo: float, hi: float, mc_se_m: float | None) -> str:
-    """An interval to the digit its Monte-Carlo error allows (:func:`opencsi.core.stats.resolution_cm`)."""
-    r = stats.resolution_cm(mc_se_m if mc_se_m is not None else float("nan"))
+def _ci(lo: float, hi: float, res_cm: float | None) -> str:
+    """An interval to the digit a rerun with other streams prints alike (:func:`stats.interval`)."""
+    r = res_cm if res_cm is not None and np.isfinite(res_cm) else 0.1
     digits = 1 if r < 1 else 0
     scale = 10 if r >= 10 else 1
 
@@ -233,15 +234,13 @@ def _group_markdown(g: str, gs: dict[str, Any]) -> list[str]:
         r = ms[name]
         c = gs["comparisons"].get(f"{name} vs {REFERENCE_METHOD}")
         cmp = (
-            f"{_cm(c['diff_median_m'])} {_ci(c['ci_low_m'], c['ci_high_m'], c.get('ci_mc_se_m'))}"
-            if c
-            else ""
+            f"{_cm(c['diff_median_m'])} {_ci(c['ci_low_m'], c['ci_high_m'], c.get('ci_res_cm'))}" if c else ""
         )
         # with too few units a p over single locations would claim what they cannot
         p = f"{c['p_holm']:.2g}" if c and c.get("p_holm") is not None and not gs.get("too_few") else ""
         lines.append(
             f"| {name} | {_learned(name, r)} | {_cm(r['median_m'])} "
-            f"{_ci(*r['median_ci_m'], r.get('median_ci_mc_se_m'))} | {_cm(r['mean_m'])} | "
+            f"{_ci(*r['median_ci_m'], r.get('median_ci_res_cm'))} | {_cm(r['mean_m'])} | "
             f"{_cm(r['p90_m'])} | {r['runs']} | "
             f"{_cm(r['run_median_mean_m'])} ± {_cm(r['run_median_std_m'])} | "
             f"{_cm(r.get('seed_range_m'))} | {cmp} | {p} |"
