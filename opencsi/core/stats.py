@@ -43,10 +43,10 @@ its interval lies on one side of zero, it has the units and seeds, and the decis
 the partial order of resolved pairs (one plus the number of methods that beat a method).
 
 **Reproducible to the digit printed.** Each row draws from its own stream, seeded by its key
-(:func:`stream`: the cell's key, the method or the pair, the block variant), so adding a method or
-choosing another reference changes no other row's numbers. Interval endpoints carry their Monte-Carlo
-error (:data:`N_BATCHES` batches of the resamples) and are printed to the digit it supports
-(:func:`resolution_cm`).
+(:func:`stream`: the cell's key, the method or the pair, the block), so adding a method or choosing
+another reference changes no other row's numbers, and half of one block draws as a halved board's base.
+Interval endpoints carry their Monte-Carlo error (:data:`N_BATCHES` batches of the resamples) and are
+printed to the digit it supports (:func:`resolution_cm`).
 """
 
 from __future__ import annotations

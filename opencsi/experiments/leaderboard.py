@@ -1,17 +1,14 @@
-"""A benchmark's leaderboard: per map and split, each method's errors with intervals over the split's
-independent units, a "learned" verdict, paired comparisons of every pair of methods that learned,
-partial-order ranks; error CDFs, a rank plot, tidy CSVs; comparison of two boards.
+"""A benchmark's leaderboard: the statistics layer's judgement of every (map, split) cell laid out as
+tables, error CDFs, a rank plot and tidy CSVs; the comparison of two boards.
 
-Statistics (:mod:`opencsi.core.stats`, docs/methods.md "Statistics"): a method's error at a location is
-the mean of its snapshots' errors, averaged over the seeds; the locations of every split of a cell (the
-three holes, the held-out lines, the dispositions) are pooled. Intervals and tests resample the split
-kind's *units* (a held-out line, a hole, a 50 cm tile, a test block), stratified by disposition, never
-single locations. Each method gets the verdict of :mod:`opencsi.experiments.verdict` (the function
-``opencsi experiment`` uses): one that did not learn is listed without a rank and never wins, and the
-centroid is the reference row. The methods that learned are compared pair by pair (paired block
-bootstrap of the median difference, Wilcoxon signed-rank on per-unit differences, Holm-corrected over
-the cell's pairs); ranks are the partial order of the resolved pairs, and every warning comes from those
-tests. A cell with fewer than :data:`~opencsi.core.stats.MIN_UNITS` units ranks nothing.
+Everything that ranks, passes or warns comes from :func:`opencsi.core.stats.judge_cells` (one call over
+the board, so that the "learned" verdicts are Holm-corrected over every method and cell; docs/methods.md,
+"Statistics"): per-seed errors at the cell's common test locations go in, with positions, lines,
+dispositions and seeds (:func:`opencsi.experiments.verdict.cell_data`); blocks from the measured
+correlation, intervals, permutation tests, outcomes (learned / not shown / worse than the centroid),
+ranks from the resolved and stable pairs, winners and warnings come out. This module only lays them out:
+the Δ column is the judgement's test of ``method - reference`` (:func:`opencsi.core.stats.oriented`), so
+choosing another reference changes no other number.
 """
 
 from __future__ import annotations

@@ -1,10 +1,12 @@
-"""Aggregates of an experiment's results: per group and method, spread over seeds and dispositions,
-bootstrap intervals over test locations, paired comparisons, and the markdown tables.
+"""Aggregates of an experiment's results: per group and method the statistics layer's judgement
+(:func:`opencsi.core.stats.judge_cells`, one call over the groups), spread over seeds, and the markdown
+tables.
 
 Each plain method's per-location error is the mean over the location's test snapshots of the
 per-snapshot error (the paper's metric grouped by location); ``<method>+avg`` is the error of the
-location's mean prediction. Pooled statistics first average a location's error over the seeds, then pool
-the locations of every split (disposition) of the group; the bootstrap resamples those locations.
+location's mean prediction. Intervals, tests, outcomes and warnings are those of docs/methods.md,
+"Statistics": blocks from the data, a hierarchical bootstrap over dispositions, units and seeds, the
+permutation test of the same difference of medians, Holm over every pair and every verdict.
 """
 
 from __future__ import annotations
