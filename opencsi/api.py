@@ -68,6 +68,10 @@ class Leaderboard:
 
     def to_pandas(self):
         """:meth:`rows` as a pandas DataFrame (errors in metres, p-values, ranks, roles)."""
+        """:meth:`rows` as a pandas DataFrame: every column of ``leaderboard.csv`` (errors in metres,
+        outcome, rank, intervals and their Monte-Carlo error, p-values, block, units, effective units,
+        units needed, seeds and their spread, interval unit)."""
+
         return _pandas().DataFrame(self.rows(), columns=LEADERBOARD_CSV)
 
     def errors(self):

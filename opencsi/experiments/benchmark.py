@@ -328,6 +328,8 @@ def run_benchmark(
         "tasks_run": len(todo),
         "tasks_missing": saved.missing,
         "results_set_aside": saved.set_aside,
+        "results_read": len(results) - sum("error" not in r for r in done),
+        "results_used": len(results),
         "tasks_failed": [
             {"task_id": f["task_id"], "method": f["method"], "error": f["error"]} for f in failed
         ],
@@ -341,7 +343,7 @@ def run_benchmark(
             prev = read_json(prev_path, "leaderboard").get("run", {})
         except UnreadableFile:
             prev = {}
-        for k in ("wall_s", "tasks_run", "tasks_failed", "executor", "workers"):
+        for k in ("wall_s", "tasks_failed", "executor", "workers"):
             if k in prev:
                 run[k] = prev[k]
         run["report_only"] = True

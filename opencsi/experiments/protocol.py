@@ -25,6 +25,8 @@ from typing import Any
 
 import numpy as np
 
+from opencsi.core.atomic import atomic_write_json, commit, partial_path
+
 log = logging.getLogger(__name__)
 
 #: the protocol's experiments, in the order they run (spacing values in cm, one split spec each)
@@ -124,9 +126,7 @@ def run_protocol(plan: ProtocolPlan) -> dict[str, Any]:
             plots=False,
         )
         walls[exp] = walls.get(exp, 0.0) + time.perf_counter() - t0  # summed over resumed runs
-        tmp = walls_path.with_name(f".{walls_path.name}.partial")
-        tmp.write_text(json.dumps(walls))
-        os.replace(tmp, walls_path)
+        atomic_write_json(walls_path, walls)
         meta = write_results(plan, walls)
     return meta
 
@@ -223,7 +223,7 @@ def write_results(plan: ProtocolPlan, walls: dict[str, float] | None = None) -> 
     for k, parts in flat.items():
         arrays[k] = np.concatenate(parts) if parts else np.zeros((0, 2) if k == "pred_m" else 0)
     out.mkdir(parents=True, exist_ok=True)
-    tmp = out / f".{RESULTS_FILE}.partial"
+    tmp = partial_path(out / RESULTS_FILE)
     for with_predictions in (True, False):
         meta["predictions"] = with_predictions
         keep = {k: v for k, v in arrays.items() if with_predictions or k != "pred_m"}
@@ -234,7 +234,7 @@ def write_results(plan: ProtocolPlan, walls: dict[str, float] | None = None) -> 
         log.warning(
             "%s: %.1f MiB with predictions; written without them", RESULTS_FILE, tmp.stat().st_size / 2**20
         )
-    os.replace(tmp, out / RESULTS_FILE)
+    commit(tmp, out / RESULTS_FILE, check=lambda f: np.load(f).close())  # fsynced, read back, renamed
     return meta
 
 

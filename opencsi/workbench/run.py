@@ -38,8 +38,8 @@ class FloorChoice(NamedTuple):
 
 @dataclasses.dataclass(frozen=True)
 class FollowTask:
-    """One follower over one floor with one noise seed; ``out`` and ``video`` only for the run's first
-    seed (the others are judged and counted, not written)."""
+    """One follower over one floor with one noise seed; trajectories of every seed (``seed_suffix``: the
+    seed in their file names, for all but the run's first), ``video`` only for the first seed."""
 
     config: str | None
     floor_config: str | None
@@ -52,6 +52,7 @@ class FollowTask:
     video: dict[str, Any] | None
     #: how the follower's own time counts: :class:`~opencsi.workbench.drive.StepRules`' fields but the timer
     rules: dict[str, Any] | None = None
+    seed_suffix: bool = False
 
     def to_json(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
@@ -97,8 +98,9 @@ def plan(
     video: dict[str, Any] | None = None,
     rules: dict[str, Any] | None = None,
 ) -> list[FollowTask]:
-    """Every (seed, follower, floor) task, seeds outermost; trajectories and videos of the first seed;
-    ``rules``: how the followers' own time counts (``budget_s``, ``real_loop``, ``limit_s``)."""
+    """Every (seed, follower, floor) task, seeds outermost; trajectories of every seed (a failing seed's
+    are what a reader needs), videos of the first; ``rules``: how the followers' own time counts
+    (``budget_s``, ``real_loop``, ``limit_s``)."""
     return [
         FollowTask(
             config=config_path,
@@ -108,9 +110,10 @@ def plan(
             label=fo.label,
             floor=fl.name,
             seed=seed,
-            out=str(out) if seed == seeds[0] else None,
+            out=str(out),
             video=video if seed == seeds[0] else None,
             rules=rules,
+            seed_suffix=seed != seeds[0],
         )
         for seed in seeds
         for fo in followers
@@ -152,6 +155,11 @@ def run(
     metrics["seeds"] = list(seeds)
     for (label, floor), v in over_seeds.items():
         metrics["followers"][label]["floors"][floor]["seeds"] = v
+    for r in all_results:  # every seed's numbers, not only the first's
+        entry = metrics["followers"][r["label"]]["floors"][r["floor"]]
+        entry.setdefault("per_seed", []).append(
+            {"seed": r.get("seed"), "summary": r["summary"], "lines": r["lines"]}
+        )
     add_step_times(metrics, results)
     if interrupted:
         metrics["interrupted"] = True

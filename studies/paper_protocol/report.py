@@ -74,7 +74,7 @@ def verdict(err_a_m: np.ndarray, err_b_m: np.ndarray, locations: list[tuple[str,
         "ci_m": [lo, hi],
         "diff_m": p["diff_median_m"],
         "diff_ci_m": [p["ci_low_m"], p["ci_high_m"]],
-        "wilcoxon_p": p["wilcoxon_p"],
+        "p": p["p"],  # the permutation test of the same difference, locations as units
         "verdict": word,
     }
 
