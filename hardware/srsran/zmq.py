@@ -68,6 +68,10 @@ class ZmqCell:
         for name in ("enb.conf", "sib.conf", "rr.conf", "rb.conf"):
             shutil.copy(src / "srsenb" / f"{name}.example", self.run_dir / name)
         shutil.copy(src / "srsue" / "ue.conf.example", self.run_dir / "ue.conf")
+        if self.n_prb == 6:
+            # srsenb's own advice: the example's PRACH (offset 4, 6 PRB wide) does not fit into 6 PRB
+            sib = self.run_dir / "sib.conf"
+            sib.write_text(sib.read_text().replace("prach_freq_offset = 4;", "prach_freq_offset = 0;"))
 
     def enb_command(self) -> list[str]:
         args = (

@@ -14,9 +14,10 @@ import pytest
 
 from tests.repo import REPO_ROOT
 
-#: the ZeroMQ cell's bandwidth in the tests: 6 PRB (1.4 MHz) is what srsenb and srsue both keep in real
-#: time beside other work on 2 shared cores (docs/real-rig.md, "ZeroMQ rehearsal")
-ZMQ_PRB = int(os.environ.get("OPENCSI_SRSRAN_PRB", "6"))
+#: the ZeroMQ cell's bandwidth in the tests: 15 PRB (3 MHz). Over ZeroMQ srsenb and srsue pace each
+#: other, so no bandwidth is lost, only slowed: measured on 2 cores shared at load 9, 6 PRB ran at 0.27 x
+#: real time and 15 PRB at 0.61 x; 25 PRB did not reach its first estimate within 20 s (docs/real-rig.md)
+ZMQ_PRB = int(os.environ.get("OPENCSI_SRSRAN_PRB", "15"))
 
 
 @pytest.fixture(autouse=True)

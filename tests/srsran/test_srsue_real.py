@@ -29,9 +29,9 @@ def radio_config(cell, **kw) -> RadioConfig:
         kind="srsue",
         srsue_command=tuple(cell.ue_command()),
         ue_conf=str(cell.ue_conf),
-        timeout_s=20.0,
+        timeout_s=60.0,
         tries=3,
-        stop_grace_s=5.0,
+        stop_grace_s=6.0,
     )
     base.update(kw)
     return RadioConfig(**base)
@@ -50,16 +50,28 @@ def test_a_stop_records_the_requested_subframes_of_the_zmq_cell(zmq_cell, tmp_pa
 def test_a_stop_whose_cell_dies_is_retried_once_it_is_back_with_the_failed_try_kept(
     zmq_cell, tmp_path
 ) -> None:
-    zmq_cell.stop()
-    radio = SrsueRadio(radio_config(zmq_cell, timeout_s=6.0), clock=WallClock())
-    # the eNodeB comes back while the first try waits for a cell that is not there
-    threading.Timer(2.0, zmq_cell.start).start()
-    rec = radio.record(100, tmp_path / "stop0")
+    radio = SrsueRadio(radio_config(zmq_cell, timeout_s=15.0), clock=WallClock())
+    first_ce = tmp_path / ".srsue-stop0-try1" / "ce.txt"
+
+    def kill_mid_stop() -> None:
+        # the eNodeB dies once the first try is recording, and comes back a second later
+        deadline = time.monotonic() + 30
+        while time.monotonic() < deadline and not (first_ce.exists() and first_ce.stat().st_size > 0):
+            time.sleep(0.02)
+        zmq_cell.stop(grace_s=0.5)
+        time.sleep(1.0)
+        zmq_cell.start()
+
+    killer = threading.Thread(target=kill_mid_stop)
+    killer.start()
+    rec = radio.record(600, tmp_path / "stop0")
+    killer.join()
     assert rec.ce_path.stat().st_size > 0
     first = radio.tries_used[0]
-    assert not first.ok and "timeout" in first.reason, first
+    assert not first.ok, first
     assert (first.work_dir / "srsue.log").stat().st_size > 0, "the failed try's log is kept"
     assert radio.tries_used[-1].ok
+    print(f"tries: {[(t.ok, t.reason) for t in radio.tries_used]}")
 
 
 def test_a_short_survey_on_the_twin_robot_with_the_real_srsue_converts_to_the_cells_subcarriers(
