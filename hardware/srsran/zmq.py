@@ -15,7 +15,6 @@ line (:meth:`ZmqCell.ue_command`) for ``[radio] srsue_command``, and stops the e
 from __future__ import annotations
 
 import logging
-import os
 import shutil
 import signal
 import subprocess
@@ -115,8 +114,11 @@ class ZmqCell:
     def ue_conf(self) -> Path:
         return self.run_dir / "ue.conf"
 
-    def start(self) -> ZmqCell:
-        """Write the configuration and start srsenb; raise :class:`RadioError` if it exits at once."""
+    def start(self, *, new_session: bool = True) -> ZmqCell:
+        """Write the configuration and start srsenb; raise :class:`RadioError` if it exits at once.
+
+        ``new_session=False`` keeps srsenb in the caller's process group (a signal to the group reaches
+        it: :mod:`.zmq_ue`)."""
         self._write_configs()
         logf = open(self.run_dir / "srsenb.out", "wb")  # noqa: SIM115 - the child holds it; closed in stop
         self._logf = logf
@@ -126,7 +128,7 @@ class ZmqCell:
             stdout=logf,
             stderr=subprocess.STDOUT,
             stdin=subprocess.DEVNULL,
-            start_new_session=True,
+            start_new_session=new_session,
         )
         deadline = time.monotonic() + 3.0
         while time.monotonic() < deadline:
@@ -150,13 +152,11 @@ class ZmqCell:
         """SIGINT, then SIGKILL after ``grace_s``."""
         if self.proc is not None and self.proc.poll() is None:
             try:
-                os.killpg(self.proc.pid, signal.SIGINT)
+                self.proc.send_signal(signal.SIGINT)
                 self.proc.wait(timeout=grace_s)
             except subprocess.TimeoutExpired:
-                os.killpg(self.proc.pid, signal.SIGKILL)
+                self.proc.kill()
                 self.proc.wait(timeout=5)
-            except ProcessLookupError:
-                pass
         if getattr(self, "_logf", None) is not None:
             self._logf.close()
             self._logf = None

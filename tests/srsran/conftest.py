@@ -45,6 +45,14 @@ def checkout_env() -> dict[str, str]:
     return {**os.environ, "PYTHONPATH": path}
 
 
+def zmq_ue_command() -> list[str]:
+    """The rehearsal's "srsue": a fresh srsenb and the patched srsue per start (``opencsi.hardware.srsran.
+    zmq_ue``: an srsenb over ZeroMQ serves only the first UE that connects)."""
+    import sys
+
+    return [sys.executable, "-m", "opencsi.hardware.srsran.zmq_ue", "--prb", str(ZMQ_PRB)]
+
+
 @pytest.fixture(scope="module")
 def zmq_cell(srsran_build, tmp_path_factory):
     """srsenb over ZeroMQ at :data:`ZMQ_PRB` resource blocks, stopped after the module's tests."""

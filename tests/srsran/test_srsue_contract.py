@@ -27,14 +27,15 @@ import pytest
 
 from opencsi.formats.srsfiles import assemble_csi, parse_ce, parse_else, parse_info
 from opencsi.hardware.srsue import CeProgress
-from tests.srsran.conftest import checkout_env
+from tests.srsran.conftest import checkout_env, zmq_ue_command
 
 pytestmark = pytest.mark.srsran
 
 #: subframes a case waits for before SIGINT
 N_SUBFRAMES = 300
-#: the driver's default grace after SIGINT ([radio] stop_grace_s)
-GRACE_S = 5.0
+#: the grace after SIGINT the driver is given here ([radio] stop_grace_s): srsue's forced exit after 5 s
+#: and the rehearsal's srsenb stop after it
+GRACE_S = 10.0
 FOUND = re.compile(r"Found Cell:\s+Mode=FDD, PCI=(\d+), PRB=(\d+), Ports=(\d+)")
 
 
@@ -77,7 +78,7 @@ def run_ue(cmd: list[str], work: Path, timeout_s: float = 120.0) -> UeRun:
         record_s = time.monotonic() - (first or t0)
         t_int = time.monotonic()
         os.killpg(proc.pid, signal.SIGINT)
-        rc = proc.wait(timeout=GRACE_S + 1.0)
+        rc = proc.wait(timeout=GRACE_S)
         stop_s = time.monotonic() - t_int
     finally:
         if proc.poll() is None:
@@ -95,8 +96,8 @@ def ue(request, tmp_path_factory) -> tuple[str, UeRun]:
         conf.write_text("[rf]\ndevice_name = uhd\n[twin]\nfaults = false\nattach_s = 0.2\n")
         cmd = [sys.executable, "-m", "opencsi.twin.srsue", str(conf)]
     else:
-        cell = request.getfixturevalue("zmq_cell")
-        cmd = [a.replace("{ue_conf}", str(cell.ue_conf)) for a in cell.ue_command()]
+        request.getfixturevalue("srsran_build")
+        cmd = zmq_ue_command()
     return request.param, run_ue(cmd, tmp_path / "work")
 
 
@@ -124,7 +125,13 @@ def test_output_parses_whole_with_4_nprb_subcarriers_and_zeros_for_absent_ports(
     csi = m.csi()
     assert (np.abs(csi[:, :ports]) > 0).all(), f"{name}: a port the cell sends reads zero"
     assert (csi[:, ports:] == 0).all(), f"{name}: ports {ports}..3 the cell lacks are not zero"
-    assert set(el.tti) == set(info.tti) == set(m.tti), f"{name}: the three files' TTIs differ"
+    # the same subframes in the three files, but for each file's unwritten last stdio buffer (4 KiB: 1.5
+    # subframes of ce.txt at 15 PRB, 48 of else.txt, 204 of info.txt) when srsue is killed
+    sets = [set(el.tti.tolist()), set(info.tti.tolist()), set(m.tti.tolist())]
+    common = set.intersection(*sets)
+    assert all(len(x - common) <= 4096 // 20 + 1 for x in sets), f"{name}: the three files' TTIs differ"
+    if run.returncode == 0:
+        assert sets[0] == sets[1] == sets[2], f"{name}: the three files' TTIs differ"
 
 
 def test_sigint_stops_it_within_the_grace_losing_at_most_the_last_stdio_buffer(ue) -> None:
@@ -135,14 +142,14 @@ def test_sigint_stops_it_within_the_grace_losing_at_most_the_last_stdio_buffer(u
     not yet written from each file's stdio buffer (under 4 KiB) is lost: each file ends on a 4 KiB block,
     its last record possibly cut. Nothing before that is lost."""
     name, run = ue
-    assert run.stop_s < GRACE_S + 1.0, f"{name} took {run.stop_s:.1f} s to stop"
+    assert run.stop_s < GRACE_S, f"{name} took {run.stop_s:.1f} s to stop"
     sizes = {n: (run.work / n).stat().st_size for n in ("ce.txt", "else.txt", "info.txt")}
-    if run.returncode == 0:
+    if run.returncode == 0:  # a clean exit
         assert sizes["ce.txt"] % 44 == 0 and sizes["else.txt"] % 84 == 0 and sizes["info.txt"] % 20 == 0, (
             sizes
         )
         return
-    assert name == "srsue" and "Forcing exit" in run.stdout, (
+    assert name == "srsue" and run.returncode == 137 and "Forcing exit" in run.stdout, (
         f"{name} exited {run.returncode}:\n{run.stdout[-600:]}"
     )
     for n, rec in (("ce.txt", parse_ce), ("else.txt", parse_else), ("info.txt", parse_info)):

@@ -6,6 +6,8 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import os
+import signal
 import subprocess
 import sys
 import threading
@@ -19,26 +21,22 @@ from opencsi.core.paths import asset
 from opencsi.core.rig import WallClock
 from opencsi.formats.srsfiles import assemble_csi, parse_ce, parse_info
 from opencsi.hardware.srsue import SrsueRadio
-from tests.srsran.conftest import ZMQ_PRB, checkout_env
+from tests.srsran.conftest import ZMQ_PRB, checkout_env, zmq_ue_command
 
 pytestmark = pytest.mark.srsran
 
 
-def radio_config(cell, **kw) -> RadioConfig:
+def radio_config(**kw) -> RadioConfig:
+    """The rehearsal's srsue (a fresh srsenb with it per start) as ``[radio]``."""
     base = dict(
-        kind="srsue",
-        srsue_command=tuple(cell.ue_command()),
-        ue_conf=str(cell.ue_conf),
-        timeout_s=60.0,
-        tries=3,
-        stop_grace_s=6.0,
+        kind="srsue", srsue_command=tuple(zmq_ue_command()), timeout_s=60.0, tries=3, stop_grace_s=10.0
     )
     base.update(kw)
     return RadioConfig(**base)
 
 
-def test_a_stop_records_the_requested_subframes_of_the_zmq_cell(zmq_cell, tmp_path) -> None:
-    radio = SrsueRadio(radio_config(zmq_cell), clock=WallClock())
+def test_a_stop_records_the_requested_subframes_of_the_zmq_cell(srsran_build, tmp_path) -> None:
+    radio = SrsueRadio(radio_config(), clock=WallClock())
     rec = radio.record(200, tmp_path / "stop0")
     m = assemble_csi(parse_ce(rec.ce_path))
     info = parse_info(rec.info_path).values
@@ -47,20 +45,19 @@ def test_a_stop_records_the_requested_subframes_of_the_zmq_cell(zmq_cell, tmp_pa
     assert len(radio.tries_used) == 1 and radio.tries_used[0].ok
 
 
-def test_a_stop_whose_cell_dies_is_retried_once_it_is_back_with_the_failed_try_kept(
-    zmq_cell, tmp_path
-) -> None:
-    radio = SrsueRadio(radio_config(zmq_cell, timeout_s=15.0), clock=WallClock())
-    first_ce = tmp_path / ".srsue-stop0-try1" / "ce.txt"
+def test_a_stop_whose_cell_dies_is_retried_with_the_failed_try_kept(srsran_build, tmp_path) -> None:
+    radio = SrsueRadio(radio_config(timeout_s=15.0), clock=WallClock())
+    try1 = tmp_path / ".srsue-stop0-try1"
 
     def kill_mid_stop() -> None:
-        # the eNodeB dies once the first try is recording, and comes back a second later
-        deadline = time.monotonic() + 30
-        while time.monotonic() < deadline and not (first_ce.exists() and first_ce.stat().st_size > 0):
+        # the first try's eNodeB dies once its UE is recording
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline:
+            ce, pid = try1 / "ce.txt", try1 / "enb" / "srsenb.pid"
+            if ce.exists() and ce.stat().st_size > 0 and pid.exists():
+                os.kill(int(pid.read_text()), signal.SIGKILL)
+                return
             time.sleep(0.02)
-        zmq_cell.stop(grace_s=0.5)
-        time.sleep(1.0)
-        zmq_cell.start()
 
     killer = threading.Thread(target=kill_mid_stop)
     killer.start()
@@ -68,14 +65,14 @@ def test_a_stop_whose_cell_dies_is_retried_once_it_is_back_with_the_failed_try_k
     killer.join()
     assert rec.ce_path.stat().st_size > 0
     first = radio.tries_used[0]
-    assert not first.ok, first
+    assert not first.ok and "timeout" in first.reason, first
     assert (first.work_dir / "srsue.log").stat().st_size > 0, "the failed try's log is kept"
     assert radio.tries_used[-1].ok
     print(f"tries: {[(t.ok, t.reason) for t in radio.tries_used]}")
 
 
 def test_a_short_survey_on_the_twin_robot_with_the_real_srsue_converts_to_the_cells_subcarriers(
-    zmq_cell, tmp_path
+    srsran_build, tmp_path
 ) -> None:
     small = load_config(asset("floors/small.toml"))
     floor = dataclasses.replace(small.floor, lines=small.floor.lines[1:])  # the 0.5 m straight line
@@ -83,7 +80,7 @@ def test_a_short_survey_on_the_twin_robot_with_the_real_srsue_converts_to_the_ce
         small,
         floor=floor,
         survey=dataclasses.replace(small.survey, step_m=0.1, subframes_per_stop=100),
-        radio=radio_config(zmq_cell),
+        radio=radio_config(),
     )
     cfg = tmp_path / "survey.toml"
     cfg.write_text(dumps_toml(config))
@@ -124,5 +121,5 @@ def test_a_short_survey_on_the_twin_robot_with_the_real_srsue_converts_to_the_ce
     assert (csi[:, 1:] == 0).all() and (np.abs(csi[:, 0]) > 0).all(), "port 0 sent, ports 1-3 zero"
 
 
-def test_config_accepts_the_real_command(zmq_cell) -> None:
-    Config(radio=radio_config(zmq_cell))
+def test_config_accepts_the_real_command(srsran_build) -> None:
+    Config(radio=radio_config())
