@@ -11,7 +11,7 @@ PYTEST_ARGS ?=
 RUNS   ?= 10
 BURNERS ?= 0
 
-.PHONY: demo test test-fast install system-deps lint bench hil-stress clean srsran test-srsran
+.PHONY: demo test test-fast test-random install system-deps lint bench hil-stress clean srsran test-srsran
 
 $(VENV)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -30,9 +30,10 @@ demo: install
 test: install system-deps
 	$(PY) -m pytest $(PYTEST_ARGS)
 
-# the quick loop: unit and contract tests without the slow ones (about 4 minutes on 2 cores)
+# the quick loop, chosen by marker over every folder: what is neither slow nor hardware-in-the-loop
+# (unit, contract and robustness tests; under 5 minutes on 2 cores)
 test-fast: install
-	$(PY) -m pytest -m "not slow" tests/unit tests/contract $(PYTEST_ARGS)
+	$(PY) -m pytest -m "not slow and not hil" $(PYTEST_ARGS)
 
 # srsRAN 4G with the CSI patch (docs/real-rig.md §2): make srsran SRSRAN_SOURCE=/path/to/srsRAN_4G
 SRSRAN_SOURCE ?= ../srsRAN_4G
@@ -42,6 +43,11 @@ srsran: install
 # the tests that need that build (skipped, saying how to build, without it)
 test-srsran: install
 	$(PY) -m pytest -m srsran tests/srsran $(PYTEST_ARGS)
+# by hand, not part of `make test`: the property tests with fresh random examples (CI runs them
+# derandomized, tests/conftest.py); a failure prints the seed to replay it (--hypothesis-seed=N)
+test-random: install
+	$(PY) -m pytest -p no:cacheprovider --hypothesis-profile=random tests/unit/test_srsfiles.py \
+		tests/unit/test_config_ranges.py tests/robustness/test_config_check_property.py $(PYTEST_ARGS)
 
 lint: install
 	$(VENV)/bin/ruff check opencsi twin hardware studies tests

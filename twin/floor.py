@@ -19,9 +19,10 @@ from typing import Any
 import numpy as np
 
 from opencsi.config import FloorConfig
+from opencsi.errors import FormatError
+from opencsi.floors.painted import image_to_world, reflectance_of, world_to_image_affine
 
 FLOOR_LEVEL = 255
-TAPE_LEVEL = 0
 #: the rendered floors this process keeps (:meth:`Floor.from_config`), in raster bytes: the follower
 #: suite's fourteen floors take ~17 MB, and a workbench run drives each once per follower (a tuning run
 #: once per trial), so each is rendered once
@@ -61,6 +62,7 @@ def _segment_distance_px(
 def _mottle(shape: tuple[int, int], px_m: float, scale_m: float, sd: float, seed: int) -> np.ndarray:
     """Smooth reflectance variation ``[rows, cols]`` float32 of standard deviation about ``sd``: Gaussian
     values on a grid ``scale_m`` apart, interpolated (bicubic)."""
+    # heavy (OpenCV): only the floors that resample images load it
     import cv2
 
     rng = np.random.default_rng(seed)
@@ -105,6 +107,34 @@ def tape_coverage(lines_px: Sequence[np.ndarray], shape: tuple[int, int], half_w
             _segment_distance_px(dist, arc, a, b, s_px, half_width_px + 2.0)
             s_px += float(np.linalg.norm(b - a))
     return np.clip(half_width_px + 0.5 - dist, 0.0, 1.0)
+
+
+def _lay_tape(base: np.ndarray, pp: np.ndarray, tape: TapeLine, px: float) -> None:
+    """Lay one tape polyline ``pp`` (pixels) over the reflectance raster ``base``, in place."""
+    shape = base.shape
+    half_px = 0.5 * tape.width_m / px
+    reach = half_px + 2.0
+    c0 = max(int(math.floor(pp[:, 0].min() - reach)), 0)
+    c1 = min(int(math.ceil(pp[:, 0].max() + reach)) + 1, shape[1])
+    r0 = max(int(math.floor(pp[:, 1].min() - reach)), 0)
+    r1 = min(int(math.ceil(pp[:, 1].max() + reach)) + 1, shape[0])
+    if c0 >= c1 or r0 >= r1:
+        return
+    win = (slice(r0, r1), slice(c0, c1))
+    dist = np.full((r1 - r0, c1 - c0), np.inf, dtype=np.float32)
+    arc = np.zeros_like(dist)
+    s_px = 0.0
+    for a, b in zip(pp[:-1], pp[1:], strict=True):
+        off = np.array([c0, r0], dtype=np.float64)
+        _segment_distance_px(dist, arc, a - off, b - off, s_px, reach)
+        s_px += float(np.linalg.norm(b - a))
+    # exact tape edges, antialiased over one pixel: coverage of the pixel by the tape
+    coverage = np.clip(half_px + 0.5 - dist, 0.0, 1.0)
+    s_m = arc * np.float32(px)
+    for g0, g1 in tape.gaps_m:
+        coverage[(s_m >= g0) & (s_m < g1)] = 0.0
+    level = tape.level(s_m)
+    base[win] = base[win] * (1.0 - coverage) + level * coverage
 
 
 @dataclasses.dataclass(frozen=True)
@@ -240,30 +270,7 @@ class Floor:
         if tapes is None:
             tapes = [TapeLine(tape_width_m)] * len(polys)
         for poly, tape in zip(polys, tapes, strict=True):
-            half_px = 0.5 * tape.width_m / px
-            reach = half_px + 2.0
-            pp = (poly - lo) / px
-            c0 = max(int(math.floor(pp[:, 0].min() - reach)), 0)
-            c1 = min(int(math.ceil(pp[:, 0].max() + reach)) + 1, shape[1])
-            r0 = max(int(math.floor(pp[:, 1].min() - reach)), 0)
-            r1 = min(int(math.ceil(pp[:, 1].max() + reach)) + 1, shape[0])
-            if c0 >= c1 or r0 >= r1:
-                continue
-            win = (slice(r0, r1), slice(c0, c1))
-            dist = np.full((r1 - r0, c1 - c0), np.inf, dtype=np.float32)
-            arc = np.zeros_like(dist)
-            s_px = 0.0
-            for a, b in zip(pp[:-1], pp[1:], strict=True):
-                off = np.array([c0, r0], dtype=np.float64)
-                _segment_distance_px(dist, arc, a - off, b - off, s_px, reach)
-                s_px += float(np.linalg.norm(b - a))
-            # exact tape edges, antialiased over one pixel: coverage of the pixel by the tape
-            coverage = np.clip(half_px + 0.5 - dist, 0.0, 1.0)
-            s_m = arc * np.float32(px)
-            for g0, g1 in tape.gaps_m:
-                coverage[(s_m >= g0) & (s_m < g1)] = 0.0
-            level = tape.level(s_m)
-            base[win] = base[win] * (1.0 - coverage) + level * coverage
+            _lay_tape(base, (poly - lo) / px, tape, px)
         raster = np.round(FLOOR_LEVEL * base).astype(np.uint8)
         return cls(polys, float(tape_width_m), float(resolution_m), (float(lo[0]), float(lo[1])), raster)
 
@@ -280,15 +287,14 @@ class Floor:
         resolution_m: float = 0.001,
         margin_m: float = 0.3,
     ) -> Floor:
-        """A painted floor: the image's reflectance (:func:`opencsi.core.painted.reflectance_of`) placed
+        """A painted floor: the image's reflectance (:func:`opencsi.floors.painted.reflectance_of`) placed
         in the world (``pixel_m`` per pixel, its lower-left corner at ``origin_m``, turned by
         ``rotation_deg``) and resampled (bilinear) into the raster the sensors see, ``resolution_m`` per
         pixel with ``margin_m`` of white floor around the image; ``lines`` are its centrelines (the
         config's, or traced), for scoring and start-up. The sensors read it exactly as a polyline floor's
         raster."""
+        # heavy (OpenCV): only the floors that resample images load it
         import cv2
-
-        from opencsi.core.painted import image_to_world, reflectance_of, world_to_image_affine
 
         if not 0 < resolution_m <= 0.001:
             raise ValueError(f"resolution_m must be in (0, 0.001] (≤ 1 mm per pixel), got {resolution_m}")
@@ -371,6 +377,7 @@ class Floor:
 
         Downsampled by area averaging (opencv) so that neither side exceeds ``max_px`` pixels.
         """
+        # heavy (OpenCV): only the floors that resample images load it
         import cv2
 
         img = np.ascontiguousarray(self.raster[::-1])
@@ -383,9 +390,8 @@ class Floor:
 
     def write_texture(self, path, max_px: int = 4096):
         """Write :meth:`texture_image` as a PNG (PyBullet's ``loadTexture`` reads files); returns the path."""
+        # heavy (OpenCV): only the floors that resample images load it
         import cv2
-
-        from opencsi.errors import FormatError
 
         if not cv2.imwrite(str(path), self.texture_image(max_px)):
             raise FormatError(f"{path}: could not write the floor texture PNG")

@@ -13,10 +13,12 @@ import logging
 import os
 import re
 import sys
+import warnings
 from collections.abc import Sequence
 from pathlib import Path
 
 from opencsi._version import code_version
+from opencsi.commands.outputs import check_output_paths, check_outputs, check_special_paths, paths_of
 from opencsi.errors import OpenCSIError
 
 #: name -> (module under opencsi.commands, one-line help). Order is the order of ``--help``.
@@ -31,6 +33,10 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
         "experiment",
         "run a localization experiment on a split protocol (random-tp, holes, spacing, line-out, buffer, "
         "or yours)",
+    ),
+    "protocol": (
+        "protocol",
+        "run the paper's whole localization protocol (random TP, holes, spacing) into one results file",
     ),
     "benchmark": ("benchmark", "compare localization methods over named maps, splits and seeds"),
     "generate": ("generate", "generate a synthetic radio map from the channel twin, no robot"),
@@ -117,21 +123,63 @@ def _check_outputs(args: argparse.Namespace) -> dict[str, list[Path]]:
     """Refuse an output that is, or lies inside, one of the command's inputs (the module's ``INPUTS`` and
     ``OUTPUTS``), or that cannot be written (``FILE_OUTPUTS``, ``DIR_OUTPUTS``), before the command does
     any work. Returns the outputs, label -> paths."""
-    from opencsi.core.outputs import check_output_paths, check_outputs, paths_of
-
     mod, parser = args._module, args._parser
 
     def named(dests):
         return {_label(parser, d): paths_of(getattr(args, d, None)) for d in dests}
 
     outputs = named(getattr(mod, "OUTPUTS", ()))
-    check_outputs(outputs, named(getattr(mod, "INPUTS", ())))
+    inputs = named(getattr(mod, "INPUTS", ()))
+    check_special_paths(inputs, outputs)
+    check_outputs(outputs, inputs)
     kinds = {
         **{_label(parser, d): "file" for d in getattr(mod, "FILE_OUTPUTS", ())},
         **{_label(parser, d): "dir" for d in getattr(mod, "DIR_OUTPUTS", ())},
     }
     check_output_paths(outputs, kinds)
     return outputs
+
+
+def _run_locked(args: argparse.Namespace) -> int:
+    """Run the command holding the run lock of each folder it writes (its ``DIR_OUTPUTS``): a second run
+    into one of them stops before any work (:mod:`opencsi.core.folderlock`)."""
+    from contextlib import ExitStack
+
+    from opencsi.commands.outputs import paths_of
+    from opencsi.core.folderlock import folder_lock
+
+    with ExitStack() as stack:
+        for dest in getattr(args._module, "DIR_OUTPUTS", ()):
+            for p in paths_of(getattr(args, dest, None)):
+                stack.enter_context(folder_lock(p))
+        return int(args._module.run(args) or 0)
+
+
+def _exit_origin(exc: SystemExit) -> str:
+    """Where a ``sys.exit`` inside a run came from: the innermost frame's file, line and function."""
+    tb = exc.__traceback__
+    while tb is not None and tb.tb_next is not None:
+        tb = tb.tb_next
+    code = tb.tb_frame.f_code if tb is not None else None
+    where = f" in {code.co_filename}:{tb.tb_lineno} ({code.co_name})" if code is not None else ""
+    return f"a part called sys.exit({exc.code!r}){where}; a part must return or raise, not exit"
+
+
+def one_line(text: str) -> str:
+    """An error message on one line: its lines joined by "; " (a message never spans lines)."""
+    return "; ".join(part.strip() for part in text.splitlines() if part.strip())
+
+
+def _warnings_to_debug_log() -> None:
+    """Send Python warnings (numpy's "invalid value encountered", a library's deprecations) to the debug
+    log instead of the terminal: what a user must know is an error or a logged warning of this project's
+    own, one line each; ``-vv`` shows the rest."""
+    log = logging.getLogger("opencsi.warnings")
+
+    def show(message, category, filename, lineno, file=None, line=None) -> None:
+        log.debug("%s:%s: %s: %s", filename, lineno, category.__name__, message)
+
+    warnings.showwarning = show
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -145,22 +193,35 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.print_help()
         return EXIT_USAGE
     outputs: dict[str, list[Path]] = {}
+    _warnings_to_debug_log()
     try:
         outputs = _check_outputs(args)
-        return int(args._module.run(args) or 0)
+        return _run_locked(args)
     except OpenCSIError as exc:
-        print(f"opencsi {args.command}: error: {exc}", file=sys.stderr)
+        print(f"opencsi {args.command}: error: {one_line(str(exc))}", file=sys.stderr)
+        return EXIT_USAGE
+    except MemoryError:
+        logging.getLogger(__name__).debug("the fault's traceback", exc_info=True)
+        print(
+            f"opencsi {args.command}: error: out of memory; the input is larger than this machine can hold "
+            "(a smaller input, or a machine with more memory)",
+            file=sys.stderr,
+        )
         return EXIT_USAGE
     except KeyboardInterrupt:
         print(f"opencsi {args.command}: interrupted", file=sys.stderr)
         return 130
+    except SystemExit as exc:  # no command exits by itself: a part (a plug-in) called sys.exit
+        print(f"opencsi {args.command}: error: {_exit_origin(exc)}", file=sys.stderr)
+        return EXIT_USAGE
     except Exception as exc:  # a fault of the system: one line, exit 2 (the traceback with -vv)
         fault = exc if isinstance(exc, OSError) else _hdf5_os_fault(exc)
         if fault is None:
             raise
         logging.getLogger(__name__).debug("the fault's traceback", exc_info=True)
         written = next((f"{name} {ps[0]}" for name, ps in outputs.items() if ps), None)
-        print(f"opencsi {args.command}: error: {describe_os_error(fault, written)}", file=sys.stderr)
+        reason = one_line(describe_os_error(fault, written))
+        print(f"opencsi {args.command}: error: {reason}", file=sys.stderr)
         return EXIT_USAGE
 
 

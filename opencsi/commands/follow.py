@@ -32,10 +32,12 @@ from opencsi.commands.argtypes import finite_float, int_at_least
 from opencsi.workbench.run import FloorChoice, FollowerChoice
 
 EXIT_FOLLOWER = 2
+#: Ctrl-C (128 + SIGINT, as a shell reports it)
+EXIT_INTERRUPTED = 130
 
 
 #: the arguments that name the command's inputs and outputs (argparse dests): an output that is, or
-#: lies inside, an input is refused before any work (:func:`opencsi.core.outputs.check_outputs`), as
+#: lies inside, an input is refused before any work (:func:`opencsi.commands.outputs.check_outputs`), as
 #: is a file output that is a folder, a folder output that is a file, or one that cannot be written
 INPUTS = ("config", "follower", "suite_index")
 OUTPUTS = ("out",)
@@ -105,8 +107,37 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--gui-speed", type=float, default=1.0, metavar="X", help="--gui at X times real time (1)"
     )
+    _add_time_arguments(parser)
     parser.add_argument("--no-report", action="store_true", help="metrics and trajectories only")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    _add_tune_arguments(parser)
+
+
+def _add_time_arguments(parser: argparse.ArgumentParser) -> None:
+    """How a follower's own time counts (:class:`opencsi.workbench.drive.StepRules`)."""
+    parser.add_argument(
+        "--step-budget-s",
+        type=finite_float(gt=0.0),
+        default=None,
+        metavar="S",
+        help="what one follower call may take (default: the control period, [survey] loop_period_s)",
+    )
+    parser.add_argument(
+        "--real-loop",
+        action="store_true",
+        help="a call over the budget holds the previous wheel targets for the periods it overran, as the "
+        "robot's loop would (default: the simulation waits for the follower)",
+    )
+    parser.add_argument(
+        "--step-limit-s",
+        type=finite_float(gt=0.0),
+        default=5.0,
+        metavar="S",
+        help="a follower call longer than this stops the run with an error (5)",
+    )
+
+
+def _add_tune_arguments(parser: argparse.ArgumentParser) -> None:
     tune = parser.add_argument_group("tune")
     tune.add_argument(
         "--param",
@@ -135,8 +166,8 @@ def _followers(args: argparse.Namespace, config) -> list[FollowerChoice]:
     anything drives)."""
     import tomllib
 
-    from opencsi.core import plugins
     from opencsi.errors import ConfigError
+    from opencsi.parts import plugins
     from opencsi.registry import build_follower
 
     out = []
@@ -176,23 +207,23 @@ def _followers(args: argparse.Namespace, config) -> list[FollowerChoice]:
 
 def _floors(args: argparse.Namespace) -> list[FloorChoice]:
     """(name, floor config path or None for the config's own floor, suite floor or None)."""
-    from opencsi.core.paths import is_name, resolve
+    from opencsi.core.paths import resolve
     from opencsi.errors import ConfigError
     from opencsi.workbench.suite import SUITE_INDEX, load_suite
 
     if not args.suite:
         if not args.floor:
             return [FloorChoice(Path(args.config).stem if args.config else "default", None, None)]
-        out = []
+        paths = []
         for spec in args.floor:
             path = resolve("floor", spec)  # a name that is not built in: the error lists the built-ins
             if not path.is_file():
                 raise ConfigError(f"--floor {spec}: no such file")
-            out.append(FloorChoice(str(spec) if is_name(spec) else path.stem, str(path), None))
-        names = [n for n, *_ in out]
-        if len(set(names)) != len(names):
-            raise ConfigError(f"--floor: the same floor twice ({', '.join(names)})")
-        return out
+            paths.append((spec, path))
+        files = [p.resolve() for _, p in paths]
+        if len(set(files)) != len(files):
+            raise ConfigError(f"--floor: the same floor twice ({', '.join(str(s) for s, _ in paths)})")
+        return [FloorChoice(n, str(p), None) for n, (_, p) in zip(_floor_labels(paths), paths, strict=True)]
     floors = load_suite(args.suite_index or SUITE_INDEX)
     if args.floor:
         known = {f.name for f in floors}
@@ -201,6 +232,18 @@ def _floors(args: argparse.Namespace) -> list[FloorChoice]:
             raise ConfigError(f"--floor {bad[0]!r}: not in the suite; known: {', '.join(sorted(known))}")
         floors = [f for f in floors if f.name in args.floor]
     return [FloorChoice(f.name, str(f.path), f) for f in floors]
+
+
+def _floor_labels(paths: list[tuple[str, Path]]) -> list[str]:
+    """Each --floor's name in tables and files: a built-in's name, a file's stem, or where two files share
+    a stem (``a/track.toml``, ``b/track.toml``) their folder and stem (``a-track``, ``b-track``)."""
+    from opencsi.core.paths import is_name
+
+    stems = [str(spec) if is_name(spec) else p.stem for spec, p in paths]
+    return [
+        f"{p.resolve().parent.name}-{stem}" if stems.count(stem) > 1 and not is_name(spec) else stem
+        for stem, (spec, p) in zip(stems, paths, strict=True)
+    ]
 
 
 def _video(args: argparse.Namespace) -> dict[str, Any] | None:
@@ -224,7 +267,6 @@ def _video(args: argparse.Namespace) -> dict[str, Any] | None:
 def run(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
-    from opencsi._version import code_version
     from opencsi.config import load_config
     from opencsi.errors import ConfigError
 
@@ -247,9 +289,9 @@ def run(args: argparse.Namespace) -> int:
     video = _video(args)
     seeds = _seeds(args, config)
     from opencsi.workbench import run as follow_run
-    from opencsi.workbench.suite import lay_floor
 
-    tasks = follow_run.plan(args.config, followers, floors, seeds, out, video)
+    rules = {"budget_s": args.step_budget_s, "real_loop": args.real_loop, "limit_s": args.step_limit_s}
+    tasks = follow_run.plan(args.config, followers, floors, seeds, out, video, rules)
     out.mkdir(parents=True, exist_ok=True)
     bar = tqdm(total=len(tasks), unit="floor", desc="follow", disable=args.no_progress, file=sys.stderr)
     done = follow_run.run(
@@ -269,20 +311,42 @@ def run(args: argparse.Namespace) -> int:
         _print_suite(results, verdicts, list(suite), over_seeds if len(seeds) > 1 else None)
     else:
         _print_lines(results)
+    _print_calibration(results)
+    _print_step_times(done.metrics, args.real_loop)
     if not args.no_report:
-        from opencsi.workbench import report
+        print(f"report: {_write_report(args, out, done, floors, followers, config)}")
+    return _finish(done, len(tasks), out)
 
-        floor_cfgs = {}
-        for fname, fc, _ in floors:
-            floor_cfgs[fname] = (lay_floor(args.config, fc) if fc else config).floor
-        prov = {
-            "config": args.config,
-            "seed": config.seed,
-            "code_version": code_version(),
-            "followers": {lab: {"spec": s, "params": p} for lab, s, p in followers},
-        }
-        _, html_path = report.write(out, results, floor_cfgs, config.robot.ground_sensor_x_m, verdicts, prov)
-        print(f"report: {html_path}")
+
+def _write_report(args, out: Path, done, floors, followers, config) -> Path:
+    """``out/report.html`` and ``report.md`` of a run, its provenance the metrics' (config, floors)."""
+    from opencsi._version import code_version
+    from opencsi.workbench import report
+    from opencsi.workbench.suite import lay_floor
+
+    floor_cfgs = {fname: (lay_floor(args.config, fc) if fc else config).floor for fname, fc, _ in floors}
+    prov = {
+        "config_file": args.config,
+        "config": done.metrics["config"],
+        "floors": done.metrics["floors"],
+        "seed": config.seed,
+        "code_version": code_version(),
+        "followers": {lab: {"spec": s, "params": p} for lab, s, p in followers},
+    }
+    sensor_x = config.robot.ground_sensor_x_m
+    _, html_path = report.write(out, done.results, floor_cfgs, sensor_x, done.verdicts, prov)
+    return html_path
+
+
+def _finish(done, n_tasks: int, out: Path) -> int:
+    """The exit code, with what went wrong on stderr: Ctrl-C, or a follower's error per floor."""
+    if done.interrupted:
+        print(
+            f"opencsi follow: interrupted; kept what had finished ({len(done.all_results)} of {n_tasks} "
+            f"follower-floor runs, the last one's lines so far) in {out}",
+            file=sys.stderr,
+        )
+        return EXIT_INTERRUPTED
     errors = done.errors
     for floor, err in errors:
         print(
@@ -348,6 +412,55 @@ def _print_lines(results) -> None:
                 f"{_fmt(m['cross_track_rms_m']):>8s}{_fmt(m['cross_track_max_m']):>8s}"
                 f"{m['lost_line_events']:>6d}{m['distance_m']:>8.2f}"
             )
+            if not m["completed"] and m.get("ended") and not m.get("error"):
+                print(f"  {m['ended']}")
+
+
+def _print_calibration(results) -> None:
+    """Each floor's start-up calibration (its first follower's: they share it), with a warning under
+    :data:`~opencsi.workbench.drive.LOW_CONTRAST`."""
+    from opencsi.workbench.drive import LOW_CONTRAST
+
+    seen = set()
+    for r in results:
+        cal = r.get("calibration")
+        if not cal or r["floor"] in seen:
+            continue
+        seen.add(r["floor"])
+        sides = ", ".join(
+            f"{side} white {w:.0f} black {b:.0f} contrast {c:.2f}"
+            for side, w, b, c in zip(
+                ("left", "right"), cal["white"], cal["black"], cal["contrast"], strict=True
+            )
+        )
+        print(f"calibration on {r['floor']}: {sides}")
+        if cal["low_contrast"]:
+            print(
+                f"  warning: the tape's contrast under the {' and '.join(cal['low_contrast'])} sensor(s) is "
+                f"below {LOW_CONTRAST} (black tape on white gives about 0.9): a follower tuned on black tape "
+                "may lose it"
+            )
+
+
+def _print_step_times(metrics, real_loop: bool) -> None:
+    """Each follower's own time per call: median, p99, max against its budget."""
+    for label, f in metrics["followers"].items():
+        t = f.get("step_time_s") or {}
+        if not t.get("calls"):
+            continue
+        line = (
+            f"{label}: {t['calls']} calls, median {1000 * t['median_s']:.3f} ms, p99 {1000 * t['p99_s']:.3f} "
+            f"ms, max {1000 * t['max_s']:.1f} ms a call (budget {1000 * t['budget_s']:g} ms"
+        )
+        if t["over_budget"]:
+            line += f"; {t['over_budget']} over it"
+        if real_loop:
+            line += f"; {f['summary'].get('late_steps', 0)} late on the robot's loop)"
+        elif t["p99_s"] > t["budget_s"]:
+            line += "; too slow for the robot's loop: --real-loop scores it as that loop would)"
+        else:
+            line += ")"
+        print(line)
 
 
 def _tune(args, config, followers, floors, out: Path) -> int:

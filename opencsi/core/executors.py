@@ -18,9 +18,23 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 from multiprocessing import get_context
 from typing import Any
 
+from opencsi.errors import DependencyNotInstalled
+
 log = logging.getLogger(__name__)
 
 ResultCallback = Callable[[dict[str, Any], dict[str, Any]], None]
+#: a task whose worker died or whose executor failed it (a pool broken by a killed worker, Ray's
+#: ``WorkerCrashedError``): task, exception -> the result to record for it (an error result)
+CrashCallback = Callable[[dict[str, Any], BaseException], dict[str, Any]]
+
+
+def _crashed(on_crash: CrashCallback | None, task: dict[str, Any], exc: BaseException) -> dict[str, Any]:
+    if on_crash is None:
+        raise exc
+    log.error("a worker failed its task: %s: %s", type(exc).__name__, exc)
+    return on_crash(task, exc)
+
+
 #: a task runner: JSON-able task dict -> JSON-able result dict (a module-level function, so it pickles)
 TaskFn = Callable[[dict[str, Any]], dict[str, Any]]
 
@@ -29,6 +43,7 @@ def init_worker() -> None:
     """Process-pool initializer: one torch thread per worker (the pool supplies the parallelism)."""
     os.environ["OMP_NUM_THREADS"] = "1"
     os.environ["MKL_NUM_THREADS"] = "1"
+    # optional or heavy (ray, torch): only the executor or worker that uses it loads it
     import torch
 
     torch.set_num_threads(1)
@@ -50,10 +65,12 @@ def run_local(
     fn: TaskFn,
     mp_context: Any = None,
     initializer: Any = None,
+    on_crash: CrashCallback | None = None,
 ) -> list[dict[str, Any]]:
     """Run tasks in a process pool (``spawn`` start, one torch thread per worker, unless ``mp_context`` and
     ``initializer`` say otherwise). ``workers=1`` runs them in this process, one after another. Results
-    come back in task order; ``on_result(task, result)`` is called as each finishes."""
+    come back in task order; ``on_result(task, result)`` is called as each finishes; a task whose worker
+    died (the pool broke) gets ``on_crash(task, exc)`` as its result (without one, the error is raised)."""
     workers = workers or default_workers()
     results: list[dict[str, Any] | None] = [None] * len(tasks)
     if workers == 1 or len(tasks) <= 1:
@@ -70,7 +87,10 @@ def run_local(
         futs = {pool.submit(fn, t): i for i, t in enumerate(tasks)}
         for f in as_completed(futs):
             i = futs[f]
-            results[i] = f.result()
+            try:
+                results[i] = f.result()
+            except Exception as exc:  # BrokenProcessPool: a worker was killed, the pool fails the rest
+                results[i] = _crashed(on_crash, tasks[i], exc)
             if on_result:
                 on_result(tasks[i], results[i])
     return results  # type: ignore[return-value]
@@ -88,10 +108,9 @@ def ray_session(address: str | None = None, workers: int | None = None) -> Itera
     batches (``opencsi follow tune``) holds one session over all of them: a local Ray takes seconds to
     start."""
     try:
+        # optional or heavy (ray, torch): only the executor or worker that uses it loads it
         import ray
     except ImportError as exc:
-        from opencsi.errors import DependencyNotInstalled
-
         raise DependencyNotInstalled(
             "--executor ray needs Ray: pip install 'opencsi-twin[distributed]' (or pip install ray)"
         ) from exc
@@ -118,6 +137,7 @@ def run_ray(
     on_result: ResultCallback | None = None,
     *,
     fn: TaskFn,
+    on_crash: CrashCallback | None = None,
 ) -> list[dict[str, Any]]:
     """Run tasks on a Ray cluster (``address``) or a local Ray instance (``address=None``, ``workers``
     CPUs), one CPU per task (in the caller's :func:`ray_session` if one is open). The feature file's path
@@ -131,7 +151,10 @@ def run_ray(
             done, pending = ray.wait(pending, num_returns=1)
             for r in done:
                 i = refs[r]
-                results[i] = ray.get(r)
+                try:
+                    results[i] = ray.get(r)
+                except Exception as exc:  # ray.exceptions.WorkerCrashedError, RayTaskError
+                    results[i] = _crashed(on_crash, tasks[i], exc)
                 if on_result:
                     on_result(tasks[i], results[i])
         return results  # type: ignore[return-value]
@@ -145,10 +168,12 @@ def run_sweep(
     on_result: ResultCallback | None = None,
     *,
     fn: TaskFn,
+    on_crash: CrashCallback | None = None,
 ) -> list[dict[str, Any]]:
-    """Run ``fn`` over tasks with the chosen executor (``local`` or ``ray``)."""
+    """Run ``fn`` over tasks with the chosen executor (``local`` or ``ray``); ``on_crash`` as
+    :func:`run_local` takes it."""
     if executor == "local":
-        return run_local(tasks, workers, on_result, fn=fn)
+        return run_local(tasks, workers, on_result, fn=fn, on_crash=on_crash)
     if executor == "ray":
-        return run_ray(tasks, address, workers, on_result, fn=fn)
+        return run_ray(tasks, address, workers, on_result, fn=fn, on_crash=on_crash)
     raise ValueError(f"unknown executor {executor!r}; known: local, ray")

@@ -29,7 +29,6 @@ summary carries a "learned" verdict per method (:mod:`opencsi.experiments.verdic
 
 from __future__ import annotations
 
-import json
 import logging
 import os
 import time
@@ -37,8 +36,11 @@ from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Any
 
+from opencsi.core.atomic import atomic_write_json, atomic_write_text
+from opencsi.core.folderlock import locks_folder
 from opencsi.experiments import ALL_METHODS
 from opencsi.experiments import splits as S
+from opencsi.experiments.resume import load_saved
 
 log = logging.getLogger(__name__)
 
@@ -136,11 +138,26 @@ class PlannedSplit:
     lr: float
 
 
-def plan_splits(experiment: Any, locs, scale: Scale, sha: str = "") -> list[PlannedSplit]:
+def plan_splits(
+    experiment: Any,
+    locs,
+    scale: Scale,
+    sha: str = "",
+    *,
+    spec: str | None = None,
+    budget_s: float | None = None,
+) -> list[PlannedSplit]:
     """The splits of an experiment (a split spec, ``NAME[:ARG]``, or a protocol) at a scale, each with
-    the lr its protocol gives it."""
+    the lr its protocol gives it, checked at the seam; a plug-in protocol is called in a sandboxed worker
+    (:func:`opencsi.experiments.isolation.protocol_splits`; ``spec``: how the run named a protocol given
+    built, ``budget_s`` its time limit)."""
+    from opencsi.experiments.isolation import protocol_splits
+
     protocol = split_protocol(experiment)
-    return [PlannedSplit(sp, protocol.lr(sp)) for sp in protocol.splits(locs, scale, sha=sha)]
+    if spec is None and isinstance(experiment, str):
+        spec = experiment
+    got = protocol_splits(protocol, locs, scale, sha, spec=spec, budget_s=budget_s)
+    return [PlannedSplit(sp, lr) for sp, lr in got]
 
 
 def split_protocol(experiment: Any) -> S.SplitProtocol:
@@ -158,6 +175,7 @@ def seeds_for(experiment: Any, scale: Scale, seeds: int | None) -> int:
     return seeds if seeds is not None else split_protocol(experiment).seeds(scale)
 
 
+@locks_folder("out_dir")
 def run_experiment(
     experiment: str,
     features: str | os.PathLike,
@@ -172,6 +190,7 @@ def run_experiment(
     workers: int | None = None,
     address: str | None = None,
     device: str = "cpu",
+    precision: str = "fp32",
     batch_seeds: bool = True,
     snapshots_per_location: int | None = -1,
     max_epochs: int | None = None,
@@ -186,17 +205,18 @@ def run_experiment(
     (:mod:`opencsi.experiments.tables`). Returns the summary.
 
     ``snapshots_per_location=-1`` takes the scale's value; ``None`` keeps every snapshot. ``lr`` overrides
-    the paper's lr of every split (for the paper's methods). ``methods`` are localizer specs, optionally
-    ``NAME=SPEC`` (:func:`opencsi.localization.seam.parse_method`); ``method_params`` maps a name to its
-    constructor's parameters; ``budget_s`` bounds each task's fit + predict. A method that fails leaves no
-    result file; the others are saved and the run raises a :class:`~opencsi.localization.seam.
-    LocalizerError` naming the failures. ``batch_seeds`` trains the seeds of a (split, method) as one
-    batched program (:func:`opencsi.experiments.tasks.sweep_tasks`), each with the result file it would
-    have alone; ``False`` trains every task alone.
+    the paper's lr of every split (for the paper's methods). ``precision``: the networks' arithmetic
+    (``fp32``, ``tf32``, ``bf16``: :class:`~opencsi.localization.device.TrainDevice`). ``methods`` are
+    localizer specs, optionally ``NAME=SPEC`` (:func:`opencsi.localization.seam.parse_method`);
+    ``method_params`` maps a name to its constructor's parameters; ``budget_s`` bounds each task's fit +
+    predict. A method that fails leaves no result file; the others are saved and the run raises a
+    :class:`~opencsi.localization.seam.LocalizerError` naming the failures. ``batch_seeds`` trains the
+    seeds of a (split, method) as one batched program (:func:`opencsi.experiments.tasks.sweep_tasks`),
+    each with the result file it would have alone; ``False`` trains every task alone.
     """
     from opencsi import code_version
     from opencsi.experiments.report import summarize_experiment, write_markdown
-    from opencsi.experiments.tasks import sweep_tasks, task_id
+    from opencsi.experiments.tasks import pin_groups, sweep_tasks, task_id, tasks_to_run
     from opencsi.localization.data import load_features
     from opencsi.localization.seam import (
         LocalizerError,
@@ -209,6 +229,7 @@ def run_experiment(
 
     sc = SCALES[scale]
     protocol = split_protocol(experiment)
+    split_text = experiment if isinstance(experiment, str) else None
     experiment = protocol.label
     texts = list(methods or sc.methods)
     if not any(parse_method(t)[0] == "centroid" for t in texts):
@@ -226,7 +247,7 @@ def run_experiment(
         (out / sub).mkdir(parents=True, exist_ok=True)
     fs = load_features(features)
     locs = fs.locations()
-    planned = plan_splits(protocol, locs, sc, sha=fs.sha256)
+    planned = plan_splits(protocol, locs, sc, sha=fs.sha256, spec=split_text, budget_s=budget_s)
     if not planned:
         from opencsi.errors import OpenCSIError
 
@@ -239,6 +260,7 @@ def run_experiment(
         "max_epochs": max_epochs or sc.max_epochs,
         "patience": sc.patience,
         "device": device,
+        "precision": precision,
     }
     base = robust_config(**train_kw) if sc.train_mode == "robust" else TrainConfig(**train_kw)
     tasks = []
@@ -267,14 +289,12 @@ def run_experiment(
                 t["task_id"] = task_id(t)
                 tasks.append(t)
     del fs
-    results: list[dict[str, Any]] = []
-    todo = []
-    for t in tasks:
-        p = out / "results" / f"{t['task_id']}.json"
-        if resume and p.exists():
-            results.append(json.loads(p.read_text()))
-        else:
-            todo.append(t)
+    if batch_seeds:
+        pin_groups(tasks)  # on a GPU a task's id names the group it trains in
+    saved = load_saved(tasks, lambda t: out / "results" / f"{t['task_id']}.json", resume=resume)
+    todo = tasks_to_run(tasks, {r["task_id"] for r in saved.results})  # a pinned group retrains whole
+    rerun = {t["task_id"] for t in todo}
+    results: list[dict[str, Any]] = [r for r in saved.results if r["task_id"] not in rerun]
     log.info(
         "%s: %d splits, %d tasks (%d already done), executor %s",
         experiment,
@@ -289,7 +309,7 @@ def run_experiment(
         if "error" in res:
             log.error("failed %s: %s", task["task_id"], res["error"])
             return
-        (out / "results" / f"{task['task_id']}.json").write_text(json.dumps(res))
+        atomic_write_json(out / "results" / f"{task['task_id']}.json", res, indent=None)
         log.info("done %s (%.1f s)", task["task_id"], res["time_s"])
 
     done = sweep_tasks(
@@ -317,18 +337,20 @@ def run_experiment(
         "snapshots_per_location": spl,
         "executor": executor,
         "device": device,
+        "precision": precision,
         "batch_seeds": batch_seeds,
         "features": str(features),
         "features_sha256": results[0]["features_sha256"],
         "code_version": code_version(),
         "wall_s": time.perf_counter() - t0,
         "tasks": len(tasks),
+        "task_ids": [t["task_id"] for t in tasks],
         "splits": {p.split.name: p.split.hash for p in planned},
     }
     for w in summary.get("warnings", []):
         log.warning("%s", w)
-    (out / "summary.json").write_text(json.dumps(summary, indent=1))
-    (out / "summary.md").write_text(write_markdown(summary))
+    atomic_write_json(out / "summary.json", summary)
+    atomic_write_text(out / "summary.md", write_markdown(summary))
     from opencsi.experiments.tables import write_errors
 
     write_errors(results, out, map_name=Path(features).stem)

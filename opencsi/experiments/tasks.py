@@ -15,6 +15,9 @@ from typing import Any
 
 import numpy as np
 
+from opencsi.core.sandbox import PluginFailure, limit_for, plugin_starts, run_isolated
+from opencsi.experiments.isolation import PLUGIN_PRELOAD
+
 log = logging.getLogger(__name__)
 
 _CACHE: dict[str, Any] = {}
@@ -29,7 +32,7 @@ def method_source(spec: str) -> str | None:
     import importlib.util
     from importlib.metadata import PackageNotFoundError, packages_distributions, version
 
-    from opencsi.core import plugins
+    from opencsi.parts import plugins
 
     if plugins.is_builtin("localizer", spec):
         return None
@@ -70,6 +73,10 @@ def task_id(task: dict[str, Any]) -> str:
         "snapshots_per_location",
     )
     ident = {k: task.get(k) for k in keys}
+    train = ident.get("train")
+    if isinstance(train, dict) and train.get("precision", "fp32") == "fp32":
+        # fp32, the default: ids made before the precision was a setting stay what they were
+        ident["train"] = {k: v for k, v in train.items() if k != "precision"}
     # a plugin's spec and any parameters join the id; a built-in without parameters keeps its old id
     if task.get("method_spec", task["method"]) != task["method"]:
         ident["method_spec"] = task["method_spec"]
@@ -77,6 +84,8 @@ def task_id(task: dict[str, Any]) -> str:
         ident["method_params"] = task["method_params"]
     if task.get("map"):
         ident["map"] = task["map"]
+    if task.get("trained_with"):
+        ident["trained_with"] = task["trained_with"]
     src = task["method_source"] if "method_source" in task else method_source(task.get("method_spec") or "")
     if src:
         ident["method_source"] = src
@@ -238,6 +247,7 @@ def run_task(task: dict[str, Any]) -> dict[str, Any]:
     t0 = time.perf_counter()
     fs, split, tr, va, te = _task_rows(task)
     loc = _make(task)
+    plugin_starts()  # in a plug-in's worker its time limit starts here (opencsi.core.sandbox)
     out = run_localizer(
         loc,
         task["method"],
@@ -274,10 +284,10 @@ def group_key(task: dict[str, Any]) -> str | None:
     if task.get("budget_s") is not None:
         return None
     from opencsi.localization.methods import groupable_class
-    from opencsi.localization.seam import load_localizer
+    from opencsi.parts import plugins
 
     try:
-        cls = load_localizer(task.get("method_spec") or task["method"])
+        cls = plugins.load_class("localizer", task.get("method_spec") or task["method"])
     except Exception:
         return None  # the worker reports it, naming the method
     if not groupable_class(cls):
@@ -304,6 +314,33 @@ def group_tasks(tasks: list[dict[str, Any]], max_size: int | None = None) -> lis
                 open_[key] = g
         g.append(t)
     return groups
+
+
+def pin_groups(tasks: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Record in each task of a GPU group the seeds it trains with (``trained_with``) and re-derive its
+    id, in place. In the CPU layout a member computes what it computes alone (its result is its lone
+    run's, digit for digit), so its id needs no group; on a GPU a step computes every member at once and
+    a member's sums may depend on the group, so there the id names the group it was trained in and a
+    rerun of the id trains that same group (:func:`tasks_to_run`). Returns ``tasks``."""
+    for g in group_tasks(tasks):
+        if len(g) < 2 or (g[0].get("train") or {}).get("device") != "cuda":
+            continue
+        seeds = [int(t["seed"]) for t in g]
+        for t in g:
+            t["trained_with"] = seeds
+            t["task_id"] = task_id(t)
+    return tasks
+
+
+def tasks_to_run(tasks: list[dict[str, Any]], done: set[str]) -> list[dict[str, Any]]:
+    """The tasks whose id is not in ``done``, and every member of a pinned group (:func:`pin_groups`)
+    with a member not done: such a group trains again whole, as its ids say."""
+    open_groups = {group_key(t) for t in tasks if t.get("trained_with") and t["task_id"] not in done}
+    return [
+        t
+        for t in tasks
+        if t["task_id"] not in done or (t.get("trained_with") and group_key(t) in open_groups)
+    ]
 
 
 def run_group(group: dict[str, Any]) -> dict[str, Any]:
@@ -370,7 +407,13 @@ def sweep_tasks(
 
     if not batch_seeds:
         return run_sweep(
-            tasks, executor=executor, workers=workers, address=address, on_result=on_result, fn=run_task_safe
+            tasks,
+            executor=executor,
+            workers=workers,
+            address=address,
+            on_result=on_result,
+            fn=run_task_safe,
+            on_crash=_worker_died,
         )
     groups = [{"tasks": g} for g in group_tasks(list(tasks))]
 
@@ -380,13 +423,30 @@ def sweep_tasks(
                 on_result(t, r)
 
     done = run_sweep(
-        groups, executor=executor, workers=workers, address=address, on_result=each, fn=run_group_safe
+        groups,
+        executor=executor,
+        workers=workers,
+        address=address,
+        on_result=each,
+        fn=run_group_safe,
+        on_crash=lambda g, exc: {"results": [_worker_died(t, exc) for t in g["tasks"]]},
     )
     by_id = {}
     for g, res in zip(groups, done, strict=True):
         for t, r in zip(g["tasks"], res["results"], strict=True):
             by_id[id(t)] = r
     return [by_id[id(t)] for t in tasks]
+
+
+def _worker_died(task: dict[str, Any], exc: BaseException) -> dict[str, Any]:
+    """The failure of a task whose worker died under it (the executor's error, not the method's)."""
+    from opencsi.errors import OpenCSIError
+
+    why = OpenCSIError(
+        f"method {task['method']!r}: its worker process died ({type(exc).__name__}: {exc}); run again to "
+        "retry the tasks without a result"
+    )
+    return {**_failure(task, why), "traceback": ""}
 
 
 def _failure(task: dict[str, Any], exc: BaseException | None = None) -> dict[str, Any]:
@@ -410,10 +470,32 @@ def _failure(task: dict[str, Any], exc: BaseException | None = None) -> dict[str
     }
 
 
-def run_task_safe(task: dict[str, Any]) -> dict[str, Any]:
-    """:func:`run_task`, with a failure returned as ``{"task_id", "method", "error", "traceback"}`` instead
-    of raised, so one broken method does not stop a sweep (its caller writes no result file for it)."""
+def _run_task_caught(task: dict[str, Any]) -> dict[str, Any]:
     try:
         return run_task(task)
     except Exception as exc:
+        return _failure(task, exc)
+
+
+def is_plugin_task(task: dict[str, Any]) -> bool:
+    """Whether the task's method is a user's plug-in (a file, a module or an entry point), not a built-in."""
+    from opencsi.parts import plugins
+
+    return not plugins.is_builtin("localizer", task.get("method_spec") or task["method"])
+
+
+def run_task_safe(task: dict[str, Any]) -> dict[str, Any]:
+    """:func:`run_task`, with a failure returned as ``{"task_id", "method", "error", "traceback"}`` instead
+    of raised, so one broken method does not stop a sweep (its caller writes no result file for it). A
+    plug-in's task runs in its own worker (:func:`opencsi.core.sandbox.run_isolated`, limit
+    ``budget_s`` plus a grace, or the default): its exit, crash or hang is its failure, named with its
+    spec, and the sweep goes on."""
+    if not is_plugin_task(task):
+        return _run_task_caught(task)
+    spec = task.get("method_spec") or task["method"]
+    label = f"localizer plug-in {task['method']!r} ({spec})"
+    try:
+        limit_s = limit_for(task.get("budget_s"))
+        return run_isolated(_run_task_caught, task, label=label, limit_s=limit_s, preload=PLUGIN_PRELOAD)
+    except PluginFailure as exc:
         return _failure(task, exc)

@@ -32,7 +32,8 @@ import numpy as np
 from opencsi.core.lifecycle import Closeable
 from opencsi.errors import FormatError
 from opencsi.formats._io import PartialH5Writer, check_finite, dumps, partial_path
-from opencsi.formats.locations import Locations
+from opencsi.formats.h5chunks import read_rows, read_rows_checked
+from opencsi.parts.locations import Locations
 
 log = logging.getLogger(__name__)
 
@@ -80,7 +81,7 @@ class Features:
 
     def locations(self):
         """The distinct locations (sorted by id) with their positions, lines and snapshot rows
-        (:class:`opencsi.formats.locations.Locations`)."""
+        (:class:`opencsi.parts.locations.Locations`)."""
         return Locations.from_rows(self.location_id, self.position_m)
 
 
@@ -143,26 +144,42 @@ class FeaturesWriter(PartialH5Writer):
         self._open_partial(path)
         self._f.attrs["schema"] = SCHEMA
         self._f.attrs["provenance"] = dumps(self._provenance)
-        kw = dict(compression=compression, compression_opts=compression_opts if compression else None,
-                  shuffle=compression is not None)
+        kw = dict(
+            compression=compression,
+            compression_opts=compression_opts if compression else None,
+            shuffle=compression is not None,
+        )
         self._ds = {
             "features": self._f.create_dataset(
-                "features", shape=(0, *FEATURE_SHAPE), maxshape=(None, *FEATURE_SHAPE), dtype="<f4",
-                chunks=(CHUNK_ROWS, *FEATURE_SHAPE), **kw),
+                "features",
+                shape=(0, *FEATURE_SHAPE),
+                maxshape=(None, *FEATURE_SHAPE),
+                dtype="<f4",
+                chunks=(CHUNK_ROWS, *FEATURE_SHAPE),
+                **kw,
+            ),
             "position_m": self._f.create_dataset(
-                "position_m", shape=(0, 2), maxshape=(None, 2), dtype="<f8",
-                chunks=(CHUNK_ROWS * 8, 2), **kw),
+                "position_m", shape=(0, 2), maxshape=(None, 2), dtype="<f8", chunks=(CHUNK_ROWS * 8, 2), **kw
+            ),
             "location_id": self._f.create_dataset(
-                "location_id", shape=(0,), maxshape=(None,), dtype="<i8", chunks=(CHUNK_ROWS * 8,), **kw),
+                "location_id", shape=(0,), maxshape=(None,), dtype="<i8", chunks=(CHUNK_ROWS * 8,), **kw
+            ),
             "snapshot_id": self._f.create_dataset(
-                "snapshot_id", shape=(0,), maxshape=(None,), dtype="<i8", chunks=(CHUNK_ROWS * 8,), **kw),
+                "snapshot_id", shape=(0,), maxshape=(None,), dtype="<i8", chunks=(CHUNK_ROWS * 8,), **kw
+            ),
         }
         if with_true_position:
             self._ds["true_position_m"] = self._f.create_dataset(
-                "true_position_m", shape=(0, 2), maxshape=(None, 2), dtype="<f8",
-                chunks=(CHUNK_ROWS * 8, 2), **kw)
+                "true_position_m",
+                shape=(0, 2),
+                maxshape=(None, 2),
+                dtype="<f8",
+                chunks=(CHUNK_ROWS * 8, 2),
+                **kw,
+            )
         self._ds["features"].attrs["axes"] = (
-            "snapshot, channel (0 amplitude linear, 1 phase rad), point, port")
+            "snapshot, channel (0 amplitude linear, 1 phase rad), point, port"
+        )
         self._ds["position_m"].attrs["units"] = "m"
 
     def __len__(self) -> int:
@@ -184,13 +201,19 @@ class FeaturesWriter(PartialH5Writer):
         """Append a batch of rows (shapes as in :class:`Features`)."""
         if (true_position_m is not None) != self._with_true:
             raise ValueError(
-                "true_position_m must be given for every batch iff the writer was opened with_true_position")
+                "true_position_m must be given for every batch iff the writer was opened with_true_position"
+            )
         f, p, loc, snap, t = _check_arrays(features, position_m, location_id, snapshot_id, true_position_m)
         n = f.shape[0]
         if n == 0:
             return
-        for name, a in (("features", f), ("position_m", p), ("location_id", loc), ("snapshot_id", snap),
-                        ("true_position_m", t)):
+        for name, a in (
+            ("features", f),
+            ("position_m", p),
+            ("location_id", loc),
+            ("snapshot_id", snap),
+            ("true_position_m", t),
+        ):
             if a is None:
                 continue
             self._append(self._ds[name], a)
@@ -232,23 +255,53 @@ def write_features(
     return Path(path)
 
 
+#: the largest |coordinate| a stored position may have: 1 km. A room is metres across (the paper's area is
+#: under 4 m); a larger value is a unit error or damage, and its squares overflow
+MAX_POSITION_M = 1000.0
+#: what each dataset must hold: numpy dtype kinds (float; signed or unsigned integer)
+_KINDS = {
+    "features": "f",
+    "position_m": "f",
+    "true_position_m": "f",
+    "location_id": "iu",
+    "snapshot_id": "iu",
+}
+
+
+def check_positions(path: str | os.PathLike, dataset: str, a: np.ndarray, first_row: int = 0) -> None:
+    """Raise :class:`FormatError` naming the file, dataset and row of a (finite) position beyond
+    :data:`MAX_POSITION_M`."""
+    big = ~(np.abs(a) <= MAX_POSITION_M).all(axis=1) if a.size else np.zeros(0, bool)
+    if big.any():
+        r = int(np.argmax(big))
+        raise FormatError(
+            f"{path}: /{dataset} row {first_row + r} is {a[r].tolist()} m, beyond +-{MAX_POSITION_M:g} m "
+            f"({int(big.sum())} such rows): a unit error or a damaged file"
+        )
+
+
 class FeaturesFile(Closeable):
     """An open features file for row-range reads. ``len()`` is the row count; use as a context manager."""
 
     def __init__(self, path: str | os.PathLike) -> None:
-        import h5py
+        import h5py  # heavy: loaded when a file is opened, not when the package is
 
         self.path = Path(path)
         if not self.path.exists():
             partial = partial_path(self.path)
-            hint = f" (an unfinished {partial.name} is there: the run that wrote it was interrupted)" \
-                if partial.exists() else ""
+            hint = (
+                f" (an unfinished {partial.name} is there: the run that wrote it was interrupted)"
+                if partial.exists()
+                else ""
+            )
             raise FormatError(f"{self.path}: no such features file{hint}")
         try:
             self._f = h5py.File(self.path, "r")
         except OSError as exc:
-            raise FormatError(f"{self.path}: not a readable HDF5 file,"
-                              f" truncated or of another kind ({exc}); expected a features.h5") from exc
+            raise FormatError(
+                f"{self.path}: not a readable HDF5 file,"
+                f" truncated or of another kind ({exc}); expected a features.h5"
+            ) from exc
         try:
             self._check()
         except Exception:
@@ -259,17 +312,37 @@ class FeaturesFile(Closeable):
         f = self._f
         missing = [k for k in _REQUIRED if k not in f]
         if missing:
-            raise FormatError(f"{self.path}: not a features file, missing datasets {missing} "
-                              f"(has {sorted(f.keys())})")
+            raise FormatError(
+                f"{self.path}: not a features file, missing datasets {missing} (has {sorted(f.keys())})"
+            )
         if int(f.attrs.get("complete", 1)) != 1:
-            raise FormatError(f"{self.path}: incomplete features file (attribute complete=0): "
-                              "the run that wrote it did not finish; run it again")
+            raise FormatError(
+                f"{self.path}: incomplete features file (attribute complete=0): "
+                "the run that wrote it did not finish; run it again"
+            )
+        schema = f.attrs.get("schema", SCHEMA)
+        schema = schema.decode() if isinstance(schema, bytes) else str(schema)
+        if schema != SCHEMA:
+            raise FormatError(
+                f"{self.path}: schema {schema!r}; this version of opencsi reads {SCHEMA!r} (a newer version "
+                "wrote it, or it is another kind of file)"
+            )
+        for k, kinds in _KINDS.items():
+            if k in f and f[k].dtype.kind not in kinds:
+                want = "floating point" if kinds == "f" else "integer"
+                raise FormatError(f"{self.path}: /{k} is stored as {f[k].dtype}, expected {want} values")
         n = f["features"].shape[0]
         if f["features"].shape[1:] != FEATURE_SHAPE:
-            raise FormatError(f"{self.path}: /features has shape {f['features'].shape}, "
-                              f"expected [N, {N_CHANNELS}, {N_POINTS}, {N_PORTS}]")
-        for k, shape in (("position_m", (n, 2)), ("location_id", (n,)), ("snapshot_id", (n,)),
-                         ("true_position_m", (n, 2))):
+            raise FormatError(
+                f"{self.path}: /features has shape {f['features'].shape}, "
+                f"expected [N, {N_CHANNELS}, {N_POINTS}, {N_PORTS}]"
+            )
+        for k, shape in (
+            ("position_m", (n, 2)),
+            ("location_id", (n,)),
+            ("snapshot_id", (n,)),
+            ("true_position_m", (n, 2)),
+        ):
             if k in f and f[k].shape != shape:
                 raise FormatError(f"{self.path}: /{k} has shape {f[k].shape}, expected {list(shape)}")
         self.n = n
@@ -291,12 +364,12 @@ class FeaturesFile(Closeable):
         try:
             return self._read(start, stop)
         except OSError as exc:
-            raise FormatError(f"{self.path}: cannot read rows {start}..{stop - 1} ({exc}); the file is "
-                              "damaged: run the preprocessing again") from exc
+            raise FormatError(
+                f"{self.path}: cannot read rows {start}..{stop - 1} ({exc}); the file is "
+                "damaged: run the preprocessing again"
+            ) from exc
 
     def _read(self, start: int, stop: int) -> Features:
-        from opencsi.formats.h5chunks import read_rows_checked
-
         f = self._f
         doubt: dict[str, bool] = {}
 
@@ -315,18 +388,18 @@ class FeaturesFile(Closeable):
         # numbers are checked at the door: a NaN here would surface as a method "that did not learn"
         check_finite(self.path, "features", out.features, start, exact=doubt["features"])
         check_finite(self.path, "position_m", out.position_m, start, exact=doubt["position_m"])
+        check_positions(self.path, "position_m", out.position_m, start)
         if out.true_position_m is not None:
             check_finite(
                 self.path, "true_position_m", out.true_position_m, start, exact=doubt["true_position_m"]
             )
+            check_positions(self.path, "true_position_m", out.true_position_m, start)
         return out
 
     def read_column(self, name: str) -> np.ndarray:
         """One whole small dataset (``position_m``, ``location_id``, ``snapshot_id``, ``true_position_m``)."""
         if name == "features":
             raise ValueError("read /features in row chunks with read() or iter_features()")
-        from opencsi.formats.h5chunks import read_rows
-
         a = read_rows(self._f[name], 0, self.n)
         check_finite(self.path, name, a)
         return a

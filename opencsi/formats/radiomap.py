@@ -26,6 +26,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from opencsi.core.folderlock import LOCK_NAME
 from opencsi.errors import FormatError
 from opencsi.formats._io import atomic_write_json, fsync_dir, fsync_path
 
@@ -76,7 +77,7 @@ class RadioMapFolder:
         if root.exists():
             if not root.is_dir():
                 raise FormatError(f"{root}: exists and is not a directory; choose another map folder")
-            if any(root.iterdir()):
+            if any(p.name != LOCK_NAME for p in root.iterdir()):  # a run lock is not content
                 raise FormatError(
                     f"{root}: not empty; open it with RadioMapFolder.open() to resume, or choose a new folder"
                 )
@@ -103,41 +104,21 @@ class RadioMapFolder:
         if not root.is_dir():
             raise FormatError(f"{root}: no such radio map folder")
         locations = _read_locations(root / LOCATIONS_FILE)
-        files: dict[str, dict[int, Path]] = {}
-        stray: list[str] = []
-        for k in KINDS:
-            files[k] = {}
-            d = root / k
-            if not d.is_dir():
-                continue
-            for p in d.iterdir():
-                m = _NAME_RE[k].match(p.name)
-                if m is None:
-                    stray.append(f"{k}/{p.name}")
-                    continue
-                files[k][int(m.group(1))] = p
-        problems = []
-        missing_dirs = [k for k in KINDS if not (root / k).is_dir()]
-        if missing_dirs and locations:
-            problems.append(f"folders {missing_dirs} are missing")
-        for k in KINDS:
-            if k in missing_dirs:
-                continue
-            lacking = sorted(set(locations) - set(files[k]))
-            if lacking:
-                problems.append(f"{len(lacking)} location(s) in {LOCATIONS_FILE} have no {k}/ file: ids "
-                                f"{_abbrev(lacking)}")
-        if problems:
-            raise FormatError(f"{root}: {LOCATIONS_FILE} disagrees with the folders: " + "; ".join(problems)
-                              + ". Re-record those stops or remove them from " + LOCATIONS_FILE)
+        files, stray = _scan_files(root)
+        _check_files(root, locations, files)
         leftovers: dict[int, list[Path]] = {}
         for k in KINDS:
             for i, p in files[k].items():
                 if i not in locations:
                     leftovers.setdefault(i, []).append(p)
         if leftovers:
-            log.warning("%s: files of %d id(s) not in %s (an interrupted stop; will be overwritten): ids %s",
-                        root, len(leftovers), LOCATIONS_FILE, _abbrev(sorted(leftovers)))
+            log.warning(
+                "%s: files of %d id(s) not in %s (an interrupted stop; will be overwritten): ids %s",
+                root,
+                len(leftovers),
+                LOCATIONS_FILE,
+                _abbrev(sorted(leftovers)),
+            )
         if stray:
             log.warning("%s: ignoring files that do not follow the layout: %s", root, _abbrev(stray))
         return cls(root, locations, leftovers)
@@ -208,8 +189,10 @@ class RadioMapFolder:
         """
         loc_id = _check_id(loc_id)
         if loc_id in self._locations:
-            raise FormatError(f"{self.root}: location {loc_id} is already in {LOCATIONS_FILE}; "
-                              "use a new id (RadioMapFolder.next_id())")
+            raise FormatError(
+                f"{self.root}: location {loc_id} is already in {LOCATIONS_FILE}; "
+                "use a new id (RadioMapFolder.next_id())"
+            )
         x, y = (float(v) for v in position_cm)
         srcs = {"ce": Path(ce_path), "else": Path(else_path), "info": Path(info_path)}
         for k, s in srcs.items():
@@ -240,6 +223,49 @@ class RadioMapFolder:
         atomic_write_json(self.root / LOCATIONS_FILE, data)
 
 
+def _scan_files(root: Path) -> tuple[dict[str, dict[int, Path]], list[str]]:
+    """The files of each kind's folder by location id, and those that do not follow the layout."""
+    files: dict[str, dict[int, Path]] = {}
+    stray: list[str] = []
+    for k in KINDS:
+        files[k] = {}
+        d = root / k
+        if not d.is_dir():
+            continue
+        for p in d.iterdir():
+            m = _NAME_RE[k].match(p.name)
+            if m is None:
+                stray.append(f"{k}/{p.name}")
+                continue
+            files[k][int(m.group(1))] = p
+    return files, stray
+
+
+def _check_files(
+    root: Path, locations: dict[int, tuple[float, float]], files: dict[str, dict[int, Path]]
+) -> None:
+    """Refuse a folder where a listed location lacks a file of some kind (naming every disagreement)."""
+    problems = []
+    missing_dirs = [k for k in KINDS if not (root / k).is_dir()]
+    if missing_dirs and locations:
+        problems.append(f"folders {missing_dirs} are missing")
+    for k in KINDS:
+        if k in missing_dirs:
+            continue
+        lacking = sorted(set(locations) - set(files[k]))
+        if lacking:
+            problems.append(
+                f"{len(lacking)} location(s) in {LOCATIONS_FILE} have no {k}/ file: ids {_abbrev(lacking)}"
+            )
+    if problems:
+        raise FormatError(
+            f"{root}: {LOCATIONS_FILE} disagrees with the folders: "
+            + "; ".join(problems)
+            + ". Re-record those stops or remove them from "
+            + LOCATIONS_FILE
+        )
+
+
 def _move(src: Path, dst: Path) -> None:
     """Move ``src`` onto ``dst`` (replacing a leftover), durable before returning."""
     try:
@@ -262,14 +288,33 @@ def _check_id(loc_id: Any) -> int:
     return i
 
 
+#: the largest |coordinate| of a location: 1 km, in the file's centimetres (a room is metres across)
+MAX_POSITION_CM = 1e5
+
+
 def _read_locations(path: Path) -> dict[int, tuple[float, float]]:
     if not path.exists():
-        raise FormatError(f"{path}: missing; a radio map folder needs {LOCATIONS_FILE} "
-                          '({"<id>": [x_cm, y_cm], ...})')
+        raise FormatError(
+            f'{path}: missing; a radio map folder needs {LOCATIONS_FILE} ({{"<id>": [x_cm, y_cm], ...}})'
+        )
+    from opencsi.core.door import read_text
+
+    dup: list[str] = []
+
+    def pairs(items: list[tuple[str, Any]]) -> dict[str, Any]:
+        seen: dict[str, Any] = {}
+        for k, v in items:
+            if k in seen:
+                dup.append(k)
+            seen[k] = v
+        return seen
+
     try:
-        raw = json.loads(path.read_text(encoding="utf-8"))
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise FormatError(f"{path}: not valid JSON ({exc})") from exc
+        raw = json.loads(read_text(path, LOCATIONS_FILE), object_pairs_hook=pairs)
+    except json.JSONDecodeError as exc:
+        raise FormatError(f"{path}: not valid JSON ({exc})") from None
+    if dup:
+        raise FormatError(f"{path}: location id(s) listed twice: {_abbrev(sorted(set(dup)))}")
     if not isinstance(raw, dict):
         raise FormatError(f'{path}: must be a JSON object {{"<id>": [x_cm, y_cm]}}, got {type(raw).__name__}')
     out: dict[int, tuple[float, float]] = {}
@@ -282,15 +327,32 @@ def _read_locations(path: Path) -> dict[int, tuple[float, float]]:
             if not isinstance(v, list | tuple) or len(v) != 2:
                 raise ValueError
             x, y = float(v[0]), float(v[1])
-            if not (x == x and y == y) or abs(x) == float("inf") or abs(y) == float("inf"):
+            if not (abs(x) <= MAX_POSITION_CM and abs(y) <= MAX_POSITION_CM):  # NaN, inf, absurd
                 raise ValueError
         except (ValueError, TypeError):
             bad.append(f"{k!r}: {v!r}")
             continue
         out[i] = (x, y)
     if bad:
-        raise FormatError(f"{path}: entries not of the form \"<id>\": [x_cm, y_cm] (finite): {_abbrev(bad)}")
+        raise FormatError(
+            f'{path}: entries not of the form "<id>": [x_cm, y_cm] (finite, within {MAX_POSITION_CM:g} cm): '
+            f"{_abbrev(bad)}"
+        )
+    _check_distinct_positions(path, out)
     return out
+
+
+def _check_distinct_positions(path: Path, locations: dict[int, tuple[float, float]]) -> None:
+    """Raise :class:`FormatError` when two ids name one position (a location recorded twice under two
+    ids would be split into train and test as two places)."""
+    at: dict[tuple[float, float], int] = {}
+    twins = []
+    for i, xy in sorted(locations.items()):
+        if xy in at:
+            twins.append(f"{at[xy]} and {i} at {list(xy)} cm")
+        at.setdefault(xy, i)
+    if twins:
+        raise FormatError(f"{path}: two location ids at one position: {_abbrev(twins)}; one id a place")
 
 
 def _abbrev(items: list[Any], n: int = 10) -> str:

@@ -21,6 +21,7 @@ import numpy as np
 
 #: a features file's rows: one container for the reader and the localization (it has ``locations()``)
 from opencsi.formats.features import Features as FeatureSet
+from opencsi.formats.features import read_features, write_features
 
 log = logging.getLogger(__name__)
 
@@ -36,6 +37,31 @@ def file_sha256(path: str | os.PathLike, chunk_bytes: int = 1 << 20) -> str:
     return h.hexdigest()
 
 
+#: how far apart two rows of one location may put it: 1 mm (the rows of a stop share its position)
+POSITION_SPREAD_M = 1e-3
+
+
+def _check_one_position_per_location(path: Path, location_id: np.ndarray, position_m: np.ndarray) -> None:
+    """Raise :class:`~opencsi.errors.FormatError` when the rows of a location disagree on its position
+    (a jump: a damaged or mislabelled file), naming the location and the two extremes."""
+    from opencsi.errors import FormatError
+
+    if location_id.size == 0:
+        return
+    order = np.argsort(location_id, kind="stable")
+    loc, pos = location_id[order], position_m[order]
+    starts = np.flatnonzero(np.r_[True, loc[1:] != loc[:-1]])
+    spread = np.maximum.reduceat(pos, starts, axis=0) - np.minimum.reduceat(pos, starts, axis=0)
+    bad = np.flatnonzero(spread.max(axis=1) > POSITION_SPREAD_M)
+    if bad.size:
+        i = int(bad[0])
+        rows = pos[starts[i] : (starts[i + 1] if i + 1 < starts.size else pos.shape[0])]
+        raise FormatError(
+            f"{path}: location {int(loc[starts[i]])} has rows at {rows.min(axis=0).tolist()} and "
+            f"{rows.max(axis=0).tolist()} m ({bad.size} such locations): one location, one position"
+        )
+
+
 def load_features(path: str | os.PathLike) -> FeatureSet:
     """Read a features file with :func:`opencsi.formats.features.read_features` (the features reader: it
     checks the datasets, shapes and the ``complete`` flag) and record its path and SHA-256.
@@ -43,11 +69,9 @@ def load_features(path: str | os.PathLike) -> FeatureSet:
     Raises:
         FormatError: missing file, missing dataset, wrong shape or an unfinished file.
     """
-
-    from opencsi.formats.features import read_features
-
     path = Path(path)
     f = read_features(path)
+    _check_one_position_per_location(path, np.asarray(f.location_id), np.asarray(f.position_m))
     return replace(
         f,
         features=np.ascontiguousarray(f.features, dtype=np.float32),
@@ -63,8 +87,6 @@ def load_features(path: str | os.PathLike) -> FeatureSet:
 
 def save_features(path: str | os.PathLike, fs: FeatureSet) -> Path:
     """Write a :class:`FeatureSet` with :func:`opencsi.formats.features.write_features`."""
-    from opencsi.formats.features import write_features
-
     return write_features(
         path,
         fs.features,
@@ -130,16 +152,6 @@ class TargetScaler:
         return np.asarray(t, dtype=np.float64) * self.scale_m + self.center_m
 
 
-def make_dataset(x: np.ndarray, y: np.ndarray | None = None):
-    """A :class:`torch.utils.data.TensorDataset`-like Dataset over prepared inputs.
-
-    Args:
-        x: float32 ``[N, C, P, ports]`` network inputs (already standardised).
-        y: float32 ``[N, 2]`` targets or ``None``.
-    """
-    return CSIDataset(x, y)
-
-
 class CSIDataset:
     """A map-style PyTorch Dataset over snapshots: item ``i`` is ``(x[i], y[i])`` as float32 tensors.
 
@@ -148,6 +160,7 @@ class CSIDataset:
     """
 
     def __init__(self, x: np.ndarray, y: np.ndarray | None = None) -> None:
+        # torch: only the tensor conversion needs it
         import torch
 
         self.x = torch.from_numpy(np.ascontiguousarray(x, dtype=np.float32))
@@ -162,10 +175,3 @@ class CSIDataset:
         if self.y is None:
             return self.x[i]
         return self.x[i], self.y[i]
-
-
-def features_from_file_dataset(
-    fs: FeatureSet, rows: np.ndarray, standardizer: Standardizer, scaler: TargetScaler
-) -> CSIDataset:
-    """The Dataset of the paper's CNN over the chosen snapshot rows of a feature set."""
-    return CSIDataset(standardizer(fs.features[rows]), scaler.forward(fs.position_m[rows]))

@@ -33,7 +33,9 @@ from typing import Any
 
 import numpy as np
 
+from opencsi.localization.baselines import GatedKNN, KNNLocalizer, LargeScaleRidge
 from opencsi.localization.data import Standardizer, TargetScaler
+from opencsi.localization.sanitise import invariant_features
 from opencsi.localization.seam import Snapshots
 
 log = logging.getLogger(__name__)
@@ -48,8 +50,6 @@ def _inputs(x: np.ndarray, kind: str) -> np.ndarray:
     if kind == "paper":
         return x
     if kind == "invariant":
-        from opencsi.localization.sanitise import invariant_features
-
         return invariant_features(x)
     raise ValueError(f"unknown input kind {kind!r}")
 
@@ -84,8 +84,6 @@ class KNN:
         self.k_candidates = tuple(int(k) for k in k_candidates)
 
     def fit(self, train: Snapshots, validation: Snapshots) -> KNN:
-        from opencsi.localization.baselines import KNNLocalizer
-
         self.knn_ = KNNLocalizer().fit(train.features, train.location_id, train.labels())
         best_k, best_err = self.k_candidates[0], float("inf")
         if len(validation):
@@ -108,8 +106,6 @@ class LargeScale:
     deterministic = True
 
     def fit(self, train: Snapshots, validation: Snapshots) -> LargeScale:
-        from opencsi.localization.baselines import LargeScaleRidge
-
         self.ridge_ = LargeScaleRidge().fit(train.features, train.labels(), train.lines())
         self.chosen_ = {"lam": self.ridge_.lam_, "cv_mse_m2": self.ridge_.cv_mse_}
         return self
@@ -126,8 +122,6 @@ class GatedKNNLocalizer:
         self.seed, self.blend = seed, blend
 
     def fit(self, train: Snapshots, validation: Snapshots) -> GatedKNNLocalizer:
-        from opencsi.localization.baselines import GatedKNN
-
         g = GatedKNN(seed=self.seed, blend=self.blend)
         self.gate_ = g.fit(train.features, train.location_id, train.labels(), train.lines())
         self.chosen_ = {
@@ -144,7 +138,8 @@ class GatedKNNLocalizer:
 
 
 class Network:
-    """A network trained with early stopping on the validation set (:func:`opencsi.localization.train.fit`).
+    """A network trained with early stopping on the validation set (:func:`opencsi.localization.train.
+    fit_group`, alone as a group of one).
 
     Args:
         seed: torch's seed for the weights and batches.
@@ -172,6 +167,7 @@ class Network:
         max_epochs: int | None = None,
         patience: int | None = None,
     ) -> None:
+        # torch: a network method loads it when it builds or trains
         from opencsi.localization.train import TrainConfig
 
         if arch not in ("paper-cnn", "mlp"):
@@ -190,49 +186,32 @@ class Network:
         return self.std_(_inputs(x, self.inputs))
 
     def fit(self, train: Snapshots, validation: Snapshots) -> Network:
-        import torch
-
-        from opencsi.localization.models import build_network
-        from opencsi.localization.train import fit
-
-        x_train = _inputs(train.features, self.inputs)
-        self.std_ = Standardizer.fit(x_train)
-        self.scaler_ = TargetScaler.fit(train.labels())
-        torch.manual_seed(self.seed)
-        self.in_channels_ = int(x_train.shape[1])
-        model = build_network(self.arch, self.in_channels_)
-        res = fit(
-            model,
-            self.std_(x_train),
-            self.scaler_.forward(train.labels()),
-            self._x(validation.features),
-            self.scaler_.forward(validation.labels()),
-            self.cfg,
-            self.seed,
-        )
-        self.model_ = res.model
-        self.history_ = res.history()
-        self.chosen_: dict[str, Any] = {"lr": self.cfg.lr, "weight_decay": self.cfg.weight_decay}
+        """Train alone: as a group of one (:func:`fit_networks`), so that a seed's network is the same
+        whether it trains alone or batched with other seeds (bit for bit on a CPU)."""
+        _fit_stacked([self], train, validation)
         return self
 
     def predict_network(self, features: Snapshots, seed: int | None = None) -> np.ndarray:
-        from opencsi.localization.train import predict
+        """Positions in metres; ``seed`` draws the random-input baseline's N(0, 1) inputs."""
+        # torch: a network method loads it when it builds or trains
+        from opencsi.localization.train import predict_group
 
         random = self.cfg.random_inputs and seed is not None
-        out = predict(
-            self.model_,
+        out = predict_group(
+            [self.model_],
             self._x(features.features),
             device=self.cfg.device,
-            random_inputs=random,
-            seed=seed or 0,
+            random_seeds=[seed or 0] if random else None,
+            precision=self.cfg.precision,
         )
-        return self.scaler_.inverse(out)
+        return self.scaler_.inverse(out[0])
 
     def predict(self, features: Snapshots) -> np.ndarray:
         return self.predict_network(features, seed=self.seed + 3)
 
     def checkpoint(self) -> tuple[Any, dict[str, Any]]:
         """The trained module and what :func:`load_model` needs to rebuild its input pipeline."""
+        # torch: a network method loads it when it builds or trains
         from opencsi.localization.train import config_dict
 
         return self.model_, {
@@ -309,8 +288,6 @@ class KnnCNN(PaperCNN):
     method_name = "knn-cnn"
 
     def fit(self, train: Snapshots, validation: Snapshots) -> KnnCNN:
-        from opencsi.localization.baselines import GatedKNN
-
         super().fit(train, validation)
         val_pred = self.predict_network(validation)
         val_mse = float(((val_pred - validation.labels()) ** 2).sum(1).mean())
@@ -330,6 +307,7 @@ def group_key(loc: Any) -> tuple | None:
     """What members of one batched training must share (:func:`fit_networks`), or ``None`` when ``loc``
     cannot join one: a :class:`Network` whose ``fit`` and ``predict`` are :class:`Network`'s own (a
     subclass that adds to them, such as :class:`KnnCNN`, trains alone)."""
+    # torch: a network method loads it when it builds or trains
     from opencsi.localization.models import MODEL_BUILDERS
 
     cls = type(loc)
@@ -355,12 +333,19 @@ def fit_networks(nets: list[Network], train: Snapshots, validation: Snapshots) -
     (:func:`opencsi.localization.train.fit_group`): the inputs are prepared and z-scored once for all
     of them, and each ends as its own :meth:`Network.fit` would leave it (weights, history, ``chosen_``).
     """
-    from opencsi.localization.models import build_network
-    from opencsi.localization.train import fit_group, seeded_networks
-
     keys = {group_key(n) for n in nets}
     if len(keys) != 1 or None in keys:
         raise ValueError("fit_networks: the networks must share their class, architecture, inputs and config")
+    return _fit_stacked(nets, train, validation)
+
+
+def _fit_stacked(nets: list[Network], train: Snapshots, validation: Snapshots) -> list[Network]:
+    """:func:`fit_networks` without the check that the networks may group (a lone network of a subclass
+    that adds to :meth:`Network.fit`, such as :class:`KnnCNN`, trains as a group of one too)."""
+    # torch: a network method loads it when it builds or trains
+    from opencsi.localization.models import build_network
+    from opencsi.localization.train import fit_group, seeded_networks
+
     first = nets[0]
     x_train = _inputs(train.features, first.inputs)
     std = Standardizer.fit(x_train)
@@ -391,6 +376,7 @@ def predict_networks(nets: list[Network], features: Snapshots) -> list[np.ndarra
     """Each network's :meth:`Network.predict` of ``features`` (positions in metres), computed for all of
     them as one batched program on inputs prepared once (they must share a :func:`group_key` and the input
     pipeline :func:`fit_networks` gave them)."""
+    # torch: a network method loads it when it builds or trains
     from opencsi.localization.train import predict_group
 
     first = nets[0]
@@ -398,7 +384,13 @@ def predict_networks(nets: list[Network], features: Snapshots) -> list[np.ndarra
         raise ValueError("predict_networks: the networks were not fitted together (fit_networks)")
     x = first._x(features.features)
     seeds = [n.seed + 3 for n in nets] if first.cfg.random_inputs else None
-    out = predict_group([n.model_ for n in nets], x, device=first.cfg.device, random_seeds=seeds)
+    out = predict_group(
+        [n.model_ for n in nets],
+        x,
+        device=first.cfg.device,
+        random_seeds=seeds,
+        precision=first.cfg.precision,
+    )
     return [first.scaler_.inverse(o) for o in out]
 
 
@@ -407,6 +399,7 @@ def load_model(path):
 
     Returns ``(model, predict_fn)`` where ``predict_fn(features [N, 2, 39, 4]) -> position_m [N, 2]``.
     """
+    # torch: a network method loads it when it builds or trains
     from opencsi.localization.models import build_network
     from opencsi.localization.train import load_checkpoint, predict
 

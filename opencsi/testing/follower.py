@@ -13,6 +13,10 @@ follower, the call and the value when
   the left turn left; one that turns away, or never turns (a constant ``(100, 100)``), fails;
 - it is not repeatable: after ``reset`` with the same calibration, the same readings must give the same
   targets (the twin's runs are seeded; a follower that keeps hidden randomness breaks that).
+
+It calls ``step`` at least :data:`LONG_CALLS` times after one ``reset`` (the readings over and over, 10 s
+of a 10 ms loop), so a fault that comes after a thousand calls passes it; one that comes later still
+(a line runs tens of thousands of steps) is the workbench's guard's to catch.
 """
 
 from __future__ import annotations
@@ -21,12 +25,16 @@ from typing import Any
 
 from opencsi.acquisition.follower import Calibration
 from opencsi.acquisition.guard import check_targets
-from opencsi.core.rig import GroundReading
-from opencsi.testing import ContractError
+from opencsi.config import Config
+from opencsi.parts.robot import GroundReading
+from opencsi.registry import build_follower, make
+from opencsi.testing import ContractError, door
 
 #: a calibration like the twin's start-up one (white and black per sensor, docs/reference.md §2 levels)
 CALIBRATION = Calibration(white=(760.0, 830.0), black=(80.0, 95.0), centred=(0.6, 0.6))
 PERIOD_S = 0.01
+#: the least ``step`` calls after one reset (:func:`check_follower`'s long run)
+LONG_CALLS = 1000
 
 
 def _readings(cal: Calibration) -> list[tuple[str, int, int]]:
@@ -75,32 +83,24 @@ def _run(
     return out
 
 
-def _as_follower(follower: Any) -> Any:
-    """A built follower: a spec (``"pid"``, ``"file.py:Name"``) is built as ``[follower] kind`` builds it
-    (on the default config), a class with no parameters; an instance is taken as it is."""
+def _build(follower: str | type) -> Any:
+    """A follower from a spec (built as ``[follower] kind`` builds it, on the default config) or a class
+    (built with its defaults)."""
     if isinstance(follower, str):
-        from opencsi.config import Config
-        from opencsi.registry import build_follower
-
         return build_follower(Config(), kind=follower)
-    return follower() if isinstance(follower, type) else follower
+    return make("follower", follower, where="check_follower")
 
 
 def check_follower(follower: Any, calibration: Calibration | None = None, repeat: int = 10) -> None:
     """Check a follower (a spec, a class or a built one) against its kind's contract (see the module);
     returns ``None`` or raises :class:`ContractError`. ``repeat``: steps per reading (the sensors update
     every 10th host step)."""
-    follower = _as_follower(follower)
-    for method in ("reset", "step"):
-        if not callable(getattr(follower, method, None)):
-            raise ContractError(
-                f"{_name(follower)} has no {method}(); a follower has reset(calibration) and "
-                "step(reading) -> (left, right)"
-            )
+    follower = door.build("follower", "check_follower", follower, _build)
     cal = calibration or CALIBRATION
     seq = _readings(cal)
     first = _run(follower, cal, seq, repeat)
     again = _run(follower, cal, seq, repeat)
+    _run(follower, cal, seq * -(-LONG_CALLS // (len(seq) * repeat)), repeat)  # the long run: answers checked
     if first != again:
         k = next(i for i, (a, b) in enumerate(zip(first, again, strict=True)) if a != b)
         raise ContractError(

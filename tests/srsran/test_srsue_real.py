@@ -18,9 +18,9 @@ import pytest
 
 from opencsi.config import Config, RadioConfig, dumps_toml, load_config
 from opencsi.core.paths import asset
-from opencsi.core.rig import WallClock
 from opencsi.formats.srsfiles import assemble_csi, parse_ce, parse_info
 from opencsi.hardware.srsue import SrsueRadio
+from opencsi.parts.clock import WallClock
 from tests.srsran.conftest import ZMQ_PRB, checkout_env, zmq_ue_command
 
 pytestmark = pytest.mark.srsran

@@ -7,11 +7,12 @@ import time
 import pytest
 
 from opencsi.config import Config, RobotConfig
-from opencsi.core.rig import Rig, WallClock
 from opencsi.errors import ConfigError, RobotError, RobotTimeout
 from opencsi.hardware.aseba import Msg
 from opencsi.hardware.aseba_peer import AsebaPeer
 from opencsi.hardware.thymio import ThymioRobot, lease_program, parse_robot_url
+from opencsi.parts.clock import WallClock
+from opencsi.parts.rig import Rig
 from tests.contract.robot_contract import RobotContract
 
 
@@ -56,7 +57,7 @@ def test_the_url_carries_driver_options_and_rejects_unknown_ones() -> None:
 
 
 def test_the_registry_builds_a_thymio_rig_from_a_hardware_config(peer) -> None:
-    from opencsi.core.rig import BuildContext
+    from opencsi.parts.clock import BuildContext
     from opencsi.registry import load, robot_spec
 
     config = Config(backend="hardware", robot=RobotConfig(url=peer.url))
@@ -83,15 +84,21 @@ def test_the_lease_program_is_loaded_and_renewed_while_the_host_talks(rig, peer)
     lease_at = sum(size for _, size in peer.layout.values())
     for _ in range(4):
         rig.robot.ground()
-        time.sleep(0.1)
-    assert peer.memory[lease_at] == round(0.8 * 100)  # watchdog_s x the 100 Hz motor event
+    # watchdog_s x the 100 Hz motor event
+    assert wait_for(lambda: peer.memory[lease_at] == round(0.8 * 100)), peer.memory[lease_at]
 
 
 def test_the_lease_program_follows_the_node_description() -> None:
     from opencsi.hardware.aseba import NodeDescription, Variable
 
-    names = [("a", 3), ("prox.ground.delta", 2), ("motor.left.target", 1), ("motor.right.target", 1),
-             ("motor.left.speed", 1), ("motor.right.speed", 1)]
+    names = [
+        ("a", 3),
+        ("prox.ground.delta", 2),
+        ("motor.left.target", 1),
+        ("motor.right.target", 1),
+        ("motor.left.speed", 1),
+        ("motor.right.speed", 1),
+    ]
     offset, variables = 0, {}
     for name, size in names:
         variables[name] = Variable(name, offset, size)

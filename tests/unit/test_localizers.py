@@ -8,7 +8,6 @@ import textwrap
 import numpy as np
 import pytest
 
-from opencsi.core.plugins import PluginError
 from opencsi.experiments import ALL_METHODS, LITERATURE_METHODS
 from opencsi.localization.seam import (
     LocalizerError,
@@ -17,6 +16,7 @@ from opencsi.localization.seam import (
     parse_param,
     run_localizer,
 )
+from opencsi.parts.plugins import PluginError
 from opencsi.registry import make_localizer
 from opencsi.testing import ContractError, check_localizer
 
@@ -27,10 +27,10 @@ def test_every_built_in_method_passes_the_localizer_contract(name):
     assert np.isfinite(got["median_error_m"])
 
 
-def test_the_method_lists_come_from_the_registry():
-    from opencsi.registry import LOCALIZERS
+def test_the_method_lists_come_from_the_localizer_declaration():
+    from opencsi.parts.kinds import TABLES
 
-    assert ALL_METHODS == tuple(LOCALIZERS.builtins)
+    assert ALL_METHODS == tuple(TABLES["localizer"].builtins)
     assert set(LITERATURE_METHODS) <= set(ALL_METHODS)
     assert {"paper-cnn", "knn", "gated-knn", "knn-cnn", "inv-cnn"} <= set(ALL_METHODS)
 
