@@ -61,3 +61,41 @@ def zmq_cell(srsran_build, tmp_path_factory):
     cell = ZmqCell(srsran_build, tmp_path_factory.mktemp("enb"), n_prb=ZMQ_PRB).start()
     yield cell
     cell.stop()
+
+
+@pytest.fixture(scope="session")
+def fftw_wisdom(srsran_build, tmp_path_factory):
+    """srsRAN's FFTW plans saved once (``~/.srsran_fftwisdom``), so that srsue reaches its first estimate in
+    seconds. srsRAN plans with FFTW_MEASURE (20-80 s on a busy machine) and saves the plans only on a clean
+    exit, which srsue over ZeroMQ never makes; on the file radio it exits cleanly (docs/real-rig.md)."""
+    import signal
+    import subprocess
+    import time
+    from pathlib import Path
+
+    wisdom = Path.home() / ".srsran_fftwisdom"
+    if wisdom.is_file() and wisdom.stat().st_size > 20_000:
+        return wisdom
+    d = tmp_path_factory.mktemp("wisdom")
+    (d / "zeros.bin").write_bytes(bytes(16_000_000))
+    ue_conf = srsran_build.root / "src" / "srsue" / "ue.conf.example"
+    cmd = [
+        str(srsran_build.binary("srsue")),
+        str(ue_conf),
+        "--rf.device_name=file",
+        "--rf.device_args=rx_file=zeros.bin,tx_file=/dev/null,base_srate=1.92e6",
+        "--log.filename=ue.log",
+        "--phy.nof_phy_threads=1",
+    ]
+    with open(d / "out.log", "wb") as log:
+        p = subprocess.Popen(cmd, cwd=d, stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
+        deadline = time.monotonic() + 180
+        while time.monotonic() < deadline and b"Attaching UE" not in (d / "out.log").read_bytes():
+            time.sleep(0.2)
+        p.send_signal(signal.SIGINT)
+        try:
+            p.wait(timeout=15)
+        except subprocess.TimeoutExpired:
+            p.kill()
+            p.wait()
+    return wisdom

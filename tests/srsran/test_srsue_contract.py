@@ -96,7 +96,7 @@ def ue(request, tmp_path_factory) -> tuple[str, UeRun]:
         conf.write_text("[rf]\ndevice_name = uhd\n[twin]\nfaults = false\nattach_s = 0.2\n")
         cmd = [sys.executable, "-m", "opencsi.twin.srsue", str(conf)]
     else:
-        request.getfixturevalue("srsran_build")
+        request.getfixturevalue("fftw_wisdom")
         cmd = zmq_ue_command()
     return request.param, run_ue(cmd, tmp_path / "work")
 

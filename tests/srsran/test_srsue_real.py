@@ -23,7 +23,7 @@ from opencsi.hardware.srsue import SrsueRadio
 from opencsi.parts.clock import WallClock
 from tests.srsran.conftest import ZMQ_PRB, checkout_env, zmq_ue_command
 
-pytestmark = pytest.mark.srsran
+pytestmark = [pytest.mark.srsran, pytest.mark.usefixtures("fftw_wisdom")]
 
 
 def radio_config(**kw) -> RadioConfig:
