@@ -27,14 +27,15 @@ import pytest
 
 from opencsi.formats.srsfiles import assemble_csi, parse_ce, parse_else, parse_info
 from opencsi.hardware.srsue import CeProgress
-from tests.srsran.conftest import checkout_env
+from tests.srsran.conftest import checkout_env, zmq_ue_command
 
 pytestmark = pytest.mark.srsran
 
 #: subframes a case waits for before SIGINT
 N_SUBFRAMES = 300
-#: the driver's default grace after SIGINT ([radio] stop_grace_s)
-GRACE_S = 5.0
+#: the grace after SIGINT the driver is given here ([radio] stop_grace_s): srsue's forced exit after 5 s
+#: and the rehearsal's srsenb stop after it
+GRACE_S = 10.0
 FOUND = re.compile(r"Found Cell:\s+Mode=FDD, PCI=(\d+), PRB=(\d+), Ports=(\d+)")
 
 
@@ -50,7 +51,7 @@ class UeRun:
     stop_s: float
 
 
-def run_ue(cmd: list[str], work: Path, timeout_s: float = 60.0) -> UeRun:
+def run_ue(cmd: list[str], work: Path, timeout_s: float = 120.0) -> UeRun:
     """Start ``cmd`` in ``work`` as the driver does; SIGINT once ``ce.txt`` holds N_SUBFRAMES subframes."""
     work.mkdir(parents=True, exist_ok=True)
     log = open(work / "srsue.log", "wb")  # noqa: SIM115 - closed below
@@ -95,8 +96,8 @@ def ue(request, tmp_path_factory) -> tuple[str, UeRun]:
         conf.write_text("[rf]\ndevice_name = uhd\n[twin]\nfaults = false\nattach_s = 0.2\n")
         cmd = [sys.executable, "-m", "opencsi.twin.srsue", str(conf)]
     else:
-        cell = request.getfixturevalue("zmq_cell")
-        cmd = [a.replace("{ue_conf}", str(cell.ue_conf)) for a in cell.ue_command()]
+        request.getfixturevalue("fftw_wisdom")
+        cmd = zmq_ue_command()
     return request.param, run_ue(cmd, tmp_path / "work")
 
 
@@ -115,8 +116,8 @@ def test_output_parses_whole_with_4_nprb_subcarriers_and_zeros_for_absent_ports(
     ce = parse_ce(run.work / "ce.txt")
     el = parse_else(run.work / "else.txt")
     info = parse_info(run.work / "info.txt")
-    for rep in (ce.report, el.report, info.report):
-        assert not rep.gaps.size and rep.trailing_bytes == 0, f"{name}: {rep}"
+    for rep in (ce.report, el.report, info.report):  # a cut last record only (the SIGINT case)
+        assert len(rep.gaps) <= 1 and rep.trailing_bytes < 44, f"{name}: {rep.summary()}"
     prb, ports = int(info.values[0, 1]), int(info.values[0, 2])
     m = assemble_csi(ce)
     assert m.report.n_subcarriers == 4 * prb, f"{name}: {m.report.n_subcarriers} subcarriers for {prb} PRB"
@@ -124,15 +125,40 @@ def test_output_parses_whole_with_4_nprb_subcarriers_and_zeros_for_absent_ports(
     csi = m.csi()
     assert (np.abs(csi[:, :ports]) > 0).all(), f"{name}: a port the cell sends reads zero"
     assert (csi[:, ports:] == 0).all(), f"{name}: ports {ports}..3 the cell lacks are not zero"
-    assert set(el.tti) == set(info.tti) == set(m.tti), f"{name}: the three files' TTIs differ"
+    # the same subframes in the three files, but for each file's unwritten last stdio buffer (4 KiB: 1.5
+    # subframes of ce.txt at 15 PRB, 48 of else.txt, 204 of info.txt) when srsue is killed
+    sets = [set(el.tti.tolist()), set(info.tti.tolist()), set(m.tti.tolist())]
+    common = set.intersection(*sets)
+    assert all(len(x - common) <= 4096 // 20 + 1 for x in sets), f"{name}: the three files' TTIs differ"
+    if run.returncode == 0:
+        assert sets[0] == sets[1] == sets[2], f"{name}: the three files' TTIs differ"
 
 
-def test_sigint_stops_it_within_the_grace_on_record_boundaries(ue) -> None:
+def test_sigint_stops_it_within_the_grace_losing_at_most_the_last_stdio_buffer(ue) -> None:
+    """SIGINT stops both within the driver's grace. The stand-in exits 0 with its files on record
+    boundaries. The real srsue over ZeroMQ cannot shut its radio down (srsenb, paced by the UE's
+    transmitter, stops sending; the receiver blocks), so srsRAN's handler kills it after 5 s
+    (lib/src/support/signal_handler.cc: "Couldn't stop after 5s. Forcing exit."), and what the patch had
+    not yet written from each file's stdio buffer (under 4 KiB) is lost: each file ends on a 4 KiB block,
+    its last record possibly cut. Nothing before that is lost."""
     name, run = ue
-    assert run.returncode == 0, f"{name} exited {run.returncode} on SIGINT:\n{run.stdout[-600:]}"
-    assert run.stop_s < GRACE_S
+    assert run.stop_s < GRACE_S, f"{name} took {run.stop_s:.1f} s to stop"
     sizes = {n: (run.work / n).stat().st_size for n in ("ce.txt", "else.txt", "info.txt")}
-    assert sizes["ce.txt"] % 44 == 0 and sizes["else.txt"] % 84 == 0 and sizes["info.txt"] % 20 == 0, sizes
+    if run.returncode == 0:  # a clean exit
+        assert sizes["ce.txt"] % 44 == 0 and sizes["else.txt"] % 84 == 0 and sizes["info.txt"] % 20 == 0, (
+            sizes
+        )
+        return
+    assert name == "srsue" and run.returncode == 137 and "Forcing exit" in run.stdout, (
+        f"{name} exited {run.returncode}:\n{run.stdout[-600:]}"
+    )
+    for n, rec in (("ce.txt", parse_ce), ("else.txt", parse_else), ("info.txt", parse_info)):
+        r = rec(run.work / n).report
+        tail = r.trailing_bytes + sum(int(length) for off, length in r.gaps if off + length >= sizes[n] - 3)
+        assert tail == sum(int(length) for _, length in r.gaps) + r.trailing_bytes, (
+            f"{n}: a gap before the end"
+        )
+        assert tail < 4096, f"{n}: {tail} bytes lost at the end"
 
 
 def test_ce_txt_grows_while_it_runs_near_real_time(ue) -> None:
