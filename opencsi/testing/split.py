@@ -13,6 +13,7 @@ from typing import Any
 
 import numpy as np
 
+from opencsi.experiments.isolation import SplitPluginError, check_splits
 from opencsi.parts.split import Split
 from opencsi.registry import make, make_split
 from opencsi.testing import ContractError, door
@@ -87,26 +88,13 @@ def check_split(split: Any, *, scale: str = "smoke") -> dict[str, Any]:
 
 
 def _check_splits(protocol: Any, label: str, what: str, locs: Any, got: list[Split]) -> None:
-    """Unique names; the map's own ids; non-empty train and test; a positive lr; a stable hash."""
-    names = [s.name for s in got]
-    if len(set(names)) != len(names):
-        raise ContractError(f"check_split({label}): on {what} two splits share a name: {names}")
+    """What the run checks at the seam (:func:`opencsi.experiments.isolation.check_splits`: the map's own
+    ids, non-empty train and test, unique names, a positive lr), and a hash stable in a JSON round trip."""
+    try:
+        check_splits(f"check_split({label}) on {what}", [(s, protocol.lr(s)) for s in got], locs)
+    except SplitPluginError as exc:
+        raise ContractError(str(exc)) from None
     for s in got:
-        for part in ("train", "val", "test"):
-            stray = np.setdiff1d(getattr(s, part), locs.ids)
-            if stray.size:
-                raise ContractError(
-                    f"check_split({label}): split {s.name} on {what}: {part} holds "
-                    f"{stray.size} ids that are not locations of the map, e.g. {stray[0]}"
-                )
-        if not (s.train.size and s.test.size):
-            raise ContractError(
-                f"check_split({label}): split {s.name} on {what} has an empty "
-                f"{'train' if not s.train.size else 'test'} set"
-            )
-        lr = protocol.lr(s)
-        if not (isinstance(lr, float | int) and np.isfinite(lr) and lr > 0):
-            raise ContractError(f"check_split({label}): lr({s.name}) = {lr!r}, not a positive number")
         if Split.from_json(s.to_json()).hash != s.hash:
             raise ContractError(f"check_split({label}): split {s.name}'s hash changes in a JSON round trip")
 
