@@ -15,5 +15,3 @@ EXPERIMENTS = tuple(_TABLES["split"].builtins)
 ALL_METHODS = tuple(_TABLES["localizer"].builtins)
 #: the literature's methods (:mod:`opencsi.localization.literature`)
 LITERATURE_METHODS = ("horus", "confi", "deepfi", "wknn", "gp")
-#: the project's own methods and the paper's
-PROJECT_METHODS = tuple(m for m in ALL_METHODS if m not in LITERATURE_METHODS)
