@@ -84,44 +84,57 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--compare-out", default=None, help="with compare: also write the table to this file")
 
 
-def run(args: argparse.Namespace) -> int:
+def _compare(args: argparse.Namespace) -> int:
+    """``benchmark compare A B``: print (and with --compare-out write) the two leaderboards' table."""
+    if args.compare[0] != "compare" or len(args.compare) != 3:
+        raise ConfigError(f"expected `benchmark compare A B`, got {' '.join(args.compare)!r}")
+    # the library loads when the command runs: the parser imports every command module
+    from opencsi.experiments.leaderboard import compare, load_leaderboard
+    from opencsi.experiments.tables import read_errors
 
-    if args.compare:
-        if args.compare[0] != "compare" or len(args.compare) != 3:
-            raise ConfigError(f"expected `benchmark compare A B`, got {' '.join(args.compare)!r}")
-        # the library loads when the command runs: the parser imports every command module
-        from opencsi.experiments.leaderboard import compare, load_leaderboard
-        from opencsi.experiments.tables import read_errors
+    a, b = args.compare[1:]
 
-        a, b = args.compare[1:]
+    def errors_beside(board_path: str):
+        p = Path(board_path).parent / "errors.csv"
+        return read_errors(p) if p.exists() else None
 
-        def errors_beside(board_path: str):
-            p = Path(board_path).parent / "errors.csv"
-            return read_errors(p) if p.exists() else None
+    text = compare(load_leaderboard(a), load_leaderboard(b), a, b, errors_beside(a), errors_beside(b))
+    print(text)
+    if args.compare_out:
+        from opencsi.core.atomic import atomic_write_text
 
-        text = compare(load_leaderboard(a), load_leaderboard(b), a, b, errors_beside(a), errors_beside(b))
-        print(text)
-        if args.compare_out:
-            from opencsi.core.atomic import atomic_write_text
+        atomic_write_text(args.compare_out, text)
+    return 0
 
-            atomic_write_text(args.compare_out, text)
-        return 0
-    if not args.out:
-        raise ConfigError("--out DIR is required")
+
+def _choices(args: argparse.Namespace) -> list:
+    """The methods the benchmark runs: those named on the command line, else the default choice."""
     # the library loads when the command runs: the parser imports every command module
     from opencsi.experiments import ALL_METHODS
-    from opencsi.experiments.benchmark import parse_map, run_benchmark
-    from opencsi.experiments.leaderboard import write_markdown
 
-    maps = dict(parse_map(m) for m in args.maps)
-    if len(maps) != len(args.maps):
-        raise ConfigError("--map: two maps have the same name")
     choices = method_choices(args, ALL_METHODS)
     if choices is None:
         # the library loads when the command runs: the parser imports every command module
         from opencsi.localization.seam import choose_methods
 
         choices = choose_methods(list(ALL_METHODS))
+    return choices
+
+
+def run(args: argparse.Namespace) -> int:
+    """Compare two leaderboards, or run the benchmark into --out and print its leaderboard."""
+    if args.compare:
+        return _compare(args)
+    if not args.out:
+        raise ConfigError("--out DIR is required")
+    # the library loads when the command runs: the parser imports every command module
+    from opencsi.experiments.benchmark import parse_map, run_benchmark
+    from opencsi.experiments.leaderboard import write_markdown
+
+    maps = dict(parse_map(m) for m in args.maps)
+    if len(maps) != len(args.maps):
+        raise ConfigError("--map: two maps have the same name")
+    choices = _choices(args)
     spl = args.snapshots_per_location
     board = run_benchmark(
         maps,
