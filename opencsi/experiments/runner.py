@@ -32,7 +32,7 @@ from __future__ import annotations
 import logging
 import os
 import time
-from dataclasses import asdict, dataclass, replace
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -214,24 +214,55 @@ def run_experiment(
     seeds of a (split, method) as one batched program (:func:`opencsi.experiments.tasks.sweep_tasks`),
     each with the result file it would have alone; ``False`` trains every task alone.
     """
-    from opencsi import code_version
-    from opencsi.experiments.report import summarize_experiment, write_markdown
-    from opencsi.experiments.tasks import pin_groups, sweep_tasks, task_id, tasks_to_run
-    from opencsi.localization.data import load_features
-    from opencsi.localization.seam import (
-        LocalizerError,
-        MethodChoice,
-        check_method,
-        is_deterministic,
-        parse_method,
-    )
-    from opencsi.localization.train import TrainConfig, robust_config
-
     sc = SCALES[scale]
     protocol = split_protocol(experiment)
-    split_text = experiment if isinstance(experiment, str) else None
-    experiment = protocol.label
-    texts = list(methods or sc.methods)
+    choices = _choose_methods(methods or sc.methods, method_params)
+    run = _Run(
+        experiment=protocol.label,
+        scale=scale,
+        sc=sc,
+        features=features,
+        out=Path(out_dir),
+        methods=tuple(c.name for c in choices),
+        n_seeds=seeds_for(protocol, sc, seeds),
+        spl=sc.snapshots_per_location if snapshots_per_location == -1 else snapshots_per_location,
+        executor=executor,
+        device=device,
+        precision=precision,
+        batch_seeds=batch_seeds,
+    )
+    fs = _plan(run, protocol, experiment if isinstance(experiment, str) else None, budget_s)
+    base = _train_base(run, weight_decay, max_epochs)
+    _build_tasks(run, choices, fs.sha256, base, lr, budget_s, checkpoints)
+    del fs
+    return _execute(run, resume, workers, address, plots)
+
+
+@dataclass
+class _Run:
+    """The shared state of one :func:`run_experiment` call: what it runs, where, and the tasks it planned."""
+
+    experiment: str
+    scale: str
+    sc: Scale
+    features: str | os.PathLike
+    out: Path
+    methods: tuple[str, ...]
+    n_seeds: int
+    spl: int | None
+    executor: str
+    device: str
+    precision: str
+    batch_seeds: bool
+    planned: list[PlannedSplit] = field(default_factory=list)
+    tasks: list[dict[str, Any]] = field(default_factory=list)
+
+
+def _choose_methods(methods: tuple[str, ...], method_params: dict[str, dict[str, Any]] | None) -> list[Any]:
+    """The run's methods as checked :class:`~opencsi.localization.seam.MethodChoice` (centroid added)."""
+    from opencsi.localization.seam import MethodChoice, check_method, parse_method
+
+    texts = list(methods)
     if not any(parse_method(t)[0] == "centroid" for t in texts):
         texts.insert(0, "centroid")  # the reference of every "did it learn" verdict (one cheap task a split)
     choices = []
@@ -239,41 +270,66 @@ def run_experiment(
         name, spec = parse_method(text)
         choices.append(MethodChoice(name, spec, dict((method_params or {}).get(name, {}))))
         check_method(choices[-1])
-    methods = tuple(c.name for c in choices)
-    n_seeds = seeds_for(protocol, sc, seeds)
-    spl = sc.snapshots_per_location if snapshots_per_location == -1 else snapshots_per_location
-    out = Path(out_dir)
+    return choices
+
+
+def _plan(run: _Run, protocol: S.SplitProtocol, split_text: str | None, budget_s: float | None) -> Any:
+    """Make the output folders, load the features and plan the splits into ``run``; returns the features."""
+    from opencsi.localization.data import load_features
+
     for sub in ("splits", "results"):
-        (out / sub).mkdir(parents=True, exist_ok=True)
-    fs = load_features(features)
+        (run.out / sub).mkdir(parents=True, exist_ok=True)
+    fs = load_features(run.features)
     locs = fs.locations()
-    planned = plan_splits(protocol, locs, sc, sha=fs.sha256, spec=split_text, budget_s=budget_s)
-    if not planned:
+    run.planned = plan_splits(protocol, locs, run.sc, sha=fs.sha256, spec=split_text, budget_s=budget_s)
+    if not run.planned:
         from opencsi.errors import OpenCSIError
 
         raise OpenCSIError(
-            f"experiment {experiment}: no split fits this map ({len(locs)} locations, "
+            f"experiment {run.experiment}: no split fits this map ({len(locs)} locations, "
             f"{int(locs.line.max()) + 1} lines); see the warnings above"
         )
+    return fs
+
+
+def _train_base(run: _Run, weight_decay: float | None, max_epochs: int | None) -> Any:
+    """The training config every task starts from: the scale's mode, the paper's weight decay unless given."""
+    from opencsi.localization.train import TrainConfig, robust_config
+
     train_kw = {
         "weight_decay": WEIGHT_DECAY if weight_decay is None else weight_decay,
-        "max_epochs": max_epochs or sc.max_epochs,
-        "patience": sc.patience,
-        "device": device,
-        "precision": precision,
+        "max_epochs": max_epochs or run.sc.max_epochs,
+        "patience": run.sc.patience,
+        "device": run.device,
+        "precision": run.precision,
     }
-    base = robust_config(**train_kw) if sc.train_mode == "robust" else TrainConfig(**train_kw)
-    tasks = []
-    for ps in planned:
+    return robust_config(**train_kw) if run.sc.train_mode == "robust" else TrainConfig(**train_kw)
+
+
+def _build_tasks(
+    run: _Run,
+    choices: list[Any],
+    features_sha256: str,
+    base: Any,
+    lr: float | None,
+    budget_s: float | None,
+    checkpoints: bool,
+) -> None:
+    """Save every planned split and append one task per (split, method, seed) to ``run.tasks``."""
+    from opencsi.experiments.tasks import task_id
+    from opencsi.localization.seam import is_deterministic
+
+    out = run.out
+    for ps in run.planned:
         path = ps.split.save(out / "splits")
         for choice in choices:
             m = choice.name
-            for seed in range(1 if is_deterministic(choice.spec) else n_seeds):
+            for seed in range(1 if is_deterministic(choice.spec) else run.n_seeds):
                 cfg = replace(base, lr=ps.lr if lr is None else lr)
                 t = {
-                    "experiment": experiment,
-                    "features": str(Path(features).resolve()),
-                    "features_sha256": fs.sha256,
+                    "experiment": run.experiment,
+                    "features": str(Path(run.features).resolve()),
+                    "features_sha256": features_sha256,
                     "split_path": str(path.resolve()),
                     "split_name": ps.split.name,
                     "split_hash": ps.split.hash,
@@ -283,27 +339,46 @@ def run_experiment(
                     "budget_s": budget_s,
                     "seed": seed,
                     "train": asdict(cfg),
-                    "snapshots_per_location": spl,
+                    "snapshots_per_location": run.spl,
                     "checkpoint_dir": str((out / "checkpoints").resolve()) if checkpoints else None,
                 }
                 t["task_id"] = task_id(t)
-                tasks.append(t)
-    del fs
-    if batch_seeds:
-        pin_groups(tasks)  # on a GPU a task's id names the group it trains in
-    saved = load_saved(tasks, lambda t: out / "results" / f"{t['task_id']}.json", resume=resume)
-    todo = tasks_to_run(tasks, {r["task_id"] for r in saved.results})  # a pinned group retrains whole
+                run.tasks.append(t)
+
+
+def _execute(
+    run: _Run, resume: bool, workers: int | None, address: str | None, plots: bool
+) -> dict[str, Any]:
+    """Pin the seed groups, take the saved results, run the rest, write the outputs; returns the summary."""
+    from opencsi.experiments.tasks import pin_groups, tasks_to_run
+
+    if run.batch_seeds:
+        pin_groups(run.tasks)  # on a GPU a task's id names the group it trains in
+    saved = load_saved(run.tasks, lambda t: run.out / "results" / f"{t['task_id']}.json", resume=resume)
+    todo = tasks_to_run(run.tasks, {r["task_id"] for r in saved.results})  # a pinned group retrains whole
     rerun = {t["task_id"] for t in todo}
     results: list[dict[str, Any]] = [r for r in saved.results if r["task_id"] not in rerun]
     log.info(
         "%s: %d splits, %d tasks (%d already done), executor %s",
-        experiment,
-        len(planned),
-        len(tasks),
-        len(tasks) - len(todo),
-        executor,
+        run.experiment,
+        len(run.planned),
+        len(run.tasks),
+        len(run.tasks) - len(todo),
+        run.executor,
     )
     t0 = time.perf_counter()
+    results += _sweep(run, todo, workers, address)
+    return _write_outputs(run, results, t0, plots)
+
+
+def _sweep(
+    run: _Run, todo: list[dict[str, Any]], workers: int | None, address: str | None
+) -> list[dict[str, Any]]:
+    """Run the tasks to do, saving each result as it comes; raise naming the failures, if any."""
+    from opencsi.experiments.tasks import sweep_tasks
+    from opencsi.localization.seam import LocalizerError
+
+    out = run.out
 
     def save(task: dict[str, Any], res: dict[str, Any]) -> None:
         if "error" in res:
@@ -314,8 +389,8 @@ def run_experiment(
 
     done = sweep_tasks(
         todo,
-        batch_seeds=batch_seeds,
-        executor=executor,
+        batch_seeds=run.batch_seeds,
+        executor=run.executor,
         workers=workers,
         address=address,
         on_result=save,
@@ -327,25 +402,33 @@ def run_experiment(
             f"{len(failed)} of {len(done)} tasks failed ({', '.join(names)}); no result written for "
             f"them, the others are in {out / 'results'}. First: {failed[0]['error']}"
         )
-    results += done
-    summary = summarize_experiment(results, experiment)
+    return done
+
+
+def _write_outputs(run: _Run, results: list[dict[str, Any]], t0: float, plots: bool) -> dict[str, Any]:
+    """Summarise the results and write ``summary.json``, ``summary.md``, ``errors.csv`` and the plots."""
+    from opencsi import code_version
+    from opencsi.experiments.report import summarize_experiment, write_markdown
+
+    out, features = run.out, run.features
+    summary = summarize_experiment(results, run.experiment)
     summary["run"] = {
-        "experiment": experiment,
-        "scale": scale,
-        "methods": list(methods),
-        "seeds": n_seeds,
-        "snapshots_per_location": spl,
-        "executor": executor,
-        "device": device,
-        "precision": precision,
-        "batch_seeds": batch_seeds,
+        "experiment": run.experiment,
+        "scale": run.scale,
+        "methods": list(run.methods),
+        "seeds": run.n_seeds,
+        "snapshots_per_location": run.spl,
+        "executor": run.executor,
+        "device": run.device,
+        "precision": run.precision,
+        "batch_seeds": run.batch_seeds,
         "features": str(features),
         "features_sha256": results[0]["features_sha256"],
         "code_version": code_version(),
         "wall_s": time.perf_counter() - t0,
-        "tasks": len(tasks),
-        "task_ids": [t["task_id"] for t in tasks],
-        "splits": {p.split.name: p.split.hash for p in planned},
+        "tasks": len(run.tasks),
+        "task_ids": [t["task_id"] for t in run.tasks],
+        "splits": {p.split.name: p.split.hash for p in run.planned},
     }
     for w in summary.get("warnings", []):
         log.warning("%s", w)
