@@ -6,6 +6,7 @@ Built from what ``opencsi follow`` wrote: the task results (metrics) and the tra
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from pathlib import Path
 from typing import Any
@@ -64,12 +65,37 @@ def figures(
     """The report's figures as PNGs under ``out/figures``. ``floors``: floor name -> its FloorConfig."""
     plt = _plt()
     panels = _panels(results)
-    files = _traj_files(results)
     labels = list(dict.fromkeys(r["label"] for r in results))
-    colours = {lab: f"C{i % 10}" for i, lab in enumerate(labels)}
-    figs = []
-    rows, cols = _grid(len(panels))
-    # 1. trajectories over the tape
+    fig_set = _FigureSet(
+        plt, panels, _traj_files(results), labels, {lab: f"C{i % 10}" for i, lab in enumerate(labels)}, out
+    )
+    figs = [_trajectories_figure(fig_set, floors, sensor_x_m), _cross_track_figure(fig_set)]
+    if panels:
+        figs.append(_sensors_figure(fig_set))
+    return figs
+
+
+@dataclasses.dataclass(frozen=True)
+class _FigureSet:
+    """What every figure of a report draws from: pyplot, the (floor, line, index) panels, the
+    trajectory files by (follower, floor, line), the followers with their colours, the output folder."""
+
+    plt: Any
+    panels: list[tuple[str, str, int]]
+    files: dict[tuple[str, str, str], Path]
+    labels: list[str]
+    colours: dict[str, str]
+    out: Path
+
+    @property
+    def grid(self) -> tuple[int, int]:
+        return _grid(len(self.panels))
+
+
+def _trajectories_figure(fs: _FigureSet, floors: dict[str, Any], sensor_x_m: float) -> Figure:
+    """1. The point between the ground sensors (true pose) over the tape, a panel per line."""
+    plt, panels, files, labels, colours, out = fs.plt, fs.panels, fs.files, fs.labels, fs.colours, fs.out
+    rows, cols = fs.grid
     fig, axes = plt.subplots(rows, cols, figsize=(4 * cols, 3.6 * rows), squeeze=False)
     for ax, (floor, name, idx) in zip(axes.flat, panels, strict=False):
         fc = floors.get(floor)
@@ -101,15 +127,18 @@ def figures(
         ax.axis("off")
     axes.flat[0].legend(fontsize=7)
     _suptitle(fig, "Sensor point (between the ground sensors, true pose) over the tape")
-    figs.append(
-        _save(
-            plt,
-            fig,
-            out / "figures" / "trajectories.png",
-            "trajectory of the point between the ground sensors over the tape, per follower",
-        )
+    return _save(
+        plt,
+        fig,
+        out / "figures" / "trajectories.png",
+        "trajectory of the point between the ground sensors over the tape, per follower",
     )
-    # 2. cross-track error against distance
+
+
+def _cross_track_figure(fs: _FigureSet) -> Figure:
+    """2. Cross-track error against distance along the tape, a panel per line."""
+    plt, panels, files, labels, colours, out = fs.plt, fs.panels, fs.files, fs.labels, fs.colours, fs.out
+    rows, cols = fs.grid
     fig, axes = plt.subplots(rows, cols, figsize=(4 * cols, 2.8 * rows), squeeze=False)
     for ax, (floor, name, _) in zip(axes.flat, panels, strict=False):
         for lab in labels:
@@ -126,28 +155,28 @@ def figures(
     for ax in list(axes.flat)[len(panels) :]:
         ax.axis("off")
     axes.flat[0].legend(fontsize=7)
-    figs.append(_save(plt, fig, out / "figures" / "cross_track.png", "cross-track error against distance"))
-    # 3. sensor traces of the first line, one row per follower
-    if panels:
-        floor, name, _ = panels[0]
-        fig, axes = plt.subplots(len(labels), 1, figsize=(10, 2.2 * len(labels)), squeeze=False, sharex=True)
-        for ax, lab in zip(axes[:, 0], labels, strict=True):
-            f = files.get((lab, floor, name))
-            if f is not None:
-                t = _load(f)
-                ax.plot(t[:, 0], t[:, 7], lw=0.8, label="left ground")
-                ax.plot(t[:, 0], t[:, 8], lw=0.8, label="right ground")
-                ax2 = ax.twinx()
-                ax2.plot(
-                    t[:, 0], t[:, 9] - t[:, 10], color="k", lw=0.6, alpha=0.6, label="left - right target"
-                )
-                ax2.set_ylabel("target diff", fontsize=7)
-            ax.set_ylabel(f"{lab}\nprox.ground.delta", fontsize=7)
-            ax.legend(fontsize=7, loc="upper right")
-        axes[-1, 0].set_xlabel("time (s)")
-        _suptitle(fig, f"Ground sensor readings and steering on {floor} / {name}")
-        figs.append(_save(plt, fig, out / "figures" / "sensors.png", f"sensor traces on {floor} / {name}"))
-    return figs
+    return _save(plt, fig, out / "figures" / "cross_track.png", "cross-track error against distance")
+
+
+def _sensors_figure(fs: _FigureSet) -> Figure:
+    """3. Sensor traces and steering on the first line, one row per follower."""
+    plt, files, labels, out = fs.plt, fs.files, fs.labels, fs.out
+    floor, name, _ = fs.panels[0]
+    fig, axes = plt.subplots(len(labels), 1, figsize=(10, 2.2 * len(labels)), squeeze=False, sharex=True)
+    for ax, lab in zip(axes[:, 0], labels, strict=True):
+        f = files.get((lab, floor, name))
+        if f is not None:
+            t = _load(f)
+            ax.plot(t[:, 0], t[:, 7], lw=0.8, label="left ground")
+            ax.plot(t[:, 0], t[:, 8], lw=0.8, label="right ground")
+            ax2 = ax.twinx()
+            ax2.plot(t[:, 0], t[:, 9] - t[:, 10], color="k", lw=0.6, alpha=0.6, label="left - right target")
+            ax2.set_ylabel("target diff", fontsize=7)
+        ax.set_ylabel(f"{lab}\nprox.ground.delta", fontsize=7)
+        ax.legend(fontsize=7, loc="upper right")
+    axes[-1, 0].set_xlabel("time (s)")
+    _suptitle(fig, f"Ground sensor readings and steering on {floor} / {name}")
+    return _save(plt, fig, out / "figures" / "sensors.png", f"sensor traces on {floor} / {name}")
 
 
 #: a title's font size (points) and the width of its average character (ems): what wraps it to the figure
