@@ -48,6 +48,7 @@ import logging
 import signal
 import sys
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -94,36 +95,58 @@ def main(argv: list[str] | None = None) -> int:
     conf, overrides = _parse(sys.argv[1:] if argv is None else argv)
     s = _settings(conf, overrides)
 
-    from opencsi.config import load_config
-    from opencsi.formats.srsfiles import ELSE_FIELDS, TTI_MODULO
     from opencsi.parts.clock import WallClock
+
+    if _fails_to_start(conf, int(s.get("fail_first", 0))):
+        return 1
+    twin = _channel_twin(s)
+    centre = (twin.room.survey_min_m + twin.room.survey_max_m) / 2
+    pos = np.array([[float(s.get("x_m", centre[0])), float(s.get("y_m", centre[1]))]])
+    stop = _stop_on_signals(_bool(s.get("ignore_sigint", "false")))
+    clock = WallClock()
+    out = Path.cwd()
+    paths = out / "ce.txt", out / "else.txt", out / "info.txt"
+    for p in paths:
+        p.write_bytes(b"")
+    print(f"Opening RF device... (twin stand-in at x={pos[0, 0]:.3f} m, y={pos[0, 1]:.3f} m)", flush=True)
+    clock.sleep(float(s.get("attach_s", 0.2)))
+    print(f"Found Cell:  Mode=FDD, PCI={twin.params.pci}, PRB=100, Ports=4, CP=Normal", flush=True)
+    while _bool(s.get("silent", "false")) and not stop["flag"]:
+        clock.sleep(0.01)
+    written = _stream(twin, pos, paths, clock, stop, s)
+    print(f"Stopping... wrote {written} subframes", flush=True)
+    return 0
+
+
+def _fails_to_start(conf: Path | None, fail_first: int) -> bool:
+    """``fail_first = N``: the first N starts with this conf file fail as srsue does with no SDR (a count
+    kept beside the conf)."""
+    if conf is None or not fail_first:
+        return False
+    state = conf.with_suffix(".starts")
+    starts = int(state.read_text()) if state.exists() else 0
+    state.write_text(str(starts + 1))
+    if starts < fail_first:
+        print(f"Opening RF device... failed {starts + 1}/{fail_first}: no SDR found", flush=True)
+        return True
+    return False
+
+
+def _channel_twin(s: dict[str, str]) -> Any:
+    """The channel twin of the settings' config (``faults = false``: no torn records, no reduced CRS)."""
+    from opencsi.config import load_config
     from opencsi.registry import make_channel
 
-    fail_first = int(s.get("fail_first", 0))
-    if conf is not None and fail_first:
-        state = conf.with_suffix(".starts")
-        starts = int(state.read_text()) if state.exists() else 0
-        state.write_text(str(starts + 1))
-        if starts < fail_first:
-            print(f"Opening RF device... failed {starts + 1}/{fail_first}: no SDR found", flush=True)
-            return 1
     config = load_config(s.get("config"))
     if not _bool(s.get("faults", "true")):
         config = dataclasses.replace(
             config, channel=dataclasses.replace(config.channel, torn_records=False, reduced_crs=False)
         )
-    seed = int(s["seed"]) if "seed" in s else None
-    twin = make_channel(config, seed)
-    centre = (twin.room.survey_min_m + twin.room.survey_max_m) / 2
-    pos = np.array([[float(s.get("x_m", centre[0])), float(s.get("y_m", centre[1]))]])
-    realtime = _bool(s.get("realtime", "true"))
-    rate_hz = float(s.get("rate_hz", 1000.0))
-    silent = _bool(s.get("silent", "false"))
-    ignore_sigint = _bool(s.get("ignore_sigint", "false"))
-    block = int(s.get("block_subframes", 50))
-    attach_s = float(s.get("attach_s", 0.2))
-    max_subframes = int(s.get("max_subframes", 0))
+    return make_channel(config, int(s["seed"]) if "seed" in s else None)
 
+
+def _stop_on_signals(ignore_sigint: bool) -> dict[str, bool]:
+    """A flag that SIGTERM (and SIGINT, unless ignored) raises."""
     stop = {"flag": False}
 
     def on_signal(signum, frame):  # noqa: ARG001 - signal handler signature
@@ -132,22 +155,23 @@ def main(argv: list[str] | None = None) -> int:
 
     signal.signal(signal.SIGINT, on_signal)
     signal.signal(signal.SIGTERM, on_signal)
+    return stop
 
-    clock = WallClock()
-    out = Path.cwd()
-    paths = out / "ce.txt", out / "else.txt", out / "info.txt"
-    for p in paths:
-        p.write_bytes(b"")
-    print(f"Opening RF device... (twin stand-in at x={pos[0, 0]:.3f} m, y={pos[0, 1]:.3f} m)", flush=True)
-    clock.sleep(attach_s)
-    print(f"Found Cell:  Mode=FDD, PCI={twin.params.pci}, PRB=100, Ports=4, CP=Normal", flush=True)
+
+def _stream(twin: Any, pos: np.ndarray, paths: tuple[Path, ...], clock: Any, stop: dict, s: dict) -> int:
+    """Append blocks of subframes to the three files (at ``rate_hz`` in real time) until stopped or
+    ``max_subframes`` are written; the number written."""
+    from opencsi.formats.srsfiles import ELSE_FIELDS, TTI_MODULO
+
+    realtime = _bool(s.get("realtime", "true"))
+    rate_hz = float(s.get("rate_hz", 1000.0))
+    block = int(s.get("block_subframes", 50))
+    max_subframes = int(s.get("max_subframes", 0))
     tti_col = ELSE_FIELDS.index("TTI")
     tti0 = int(np.random.default_rng(np.random.SeedSequence([twin.seed, 2])).integers(TTI_MODULO))
     t_start = clock.now()
     written = 0
     k = 0
-    while silent and not stop["flag"]:
-        clock.sleep(0.01)
     while not stop["flag"] and (max_subframes <= 0 or written < max_subframes):
         n = block if max_subframes <= 0 else min(block, max_subframes - written)
         chunk = twin.simulate(pos, np.array([k]), n)
@@ -162,8 +186,7 @@ def main(argv: list[str] | None = None) -> int:
             ahead_s = t_start + written / rate_hz - clock.now()
             if ahead_s > 0:
                 clock.sleep(ahead_s)
-    print(f"Stopping... wrote {written} subframes", flush=True)
-    return 0
+    return written
 
 
 if __name__ == "__main__":
