@@ -1,8 +1,12 @@
 """Fixtures of the tests that need srsRAN 4G built with the CSI patch (``opencsi srsran build``).
 
-Every test here carries the ``srsran`` marker and is skipped, with the reason saying how to build, where no
-build of this checkout's patch is found (``$OPENCSI_SRSRAN_BUILD`` or the cache,
-``opencsi.hardware.srsran.build.find_build``). The ZeroMQ cell runs at ``$OPENCSI_SRSRAN_PRB`` resource
+Every test here carries the ``srsran`` marker. The ones that need the build are opt-in: they run when
+asked for (``make test-srsran``, i.e. ``pytest -m srsran``, or ``OPENCSI_SRSRAN=1``) and a build of this
+checkout's patch is found (``$OPENCSI_SRSRAN_BUILD`` or the cache,
+``opencsi.hardware.srsran.build.find_build``); otherwise they skip with the reason saying how to run them.
+They are not part of a plain ``make test``: the real srsenb and srsue pace each other over ZeroMQ below
+real time on 2 cores, and a run beside other heavy work can flag subcarriers (seen once here at load 12).
+The ZeroMQ cell runs at ``$OPENCSI_SRSRAN_PRB`` resource
 blocks (default :data:`ZMQ_PRB`, what 2 shared cores keep up with: docs/real-rig.md).
 """
 
@@ -29,10 +33,15 @@ def this_checkout_on_pythonpath(monkeypatch):
 
 
 @pytest.fixture(scope="session")
-def srsran_build():
+def srsran_build(request):
     """The patched build, or a skip that says how to make one."""
     from opencsi.hardware.srsran.build import HOW_TO_BUILD, find_build
 
+    asked = "srsran" in (request.config.getoption("markexpr") or "") or os.environ.get("OPENCSI_SRSRAN")
+    if not asked:
+        pytest.skip(
+            "the real srsRAN tests are opt-in: make test-srsran (pytest -m srsran) or OPENCSI_SRSRAN=1"
+        )
     build = find_build()
     if build is None:
         pytest.skip(f"no srsRAN build of this patch: {HOW_TO_BUILD}")
