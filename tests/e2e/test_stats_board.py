@@ -15,6 +15,8 @@ from opencsi.experiments.leaderboard import build_leaderboard
 from opencsi.localization.data import save_features
 from opencsi.localization.synthetic import synthetic_feature_set
 
+pytestmark = pytest.mark.slow  # trains and judges whole boards: `make test` runs it, test-fast does not
+
 NOISE = """
 import numpy as np
 

@@ -103,6 +103,7 @@ def reference(tmp_path_factory):
 @pytest.mark.parametrize(
     ("n", "mode"), [(2, "torn"), (5, "whole")], ids=["mid-result", "board-before-rename"]
 )
+@pytest.mark.slow  # several seconds: `make test` runs it, test-fast does not
 def test_sigkill_during_a_benchmark_write_then_resume_gives_the_same_board(reference, tmp_path, n, mode):
     features, board = reference
     out = tmp_path / "b"
@@ -119,6 +120,7 @@ def test_sigkill_during_a_benchmark_write_then_resume_gives_the_same_board(refer
     assert not _differences(_board(out), board)
 
 
+@pytest.mark.slow  # several seconds: `make test` runs it, test-fast does not
 def test_damaged_results_are_set_aside_named_once_and_run_again(reference, tmp_path):
     features, board = reference
     out = tmp_path / "b"

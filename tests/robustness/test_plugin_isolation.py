@@ -167,6 +167,7 @@ class Segv(ImageSourceModel):
 """
 
 
+@pytest.mark.slow  # several seconds: `make test` runs it, test-fast does not
 def test_localizer_plugins_that_exit_crash_or_hang_fail_alone_and_the_board_keeps_the_rest(
     tmp_path, features_file
 ):

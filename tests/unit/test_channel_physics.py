@@ -57,6 +57,7 @@ def _fingerprint_correlation(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return (a * b).sum(axis=1) / np.sqrt((a * a).sum(axis=1) * (b * b).sum(axis=1))
 
 
+@pytest.mark.slow  # several seconds: `make test` runs it, test-fast does not
 def test_amplitude_fingerprints_decorrelate_within_half_a_wavelength(twin, positions):
     rng = np.random.default_rng(2)
     ang = rng.uniform(0, 2 * np.pi, len(positions))

@@ -55,6 +55,7 @@ def _train(data, tdev: TrainDevice, cfg: TrainConfig, seeds=(0, 1, 2), masks: Tr
 CFG = TrainConfig(lr=1e-3, batch_size=64, max_epochs=4, patience=2)
 
 
+@pytest.mark.slow  # several seconds: `make test` runs it, test-fast does not
 @pytest.mark.parametrize("device", DEVICES)
 @pytest.mark.parametrize("layout", ["cpu", "cuda"])
 @pytest.mark.parametrize("precision", ["fp32", "bf16"])

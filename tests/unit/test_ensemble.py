@@ -118,6 +118,7 @@ def _assert_members_match(lone, grouped, x_val, random_inputs, seeds):
     np.testing.assert_allclose(pg, pl, atol=PRED_ATOL)
 
 
+@pytest.mark.slow  # several seconds: `make test` runs it, test-fast does not
 @pytest.mark.parametrize(("random_inputs", "train_members"), [(False, 1), (False, 3), (True, 2)])
 def test_members_of_a_group_train_as_they_would_alone(data, random_inputs, train_members):
     """The paper's recipe (batch 64 here, patience 2): the three seeds stop at different epochs, so the
@@ -193,6 +194,7 @@ def test_tasks_that_differ_only_by_seed_form_one_group(sweep):
     assert [len(g) for g in group_tasks(budget)] == [1, 1, 1]  # a task with its own budget runs alone
 
 
+@pytest.mark.slow  # several seconds: `make test` runs it, test-fast does not
 def test_a_batched_sweep_gives_each_task_the_result_it_has_alone(sweep):
     tasks = sweep["tasks"]
     seen = []

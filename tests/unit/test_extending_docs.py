@@ -157,6 +157,7 @@ def test_the_example_split_passes_check_split(lab):
     assert "HalfRoom passes check_split" in r.stdout
 
 
+@pytest.mark.slow  # several seconds: `make test` runs it, test-fast does not
 def test_a_split_from_a_file_runs_in_the_benchmark_beside_the_built_ins(lab):
     from opencsi.localization.data import save_features
     from opencsi.localization.synthetic import synthetic_feature_set

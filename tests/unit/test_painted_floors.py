@@ -202,6 +202,7 @@ def test_a_turned_image_is_placed_turned_about_its_origin(tmp_path):
     assert pts[0, 1] == pytest.approx(1.06, abs=0.01)
 
 
+@pytest.mark.slow  # several seconds: `make test` runs it, test-fast does not
 def test_pid_original_and_a_users_follower_drive_and_score_the_figure_eight_and_film_it(painted):
     (painted / "mine.py").write_text(USER)
     out = painted / "out"

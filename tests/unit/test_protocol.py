@@ -14,6 +14,8 @@ from opencsi.experiments.protocol import RESULTS_FILE, load_results
 from opencsi.localization.data import save_features
 from opencsi.localization.synthetic import synthetic_feature_set
 
+pytestmark = pytest.mark.slow  # trains or judges whole boards: `make test` runs it, test-fast does not
+
 
 @pytest.fixture(autouse=True)
 def one_thread():
