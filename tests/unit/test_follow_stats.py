@@ -7,35 +7,13 @@ import json
 import pytest
 
 from opencsi.commands.cli import main
+from tests.unit.test_follow_cli import FLOOR
+from tests.unit.test_follow_cli import USER as FOLLOW_USER
 
-FLOOR = """
-[robot]
-url = "sim://ideal"
-
-[survey]
-step_m = 0.05
-
-[[floor.lines]]
-name = "short"
-points = [[0.5, 0.5], [0.65, 0.5], [0.75, 0.55]]
-"""
-
-USER = '''
-class Mine:
-    """A proportional follower in a few lines."""
-
-    def __init__(self, speed=90, turn=60.0):
-        self.speed, self.turn = speed, turn
-
-    def reset(self, calibration):
-        self.cal = calibration
-
-    def step(self, reading):
-        left, right = self.cal.normalise(reading)
-        u = round(self.turn * (left - right))
-        return self.speed + u, self.speed - u
-
-
+# the follow tests' floor and proportional follower, and two that raise
+USER = (
+    FOLLOW_USER
+    + '''
 class Raises(Mine):
     def step(self, reading):
         self.n = getattr(self, "n", 0) + 1
@@ -60,6 +38,7 @@ class SecondSeedRaises(Mine):
             raise RuntimeError("gave up on seed two")
         return super().step(reading)
 '''
+)
 
 SUITE = """
 [[floor]]
